@@ -1,0 +1,11 @@
+# How the carried load's weight is split between arms
+std_msgs/Header header
+string strategy                   # "adaptive" or "constant"
+string[] arms
+float64[] shares                  # lambda_i, sum to 1
+float64[] capacities              # N, the max_force used for each arm
+float64[] setpoints               # N, upward force each arm must apply
+float64 demand                    # N, weight to carry (M g)
+float64 total_capacity            # N, sum of capacities
+bool feasible                     # every setpoint within its arm's capacity
+bool stale                        # some capacity is older than its timeout; last valid split held

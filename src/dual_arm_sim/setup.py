@@ -1,0 +1,21 @@
+from setuptools import find_packages, setup
+
+package_name = 'dual_arm_sim'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    description='MuJoCo simulation of two torque-controlled Panda arms carrying a load, and the dual-arm experiment',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+        ],
+    },
+)
