@@ -16,6 +16,8 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
+            'capacity_node = capacity_ros.capacity_node:main',
+            'load_sharing_node = capacity_ros.load_sharing_node:main',
         ],
     },
 )

@@ -1,0 +1,11 @@
+# Parameters of the load-sharing node (capacity_ros load_sharing_node).
+load_sharing_node:
+  ros__parameters:
+    arms: [left_arm, right_arm]
+    object_mass: 12.0        # kg, the paper's load
+    gravity: 9.81            # m/s^2, as in the simulation
+    strategy: adaptive       # adaptive (lambda_i = f_i,max / sum f_j,max) or constant
+    constant_shares: [0.5, 0.5]
+    capacity_timeout: 0.075  # s, 3 periods of the 40 Hz capacity stream
+    safety_margin: 0.0
+    max_share_rate: 0.0      # 1/s, 0: lambda follows the capacities at once

@@ -1,0 +1,180 @@
+"""capacity_node: one arm's residual force capacity along a task-space direction, at a fixed rate.
+
+Subscribes ``joint_states`` (sensor_msgs/JointState, mapped by joint name), publishes ``capacity``
+(capacity_msgs/ArmCapacity, stamped with the joint state's time) and ``/diagnostics``. Run one per
+arm, in the arm's namespace::
+
+    ros2 run capacity_ros capacity_node --ros-args -r __ns:=/left_arm --params-file config/capacity.yaml
+"""
+import sys
+import time
+
+import numpy as np
+import rclpy
+from capacity_msgs.msg import ArmCapacity
+from diagnostic_msgs.msg import DiagnosticStatus
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.time import Time
+from sensor_msgs.msg import JointState
+
+import capacity_core
+from capacity_ros.diagnostics import StatusReporter
+from capacity_ros.params import ParameterError, declare_parameters
+
+JOINT_STATE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+CAPACITY_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+
+PARAMETERS = {
+    'arm': ('', 'Arm name written into ArmCapacity.arm; empty: the node namespace without "/"'),
+    'robot': ('panda', 'Robot model from example-robot-data: panda, ur5 or planar4r (ignored if urdf_path is set)'),
+    'urdf_path': ('', 'URDF of a custom robot; empty: use `robot`'),
+    'tip_frame': ('', 'Frame where the force is applied; empty: the robot default (Panda: panda_hand_tcp)'),
+    'locked_joints': (None, 'Joints of urdf_path locked at 0 (e.g. fingers); unset: none'),
+    'base_frame': ('panda_link0', 'frame_id of ArmCapacity: the arm base frame the direction is expressed in'),
+    'direction': ([0.0, 0.0, 1.0], 'Unit direction of the force, in the base frame (default: up)'),
+    'rate_hz': (40.0, 'Publishing rate of ArmCapacity (Hz, node clock: sim time under use_sim_time)'),
+    'tau_min': (None, 'Nm, lower joint torque limits in model joint order; unset: minus the URDF effort limits'),
+    'tau_max': (None, 'Nm, upper joint torque limits in model joint order; unset: the URDF effort limits'),
+    'include_gravity': (True, 'Residual capacity: subtract the gravity torque g(q)'),
+    'include_dynamics': (False, 'Residual capacity: subtract M(q) qdd + C(q, qd) qd (qdd from differentiated velocities)'),
+    'nominal_wrench': ([0.0, 0.0, 0.0], 'N, nominal force the hand already applies (subtracted as J^T f_n)'),
+    'joint_state_timeout': (0.1, 's, a joint state older than this is stale: nothing is published'),
+}
+
+
+class CapacityNode(Node):
+    """Publishes the residual maximum/minimum force of one arm along ``direction``."""
+
+    def __init__(self, **kwargs):
+        super().__init__('capacity_node', **kwargs)
+        p = declare_parameters(self, PARAMETERS)
+        self.arm = p['arm'] or self.get_namespace().strip('/') or 'arm'
+        self.robot = self._load_robot(p)
+        self.data = self.robot.model.createData()
+        n = self.robot.model.nv
+        self.tau_min, self.tau_max = self._limits(p, n)
+        self.direction = np.asarray(p['direction'], dtype=float)
+        if self.direction.shape != (3,) or abs(np.linalg.norm(self.direction) - 1.0) > 1e-6:
+            raise ParameterError(f"parameter 'direction' must be a unit 3-vector, got {p['direction']}")
+        if not p['rate_hz'] > 0.0:
+            raise ParameterError(f"parameter 'rate_hz' must be > 0, got {p['rate_hz']}")
+        if not p['joint_state_timeout'] > 0.0:
+            raise ParameterError(f"parameter 'joint_state_timeout' must be > 0, got {p['joint_state_timeout']}")
+        self.include_gravity = p['include_gravity']
+        self.include_dynamics = p['include_dynamics']
+        self.nominal_wrench = np.asarray(p['nominal_wrench'], dtype=float)
+        if self.nominal_wrench.shape != (3,) or not np.all(np.isfinite(self.nominal_wrench)):
+            raise ParameterError(f"parameter 'nominal_wrench' must be 3 finite numbers, got {p['nominal_wrench']}")
+        self.base_frame = p['base_frame']
+        self.timeout = p['joint_state_timeout']
+
+        self.q = self.dq = self.ddq = None
+        self.sample_stamp = None     # rclpy Time of the latest accepted joint state
+        self.rejected = 0
+        self.published = 0
+        self.last_compute_time = 0.0
+
+        self.status = StatusReporter(self, f'capacity_node: {self.arm}', hardware_id=self.arm)
+        self.capacity_pub = self.create_publisher(ArmCapacity, 'capacity', CAPACITY_QOS)
+        self.create_subscription(JointState, 'joint_states', self.on_joint_state, JOINT_STATE_QOS)
+        self.create_timer(1.0 / p['rate_hz'], self.on_tick)
+        self.get_logger().info(
+            f"{self.arm}: {self.robot.name} tip '{self.robot.tip_frame}', direction {self.direction.tolist()}, "
+            f"{p['rate_hz']:g} Hz, limits [{', '.join(f'{v:g}' for v in self.tau_max)}] Nm")
+
+    # --------------------------------------------------------------------------- set-up
+    def _load_robot(self, p):
+        try:
+            if p['urdf_path']:
+                locked = tuple(p['locked_joints'] or ())
+                return capacity_core.load_robot_from_urdf(p['urdf_path'], p['tip_frame'], locked_joints=locked)
+            return capacity_core.load_robot(p['robot'], tip_frame=p['tip_frame'] or None)
+        except (ValueError, OSError) as err:
+            name = 'urdf_path' if p['urdf_path'] else 'robot'
+            raise ParameterError(f"parameter '{name}' / 'tip_frame': {err}") from err
+
+    def _limits(self, p, n):
+        tau_min = self.robot.tau_min if p['tau_min'] is None else np.asarray(p['tau_min'], dtype=float)
+        tau_max = self.robot.tau_max if p['tau_max'] is None else np.asarray(p['tau_max'], dtype=float)
+        for name, value in (('tau_min', tau_min), ('tau_max', tau_max)):
+            if value.shape != (n,) or not np.all(np.isfinite(value)):
+                raise ParameterError(f"parameter '{name}' must have {n} finite values, got {value.tolist()}")
+        if np.any(tau_min > tau_max):
+            bad = [self.robot.joint_names[i] for i in np.flatnonzero(tau_min > tau_max)]
+            raise ParameterError(f"parameters 'tau_min' > 'tau_max' for joints {bad}")
+        return tau_min, tau_max
+
+    # --------------------------------------------------------------------------- callbacks
+    def on_joint_state(self, msg):
+        try:
+            q = capacity_core.joint_positions_from_names(self.robot, msg.name, msg.position)
+            dq = None
+            if self.include_dynamics:
+                dq = capacity_core.joint_positions_from_names(self.robot, msg.name, msg.velocity)
+        except ValueError as err:
+            self.rejected += 1
+            self.get_logger().warning(f'rejected joint state: {err}', throttle_duration_sec=1.0)
+            self.status.report(DiagnosticStatus.WARN, f'rejected joint state: {err}', force=True)
+            return
+        stamp = Time.from_msg(msg.header.stamp, clock_type=self.get_clock().clock_type)
+        if stamp.nanoseconds == 0:   # drivers that do not stamp: time of arrival
+            stamp = self.get_clock().now()
+        if dq is not None and self.dq is not None and self.sample_stamp is not None:
+            dt = (stamp - self.sample_stamp).nanoseconds * 1e-9
+            self.ddq = (dq - self.dq) / dt if dt > 0.0 else self.ddq
+        self.q, self.dq, self.sample_stamp = q, dq, stamp
+
+    def on_tick(self):
+        if self.q is None:
+            self.status.report(DiagnosticStatus.WARN, 'no joint state received yet')
+            return
+        age = (self.get_clock().now() - self.sample_stamp).nanoseconds * 1e-9
+        if age > self.timeout:
+            self.status.report(DiagnosticStatus.WARN, f'joint state stale ({age:.3f} s old > {self.timeout:g} s)')
+            return
+        t0 = time.perf_counter()
+        cap = capacity_core.arm_capacity_along(
+            self.robot, self.data, self.q, self.direction,
+            tau_min=self.tau_min, tau_max=self.tau_max, include_gravity=self.include_gravity,
+            dq=self.dq if self.include_dynamics else None,
+            ddq=self.ddq if self.include_dynamics else None,
+            f_nominal=self.nominal_wrench if np.any(self.nominal_wrench) else None)
+        msg = ArmCapacity()
+        msg.header.stamp = self.sample_stamp.to_msg()
+        msg.header.frame_id = self.base_frame
+        msg.arm = self.arm
+        msg.direction.x, msg.direction.y, msg.direction.z = (float(v) for v in self.direction)
+        msg.max_force = float(cap.max_force)
+        msg.min_force = float(cap.min_force)
+        msg.limiting_joint = self.robot.joint_names[cap.limiting_joint_max] if cap.limiting_joint_max >= 0 else ''
+        self.last_compute_time = msg.compute_time = time.perf_counter() - t0
+        self.capacity_pub.publish(msg)
+        self.published += 1
+        self.status.report(DiagnosticStatus.OK, 'publishing capacity')
+
+    def diagnostic_values(self):
+        return {'published': self.published, 'rejected_samples': self.rejected,
+                'last_compute_time_s': f'{self.last_compute_time:.2e}'}
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = CapacityNode()
+        rclpy.spin(node)
+    except ParameterError as err:
+        rclpy.logging.get_logger('capacity_node').fatal(str(err))
+        sys.exit(2)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()

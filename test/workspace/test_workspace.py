@@ -1,0 +1,111 @@
+"""The workspace layer: clean build, the workspace shell, the fallback `ros2` CLI, custom messages."""
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from conftest import REPO
+
+VENV = REPO / 'capacity_ws' / '.venv'
+
+
+def run(cmd, timeout=120, cwd=REPO, **kwargs):
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, cwd=cwd, **kwargs)
+
+
+@pytest.mark.slow
+def test_colcon_build_from_clean_copy_of_src(tmp_path):
+    """The packages build from nothing but src/ and the colcon defaults, and the messages import."""
+    shutil.copytree(REPO / 'src', tmp_path / 'src', ignore=shutil.ignore_patterns('__pycache__', '*.pyc'))
+    (tmp_path / 'capacity_ws').mkdir()
+    shutil.copy(REPO / 'capacity_ws' / 'colcon_defaults.yaml', tmp_path / 'capacity_ws')
+    env = {k: v for k, v in os.environ.items() if k not in ('AMENT_PREFIX_PATH', 'PYTHONPATH', 'COLCON_PREFIX_PATH')}
+    env['AMENT_PREFIX_PATH'] = str(VENV)
+    build = run(['colcon', 'build'], cwd=tmp_path / 'capacity_ws', env=env, timeout=300)
+    assert build.returncode == 0, build.stdout + build.stderr
+    for pkg in ('capacity_core', 'capacity_msgs', 'capacity_ros', 'dual_arm_sim'):
+        assert (tmp_path / 'capacity_ws' / 'install' / pkg).is_dir(), pkg
+    check = run(['bash', '-c', f'source {tmp_path}/capacity_ws/install/setup.bash && python -c "'
+                 'from capacity_msgs.msg import ArmCapacity, LoadShare, ReflexEvent; '
+                 'import capacity_msgs; print(capacity_msgs.__file__)"'], env=env)
+    assert check.returncode == 0, check.stderr
+    assert str(tmp_path) in check.stdout
+
+
+def test_second_setup_run_skips_every_step():
+    result = run(['bash', str(REPO / 'launch_scripts' / 'setup.sh')])
+    assert result.returncode == 0, result.stderr
+    assert 'installing' not in result.stdout and 'colcon build' not in result.stdout, result.stdout
+    assert 'ready' in result.stdout
+
+
+def test_workspace_shell_environment():
+    script = f'source {REPO}/capacity_ws/setup.bash && env && command -v ros2'
+    result = run(['bash', '-c', script], env={'PATH': '/usr/bin:/bin', 'HOME': os.environ.get('HOME', '/tmp')})
+    assert result.returncode == 0, result.stderr
+    env = dict(line.split('=', 1) for line in result.stdout.splitlines() if '=' in line)
+    assert env['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST'
+    assert Path(env['FASTRTPS_DEFAULT_PROFILES_FILE']).is_file()
+    assert env['VIRTUAL_ENV'] == str(VENV)
+    prefixes = env['AMENT_PREFIX_PATH'].split(':')
+    assert str(REPO / 'capacity_ws' / 'install' / 'capacity_msgs') in prefixes
+    assert str(VENV) in prefixes
+    assert result.stdout.strip().splitlines()[-1] == str(REPO / 'launch_scripts' / 'ros2_fallback' / 'ros2')
+
+
+def test_ros2_run_reports_unknown_package_and_executable():
+    result = run(['ros2', 'run', 'no_such_package', 'x'])
+    assert result.returncode != 0 and "Package 'no_such_package' not found" in result.stderr
+    result = run(['ros2', 'run', 'capacity_ros', 'no_such_node'])
+    assert result.returncode != 0 and 'No executable found' in result.stderr
+    assert 'capacity_node' in result.stderr   # lists what the package does have
+
+
+def test_ros2_run_starts_executable_and_passes_ros_args():
+    """`ros2 run` resolves the executable through the ament index and hands it --ros-args."""
+    result = run(['ros2', 'run', 'capacity_ros', 'load_sharing_node', '--ros-args', '-p', 'object_mass:=-1.0'],
+                 timeout=60)
+    assert result.returncode == 2, result.stdout + result.stderr
+    assert "parameter 'object_mass'" in result.stdout + result.stderr
+
+
+def test_topic_echo_once_prints_arm_capacity(ros, processes):
+    from capacity_msgs.msg import ArmCapacity
+
+    pub = ros.node.create_publisher(ArmCapacity, '/left_arm/capacity', 10)
+    msg = ArmCapacity(arm='left_arm', max_force=110.5, min_force=-73.25, limiting_joint='panda_joint6',
+                      compute_time=1.5e-5)
+    msg.header.frame_id = 'left_panda_link0'
+    msg.header.stamp.sec = 12
+    msg.direction.z = 1.0
+    echo = processes.start('ros2', 'topic', 'echo', '/left_arm/capacity', '--once', name='echo')
+    ros.node.create_timer(0.05, lambda: pub.publish(msg))
+    assert ros.spin_until(lambda: echo.poll() is not None, 30.0), processes.output(echo)
+    assert echo.returncode == 0, processes.output(echo)
+    text = processes.output(echo)
+    assert text.rstrip().endswith('---')
+    printed = yaml.safe_load(text.rstrip()[:-3])
+    assert printed == {'header': {'stamp': {'sec': 12, 'nanosec': 0}, 'frame_id': 'left_panda_link0'},
+                       'arm': 'left_arm', 'direction': {'x': 0.0, 'y': 0.0, 'z': 1.0},
+                       'max_force': 110.5, 'min_force': -73.25, 'limiting_joint': 'panda_joint6',
+                       'compute_time': 1.5e-5}
+
+
+def test_topic_list_and_node_list_see_the_graph(ros):
+    from std_msgs.msg import Float64
+
+    ros.node.create_publisher(Float64, '/workspace_test/value', 10)
+    topics = run(['ros2', 'topic', 'list', '-t'], timeout=30)
+    assert '/workspace_test/value [std_msgs/msg/Float64]' in topics.stdout.splitlines(), topics.stdout
+    nodes = run(['ros2', 'node', 'list'], timeout=30)
+    assert '/' + ros.node.get_name() in nodes.stdout.splitlines(), nodes.stdout
+
+
+def test_topic_echo_unknown_topic_fails_clearly():
+    result = run(['ros2', 'topic', 'echo', '/does_not_exist', '--once', '--timeout', '2'], timeout=30)
+    assert result.returncode != 0
+    assert 'Could not determine the type for the passed topic /does_not_exist' in result.stderr
