@@ -1,0 +1,705 @@
+"""Compiled (numba) kernels of the polytope vertex searches.
+
+This module is the only one of :mod:`capacity_core` that imports numba; it is
+imported lazily, on the first polytope call (or :func:`capacity_core.warmup`),
+so that ``import capacity_core`` and the m = 1 closed form stay light.
+
+All kernels are compiled with ``cache=True``: the machine code is stored in
+numba's cache directory, which defaults to ``__pycache__`` next to this file
+(or a user cache dir when that is read-only) and is overridden by the standard
+``NUMBA_CACHE_DIR`` environment variable.  Every kernel has a single explicit
+signature, so compilation happens once, at import of this module, and never
+in a hot path.
+
+Every kernel works in the *reduced* coordinates of the SVD of J (Algorithm 1
+of the paper):
+
+.. math:: J = U \\Sigma V^T, \\quad V = [V_1\\; V_2]
+
+computed with a one-sided Jacobi SVD (accurate for small singular values and,
+for these tiny matrices, ~10x cheaper than a LAPACK call through numba).
+The numerical rank ``r`` is the number of singular values above
+``rank_tol * sigma_max``; when ``r < m`` the kernels return the vertices of the
+section of the force polytope by range(J) (see :mod:`capacity_core.polytope`).
+
+Conventions: ``lo = tau_min - tau_bias`` and ``hi = tau_max - tau_bias`` are the
+residual limits, so the polytope is ``{f : lo <= J^T f <= hi}``.
+"""
+
+import numpy as np
+from numba import njit, types
+
+__all__ = [
+    "vertex_search",
+    "vertex_search_batch",
+    "sasaki",
+    "chiacchio",
+    "thin_svd",
+]
+
+_f8_2d = types.float64[:, ::1]
+_f8_1d = types.float64[::1]
+_f8_3d = types.float64[:, :, ::1]
+_i8_1d = types.int64[::1]
+
+_MAX_SWEEPS = 60
+
+
+# ---------------------------------------------------------------------------
+# small dense linear algebra
+# ---------------------------------------------------------------------------
+@njit(cache=True, nogil=True)
+def _jacobi_svd(J, rank_tol, U, s, V1):
+    """One-sided Jacobi SVD of J (m x n): J = U diag(s) V1^T, s descending.
+
+    Writes U (m x m), s (m,), V1 (n x m) in place; returns the numerical rank.
+    The rotations act on the m columns of A = J^T (length n).
+    """
+    m, n = J.shape
+    A = np.empty((n, m))
+    for i in range(n):
+        for j in range(m):
+            A[i, j] = J[j, i]
+    Uw = np.zeros((m, m))
+    for j in range(m):
+        Uw[j, j] = 1.0
+    for _sweep in range(_MAX_SWEEPS):
+        rotated = False
+        for p in range(m - 1):
+            for q in range(p + 1, m):
+                alpha = 0.0
+                beta = 0.0
+                gamma = 0.0
+                for i in range(n):
+                    ap = A[i, p]
+                    aq = A[i, q]
+                    alpha += ap * ap
+                    beta += aq * aq
+                    gamma += ap * aq
+                if gamma == 0.0 or abs(gamma) <= 1e-15 * np.sqrt(alpha * beta):
+                    continue
+                rotated = True
+                zeta = (beta - alpha) / (2.0 * gamma)
+                if zeta >= 0.0:
+                    t = 1.0 / (zeta + np.sqrt(1.0 + zeta * zeta))
+                else:
+                    t = -1.0 / (-zeta + np.sqrt(1.0 + zeta * zeta))
+                c = 1.0 / np.sqrt(1.0 + t * t)
+                sn = c * t
+                for i in range(n):
+                    ap = A[i, p]
+                    aq = A[i, q]
+                    A[i, p] = c * ap - sn * aq
+                    A[i, q] = sn * ap + c * aq
+                for i in range(m):
+                    up = Uw[i, p]
+                    uq = Uw[i, q]
+                    Uw[i, p] = c * up - sn * uq
+                    Uw[i, q] = sn * up + c * uq
+        if not rotated:
+            break
+    norms = np.empty(m)
+    for j in range(m):
+        acc = 0.0
+        for i in range(n):
+            acc += A[i, j] * A[i, j]
+        norms[j] = np.sqrt(acc)
+    order = np.argsort(-norms)
+    for jj in range(m):
+        j = order[jj]
+        s[jj] = norms[j]
+        for i in range(m):
+            U[i, jj] = Uw[i, j]
+        inv = 1.0 / norms[j] if norms[j] > 0.0 else 0.0
+        for i in range(n):
+            V1[i, jj] = A[i, j] * inv
+    r = 0
+    if m > 0 and s[0] > 0.0:
+        thr = rank_tol * s[0]
+        for j in range(m):
+            if s[j] > thr:
+                r += 1
+    return r
+
+
+@njit(cache=True, nogil=True)
+def _complement(V1, r, Q):
+    """Orthonormal basis of the complement of span(V1[:, :r]) in R^n.
+
+    Householder QR of V1[:, :r]; writes the full orthogonal factor in Q (n x n):
+    Q[:, :r] spans V1[:, :r] and Q[:, r:] is V_2 of the paper (Ker J).
+    """
+    n = V1.shape[0]
+    R = np.empty((n, r))
+    for i in range(n):
+        for j in range(r):
+            R[i, j] = V1[i, j]
+    vs = np.zeros((r, n))
+    betas = np.zeros(r)
+    for j in range(r):
+        nrm = 0.0
+        for i in range(j, n):
+            nrm += R[i, j] * R[i, j]
+        nrm = np.sqrt(nrm)
+        if nrm == 0.0:
+            continue
+        alpha = -nrm if R[j, j] >= 0.0 else nrm
+        vnorm2 = 0.0
+        for i in range(j, n):
+            v = R[i, j] - alpha if i == j else R[i, j]
+            vs[j, i] = v
+            vnorm2 += v * v
+        if vnorm2 == 0.0:
+            continue
+        betas[j] = 2.0 / vnorm2
+        for c in range(j, r):
+            dot = 0.0
+            for i in range(j, n):
+                dot += vs[j, i] * R[i, c]
+            dot *= betas[j]
+            for i in range(j, n):
+                R[i, c] -= dot * vs[j, i]
+    # Q = H_0 H_1 ... H_{r-1} I
+    for i in range(n):
+        for j in range(n):
+            Q[i, j] = 1.0 if i == j else 0.0
+    for j in range(r - 1, -1, -1):
+        if betas[j] == 0.0:
+            continue
+        for c in range(n):
+            dot = 0.0
+            for i in range(j, n):
+                dot += vs[j, i] * Q[i, c]
+            dot *= betas[j]
+            for i in range(j, n):
+                Q[i, c] -= dot * vs[j, i]
+
+
+@njit(cache=True, nogil=True)
+def _lu_factor(A, k, piv, sing_tol):
+    """In-place LU with partial pivoting of A[:k, :k]; False if singular."""
+    amax = 0.0
+    for i in range(k):
+        for j in range(k):
+            a = abs(A[i, j])
+            if a > amax:
+                amax = a
+    if amax == 0.0:
+        return False
+    thr = sing_tol * amax
+    for c in range(k):
+        p = c
+        best = abs(A[c, c])
+        for i in range(c + 1, k):
+            a = abs(A[i, c])
+            if a > best:
+                best = a
+                p = i
+        if best <= thr:
+            return False
+        piv[c] = p
+        if p != c:
+            for j in range(k):
+                tmp = A[c, j]
+                A[c, j] = A[p, j]
+                A[p, j] = tmp
+        inv = 1.0 / A[c, c]
+        for i in range(c + 1, k):
+            A[i, c] *= inv
+            l = A[i, c]
+            if l != 0.0:
+                for j in range(c + 1, k):
+                    A[i, j] -= l * A[c, j]
+    return True
+
+
+@njit(cache=True, nogil=True)
+def _lu_solve(LU, k, piv, b, x):
+    """Solve with the factors of :func:`_lu_factor`; b is not modified."""
+    for i in range(k):
+        x[i] = b[i]
+    for c in range(k):
+        p = piv[c]
+        if p != c:
+            tmp = x[c]
+            x[c] = x[p]
+            x[p] = tmp
+    for i in range(k):
+        acc = x[i]
+        for j in range(i):
+            acc -= LU[i, j] * x[j]
+        x[i] = acc
+    for i in range(k - 1, -1, -1):
+        acc = x[i]
+        for j in range(i + 1, k):
+            acc -= LU[i, j] * x[j]
+        x[i] = acc / LU[i, i]
+
+
+@njit(cache=True, nogil=True)
+def _invert(A, k, Ainv, aug, sing_tol):
+    """Gauss-Jordan inverse (partial pivoting) of A[:k, :k]; False if singular."""
+    amax = 0.0
+    for i in range(k):
+        for j in range(k):
+            aug[i, j] = A[i, j]
+            aug[i, k + j] = 1.0 if i == j else 0.0
+            amax = max(amax, abs(A[i, j]))
+    if amax == 0.0:
+        return False
+    thr = sing_tol * amax
+    w = 2 * k
+    for c in range(k):
+        p = c
+        best = abs(aug[c, c])
+        for i in range(c + 1, k):
+            a = abs(aug[i, c])
+            if a > best:
+                best = a
+                p = i
+        if best <= thr:
+            return False
+        if p != c:
+            for j in range(c, w):
+                tmp = aug[c, j]
+                aug[c, j] = aug[p, j]
+                aug[p, j] = tmp
+        inv = 1.0 / aug[c, c]
+        for j in range(c, w):
+            aug[c, j] *= inv
+        for i in range(k):
+            if i != c:
+                l = aug[i, c]
+                for j in range(c, w):
+                    aug[i, j] -= l * aug[c, j]
+    for i in range(k):
+        for j in range(k):
+            Ainv[i, j] = aug[i, k + j]
+    return True
+
+
+@njit(cache=True, nogil=True)
+def _binom(n, k):
+    if k < 0 or k > n:
+        return 0
+    res = 1
+    for i in range(1, k + 1):
+        res = res * (n - k + i) // i
+    return res
+
+
+@njit(cache=True, nogil=True)
+def _next_combination(idx, r, n):
+    """Advance idx (sorted r-subset of range(n)) lexicographically; False at end."""
+    i = r - 1
+    while i >= 0 and idx[i] == n - r + i:
+        i -= 1
+    if i < 0:
+        return False
+    idx[i] += 1
+    for j in range(i + 1, r):
+        idx[j] = idx[j - 1] + 1
+    return True
+
+
+@njit(cache=True, nogil=True)
+def _add_vertex(out, count, f, dedup_tol):
+    """Append f to out[:count] unless an equal vertex is there; new count."""
+    m = f.shape[0]
+    fmax = 0.0
+    for j in range(m):
+        a = abs(f[j])
+        if a > fmax:
+            fmax = a
+    tol = dedup_tol * (1.0 + fmax)
+    for v in range(count):
+        same = True
+        for j in range(m):
+            if abs(out[v, j] - f[j]) > tol:
+                same = False
+                break
+        if same:
+            return count
+    for j in range(m):
+        out[count, j] = f[j]
+    return count + 1
+
+
+@njit(cache=True, nogil=True)
+def _origin_feasible(lo, hi, tol):
+    n = lo.shape[0]
+    for i in range(n):
+        sc = tol * (1.0 + max(abs(lo[i]), abs(hi[i])))
+        if lo[i] > sc or hi[i] < -sc:
+            return False
+    return True
+
+
+# ---------------------------------------------------------------------------
+# the paper's vertex search (Algorithm 1)
+# ---------------------------------------------------------------------------
+@njit(cache=True, nogil=True)
+def _vertex_search_impl(J, lo, hi, rank_tol, tol, dedup_tol):
+    m, n = J.shape
+    U = np.empty((m, m))
+    s = np.empty(m)
+    V1 = np.empty((n, m))
+    r = _jacobi_svd(J, rank_tol, U, s, V1)
+    if r == 0:
+        out = np.zeros((1, m))
+        if _origin_feasible(lo, hi, tol):
+            return out, 0, 0, r
+        return np.empty((0, m)), 0, 0, r
+    k = n - r
+    Q = np.empty((n, n))
+    _complement(V1, r, Q)
+    d = np.empty(n)
+    dmax = 0.0
+    for i in range(n):
+        d[i] = hi[i] - lo[i]
+        if abs(d[i]) > dmax:
+            dmax = abs(d[i])
+    box_tol = tol * (1.0 + dmax)
+    # W[p, :] = d_p V2[p, :]  (projection of the face vector tau_p on Ker J)
+    W = np.empty((n, k))
+    base = np.zeros(k)  # V2^T lo
+    for p in range(n):
+        for c in range(k):
+            v2 = Q[p, r + c]
+            W[p, c] = d[p] * v2
+            base[c] += v2 * lo[p]
+    # pseudo-inverse of J^T restricted to rank r: P = U1 S1^-1 V1^T (m x n);
+    # f = P tau = P lo + sum_j alpha_j Pd[:, j] with Pd[:, j] = d_j P[:, j]
+    Pd = np.empty((m, n))
+    fbase = np.zeros(m)
+    for i in range(m):
+        for j in range(n):
+            acc = 0.0
+            for c in range(r):
+                acc += U[i, c] * V1[j, c] / s[c]
+            Pd[i, j] = acc * d[j]
+            fbase[i] += acc * lo[j]
+    n_comb = _binom(n, r)
+    npat = 1 << r
+    # pattern pat = (pat without its lowest set bit) + (that bit): incremental sums
+    lowbit = np.zeros(npat, dtype=np.int64)
+    for pat in range(1, npat):
+        b = 0
+        while not ((pat >> b) & 1):
+            b += 1
+        lowbit[pat] = b
+    out = np.empty((n_comb * npat, m))
+    count = 0
+    n_inv = 0
+    n_chk = 0
+    idx = np.arange(r)
+    free = np.empty(k, dtype=np.int64)
+    T = np.empty((k, k))
+    Tinv = np.empty((k, k))
+    aug = np.empty((k, 2 * k))
+    tlb = np.empty(k)
+    tub = np.empty(k)
+    proj = np.empty((npat, k))
+    ok = np.empty(npat, dtype=np.bool_)
+    alpha = np.empty(k)
+    f = np.empty(m)
+    while True:
+        # free (face) joints = complement of the fixed set idx (both sorted)
+        c = 0
+        j = 0
+        for i in range(n):
+            if j < r and idx[j] == i:
+                j += 1
+            else:
+                free[c] = i
+                c += 1
+        # T = V2^T [-tau_{free_0} ... -tau_{free_k-1}] and its bounding box
+        for row in range(k):
+            lb = 0.0
+            ub = 0.0
+            for col in range(k):
+                t = -W[free[col], row]
+                T[row, col] = t
+                ub += max(t, 0.0)
+                lb += min(t, 0.0)
+            tlb[row] = lb - box_tol
+            tub[row] = ub + box_tol
+        # the 2^r face origins tau_o: V2^T tau_o = base + sum_{bits} W[fixed]
+        any_ok = False
+        for pat in range(npat):
+            n_chk += 1
+            good = True
+            if pat == 0:
+                for row in range(k):
+                    acc = base[row]
+                    proj[0, row] = acc
+                    good &= (acc >= tlb[row]) & (acc <= tub[row])
+            else:
+                prev = pat & (pat - 1)
+                p = idx[lowbit[pat]]
+                for row in range(k):
+                    acc = proj[prev, row] + W[p, row]
+                    proj[pat, row] = acc
+                    good &= (acc >= tlb[row]) & (acc <= tub[row])
+            ok[pat] = good
+            any_ok |= good
+        if any_ok:
+            n_inv += 1
+            if k == 0 or _invert(T, k, Tinv, aug, 1e-12):
+                for pat in range(npat):
+                    if not ok[pat]:
+                        continue
+                    inside = True
+                    for row in range(k):
+                        a = 0.0
+                        for col in range(k):
+                            a += Tinv[row, col] * proj[pat, col]
+                        if a < -tol or a > 1.0 + tol:
+                            inside = False
+                            break
+                        alpha[row] = min(max(a, 0.0), 1.0)
+                    if not inside:
+                        continue
+                    for i in range(m):
+                        acc = fbase[i]
+                        for b in range(r):
+                            if (pat >> b) & 1:
+                                acc += Pd[i, idx[b]]
+                        for cc in range(k):
+                            acc += alpha[cc] * Pd[i, free[cc]]
+                        f[i] = acc
+                    count = _add_vertex(out, count, f, dedup_tol)
+        if r == n or not _next_combination(idx, r, n):
+            break
+    return out[:count].copy(), n_inv, n_chk, r
+
+
+@njit(
+    types.Tuple((_f8_2d, types.int64, types.int64, types.int64))(
+        _f8_2d, _f8_1d, _f8_1d, types.float64, types.float64, types.float64
+    ),
+    cache=True,
+    nogil=True,
+)
+def vertex_search(J, lo, hi, rank_tol, tol, dedup_tol):
+    """Paper's Algorithm 1. Returns (vertices (k, m), n_inversions, n_checks, rank)."""
+    return _vertex_search_impl(J, lo, hi, rank_tol, tol, dedup_tol)
+
+
+@njit(
+    types.Tuple((_f8_2d, _i8_1d, _i8_1d, _i8_1d, _i8_1d))(
+        _f8_3d, _f8_2d, _f8_2d, types.float64, types.float64, types.float64
+    ),
+    cache=True,
+    nogil=True,
+)
+def vertex_search_batch(Js, lo, hi, rank_tol, tol, dedup_tol):
+    """Algorithm 1 over a stack. Returns (vertices, offsets (N+1), n_inv, n_chk, rank)."""
+    N, m, n = Js.shape
+    cap = max(16, N * 16)
+    out = np.empty((cap, m))
+    offsets = np.zeros(N + 1, dtype=np.int64)
+    n_inv = np.zeros(N, dtype=np.int64)
+    n_chk = np.zeros(N, dtype=np.int64)
+    rank = np.zeros(N, dtype=np.int64)
+    total = 0
+    for t in range(N):
+        v, a, b, r = _vertex_search_impl(Js[t], lo[t], hi[t], rank_tol, tol, dedup_tol)
+        kv = v.shape[0]
+        if total + kv > cap:
+            newcap = max(2 * cap, total + kv)
+            grown = np.empty((newcap, m))
+            grown[:total] = out[:total]
+            out = grown
+            cap = newcap
+        out[total:total + kv] = v
+        total += kv
+        offsets[t + 1] = total
+        n_inv[t] = a
+        n_chk[t] = b
+        rank[t] = r
+    return out[:total].copy(), offsets, n_inv, n_chk, rank
+
+
+# ---------------------------------------------------------------------------
+# baselines
+# ---------------------------------------------------------------------------
+@njit(cache=True, nogil=True)
+def _reduced(J, rank_tol):
+    """Rank r and the reduced problem: Jr = S1 V1^T (r x n), U1 (m x r)."""
+    m, n = J.shape
+    U = np.empty((m, m))
+    s = np.empty(m)
+    V1 = np.empty((n, m))
+    r = _jacobi_svd(J, rank_tol, U, s, V1)
+    Jr = np.empty((r, n))
+    for i in range(r):
+        for j in range(n):
+            Jr[i, j] = s[i] * V1[j, i]
+    U1 = np.empty((m, r))
+    for i in range(m):
+        for j in range(r):
+            U1[i, j] = U[i, j]
+    return r, Jr, U1
+
+
+@njit(cache=True, nogil=True)
+def _lift(g, U1, f):
+    m, r = U1.shape
+    for i in range(m):
+        acc = 0.0
+        for j in range(r):
+            acc += U1[i, j] * g[j]
+        f[i] = acc
+
+
+@njit(
+    types.Tuple((_f8_2d, types.int64, types.int64, types.int64))(
+        _f8_2d, _f8_1d, _f8_1d, types.float64, types.float64, types.float64
+    ),
+    cache=True,
+    nogil=True,
+)
+def sasaki(J, lo, hi, rank_tol, tol, dedup_tol):
+    """Sasaki et al.: for each of the C(n, m) sets of m joints held at a limit,
+    invert the m x m block J_I^T once and test its 2^m face origins against the
+    other joints' limits. Returns (vertices, n_inversions, n_checks, rank)."""
+    m, n = J.shape
+    r, Jr, U1 = _reduced(J, rank_tol)
+    if r == 0:
+        out = np.zeros((1, m))
+        if _origin_feasible(lo, hi, tol):
+            return out, 0, 0, r
+        return np.empty((0, m)), 0, 0, r
+    n_comb = _binom(n, r)
+    npat = 1 << r
+    out = np.empty((n_comb * npat, m))
+    count = 0
+    n_inv = 0
+    n_chk = 0
+    idx = np.arange(r)
+    A = np.empty((r, r))
+    piv = np.empty(r, dtype=np.int64)
+    rhs = np.empty(r)
+    g = np.empty(r)
+    f = np.empty(m)
+    scale = 0.0
+    for i in range(n):
+        scale = max(scale, abs(lo[i]), abs(hi[i]))
+    ftol = tol * (1.0 + scale)
+    while True:
+        for i in range(r):
+            for j in range(r):
+                A[i, j] = Jr[j, idx[i]]  # row i: column idx[i] of Jr, i.e. J_I^T
+        n_inv += 1
+        if _lu_factor(A, r, piv, 1e-12):
+            for pat in range(npat):
+                n_chk += 1
+                for b in range(r):
+                    rhs[b] = hi[idx[b]] if (pat >> b) & 1 else lo[idx[b]]
+                _lu_solve(A, r, piv, rhs, g)
+                feasible = True
+                for j in range(n):
+                    t = 0.0
+                    for c in range(r):
+                        t += Jr[c, j] * g[c]
+                    if t < lo[j] - ftol or t > hi[j] + ftol:
+                        feasible = False
+                        break
+                if feasible:
+                    _lift(g, U1, f)
+                    count = _add_vertex(out, count, f, dedup_tol)
+        if not _next_combination(idx, r, n):
+            break
+    return out[:count].copy(), n_inv, n_chk, r
+
+
+@njit(
+    types.Tuple((_f8_2d, types.int64, types.int64, types.int64))(
+        _f8_2d, _f8_1d, _f8_1d, types.float64, types.float64, types.float64
+    ),
+    cache=True,
+    nogil=True,
+)
+def chiacchio(J, lo, hi, rank_tol, tol, dedup_tol):
+    """Chiacchio et al.: slack form [J^T; -J^T] f + s = [hi; -lo], s >= 0.
+
+    Every basic solution with m of the 2n slacks set to zero is computed by
+    inverting the 2n x 2n basis matrix [A | I_basic]: C(2n, m) inversions.
+    Returns (vertices, n_inversions, n_checks, rank)."""
+    m, n = J.shape
+    r, Jr, U1 = _reduced(J, rank_tol)
+    if r == 0:
+        out = np.zeros((1, m))
+        if _origin_feasible(lo, hi, tol):
+            return out, 0, 0, r
+        return np.empty((0, m)), 0, 0, r
+    n2 = 2 * n
+    n_comb = _binom(n2, r)
+    out = np.empty((n_comb, m))
+    count = 0
+    n_inv = 0
+    n_chk = 0
+    idx = np.arange(r)
+    B = np.empty((n2, n2))
+    piv = np.empty(n2, dtype=np.int64)
+    b = np.empty(n2)
+    x = np.empty(n2)
+    g = np.empty(r)
+    f = np.empty(m)
+    zero = np.zeros(n2, dtype=np.bool_)
+    scale = 0.0
+    for i in range(n):
+        b[i] = hi[i]
+        b[n + i] = -lo[i]
+        scale = max(scale, abs(lo[i]), abs(hi[i]))
+    stol = tol * (1.0 + scale)
+    while True:
+        for i in range(n2):
+            zero[i] = False
+        for i in range(r):
+            zero[idx[i]] = True
+        for i in range(n2):
+            for j in range(n2):
+                B[i, j] = 0.0
+        for i in range(n):
+            for c in range(r):
+                B[i, c] = Jr[c, i]
+                B[n + i, c] = -Jr[c, i]
+        col = r
+        for i in range(n2):
+            if not zero[i]:
+                B[i, col] = 1.0
+                col += 1
+        n_inv += 1
+        if _lu_factor(B, n2, piv, 1e-12):
+            _lu_solve(B, n2, piv, b, x)
+            n_chk += 1
+            feasible = True
+            for i in range(r, n2):
+                if x[i] < -stol:
+                    feasible = False
+                    break
+            if feasible:
+                for c in range(r):
+                    g[c] = x[c]
+                _lift(g, U1, f)
+                count = _add_vertex(out, count, f, dedup_tol)
+        if not _next_combination(idx, r, n2):
+            break
+    return out[:count].copy(), n_inv, n_chk, r
+
+
+@njit(
+    types.Tuple((_f8_2d, _f8_1d, _f8_2d, types.int64))(_f8_2d, types.float64),
+    cache=True,
+    nogil=True,
+)
+def thin_svd(J, rank_tol):
+    """J = U diag(s) V1^T (U m x m, s (m,), V1 n x m) and the rank (for tests)."""
+    m, n = J.shape
+    U = np.empty((m, m))
+    s = np.empty(m)
+    V1 = np.empty((n, m))
+    r = _jacobi_svd(J, rank_tol, U, s, V1)
+    return U, s, V1, r

@@ -1,0 +1,323 @@
+"""Robot models: Panda, UR5 (example-robot-data URDFs) and a 4R planar arm.
+
+A :class:`RobotModel` bundles a pinocchio model (kinematics and inertias, no
+geometry: capacity needs no meshes) with the tip frame and the joint limits
+read from the URDF.  Data (``pinocchio.Data``) is scratch space and is kept
+apart: one per arm and per thread, made with :meth:`RobotModel.create_data`.
+
+Limits are in the package's order ``(tau_min, tau_max)``, with
+``tau_min = -tau_max`` from the URDF ``effort`` attribute (N m or N).
+
+Finding example-robot-data
+--------------------------
+example-robot-data 6 ships no Python module, only the files.  The ``robots``
+directory is searched, in order, in
+
+1. the ``EXAMPLE_ROBOT_DATA_DIR`` environment variable (the ``robots`` dir, or
+   a prefix containing ``share/example-robot-data/robots``),
+2. every prefix of ``AMENT_PREFIX_PATH`` and ``CMAKE_PREFIX_PATH``,
+3. ``<entry>/cmeel.prefix`` for every ``sys.path`` entry and ``sys.prefix``
+   (the pip/cmeel layout), and ``sys.prefix`` itself,
+4. ``/opt/openrobots``.
+"""
+
+import math
+import os
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from .exceptions import RobotModelError
+
+__all__ = [
+    "RobotModel",
+    "ROBOT_NAMES",
+    "load_robot",
+    "load_robot_from_urdf",
+    "build_planar_4r",
+    "example_robot_data_dir",
+    "random_configuration",
+]
+
+ROBOT_NAMES = ("panda", "ur5", "planar4r")
+
+_ERD_REL = Path("share") / "example-robot-data" / "robots"
+
+#: 4R planar arm (vertical x-z plane, joints about +y, gravity -z):
+#: link lengths [m], link masses [kg] (uniform rods), torque limits [N m],
+#: velocity limits [rad/s].
+PLANAR_4R_LENGTHS = (1.0, 0.8, 0.6, 0.4)
+PLANAR_4R_MASSES = (2.0, 1.5, 1.0, 0.5)
+PLANAR_4R_TAU_MAX = (60.0, 40.0, 25.0, 10.0)
+PLANAR_4R_DQ_MAX = (2.0, 2.0, 2.5, 3.0)
+
+
+@dataclass(frozen=True, eq=False)
+class RobotModel:
+    """A serial arm for capacity computations (immutable).
+
+    Attributes
+    ----------
+    name : str
+        Robot name (``"panda"``, ``"ur5"``, ``"planar4r"`` or user given).
+    model : pinocchio.Model
+        Kinematic/inertial model; locked joints already removed.
+    tip_frame : str
+        Name of the frame whose linear velocity defines the task space.
+    tip_frame_id : int
+        Its pinocchio frame index.
+    joint_names : tuple of str
+        Names of the n actuated joints, in q order.
+    tau_min, tau_max : ndarray, shape (n,)
+        Joint effort limits [N m] (read-only arrays), ``tau_min = -tau_max``.
+    urdf_path : str or None
+        URDF the model was built from (None for models built in code).
+    dq_min, dq_max : ndarray, shape (n,)
+        Joint velocity limits [rad/s] (URDF ``velocity``, symmetric).
+    q_min, q_max : ndarray, shape (n,)
+        Joint position limits [rad].
+    locked_joints : tuple of str
+        URDF joints locked (fixed at their reference position, mass kept).
+    task_axes : tuple of int
+        Rows of the linear (x, y, z) frame Jacobian forming the task space:
+        ``(0, 1, 2)`` for spatial arms, ``(0, 2)`` (x, z) for the planar arm.
+    """
+
+    name: str
+    model: pin.Model = field(repr=False)
+    tip_frame: str
+    tip_frame_id: int
+    joint_names: tuple
+    tau_min: np.ndarray = field(repr=False)
+    tau_max: np.ndarray = field(repr=False)
+    urdf_path: str = None
+    dq_min: np.ndarray = field(default=None, repr=False)
+    dq_max: np.ndarray = field(default=None, repr=False)
+    q_min: np.ndarray = field(default=None, repr=False)
+    q_max: np.ndarray = field(default=None, repr=False)
+    locked_joints: tuple = ()
+    task_axes: tuple = (0, 1, 2)
+
+    @property
+    def n(self):
+        """Number of actuated joints."""
+        return len(self.joint_names)
+
+    @property
+    def m(self):
+        """Task-space dimension (3, or 2 for the planar arm)."""
+        return len(self.task_axes)
+
+    def create_data(self):
+        """A fresh ``pinocchio.Data`` for this model (one per thread/arm)."""
+        return self.model.createData()
+
+
+def _readonly(a):
+    a = np.array(a, dtype=np.float64)
+    a.setflags(write=False)
+    return a
+
+
+def _candidate_roots():
+    env = os.environ.get("EXAMPLE_ROBOT_DATA_DIR")
+    if env:
+        yield Path(env)
+        yield Path(env) / _ERD_REL
+    for var in ("AMENT_PREFIX_PATH", "CMAKE_PREFIX_PATH"):
+        for prefix in os.environ.get(var, "").split(os.pathsep):
+            if prefix:
+                yield Path(prefix) / _ERD_REL
+    for entry in list(sys.path) + [sys.prefix]:
+        if entry:
+            yield Path(entry) / "cmeel.prefix" / _ERD_REL
+    yield Path(sys.prefix) / _ERD_REL
+    yield Path("/opt/openrobots") / _ERD_REL
+
+
+def example_robot_data_dir():
+    """The ``robots`` directory of example-robot-data (see module docstring).
+
+    Raises
+    ------
+    RobotModelError
+        If no candidate directory contains ``panda_description``.
+    """
+    tried = []
+    for root in _candidate_roots():
+        tried.append(str(root))
+        if (root / "panda_description").is_dir():
+            return root
+    raise RobotModelError(
+        "example-robot-data 'robots' directory not found; set EXAMPLE_ROBOT_DATA_DIR. Tried: "
+        + ", ".join(dict.fromkeys(tried))
+    )
+
+
+def load_robot_from_urdf(
+    urdf_path,
+    tip_frame,
+    locked_joints=(),
+    locked_positions=None,
+    name=None,
+    task_axes=(0, 1, 2),
+):
+    """Build a :class:`RobotModel` from a URDF (kinematics and inertias only).
+
+    Parameters
+    ----------
+    urdf_path : str or path-like
+        URDF file.  Meshes are not loaded.
+    tip_frame : str
+        Frame (link or fixed joint) defining the task point.
+    locked_joints : sequence of str
+        Joints to lock (e.g. gripper fingers); their bodies' mass is kept
+        (``pinocchio.buildReducedModel``).
+    locked_positions : mapping str -> float, optional
+        Position at which each locked joint is fixed (default 0).
+    name : str, optional
+        Robot name (default: the URDF file stem).
+    task_axes : tuple of int
+        Rows of the linear Jacobian forming the task space.
+
+    Raises
+    ------
+    RobotModelError
+        Missing file, unknown tip frame or locked joint, or a joint that is not
+        single-DoF (continuous joints have nq = 2 and are not supported).
+    """
+    path = Path(urdf_path)
+    if not path.is_file():
+        raise RobotModelError(f"URDF file not found: {path}")
+    try:
+        full = pin.buildModelFromUrdf(str(path))
+    except Exception as exc:  # pinocchio raises RuntimeError/ValueError
+        raise RobotModelError(f"cannot parse URDF {path}: {exc}") from exc
+    locked_positions = dict(locked_positions or {})
+    unknown = [j for j in locked_joints if not full.existJointName(j)]
+    unknown += [j for j in locked_positions if j not in locked_joints]
+    if unknown:
+        raise RobotModelError(f"locked joint(s) not in {path.name}: {', '.join(unknown)}")
+    if locked_joints:
+        q_ref = pin.neutral(full)
+        ids = []
+        for j in locked_joints:
+            jid = full.getJointId(j)
+            ids.append(jid)
+            q_ref[full.joints[jid].idx_q] = float(locked_positions.get(j, 0.0))
+        model = pin.buildReducedModel(full, ids, q_ref)
+    else:
+        model = full
+    return _make_robot(model, tip_frame, name or path.stem, str(path), tuple(locked_joints), task_axes)
+
+
+def _make_robot(model, tip_frame, name, urdf_path, locked_joints, task_axes):
+    if not model.existFrame(tip_frame):
+        raise RobotModelError(f"tip frame {tip_frame!r} not found in robot {name!r}")
+    for jid in range(1, model.njoints):
+        if model.joints[jid].nq != 1 or model.joints[jid].nv != 1:
+            raise RobotModelError(
+                f"joint {model.names[jid]!r} of {name!r} has nq={model.joints[jid].nq}, "
+                f"nv={model.joints[jid].nv}; only 1-DoF joints are supported"
+            )
+    tau_max = _readonly(model.effortLimit)
+    dq_max = _readonly(model.velocityLimit)
+    return RobotModel(
+        name=name,
+        model=model,
+        tip_frame=tip_frame,
+        tip_frame_id=int(model.getFrameId(tip_frame)),
+        joint_names=tuple(model.names[1:]),
+        tau_min=_readonly(-tau_max),
+        tau_max=tau_max,
+        urdf_path=urdf_path,
+        dq_min=_readonly(-dq_max),
+        dq_max=dq_max,
+        q_min=_readonly(model.lowerPositionLimit),
+        q_max=_readonly(model.upperPositionLimit),
+        locked_joints=locked_joints,
+        task_axes=tuple(int(a) for a in task_axes),
+    )
+
+
+def build_planar_4r():
+    """The 4R planar arm of Table I, built in code.
+
+    Joints ``joint1..joint4`` rotate about +y, so the arm moves in the vertical
+    x-z plane (gravity -z acts on it); links are uniform rods along x with
+    lengths :data:`PLANAR_4R_LENGTHS` [m] and masses :data:`PLANAR_4R_MASSES`
+    [kg]; torque limits :data:`PLANAR_4R_TAU_MAX` [N m]; position limits
+    [-pi, pi].  Task space: (x, z), tip frame ``"tip"``.
+    """
+    model = pin.Model()
+    model.name = "planar4r"
+    parent = 0
+    offset = 0.0
+    for i, (length, mass, tmax, vmax) in enumerate(
+        zip(PLANAR_4R_LENGTHS, PLANAR_4R_MASSES, PLANAR_4R_TAU_MAX, PLANAR_4R_DQ_MAX), start=1
+    ):
+        placement = pin.SE3(np.eye(3), np.array([offset, 0.0, 0.0]))
+        parent = model.addJoint(
+            parent,
+            pin.JointModelRY(),
+            placement,
+            f"joint{i}",
+            np.array([tmax]),
+            np.array([vmax]),
+            np.array([-math.pi]),
+            np.array([math.pi]),
+        )
+        rod = np.diag([1e-6, mass * length**2 / 12.0, mass * length**2 / 12.0])
+        model.appendBodyToJoint(parent, pin.Inertia(mass, np.array([length / 2, 0.0, 0.0]), rod), pin.SE3.Identity())
+        offset = length
+    model.addFrame(
+        pin.Frame("tip", parent, pin.SE3(np.eye(3), np.array([offset, 0.0, 0.0])), pin.FrameType.OP_FRAME)
+    )
+    return _make_robot(model, "tip", "planar4r", None, (), (0, 2))
+
+
+def load_robot(name, tip_frame=None):
+    """Load one of the built-in robots.
+
+    Parameters
+    ----------
+    name : {"panda", "ur5", "planar4r"}
+        ``"panda"``: Franka Emika Panda, joints ``panda_joint1..7``, fingers
+        locked at 0 (mass kept), default tip ``panda_hand_tcp``, limits
+        87, 87, 87, 87, 12, 12, 12 N m.  ``"ur5"``: ``ur5_robot.urdf``, default
+        tip ``tool0``, limits 150, 150, 150, 28, 28, 28 N m.  ``"planar4r"``:
+        see :func:`build_planar_4r`.
+    tip_frame : str, optional
+        Override the tip frame.
+
+    Raises
+    ------
+    RobotModelError
+        Unknown robot name or missing tip frame (message names it).
+    """
+    key = str(name).lower()
+    if key == "planar4r":
+        robot = build_planar_4r()
+        if tip_frame is not None and tip_frame != robot.tip_frame:
+            return _make_robot(robot.model, tip_frame, "planar4r", None, (), (0, 2))
+        return robot
+    if key == "panda":
+        path = example_robot_data_dir() / "panda_description" / "urdf" / "panda.urdf"
+        return load_robot_from_urdf(
+            path,
+            tip_frame or "panda_hand_tcp",
+            locked_joints=("panda_finger_joint1", "panda_finger_joint2"),
+            name="panda",
+        )
+    if key == "ur5":
+        path = example_robot_data_dir() / "ur_description" / "urdf" / "ur5_robot.urdf"
+        return load_robot_from_urdf(path, tip_frame or "tool0", name="ur5")
+    raise RobotModelError(f"unknown robot {name!r}; expected one of {', '.join(ROBOT_NAMES)}")
+
+
+def random_configuration(robot, rng):
+    """Uniform random q within the position limits (``rng``: numpy Generator)."""
+    return rng.uniform(robot.q_min, robot.q_max)
