@@ -1,0 +1,138 @@
+"""``config/sim.yaml``: the simulation's model, gains and default scenario.
+
+The file's top-level keys: ``timestep``, ``armature``, ``weld_solref``, ``brake_solref``,
+``object`` (mass, size), ``arms`` (per arm: prefix, base_position, base_yaw, grasp_position,
+grasp_rpy, q_posture), ``controller`` (:class:`ControllerGains` fields), ``operator``
+(:class:`OperatorGains` fields), ``scenario`` (path, relative to the repository root or to the
+file). Missing keys take the dataclass defaults; unknown keys are an error naming the key.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from typing import Dict, Optional
+
+import numpy as np
+import yaml
+
+from .controller import ControllerGains
+from .model import ArmSpec, ModelSpec, ObjectSpec
+from .operator import OperatorGains
+
+__all__ = ['ConfigError', 'SimConfig', 'load_config', 'config_from_dict', 'repo_root',
+           'default_config_path']
+
+READY = (0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785)
+
+
+class ConfigError(ValueError):
+    """``sim.yaml`` is malformed (the message names the key)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class SimConfig:
+    """Everything :class:`dual_arm_sim.simulation.DualArmSimulation` is built from."""
+
+    model: ModelSpec
+    controller: ControllerGains
+    operator: OperatorGains
+    q_posture: Dict[str, np.ndarray]
+    scenario_path: str
+
+    def with_mass(self, mass: float) -> 'SimConfig':
+        """Same configuration with another object mass (kg)."""
+        if not mass > 0:
+            raise ConfigError(f'object mass must be > 0, got {mass}')
+        obj = dataclasses.replace(self.model.obj, mass=float(mass))
+        return dataclasses.replace(self, model=dataclasses.replace(self.model, obj=obj))
+
+
+def repo_root() -> str:
+    """The repository root: ``$CAPACITY_ROOT`` if set, else found from this file's location."""
+    env = os.environ.get('CAPACITY_ROOT')
+    if env and os.path.isdir(os.path.join(env, 'config')):
+        return env
+    here = os.path.dirname(os.path.realpath(__file__))
+    for _ in range(6):
+        if os.path.isfile(os.path.join(here, 'config', 'sim.yaml')):
+            return here
+        here = os.path.dirname(here)
+    return os.getcwd()
+
+
+def default_config_path() -> str:
+    """``<repo>/config/sim.yaml``."""
+    return os.path.join(repo_root(), 'config', 'sim.yaml')
+
+
+def _fields(cls, raw: Optional[dict], where: str) -> dict:
+    raw = raw or {}
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = set(raw) - names
+    if unknown:
+        raise ConfigError(f'{where}: unknown key(s) {sorted(unknown)}; known: {sorted(names)}')
+    out = {}
+    for k, v in raw.items():
+        out[k] = tuple(float(x) for x in v) if isinstance(v, (list, tuple)) else float(v)
+    return out
+
+
+_TOP_KEYS = {'timestep', 'armature', 'weld_solref', 'brake_solref', 'object', 'arms',
+             'controller', 'operator', 'scenario'}
+
+
+def config_from_dict(raw: dict, base_dir: str = '.') -> SimConfig:
+    """Build a :class:`SimConfig` from the YAML mapping (``base_dir`` resolves the scenario)."""
+    if not isinstance(raw, dict):
+        raise ConfigError('sim config: top level must be a mapping')
+    unknown = set(raw) - _TOP_KEYS
+    if unknown:
+        raise ConfigError(f'sim config: unknown key(s) {sorted(unknown)}')
+    arms_raw = raw.get('arms')
+    if not isinstance(arms_raw, dict) or not arms_raw:
+        raise ConfigError('sim config: arms must map arm names to their settings')
+    arms, posture = [], {}
+    for name, a in arms_raw.items():
+        try:
+            arms.append(ArmSpec(
+                name=str(name), prefix=str(a['prefix']),
+                base_position=tuple(float(v) for v in a['base_position']),
+                base_yaw=float(a.get('base_yaw', 0.0)),
+                grasp_position=tuple(float(v) for v in a['grasp_position']),
+                grasp_rpy=tuple(float(v) for v in a.get('grasp_rpy', (0.0, 0.0, 0.0)))))
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ConfigError(f'arms.{name}: {exc!r} (needs prefix, base_position, '
+                              f'grasp_position; optional base_yaw, grasp_rpy, q_posture)') from None
+        posture[str(name)] = np.asarray(a.get('q_posture', READY), dtype=float)
+        if posture[str(name)].shape != (7,):
+            raise ConfigError(f'arms.{name}.q_posture must have 7 entries')
+    obj = ObjectSpec(**{k: (tuple(v) if isinstance(v, tuple) else v)
+                        for k, v in _fields(ObjectSpec, raw.get('object'), 'object').items()})
+    if not obj.mass > 0:
+        raise ConfigError(f'object.mass must be > 0, got {obj.mass}')
+    model = ModelSpec(arms=tuple(arms), obj=obj,
+                      timestep=float(raw.get('timestep', 0.001)),
+                      armature=float(raw.get('armature', 0.1)),
+                      weld_solref=tuple(float(v) for v in raw.get('weld_solref', (0.005, 1.0))),
+                      brake_solref=tuple(float(v) for v in raw.get('brake_solref', (0.005, 1.0))))
+    if abs(model.timestep - 0.001) > 1e-12:
+        raise ConfigError(f'timestep must be 0.001 (the 1 kHz torque loop), got {model.timestep}')
+    scenario = str(raw.get('scenario', 'config/scenarios/fig3_four_poses.yaml'))
+    if not os.path.isabs(scenario):
+        cand = [os.path.join(repo_root(), scenario), os.path.join(base_dir, scenario)]
+        scenario = next((c for c in cand if os.path.isfile(c)), cand[0])
+    return SimConfig(model=model,
+                     controller=ControllerGains(**_fields(ControllerGains, raw.get('controller'),
+                                                          'controller')),
+                     operator=OperatorGains(**_fields(OperatorGains, raw.get('operator'),
+                                                      'operator')),
+                     q_posture=posture, scenario_path=scenario)
+
+
+def load_config(path: Optional[str] = None) -> SimConfig:
+    """Load ``sim.yaml`` (default ``<repo>/config/sim.yaml``)."""
+    path = path or default_config_path()
+    with open(path, 'r', encoding='utf-8') as f:
+        raw = yaml.safe_load(f)
+    return config_from_dict(raw, base_dir=os.path.dirname(os.path.abspath(path)))

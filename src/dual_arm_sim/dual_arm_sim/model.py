@@ -1,0 +1,327 @@
+"""Build the two-Panda + object MuJoCo model from the example-robot-data URDF with ``MjSpec``.
+
+The same URDF feeds pinocchio (``capacity_core.load_robot("panda")``), so MuJoCo and the capacity
+computation see one robot: gravity torques, tool-centre-point pose and Jacobian agree to ~1e-12.
+
+Layout of the compiled model (all names prefixed per arm, e.g. ``left_panda_joint1``):
+
+- one ``MjSpec`` of the Panda per arm, fingers locked at 0 (their mass kept), ``fusestatic`` off so
+  ``panda_hand_tcp`` stays a body, joint armature added, one motor actuator per joint with
+  ``ctrlrange`` = the URDF effort limit, attached to a world frame at the arm's base pose;
+- the object: a free box of the configured mass and size;
+- one weld per arm between ``<prefix>panda_hand_tcp`` and the object at the configured grasp pose
+  (the rigid grasp), stiff ``solref``;
+- seven joint equalities per arm, created inactive: the brakes the safety reflex engages;
+- contacts between the object and each hand (link7 and beyond) excluded, as are contacts inside
+  one arm; the two arms still collide with each other and with the object's other parts.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import xml.etree.ElementTree as ET
+from typing import Dict, Mapping, Sequence, Tuple
+
+import mujoco
+import numpy as np
+
+__all__ = [
+    'ArmSpec',
+    'ObjectSpec',
+    'ModelSpec',
+    'ArmIndex',
+    'BuiltModel',
+    'JOINT_NAMES',
+    'panda_urdf_path',
+    'urdf_effort_limits',
+    'build_model',
+    'rpy_to_quat',
+    'yaw_quat',
+]
+
+JOINT_NAMES: Tuple[str, ...] = tuple(f'panda_joint{i}' for i in range(1, 8))
+"""The seven arm joints, as the URDF (and every topic) names them."""
+
+_FINGER_JOINTS = ('panda_finger_joint1', 'panda_finger_joint2')
+_HAND_BODIES = ('panda_link7', 'panda_link8', 'panda_hand', 'panda_hand_tcp',
+                'panda_leftfinger', 'panda_rightfinger')
+_TCP_BODY = 'panda_hand_tcp'
+
+
+def panda_urdf_path() -> str:
+    """Path of example-robot-data's ``panda.urdf`` (the file pinocchio loads too).
+
+    Uses ``capacity_core``'s locator when that package is importable, otherwise looks in the
+    ``cmeel.prefix`` of the running interpreter's site-packages.
+    """
+    try:  # the shared locator, so both packages read the very same file
+        import capacity_core  # noqa: F401
+        robot = capacity_core.load_robot('panda')
+        if os.path.isfile(robot.urdf_path):
+            return robot.urdf_path
+    except Exception:  # capacity_core absent or not ready: fall back to the known layout
+        pass
+    import sysconfig
+    candidates = [sysconfig.get_paths()['purelib'], sysconfig.get_paths()['platlib']]
+    for base in candidates:
+        path = os.path.join(base, 'cmeel.prefix', 'share', 'example-robot-data', 'robots',
+                            'panda_description', 'urdf', 'panda.urdf')
+        if os.path.isfile(path):
+            return path
+    raise FileNotFoundError('example-robot-data panda.urdf not found (is example-robot-data '
+                            'installed in this interpreter?)')
+
+
+def urdf_effort_limits(urdf_path: str, joint_names: Sequence[str] = JOINT_NAMES) -> np.ndarray:
+    """Effort limits (Nm) of ``joint_names`` read from the URDF's ``<limit effort=…>``."""
+    root = ET.parse(urdf_path).getroot()
+    efforts = {j.get('name'): float(j.find('limit').get('effort'))
+               for j in root.iter('joint') if j.find('limit') is not None}
+    try:
+        return np.array([efforts[n] for n in joint_names])
+    except KeyError as exc:
+        raise ValueError(f'joint {exc} has no <limit effort> in {urdf_path}') from None
+
+
+def yaw_quat(yaw: float) -> np.ndarray:
+    """Quaternion (w, x, y, z) of a rotation by ``yaw`` rad about world z."""
+    return np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])
+
+
+def rpy_to_quat(rpy: Sequence[float]) -> np.ndarray:
+    """Quaternion (w, x, y, z) of fixed-axis roll-pitch-yaw ``R = Rz(y) Ry(p) Rx(r)``."""
+    quat = np.zeros(4)
+    mujoco.mju_euler2Quat(quat, np.asarray(rpy, dtype=float), 'XYZ')
+    return quat
+
+
+@dataclasses.dataclass(frozen=True)
+class ArmSpec:
+    """One arm: its name (ROS namespace), name prefix in the model, upright base pose."""
+
+    name: str
+    prefix: str
+    base_position: Tuple[float, float, float]
+    base_yaw: float                       # rad about world z (bases are upright)
+    grasp_position: Tuple[float, float, float]   # TCP position in the object frame (m)
+    grasp_rpy: Tuple[float, float, float]        # TCP orientation in the object frame (rad)
+
+
+@dataclasses.dataclass(frozen=True)
+class ObjectSpec:
+    """The carried box."""
+
+    mass: float = 12.0
+    size: Tuple[float, float, float] = (0.40, 0.20, 0.12)   # full edge lengths (m)
+
+
+@dataclasses.dataclass(frozen=True)
+class ModelSpec:
+    """Everything :func:`build_model` needs."""
+
+    arms: Tuple[ArmSpec, ...]
+    obj: ObjectSpec = ObjectSpec()
+    timestep: float = 0.001
+    armature: float = 0.1                 # kg m^2 reflected rotor inertia per joint
+    weld_solref: Tuple[float, float] = (0.005, 1.0)
+    brake_solref: Tuple[float, float] = (0.005, 1.0)
+    urdf_path: str = ''                   # '' = example-robot-data's panda.urdf
+
+
+@dataclasses.dataclass(frozen=True)
+class ArmIndex:
+    """Indices of one arm's elements in the compiled model (resolved once by name)."""
+
+    name: str
+    prefix: str
+    joint_ids: np.ndarray                 # (7,) joint ids
+    qpos_adr: np.ndarray                  # (7,) indices into qpos
+    dof_adr: np.ndarray                   # (7,) indices into qvel / qfrc
+    actuator_ids: np.ndarray              # (7,) indices into ctrl
+    tcp_body: int
+    root_body: int                        # <prefix>panda_link1, root of the moving subtree
+    weld_eq: int
+    brake_eqs: np.ndarray                 # (7,) inactive joint equalities (the brakes)
+    tau_max: np.ndarray                   # (7,) URDF effort limits (Nm)
+    base_position: np.ndarray
+    base_rotation: np.ndarray             # (3, 3) world_R_base
+    grasp_position: np.ndarray            # TCP position in the object frame
+    grasp_quat: np.ndarray                # TCP orientation in the object frame (w, x, y, z)
+
+
+@dataclasses.dataclass
+class BuiltModel:
+    """The compiled model with its named index tables."""
+
+    model: mujoco.MjModel
+    arms: Dict[str, ArmIndex]
+    object_body: int
+    object_qpos_adr: int                  # 7 entries: position, quaternion
+    object_dof_adr: int                   # 6 entries: linear, angular velocity
+    spec: ModelSpec
+
+
+def _panda_spec(urdf_path: str, armature: float) -> mujoco.MjSpec:
+    """One Panda as an ``MjSpec``: meshes resolved, fingers locked, armature set, motors added."""
+    spec = mujoco.MjSpec.from_file(urdf_path)
+    spec.compiler.fusestatic = False      # keep panda_link0 and panda_hand_tcp as bodies
+    mesh_dir = os.path.normpath(os.path.join(os.path.dirname(urdf_path), '..', 'meshes',
+                                             'collision'))
+    spec.meshdir = mesh_dir
+    for mesh in spec.meshes:
+        mesh.file = os.path.basename(mesh.file)
+    # The mimic joint became a joint equality; drop it before its joints (fingers locked at 0,
+    # their mass kept: pinocchio's model is built the same way).
+    for eq in list(spec.equalities):
+        if eq.type == mujoco.mjtEq.mjEQ_JOINT and {eq.name1, eq.name2} <= set(_FINGER_JOINTS):
+            spec.delete(eq)
+    for name in _FINGER_JOINTS:
+        spec.delete(spec.joint(name))
+    efforts = urdf_effort_limits(urdf_path)
+    for name, effort in zip(JOINT_NAMES, efforts):
+        joint = spec.joint(name)
+        joint.armature = armature
+        act = spec.add_actuator()
+        act.name = name
+        act.target = name
+        act.trntype = mujoco.mjtTrn.mjTRN_JOINT
+        act.set_to_motor()
+        act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+        act.ctrlrange = np.array([-effort, effort])
+    for geom in spec.geoms:               # no visual-only meshes are imported; all geoms collide
+        geom.contype = 1
+        geom.conaffinity = 1
+    return spec
+
+
+def build_model(spec: ModelSpec) -> BuiltModel:
+    """Compile the two arms and the object into one ``MjModel``.
+
+    Parameters
+    ----------
+    spec : ModelSpec
+        Arms (base poses, grasp poses), object, timestep, armature, weld and brake stiffness.
+
+    Returns
+    -------
+    BuiltModel
+        The model and the index tables of each arm and of the object.
+    """
+    urdf_path = spec.urdf_path or panda_urdf_path()
+    if spec.obj.mass <= 0:
+        raise ValueError(f'object mass must be > 0, got {spec.obj.mass}')
+    if len({a.name for a in spec.arms}) != len(spec.arms) or \
+            len({a.prefix for a in spec.arms}) != len(spec.arms):
+        raise ValueError('arm names and prefixes must be unique')
+    world = mujoco.MjSpec()
+    world.modelname = 'dual_panda'
+    world.option.timestep = spec.timestep
+    world.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    world.compiler.degree = False
+    # Contacts: each arm gets its own contype bit, its conaffinity is every *other* bit, so arms
+    # collide with each other and with the object but not with themselves.
+    n_arms = len(spec.arms)
+    if n_arms > 30:
+        raise ValueError('at most 30 arms')
+    all_bits = (1 << (n_arms + 1)) - 1
+    object_bit = 1 << n_arms
+    for k, arm in enumerate(spec.arms):
+        panda = _panda_spec(urdf_path, spec.armature)
+        bit = 1 << k
+        for geom in panda.geoms:
+            geom.contype = bit
+            geom.conaffinity = all_bits & ~bit
+        frame = world.worldbody.add_frame()
+        frame.pos = np.asarray(arm.base_position, dtype=float)
+        frame.quat = yaw_quat(arm.base_yaw)
+        frame.attach_body(panda.body('panda_link0'), arm.prefix, '')
+
+    size = np.asarray(spec.obj.size, dtype=float)
+    obj = world.worldbody.add_body()
+    obj.name = 'object'
+    obj.add_freejoint().name = 'object_free'
+    geom = obj.add_geom()
+    geom.name = 'object_box'
+    geom.type = mujoco.mjtGeom.mjGEOM_BOX
+    geom.size = size / 2
+    geom.rgba = np.array([0.8, 0.5, 0.2, 1.0])
+    geom.contype = object_bit
+    geom.conaffinity = all_bits & ~object_bit
+    obj.mass = spec.obj.mass
+    obj.ipos = np.zeros(3)
+    obj.inertia = spec.obj.mass / 12.0 * np.array([size[1] ** 2 + size[2] ** 2,
+                                                   size[0] ** 2 + size[2] ** 2,
+                                                   size[0] ** 2 + size[1] ** 2])
+    obj.explicitinertial = True
+
+    for arm in spec.arms:
+        for body in _HAND_BODIES:        # the hand sits on the object: no hand/object contact
+            exclude = world.add_exclude()
+            exclude.bodyname1 = arm.prefix + body
+            exclude.bodyname2 = 'object'
+        weld = world.add_equality()
+        weld.name = arm.prefix + 'grasp'
+        weld.type = mujoco.mjtEq.mjEQ_WELD
+        weld.objtype = mujoco.mjtObj.mjOBJ_BODY
+        weld.name1 = arm.prefix + _TCP_BODY
+        weld.name2 = 'object'
+        weld.solref = np.asarray(spec.weld_solref, dtype=float)
+        # MuJoCo 4 weld data: anchor(3), relpos(3), relquat(4), torquescale, flag.
+        # relpose = pose of body1 (the TCP) in the frame of body2 (the object).
+        data = np.zeros(12)
+        data[3:6] = arm.grasp_position
+        data[6:10] = rpy_to_quat(arm.grasp_rpy)
+        data[10] = 1.0
+        weld.data = data
+        for jname in JOINT_NAMES:
+            brake = world.add_equality()
+            brake.name = f'{arm.prefix}brake_{jname}'
+            brake.type = mujoco.mjtEq.mjEQ_JOINT
+            brake.name1 = arm.prefix + jname
+            brake.active = False
+            brake.solref = np.asarray(spec.brake_solref, dtype=float)
+            brake.data = np.zeros(12)  # polycoef[0] = the held angle, set when engaged
+
+    model = world.compile()
+    return BuiltModel(model=model, arms=_index_arms(model, spec, urdf_path),
+                      object_body=model.body('object').id,
+                      object_qpos_adr=int(model.jnt_qposadr[model.joint('object_free').id]),
+                      object_dof_adr=int(model.jnt_dofadr[model.joint('object_free').id]),
+                      spec=spec)
+
+
+def _index_arms(model: mujoco.MjModel, spec: ModelSpec, urdf_path: str) -> Dict[str, ArmIndex]:
+    arms = {}
+    tau_max = urdf_effort_limits(urdf_path)
+    for arm in spec.arms:
+        jids = np.array([model.joint(arm.prefix + n).id for n in JOINT_NAMES])
+        rot = np.zeros(9)
+        mujoco.mju_quat2Mat(rot, yaw_quat(arm.base_yaw))
+        arms[arm.name] = ArmIndex(
+            name=arm.name, prefix=arm.prefix, joint_ids=jids,
+            qpos_adr=model.jnt_qposadr[jids].copy(), dof_adr=model.jnt_dofadr[jids].copy(),
+            actuator_ids=np.array([model.actuator(arm.prefix + n).id for n in JOINT_NAMES]),
+            tcp_body=model.body(arm.prefix + _TCP_BODY).id,
+            root_body=model.body(arm.prefix + 'panda_link1').id,
+            weld_eq=model.equality(arm.prefix + 'grasp').id,
+            brake_eqs=np.array([model.equality(f'{arm.prefix}brake_{n}').id
+                                for n in JOINT_NAMES]),
+            tau_max=tau_max.copy(),
+            base_position=np.asarray(arm.base_position, dtype=float),
+            base_rotation=rot.reshape(3, 3),
+            grasp_position=np.asarray(arm.grasp_position, dtype=float),
+            grasp_quat=rpy_to_quat(arm.grasp_rpy))
+    return arms
+
+
+def arm_specs_from_config(arms_cfg: Mapping[str, Mapping]) -> Tuple[ArmSpec, ...]:
+    """``ArmSpec`` tuple from the ``arms:`` mapping of ``config/sim.yaml``."""
+    out = []
+    for name, cfg in arms_cfg.items():
+        out.append(ArmSpec(name=name, prefix=str(cfg['prefix']),
+                           base_position=tuple(float(v) for v in cfg['base_position']),
+                           base_yaw=float(cfg.get('base_yaw', 0.0)),
+                           grasp_position=tuple(float(v) for v in cfg['grasp_position']),
+                           grasp_rpy=tuple(float(v) for v in cfg.get('grasp_rpy', (0, 0, 0)))))
+    return tuple(out)
