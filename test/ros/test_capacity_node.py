@@ -1,0 +1,151 @@
+"""capacity_node, started with `ros2 run`: values, rate under sim time, bad input, the CLI."""
+import math
+import subprocess
+
+import numpy as np
+import pytest
+from rclpy.time import Time
+
+from rosutil import (PANDA_JOINTS, READY, diagnostics_matching, joint_state, panda_capacity_oracle,
+                     start_capacity_node)
+
+pytestmark = pytest.mark.slow
+
+
+def _configs():
+    rng = np.random.default_rng(7)
+    lo = np.array([-2.8, -1.7, -2.8, -3.0, -2.8, 0.0, -2.8])
+    hi = np.array([2.8, 1.7, 2.8, -0.1, 2.8, 3.7, 2.8])
+    return [READY, np.array([0.3, 0.4, -0.2, -1.6, 0.1, 2.2, 0.0])] + [rng.uniform(lo, hi) for _ in range(3)]
+
+
+def test_capacity_equals_core_and_lp_for_known_configurations(ros, processes):
+    from capacity_msgs.msg import ArmCapacity
+    from sensor_msgs.msg import JointState
+
+    start_capacity_node(processes, 'left_arm')
+    received = ros.collect(ArmCapacity, '/left_arm/capacity')
+    pub = ros.node.create_publisher(JointState, '/left_arm/joint_states', 10)
+    ros.wait_for_subscribers(pub)
+    order = np.random.default_rng(3).permutation(7)
+    for k, q in enumerate(_configs()):
+        names = PANDA_JOINTS if k % 2 == 0 else [PANDA_JOINTS[i] for i in order]   # shuffled joint order
+        values = q if k % 2 == 0 else q[order]
+        msg = joint_state(ros.node, names, values)
+        pub.publish(msg)
+        stamp = msg.header.stamp
+        assert ros.spin_until(lambda: any(m.header.stamp == stamp for m in received), 10.0), processes.dump()
+        cap = next(m for m in received if m.header.stamp == stamp)
+        (f_max, f_min), robot = panda_capacity_oracle(q)
+        assert cap.max_force == pytest.approx(f_max, abs=1e-6)
+        assert cap.min_force == pytest.approx(f_min, abs=1e-6)
+        assert cap.arm == 'left_arm' and cap.header.frame_id == 'left_panda_link0'
+        assert (cap.direction.x, cap.direction.y, cap.direction.z) == (0.0, 0.0, 1.0)
+        assert cap.limiting_joint in PANDA_JOINTS
+        assert 0.0 < cap.compute_time < 0.01
+    assert 100.0 < received[0].max_force < 121.0   # ready pose: ~110.5 N (11.26 kg), joint 6 limits
+
+
+def test_rate_is_40_hz_under_sim_time(ros, processes):
+    from capacity_msgs.msg import ArmCapacity
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import JointState
+
+    start_capacity_node(processes, 'right_arm', '-p', 'use_sim_time:=true')
+    received = ros.collect(ArmCapacity, '/right_arm/capacity')
+    clock_pub = ros.node.create_publisher(Clock, '/clock', 10)
+    js_pub = ros.node.create_publisher(JointState, '/right_arm/joint_states', 10)
+    ros.wait_for_subscribers(clock_pub)
+    ros.wait_for_subscribers(js_pub)
+    step_ns = 5_000_000          # 5 ms of sim time per /clock message, 2.5 s of sim time
+    for k in range(1, 501):
+        t = Time(nanoseconds=k * step_ns)
+        js_pub.publish(joint_state(ros.node, PANDA_JOINTS, READY, stamp=t))
+        clock_pub.publish(Clock(clock=t.to_msg()))
+        ros.spin_for(0.004)
+    ros.spin_for(0.5)
+    stamps = np.array([Time.from_msg(m.header.stamp).nanoseconds * 1e-9 for m in received])
+    in_window = np.count_nonzero((stamps >= 1.0) & (stamps < 2.0))
+    assert 39 <= in_window <= 41, (in_window, np.diff(stamps))
+
+
+def test_bad_joint_states_are_rejected_and_the_node_survives(ros, processes):
+    from capacity_msgs.msg import ArmCapacity
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+    from sensor_msgs.msg import JointState
+
+    node = start_capacity_node(processes, 'left_arm')
+    received = ros.collect(ArmCapacity, '/left_arm/capacity')
+    diagnostics = ros.collect(DiagnosticArray, '/diagnostics')
+    pub = ros.node.create_publisher(JointState, '/left_arm/joint_states', 10)
+    ros.wait_for_subscribers(pub)
+    nan_q = READY.copy()
+    nan_q[3] = math.nan
+    bad = {
+        'nan': joint_state(ros.node, PANDA_JOINTS, nan_q),
+        'wrong_length': joint_state(ros.node, PANDA_JOINTS, READY[:5]),
+        'missing_joint': joint_state(ros.node, PANDA_JOINTS[:6], READY[:6]),
+        'unknown_joint': joint_state(ros.node, PANDA_JOINTS[:6] + ['elbow'], READY),
+    }
+    for kind, msg in bad.items():
+        pub.publish(msg)
+        ros.spin_for(0.3)
+        assert not any(m.header.stamp == msg.header.stamp for m in received), kind
+    ros.spin_until(lambda: len(diagnostics_matching(diagnostics, 'rejected')) >= 4, 5.0)
+    rejected = diagnostics_matching(diagnostics, 'rejected joint state')
+    assert len(rejected) >= 4 and all(s.level == DiagnosticStatus.WARN for s in rejected), \
+        [s.message for a in diagnostics for s in a.status]
+    assert any('panda_joint4' in s.message for s in rejected)   # the NaN joint is named
+    assert node.poll() is None
+    good = joint_state(ros.node, PANDA_JOINTS, READY)
+    pub.publish(good)
+    assert ros.spin_until(lambda: any(m.header.stamp == good.header.stamp for m in received), 5.0)
+
+
+def test_no_or_stale_joint_state_publishes_nothing_and_warns(ros, processes):
+    from capacity_msgs.msg import ArmCapacity
+    from diagnostic_msgs.msg import DiagnosticArray
+    from sensor_msgs.msg import JointState
+
+    start_capacity_node(processes, 'left_arm')
+    received = ros.collect(ArmCapacity, '/left_arm/capacity')
+    diagnostics = ros.collect(DiagnosticArray, '/diagnostics')
+    assert ros.spin_until(lambda: diagnostics_matching(diagnostics, 'no joint state'), 10.0)
+    pub = ros.node.create_publisher(JointState, '/left_arm/joint_states', 10)
+    ros.wait_for_subscribers(pub)
+    pub.publish(joint_state(ros.node, PANDA_JOINTS, READY))
+    assert ros.spin_until(lambda: received, 5.0)
+    ros.spin_for(0.3)                      # the sample is now older than joint_state_timeout (0.1 s)
+    count = len(received)
+    ros.spin_for(0.5)
+    assert len(received) == count
+    assert diagnostics_matching(diagnostics, 'stale')
+
+
+def test_topic_echo_once_prints_the_capacity(ros, processes):
+    from sensor_msgs.msg import JointState
+
+    start_capacity_node(processes, 'left_arm')
+    pub = ros.node.create_publisher(JointState, '/left_arm/joint_states', 10)
+    ros.wait_for_subscribers(pub)
+    ros.node.create_timer(0.01, lambda: pub.publish(joint_state(ros.node, PANDA_JOINTS, READY)))
+    echo = processes.start('ros2', 'topic', 'echo', '/left_arm/capacity', '--once', name='echo')
+    assert ros.spin_until(lambda: echo.poll() is not None, 30.0), processes.dump()
+    out = processes.output(echo)
+    assert echo.returncode == 0 and 'arm: left_arm' in out and 'max_force: ' in out, out
+    (f_max, _), _ = panda_capacity_oracle(READY)
+    printed = float(out.split('max_force: ')[1].split()[0])
+    assert printed == pytest.approx(f_max, abs=1e-6)
+
+
+@pytest.mark.parametrize('args, parameter', [
+    (['-p', 'robot:=atlas'], 'robot'),
+    (['-p', 'tip_frame:=no_such_frame'], 'tip_frame'),
+    (['-p', 'tau_min:=[1.0,1.0,1.0,1.0,1.0,1.0,1.0]', '-p', 'tau_max:=[0.0,0.0,0.0,0.0,0.0,0.0,0.0]'], 'tau_min'),
+    (['-p', 'direction:=[0.0,0.0,2.0]'], 'direction'),
+])
+def test_invalid_parameters_exit_nonzero_naming_the_parameter(args, parameter):
+    result = subprocess.run(['ros2', 'run', 'capacity_ros', 'capacity_node', '--ros-args', *args],
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2, result.stdout + result.stderr
+    assert f"'{parameter}'" in result.stdout + result.stderr
