@@ -46,8 +46,8 @@ controller:
 operator:
   kp: 800.0
   dp: 200.0
-  kr: 300.0
-  dr: 20.0
+  kr: 600.0
+  dr: 30.0
   force_max: 150.0
   torque_max: 25.0
 

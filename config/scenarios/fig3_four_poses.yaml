@@ -8,10 +8,10 @@ description: >-
   middle, to a low central pose close to the bases, then far to the left (right arm weak).
 duration: 20.0
 poses:
-  pose1: {position: [0.40, -0.25, 0.25], rpy: [0.0, 0.0, 0.0]}
+  pose1: {position: [0.45, -0.25, 0.22], rpy: [0.0, 0.0, 0.0]}
   pose2: {position: [0.45, 0.00, 0.35], rpy: [0.0, 0.0, 0.0]}
-  pose3: {position: [0.35, 0.05, 0.25], rpy: [0.0, 0.0, 0.0]}
-  pose4: {position: [0.40, 0.25, 0.25], rpy: [0.0, 0.0, 0.0]}
+  pose3: {position: [0.35, 0.08, 0.22], rpy: [0.0, 0.0, 0.0]}
+  pose4: {position: [0.42, 0.27, 0.28], rpy: [0.0, 0.0, 0.0]}
 waypoints:
   - {t: 0.0, pose: pose1}
   - {t: 3.0, pose: pose1}

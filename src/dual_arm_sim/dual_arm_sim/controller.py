@@ -43,7 +43,7 @@ class ControllerGains:
     kn: Sequence[float] = (4.0, 4.0, 4.0, 4.0, 1.0, 1.0, 1.0)   # Nm/rad null-space posture
     dn: Sequence[float] = (2.0, 2.0, 2.0, 2.0, 0.3, 0.3, 0.3)   # Nm s/rad null-space damping
     null_torque_max: float = 3.0   # Nm, norm bound of the posture torque before projection
-    damping_pinv: float = 1e-6     # Tikhonov term of J^+ (J J^T + d I)^-1
+    damping_pinv: float = 1e-9     # Tikhonov term of J^+ (J J^T + d I)^-1
 
 
 @dataclasses.dataclass

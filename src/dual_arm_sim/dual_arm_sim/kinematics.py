@@ -74,7 +74,8 @@ def orientation_error(rot_target: np.ndarray, rot: np.ndarray) -> np.ndarray:
 def solve_arm_ik(model: mujoco.MjModel, data: mujoco.MjData, arm: ArmIndex,
                  pos_target: np.ndarray, rot_target: np.ndarray, q_start: np.ndarray,
                  q_posture: np.ndarray, posture_weights: Optional[np.ndarray] = None,
-                 tol: float = 1e-10, max_iter: int = 200) -> Tuple[np.ndarray, float]:
+                 tol: float = 1e-10, null_tol: float = 1e-8,
+                 max_iter: int = 300) -> Tuple[np.ndarray, float]:
     """TCP pose IK that, among all solutions, settles where the null-space posture torque is 0.
 
     Iterates :math:`\\Delta q = J^+ e + (I - J^+ J) K (q_0 - q)` from ``q_start`` (damped
@@ -101,13 +102,13 @@ def solve_arm_ik(model: mujoco.MjModel, data: mujoco.MjData, arm: ArmIndex,
         e = np.concatenate((pos_target - data.xpos[arm.tcp_body],
                             orientation_error(rot_target, data.xmat[arm.tcp_body].reshape(3, 3))))
         jac = tcp_jacobian(model, data, arm, jacp, jacr)
-        pinv = jac.T @ np.linalg.solve(jac @ jac.T + 1e-8 * np.eye(6), np.eye(6))
+        pinv = jac.T @ np.linalg.solve(jac @ jac.T + 1e-12 * np.eye(6), np.eye(6))
         null = np.eye(7) - pinv @ jac
         step_null = null @ (k * (q_posture - q))
         err = float(np.linalg.norm(e))
-        if err < tol and np.linalg.norm(step_null) < 1e-9:
+        if err < tol and np.linalg.norm(step_null) < null_tol:
             break
-        dq = pinv @ e + 0.5 * step_null
+        dq = pinv @ e + step_null
         scale = min(1.0, 0.2 / max(1e-12, np.abs(dq).max()))
         q = np.clip(q + scale * dq, lo, hi)
     data.qpos[arm.qpos_adr] = q

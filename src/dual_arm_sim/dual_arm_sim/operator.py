@@ -27,8 +27,8 @@ class OperatorGains:
 
     kp: float = 800.0          # N/m
     dp: float = 200.0          # N s/m
-    kr: float = 300.0          # Nm/rad
-    dr: float = 20.0           # Nm s/rad
+    kr: float = 600.0          # Nm/rad
+    dr: float = 30.0           # Nm s/rad
     force_max: float = 150.0   # N, norm bound
     torque_max: float = 25.0   # Nm, norm bound
 

@@ -1,0 +1,97 @@
+"""rosbag2 bags of an experiment run, written and read with `rosbags` (no ROS bag tooling needed).
+
+Bags are rosbag2 version 9 with MCAP storage (Jazzy's default), so a real `ros2 bag info/play`
+reads them. Messages are stored as the raw CDR bytes received from rclpy; reading deserializes them
+with the installed rclpy message classes.
+"""
+import importlib
+from pathlib import Path
+
+from rosbags.rosbag2 import Reader, StoragePlugin, Writer
+from rosbags.typesys import Stores, get_typestore, get_types_from_msg
+
+__all__ = ['experiment_topics', 'message_class', 'BagWriter', 'read_bag', 'read_messages']
+
+# Topics of a run, per arm and shared. QoS durability that differs from volatile is noted.
+PER_ARM_TOPICS = (
+    ('joint_states', 'sensor_msgs/msg/JointState'),
+    ('capacity', 'capacity_msgs/msg/ArmCapacity'),
+    ('force_setpoint', 'geometry_msgs/msg/WrenchStamped'),
+    ('commanded_torque', 'sensor_msgs/msg/JointState'),
+    ('tracking_error', 'geometry_msgs/msg/Vector3Stamped'),
+    ('reflex', 'capacity_msgs/msg/ReflexEvent'),
+)
+SHARED_TOPICS = (
+    ('/clock', 'rosgraph_msgs/msg/Clock'),
+    ('/load_share', 'capacity_msgs/msg/LoadShare'),
+    ('/object/pose', 'geometry_msgs/msg/PoseStamped'),
+    ('/object/target_pose', 'geometry_msgs/msg/PoseStamped'),
+    ('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray'),
+)
+TRANSIENT_LOCAL_TOPICS = ('reflex',)
+
+
+def experiment_topics(arms):
+    """[(topic, type)] of every topic recorded in a run of the given arms."""
+    topics = list(SHARED_TOPICS)
+    for arm in arms:
+        topics += [(f'/{arm}/{name}', msg_type) for name, msg_type in PER_ARM_TOPICS]
+    return topics
+
+
+def message_class(msg_type):
+    """'pkg/msg/Name' -> the rclpy message class."""
+    package, kind, name = msg_type.split('/')
+    return getattr(importlib.import_module(f'{package}.{kind}'), name)
+
+
+def _typestore():
+    """Jazzy's types plus this project's messages (read from the installed .msg files)."""
+    from ament_index_python.packages import get_package_share_directory
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    msg_dir = Path(get_package_share_directory('capacity_msgs')) / 'msg'
+    types = {}
+    for path in sorted(msg_dir.glob('*.msg')):
+        types.update(get_types_from_msg(path.read_text(), f'capacity_msgs/msg/{path.stem}'))
+    store.register(types)
+    return store
+
+
+class BagWriter:
+    """Writes raw CDR messages of known topics into a new bag directory."""
+
+    def __init__(self, path, topics):
+        self.path = Path(path)
+        self.writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
+        self.writer.open()
+        store = _typestore()
+        self.connections = {topic: self.writer.add_connection(topic, msg_type, typestore=store)
+                            for topic, msg_type in topics}
+        self.count = 0
+
+    def write(self, topic, timestamp_ns, data):
+        self.writer.write(self.connections[topic], int(timestamp_ns), bytes(data))
+        self.count += 1
+
+    def close(self):
+        self.writer.close()
+
+
+def read_messages(path, topics=None):
+    """Yield (topic, timestamp_ns, message) of a bag, in time order; ``topics`` filters."""
+    from rclpy.serialization import deserialize_message
+
+    with Reader(Path(path)) as reader:
+        connections = [c for c in reader.connections if topics is None or c.topic in topics]
+        classes = {c.id: message_class(c.msgtype) for c in connections}
+        for connection, timestamp, data in reader.messages(connections=connections):
+            yield connection.topic, timestamp, deserialize_message(data, classes[connection.id])
+
+
+def read_bag(path, topics=None):
+    """{topic: [(timestamp_ns, message), ...]} of a bag."""
+    out = {}
+    for topic, timestamp, msg in read_messages(path, topics):
+        out.setdefault(topic, []).append((timestamp, msg))
+    return out

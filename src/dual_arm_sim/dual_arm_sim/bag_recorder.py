@@ -1,0 +1,79 @@
+"""bag_recorder: records every topic of a dual-arm run into a rosbag2 bag (MCAP), like `ros2 bag record`.
+
+ros2 bag is not installable from PyPI, so the experiment records with this node. Subscriptions are
+raw (the CDR bytes go straight into the bag) and reliable with a deep history, so nothing is lost
+while the simulation runs faster than real time. Timestamps are the node clock: sim time under
+``use_sim_time``. The bag is closed (metadata written) on shutdown::
+
+    ros2 run dual_arm_sim bag_recorder --ros-args -p output:=results/run1 -p use_sim_time:=true
+"""
+import sys
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+from capacity_ros.params import ParameterError, declare_parameters
+from dual_arm_sim.bag import TRANSIENT_LOCAL_TOPICS, BagWriter, experiment_topics, message_class
+
+RECORD_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+LATCHED_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+PARAMETERS = {
+    'output': ('', 'Directory of the new bag (must not exist)'),
+    'arms': (['left_arm', 'right_arm'], 'Arm namespaces whose topics are recorded'),
+}
+
+
+class BagRecorder(Node):
+    """Writes each received message of the experiment's topics into the bag."""
+
+    def __init__(self, **kwargs):
+        super().__init__('bag_recorder', **kwargs)
+        p = declare_parameters(self, PARAMETERS)
+        if not p['output']:
+            raise ParameterError("parameter 'output' (bag directory) is required")
+        topics = experiment_topics(p['arms'])
+        try:
+            self.bag = BagWriter(p['output'], topics)
+        except Exception as err:   # rosbags raises its own errors (e.g. the path exists)
+            raise ParameterError(f"parameter 'output': cannot create bag {p['output']}: {err}") from err
+        self.last_stamp = 0
+        for topic, msg_type in topics:
+            qos = LATCHED_QOS if topic.rsplit('/', 1)[-1] in TRANSIENT_LOCAL_TOPICS else RECORD_QOS
+            self.create_subscription(message_class(msg_type), topic,
+                                     lambda data, topic=topic: self.on_message(topic, data), qos, raw=True)
+        self.get_logger().info(f"recording {len(topics)} topics into {p['output']}")
+
+    def on_message(self, topic, data):
+        # Monotonic timestamps even before the first /clock arrives (sim time 0).
+        self.last_stamp = max(self.last_stamp, self.get_clock().now().nanoseconds)
+        self.bag.write(topic, self.last_stamp, data)
+
+    def close(self):
+        self.bag.close()
+        self.get_logger().info(f'wrote {self.bag.count} messages to {self.bag.path}')
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = BagRecorder()
+        rclpy.spin(node)
+    except ParameterError as err:
+        rclpy.logging.get_logger('bag_recorder').fatal(str(err))
+        sys.exit(2)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()

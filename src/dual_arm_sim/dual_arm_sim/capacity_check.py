@@ -1,0 +1,177 @@
+"""Per-pose arm capacities of a scenario, at the joint configurations the arms settle in.
+
+With the rigid grasps the object pose fixes each TCP pose; the one redundant degree of freedom
+of each arm settles where the controller's null-space posture torque vanishes, which is what
+:func:`dual_arm_sim.kinematics.solve_arm_ik` computes. Walking the operator's target path with
+warm-started IK therefore predicts the simulated configurations (the tests check this against
+the simulation), and ``capacity_core`` gives each arm's residual upward force capacity there.
+
+Run ``python -m dual_arm_sim.capacity_check [scenario.yaml] [--config sim.yaml] [--mass kg]``
+to print the table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+from typing import Dict, List, Optional, Tuple
+
+import mujoco
+import numpy as np
+
+from .config import SimConfig, load_config
+from .kinematics import place_object_and_arms
+from .model import JOINT_NAMES, build_model
+from .scenario import Scenario, load_scenario
+
+__all__ = ['PoseCapacity', 'PathCapacity', 'ScenarioCapacity', 'arm_capacity',
+           'scenario_capacities', 'format_capacity_table']
+
+
+@dataclasses.dataclass(frozen=True)
+class PoseCapacity:
+    """Capacities at one held pose (the end of its hold interval)."""
+
+    pose: str
+    time: float
+    q: Dict[str, np.ndarray]
+    capacity: Dict[str, float]            # N, max upward force of each arm (capacity_core)
+    limiting_joint: Dict[str, str]
+    total: float                          # N, sum over arms
+    weight: float                         # N, M g
+
+    @property
+    def half_infeasible(self) -> List[str]:
+        """Arms that cannot carry half of the weight here."""
+        return [a for a, c in self.capacity.items() if c < 0.5 * self.weight]
+
+
+@dataclasses.dataclass(frozen=True)
+class PathCapacity:
+    """Capacities sampled along the whole target path."""
+
+    t: np.ndarray
+    capacity: Dict[str, np.ndarray]
+    q: Dict[str, np.ndarray]
+
+    @property
+    def total(self) -> np.ndarray:
+        return sum(self.capacity.values())
+
+
+@dataclasses.dataclass(frozen=True)
+class ScenarioCapacity:
+    """Result of :func:`scenario_capacities`."""
+
+    scenario: str
+    weight: float
+    poses: List[PoseCapacity]
+    path: PathCapacity
+
+    @property
+    def min_total_ratio(self) -> float:
+        """min over the path of (sum of capacities) / weight."""
+        return float(np.min(self.path.total) / self.weight)
+
+    def has_fig3_property(self, ratio: float = 1.15) -> bool:
+        """Some pose has an arm below G/2 while the pair covers ``ratio`` G along the whole path."""
+        return any(p.half_infeasible for p in self.poses) and self.min_total_ratio >= ratio
+
+
+def arm_capacity(robot, pin_data, q: np.ndarray, direction=(0.0, 0.0, 1.0)) -> Tuple[float, str]:
+    """Max force (N) along ``direction`` (arm base frame) and the limiting joint's name.
+
+    Thin wrapper of ``capacity_core.arm_capacity_along`` (gravity-only residual capacity).
+    """
+    import capacity_core
+    cap = capacity_core.arm_capacity_along(robot, pin_data, np.asarray(q, dtype=float),
+                                           direction=tuple(direction))
+    joint = cap.limiting_joint_max
+    if isinstance(joint, (int, np.integer)):
+        joint = robot.joint_names[int(joint)] if hasattr(robot, 'joint_names') \
+            else JOINT_NAMES[int(joint)]
+    return float(cap.max_force), str(joint)
+
+
+def scenario_capacities(config: SimConfig, scenario: Scenario, sample_dt: float = 0.05,
+                        ) -> ScenarioCapacity:
+    """Settled configurations and ``capacity_core`` capacities along ``scenario``.
+
+    Parameters
+    ----------
+    config : the simulation configuration (base and grasp poses, postures, object mass)
+    scenario : the operator's plan
+    sample_dt : s between path samples (IK warm-started from the previous sample)
+    """
+    import capacity_core
+    built = build_model(config.model)
+    data = mujoco.MjData(built.model)
+    robot = capacity_core.load_robot('panda')
+    pin_data = robot.model.createData()
+    weight = config.model.obj.mass * float(-built.model.opt.gravity[2])
+    # direction +z of the world, expressed in each (upright) base frame
+    dirs = {n: a.base_rotation.T @ np.array([0.0, 0.0, 1.0]) for n, a in built.arms.items()}
+    t_end = max(scenario.duration, scenario.times[-1])
+    ts = np.arange(0.0, t_end + 1e-9, sample_dt)
+    hold_ends = [end for _, _, end in scenario.pose_times()]
+    ts = np.unique(np.concatenate((ts, hold_ends)))
+    targets = scenario.sample(ts)
+    q_prev = {n: np.asarray(config.q_posture[n], dtype=float) for n in built.arms}
+    caps = {n: np.zeros(ts.size) for n in built.arms}
+    qs = {n: np.zeros((ts.size, 7)) for n in built.arms}
+    lim = {n: [''] * ts.size for n in built.arms}
+    for k, row in enumerate(targets):
+        res = place_object_and_arms(built, data, row[0:3], row[3:7], q_prev, config.q_posture,
+                                    config.controller.kn, tol=1e-9)
+        for n, (q, err) in res.items():
+            if err > 1e-5:
+                raise ValueError(f'scenario {scenario.name!r}: grasp of {n} unreachable at '
+                                 f't={ts[k]:.2f} s (IK error {err:.2e})')
+            q_prev[n] = q
+            qs[n][k] = q
+            caps[n][k], lim[n][k] = arm_capacity(robot, pin_data, q, dirs[n])
+    poses = []
+    for name, _, end in scenario.pose_times():
+        k = int(np.argmin(np.abs(ts - end)))
+        c = {n: float(caps[n][k]) for n in built.arms}
+        poses.append(PoseCapacity(pose=name, time=float(ts[k]),
+                                  q={n: qs[n][k].copy() for n in built.arms}, capacity=c,
+                                  limiting_joint={n: lim[n][k] for n in built.arms},
+                                  total=float(sum(c.values())), weight=weight))
+    return ScenarioCapacity(scenario=scenario.name, weight=weight, poses=poses,
+                            path=PathCapacity(t=ts, capacity=caps, q=qs))
+
+
+def format_capacity_table(result: ScenarioCapacity) -> str:
+    """Human-readable table of the per-pose capacities."""
+    arms = list(result.poses[0].capacity) if result.poses else []
+    lines = [f'scenario {result.scenario}: weight G = {result.weight:.1f} N, '
+             f'G/2 = {0.5 * result.weight:.1f} N']
+    head = f'{"pose":<10}{"t [s]":>7}' + ''.join(f'{a + " [N]":>22}' for a in arms) + \
+        f'{"sum [N]":>10}{"sum/G":>7}  arms < G/2'
+    lines.append(head)
+    for p in result.poses:
+        cells = ''.join(f'{p.capacity[a]:>9.1f} ({p.limiting_joint[a]:>12})' for a in arms)
+        lines.append(f'{p.pose:<10}{p.time:>7.2f}{cells}{p.total:>10.1f}'
+                     f'{p.total / p.weight:>7.2f}  {", ".join(p.half_infeasible) or "-"}')
+    lines.append(f'along the whole path: min sum/G = {result.min_total_ratio:.2f}')
+    return '\n'.join(lines)
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    parser.add_argument('scenario', nargs='?', help='scenario YAML (default: the config\'s)')
+    parser.add_argument('--config', help='sim.yaml (default: <repo>/config/sim.yaml)')
+    parser.add_argument('--mass', type=float, help='object mass (kg)')
+    args = parser.parse_args(argv)
+    config = load_config(args.config)
+    if args.mass is not None:
+        config = config.with_mass(args.mass)
+    scenario = load_scenario(args.scenario or config.scenario_path)
+    print(format_capacity_table(scenario_capacities(config, scenario)))
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

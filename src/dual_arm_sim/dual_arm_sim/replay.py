@@ -1,0 +1,94 @@
+"""replay: republishes a recorded bag on its original topics, with its /clock, like `ros2 bag play`.
+
+    ros2 run dual_arm_sim replay <bag> [--ros-args -p rate:=2.0]
+
+Messages go out in recorded order, paced by their recorded (sim) timestamps scaled by ``rate``
+(0: as fast as possible). Subscribers running with ``use_sim_time`` follow the recorded /clock.
+Reflex events are republished transient-local, as the simulation publishes them.
+"""
+import sys
+import time
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.utilities import remove_ros_args
+from rosbags.rosbag2 import Reader
+
+from capacity_ros.params import ParameterError, declare_parameters
+from dual_arm_sim.bag import TRANSIENT_LOCAL_TOPICS, message_class
+
+PARAMETERS = {
+    'rate': (1.0, 'Playback speed relative to the recorded timestamps; 0: as fast as possible'),
+    'start_delay': (1.0, 's (wall) to wait before the first message, so subscribers can match'),
+}
+
+
+class Replay(Node):
+    """Publishes the raw messages of a bag at their recorded pace."""
+
+    def __init__(self, bag_path, **kwargs):
+        super().__init__('replay', **kwargs)
+        p = declare_parameters(self, PARAMETERS)
+        if p['rate'] < 0.0:
+            raise ParameterError(f"parameter 'rate' must be >= 0, got {p['rate']}")
+        self.rate, self.start_delay = p['rate'], p['start_delay']
+        try:
+            self.reader = Reader(bag_path)
+            self.reader.open()
+        except Exception as err:   # rosbags' own errors: missing or unreadable bag
+            raise ParameterError(f'cannot open bag {bag_path}: {err}') from err
+        self.publishers_by_id = {}
+        for connection in self.reader.connections:
+            latched = connection.topic.rsplit('/', 1)[-1] in TRANSIENT_LOCAL_TOPICS
+            qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+            self.publishers_by_id[connection.id] = self.create_publisher(
+                message_class(connection.msgtype), connection.topic, qos)
+        self.get_logger().info(f'replaying {self.reader.message_count} messages on '
+                               f'{len(self.publishers_by_id)} topics from {bag_path}')
+
+    def play(self):
+        """Publish every message; returns the number published."""
+        time.sleep(self.start_delay)
+        first_stamp = wall_start = None
+        count = 0
+        for connection, stamp, data in self.reader.messages():
+            if first_stamp is None:
+                first_stamp, wall_start = stamp, time.monotonic()
+            if self.rate > 0.0:
+                wait = wall_start + (stamp - first_stamp) * 1e-9 / self.rate - time.monotonic()
+                if wait > 0.0:
+                    time.sleep(wait)
+            self.publishers_by_id[connection.id].publish(data)
+            count += 1
+        self.get_logger().info(f'replayed {count} messages')
+        return count
+
+
+def main(args=None):
+    argv = remove_ros_args(args if args is not None else sys.argv)[1:]
+    if len(argv) != 1 or argv[0].startswith('-'):
+        print('usage: ros2 run dual_arm_sim replay <bag> [--ros-args -p rate:=R]', file=sys.stderr)
+        sys.exit(2)
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = Replay(argv[0])
+        node.play()
+        time.sleep(0.5)   # let reliable writers deliver the tail before the publishers go away
+    except ParameterError as err:
+        rclpy.logging.get_logger('replay').fatal(str(err))
+        sys.exit(2)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.reader.close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()
