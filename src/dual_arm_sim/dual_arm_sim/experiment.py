@@ -1,0 +1,243 @@
+"""run_experiment: the simulated dual-arm experiment of the paper, end to end.
+
+For each strategy (adaptive, then the constant 50/50 baseline) it starts the real nodes with
+`ros2 run` — the MuJoCo simulation (the robots), both capacity nodes, the load-sharing node and a bag
+recorder — runs the scenario in sim time, then reads the bag back and writes, into ``--out``:
+
+    <strategy>/            the rosbag2 bag (MCAP) of every topic of the run
+    <strategy>.png         the paper's Fig. 3 for that run
+    summary.json / .md     per strategy: success, reflex events, peak torque ratios, margins, errors
+
+    ros2 run dual_arm_sim run_experiment [--scenario FILE] [--strategy S] [--mass KG] [--out DIR]
+"""
+import argparse
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from dual_arm_sim.analysis import load_run, summarize
+from dual_arm_sim.config import repo_root
+from dual_arm_sim.plot import plot_run
+
+ARMS = ('left_arm', 'right_arm')
+STRATEGIES = ('adaptive', 'constant')
+
+
+def parse_args(argv):
+    root = Path(repo_root())
+    parser = argparse.ArgumentParser(
+        prog='run_experiment', description='Run the simulated dual-arm load-carrying experiment '
+        '(MuJoCo + capacity nodes + load sharing), record it, plot it, compare the strategies.')
+    parser.add_argument('--scenario', type=Path, default=None,
+                        help='scenario YAML (default: the one named in --sim-config, config/scenarios/fig3_four_poses.yaml)')
+    parser.add_argument('--strategy', choices=STRATEGIES + ('both',), default='both',
+                        help='adaptive (lambda from capacities), constant (0.5/0.5 baseline) or both (default)')
+    parser.add_argument('--mass', type=float, default=None, help='object mass in kg (default: --sim-config, 12 kg)')
+    parser.add_argument('--out', type=Path, default=None, help='output folder (default: results/<date-time>)')
+    parser.add_argument('--duration', type=float, default=None, help='s of sim time (default: the scenario\'s)')
+    parser.add_argument('--sim-config', type=Path, default=root / 'config' / 'sim.yaml', help='simulation YAML')
+    parser.add_argument('--config-dir', type=Path, default=root / 'config',
+                        help='folder with capacity.yaml and load_sharing.yaml')
+    parser.add_argument('--wall-timeout', type=float, default=600.0, help='give up a run after this many s (wall)')
+    args = parser.parse_args(argv)
+    if args.mass is not None and not args.mass > 0.0:
+        parser.error(f'--mass must be > 0 kg, got {args.mass}')
+    if args.scenario is not None and not args.scenario.is_file():
+        parser.error(f'--scenario {args.scenario}: no such file')
+    if args.out is None:
+        args.out = root / 'results' / time.strftime('%Y%m%d-%H%M%S')
+    return args
+
+
+class Run:
+    """The processes of one strategy's run, each in its own process group with its log in out/logs."""
+
+    def __init__(self, log_dir):
+        self.log_dir = Path(log_dir)
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        self.procs = {}
+
+    def start(self, name, package, executable, *ros_args):
+        log = open(self.log_dir / f'{name}.log', 'w')
+        cmd = ['ros2', 'run', package, executable, '--ros-args', *map(str, ros_args)]
+        self.procs[name] = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, start_new_session=True,
+                                            env={**os.environ, 'PYTHONUNBUFFERED': '1'})
+        return self.procs[name]
+
+    def failed(self):
+        return {n: p.returncode for n, p in self.procs.items() if p.poll() is not None and p.returncode != 0}
+
+    def stop(self, name, timeout=10.0):
+        proc = self.procs[name]
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGINT)
+            try:
+                proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait()
+        return proc.returncode
+
+    def stop_all(self):
+        return {name: self.stop(name) for name in list(self.procs)}
+
+
+class Monitor:
+    """A small rclpy node of the orchestrator: readiness checks and the progress line."""
+
+    def __init__(self):
+        import rclpy
+        from rclpy.node import Node
+        from rclpy.qos import DurabilityPolicy, QoSProfile
+
+        from capacity_msgs.msg import LoadShare, ReflexEvent
+        from rosgraph_msgs.msg import Clock
+
+        self.rclpy = rclpy
+        rclpy.init()
+        self.node = Node('experiment_monitor')
+        self.sim_time = 0.0
+        self.share = None
+        self.reflexes = []
+        self.node.create_subscription(Clock, '/clock', self._on_clock, 10)
+        self.node.create_subscription(LoadShare, '/load_share', self._on_share, 10)
+        latched = QoSProfile(depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        for arm in ARMS:
+            self.node.create_subscription(ReflexEvent, f'/{arm}/reflex', self.reflexes.append, latched)
+
+    def _on_clock(self, msg):
+        self.sim_time = msg.clock.sec + msg.clock.nanosec * 1e-9
+
+    def _on_share(self, msg):
+        self.share = msg
+
+    def spin(self, seconds):
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            self.rclpy.spin_once(self.node, timeout_sec=0.02)
+
+    def ready(self):
+        """Every node of the chain is up and subscribed: joint states, capacities, setpoints."""
+        counts = [self.node.count_subscribers(f'/{arm}/joint_states') for arm in ARMS]
+        counts += [self.node.count_subscribers(f'/{arm}/capacity') for arm in ARMS]
+        return min(counts) >= 2 and self.node.count_subscribers('/clock') >= 4
+
+    def reset(self):
+        self.sim_time, self.share, self.reflexes[:] = 0.0, None, []
+
+    def close(self):
+        self.node.destroy_node()
+        self.rclpy.try_shutdown()
+
+
+def run_strategy(strategy, args, monitor):
+    """Run one strategy; returns (summary dict, figure path)."""
+    out = args.out
+    bag = out / strategy
+    run = Run(out / 'logs' / strategy)
+    cfg = args.config_dir
+    sim_time = ['-p', 'use_sim_time:=true']
+    mass = [] if args.mass is None else ['-p', f'object_mass:={args.mass}']
+    monitor.reset()
+    print(f'[{strategy}] starting nodes (logs: {run.log_dir})', flush=True)
+    run.start('bag_recorder', 'dual_arm_sim', 'bag_recorder', *sim_time, '-p', f'output:={bag}')
+    for arm in ARMS:
+        run.start(f'capacity_node_{arm}', 'capacity_ros', 'capacity_node', '-r', f'__ns:=/{arm}',
+                  '--params-file', cfg / 'capacity.yaml', *sim_time)
+    run.start('load_sharing_node', 'capacity_ros', 'load_sharing_node', '--params-file', cfg / 'load_sharing.yaml',
+              *sim_time, '-p', f'strategy:={strategy}', *mass)
+    deadline = time.monotonic() + 60.0
+    while not monitor.ready():
+        monitor.spin(0.1)
+        if run.failed() or time.monotonic() > deadline:
+            run.stop_all()
+            raise RuntimeError(f'[{strategy}] nodes did not come up: {run.failed()} (see {run.log_dir})')
+    sim_args = ['-p', f'sim_config:={args.sim_config}', '-p', 'lockstep:=true', *mass]
+    if args.scenario is not None:
+        sim_args += ['-p', f'scenario:={args.scenario}']
+    if args.duration is not None:
+        sim_args += ['-p', f'duration:={args.duration}']
+    sim = run.start('dual_panda_sim', 'dual_arm_sim', 'dual_panda_sim', *sim_args)
+    t0 = time.monotonic()
+    while sim.poll() is None:
+        monitor.spin(0.5)
+        wall = time.monotonic() - t0
+        share = monitor.share
+        lam = f'{share.shares[0]:.2f}' if share is not None else '-'
+        fmax = f'{share.total_capacity:.0f} N' if share is not None else '-'
+        print(f'\r[{strategy}] sim t = {monitor.sim_time:6.2f} s  wall {wall:5.1f} s  '
+              f'RTF {monitor.sim_time / max(wall, 1e-9):4.1f}x  lambda {lam}  F_max {fmax}  '
+              f'reflexes {len(monitor.reflexes)}   ', end='', flush=True)
+        if run.failed() or wall > args.wall_timeout:
+            break
+    print(flush=True)
+    monitor.spin(1.0)   # the recorder drains the last messages
+    codes = run.stop_all()
+    bad = {n: c for n, c in codes.items() if c not in (0, -signal.SIGINT)}
+    if bad:
+        raise RuntimeError(f'[{strategy}] processes failed: {bad} (see {run.log_dir})')
+    series = load_run(bag)
+    summary = summarize(series, tau_max=_panda_limits())
+    figure = plot_run(series, out / f'{strategy}.png')
+    return summary, figure
+
+
+def _panda_limits():
+    import capacity_core
+
+    robot = capacity_core.load_robot('panda')
+    return dict(zip(robot.joint_names, robot.tau_max.tolist()))
+
+
+def write_summary(out, summaries):
+    (out / 'summary.json').write_text(json.dumps(summaries, indent=2, default=float) + '\n')
+    lines = ['# Dual-arm experiment summary', '',
+             '| strategy | success | reflex events | peak torque ratio (arm: joint) | min capacity margin [N] '
+             '| max object error [m] | 0.5 G infeasible [s] | lambda range |',
+             '|---|---|---|---|---|---|---|---|']
+    for name, s in summaries.items():
+        peaks = ', '.join(f"{arm}: {max(j.values()):.2f} ({max(j, key=j.get)})"
+                          for arm, j in s['peak_torque_ratio'].items())
+        events = '; '.join(f"t={e['time']:.2f} s {e['arm']} {e['joint']} {e['demanded']:.1f}/{e['limit']:.0f} Nm"
+                           for e in s['reflex_events']) or 'none'
+        lam = '–'.join(f'{v:.2f}' for v in s['lambda_range'])
+        lines.append(f"| {name} | {'yes' if s['success'] else 'NO'} | {events} | {peaks} | "
+                     f"{s['min_capacity_margin']:.1f} | {s['max_object_error']:.4f} | "
+                     f"{s['half_split_infeasible_time']:.2f} | {lam} |")
+    lines += ['', 'Bags: ' + ', '.join(f"`{s['bag']}`" for s in summaries.values()), '']
+    (out / 'summary.md').write_text('\n'.join(lines))
+
+
+def main(argv=None):
+    args = parse_args(sys.argv[1:] if argv is None else argv)
+    args.out.mkdir(parents=True, exist_ok=True)
+    strategies = STRATEGIES if args.strategy == 'both' else (args.strategy,)
+    for strategy in strategies:
+        if (args.out / strategy).exists():
+            print(f'error: {args.out / strategy} exists; choose another --out', file=sys.stderr)
+            return 2
+    monitor = Monitor()
+    summaries = {}
+    try:
+        for strategy in strategies:
+            summary, figure = run_strategy(strategy, args, monitor)
+            summaries[strategy] = summary
+            verdict = 'success' if summary['success'] else f"FAILED ({len(summary['reflex_events'])} reflex events)"
+            print(f'[{strategy}] {verdict}; figure {figure}', flush=True)
+    except RuntimeError as err:
+        print(f'error: {err}', file=sys.stderr)
+        return 1
+    finally:
+        monitor.close()
+        if summaries:
+            write_summary(args.out, summaries)
+    print((args.out / 'summary.md').read_text())
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
