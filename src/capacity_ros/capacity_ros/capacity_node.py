@@ -6,6 +6,7 @@ arm, in the arm's namespace::
 
     ros2 run capacity_ros capacity_node --ros-args -r __ns:=/left_arm --params-file config/capacity.yaml
 """
+import dataclasses
 import sys
 import time
 
@@ -51,10 +52,10 @@ class CapacityNode(Node):
         super().__init__('capacity_node', **kwargs)
         p = declare_parameters(self, PARAMETERS)
         self.arm = p['arm'] or self.get_namespace().strip('/') or 'arm'
-        self.robot = self._load_robot(p)
-        self.data = self.robot.model.createData()
-        n = self.robot.model.nv
-        self.tau_min, self.tau_max = self._limits(p, n)
+        robot = self._load_robot(p)
+        tau_min, tau_max = self._limits(robot, p)
+        self.robot = dataclasses.replace(robot, tau_min=tau_min, tau_max=tau_max)
+        self.data = self.robot.create_data()
         self.direction = np.asarray(p['direction'], dtype=float)
         if self.direction.shape != (3,) or abs(np.linalg.norm(self.direction) - 1.0) > 1e-6:
             raise ParameterError(f"parameter 'direction' must be a unit 3-vector, got {p['direction']}")
@@ -82,7 +83,7 @@ class CapacityNode(Node):
         self.create_timer(1.0 / p['rate_hz'], self.on_tick)
         self.get_logger().info(
             f"{self.arm}: {self.robot.name} tip '{self.robot.tip_frame}', direction {self.direction.tolist()}, "
-            f"{p['rate_hz']:g} Hz, limits [{', '.join(f'{v:g}' for v in self.tau_max)}] Nm")
+            f"{p['rate_hz']:g} Hz, limits [{', '.join(f'{v:g}' for v in self.robot.tau_max)}] Nm")
 
     # --------------------------------------------------------------------------- set-up
     def _load_robot(self, p):
@@ -95,14 +96,16 @@ class CapacityNode(Node):
             name = 'urdf_path' if p['urdf_path'] else 'robot'
             raise ParameterError(f"parameter '{name}' / 'tip_frame': {err}") from err
 
-    def _limits(self, p, n):
-        tau_min = self.robot.tau_min if p['tau_min'] is None else np.asarray(p['tau_min'], dtype=float)
-        tau_max = self.robot.tau_max if p['tau_max'] is None else np.asarray(p['tau_max'], dtype=float)
+    @staticmethod
+    def _limits(robot, p):
+        n = robot.n
+        tau_min = robot.tau_min if p['tau_min'] is None else np.asarray(p['tau_min'], dtype=float)
+        tau_max = robot.tau_max if p['tau_max'] is None else np.asarray(p['tau_max'], dtype=float)
         for name, value in (('tau_min', tau_min), ('tau_max', tau_max)):
             if value.shape != (n,) or not np.all(np.isfinite(value)):
                 raise ParameterError(f"parameter '{name}' must have {n} finite values, got {value.tolist()}")
         if np.any(tau_min > tau_max):
-            bad = [self.robot.joint_names[i] for i in np.flatnonzero(tau_min > tau_max)]
+            bad = [robot.joint_names[i] for i in np.flatnonzero(tau_min > tau_max)]
             raise ParameterError(f"parameters 'tau_min' > 'tau_max' for joints {bad}")
         return tau_min, tau_max
 
@@ -135,12 +138,7 @@ class CapacityNode(Node):
             self.status.report(DiagnosticStatus.WARN, f'joint state stale ({age:.3f} s old > {self.timeout:g} s)')
             return
         t0 = time.perf_counter()
-        cap = capacity_core.arm_capacity_along(
-            self.robot, self.data, self.q, self.direction,
-            tau_min=self.tau_min, tau_max=self.tau_max, include_gravity=self.include_gravity,
-            dq=self.dq if self.include_dynamics else None,
-            ddq=self.ddq if self.include_dynamics else None,
-            f_nominal=self.nominal_wrench if np.any(self.nominal_wrench) else None)
+        cap = self.compute_capacity()
         msg = ArmCapacity()
         msg.header.stamp = self.sample_stamp.to_msg()
         msg.header.frame_id = self.base_frame
@@ -153,6 +151,23 @@ class CapacityNode(Node):
         self.capacity_pub.publish(msg)
         self.published += 1
         self.status.report(DiagnosticStatus.OK, 'publishing capacity')
+
+    def compute_capacity(self):
+        """The residual capacity at the latest sample, with the configured residual terms."""
+        dq = self.dq if self.include_dynamics else None
+        ddq = self.ddq if self.include_dynamics else None
+        f_nominal = self.nominal_wrench if np.any(self.nominal_wrench) else None
+        if self.include_gravity:   # the fast path: g [+ M ddq + C dq] [+ J^T f_n] in one pinocchio call
+            return capacity_core.arm_capacity_along(self.robot, self.data, self.q, self.direction,
+                                                    dq=dq, ddq=ddq, f_nominal=f_nominal)
+        J = capacity_core.task_jacobian(self.robot, self.data, self.q)
+        bias = np.zeros(self.robot.n)
+        if dq is not None:
+            bias += capacity_core.residual_bias(self.robot, self.data, self.q, dq=dq, ddq=ddq) \
+                - capacity_core.gravity_torque(self.robot, self.data, self.q)
+        if f_nominal is not None:
+            bias += J.T @ f_nominal
+        return capacity_core.max_force_along(J, self.direction, self.robot.tau_min, self.robot.tau_max, bias)
 
     def diagnostic_values(self):
         return {'published': self.published, 'rejected_samples': self.rejected,
