@@ -16,6 +16,10 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
+            'bag_recorder = dual_arm_sim.bag_recorder:main',
+            'replay = dual_arm_sim.replay:main',
+            'plot_run = dual_arm_sim.plot:main',
+            'run_experiment = dual_arm_sim.experiment:main',
         ],
     },
 )
