@@ -1,7 +1,7 @@
-"""Compiled (numba) kernels of the polytope vertex searches.
+"""Compiled (numba) kernel of the paper's vertex search, and shared helpers.
 
-This module is the only one of :mod:`capacity_core` that imports numba; it is
-imported lazily, on the first polytope call (or :func:`capacity_core.warmup`),
+This module and :mod:`capacity_core._baselines` are the only ones of
+:mod:`capacity_core` that import numba; they are imported lazily, on the first polytope call (or :func:`capacity_core.warmup`),
 so that ``import capacity_core`` and the m = 1 closed form stay light.
 
 All kernels are compiled with ``cache=True``: the machine code is stored in
@@ -32,8 +32,6 @@ from numba import njit, types
 __all__ = [
     "vertex_search",
     "vertex_search_batch",
-    "sasaki",
-    "chiacchio",
     "thin_svd",
 ]
 
@@ -41,6 +39,16 @@ _f8_2d = types.float64[:, ::1]
 _f8_1d = types.float64[::1]
 _f8_3d = types.float64[:, :, ::1]
 _i8_1d = types.int64[::1]
+# inputs of the public kernels: any layout, read-only accepted (robot limits are read-only)
+_f8_2d_any = types.Array(types.float64, 2, "A", readonly=True)
+_f8_1d_any = types.Array(types.float64, 1, "A", readonly=True)
+
+#: status codes returned in place of the rank by the single-polytope kernels
+STATUS_J_NONFINITE = -1
+STATUS_TAU_MIN_NONFINITE = -2
+STATUS_TAU_MAX_NONFINITE = -3
+STATUS_BIAS_NONFINITE = -4
+STATUS_LIMITS_ORDER = -5
 
 _MAX_SWEEPS = 60
 
@@ -335,6 +343,33 @@ def _origin_feasible(lo, hi, tol):
     return True
 
 
+@njit(cache=True, nogil=True)
+def _residual(J, tau_min, tau_max, tau_bias, lo, hi):
+    """Check finiteness/order of the inputs and fill lo, hi; 0 or a STATUS code."""
+    m, n = J.shape
+    for i in range(m):
+        for j in range(n):
+            if not np.isfinite(J[i, j]):
+                return -1
+    for i in range(n):
+        if not np.isfinite(tau_min[i]):
+            return -2
+        if not np.isfinite(tau_max[i]):
+            return -3
+        if not np.isfinite(tau_bias[i]):
+            return -4
+        if tau_min[i] > tau_max[i]:
+            return -5
+        lo[i] = tau_min[i] - tau_bias[i]
+        hi[i] = tau_max[i] - tau_bias[i]
+    return 0
+
+
+SINGLE_SIGNATURE = types.Tuple((_f8_2d, types.int64, types.int64, types.int64))(
+    _f8_2d_any, _f8_1d_any, _f8_1d_any, _f8_1d_any, types.float64, types.float64, types.float64
+)
+
+
 # ---------------------------------------------------------------------------
 # the paper's vertex search (Algorithm 1)
 # ---------------------------------------------------------------------------
@@ -413,38 +448,49 @@ def _vertex_search_impl(J, lo, hi, rank_tol, tol, dedup_tol):
             else:
                 free[c] = i
                 c += 1
-        # T = V2^T [-tau_{free_0} ... -tau_{free_k-1}] and its bounding box
+        # bounding box of T alpha, T = V2^T [-tau_{free_0} ... -tau_{free_k-1}]
+        # (Eq. bounds_condition): row sums of the positive / negative entries
         for row in range(k):
             lb = 0.0
             ub = 0.0
             for col in range(k):
                 t = -W[free[col], row]
-                T[row, col] = t
                 ub += max(t, 0.0)
                 lb += min(t, 0.0)
             tlb[row] = lb - box_tol
             tub[row] = ub + box_tol
-        # the 2^r face origins tau_o: V2^T tau_o = base + sum_{bits} W[fixed]
-        any_ok = False
+        # the 2^r face origins tau_o: V2^T tau_o = base + sum_{bits} W[fixed],
+        # built incrementally (pattern = pattern without its lowest bit + that
+        # joint); rows outer so that a combination is dropped as soon as one
+        # row excludes all its face origins
+        n_chk += npat
         for pat in range(npat):
-            n_chk += 1
-            good = True
-            if pat == 0:
-                for row in range(k):
-                    acc = base[row]
-                    proj[0, row] = acc
-                    good &= (acc >= tlb[row]) & (acc <= tub[row])
-            else:
-                prev = pat & (pat - 1)
-                p = idx[lowbit[pat]]
-                for row in range(k):
-                    acc = proj[prev, row] + W[p, row]
-                    proj[pat, row] = acc
-                    good &= (acc >= tlb[row]) & (acc <= tub[row])
-            ok[pat] = good
-            any_ok |= good
+            ok[pat] = True
+        any_ok = True
+        for row in range(k):
+            lbr = tlb[row]
+            ubr = tub[row]
+            acc = base[row]
+            proj[0, row] = acc
+            v = (acc >= lbr) & (acc <= ubr)
+            ok[0] = v
+            alive = v
+            for pat in range(1, npat):
+                acc = proj[pat & (pat - 1), row] + W[idx[lowbit[pat]], row]
+                proj[pat, row] = acc
+                v = ok[pat] & (acc >= lbr) & (acc <= ubr)
+                ok[pat] = v
+                alive |= v
+            if not alive:
+                any_ok = False
+                break
+        if any_ok and k > 0:
+            for row in range(k):
+                for col in range(k):
+                    T[row, col] = -W[free[col], row]
         if any_ok:
-            n_inv += 1
+            if k > 0:
+                n_inv += 1
             if k == 0 or _invert(T, k, Tinv, aug, 1e-12):
                 for pat in range(npat):
                     if not ok[pat]:
@@ -474,17 +520,22 @@ def _vertex_search_impl(J, lo, hi, rank_tol, tol, dedup_tol):
     return out[:count].copy(), n_inv, n_chk, r
 
 
-@njit(
-    types.Tuple((_f8_2d, types.int64, types.int64, types.int64))(
-        _f8_2d, _f8_1d, _f8_1d, types.float64, types.float64, types.float64
-    ),
-    cache=True,
-    nogil=True,
-)
-def vertex_search(J, lo, hi, rank_tol, tol, dedup_tol):
-    """Paper's Algorithm 1. Returns (vertices (k, m), n_inversions, n_checks, rank)."""
-    return _vertex_search_impl(J, lo, hi, rank_tol, tol, dedup_tol)
+def _vertex_search_checked(J, tau_min, tau_max, tau_bias, rank_tol, tol, dedup_tol):
+    """Paper's Algorithm 1 on validated inputs.
 
+    Returns (vertices (k, m), n_inversions, n_checks, rank), rank < 0 being a
+    STATUS code for invalid input (then no vertices).
+    """
+    n = J.shape[1]
+    lo = np.empty(n)
+    hi = np.empty(n)
+    code = _residual(J, tau_min, tau_max, tau_bias, lo, hi)
+    if code < 0:
+        return np.empty((0, J.shape[0])), 0, 0, code
+    return _vertex_search_impl(np.ascontiguousarray(J), lo, hi, rank_tol, tol, dedup_tol)
+
+
+vertex_search = njit(SINGLE_SIGNATURE, cache=True, nogil=True)(_vertex_search_checked)
 
 @njit(
     types.Tuple((_f8_2d, _i8_1d, _i8_1d, _i8_1d, _i8_1d))(
@@ -519,175 +570,6 @@ def vertex_search_batch(Js, lo, hi, rank_tol, tol, dedup_tol):
         n_chk[t] = b
         rank[t] = r
     return out[:total].copy(), offsets, n_inv, n_chk, rank
-
-
-# ---------------------------------------------------------------------------
-# baselines
-# ---------------------------------------------------------------------------
-@njit(cache=True, nogil=True)
-def _reduced(J, rank_tol):
-    """Rank r and the reduced problem: Jr = S1 V1^T (r x n), U1 (m x r)."""
-    m, n = J.shape
-    U = np.empty((m, m))
-    s = np.empty(m)
-    V1 = np.empty((n, m))
-    r = _jacobi_svd(J, rank_tol, U, s, V1)
-    Jr = np.empty((r, n))
-    for i in range(r):
-        for j in range(n):
-            Jr[i, j] = s[i] * V1[j, i]
-    U1 = np.empty((m, r))
-    for i in range(m):
-        for j in range(r):
-            U1[i, j] = U[i, j]
-    return r, Jr, U1
-
-
-@njit(cache=True, nogil=True)
-def _lift(g, U1, f):
-    m, r = U1.shape
-    for i in range(m):
-        acc = 0.0
-        for j in range(r):
-            acc += U1[i, j] * g[j]
-        f[i] = acc
-
-
-@njit(
-    types.Tuple((_f8_2d, types.int64, types.int64, types.int64))(
-        _f8_2d, _f8_1d, _f8_1d, types.float64, types.float64, types.float64
-    ),
-    cache=True,
-    nogil=True,
-)
-def sasaki(J, lo, hi, rank_tol, tol, dedup_tol):
-    """Sasaki et al.: for each of the C(n, m) sets of m joints held at a limit,
-    invert the m x m block J_I^T once and test its 2^m face origins against the
-    other joints' limits. Returns (vertices, n_inversions, n_checks, rank)."""
-    m, n = J.shape
-    r, Jr, U1 = _reduced(J, rank_tol)
-    if r == 0:
-        out = np.zeros((1, m))
-        if _origin_feasible(lo, hi, tol):
-            return out, 0, 0, r
-        return np.empty((0, m)), 0, 0, r
-    n_comb = _binom(n, r)
-    npat = 1 << r
-    out = np.empty((n_comb * npat, m))
-    count = 0
-    n_inv = 0
-    n_chk = 0
-    idx = np.arange(r)
-    A = np.empty((r, r))
-    piv = np.empty(r, dtype=np.int64)
-    rhs = np.empty(r)
-    g = np.empty(r)
-    f = np.empty(m)
-    scale = 0.0
-    for i in range(n):
-        scale = max(scale, abs(lo[i]), abs(hi[i]))
-    ftol = tol * (1.0 + scale)
-    while True:
-        for i in range(r):
-            for j in range(r):
-                A[i, j] = Jr[j, idx[i]]  # row i: column idx[i] of Jr, i.e. J_I^T
-        n_inv += 1
-        if _lu_factor(A, r, piv, 1e-12):
-            for pat in range(npat):
-                n_chk += 1
-                for b in range(r):
-                    rhs[b] = hi[idx[b]] if (pat >> b) & 1 else lo[idx[b]]
-                _lu_solve(A, r, piv, rhs, g)
-                feasible = True
-                for j in range(n):
-                    t = 0.0
-                    for c in range(r):
-                        t += Jr[c, j] * g[c]
-                    if t < lo[j] - ftol or t > hi[j] + ftol:
-                        feasible = False
-                        break
-                if feasible:
-                    _lift(g, U1, f)
-                    count = _add_vertex(out, count, f, dedup_tol)
-        if not _next_combination(idx, r, n):
-            break
-    return out[:count].copy(), n_inv, n_chk, r
-
-
-@njit(
-    types.Tuple((_f8_2d, types.int64, types.int64, types.int64))(
-        _f8_2d, _f8_1d, _f8_1d, types.float64, types.float64, types.float64
-    ),
-    cache=True,
-    nogil=True,
-)
-def chiacchio(J, lo, hi, rank_tol, tol, dedup_tol):
-    """Chiacchio et al.: slack form [J^T; -J^T] f + s = [hi; -lo], s >= 0.
-
-    Every basic solution with m of the 2n slacks set to zero is computed by
-    inverting the 2n x 2n basis matrix [A | I_basic]: C(2n, m) inversions.
-    Returns (vertices, n_inversions, n_checks, rank)."""
-    m, n = J.shape
-    r, Jr, U1 = _reduced(J, rank_tol)
-    if r == 0:
-        out = np.zeros((1, m))
-        if _origin_feasible(lo, hi, tol):
-            return out, 0, 0, r
-        return np.empty((0, m)), 0, 0, r
-    n2 = 2 * n
-    n_comb = _binom(n2, r)
-    out = np.empty((n_comb, m))
-    count = 0
-    n_inv = 0
-    n_chk = 0
-    idx = np.arange(r)
-    B = np.empty((n2, n2))
-    piv = np.empty(n2, dtype=np.int64)
-    b = np.empty(n2)
-    x = np.empty(n2)
-    g = np.empty(r)
-    f = np.empty(m)
-    zero = np.zeros(n2, dtype=np.bool_)
-    scale = 0.0
-    for i in range(n):
-        b[i] = hi[i]
-        b[n + i] = -lo[i]
-        scale = max(scale, abs(lo[i]), abs(hi[i]))
-    stol = tol * (1.0 + scale)
-    while True:
-        for i in range(n2):
-            zero[i] = False
-        for i in range(r):
-            zero[idx[i]] = True
-        for i in range(n2):
-            for j in range(n2):
-                B[i, j] = 0.0
-        for i in range(n):
-            for c in range(r):
-                B[i, c] = Jr[c, i]
-                B[n + i, c] = -Jr[c, i]
-        col = r
-        for i in range(n2):
-            if not zero[i]:
-                B[i, col] = 1.0
-                col += 1
-        n_inv += 1
-        if _lu_factor(B, n2, piv, 1e-12):
-            _lu_solve(B, n2, piv, b, x)
-            n_chk += 1
-            feasible = True
-            for i in range(r, n2):
-                if x[i] < -stol:
-                    feasible = False
-                    break
-            if feasible:
-                for c in range(r):
-                    g[c] = x[c]
-                _lift(g, U1, f)
-                count = _add_vertex(out, count, f, dedup_tol)
-        if not _next_combination(idx, r, n2):
-            break
-    return out[:count].copy(), n_inv, n_chk, r
 
 
 @njit(
