@@ -136,3 +136,40 @@ def test_invalid_parameters_exit_nonzero_naming_the_parameter(args, parameter):
                             capture_output=True, text=True, timeout=60)
     assert result.returncode == 2, result.stdout + result.stderr
     assert f"'{parameter}'" in result.stdout + result.stderr
+
+
+def test_safety_margin_marks_a_tight_split_infeasible(ros, processes):
+    pubs, shares, _ = _setup(ros, processes, '-p', 'safety_margin:=0.15')
+    ros.node.create_timer(0.025, lambda: _publish_pair(ros, pubs, 60.0, 70.0))   # G / F_max = 0.906
+    assert ros.spin_until(lambda: [s for s in shares if not s.stale], 10.0), processes.dump()
+    share = [s for s in shares if not s.stale][-1]
+    np.testing.assert_allclose(share.shares, [60.0 / 130.0, 70.0 / 130.0])
+    assert share.feasible is False
+
+
+def test_share_rate_limit_makes_lambda_ramp_instead_of_jump(ros, processes):
+    pubs, shares, _ = _setup(ros, processes, '-p', 'max_share_rate:=0.5')
+    timer = ros.node.create_timer(0.025, lambda: _publish_pair(ros, pubs, 100.0, 100.0))
+    assert ros.spin_until(lambda: shares and not shares[-1].stale and shares[-1].shares[0] == 0.5, 10.0)
+    timer.cancel()
+    first = len(shares)
+    ros.node.create_timer(0.025, lambda: _publish_pair(ros, pubs, 25.0, 100.0))    # target lambda = 0.2
+    assert ros.spin_until(lambda: shares[-1].shares[0] == pytest.approx(0.2), 10.0)
+    ramp = shares[first:]
+    lam = np.array([s.shares[0] for s in ramp])
+    t = np.array([s.header.stamp.sec + s.header.stamp.nanosec * 1e-9 for s in ramp])
+    assert np.all(np.diff(lam) <= 1e-12)                          # monotone towards the target
+    duration = t[np.argmax(lam <= 0.2 + 1e-9)] - t[0]
+    assert duration >= 0.3 / 0.5 - 0.1                           # 0.3 of lambda at 0.5 /s takes 0.6 s
+    for s in ramp:
+        assert sum(s.setpoints) == pytest.approx(G, abs=1e-9)
+
+
+def test_arm_without_capacity_publisher_is_a_startup_error(processes):
+    import subprocess
+
+    result = subprocess.run(['ros2', 'run', 'capacity_ros', 'load_sharing_node', '--ros-args',
+                             '-p', "arms:=['left_arm','middle_arm']", '-p', 'arm_discovery_timeout:=2.0'],
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2, result.stdout + result.stderr
+    assert "parameter 'arms'" in result.stderr + result.stdout and '/middle_arm/capacity' in result.stderr + result.stdout

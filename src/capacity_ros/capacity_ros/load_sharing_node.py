@@ -13,6 +13,7 @@ import rclpy
 from capacity_msgs.msg import ArmCapacity, LoadShare
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import WrenchStamped
+from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -34,6 +35,7 @@ PARAMETERS = {
     'capacity_timeout': (0.075, 's, a capacity older than this is stale (default: 3 periods at 40 Hz)'),
     'safety_margin': (0.0, 'In [0, 1): a setpoint counts as feasible only within (1 - margin) of capacity'),
     'max_share_rate': (0.0, '1/s, largest change of any share per second (0: no limit)'),
+    'arm_discovery_timeout': (15.0, 's (wall), exit with an error if an arm has no capacity publisher by then (0: never)'),
 }
 
 
@@ -81,6 +83,10 @@ class LoadSharingNode(Node):
                                      lambda msg, arm=arm: self.on_capacity(arm, msg), CAPACITY_QOS)
         # Detects capacities that stop arriving (no callback would fire otherwise).
         self.create_timer(self.timeout, self.on_watchdog)
+        self.discovery_error = None
+        if p['arm_discovery_timeout'] > 0.0:
+            self.discovery_timer = self.create_timer(p['arm_discovery_timeout'], self.on_discovery_deadline,
+                                                     clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f'{self.strategy} split of {self.demand:.2f} N between {self.arms}')
 
     # --------------------------------------------------------------------------- callbacks
@@ -93,6 +99,15 @@ class LoadSharingNode(Node):
             return
         self.latest[arm] = msg
         self.update()
+
+    def on_discovery_deadline(self):
+        """An arm named in 'arms' whose capacity topic nobody publishes is a configuration error."""
+        self.discovery_timer.cancel()
+        missing = [arm for arm in self.arms if self.count_publishers(f'/{arm}/capacity') == 0]
+        if missing:
+            self.discovery_error = ParameterError(
+                f"parameter 'arms': no publisher on {[f'/{a}/capacity' for a in missing]} "
+                f"(arms {self.arms}; is a capacity node running in each arm's namespace?)")
 
     def on_watchdog(self):
         if self.held is not None and self._stale_arms():
@@ -173,7 +188,10 @@ def main(args=None):
     node = None
     try:
         node = LoadSharingNode()
-        rclpy.spin(node)
+        while rclpy.ok() and node.discovery_error is None:
+            rclpy.spin_once(node)
+        if node.discovery_error is not None:
+            raise node.discovery_error
     except ParameterError as err:
         rclpy.logging.get_logger('load_sharing_node').fatal(str(err))
         sys.exit(2)
