@@ -539,7 +539,12 @@ vertex_search = njit(SINGLE_SIGNATURE, cache=True, nogil=True)(_vertex_search_ch
 
 @njit(
     types.Tuple((_f8_2d, _i8_1d, _i8_1d, _i8_1d, _i8_1d))(
-        _f8_3d, _f8_2d, _f8_2d, types.float64, types.float64, types.float64
+        types.Array(types.float64, 3, "C", readonly=True),
+        types.Array(types.float64, 2, "C", readonly=True),
+        types.Array(types.float64, 2, "C", readonly=True),
+        types.float64,
+        types.float64,
+        types.float64,
     ),
     cache=True,
     nogil=True,
