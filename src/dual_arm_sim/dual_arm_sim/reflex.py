@@ -63,10 +63,20 @@ class Reflex:
         return self.event
 
     def engage_brakes(self, data: mujoco.MjData) -> None:
-        """Hold every joint of the arm at its current angle; the motors stop."""
+        """Trip: hold every joint of the arm at its current angle; the motors stop for good."""
+        self.hold(data)
+        self.tripped = True
+
+    def hold(self, data: mujoco.MjData) -> None:
+        """Brakes on at the current joint angles (also the braked start, which is no reflex)."""
         m, arm = self.model, self.arm
         for eq, adr in zip(arm.brake_eqs, arm.qpos_adr):
             m.eq_data[eq, :] = 0.0
             m.eq_data[eq, 0] = data.qpos[adr] - m.qpos0[adr]   # q1 = qpos0 + polycoef[0]
             data.eq_active[eq] = 1
-        self.tripped = True
+
+    def release(self, data: mujoco.MjData) -> None:
+        """Brakes off (end of the braked start); refused after a reflex."""
+        if self.tripped:
+            raise RuntimeError(f'{self.arm.name} stopped by its reflex; brakes stay on')
+        data.eq_active[self.arm.brake_eqs] = 0

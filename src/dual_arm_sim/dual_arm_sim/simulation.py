@@ -90,12 +90,16 @@ class DualArmSimulation:
     scenario : Scenario, optional
         The operator's plan (default: the config's scenario file).
     initial_setpoints : mapping arm -> (3,) force in the arm's base frame (N), optional
-        Setpoints in force before the first :meth:`set_force_setpoint`. Default zero: then the
-        operator alone holds the object until setpoints arrive (the ROS node waits for them).
+        Setpoints in force before the first :meth:`set_force_setpoint` (default zero).
+    start_braked : bool
+        Start with every arm's brakes on and motors off (as a Panda before its controller
+        starts) until :meth:`release_brakes`; the scenario clock starts at the release. The ROS
+        node does this and releases once setpoints for every arm have arrived.
     """
 
     def __init__(self, config: Optional[SimConfig] = None, scenario: Optional[Scenario] = None,
-                 initial_setpoints: Optional[Mapping[str, np.ndarray]] = None):
+                 initial_setpoints: Optional[Mapping[str, np.ndarray]] = None,
+                 start_braked: bool = False):
         self.config = config or load_config()
         self.scenario = scenario or load_scenario(self.config.scenario_path)
         self.built: BuiltModel = build_model(self.config.model)
@@ -120,6 +124,14 @@ class DualArmSimulation:
         self._tau_cmd = {n: np.zeros(7) for n in self.arm_names}
         self._tau_applied = {n: np.zeros(7) for n in self.arm_names}
         self._err = {n: np.zeros(3) for n in self.arm_names}
+        self.steps = 0                        # physics steps taken
+        self.release_step: Optional[int] = None
+        self.release_time: Optional[float] = None
+        if start_braked:
+            for reflex in self.reflexes.values():
+                reflex.hold(self.data)
+        else:
+            self.release_step, self.release_time = 0, 0.0
         # the first control cycle's outputs, so state() at t = 0 is complete
         mujoco.mj_forward(self.model, self.data)
         self._compute_outputs_only()
@@ -160,6 +172,24 @@ class DualArmSimulation:
         return float(self.data.time)
 
     @property
+    def released(self) -> bool:
+        """True once the start-up brakes are released (always True without ``start_braked``)."""
+        return self.release_step is not None
+
+    def release_brakes(self) -> None:
+        """End the braked start: brakes off, torque loops on, the scenario clock starts now."""
+        if self.released:
+            return
+        for reflex in self.reflexes.values():
+            reflex.release(self.data)
+        self.release_step, self.release_time = self.steps, self.time
+
+    @property
+    def scenario_time(self) -> float:
+        """Time on the scenario's clock (0 until the brakes are released)."""
+        return 0.0 if self.release_time is None else self.time - self.release_time
+
+    @property
     def failed(self) -> bool:
         """True once any arm has tripped its reflex."""
         return bool(self.events)
@@ -173,11 +203,13 @@ class DualArmSimulation:
                 for name, ctrl in self.controllers.items()]
         ctrl_arr = d.ctrl
         operator = self.operator
+        running = self.released
+        t_rel = self.release_time if running else 0.0
         for _ in range(int(n)):
             mujoco.mj_step1(m, d)
             t = d.time
             for name, arm, ctrl, reflex, tau_cmd, tau_app, err, f_world in loop:
-                if reflex.tripped:                 # stopped: brakes hold, motors off
+                if reflex.tripped or not running:  # stopped: brakes hold, motors off
                     tau_cmd[:] = 0.0
                     tau_app[:] = 0.0
                     ctrl_arr[arm.actuator_ids] = 0.0
@@ -199,14 +231,17 @@ class DualArmSimulation:
                     else:                          # cannot happen; clip defensively
                         np.clip(out.tau, -arm.tau_max, arm.tau_max, out=tau_app)
                 ctrl_arr[arm.actuator_ids] = tau_app
-            operator.apply(d, t)
+            operator.apply(d, t - t_rel if running else 0.0)
             mujoco.mj_step2(m, d)
+            self.steps += 1
         return new
 
     def _compute_outputs_only(self) -> None:
         """Fill commanded torques / errors for the current state without stepping or tripping."""
         d = self.data
-        self.operator.apply(d, d.time)
+        self.operator.apply(d, self.scenario_time)
+        if not self.released:
+            return
         for name, ctrl in self.controllers.items():
             out = ctrl.compute(d, self._setpoint_world[name])
             self._tau_cmd[name][:] = out.tau

@@ -1,0 +1,440 @@
+"""dual_panda_sim: the simulated pair of torque-controlled Pandas — what a robot driver exposes.
+
+The MuJoCo simulation (:class:`dual_arm_sim.simulation.DualArmSimulation`, 1 kHz physics and
+per-arm torque loops) runs in its own thread, as a robot's real-time controller would; the ROS
+executor thread only translates messages.
+
+Publishes (sim time, ``world`` frame unless noted)
+    ``/clock`` (rosgraph_msgs/Clock), ``/<arm>/joint_states`` (sensor_msgs/JointState,
+    ``panda_joint1..7``; effort = applied motor torque), ``/<arm>/commanded_torque``
+    (sensor_msgs/JointState, effort = the torque law's output before any limiting),
+    ``/<arm>/tracking_error`` (geometry_msgs/Vector3Stamped, grasp point minus TCP, m),
+    ``/object/pose`` and ``/object/target_pose`` (geometry_msgs/PoseStamped),
+    ``/<arm>/reflex`` (capacity_msgs/ReflexEvent, transient local).
+Subscribes
+    ``/<arm>/force_setpoint`` (geometry_msgs/WrenchStamped: force the hand applies on the object,
+    arm base frame; held until the next one; NaN/inf rejected with a throttled log line).
+
+Start-up: the arms start with their brakes on (motors off, like a Panda before its controller
+starts). The simulation waits (``startup_timeout``) until every arm's joint_states has a
+subscriber and every force_setpoint a publisher, then runs; the brakes release and the torque
+loops start as soon as setpoints for every arm have arrived. The scenario clock starts at that
+moment, and the run lasts ``duration`` s of sim time after it; then the node exits with code 0.
+
+Modes
+    free run (default): as fast as possible (``real_time_factor`` 0) or at that real-time factor.
+    ``lockstep:=true`` (deterministic): the sim advances in chunks of ``lockstep_period`` (25 ms = the
+    40 Hz capacity period). At each chunk boundary t it publishes joint_states(t) (and the other
+    outputs) first, then /clock(t); then it waits until it holds a setpoint for every arm stamped
+    >= t (the capacity nodes stamp capacities with the joint-state time they used, the
+    load-sharing node stamps setpoints with the older of those), applies them and steps the
+    next chunk. A wait longer than ``lockstep_timeout`` (wall) logs a warning and continues with
+    the setpoints held. Same inputs -> the same trajectory, independent of machine load.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+import threading
+import time
+from typing import Dict, Optional
+
+import numpy as np
+import rclpy
+from builtin_interfaces.msg import Time as TimeMsg
+from capacity_msgs.msg import ReflexEvent as ReflexEventMsg
+from geometry_msgs.msg import PoseStamped, Vector3Stamped, WrenchStamped
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.task import Future
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from .config import load_config
+from .model import JOINT_NAMES
+from .scenario import load_scenario
+from .simulation import DualArmSimulation
+
+STATE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+CLOCK_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+SETPOINT_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+REFLEX_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+PARAMETERS = {
+    'sim_config': ('', 'Path of sim.yaml (model, gains, default scenario); empty: '
+                       '<repo>/config/sim.yaml'),
+    'scenario': ('', 'Path of the operator scenario YAML; empty: the one sim.yaml names'),
+    'object_mass': (12.0, 'kg, mass of the carried object (> 0); overrides sim.yaml'),
+    'lockstep': (False, 'true: deterministic lockstep, waits at every chunk boundary for '
+                        'setpoints stamped >= it; false: free run'),
+    'real_time_factor': (1.0, 'free run only: target sim time / wall time (1 = like the real '
+                              'robots); 0 = as fast as possible (the 40 Hz capacity chain may '
+                              'then fall behind and go stale: use lockstep for experiments)'),
+    'joint_state_rate': (100.0, 'Hz of sim time, free run: joint_states and /clock (must divide '
+                                '1000 Hz). Lockstep publishes them at the chunk boundaries only'),
+    'telemetry_rate': (40.0, 'Hz of sim time for commanded_torque, tracking_error and the '
+                              'object poses (must divide 1000 Hz and, in lockstep, the chunk)'),
+    'lockstep_period': (0.025, 's of sim time per lockstep chunk (the 40 Hz capacity period)'),
+    'lockstep_timeout': (1.0, 's wall to wait at a chunk boundary for setpoints before a '
+                              'warning; the sim then continues with the held setpoints'),
+    'startup_timeout': (30.0, 's wall to wait for subscribers/publishers and the first '
+                              'setpoints before starting anyway (with a warning)'),
+    'duration': (-1.0, 's of sim time to run after the brakes release; < 0: the scenario\'s '
+                       'duration; 0: until shut down. Then the node exits with code 0'),
+    'world_frame': ('world', 'frame_id of the object poses and tracking errors'),
+    'print_capacities': (True, 'Log each scenario pose\'s per-arm capacity at start-up '
+                               '(capacity_core at the settled configurations)'),
+}
+
+
+class ParameterError(ValueError):
+    """A parameter value the node cannot run with; the message names the parameter."""
+
+
+def _stamp(step: int, dt_ns: int) -> TimeMsg:
+    ns = step * dt_ns
+    return TimeMsg(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+class DualPandaSim(Node):
+    """The simulation node; the physics runs in :meth:`_run` on its own thread."""
+
+    def __init__(self, **kwargs):
+        super().__init__('dual_panda_sim', **kwargs)
+        p = {name: self.declare_parameter(name, default, ParameterDescriptor(
+            description=desc)).value for name, (default, desc) in PARAMETERS.items()}
+        self._validate(p)
+        self.p = p
+        config = load_config(p['sim_config'] or None).with_mass(p['object_mass'])
+        scenario = load_scenario(p['scenario'] or config.scenario_path)
+        self.sim = DualArmSimulation(config, scenario, start_braked=True)
+        self.arms = list(self.sim.arm_names)
+        self.dt_ns = int(round(self.sim.model.opt.timestep * 1e9))
+        dt = self.sim.model.opt.timestep
+        self.js_every = int(round(1.0 / (p['joint_state_rate'] * dt)))
+        self.tel_every = int(round(1.0 / (p['telemetry_rate'] * dt)))
+        self.chunk = int(round(p['lockstep_period'] / dt))
+        if p['lockstep'] and self.chunk % self.tel_every:
+            raise ParameterError(f"parameter 'telemetry_rate' ({p['telemetry_rate']} Hz) must "
+                                 f"divide the lockstep chunk ({p['lockstep_period']} s)")
+        dur = scenario.duration if p['duration'] < 0 else p['duration']
+        self.duration_steps = int(round(dur / self.sim.model.opt.timestep)) if dur > 0 else None
+        self.frame = p['world_frame']
+        self.get_logger().info(
+            f"scenario '{scenario.name}' ({scenario.duration:g} s), object {config.model.obj.mass:g}"
+            f" kg, {'lockstep' if p['lockstep'] else 'free run'}, joint_state_rate {p['joint_state_rate']:g} Hz")
+        if p['print_capacities']:
+            self._log_capacities(config, scenario)
+
+        self.clock_pub = self.create_publisher(Clock, '/clock', CLOCK_QOS)
+        self.js_pub, self.cmd_pub, self.err_pub, self.reflex_pub = {}, {}, {}, {}
+        for arm in self.arms:
+            self.js_pub[arm] = self.create_publisher(JointState, f'/{arm}/joint_states', STATE_QOS)
+            self.cmd_pub[arm] = self.create_publisher(JointState, f'/{arm}/commanded_torque',
+                                                      STATE_QOS)
+            self.err_pub[arm] = self.create_publisher(Vector3Stamped, f'/{arm}/tracking_error',
+                                                      STATE_QOS)
+            self.reflex_pub[arm] = self.create_publisher(ReflexEventMsg, f'/{arm}/reflex',
+                                                         REFLEX_QOS)
+            self.create_subscription(WrenchStamped, f'/{arm}/force_setpoint',
+                                     lambda msg, a=arm: self.on_setpoint(a, msg), SETPOINT_QOS)
+        self.pose_pub = self.create_publisher(PoseStamped, '/object/pose', STATE_QOS)
+        self.target_pub = self.create_publisher(PoseStamped, '/object/target_pose', STATE_QOS)
+
+        self._cond = threading.Condition()
+        self._latest: Dict[str, Optional[tuple]] = {a: None for a in self.arms}  # (stamp_ns, f)
+        self._stop = False
+        self.finished = Future()
+        self.rejected = 0
+        self._t_physics = self._t_publish = 0.0
+        self._thread = threading.Thread(target=self._run_guarded, name='dual_panda_sim_physics',
+                                        daemon=True)
+        self._thread.start()
+
+    # ------------------------------------------------------------------ parameters
+    @staticmethod
+    def _validate(p):
+        if not p['object_mass'] > 0.0:
+            raise ParameterError(f"parameter 'object_mass' must be > 0 kg, got {p['object_mass']}")
+        if not p['real_time_factor'] >= 0.0:
+            raise ParameterError("parameter 'real_time_factor' must be >= 0, got "
+                                 f"{p['real_time_factor']}")
+        for name in ('joint_state_rate', 'telemetry_rate'):
+            rate = p[name]
+            if not rate > 0.0 or abs(1000.0 / rate - round(1000.0 / rate)) > 1e-9:
+                raise ParameterError(f"parameter '{name}' must divide 1000 Hz, got {rate}")
+        per = p['lockstep_period']
+        if not per > 0.0 or abs(per * 1000.0 - round(per * 1000.0)) > 1e-9:
+            raise ParameterError(f"parameter 'lockstep_period' must be a positive multiple of "
+                                 f"1 ms, got {per}")
+        for name in ('lockstep_timeout', 'startup_timeout'):
+            if not p[name] > 0.0:
+                raise ParameterError(f"parameter '{name}' must be > 0, got {p[name]}")
+        for name in ('sim_config', 'scenario'):
+            if p[name] and not os.path.isfile(p[name]):
+                raise ParameterError(f"parameter '{name}': no such file '{p[name]}'")
+
+    def _log_capacities(self, config, scenario):
+        try:
+            from .capacity_check import format_capacity_table, scenario_capacities
+            table = format_capacity_table(scenario_capacities(config, scenario))
+        except Exception as err:  # the table is information only; never block the robot on it
+            self.get_logger().warning(f'could not compute the scenario capacities: {err!r}')
+            return
+        for line in table.splitlines():
+            self.get_logger().info(line)
+
+    # ------------------------------------------------------------------ input
+    def on_setpoint(self, arm: str, msg: WrenchStamped) -> None:
+        f = (msg.wrench.force.x, msg.wrench.force.y, msg.wrench.force.z)
+        if not all(math.isfinite(v) for v in f):
+            self.rejected += 1
+            self.get_logger().warning(f'rejected non-finite force setpoint for {arm}: {f}',
+                                      throttle_duration_sec=1.0)
+            return
+        stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        with self._cond:
+            self._latest[arm] = (stamp_ns, np.array(f))
+            self._cond.notify_all()
+
+    def _have_setpoints(self, min_stamp_ns: Optional[int]) -> bool:
+        return all(v is not None and (min_stamp_ns is None or v[0] >= min_stamp_ns)
+                   for v in self._latest.values())
+
+    def _wait_setpoints(self, min_stamp_ns: Optional[int], timeout: float) -> bool:
+        deadline = time.monotonic() + timeout
+        with self._cond:
+            while not self._have_setpoints(min_stamp_ns) and not self._stop:
+                left = deadline - time.monotonic()
+                if left <= 0.0:
+                    return False
+                self._cond.wait(min(left, 0.1))
+            return self._have_setpoints(min_stamp_ns)
+
+    def _apply_setpoints(self) -> None:
+        with self._cond:
+            latest = dict(self._latest)
+        for arm, v in latest.items():
+            if v is not None:
+                self.sim.set_force_setpoint(arm, v[1])
+
+    # ------------------------------------------------------------------ output
+    def _publish(self, step: int, joints: bool = True, telemetry: bool = True) -> None:
+        """Publish the state at ``step``: joint_states, then telemetry, then /clock last."""
+        t0 = time.perf_counter()
+        try:
+            self._publish_state(step, joints, telemetry)
+        finally:
+            self._t_publish += time.perf_counter() - t0
+
+    def _publish_state(self, step: int, joints: bool, telemetry: bool) -> None:
+        st = self.sim.state()
+        stamp = _stamp(step, self.dt_ns)
+        if joints:
+            for arm in self.arms:
+                a = st.arms[arm]
+                js = JointState()
+                js.header.stamp = stamp
+                js.name = list(JOINT_NAMES)
+                js.position = a.position.tolist()
+                js.velocity = a.velocity.tolist()
+                js.effort = a.effort.tolist()
+                self.js_pub[arm].publish(js)
+        if telemetry:
+            self._publish_telemetry(st, stamp)
+        if joints:
+            self.clock_pub.publish(Clock(clock=stamp))
+
+    def _publish_telemetry(self, st, stamp) -> None:
+        for arm in self.arms:
+            a = st.arms[arm]
+            cmd = JointState()
+            cmd.header.stamp = stamp
+            cmd.name = list(JOINT_NAMES)
+            cmd.effort = a.commanded.tolist()
+            self.cmd_pub[arm].publish(cmd)
+            err = Vector3Stamped()
+            err.header.stamp = stamp
+            err.header.frame_id = self.frame
+            err.vector.x, err.vector.y, err.vector.z = (float(v) for v in a.tracking_error)
+            self.err_pub[arm].publish(err)
+        for pub, pos, quat in ((self.pose_pub, st.object_position, st.object_quat),
+                               (self.target_pub, st.target_position, st.target_quat)):
+            msg = PoseStamped()
+            msg.header.stamp = stamp
+            msg.header.frame_id = self.frame
+            msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = \
+                (float(v) for v in pos)
+            msg.pose.orientation.w, msg.pose.orientation.x, msg.pose.orientation.y, \
+                msg.pose.orientation.z = (float(v) for v in quat)
+            pub.publish(msg)
+
+    def _publish_reflex(self, events) -> None:
+        for ev in events:
+            msg = ReflexEventMsg()
+            msg.header.stamp = _stamp(int(round(ev.time * 1e9)) // self.dt_ns, self.dt_ns)
+            msg.header.frame_id = self.sim.built.arms[ev.arm].prefix + 'panda_link0'
+            msg.arm, msg.joint = ev.arm, ev.joint
+            msg.demanded, msg.limit = float(ev.demanded), float(ev.limit)
+            self.reflex_pub[ev.arm].publish(msg)
+            self.get_logger().error(
+                f'REFLEX {ev.arm}: {ev.joint} commanded {ev.demanded:.2f} Nm exceeds the '
+                f'{ev.limit:.2f} Nm limit at t={ev.time:.3f} s; the arm stopped, brakes hold. '
+                'The run has failed.')
+
+    # ------------------------------------------------------------------ physics thread
+    def _run_guarded(self) -> None:
+        try:
+            self._run()
+        except Exception as err:   # report, then let main() exit non-zero
+            self.get_logger().fatal(f'simulation thread failed: {err!r}')
+            self.finished.set_result(1)
+            return
+        if not self.finished.done():
+            self.finished.set_result(0)
+
+    def _wait_for_graph(self) -> None:
+        deadline = time.monotonic() + self.p['startup_timeout']
+        while not self._stop:
+            missing = [f'/{a}/joint_states subscriber' for a in self.arms
+                       if self.count_subscribers(f'/{a}/joint_states') == 0]
+            missing += [f'/{a}/force_setpoint publisher' for a in self.arms
+                        if self.count_publishers(f'/{a}/force_setpoint') == 0]
+            if not missing:
+                return
+            if time.monotonic() > deadline:
+                self.get_logger().warning(f'starting without: {", ".join(missing)}')
+                return
+            time.sleep(0.05)
+
+    def _step(self, n: int, step: int) -> int:
+        t0 = time.perf_counter()
+        events = self.sim.step(n)
+        self._t_physics += time.perf_counter() - t0
+        if events:
+            self._publish_reflex(events)
+        return step + n
+
+    def _run(self) -> None:
+        self._wait_for_graph()
+        self._t_physics = self._t_publish = 0.0
+        wall0 = time.monotonic()
+        if self.p['lockstep']:
+            self._run_lockstep()
+        else:
+            self._run_free()
+        wall = time.monotonic() - wall0
+        st = self.sim.state()
+        self.get_logger().info(
+            f'done at t={st.time:.3f} s sim time in {wall:.2f} s wall (real-time factor '
+            f'{st.time / max(wall, 1e-9):.1f}; physics+control {self._t_physics:.2f} s, '
+            f'publishing {self._t_publish:.2f} s); reflex events: '
+            f'{[e.as_dict() for e in self.sim.events] or "none"}')
+
+    def _end_reached(self, step: int) -> bool:
+        if self._stop:
+            return True
+        if self.duration_steps is None or self.sim.release_time is None:
+            return False
+        return step >= self.sim.release_step + self.duration_steps
+
+    def _run_lockstep(self) -> None:
+        step = 0
+        chunk = self.chunk
+        warned_start = False
+        while True:
+            self._publish(step)                      # joint_states(t) first, then /clock(t)
+            if self._end_reached(step):
+                return
+            t_ns = step * self.dt_ns
+            if self.sim.released:
+                if not self._wait_setpoints(t_ns, self.p['lockstep_timeout']):
+                    with self._cond:
+                        got = {a: (None if v is None else f'{v[0] * 1e-9:.3f}')
+                               for a, v in self._latest.items()}
+                    self.get_logger().warning(
+                        f'lockstep: no setpoints stamped >= {t_ns * 1e-9:.3f} s for every arm '
+                        f'within {self.p["lockstep_timeout"]:g} s (latest stamps {got}); '
+                        'continuing with the held ones', throttle_duration_sec=1.0)
+                self._apply_setpoints()
+            elif step > 0:                           # braked start: wait for the first split
+                timeout = self.p['startup_timeout'] if not warned_start else \
+                    self.p['lockstep_timeout']
+                if self._wait_setpoints(t_ns, timeout):
+                    self._apply_setpoints()
+                    self.sim.release_brakes()
+                    self.get_logger().info(f'setpoints received; brakes released at '
+                                           f'{t_ns * 1e-9:.3f} s')
+                elif not warned_start:
+                    warned_start = True
+                    self.get_logger().warning('no force setpoints yet; arms stay braked')
+            # Within the chunk only telemetry: a burst of intermediate joint states would queue
+            # up in a capacity node, whose 40 Hz tick could then run on a stale sample.
+            for k in range(0, chunk, self.tel_every):
+                if k:
+                    self._publish(step, joints=False)
+                step = self._step(self.tel_every, step)
+
+    def _run_free(self) -> None:
+        step = 0
+        rtf = self.p['real_time_factor']
+        dt = self.sim.model.opt.timestep
+        wall0, sim0 = time.monotonic(), 0
+        self._publish(step)
+        while not self._end_reached(step):
+            if not self.sim.released:
+                if self._have_setpoints(None):
+                    self._apply_setpoints()
+                    self.sim.release_brakes()
+                    self.get_logger().info(f'setpoints received; brakes released at '
+                                           f'{step * dt:.3f} s')
+                    wall0, sim0 = time.monotonic(), step
+            else:
+                self._apply_setpoints()
+            n = min(self.js_every - step % self.js_every, self.tel_every - step % self.tel_every)
+            step = self._step(n, step)
+            self._publish(step, joints=step % self.js_every == 0,
+                          telemetry=step % self.tel_every == 0)
+            # pacing: braked start at real time (others need wall time to answer), else rtf
+            pace = 1.0 if not self.sim.released else rtf
+            if pace > 0.0:
+                ahead = wall0 + (step - sim0) * dt / pace - time.monotonic()
+                if ahead > 0.0:
+                    time.sleep(ahead)
+
+    def shutdown(self) -> None:
+        self._stop = True
+        with self._cond:
+            self._cond.notify_all()
+        if self._thread.is_alive() and threading.current_thread() is not self._thread:
+            self._thread.join(timeout=5.0)
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = DualPandaSim()
+        rclpy.spin_until_future_complete(node, node.finished)
+        code = node.finished.result() if node.finished.done() else 0
+    except ParameterError as err:
+        rclpy.logging.get_logger('dual_panda_sim').fatal(str(err))
+        code = 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.shutdown()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    sys.exit(code)
+
+
+if __name__ == '__main__':
+    main()
