@@ -161,6 +161,8 @@ class DualArmSimulation:
             raise ValueError(f'force setpoint for {arm} must be 3 finite numbers, got {force_base!r}')
         self._setpoint_base[arm][:] = f
         self._setpoint_world[arm][:] = self.built.arms[arm].base_rotation @ f
+        if self.steps == 0 and hasattr(self, '_tau_cmd'):   # keep state() at t = 0 consistent
+            self._compute_outputs_only()
 
     def force_setpoint(self, arm: str) -> np.ndarray:
         """The setpoint in force for ``arm`` (base frame, N)."""
@@ -237,7 +239,7 @@ class DualArmSimulation:
         return new
 
     def _compute_outputs_only(self) -> None:
-        """Fill commanded torques / errors for the current state without stepping or tripping."""
+        """Fill the outputs of state() at t = 0 (the torques the first cycle will apply)."""
         d = self.data
         self.operator.apply(d, self.scenario_time)
         if not self.released:
@@ -246,6 +248,8 @@ class DualArmSimulation:
             out = ctrl.compute(d, self._setpoint_world[name])
             self._tau_cmd[name][:] = out.tau
             self._err[name][:] = out.tracking_error
+            arm = self.built.arms[name]
+            np.clip(out.tau, -arm.tau_max, arm.tau_max, out=self._tau_applied[name])
 
     # ------------------------------------------------------------------ outputs
     def state(self) -> SimState:

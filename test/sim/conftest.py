@@ -1,0 +1,71 @@
+"""Fixtures of the simulation tests: the configuration, capacity_core's Panda, setpoint laws.
+
+The setpoint laws stand in for the 40 Hz capacity and load-sharing nodes (same formulas:
+capacity_core's residual capacity along +z at the arm's current joint angles; shares
+proportional to capacity, or 50/50).
+"""
+import numpy as np
+import pytest
+
+import capacity_core
+from dual_arm_sim.config import load_config
+from dual_arm_sim.scenario import load_scenario, scenario_from_dict
+
+SYMMETRIC_POSE = (0.45, 0.0, 0.30)
+
+
+@pytest.fixture(scope='session')
+def config():
+    return load_config()
+
+
+@pytest.fixture(scope='session')
+def default_scenario(config):
+    return load_scenario(config.scenario_path)
+
+
+@pytest.fixture(scope='session')
+def robot():
+    return capacity_core.load_robot('panda')
+
+
+def hold_scenario(position=SYMMETRIC_POSE, duration=20.0, rpy=(0.0, 0.0, 0.0)):
+    """One pose held for ``duration`` s."""
+    return scenario_from_dict({
+        'name': 'hold', 'duration': duration,
+        'poses': {'p': {'position': list(position), 'rpy': list(rpy)}},
+        'waypoints': [{'t': 0.0, 'pose': 'p'}, {'t': duration, 'pose': 'p'}]}, 'hold')
+
+
+class SetpointLaw:
+    """``fn(sim) -> {arm: force}``: adaptive (lambda_i = f_i,max / sum) or constant shares."""
+
+    def __init__(self, robot, strategy='adaptive'):
+        self.robot = robot
+        self.data = robot.model.createData()
+        self.strategy = strategy
+        self.log = []      # (time, {arm: capacity})
+
+    def capacities(self, sim):
+        state = sim.state()
+        return {n: float(capacity_core.arm_capacity_along(
+            self.robot, self.data, state.arms[n].position, (0.0, 0.0, 1.0)).max_force)
+            for n in sim.arm_names}
+
+    def __call__(self, sim):
+        caps = self.capacities(sim)
+        self.log.append((sim.time, caps))
+        total = sum(caps.values())
+        share = {n: (c / total if self.strategy == 'adaptive' else 1.0 / len(caps))
+                 for n, c in caps.items()}
+        return {n: np.array([0.0, 0.0, share[n] * sim.weight]) for n in caps}
+
+
+@pytest.fixture
+def adaptive(robot):
+    return SetpointLaw(robot, 'adaptive')
+
+
+@pytest.fixture
+def constant(robot):
+    return SetpointLaw(robot, 'constant')
