@@ -430,60 +430,85 @@ def _vertex_search_impl(J, lo, hi, rank_tol, tol, dedup_tol):
     idx = np.arange(r)
     free = np.empty(k, dtype=np.int64)
     T = np.empty((k, k))
-    Tinv = np.empty((k, k))
-    aug = np.empty((k, 2 * k))
+    piv = np.empty(k, dtype=np.int64)
     tlb = np.empty(k)
     tub = np.empty(k)
     proj = np.empty((npat, k))
     ok = np.empty(npat, dtype=np.bool_)
     alpha = np.empty(k)
+    y = np.empty(k)
     f = np.empty(m)
+    # row sums of the positive / negative parts of -W over all joints: the
+    # bounding box of T alpha over a face set is these minus the fixed joints'
+    Wpos = np.empty((n, k))
+    Wneg = np.empty((n, k))
+    totpos = np.zeros(k)
+    totneg = np.zeros(k)
+    for p in range(n):
+        for c in range(k):
+            wp = max(W[p, c], 0.0)
+            wn = max(-W[p, c], 0.0)
+            Wpos[p, c] = wp
+            Wneg[p, c] = wn
+            totpos[c] += wp
+            totneg[c] += wn
+    Wf = np.empty((max(r, 1), k))
     while True:
-        # free (face) joints = complement of the fixed set idx (both sorted)
-        c = 0
-        j = 0
-        for i in range(n):
-            if j < r and idx[j] == i:
-                j += 1
-            else:
-                free[c] = i
-                c += 1
         # bounding box of T alpha, T = V2^T [-tau_{free_0} ... -tau_{free_k-1}]
-        # (Eq. bounds_condition): row sums of the positive / negative entries
+        # (Eq. bounds_condition): t_ub = sum of positive entries of a row of T
+        # = sum over free joints of max(-W, 0); t_lb likewise
         for row in range(k):
-            lb = 0.0
-            ub = 0.0
-            for col in range(k):
-                t = -W[free[col], row]
-                ub += max(t, 0.0)
-                lb += min(t, 0.0)
-            tlb[row] = lb - box_tol
+            ub = totneg[row]
+            lb = totpos[row]
+            for b in range(r):
+                p = idx[b]
+                ub -= Wneg[p, row]
+                lb -= Wpos[p, row]
+                Wf[b, row] = W[p, row]
+            tlb[row] = -lb - box_tol
             tub[row] = ub + box_tol
         # the 2^r face origins tau_o: V2^T tau_o = base + sum_{bits} W[fixed],
         # built incrementally (pattern = pattern without its lowest bit + that
         # joint); rows outer so that a combination is dropped as soon as one
         # row excludes all its face origins
         n_chk += npat
-        for pat in range(npat):
-            ok[pat] = True
         any_ok = True
+        if k == 0:
+            for pat in range(npat):
+                ok[pat] = True
         for row in range(k):
             lbr = tlb[row]
             ubr = tub[row]
             acc = base[row]
             proj[0, row] = acc
             v = (acc >= lbr) & (acc <= ubr)
-            ok[0] = v
-            alive = v
+            if row == 0:
+                ok[0] = v
+            else:
+                ok[0] &= v
+            alive = ok[0]
             for pat in range(1, npat):
-                acc = proj[pat & (pat - 1), row] + W[idx[lowbit[pat]], row]
+                acc = proj[pat & (pat - 1), row] + Wf[lowbit[pat], row]
                 proj[pat, row] = acc
-                v = ok[pat] & (acc >= lbr) & (acc <= ubr)
-                ok[pat] = v
-                alive |= v
+                v = (acc >= lbr) & (acc <= ubr)
+                if row == 0:
+                    ok[pat] = v
+                else:
+                    ok[pat] &= v
+                alive |= ok[pat]
             if not alive:
                 any_ok = False
                 break
+        if any_ok:
+            # free (face) joints = complement of the fixed set idx (both sorted)
+            c = 0
+            j = 0
+            for i in range(n):
+                if j < r and idx[j] == i:
+                    j += 1
+                else:
+                    free[c] = i
+                    c += 1
         if any_ok and k > 0:
             for row in range(k):
                 for col in range(k):
@@ -491,21 +516,39 @@ def _vertex_search_impl(J, lo, hi, rank_tol, tol, dedup_tol):
         if any_ok:
             if k > 0:
                 n_inv += 1
-            if k == 0 or _invert(T, k, Tinv, aug, 1e-12):
+            if k == 0 or _lu_factor(T, k, piv, 1e-12):
                 for pat in range(npat):
                     if not ok[pat]:
                         continue
+                    # alpha_2 = T^-1 V2^T tau_o: LU forward substitution, then back
+                    # substitution that stops at the first alpha outside [0, 1]
+                    for i in range(k):
+                        y[i] = proj[pat, i]
+                    for c in range(k):
+                        p = piv[c]
+                        if p != c:
+                            tmp = y[c]
+                            y[c] = y[p]
+                            y[p] = tmp
+                    for i in range(k):
+                        acc = y[i]
+                        for j in range(i):
+                            acc -= T[i, j] * y[j]
+                        y[i] = acc
                     inside = True
-                    for row in range(k):
-                        a = 0.0
-                        for col in range(k):
-                            a += Tinv[row, col] * proj[pat, col]
+                    for i in range(k - 1, -1, -1):
+                        acc = y[i]
+                        for j in range(i + 1, k):
+                            acc -= T[i, j] * alpha[j]
+                        a = acc / T[i, i]
                         if a < -tol or a > 1.0 + tol:
                             inside = False
                             break
-                        alpha[row] = min(max(a, 0.0), 1.0)
+                        alpha[i] = a
                     if not inside:
                         continue
+                    for c in range(k):
+                        alpha[c] = min(max(alpha[c], 0.0), 1.0)
                     for i in range(m):
                         acc = fbase[i]
                         for b in range(r):

@@ -1,0 +1,131 @@
+#!/usr/bin/env python3
+"""Real-time factor of the dual-arm simulation over the default 20 s scenario.
+
+Core (always): ``DualArmSimulation`` — 2 Pandas + 12 kg object at 1 kHz, both torque loops, the
+operator and the reflex monitor — stepped for the scenario's 20 s, (a) alone and (b) with the 40 Hz
+adaptive load sharing computed in-process from capacity_core (what the ROS chain does), recording
+at 100 Hz. Target: >= 10x real time.
+
+``--node``: also the ROS node ``dual_panda_sim`` with both capacity nodes and the load-sharing node
+running beside it (real processes, private ROS domain, loopback only), in lockstep and in free run
+(real_time_factor 0); the RTF is the node's own report (sim time / wall time after start-up).
+
+Usage: source capacity_ws/setup.bash; python test/benchmarks/bench_sim.py [--repeat 3] [--node]
+Timings are noisy on the shared 2-core machine: best of ``--repeat`` is printed with the median.
+"""
+import argparse
+import os
+import re
+import signal
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def bench_core(repeat):
+    import capacity_core
+    from dual_arm_sim.config import load_config
+    from dual_arm_sim.scenario import load_scenario
+    from dual_arm_sim.simulation import DualArmSimulation
+
+    config = load_config()
+    scenario = load_scenario(config.scenario_path)
+    robot = capacity_core.load_robot('panda')
+    pdata = robot.model.createData()
+
+    def adaptive(sim):
+        st = sim.state()
+        caps = {n: capacity_core.arm_capacity_along(robot, pdata, st.arms[n].position,
+                                                    (0.0, 0.0, 1.0)).max_force
+                for n in sim.arm_names}
+        total = sum(caps.values())
+        return {n: np.array([0.0, 0.0, sim.weight * c / total]) for n, c in caps.items()}
+
+    results = {'physics + control only': [], 'with 40 Hz adaptive split + 100 Hz recording': []}
+    for _ in range(repeat):
+        sim = DualArmSimulation(config, scenario, initial_setpoints=adaptive(
+            DualArmSimulation(config, scenario)))
+        n = int(round(scenario.duration / sim.model.opt.timestep))
+        t0 = time.perf_counter()
+        for _k in range(0, n, 25):          # setpoints held (no updates): pure stepping cost
+            sim.step(25)
+        results['physics + control only'].append(scenario.duration / (time.perf_counter() - t0))
+        sim = DualArmSimulation(config, scenario)
+        t0 = time.perf_counter()
+        sim.run(scenario.duration, record_rate=100.0, setpoint_fn=adaptive)
+        wall = time.perf_counter() - t0
+        assert not sim.events, sim.events
+        results['with 40 Hz adaptive split + 100 Hz recording'].append(scenario.duration / wall)
+    return results
+
+
+def bench_node(lockstep, duration):
+    env = {**os.environ, 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', 'PYTHONUNBUFFERED': '1',
+           'ROS_DOMAIN_ID': os.environ.get('BENCH_ROS_DOMAIN_ID', '61')}
+    cfg = REPO / 'config'
+    logs = Path(tempfile.mkdtemp(prefix='bench-sim-'))
+    procs = []
+
+    def start(name, *args):
+        log = open(logs / f'{name}.log', 'w')
+        p = subprocess.Popen(['ros2', 'run', *args], stdout=log, stderr=subprocess.STDOUT, env=env,
+                             cwd=REPO, start_new_session=True)
+        procs.append(p)
+        return p
+
+    try:
+        for arm in ('left_arm', 'right_arm'):
+            start(f'cap_{arm}', 'capacity_ros', 'capacity_node', '--ros-args', '-r',
+                  f'__ns:=/{arm}', '--params-file', str(cfg / 'capacity.yaml'),
+                  '-p', 'use_sim_time:=true')
+        start('load_sharing', 'capacity_ros', 'load_sharing_node', '--ros-args', '--params-file',
+              str(cfg / 'load_sharing.yaml'), '-p', 'use_sim_time:=true')
+        sim = start('sim', 'dual_arm_sim', 'dual_panda_sim', '--ros-args',
+                    '-p', f'lockstep:={"true" if lockstep else "false"}',
+                    '-p', 'real_time_factor:=0.0', '-p', f'duration:={duration}')
+        sim.wait(timeout=600)
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                os.killpg(p.pid, signal.SIGINT)
+        for p in procs:
+            try:
+                p.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                os.killpg(p.pid, signal.SIGKILL)
+    text = (logs / 'sim.log').read_text()
+    m = re.search(r'real-time factor ([0-9.]+); physics\+control ([0-9.]+) s, publishing '
+                  r'([0-9.]+) s\); reflex events: (.*)', text)
+    if not m:
+        raise RuntimeError(f'no RTF report from the node (logs in {logs}):\n{text[-3000:]}')
+    return float(m.group(1)), float(m.group(2)), float(m.group(3)), m.group(4), logs
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    ap.add_argument('--repeat', type=int, default=3)
+    ap.add_argument('--node', action='store_true', help='also benchmark the ROS node')
+    ap.add_argument('--duration', type=float, default=20.0, help='node runs: s of sim time')
+    args = ap.parse_args(argv)
+    print(f'dual_arm_sim core, default scenario (20 s), {os.cpu_count()} cores:')
+    for name, rtfs in bench_core(args.repeat).items():
+        print(f'  {name:<48} RTF best {max(rtfs):5.1f}x  median {statistics.median(rtfs):5.1f}x'
+              f'  (target >= 10x)')
+    if args.node:
+        for lockstep in (True, False):
+            rtf, phys, pub, events, logs = bench_node(lockstep, args.duration)
+            mode = 'lockstep' if lockstep else 'free run (as fast as possible)'
+            print(f'  node {mode:<43} RTF {rtf:5.1f}x  (physics {phys:.2f} s, publishing '
+                  f'{pub:.2f} s; reflexes: {events}; logs {logs})')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
