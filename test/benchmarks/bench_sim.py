@@ -48,8 +48,12 @@ def bench_core(repeat):
         total = sum(caps.values())
         return {n: np.array([0.0, 0.0, sim.weight * c / total]) for n, c in caps.items()}
 
+    import logging
     results = {'physics + control only': [], 'with 40 Hz adaptive split + 100 Hz recording': []}
     for _ in range(repeat):
+        # (a) setpoints of t = 0 held for the whole run: the right arm trips its reflex near
+        # pose 4 (expected: its capacity drops); silence that log line here
+        logging.getLogger('dual_arm_sim').setLevel(logging.CRITICAL)
         sim = DualArmSimulation(config, scenario, initial_setpoints=adaptive(
             DualArmSimulation(config, scenario)))
         n = int(round(scenario.duration / sim.model.opt.timestep))
@@ -57,6 +61,7 @@ def bench_core(repeat):
         for _k in range(0, n, 25):          # setpoints held (no updates): pure stepping cost
             sim.step(25)
         results['physics + control only'].append(scenario.duration / (time.perf_counter() - t0))
+        logging.getLogger('dual_arm_sim').setLevel(logging.WARNING)
         sim = DualArmSimulation(config, scenario)
         t0 = time.perf_counter()
         sim.run(scenario.duration, record_rate=100.0, setpoint_fn=adaptive)

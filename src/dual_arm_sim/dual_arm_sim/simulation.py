@@ -117,6 +117,7 @@ class DualArmSimulation:
         self.operator = Operator(self.scenario, self.config.operator, self.built.object_body,
                                  self.built.object_dof_adr, dt=self.model.opt.timestep)
         self.events: List[ReflexEvent] = []
+        self.steps = 0                        # physics steps taken
         self._setpoint_base = {n: np.zeros(3) for n in self.arm_names}
         self._setpoint_world = {n: np.zeros(3) for n in self.arm_names}
         for name, f in (initial_setpoints or {}).items():
@@ -124,7 +125,6 @@ class DualArmSimulation:
         self._tau_cmd = {n: np.zeros(7) for n in self.arm_names}
         self._tau_applied = {n: np.zeros(7) for n in self.arm_names}
         self._err = {n: np.zeros(3) for n in self.arm_names}
-        self.steps = 0                        # physics steps taken
         self.release_step: Optional[int] = None
         self.release_time: Optional[float] = None
         if start_braked:

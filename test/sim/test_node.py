@@ -1,0 +1,77 @@
+"""The dual_panda_sim node itself, headless: started with `ros2 run` in a private domain, driven
+in lockstep by a test probe acting as the capacity + load-sharing chain."""
+import shutil
+
+import pytest
+import yaml
+
+pytest.importorskip('rclpy')
+pytest.importorskip('capacity_msgs')
+
+from capacity_msgs.msg import ReflexEvent  # noqa: E402
+from geometry_msgs.msg import WrenchStamped  # noqa: E402
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+
+pytestmark = pytest.mark.skipif(shutil.which('ros2') is None, reason='needs capacity_ws/setup.bash')
+
+
+def _ns(stamp):
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def test_lockstep_node_publishes_and_trips_reflex(processes, ros, tmp_path):
+    scenario = tmp_path / 'hold.yaml'
+    scenario.write_text(yaml.safe_dump({
+        'name': 'hold', 'duration': 0.5,
+        'poses': {'p': {'position': [0.45, 0.0, 0.30]}},
+        'waypoints': [{'t': 0.0, 'pose': 'p'}, {'t': 0.5, 'pose': 'p'}]}))
+    clocks = ros.collect(Clock, '/clock')
+    js = {a: ros.collect(JointState, f'/{a}/joint_states') for a in ('left_arm', 'right_arm')}
+    reflex_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                            durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    reflexes = ros.collect(ReflexEvent, '/right_arm/reflex', reflex_qos)
+    pubs = {a: ros.node.create_publisher(WrenchStamped, f'/{a}/force_setpoint', 10)
+            for a in ('left_arm', 'right_arm')}
+    answered = set()
+
+    def answer(msg):   # the stand-in load-sharing node: 50/50, stamped with the state's time
+        t = _ns(msg.header.stamp)
+        if t in answered:
+            return
+        answered.add(t)
+        for arm, pub in pubs.items():
+            w = WrenchStamped()
+            w.header.stamp = msg.header.stamp
+            w.wrench.force.z = 0.5 * 12.0 * 9.81
+            if arm == 'right_arm' and t >= 250_000_000:
+                w.wrench.force.z = 400.0          # far beyond capacity: must trip the reflex
+            pub.publish(w)
+
+    ros.node.create_subscription(JointState, '/left_arm/joint_states', answer, 10)
+    sim = processes.ros2_run('dual_arm_sim', 'dual_panda_sim', '-p', 'lockstep:=true',
+                             '-p', f'scenario:={scenario}', '-p', 'duration:=0.5',
+                             '-p', 'print_capacities:=false', '-p', 'lockstep_timeout:=5.0')
+    assert ros.spin_until(lambda: sim.poll() is not None, 90.0), processes.dump()
+    ros.spin_for(0.5)
+    assert sim.returncode == 0, processes.dump()
+    log = processes.output(sim)
+    assert 'WARN' not in log, log                 # no lockstep timeout, no missing peers
+    # /clock advanced in 25 ms chunks to the end; joint states at every boundary, named
+    stamps = [_ns(c.clock) for c in clocks]
+    assert stamps == sorted(stamps) and stamps[-1] >= 525_000_000
+    assert all(s % 25_000_000 == 0 for s in stamps)
+    for arm, msgs in js.items():
+        assert len(msgs) >= 21
+        assert list(msgs[-1].name) == [f'panda_joint{i}' for i in range(1, 8)]
+        t = [_ns(m.header.stamp) for m in msgs]
+        assert t == sorted(t) and set(t) <= set(stamps)
+        assert all(abs(e) <= lim for m in msgs for e, lim in zip(m.effort, [87] * 4 + [12] * 3))
+    # the overload of the right arm: one reflex event, latched, on the right topic
+    assert ros.spin_until(lambda: reflexes, 5.0)
+    ev = reflexes[0]
+    assert ev.arm == 'right_arm' and abs(ev.demanded) > abs(ev.limit) > 0
+    assert 0.25 <= _ns(ev.header.stamp) * 1e-9 <= 0.30
+    right_after = [m for m in js['right_arm'] if _ns(m.header.stamp) > _ns(ev.header.stamp)]
+    assert right_after and all(e == 0.0 for m in right_after for e in m.effort)   # motors off
