@@ -312,3 +312,13 @@ def test_bad_method_and_batch_input():
         cc.force_polytope_vertices_batch(np.ones((2, 3, 7)), LO, HI, np.full((2, 7), np.nan))
     with pytest.raises(cc.InputShapeError, match="tau_bias must have shape"):
         cc.force_polytope_vertices_batch(np.ones((2, 3, 7)), LO, HI, np.zeros((3, 7)))
+
+
+def test_many_vertices_grow_the_output():
+    """More vertices than the kernels' initial buffer (64 rows)."""
+    rng = np.random.default_rng(51)
+    J, tmin, tmax, bias = random_problem(rng, n=10, m=5)
+    ref = cdd_vertices(J, tmin, tmax, bias)
+    assert len(ref) > 64
+    for method in ("vertex_search", "sasaki"):
+        assert_same_vertex_set(cc.force_polytope_vertices(J, tmin, tmax, bias, method=method), ref)

@@ -22,7 +22,7 @@ from numba import njit
 
 from ._kernels import (
     SINGLE_SIGNATURE,
-    _add_vertex,
+    _push_vertex,
     _binom,
     _jacobi_svd,
     _lu_factor,
@@ -79,7 +79,7 @@ def _sasaki_impl(J, lo, hi, rank_tol, tol, dedup_tol):
         return np.empty((0, m)), 0, 0, r
     n_comb = _binom(n, r)
     npat = 1 << r
-    out = np.empty((n_comb * npat, m))
+    out = np.empty((min(n_comb * npat, 64), m))  # grown on demand
     count = 0
     n_inv = 0
     n_chk = 0
@@ -114,7 +114,7 @@ def _sasaki_impl(J, lo, hi, rank_tol, tol, dedup_tol):
                         break
                 if feasible:
                     _lift(g, U1, f)
-                    count = _add_vertex(out, count, f, dedup_tol)
+                    out, count = _push_vertex(out, count, f, dedup_tol)
         if not _next_combination(idx, r, n):
             break
     return out[:count].copy(), n_inv, n_chk, r
@@ -136,7 +136,7 @@ def _chiacchio_impl(J, lo, hi, rank_tol, tol, dedup_tol):
         return np.empty((0, m)), 0, 0, r
     n2 = 2 * n
     n_comb = _binom(n2, r)
-    out = np.empty((n_comb, m))
+    out = np.empty((min(n_comb, 64), m))  # grown on demand
     count = 0
     n_inv = 0
     n_chk = 0
@@ -184,7 +184,7 @@ def _chiacchio_impl(J, lo, hi, rank_tol, tol, dedup_tol):
                 for c in range(r):
                     g[c] = x[c]
                 _lift(g, U1, f)
-                count = _add_vertex(out, count, f, dedup_tol)
+                out, count = _push_vertex(out, count, f, dedup_tol)
         if not _next_combination(idx, r, n2):
             break
     return out[:count].copy(), n_inv, n_chk, r

@@ -334,6 +334,16 @@ def _add_vertex(out, count, f, dedup_tol):
 
 
 @njit(cache=True, nogil=True)
+def _push_vertex(out, count, f, dedup_tol):
+    """:func:`_add_vertex` growing ``out`` (doubling) when full; (out, count)."""
+    if count == out.shape[0]:
+        grown = np.empty((2 * out.shape[0] + 8, out.shape[1]))
+        grown[:count] = out[:count]
+        out = grown
+    return out, _add_vertex(out, count, f, dedup_tol)
+
+
+@njit(cache=True, nogil=True)
 def _origin_feasible(lo, hi, tol):
     n = lo.shape[0]
     for i in range(n):
@@ -423,7 +433,7 @@ def _vertex_search_impl(J, lo, hi, rank_tol, tol, dedup_tol):
         while not ((pat >> b) & 1):
             b += 1
         lowbit[pat] = b
-    out = np.empty((n_comb * npat, m))
+    out = np.empty((min(n_comb * npat, 64), m))  # grown on demand
     count = 0
     n_inv = 0
     n_chk = 0
@@ -557,7 +567,7 @@ def _vertex_search_impl(J, lo, hi, rank_tol, tol, dedup_tol):
                         for cc in range(k):
                             acc += alpha[cc] * Pd[i, free[cc]]
                         f[i] = acc
-                    count = _add_vertex(out, count, f, dedup_tol)
+                    out, count = _push_vertex(out, count, f, dedup_tol)
         if r == n or not _next_combination(idx, r, n):
             break
     return out[:count].copy(), n_inv, n_chk, r

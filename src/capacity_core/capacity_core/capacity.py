@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from ._validation import as_matrix, as_vector
+from ._validation import as_vector
 from .exceptions import DirectionError, InputShapeError, LimitsError, NonFiniteInputError
 
 __all__ = ["ForceCapacity", "max_force_along", "max_vertical_force", "arm_capacity_along"]
@@ -68,8 +68,11 @@ class ForceCapacity:
     feasible: bool = True
 
 
-def _closed_form(a, lo, hi, zero_tol):
-    """Plain-float kernel: lists a, lo, hi -> ForceCapacity."""
+def _closed_form(a, tau_min, tau_max, bias, zero_tol):
+    """Plain-float kernel on lists: a = J^T u, limits and bias -> ForceCapacity.
+
+    Raises LimitsError if some tau_min > tau_max (checked here, in the same loop).
+    """
     amax = 0.0
     for x in a:
         if x > amax:
@@ -83,15 +86,20 @@ def _closed_form(a, lo, hi, zero_tol):
     jmin = -1
     bad = -1
     for i in range(len(a)):
+        bi = bias[i]
+        lo = tau_min[i] - bi
+        hi = tau_max[i] - bi
+        if lo > hi:
+            raise LimitsError(f"tau_min > tau_max for index {i} ({tau_min[i]!r} > {tau_max[i]!r})")
         ai = a[i]
         if ai > thr:
-            up = hi[i] / ai
-            dn = lo[i] / ai
+            up = hi / ai
+            dn = lo / ai
         elif ai < -thr:
-            up = lo[i] / ai
-            dn = hi[i] / ai
+            up = lo / ai
+            dn = hi / ai
         else:
-            if lo[i] > 0.0 or hi[i] < 0.0:
+            if lo > 0.0 or hi < 0.0:
                 bad = i
             continue
         if up < smax:
@@ -103,6 +111,18 @@ def _closed_form(a, lo, hi, zero_tol):
     if bad >= 0:
         return ForceCapacity(smax, smin, bad, bad, False)
     return ForceCapacity(smax, smin, jmax, jmin, smin <= smax)
+
+
+def _not_finite(values):
+    s = sum(values)
+    return s - s != 0.0
+
+
+def _list(name, x, n):
+    a = np.asarray(x, dtype=np.float64)
+    if a.shape != (n,):
+        raise InputShapeError(f"{name} must have shape ({n},), got {a.shape}")
+    return a.tolist()
 
 
 def _unit(direction, m, unit_tol):
@@ -141,20 +161,21 @@ def max_force_along(J, direction, tau_min, tau_max, tau_bias=None, *, unit_tol=1
     -------
     ForceCapacity
     """
-    J = as_matrix("J", J)
+    J = np.asarray(J, dtype=np.float64)
+    if J.ndim != 2 or J.size == 0:
+        raise InputShapeError(f"J must be 2-D (m, n) and non-empty, got shape {J.shape}")
     m, n = J.shape
     u = _unit(direction, m, unit_tol)
-    lo = as_vector("tau_min", tau_min, n)
-    hi = as_vector("tau_max", tau_max, n)
-    if (lo > hi).any():
-        i = int(np.flatnonzero(lo > hi)[0])
-        raise LimitsError(f"tau_min > tau_max for index {i} ({lo[i]!r} > {hi[i]!r})")
-    if tau_bias is not None:
-        b = as_vector("tau_bias", tau_bias, n)
-        lo = lo - b
-        hi = hi - b
-    a = np.asarray(u) @ J
-    return _closed_form(a.tolist(), lo.tolist(), hi.tolist(), zero_tol)
+    lo = _list("tau_min", tau_min, n)
+    hi = _list("tau_max", tau_max, n)
+    b = [0.0] * n if tau_bias is None else _list("tau_bias", tau_bias, n)
+    a = (J.T @ np.array(u)).tolist()
+    for name, vals in (("J", a), ("tau_min", lo), ("tau_max", hi), ("tau_bias", b)):
+        if _not_finite(vals):
+            if name == "J" and np.isfinite(J).all():  # overflow of a finite J
+                continue
+            raise NonFiniteInputError(f"{name} contains NaN or inf")
+    return _closed_form(a, lo, hi, b, zero_tol)
 
 
 def max_vertical_force(J, tau_min, tau_max, tau_bias=None, **kw):
@@ -174,7 +195,10 @@ def _task_direction(robot, direction, unit_tol):
                 f"direction {tuple(d)} leaves the task plane of {robot.name!r} (axes {axes})"
             )
         d = [d[i] for i in axes]
-    return _unit(d, len(axes), unit_tol)
+    u = _unit(d, len(axes), unit_tol)
+    if axes == (0, 1, 2) and u == [0.0, 0.0, 1.0]:
+        return _Z
+    return u
 
 
 def arm_capacity_along(
@@ -216,9 +240,6 @@ def arm_capacity_along(
     q = np.asarray(q, dtype=np.float64)
     if q.shape != (model.nq,):
         raise InputShapeError(f"q must have shape ({model.nq},), got {q.shape}")
-    s = q.sum()
-    if s - s != 0.0:
-        raise NonFiniteInputError("q contains NaN or inf")
     u = _task_direction(robot, direction, unit_tol)
     J6 = pin.computeFrameJacobian(model, data, q, robot.tip_frame_id, _LWA)
     if dq is None and ddq is None:
@@ -228,17 +249,16 @@ def arm_capacity_along(
         acc = np.zeros(model.nv) if ddq is None else as_vector("ddq", ddq, model.nv)
         bias = pin.rnea(model, data, q, v, acc)
     axes = robot.task_axes
-    if len(axes) == 3:
-        a = (u[0] * J6[0] + u[1] * J6[1] + u[2] * J6[2]).tolist()
-        if f_nominal is not None:
-            fn = as_vector("f_nominal", f_nominal, 3)
-            bias = bias + fn @ J6[:3]
+    if u is _Z:
+        a = J6[2].tolist()
     else:
-        Jt = J6[list(axes)]
-        a = (np.asarray(u) @ Jt).tolist()
-        if f_nominal is not None:
-            bias = bias + as_vector("f_nominal", f_nominal, len(axes)) @ Jt
+        Jt = J6[:3] if len(axes) == 3 else J6[list(axes)]
+        a = (Jt.T @ np.array(u)).tolist()
+    if f_nominal is not None:
+        Jt = J6[:3] if len(axes) == 3 else J6[list(axes)]
+        bias = bias + as_vector("f_nominal", f_nominal, len(axes)) @ Jt
     b = bias.tolist()
-    lo = [x - y for x, y in zip(robot.tau_min.tolist(), b)]
-    hi = [x - y for x, y in zip(robot.tau_max.tolist(), b)]
-    return _closed_form(a, lo, hi, zero_tol)
+    # NaN/inf in q propagate through sin/cos into J and g: check the outputs
+    if _not_finite(a) or _not_finite(b):
+        raise NonFiniteInputError("q contains NaN or inf")
+    return _closed_form(a, robot.tau_min_list, robot.tau_max_list, b, zero_tol)

@@ -84,6 +84,8 @@ class RobotModel:
     task_axes : tuple of int
         Rows of the linear (x, y, z) frame Jacobian forming the task space:
         ``(0, 1, 2)`` for spatial arms, ``(0, 2)`` (x, z) for the planar arm.
+    tau_min_list, tau_max_list : tuple of float
+        The limits as Python floats (derived; used by the fast m = 1 path).
     """
 
     name: str
@@ -100,6 +102,13 @@ class RobotModel:
     q_max: np.ndarray = field(default=None, repr=False)
     locked_joints: tuple = ()
     task_axes: tuple = (0, 1, 2)
+    tau_min_list: tuple = field(init=False, repr=False)
+    tau_max_list: tuple = field(init=False, repr=False)
+
+    def __post_init__(self):
+        # plain-float copies for the closed-form fast path (capacity.arm_capacity_along)
+        object.__setattr__(self, "tau_min_list", tuple(self.tau_min.tolist()))
+        object.__setattr__(self, "tau_max_list", tuple(self.tau_max.tolist()))
 
     @property
     def n(self):
