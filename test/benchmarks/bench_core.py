@@ -164,14 +164,14 @@ def bench_robot(name, n_configs, seed, baselines):
     return robot, rows
 
 
-def bench_batch(n, seed):
+def bench_batch(n, seed, n_threads=1):
     robot = cc.load_robot("panda")
     _, Js, G = configurations(robot, n, seed)
     cc.force_polytope_vertices_batch(Js[:10], robot.tau_min, robot.tau_max, G[:10])
     best = math.inf
     for _ in range(3):
         t0 = time.perf_counter()
-        batch = cc.force_polytope_vertices_batch(Js, robot.tau_min, robot.tau_max, G)
+        batch = cc.force_polytope_vertices_batch(Js, robot.tau_min, robot.tau_max, G, n_threads=n_threads)
         best = min(best, time.perf_counter() - t0)
     return n / best, len(batch.vertices) / n
 
@@ -255,11 +255,13 @@ def main(argv=None):
         print(f"| {nm} | {p:.3g} µs | {ratio('sasaki')} | {ratio('chiacchio')} | {ratio('pycddlib H→V')} | {ratio('pycapacity 2.1.9 vertex search')} |")
 
     rate, kv = bench_batch(args.batch, args.seed + 1)
+    rate2, _ = bench_batch(args.batch, args.seed + 1, n_threads=2)
     along, loop, closed = bench_capacity(args.configs, args.seed + 2)
     print("\n## Batched polytopes and m = 1 capacity (Panda)\n")
     print("| quantity | value |")
     print("|---|---|")
     print(f"| `force_polytope_vertices_batch`, {args.batch} configurations | {rate:,.0f} polytopes/s ({1e6 / rate:.2f} µs each, {kv:.1f} vertices avg) |")
+    print(f"| same, `n_threads=2` (shared machine: the other core may be busy) | {rate2:,.0f} polytopes/s |")
     print(f"| `arm_capacity_along` (pinocchio J + g + closed form), per call | {fmt_time(*along[:3])}, median {along[3]:.3g} µs |")
     print(f"| `arm_capacity_along`, loop average (best of 5) | {loop:.3g} µs |")
     print(f"| `max_force_along` (given J, g), per call | {fmt_time(*closed[:3])}, median {closed[3]:.3g} µs |")

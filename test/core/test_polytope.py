@@ -134,6 +134,10 @@ def test_batch_equals_single_calls(panda):
         np.testing.assert_array_equal(parts[i], batch[i])
         assert batch.n_inversions[i] == single.n_inversions
         assert batch.rank[i] == 3
+    threaded = cc.force_polytope_vertices_batch(Js, panda.tau_min, panda.tau_max, G, n_threads=3)
+    np.testing.assert_array_equal(threaded.offsets, batch.offsets)
+    np.testing.assert_array_equal(threaded.vertices, batch.vertices)
+    np.testing.assert_array_equal(threaded.n_inversions, batch.n_inversions)
     # per-configuration limits and no bias
     per = cc.force_polytope_vertices_batch(Js, np.tile(panda.tau_min - 1, (30, 1)), np.tile(panda.tau_max, (30, 1)))
     assert_same_vertex_set(per[3], cc.force_polytope_vertices(Js[3], panda.tau_min - 1, panda.tau_max))

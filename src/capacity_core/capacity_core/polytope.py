@@ -283,7 +283,7 @@ def force_polytope_vertices(J, tau_min, tau_max, tau_bias=None, method="vertex_s
 
 
 def force_polytope_vertices_batch(
-    Js, tau_min, tau_max, tau_bias=None, *, rank_tol=RANK_TOL, tol=TOL, dedup_tol=DEDUP_TOL
+    Js, tau_min, tau_max, tau_bias=None, *, n_threads=1, rank_tol=RANK_TOL, tol=TOL, dedup_tol=DEDUP_TOL
 ):
     """The paper's vertex search over a stack of configurations (one kernel call).
 
@@ -295,6 +295,8 @@ def force_polytope_vertices_batch(
         Limits [N m] (shared or per configuration).
     tau_bias : array_like, shape (N, n) or (n,), optional
         Bias torques.
+    n_threads : int
+        Split the stack over this many threads (the kernel releases the GIL).
 
     Returns
     -------
@@ -328,14 +330,26 @@ def force_polytope_vertices_batch(
         hi = hi - b
     from ._kernels import vertex_search_batch
 
-    V, off, n_inv, n_chk, rank = vertex_search_batch(
-        np.ascontiguousarray(Js),
-        np.ascontiguousarray(lo),
-        np.ascontiguousarray(hi),
-        float(rank_tol),
-        float(tol),
-        float(dedup_tol),
-    )
+    Js = np.ascontiguousarray(Js)
+    lo = np.ascontiguousarray(lo)
+    hi = np.ascontiguousarray(hi)
+    tols = (float(rank_tol), float(tol), float(dedup_tol))
+    n_threads = int(n_threads)
+    if n_threads < 1:
+        raise ValueError(f"n_threads must be >= 1, got {n_threads}")
+    if n_threads == 1 or N < 2 * n_threads:
+        V, off, n_inv, n_chk, rank = vertex_search_batch(Js, lo, hi, *tols)
+    else:
+        from concurrent.futures import ThreadPoolExecutor
+
+        bounds = np.linspace(0, N, n_threads + 1).astype(int)
+        sl = [slice(a, b) for a, b in zip(bounds[:-1], bounds[1:])]
+        with ThreadPoolExecutor(n_threads) as ex:
+            parts = list(ex.map(lambda s: vertex_search_batch(Js[s], lo[s], hi[s], *tols), sl))
+        V = np.concatenate([q[0] for q in parts])
+        shift = np.cumsum([0] + [q[1][-1] for q in parts[:-1]])
+        off = np.concatenate([[0]] + [q[1][1:] + c for q, c in zip(parts, shift)])
+        n_inv, n_chk, rank = (np.concatenate([q[i] for q in parts]) for i in (2, 3, 4))
     return PolytopeBatch(V, off, n_inv, n_chk, rank)
 
 
