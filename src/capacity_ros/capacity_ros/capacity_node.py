@@ -121,9 +121,9 @@ class CapacityNode(Node):
             self.get_logger().warning(f'rejected joint state: {err}', throttle_duration_sec=1.0)
             self.status.report(DiagnosticStatus.WARN, f'rejected joint state: {err}', force=True)
             return
+        # The header stamp is the sample's time (0 is a valid sim time): capacities are stamped with it
+        # and its age decides staleness. An unstamped driver therefore shows up as stale on /diagnostics.
         stamp = Time.from_msg(msg.header.stamp, clock_type=self.get_clock().clock_type)
-        if stamp.nanoseconds == 0:   # drivers that do not stamp: time of arrival
-            stamp = self.get_clock().now()
         if dq is not None and self.dq is not None and self.sample_stamp is not None:
             dt = (stamp - self.sample_stamp).nanoseconds * 1e-9
             self.ddq = (dq - self.dq) / dt if dt > 0.0 else self.ddq
@@ -135,7 +135,8 @@ class CapacityNode(Node):
             return
         age = (self.get_clock().now() - self.sample_stamp).nanoseconds * 1e-9
         if age > self.timeout:
-            self.status.report(DiagnosticStatus.WARN, f'joint state stale ({age:.3f} s old > {self.timeout:g} s)')
+            self.status.report(DiagnosticStatus.WARN, f'joint state stale ({age:.3f} s old > {self.timeout:g} s; '
+                               'is the driver stamping its joint states, on the same clock?)')
             return
         t0 = time.perf_counter()
         cap = self.compute_capacity()

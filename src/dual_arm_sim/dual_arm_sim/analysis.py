@@ -88,7 +88,8 @@ def summarize(run, tau_max):
     -------
     dict
         success (no reflex and every commanded torque within its limit), reflex_events,
-        peak_torque_ratio (arm -> joint -> max |tau| / tau_max), min_capacity_margin (N, smallest
+        peak_torque_ratio (arm -> joint -> max |tau| / tau_max over the commanded torques and the
+        reflex events' demanded torques), min_capacity_margin (N, smallest
         capacity minus setpoint of any arm over the run's fresh splits), max_object_error (m), the
         time (s) during which a 50/50 split would have been infeasible for at least one arm, bag.
     """
@@ -97,6 +98,10 @@ def summarize(run, tau_max):
         limits = np.array([tau_max[n] for n in names])
         ratio = np.max(np.abs(torques), axis=0) / limits if len(torques) else np.zeros(len(names))
         peak[arm] = {n: float(r) for n, r in zip(names, ratio)}
+    for event in run.reflexes:   # the torque that tripped a reflex was commanded too
+        per_arm = peak.setdefault(event['arm'], {})
+        ratio = abs(event['demanded']) / abs(event['limit'])
+        per_arm[event['joint']] = max(per_arm.get(event['joint'], 0.0), ratio)
     within_limits = all(r <= 1.0 for per_arm in peak.values() for r in per_arm.values())
     fresh = ~run.stale if run.stale is not None else None
     margin = float(np.min(run.capacities[fresh] - run.setpoints[fresh])) \

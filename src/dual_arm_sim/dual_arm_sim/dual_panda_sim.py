@@ -43,6 +43,7 @@ from typing import Dict, Optional
 
 import numpy as np
 import rclpy
+from rclpy.duration import Duration
 from builtin_interfaces.msg import Time as TimeMsg
 from capacity_msgs.msg import ReflexEvent as ReflexEventMsg
 from geometry_msgs.msg import PoseStamped, Vector3Stamped, WrenchStamped
@@ -82,6 +83,8 @@ PARAMETERS = {
     'lockstep_period': (0.025, 's of sim time per lockstep chunk (the 40 Hz capacity period)'),
     'lockstep_timeout': (1.0, 's wall to wait at a chunk boundary for setpoints before a '
                               'warning; the sim then continues with the held setpoints'),
+    'min_state_subscribers': (1, 'Matched subscribers each arm\'s joint_states needs before the sim '
+                                 'starts (the experiment sets 2: capacity node and bag recorder)'),
     'startup_timeout': (30.0, 's wall to wait for subscribers/publishers and the first '
                               'setpoints before starting anyway (with a warning)'),
     'duration': (-1.0, 's of sim time to run after the brakes release; < 0: the scenario\'s '
@@ -301,8 +304,9 @@ class DualPandaSim(Node):
     def _wait_for_graph(self) -> None:
         deadline = time.monotonic() + self.p['startup_timeout']
         while not self._stop:
-            missing = [f'/{a}/joint_states subscriber' for a in self.arms
-                       if self.count_subscribers(f'/{a}/joint_states') == 0]
+            # Matched readers (not just graph entries), so the first samples reach every one.
+            missing = [f'/{a}/joint_states subscribers' for a in self.arms
+                       if self.js_pub[a].get_subscription_count() < self.p['min_state_subscribers']]
             missing += [f'/{a}/force_setpoint publisher' for a in self.arms
                         if self.count_publishers(f'/{a}/force_setpoint') == 0]
             if not missing:
@@ -413,6 +417,9 @@ class DualPandaSim(Node):
             self._cond.notify_all()
         if self._thread.is_alive() and threading.current_thread() is not self._thread:
             self._thread.join(timeout=5.0)
+        # Reliable delivery of the last samples (the recorder's tail) before the writers go away.
+        for pub in self.publishers:
+            pub.wait_for_all_acked(Duration(seconds=2.0))
 
 
 def main(args=None):

@@ -156,27 +156,35 @@ def run_strategy(strategy, args, monitor):
         if run.failed() or time.monotonic() > deadline:
             run.stop_all()
             raise RuntimeError(f'[{strategy}] nodes did not come up: {run.failed()} (see {run.log_dir})')
-    sim_args = ['-p', f'sim_config:={args.sim_config}', '-p', 'lockstep:=true', *mass]
+    sim_args = ['-p', f'sim_config:={args.sim_config}', '-p', 'lockstep:=true', '-p', 'min_state_subscribers:=2',
+                *mass]
     if args.scenario is not None:
         sim_args += ['-p', f'scenario:={args.scenario}']
     if args.duration is not None:
         sim_args += ['-p', f'duration:={args.duration}']
     sim = run.start('dual_panda_sim', 'dual_arm_sim', 'dual_panda_sim', *sim_args)
     t0 = time.monotonic()
+    tty = sys.stdout.isatty()
+    period = 0.5 if tty else 5.0    # one line per 5 s in logs, a live line on a terminal
     while sim.poll() is None:
-        monitor.spin(0.5)
+        monitor.spin(period)
         wall = time.monotonic() - t0
         share = monitor.share
         lam = f'{share.shares[0]:.2f}' if share is not None else '-'
         fmax = f'{share.total_capacity:.0f} N' if share is not None else '-'
-        print(f'\r[{strategy}] sim t = {monitor.sim_time:6.2f} s  wall {wall:5.1f} s  '
+        print(f'{chr(13) if tty else ""}[{strategy}] sim t = {monitor.sim_time:6.2f} s  wall {wall:5.1f} s  '
               f'RTF {monitor.sim_time / max(wall, 1e-9):4.1f}x  lambda {lam}  F_max {fmax}  '
-              f'reflexes {len(monitor.reflexes)}   ', end='', flush=True)
+              f'reflexes {len(monitor.reflexes)}   ', end='' if tty else '\n', flush=True)
         if run.failed() or wall > args.wall_timeout:
             break
-    print(flush=True)
+    if tty:
+        print(flush=True)
+    timed_out = sim.poll() is None
     monitor.spin(1.0)   # the recorder drains the last messages
     codes = run.stop_all()
+    if timed_out:
+        raise RuntimeError(f'[{strategy}] the simulation did not finish within {args.wall_timeout} s '
+                           f'(see {run.log_dir})')
     bad = {n: c for n, c in codes.items() if c not in (0, -signal.SIGINT)}
     if bad:
         raise RuntimeError(f'[{strategy}] processes failed: {bad} (see {run.log_dir})')
