@@ -178,6 +178,7 @@ def warmup(methods=METHODS):
 
 
 _ZEROS = {}
+_EMPTY_NULL = {}
 _STATUS_ARGS = {-1: "J", -2: "tau_min", -3: "tau_max", -4: "tau_bias"}
 
 
@@ -273,7 +274,13 @@ def force_polytope(
         size = r
     else:
         size = 2 * n
-    ns = _null_space(J, r) if r < m else np.zeros((m, 0))
+    if r < m:
+        ns = _null_space(J, r)
+    else:
+        ns = _EMPTY_NULL.get(m)
+        if ns is None:
+            ns = _EMPTY_NULL[m] = np.zeros((m, 0))
+            ns.setflags(write=False)
     return PolytopeResult(V, n_inv, n_chk, size, r, method, ns)
 
 
