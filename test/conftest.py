@@ -1,76 +1,16 @@
-"""Shared fixtures: real ROS 2 processes started with `ros2 run`, and a private rclpy node per test.
-
-The pattern is launch_testing's without launch_testing: start the processes, wait until ready,
-assert on messages actually received before a deadline, then check clean exit codes at teardown.
-"""
+"""Shared fixtures (helpers in capacity_testing.py): `ros2 run` processes and a private rclpy node per test."""
 import os
-import random
 import shutil
 import signal
-import subprocess
 import tempfile
-import time
-from pathlib import Path
 
 import pytest
 
-REPO = Path(__file__).resolve().parents[1]
-CONFIG = REPO / 'config'
-
-# Network rule and isolation: loopback-only discovery, a domain of our own per test session.
-os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-os.environ.setdefault('ROS_DOMAIN_ID', str(random.Random(os.getpid()).randint(30, 99)))
-os.environ['PYTHONUNBUFFERED'] = '1'
+from capacity_testing import Processes, RosProbe
 
 
 def pytest_report_header(config):
     return f"ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']}, ros2={shutil.which('ros2')}"
-
-
-class Processes:
-    """Starts commands in their own process group; stops them and reports their output on teardown."""
-
-    def __init__(self, tmpdir):
-        self.tmpdir = Path(tmpdir)
-        self.procs = []
-
-    def start(self, *cmd, name=None, env=None):
-        name = name or Path(cmd[min(2, len(cmd) - 1)]).name
-        log = open(self.tmpdir / f'{name}-{len(self.procs)}.log', 'w+')
-        proc = subprocess.Popen([str(c) for c in cmd], stdout=log, stderr=subprocess.STDOUT,
-                                start_new_session=True, env={**os.environ, **(env or {})}, cwd=REPO)
-        proc.log, proc.name = log, name
-        self.procs.append(proc)
-        return proc
-
-    def ros2_run(self, package, executable, *ros_args, name=None):
-        args = ['ros2', 'run', package, executable]
-        if ros_args:
-            args += ['--ros-args', *ros_args]
-        return self.start(*args, name=name or executable)
-
-    @staticmethod
-    def output(proc):
-        proc.log.flush()
-        proc.log.seek(0)
-        return proc.log.read()
-
-    def stop(self, proc, timeout=10.0):
-        """SIGINT like Ctrl-C; returns the exit code (SIGKILL after ``timeout``)."""
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGINT)
-            try:
-                proc.wait(timeout)
-            except subprocess.TimeoutExpired:
-                os.killpg(proc.pid, signal.SIGKILL)
-                proc.wait()
-        return proc.returncode
-
-    def stop_all(self):
-        return {proc.name: self.stop(proc) for proc in self.procs}
-
-    def dump(self):
-        return '\n'.join(f'===== {p.name} (rc={p.poll()}) =====\n{self.output(p)[-4000:]}' for p in self.procs)
 
 
 @pytest.fixture
@@ -94,47 +34,6 @@ def pytest_runtest_makereport(item, call):
     rep = outcome.get_result()
     setattr(item, 'rep_' + rep.when, rep)
 
-
-class RosProbe:
-    """A test-owned rclpy node in a private context, spun until a condition or a deadline."""
-
-    def __init__(self, name):
-        import rclpy
-        from rclpy.executors import SingleThreadedExecutor
-        from rclpy.node import Node
-
-        self.rclpy = rclpy
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context)
-        self.node = Node(name, context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-
-    def collect(self, msg_type, topic, qos=10):
-        """Subscribe and return the list the received messages are appended to."""
-        received = []
-        self.node.create_subscription(msg_type, topic, received.append, qos)
-        return received
-
-    def spin_until(self, predicate, timeout):
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            if predicate():
-                return True
-            self.executor.spin_once(timeout_sec=0.02)
-        return bool(predicate())
-
-    def spin_for(self, seconds):
-        self.spin_until(lambda: False, seconds)
-
-    def wait_for_subscribers(self, publisher, count=1, timeout=15.0):
-        assert self.spin_until(lambda: publisher.get_subscription_count() >= count, timeout), \
-            f'no subscriber on {publisher.topic_name} after {timeout} s'
-
-    def close(self):
-        self.executor.shutdown()
-        self.node.destroy_node()
-        self.rclpy.try_shutdown(context=self.context)
 
 
 @pytest.fixture

@@ -5,7 +5,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from conftest import REPO
+from capacity_testing import REPO
 
 pytestmark = pytest.mark.slow
 ARMS = ('left_arm', 'right_arm')

@@ -2,7 +2,7 @@
 import numpy as np
 from scipy.optimize import linprog
 
-from conftest import CONFIG
+from capacity_testing import CONFIG
 
 PANDA_JOINTS = [f'panda_joint{i}' for i in range(1, 8)]
 READY = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])

@@ -31,11 +31,18 @@ def test_capacity_equals_core_and_lp_for_known_configurations(ros, processes):
     for k, q in enumerate(_configs()):
         names = PANDA_JOINTS if k % 2 == 0 else [PANDA_JOINTS[i] for i in order]   # shuffled joint order
         values = q if k % 2 == 0 else q[order]
-        msg = joint_state(ros.node, names, values)
-        pub.publish(msg)
-        stamp = msg.header.stamp
-        assert ros.spin_until(lambda: any(m.header.stamp == stamp for m in received), 10.0), processes.dump()
-        cap = next(m for m in received if m.header.stamp == stamp)
+        sent = []                        # stamps of this configuration's samples, streamed at 100 Hz
+
+        def publish():
+            msg = joint_state(ros.node, names, values)
+            sent.append(msg.header.stamp)
+            pub.publish(msg)
+
+        timer = ros.node.create_timer(0.01, publish)
+        assert ros.spin_until(lambda: any(m.header.stamp in sent for m in received), 10.0), processes.dump()
+        timer.cancel()
+        ros.node.destroy_timer(timer)
+        cap = next(m for m in received if m.header.stamp in sent)
         (f_max, f_min), robot = panda_capacity_oracle(q)
         assert cap.max_force == pytest.approx(f_max, abs=1e-6)
         assert cap.min_force == pytest.approx(f_min, abs=1e-6)

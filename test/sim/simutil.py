@@ -1,4 +1,4 @@
-"""Fixtures of the simulation tests: the configuration, capacity_core's Panda, setpoint laws.
+"""Helpers and fixtures of the simulation tests: the configuration, capacity_core's Panda, setpoint laws.
 
 The setpoint laws stand in for the 40 Hz capacity and load-sharing nodes (same formulas:
 capacity_core's residual capacity along +z at the arm's current joint angles; shares

@@ -3,7 +3,7 @@ import numpy as np
 
 from dual_arm_sim.simulation import DualArmSimulation
 
-from conftest import SetpointLaw
+from simutil import SetpointLaw
 
 
 def _run(config, scenario, robot, duration=5.0):

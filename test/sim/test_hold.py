@@ -4,7 +4,7 @@ import numpy as np
 
 from dual_arm_sim.simulation import DualArmSimulation
 
-from conftest import SYMMETRIC_POSE, hold_scenario
+from simutil import SYMMETRIC_POSE, hold_scenario
 
 
 def test_symmetric_hold_20s(config, constant):

@@ -6,7 +6,7 @@ import capacity_core
 from dual_arm_sim.reflex import Reflex
 from dual_arm_sim.simulation import DualArmSimulation
 
-from conftest import hold_scenario
+from simutil import hold_scenario
 
 
 @pytest.mark.parametrize('arm_name', ['left_arm', 'right_arm'])

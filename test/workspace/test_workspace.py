@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from conftest import REPO
+from capacity_testing import REPO
 
 VENV = REPO / 'capacity_ws' / '.venv'
 

@@ -157,7 +157,8 @@ def run_strategy(strategy, args, monitor):
             run.stop_all()
             raise RuntimeError(f'[{strategy}] nodes did not come up: {run.failed()} (see {run.log_dir})')
     sim_args = ['-p', f'sim_config:={args.sim_config}', '-p', 'lockstep:=true', '-p', 'min_state_subscribers:=2',
-                *mass]
+                # deterministic run: wait for each split rather than continue with held setpoints
+                '-p', 'lockstep_timeout:=10.0', *mass]
     if args.scenario is not None:
         sim_args += ['-p', f'scenario:={args.scenario}']
     if args.duration is not None:
@@ -190,6 +191,9 @@ def run_strategy(strategy, args, monitor):
         raise RuntimeError(f'[{strategy}] processes failed: {bad} (see {run.log_dir})')
     series = load_run(bag)
     summary = summarize(series, tau_max=_panda_limits())
+    # Lockstep waits that timed out make a run non-reproducible: count the sim's (throttled) warnings.
+    sim_log = (run.log_dir / 'dual_panda_sim.log').read_text()
+    summary['lockstep_timeouts'] = sim_log.count('lockstep: no setpoints')
     figure = plot_run(series, out / f'{strategy}.png')
     return summary, figure
 
