@@ -7,14 +7,11 @@ arm, in the arm's namespace::
     ros2 run capacity_ros capacity_node --ros-args -r __ns:=/left_arm --params-file config/capacity.yaml
 """
 import dataclasses
-import sys
 import time
 
 import numpy as np
-import rclpy
 from capacity_msgs.msg import ArmCapacity
 from diagnostic_msgs.msg import DiagnosticStatus
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.time import Time
@@ -23,6 +20,7 @@ from sensor_msgs.msg import JointState
 import capacity_core
 from capacity_ros.diagnostics import StatusReporter
 from capacity_ros.params import ParameterError, declare_parameters
+from capacity_ros.runtime import run_node
 
 JOINT_STATE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 CAPACITY_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -176,20 +174,7 @@ class CapacityNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = CapacityNode()
-        rclpy.spin(node)
-    except ParameterError as err:
-        rclpy.logging.get_logger('capacity_node').fatal(str(err))
-        sys.exit(2)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(CapacityNode, 'capacity_node', args)
 
 
 if __name__ == '__main__':

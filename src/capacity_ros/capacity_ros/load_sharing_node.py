@@ -6,15 +6,12 @@ publishes ``/load_share`` (capacity_msgs/LoadShare) and each arm's ``/<arm>/forc
 along the capacity's direction). A capacity missing or older than ``capacity_timeout`` makes the
 split stale: the last valid split is held and marked stale; nothing is ever published as NaN.
 """
-import sys
-
 import numpy as np
 import rclpy
 from capacity_msgs.msg import ArmCapacity, LoadShare
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import WrenchStamped
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.time import Time
@@ -22,6 +19,7 @@ from rclpy.time import Time
 from capacity_core.load_sharing import STRATEGIES, evaluate_shares, limit_share_rate, split_load
 from capacity_ros.diagnostics import StatusReporter
 from capacity_ros.params import ParameterError, declare_parameters
+from capacity_ros.runtime import run_node
 
 CAPACITY_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 SETPOINT_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -183,24 +181,16 @@ class LoadSharingNode(Node):
         return values
 
 
+def spin_until_configuration_error(node):
+    """Spin; a configuration problem found after discovery (see on_discovery_deadline) ends the node."""
+    while rclpy.ok() and node.discovery_error is None:
+        rclpy.spin_once(node)
+    if node.discovery_error is not None:
+        raise node.discovery_error
+
+
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = LoadSharingNode()
-        while rclpy.ok() and node.discovery_error is None:
-            rclpy.spin_once(node)
-        if node.discovery_error is not None:
-            raise node.discovery_error
-    except ParameterError as err:
-        rclpy.logging.get_logger('load_sharing_node').fatal(str(err))
-        sys.exit(2)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(LoadSharingNode, 'load_sharing_node', args, spin=spin_until_configuration_error)
 
 
 if __name__ == '__main__':

@@ -7,14 +7,11 @@ while the simulation runs faster than real time. Timestamps are the node clock: 
 
     ros2 run dual_arm_sim bag_recorder --ros-args -p output:=results/run1 -p use_sim_time:=true
 """
-import sys
-
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from capacity_ros.params import ParameterError, declare_parameters
+from capacity_ros.runtime import run_node
 from dual_arm_sim.bag import TRANSIENT_LOCAL_TOPICS, BagWriter, experiment_topics, message_class
 
 RECORD_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
@@ -58,21 +55,7 @@ class BagRecorder(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = BagRecorder()
-        rclpy.spin(node)
-    except ParameterError as err:
-        rclpy.logging.get_logger('bag_recorder').fatal(str(err))
-        sys.exit(2)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.close()
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(BagRecorder, 'bag_recorder', args, cleanup=BagRecorder.close)
 
 
 if __name__ == '__main__':
