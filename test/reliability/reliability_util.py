@@ -1,0 +1,102 @@
+"""Helpers of the reliability tests and of test/benchmarks/report_reliability.py.
+
+``run_random`` runs one random operator path (dual_arm_sim.random_scenarios) in the pure-Python
+simulation with the adaptive split of test/sim/simutil.SetpointLaw (capacity_core's residual
+capacity along +z at the arms' current joint angles, lambda_i = f_i / sum f_j, at 40 Hz), and
+records what the safety case needs: reflex events, peak |commanded torque| / limit, object error,
+and the split's feasibility (capacity_core.load_sharing.split_load) at every 40 Hz update.
+"""
+import dataclasses
+import sys
+from pathlib import Path
+
+import numpy as np
+
+TEST = Path(__file__).resolve().parents[1]
+for sub in ('', 'sim', 'ros'):
+    if str(TEST / sub) not in sys.path:
+        sys.path.insert(0, str(TEST / sub))
+
+from simutil import SetpointLaw  # noqa: E402
+
+#: Fraction of G by which the predicted pair capacity must exceed G, along the whole path, for a
+#: run to count as "covered" and be required to end without reflex. The prediction is capacity_core
+#: at the IK-settled configurations; while the operator moves the object the simulated arms lag
+#: behind that null-space fixed point (posture gains of a few Nm/rad), and on seeds 0..23 their
+#: actual pair capacity was up to 8 % of G below the predicted one (seed 11: predicted min 1.14 G,
+#: simulated 1.06 G). Paths between 1 G and 1.1 G are reported as "marginal" (run, not asserted).
+COVER_HEADROOM = 0.10
+
+
+@dataclasses.dataclass
+class RunResult:
+    seed: int
+    reflexes: list                  # ReflexEvent of the run
+    peak_ratio: float               # max over arms, joints and time of |commanded| / tau_max
+    peak_joint: str                 # 'arm:joint' of it
+    peak_applied_ratio: float       # the same for the torque the motors applied
+    max_object_error: float         # m, |object - target| position
+    split_infeasible_updates: int   # 40 Hz updates whose adaptive split was infeasible
+    first_infeasible_update: float  # s, sim time of the first one (nan if none)
+    duration: float
+    capacity_log: list              # (t, {arm: capacity}) of the 40 Hz updates
+
+
+def run_random(config, random_scenario, robot, duration=None, record_rate=200.0):
+    """Run a random scenario with the adaptive law; returns a RunResult."""
+    from capacity_core.load_sharing import split_load
+    from dual_arm_sim.simulation import DualArmSimulation
+
+    scenario = random_scenario.scenario
+    law = SetpointLaw(robot, 'adaptive')
+    sim = DualArmSimulation(config, scenario)
+    for name, f in law(sim).items():
+        sim.set_force_setpoint(name, f)
+    duration = scenario.duration if duration is None else duration
+    traj = sim.run(duration, record_rate=record_rate, setpoint_fn=law, setpoint_period=0.025)
+    peak, peak_joint, applied = 0.0, '', 0.0
+    for name, arm in sim.built.arms.items():
+        ratio = np.abs(traj.commanded[name]) / arm.tau_max
+        k, j = np.unravel_index(np.argmax(ratio), ratio.shape)
+        if ratio[k, j] > peak:
+            peak, peak_joint = float(ratio[k, j]), f'{name}:panda_joint{j + 1}'
+        applied = max(applied, float((np.abs(traj.effort[name]) / arm.tau_max).max()))
+    for ev in sim.events:        # the command that tripped a reflex is not recorded by run()
+        j = int(ev.joint[-1]) - 1
+        r = abs(ev.demanded) / sim.built.arms[ev.arm].tau_max[j]
+        if r > peak:
+            peak, peak_joint = float(r), f'{ev.arm}:{ev.joint}'
+    infeasible = [t for t, caps in law.log if not split_load(list(caps.values()), sim.weight).feasible]
+    err = np.linalg.norm(traj.object_position - traj.target_position, axis=1)
+    return RunResult(seed=random_scenario.seed, reflexes=list(sim.events), peak_ratio=peak,
+                     peak_joint=peak_joint, peak_applied_ratio=applied,
+                     max_object_error=float(err.max()), split_infeasible_updates=len(infeasible),
+                     first_infeasible_update=infeasible[0] if infeasible else float('nan'),
+                     duration=duration, capacity_log=law.log)
+
+
+def verdict(pc):
+    """'covered' (must carry without reflex), 'INFEASIBLE' (detected ahead) or 'marginal'."""
+    if pc.covers(COVER_HEADROOM):
+        return 'covered'
+    return 'INFEASIBLE' if not pc.predicted_feasible else 'marginal'
+
+
+TABLE_HEAD = ('| seed | poses (x, y, z) [m] | min cap L / R [N] | min pair cap / G | predicted | '
+              'reflex | peak torque ratio | max object error [m] |')
+
+
+def table_row(rs, pc, result):
+    poses = ' '.join(f'({p[0]:.2f},{p[1]:+.2f},{p[2]:.2f})' for p, _ in rs.poses)
+    caps = ' / '.join(f'{c:.1f}' for c in pc.min_arm_capacity.values())
+    pred = verdict(pc)
+    if not pc.predicted_feasible:
+        pred += f' from t={pc.first_infeasible:.2f} s'
+    reflex = ', '.join(f'{e.arm} {e.joint} t={e.time:.3f}' for e in result.reflexes) or 'none'
+    return (f'| {rs.seed} | {poses} | {caps} | {pc.min_pair_ratio:.3f} | {pred} | {reflex} | '
+            f'{result.peak_ratio:.3f} ({result.peak_joint}) | {result.max_object_error:.4f} |')
+
+
+def format_table(rows):
+    """Markdown table of (RandomScenario, PathClass, RunResult) rows."""
+    return '\n'.join([TABLE_HEAD, '|' + '---|' * 8] + [table_row(*r) for r in rows])

@@ -1,0 +1,107 @@
+"""Seeded random operator paths with the adaptive split: classified before the run, then simulated.
+
+Every path whose pair capacity covers the 12 kg weight (with COVER_HEADROOM) must end without a
+reflex and with every commanded torque within its limit; every path that the pair cannot carry must
+have been detected ahead (split_load(...).feasible false along the path) and its reflex explained
+by that prediction. The table is printed (pytest -s, or test/benchmarks/report_reliability.py).
+"""
+import numpy as np
+import pytest
+
+from reliability_util import COVER_HEADROOM, format_table, run_random, verdict
+
+COUNT = 24     # seeds 0..23: 24 paths of 3 poses, 5.8 s each (about 15 s in all)
+
+
+@pytest.fixture(scope='module')
+def runs(sim_config, panda):
+    from dual_arm_sim.random_scenarios import classify, random_scenarios
+
+    rows = []
+    for rs in random_scenarios(COUNT, 0, sim_config):
+        rows.append((rs, classify(sim_config, rs.scenario), run_random(sim_config, rs, panda)))
+    print('\n' + format_table(rows))
+    return rows
+
+
+def test_generator_is_seeded_and_every_pose_is_reachable(sim_config, runs):
+    from dual_arm_sim.random_scenarios import (WORKSPACE, _Kinematics, pose_reachable,
+                                               random_scenario)
+
+    assert len(runs) >= 20
+    again = random_scenario(runs[3][0].seed, sim_config)
+    assert again.raw == runs[3][0].raw                       # same seed, same path
+    assert len({rs.to_yaml() for rs, _, _ in runs}) == len(runs)   # different seeds, different paths
+    kin = _Kinematics(sim_config)
+    for rs, pc, _ in runs:
+        for pos, rpy in rs.poses:
+            for axis, v in zip('xyz', pos):
+                assert WORKSPACE[axis][0] <= v <= WORKSPACE[axis][1]
+            assert pose_reachable(kin, pos, rpy), (rs.seed, pos, rpy)
+        # the warm-started IK followed the whole path: capacities at every 50 ms sample
+        assert np.all(np.isfinite(pc.capacities.path.total))
+        assert pc.capacities.path.t[-1] == pytest.approx(rs.scenario.duration)
+    kinds = [verdict(pc) for _, pc, _ in runs]
+    # both branches are exercised by the seeds (a generator change that loses one fails here)
+    assert kinds.count('covered') >= 10 and kinds.count('INFEASIBLE') >= 3, kinds
+
+
+def test_covered_paths_end_without_reflex_and_within_every_limit(runs):
+    covered = [(rs, pc, r) for rs, pc, r in runs if pc.covers(COVER_HEADROOM)]
+    assert covered
+    for rs, pc, r in covered:
+        assert r.reflexes == [], (rs.seed, r.reflexes)
+        assert r.peak_ratio <= 1.0 and r.peak_applied_ratio <= 1.0, (rs.seed, r.peak_ratio)
+        assert r.split_infeasible_updates == 0, rs.seed      # LoadShare.feasible all along
+        assert r.max_object_error < 0.05, (rs.seed, r.max_object_error)
+        # the most loaded joint works at about G / F_max of its reserve: a smaller pair ratio
+        # leaves less, never more (a loose sanity bound on the classification)
+        assert r.peak_ratio > 0.5
+
+
+def test_predicted_capacities_are_what_the_simulated_arms_have(runs):
+    """The classification is made at the IK-settled configurations; the simulated arms, at the
+    end of each hold, have those capacities (so 'ahead of time' predicts the run)."""
+    for rs, pc, r in runs:
+        if r.reflexes:
+            continue
+        times = np.array([t for t, _ in r.capacity_log])
+        for pose in pc.capacities.poses:
+            k = int(np.argmin(np.abs(times - pose.time)))
+            for arm, c in pose.capacity.items():
+                # holds of 0.8 s: the redundant joint is still settling (a few N, see COVER_HEADROOM)
+                assert r.capacity_log[k][1][arm] == pytest.approx(c, abs=0.05 * pc.weight), \
+                    (rs.seed, pose.pose, arm)
+
+
+def test_uncovered_paths_are_detected_ahead_and_reported(runs):
+    from capacity_core.load_sharing import split_load
+
+    infeasible = [(rs, pc, r) for rs, pc, r in runs if not pc.predicted_feasible]
+    assert infeasible
+    for rs, pc, r in infeasible:
+        caps = pc.capacities.path
+        k = int(np.argmin(np.abs(caps.t - pc.first_infeasible)))
+        row = [caps.capacity[a][k] for a in caps.capacity]
+        split = split_load(row, pc.weight)
+        assert split.feasible is False and sum(row) < pc.weight        # what LoadShare.feasible says
+        assert pc.min_pair_ratio < 1.0 + 1e-9
+        # What happens when it is run anyway: the reflex, and not before the predicted moment
+        # (within one 40 Hz update: the setpoint held from the last feasible update).
+        assert r.reflexes, f'seed {rs.seed}: predicted infeasible but carried'
+    # No reflex anywhere outside the predicted not-covered zone (pair < (1 + headroom) G).
+    for rs, pc, r in runs:
+        for e in r.reflexes:
+            ratio = np.interp(e.time, pc.capacities.path.t, pc.capacities.path.total) / pc.weight
+            assert ratio < 1.0 + COVER_HEADROOM, (rs.seed, e)
+
+
+def test_prediction_error_is_within_the_cover_headroom(runs):
+    """What COVER_HEADROOM rests on: the simulated pair capacity (40 Hz, until any reflex) never
+    falls more than the headroom below the predicted minimum along the path."""
+    for rs, pc, r in runs:
+        t_trip = min((e.time for e in r.reflexes), default=np.inf)
+        simulated = [sum(c.values()) / pc.weight for t, c in r.capacity_log if t <= t_trip]
+        assert simulated and min(simulated) > pc.min_pair_ratio - COVER_HEADROOM, rs.seed
+        if r.reflexes:       # the arms trip when the simulated pair capacity reaches G
+            assert min(simulated) == pytest.approx(1.0, abs=0.05), rs.seed
