@@ -319,10 +319,10 @@ def test_bad_method_and_batch_input():
 
 
 def test_many_vertices_grow_the_output():
-    """More vertices than the kernels' initial buffer (64 rows)."""
-    rng = np.random.default_rng(51)
-    J, tmin, tmax, bias = random_problem(rng, n=10, m=5)
+    """More vertices than the kernels' initial buffer (256 rows): they rerun with a larger one."""
+    rng = np.random.default_rng(7)
+    J, tmin, tmax, bias = random_problem(rng, n=14, m=6)
     ref = cdd_vertices(J, tmin, tmax, bias)
-    assert len(ref) > 64
+    assert len(ref) > 256
     for method in ("vertex_search", "sasaki"):
         assert_same_vertex_set(cc.force_polytope_vertices(J, tmin, tmax, bias, method=method), ref)

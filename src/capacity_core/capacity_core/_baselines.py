@@ -22,7 +22,8 @@ from numba import njit
 
 from ._kernels import (
     SINGLE_SIGNATURE,
-    _push_vertex,
+    _INITIAL_CAPACITY,
+    _add_vertex,
     _binom,
     _jacobi_svd,
     _lu_factor,
@@ -66,7 +67,7 @@ def _lift(g, U1, f):
 
 
 @njit(cache=True, nogil=True)
-def _sasaki_impl(J, lo, hi, rank_tol, tol, dedup_tol):
+def _sasaki_impl(J, lo, hi, rank_tol, tol, dedup_tol, cap):
     """Sasaki et al.: for each of the C(n, m) sets of m joints held at a limit,
     invert the m x m block J_I^T once and test its 2^m face origins against the
     other joints' limits. Returns (vertices, n_inversions, n_checks, rank)."""
@@ -79,7 +80,7 @@ def _sasaki_impl(J, lo, hi, rank_tol, tol, dedup_tol):
         return np.empty((0, m)), 0, 0, r
     n_comb = _binom(n, r)
     npat = 1 << r
-    out = np.empty((min(n_comb * npat, 64), m))  # grown on demand
+    out = np.empty((min(n_comb * npat, cap), m))
     count = 0
     n_inv = 0
     n_chk = 0
@@ -114,14 +115,16 @@ def _sasaki_impl(J, lo, hi, rank_tol, tol, dedup_tol):
                         break
                 if feasible:
                     _lift(g, U1, f)
-                    out, count = _push_vertex(out, count, f, dedup_tol)
+                    count = _add_vertex(out, count, f, dedup_tol)
+                    if count < 0:
+                        return out[:0].copy(), n_inv, n_chk, -1
         if not _next_combination(idx, r, n):
             break
     return out[:count].copy(), n_inv, n_chk, r
 
 
 @njit(cache=True, nogil=True)
-def _chiacchio_impl(J, lo, hi, rank_tol, tol, dedup_tol):
+def _chiacchio_impl(J, lo, hi, rank_tol, tol, dedup_tol, cap):
     """Chiacchio et al.: slack form [J^T; -J^T] f + s = [hi; -lo], s >= 0.
 
     Every basic solution with m of the 2n slacks set to zero is computed by
@@ -136,7 +139,7 @@ def _chiacchio_impl(J, lo, hi, rank_tol, tol, dedup_tol):
         return np.empty((0, m)), 0, 0, r
     n2 = 2 * n
     n_comb = _binom(n2, r)
-    out = np.empty((min(n_comb, 64), m))  # grown on demand
+    out = np.empty((min(n_comb, cap), m))
     count = 0
     n_inv = 0
     n_chk = 0
@@ -184,7 +187,9 @@ def _chiacchio_impl(J, lo, hi, rank_tol, tol, dedup_tol):
                 for c in range(r):
                     g[c] = x[c]
                 _lift(g, U1, f)
-                out, count = _push_vertex(out, count, f, dedup_tol)
+                count = _add_vertex(out, count, f, dedup_tol)
+                if count < 0:
+                    return out[:0].copy(), n_inv, n_chk, -1
         if not _next_combination(idx, r, n2):
             break
     return out[:count].copy(), n_inv, n_chk, r
@@ -201,7 +206,13 @@ def sasaki(J, tau_min, tau_max, tau_bias, rank_tol, tol, dedup_tol):
     code = _residual(J, tau_min, tau_max, tau_bias, lo, hi)
     if code < 0:
         return np.empty((0, J.shape[0])), 0, 0, code
-    return _sasaki_impl(np.ascontiguousarray(J), lo, hi, rank_tol, tol, dedup_tol)
+    Jc = np.ascontiguousarray(J)
+    cap = _INITIAL_CAPACITY
+    while True:
+        V, n_inv, n_chk, r = _sasaki_impl(Jc, lo, hi, rank_tol, tol, dedup_tol, cap)
+        if r >= 0:
+            return V, n_inv, n_chk, r
+        cap *= 8
 
 
 @njit(SINGLE_SIGNATURE, cache=True, nogil=True)
@@ -213,4 +224,10 @@ def chiacchio(J, tau_min, tau_max, tau_bias, rank_tol, tol, dedup_tol):
     code = _residual(J, tau_min, tau_max, tau_bias, lo, hi)
     if code < 0:
         return np.empty((0, J.shape[0])), 0, 0, code
-    return _chiacchio_impl(np.ascontiguousarray(J), lo, hi, rank_tol, tol, dedup_tol)
+    Jc = np.ascontiguousarray(J)
+    cap = _INITIAL_CAPACITY
+    while True:
+        V, n_inv, n_chk, r = _chiacchio_impl(Jc, lo, hi, rank_tol, tol, dedup_tol, cap)
+        if r >= 0:
+            return V, n_inv, n_chk, r
+        cap *= 8

@@ -312,7 +312,8 @@ def _next_combination(idx, r, n):
 
 @njit(cache=True, nogil=True)
 def _add_vertex(out, count, f, dedup_tol):
-    """Append f to out[:count] unless an equal vertex is there; new count."""
+    """Append f to out[:count] unless an equal vertex is there; the new count,
+    or -1 if ``out`` is full (the caller then reruns with a larger buffer)."""
     m = f.shape[0]
     fmax = 0.0
     for j in range(m):
@@ -328,19 +329,16 @@ def _add_vertex(out, count, f, dedup_tol):
                 break
         if same:
             return count
+    if count == out.shape[0]:
+        return -1
     for j in range(m):
         out[count, j] = f[j]
     return count + 1
 
 
-@njit(cache=True, nogil=True)
-def _push_vertex(out, count, f, dedup_tol):
-    """:func:`_add_vertex` growing ``out`` (doubling) when full; (out, count)."""
-    if count == out.shape[0]:
-        grown = np.empty((2 * out.shape[0] + 8, out.shape[1]))
-        grown[:count] = out[:count]
-        out = grown
-    return out, _add_vertex(out, count, f, dedup_tol)
+#: initial vertex buffer rows; a kernel that fills it reruns with 8x more (no
+#: array is ever re-bound inside the hot loops: that costs numba refcount traffic)
+_INITIAL_CAPACITY = 256
 
 
 @njit(cache=True, nogil=True)
@@ -384,7 +382,7 @@ SINGLE_SIGNATURE = types.Tuple((_f8_2d, types.int64, types.int64, types.int64))(
 # the paper's vertex search (Algorithm 1)
 # ---------------------------------------------------------------------------
 @njit(cache=True, nogil=True)
-def _vertex_search_impl(J, lo, hi, rank_tol, tol, dedup_tol):
+def _vertex_search_impl(J, lo, hi, rank_tol, tol, dedup_tol, cap):
     m, n = J.shape
     U = np.empty((m, m))
     s = np.empty(m)
@@ -433,7 +431,7 @@ def _vertex_search_impl(J, lo, hi, rank_tol, tol, dedup_tol):
         while not ((pat >> b) & 1):
             b += 1
         lowbit[pat] = b
-    out = np.empty((min(n_comb * npat, 64), m))  # grown on demand
+    out = np.empty((min(n_comb * npat, cap), m))
     count = 0
     n_inv = 0
     n_chk = 0
@@ -567,10 +565,22 @@ def _vertex_search_impl(J, lo, hi, rank_tol, tol, dedup_tol):
                         for cc in range(k):
                             acc += alpha[cc] * Pd[i, free[cc]]
                         f[i] = acc
-                    out, count = _push_vertex(out, count, f, dedup_tol)
+                    count = _add_vertex(out, count, f, dedup_tol)
+                    if count < 0:
+                        return out[:0].copy(), n_inv, n_chk, -1
         if r == n or not _next_combination(idx, r, n):
             break
     return out[:count].copy(), n_inv, n_chk, r
+
+
+@njit(cache=True, nogil=True)
+def _vertex_search_core(J, lo, hi, rank_tol, tol, dedup_tol):
+    cap = _INITIAL_CAPACITY
+    while True:
+        V, n_inv, n_chk, r = _vertex_search_impl(J, lo, hi, rank_tol, tol, dedup_tol, cap)
+        if r >= 0:
+            return V, n_inv, n_chk, r
+        cap *= 8
 
 
 def _vertex_search_checked(J, tau_min, tau_max, tau_bias, rank_tol, tol, dedup_tol):
@@ -585,7 +595,7 @@ def _vertex_search_checked(J, tau_min, tau_max, tau_bias, rank_tol, tol, dedup_t
     code = _residual(J, tau_min, tau_max, tau_bias, lo, hi)
     if code < 0:
         return np.empty((0, J.shape[0])), 0, 0, code
-    return _vertex_search_impl(np.ascontiguousarray(J), lo, hi, rank_tol, tol, dedup_tol)
+    return _vertex_search_core(np.ascontiguousarray(J), lo, hi, rank_tol, tol, dedup_tol)
 
 
 vertex_search = njit(SINGLE_SIGNATURE, cache=True, nogil=True)(_vertex_search_checked)
@@ -613,7 +623,7 @@ def vertex_search_batch(Js, lo, hi, rank_tol, tol, dedup_tol):
     rank = np.zeros(N, dtype=np.int64)
     total = 0
     for t in range(N):
-        v, a, b, r = _vertex_search_impl(Js[t], lo[t], hi[t], rank_tol, tol, dedup_tol)
+        v, a, b, r = _vertex_search_core(Js[t], lo[t], hi[t], rank_tol, tol, dedup_tol)
         kv = v.shape[0]
         if total + kv > cap:
             newcap = max(2 * cap, total + kv)
