@@ -55,9 +55,9 @@ class CapacityNode(Node):
         self.robot = dataclasses.replace(robot, tau_min=tau_min, tau_max=tau_max)
         self.data = self.robot.create_data()
         self.direction = np.asarray(p['direction'], dtype=float)
-        if self.direction.shape != (3,) or abs(np.linalg.norm(self.direction) - 1.0) > 1e-6:
+        if self.direction.shape != (3,) or not abs(np.linalg.norm(self.direction) - 1.0) <= 1e-6:  # NaN too
             raise ParameterError(f"parameter 'direction' must be a unit 3-vector, got {p['direction']}")
-        if not p['rate_hz'] > 0.0:
+        if not 0.0 < p['rate_hz'] < float('inf'):
             raise ParameterError(f"parameter 'rate_hz' must be > 0, got {p['rate_hz']}")
         if not p['joint_state_timeout'] > 0.0:
             raise ParameterError(f"parameter 'joint_state_timeout' must be > 0, got {p['joint_state_timeout']}")
@@ -135,6 +135,10 @@ class CapacityNode(Node):
         if age > self.timeout:
             self.status.report(DiagnosticStatus.WARN, f'joint state stale ({age:.3f} s old > {self.timeout:g} s; '
                                'is the driver stamping its joint states, on the same clock?)')
+            return
+        if age < -self.timeout:   # else a sample from the future would stay "fresh" until the clock got there
+            self.status.report(DiagnosticStatus.WARN, f'joint state stamped {-age:.3f} s in the future '
+                               f'(> {self.timeout:g} s; a clock jump back, or a driver on another clock?)')
             return
         t0 = time.perf_counter()
         cap = self.compute_capacity()

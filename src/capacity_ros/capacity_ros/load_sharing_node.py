@@ -6,6 +6,8 @@ publishes ``/load_share`` (capacity_msgs/LoadShare) and each arm's ``/<arm>/forc
 along the capacity's direction). A capacity missing or older than ``capacity_timeout`` makes the
 split stale: the last valid split is held and marked stale; nothing is ever published as NaN.
 """
+import math
+
 import numpy as np
 import rclpy
 from capacity_msgs.msg import ArmCapacity, LoadShare
@@ -46,15 +48,16 @@ class LoadSharingNode(Node):
         self.arms = list(p['arms'])
         if not self.arms or len(set(self.arms)) != len(self.arms) or not all(self.arms):
             raise ParameterError(f"parameter 'arms' must list distinct, non-empty arm names, got {self.arms}")
-        if not p['object_mass'] > 0.0:
-            raise ParameterError(f"parameter 'object_mass' must be > 0 kg, got {p['object_mass']}")
-        if not p['gravity'] > 0.0:
-            raise ParameterError(f"parameter 'gravity' must be > 0, got {p['gravity']}")
+        # `not 0 < x < inf` also rejects NaN (every comparison with NaN is false)
+        if not 0.0 < p['object_mass'] < math.inf:
+            raise ParameterError(f"parameter 'object_mass' must be finite and > 0 kg, got {p['object_mass']}")
+        if not 0.0 < p['gravity'] < math.inf:
+            raise ParameterError(f"parameter 'gravity' must be finite and > 0, got {p['gravity']}")
         if p['strategy'] not in STRATEGIES:
             raise ParameterError(f"parameter 'strategy' must be one of {STRATEGIES}, got '{p['strategy']}'")
-        if not p['capacity_timeout'] > 0.0:
-            raise ParameterError(f"parameter 'capacity_timeout' must be > 0, got {p['capacity_timeout']}")
-        if p['max_share_rate'] < 0.0:
+        if not 0.0 < p['capacity_timeout'] < math.inf:
+            raise ParameterError(f"parameter 'capacity_timeout' must be finite and > 0, got {p['capacity_timeout']}")
+        if not p['max_share_rate'] >= 0.0:
             raise ParameterError(f"parameter 'max_share_rate' must be >= 0, got {p['max_share_rate']}")
         self.strategy = p['strategy']
         self.demand = p['object_mass'] * p['gravity']
@@ -72,6 +75,7 @@ class LoadSharingNode(Node):
         self.held_time = None    # node time the held split was computed
         self.stale_arms = []
         self.rejected = 0
+        self.out_of_order = 0
         self.status = StatusReporter(self, 'load_sharing_node', hardware_id=','.join(self.arms))
         self.share_pub = self.create_publisher(LoadShare, '/load_share', 10)
         self.setpoint_pubs = {arm: self.create_publisher(WrenchStamped, f'/{arm}/force_setpoint', SETPOINT_QOS)
@@ -95,6 +99,16 @@ class LoadSharingNode(Node):
             self.status.report(DiagnosticStatus.WARN, f'rejected capacity of {arm}: non-finite value or '
                                'non-unit direction', force=True)
             return
+        previous = self.latest[arm]
+        if previous is not None and self._stamp_ns(msg) < self._stamp_ns(previous) \
+                and not self._is_stale(previous):
+            # A delayed sample arriving after a newer one: the newer one stays (the split never
+            # goes back to superseded data). After a clock jump back the held one is stale.
+            self.out_of_order += 1
+            self.status.report(DiagnosticStatus.WARN, f'dropped out-of-order capacity of {arm} (stamped '
+                               f'{self._stamp_ns(previous) - self._stamp_ns(msg)} ns before the held one)',
+                               force=True)
+            return
         self.latest[arm] = msg
         self.update()
 
@@ -110,14 +124,27 @@ class LoadSharingNode(Node):
     def on_watchdog(self):
         if self.held is not None and self._stale_arms():
             self.update()
+        elif self.held is None:   # no split yet: say why on /diagnostics (else the node is silent)
+            waiting = self._stale_arms()
+            self.status.report(DiagnosticStatus.WARN, f'no split yet: waiting for fresh capacities from {waiting}')
 
     # --------------------------------------------------------------------------- the split
+    @staticmethod
+    def _stamp_ns(msg):
+        return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
     def _age(self, msg):
         stamp = Time.from_msg(msg.header.stamp, clock_type=self.get_clock().clock_type)
         return (self.get_clock().now() - stamp).nanoseconds * 1e-9
 
+    def _is_stale(self, msg):
+        # Older than the timeout, or stamped more than the timeout in the future (a clock jump back,
+        # e.g. a restarted simulation, or a publisher on another clock): such a sample would
+        # otherwise count as fresh until the clock caught up with it.
+        return abs(self._age(msg)) > self.timeout
+
     def _stale_arms(self):
-        return [arm for arm, msg in self.latest.items() if msg is None or self._age(msg) > self.timeout]
+        return [arm for arm, msg in self.latest.items() if msg is None or self._is_stale(msg)]
 
     def update(self):
         stale = self._stale_arms()
@@ -175,7 +202,8 @@ class LoadSharingNode(Node):
 
     def diagnostic_values(self):
         values = {'strategy': self.strategy, 'demand_N': f'{self.demand:.3f}',
-                  'stale_arms': ','.join(self.stale_arms), 'rejected_capacities': self.rejected}
+                  'stale_arms': ','.join(self.stale_arms), 'rejected_capacities': self.rejected,
+                  'out_of_order_capacities': self.out_of_order}
         if self.held is not None:
             values.update(shares=np.round(self.held[0], 4).tolist(), feasible=self.held[3])
         return values

@@ -1,0 +1,188 @@
+"""Faulty capacity streams into the real load-sharing node (`ros2 run`), on a test-driven sim clock.
+
+The probe is the /clock and both capacity publishers, so every age is exact: a phase sets the
+clock, then sends capacities stamped as the fault needs (delayed, dropped, out of order, from the
+future, malformed, after a clock jump back). Checked on every LoadShare: nothing non-finite; a
+fresh (stale = false) split only from capacities within capacity_timeout of the node's clock; a
+stale split is the last fresh one, held; every fault on /diagnostics.
+"""
+import math
+
+import numpy as np
+import pytest
+
+from rosutil import diagnostics_matching, start_load_sharing_node
+
+pytestmark = pytest.mark.slow
+G = 12.0 * 9.81
+TIMEOUT = 0.075          # config/load_sharing.yaml capacity_timeout
+ARMS = ('left_arm', 'right_arm')
+
+
+class Driver:
+    """The probe's clock and capacity publishers, and what the node answered."""
+
+    def __init__(self, ros):
+        from capacity_msgs.msg import ArmCapacity, LoadShare
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rosgraph_msgs.msg import Clock
+
+        self.ros = ros
+        self.shares = ros.collect(LoadShare, '/load_share', qos=100)
+        self.diagnostics = ros.collect(DiagnosticArray, '/diagnostics', qos=100)
+        self.clock_pub = ros.node.create_publisher(Clock, '/clock', 10)
+        self.pubs = {arm: ros.node.create_publisher(ArmCapacity, f'/{arm}/capacity', 10) for arm in ARMS}
+        self.now = 0.0
+        self.fresh_held = None       # the last fresh LoadShare
+
+    def wait_ready(self):
+        for pub in (self.clock_pub, *self.pubs.values()):
+            self.ros.wait_for_subscribers(pub)
+
+    def clock(self, t):
+        from rclpy.time import Time
+        from rosgraph_msgs.msg import Clock
+
+        self.now = t
+        self.clock_pub.publish(Clock(clock=Time(nanoseconds=int(round(t * 1e9))).to_msg()))
+        self.ros.spin_for(0.15)      # the node has the new time before the next capacity
+
+    def send(self, arm, max_force, stamp, direction=(0.0, 0.0, 1.0), answered=True):
+        """Publish one capacity; returns the LoadShares it caused (waits for one if ``answered``)."""
+        from capacity_msgs.msg import ArmCapacity
+        from rclpy.time import Time
+
+        msg = ArmCapacity(arm=arm, max_force=float(max_force), min_force=-50.0, limiting_joint='panda_joint2')
+        msg.header.stamp = Time(nanoseconds=int(round(stamp * 1e9))).to_msg()
+        msg.header.frame_id = f'{arm}_base'
+        msg.direction.x, msg.direction.y, msg.direction.z = direction
+        before = len(self.shares)
+        self.pubs[arm].publish(msg)
+        if answered:
+            assert self.ros.spin_until(lambda: len(self.shares) > before, 5.0), f'no LoadShare after {arm}'
+            self.ros.spin_for(0.02)
+        else:
+            self.ros.spin_for(0.2)
+        new = self.shares[before:]
+        for s in new:
+            self.check(s)
+        return new
+
+    def check(self, s):
+        """Invariants of every LoadShare."""
+        assert all(math.isfinite(v) for v in (*s.shares, *s.capacities, *s.setpoints, s.demand))
+        assert sum(s.setpoints) == pytest.approx(G, abs=1e-9)
+        if s.stale:
+            assert self.fresh_held is not None
+            np.testing.assert_array_equal(s.shares, self.fresh_held.shares)
+            np.testing.assert_array_equal(s.setpoints, self.fresh_held.setpoints)
+        else:
+            age = self.now - (s.header.stamp.sec + s.header.stamp.nanosec * 1e-9)
+            assert abs(age) <= TIMEOUT + 1e-9, f'fresh split from a capacity {age:.3f} s old'
+            self.fresh_held = s
+
+    def expect_fresh(self, shares, capacities):
+        last = shares[-1]
+        assert not last.stale, 'expected a fresh split'
+        np.testing.assert_allclose(last.capacities, capacities)
+        np.testing.assert_allclose(last.shares, np.array(capacities) / sum(capacities), atol=1e-12)
+        return last
+
+    def expect_stale(self, shares):
+        assert shares and all(s.stale for s in shares), [s.stale for s in shares]
+
+    def diagnosed(self, text):
+        return self.ros.spin_until(lambda: diagnostics_matching(self.diagnostics, text), 5.0)
+
+
+def test_faulty_capacity_streams_never_give_a_fresh_split_from_stale_data(ros, processes):
+    node = start_load_sharing_node(processes, '-p', 'use_sim_time:=true')
+    d = Driver(ros)
+    d.wait_ready()
+
+    # No capacity yet: the node is not silent on /diagnostics.
+    for k in range(1, 5):
+        d.clock(1.0 + 0.1 * k)
+    assert d.diagnosed('no split yet: waiting for fresh capacities'), \
+        [s.message for a in d.diagnostics for s in a.status]
+
+    # Normal: both arms at the clock's time.
+    t = 10.0
+    d.clock(t)
+    d.send('right_arm', 90.0, t, answered=False)      # no split until both arms are there
+    assert d.shares == []
+    d.expect_fresh(d.send('left_arm', 60.0, t), [60.0, 90.0])
+    assert d.diagnosed('sharing load')
+
+    # Delayed within the timeout (50 ms old): used.
+    t = 11.0
+    d.clock(t)
+    d.expect_stale(d.send('right_arm', 100.0, t - 0.05))            # left (10.0) is stale now
+    d.expect_fresh(d.send('left_arm', 60.0, t - 0.05), [60.0, 100.0])
+
+    # Delayed beyond the timeout (200 ms old): never used; the last fresh split is held.
+    t = 12.0
+    d.clock(t)
+    d.expect_stale(d.send('right_arm', 110.0, t - 0.2))
+    held = d.send('left_arm', 60.0, t)
+    d.expect_stale(held)
+    assert list(held[-1].capacities) == [60.0, 100.0]                # not 110 from the late sample
+    assert d.diagnosed("stale capacity from ['right_arm']")
+
+    # Dropped: the right arm goes silent; stale as soon as its last sample is older than 75 ms.
+    t = 13.0
+    d.clock(t)
+    d.send('right_arm', 90.0, t)
+    d.expect_fresh(d.send('left_arm', 60.0, t), [60.0, 90.0])
+    for dt, stale in ((0.025, False), (0.05, False), (0.07, False), (0.08, True), (0.15, True)):
+        d.clock(t + dt)
+        out = d.send('left_arm', 61.0, t + dt)
+        if stale:
+            d.expect_stale(out)
+        else:
+            d.expect_fresh(out, [61.0, 90.0])
+    d.expect_fresh(d.send('right_arm', 95.0, t + 0.15), [61.0, 95.0])   # back: fresh at once
+
+    # Out of order: a delayed older sample after a newer one is dropped (and reported).
+    t = 14.0
+    d.clock(t)
+    d.send('right_arm', 90.0, t)
+    d.expect_fresh(d.send('left_arm', 60.0, t), [60.0, 90.0])
+    assert d.send('right_arm', 30.0, t - 0.02, answered=False) == []
+    d.expect_fresh(d.send('left_arm', 60.0, t), [60.0, 90.0])         # still 90, not 30
+    assert d.diagnosed('dropped out-of-order capacity of right_arm')
+
+    # From the future (a publisher on another clock): not fresh, and not for the next 5 s either.
+    t = 15.0
+    d.clock(t)
+    d.send('right_arm', 90.0, t)
+    d.expect_fresh(d.send('left_arm', 60.0, t), [60.0, 90.0])
+    d.expect_stale(d.send('right_arm', 80.0, t + 5.0))
+    d.expect_stale(d.send('left_arm', 60.0, t))
+    d.clock(t + 1.0)
+    d.expect_stale(d.send('left_arm', 60.0, t + 1.0))
+
+    # Malformed capacities: rejected, nothing published from them, each one on /diagnostics.
+    t = 17.0
+    d.clock(t)
+    d.send('right_arm', 90.0, t)
+    d.expect_fresh(d.send('left_arm', 60.0, t), [60.0, 90.0])
+    n_rejected = len(diagnostics_matching(d.diagnostics, 'rejected capacity'))
+    for arm, f, direction in (('right_arm', math.nan, (0.0, 0.0, 1.0)), ('right_arm', math.inf, (0.0, 0.0, 1.0)),
+                              ('left_arm', -math.inf, (0.0, 0.0, 1.0)), ('right_arm', 90.0, (0.0, 0.0, 2.0)),
+                              ('right_arm', 90.0, (0.0, 0.0, 0.0)), ('left_arm', 60.0, (math.nan, 0.0, 1.0))):
+        assert d.send(arm, f, t, direction=direction, answered=False) == []
+    assert ros.spin_until(lambda: len(diagnostics_matching(d.diagnostics, 'rejected capacity')) >= n_rejected + 6,
+                          5.0)
+    d.expect_fresh(d.send('left_arm', 62.0, t), [62.0, 90.0])
+
+    # The clock jumps back (the simulation restarted): the old samples are from the "future" now,
+    # so stale; the new run's samples are accepted (not dropped as out of order) and split.
+    t = 2.0
+    d.clock(t)
+    d.expect_stale(d.send('right_arm', 70.0, t))
+    d.expect_fresh(d.send('left_arm', 70.0, t), [70.0, 70.0])
+
+    assert node.poll() is None, processes.dump()
+    values = {kv.key: kv.value for a in d.diagnostics for s in a.status for kv in s.values}
+    assert int(values['rejected_capacities']) >= 6 and int(values['out_of_order_capacities']) >= 1

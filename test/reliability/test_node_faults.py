@@ -1,0 +1,215 @@
+"""Faults during a run of the real chain: the MuJoCo node in lockstep (the robots), both capacity
+nodes and the load-sharing node, all started with `ros2 run` on sim time, the object held at a pose.
+
+In order, in one run: malformed and NaN joint states injected into an arm's joint_states; the
+right capacity node killed (SIGKILL) and restarted; the load-sharing node killed and restarted.
+Checked throughout: no reflex, every commanded torque within its limit, nothing non-finite
+published, no fresh split from a capacity older than capacity_timeout, stale splits = the last
+fresh one, recovery when messages return, every fault on /diagnostics.
+"""
+import math
+import os
+import signal
+
+import numpy as np
+import pytest
+import yaml
+
+from rosutil import PANDA_JOINTS, diagnostics_matching, start_capacity_node, start_load_sharing_node
+
+pytestmark = pytest.mark.slow
+ARMS = ('left_arm', 'right_arm')
+TIMEOUT = 0.075          # config/load_sharing.yaml capacity_timeout
+CHUNK = 0.025            # lockstep period
+LIMITS = np.array([87.0] * 4 + [12.0] * 3)
+
+
+def _t(stamp):
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+class Observer:
+    """What the probe sees: sim time, shares (with the sim time they arrived at), capacities, ..."""
+
+    def __init__(self, ros):
+        from capacity_msgs.msg import ArmCapacity, LoadShare, ReflexEvent
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+        from rosgraph_msgs.msg import Clock
+        from sensor_msgs.msg import JointState
+
+        node = ros.node
+        self.ros = ros
+        self.now = 0.0
+        self.shares = []             # (probe's sim time when processed, LoadShare)
+        self.capacities = {a: [] for a in ARMS}
+        self.torques = {a: [] for a in ARMS}
+        self.diagnostics = ros.collect(DiagnosticArray, '/diagnostics', qos=100)
+        latched = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.reflexes = []
+        node.create_subscription(Clock, '/clock', self._on_clock, 100)
+        node.create_subscription(LoadShare, '/load_share', lambda m: self.shares.append((self.now, m)), 1000)
+        for arm in ARMS:
+            node.create_subscription(ArmCapacity, f'/{arm}/capacity', self.capacities[arm].append, 1000)
+            node.create_subscription(JointState, f'/{arm}/commanded_torque',
+                                     lambda m, a=arm: self.torques[a].append(list(m.effort)), 1000)
+            node.create_subscription(ReflexEvent, f'/{arm}/reflex', self.reflexes.append, latched)
+
+    def _on_clock(self, msg):
+        self.now = _t(msg.clock)
+
+    def spin_until(self, predicate, timeout=30.0):
+        return self.ros.spin_until(predicate, timeout)
+
+    def fresh_since(self, t):
+        return [s for now, s in self.shares if not s.stale and _t(s.header.stamp) >= t]
+
+    def diagnosed(self, text, after=0):
+        return self.spin_until(lambda: diagnostics_matching(self.diagnostics[after:], text), 10.0)
+
+
+def _kill(processes, proc):
+    """SIGKILL (a crash, no clean shutdown); the fixture then does not count it as unclean."""
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait(10)
+    processes.procs.remove(proc)
+
+
+def _used_stamps(obs, share):
+    """(older, newer) stamps of the capacities a fresh split was computed from, matched by exact
+    value; the split is stamped with the older. ``newer`` is a lower bound when an arm published
+    the same value more than once (the earliest match not older than the split's stamp)."""
+    older = _t(share.header.stamp)
+    earliest = []
+    for arm, value in zip(ARMS, share.capacities):
+        stamps = [_t(m.header.stamp) for m in obs.capacities[arm] if m.max_force == value]
+        candidates = [x for x in stamps if x >= older - 1e-9]
+        assert candidates, (f'a split from a {arm} capacity never published', share)
+        earliest.append(min(candidates))
+    assert min(earliest) == pytest.approx(older, abs=1e-9), (earliest, share)
+    return older, max(earliest)
+
+
+def _check_invariants(obs):
+    held = None
+    for k, (_, s) in enumerate(obs.shares):
+        assert all(math.isfinite(v) for v in (*s.shares, *s.capacities, *s.setpoints))
+        if s.stale:
+            assert held is not None
+            np.testing.assert_array_equal(s.shares, held.shares)
+        else:
+            # Fresh: computed when the older capacity was at most capacity_timeout old; the node's
+            # clock is at least the newer one's stamp less one chunk (a capacity stamped t can
+            # arrive before /clock(t)).
+            older, newer = _used_stamps(obs, s)
+            assert newer - older <= TIMEOUT + CHUNK + 1e-9, (k, older, newer)
+            held = s
+    for arm in ARMS:
+        assert all(math.isfinite(m.max_force) for m in obs.capacities[arm])
+        torques = np.array(obs.torques[arm])
+        assert len(torques) > 100 and np.all(np.abs(torques) <= LIMITS), arm
+    assert obs.reflexes == []
+
+
+def test_faults_during_a_lockstep_run(ros, processes, tmp_path):
+    from sensor_msgs.msg import JointState
+
+    scenario = tmp_path / 'hold.yaml'
+    scenario.write_text(yaml.safe_dump({
+        'name': 'hold', 'duration': 600.0, 'poses': {'p': {'position': [0.45, 0.05, 0.30]}},
+        'waypoints': [{'t': 0.0, 'pose': 'p'}, {'t': 600.0, 'pose': 'p'}]}))
+    sim_time = ('-p', 'use_sim_time:=true')
+    nodes = {arm: start_capacity_node(processes, arm, *sim_time) for arm in ARMS}
+    sharing = start_load_sharing_node(processes, *sim_time)
+    obs = Observer(ros)
+    bad_pub = ros.node.create_publisher(JointState, '/right_arm/joint_states', 10)
+    assert obs.spin_until(lambda: all(ros.node.count_subscribers(f'/{a}/joint_states') >= 1 for a in ARMS)
+                          and all(ros.node.count_subscribers(f'/{a}/capacity') >= 2 for a in ARMS)), \
+        processes.dump()
+    sim = processes.ros2_run('dual_arm_sim', 'dual_panda_sim', '-p', 'lockstep:=true', '-p', f'scenario:={scenario}',
+                       '-p', 'duration:=0.0', '-p', 'print_capacities:=false', '-p', 'lockstep_timeout:=0.25',
+                       '-p', 'min_state_subscribers:=1')
+    assert obs.spin_until(lambda: obs.now > 0.5 and obs.fresh_since(0.4), 60.0), processes.dump()
+
+    # 1. Malformed joint states on /right_arm/joint_states, beside the simulation's good ones.
+    from rclpy.time import Time
+
+    def js(names, positions):
+        msg = JointState(name=list(names), position=[float(v) for v in positions])
+        msg.header.stamp = Time(nanoseconds=int(obs.now * 1e9)).to_msg()
+        return msg
+
+    q = [0.0, -0.3, 0.0, -2.0, 0.0, 1.8, 0.8]
+    bad = [js(PANDA_JOINTS, q[:3] + [math.nan] + q[4:]), js(PANDA_JOINTS, q[:6] + [math.inf]),
+           js(PANDA_JOINTS, q[:5]), js(PANDA_JOINTS[:6] + ['elbow'], q), js([], []),
+           js(PANDA_JOINTS[:6] + ['panda_joint1'], q)]
+    diag0 = len(obs.diagnostics)
+    for msg in bad:
+        bad_pub.publish(msg)
+        obs.ros.spin_for(0.1)
+    assert obs.spin_until(lambda: len(diagnostics_matching(obs.diagnostics[diag0:], 'rejected joint state'))
+                          >= len(bad), 10.0), [s.message for a in obs.diagnostics[diag0:] for s in a.status]
+    assert nodes['right_arm'].poll() is None
+
+    # 2. The right capacity node crashes.
+    t_kill = obs.now
+    _kill(processes, nodes['right_arm'])
+    assert obs.spin_until(lambda: any(s.stale for now, s in obs.shares if now >= t_kill), 30.0), processes.dump()
+    k_stale = next(k for k, (now, s) in enumerate(obs.shares) if s.stale and now >= t_kill)
+    assert obs.diagnosed("stale capacity from ['right_arm']")
+    t_held = obs.now
+    assert obs.spin_until(lambda: obs.now >= t_held + 0.2, 30.0)         # the sim goes on, split held
+    assert all(s.stale for _, s in obs.shares[k_stale:]), 'a fresh split without the right arm'
+    # Stale as soon as the right arm's last capacity is older than the timeout: the last fresh
+    # split used it with a left capacity at most TIMEOUT (+ one chunk of clock skew) newer.
+    t_last = max(_t(m.header.stamp) for m in obs.capacities['right_arm'])
+    older, newer = _used_stamps(obs, obs.shares[k_stale - 1][1])
+    assert older == pytest.approx(t_last) and newer - older <= TIMEOUT + CHUNK + 1e-9
+
+    # ... and is restarted: fresh splits again, diagnostics back to OK.
+    t_restart = obs.now
+    diag0 = len(obs.diagnostics)
+    nodes['right_arm'] = start_capacity_node(processes, 'right_arm', *sim_time)
+    assert obs.spin_until(lambda: obs.fresh_since(t_restart), 60.0), processes.dump()
+    assert obs.diagnosed('sharing load', after=diag0)
+
+    # 3. The load-sharing node crashes (the robots hold the last setpoints) and is restarted.
+    _kill(processes, sharing)
+    t_down = obs.now
+    obs.ros.spin_for(1.5)
+    n_down = len(obs.shares)
+    sharing = start_load_sharing_node(processes, *sim_time)
+    assert obs.spin_until(lambda: obs.fresh_since(t_down + CHUNK), 60.0), processes.dump()
+    first = obs.shares[n_down][1]
+    assert not first.stale          # a new node publishes nothing until it has both capacities
+    obs.ros.spin_for(0.5)
+
+    assert all(p.poll() is None for p in processes.procs), processes.dump()
+    _stop_sim(processes, sim)
+    _check_invariants(obs)
+
+
+KNOWN_SIM_SHUTDOWN_BUG = "publisher's context is invalid"
+
+
+def _stop_sim(processes, sim):
+    """Ctrl-C the simulation node. It exits 1 with a traceback when interrupted (rclpy shuts the
+    context down before its `finally` waits for acknowledgements: see
+    test_sim_node_exits_cleanly_on_ctrl_c); only that known failure is tolerated here."""
+    code = processes.stop(sim)
+    processes.procs.remove(sim)
+    if code not in (0, -signal.SIGINT):
+        assert KNOWN_SIM_SHUTDOWN_BUG in processes.output(sim), processes.output(sim)[-3000:]
+
+
+@pytest.mark.xfail(reason='dual_panda_sim.main(): after Ctrl-C the rclpy context is already shut '
+                   'down when node.shutdown() calls wait_for_all_acked (RCLError, exit 1); the physics '
+                   "thread's publish also fails. dual_panda_sim.py is another engineer's file", strict=False)
+def test_sim_node_exits_cleanly_on_ctrl_c(processes):
+    sim = processes.ros2_run('dual_arm_sim', 'dual_panda_sim', '-p', 'print_capacities:=false',
+                             '-p', 'startup_timeout:=1.0', '-p', 'duration:=0.0')
+    processes.start('sleep', '5', name='sleep').wait()
+    code = processes.stop(sim)
+    processes.procs.remove(sim)
+    assert code in (0, -signal.SIGINT), processes.output(sim)[-2000:]
