@@ -68,6 +68,25 @@ class ForceCapacity:
     feasible: bool = True
 
 
+_NEW = object.__new__
+_CAP_SETTERS = tuple(
+    ForceCapacity.__dict__[f].__set__
+    for f in ("max_force", "min_force", "limiting_joint_max", "limiting_joint_min", "feasible")
+)
+
+
+def _capacity(smax, smin, jmax, jmin, feasible):
+    """ForceCapacity(...) without the frozen ``__init__``'s per-field overhead (hot path)."""
+    s0, s1, s2, s3, s4 = _CAP_SETTERS
+    res = _NEW(ForceCapacity)
+    s0(res, smax)
+    s1(res, smin)
+    s2(res, jmax)
+    s3(res, jmin)
+    s4(res, feasible)
+    return res
+
+
 def _closed_form(a, tau_min, tau_max, bias, zero_tol):
     """Plain-float kernel on lists: a = J^T u, limits and bias -> ForceCapacity.
 
@@ -109,8 +128,8 @@ def _closed_form(a, tau_min, tau_max, bias, zero_tol):
             smin = dn
             jmin = i
     if bad >= 0:
-        return ForceCapacity(smax, smin, bad, bad, False)
-    return ForceCapacity(smax, smin, jmax, jmin, smin <= smax)
+        return _capacity(smax, smin, bad, bad, False)
+    return _capacity(smax, smin, jmax, jmin, smin <= smax)
 
 
 def _not_finite(values):

@@ -101,6 +101,27 @@ class PolytopeResult:
         return self.vertices.shape[0] == 0
 
 
+_NEW = object.__new__
+_RESULT_SETTERS = tuple(
+    PolytopeResult.__dict__[f].__set__
+    for f in ("vertices", "n_inversions", "n_condition_checks", "matrix_size", "rank", "method", "null_space")
+)
+
+
+def _make_result(V, n_inv, n_chk, size, r, method, ns):
+    """PolytopeResult(...) without the frozen ``__init__``'s per-field overhead (hot path)."""
+    s0, s1, s2, s3, s4, s5, s6 = _RESULT_SETTERS
+    res = _NEW(PolytopeResult)
+    s0(res, V)
+    s1(res, n_inv)
+    s2(res, n_chk)
+    s3(res, size)
+    s4(res, r)
+    s5(res, method)
+    s6(res, ns)
+    return res
+
+
 @dataclass(frozen=True, eq=False, slots=True)
 class PolytopeBatch:
     """Vertices of N polytopes packed in one array.
@@ -189,27 +210,38 @@ def _array(name, x, shape_ok, expected):
     return a
 
 
+def _f8(x):
+    # fast path for float64 ndarrays (np.asarray costs more than the type test)
+    if type(x) is np.ndarray and x.dtype is _F8:
+        return x
+    return np.asarray(x, dtype=np.float64)
+
+
+_F8 = np.dtype(np.float64)
+
+
 def _prepare(J, tau_min, tau_max, tau_bias):
     """Shape-checked float arrays (finiteness and order are checked in the kernel)."""
-    J = np.asarray(J, dtype=np.float64)
-    if J.ndim != 2 or J.shape[0] == 0 or J.shape[1] == 0:
+    J = _f8(J)
+    shape = J.shape
+    if len(shape) != 2 or shape[0] == 0 or shape[1] == 0:
         raise InputShapeError(f"J must be a non-empty 2-D (m, n) array, got shape {J.shape}")
-    n = J.shape[1]
-    lo = np.asarray(tau_min, dtype=np.float64)
-    if lo.shape != (n,):
-        raise InputShapeError(f"tau_min must have shape ({n},), got {lo.shape}")
-    hi = np.asarray(tau_max, dtype=np.float64)
-    if hi.shape != (n,):
-        raise InputShapeError(f"tau_max must have shape ({n},), got {hi.shape}")
+    n1 = (shape[1],)
+    lo = _f8(tau_min)
+    if lo.shape != n1:
+        raise InputShapeError(f"tau_min must have shape ({shape[1]},), got {lo.shape}")
+    hi = _f8(tau_max)
+    if hi.shape != n1:
+        raise InputShapeError(f"tau_max must have shape ({shape[1]},), got {hi.shape}")
     if tau_bias is None:
-        b = _ZEROS.get(n)
+        b = _ZEROS.get(shape[1])
         if b is None:
-            b = _ZEROS[n] = np.zeros(n)
+            b = _ZEROS[shape[1]] = np.zeros(shape[1])
             b.setflags(write=False)
     else:
-        b = np.asarray(tau_bias, dtype=np.float64)
-        if b.shape != (n,):
-            raise InputShapeError(f"tau_bias must have shape ({n},), got {b.shape}")
+        b = _f8(tau_bias)
+        if b.shape != n1:
+            raise InputShapeError(f"tau_bias must have shape ({shape[1]},), got {b.shape}")
     return J, lo, hi, b
 
 
@@ -264,7 +296,7 @@ def force_polytope(
     """
     J, lo, hi, b = _prepare(J, tau_min, tau_max, tau_bias)
     fn = _KERNELS.get(method) or _kernel(method)
-    V, n_inv, n_chk, r = fn(J, lo, hi, b, float(rank_tol), float(tol), float(dedup_tol))
+    V, n_inv, n_chk, r = fn(J, lo, hi, b, rank_tol, tol, dedup_tol)
     if r < 0:
         _raise_status(r, lo, hi)
     m, n = J.shape
@@ -281,7 +313,7 @@ def force_polytope(
         if ns is None:
             ns = _EMPTY_NULL[m] = np.zeros((m, 0))
             ns.setflags(write=False)
-    return PolytopeResult(V, n_inv, n_chk, size, r, method, ns)
+    return _make_result(V, n_inv, n_chk, size, r, method, ns)
 
 
 def force_polytope_vertices(J, tau_min, tau_max, tau_bias=None, method="vertex_search", **tols):
