@@ -45,7 +45,7 @@ class LoadSharingNode(Node):
     def __init__(self, **kwargs):
         super().__init__('load_sharing_node', **kwargs)
         p = declare_parameters(self, PARAMETERS)
-        self.arms = list(p['arms'])
+        self.arms = list(p['arms'] or [])   # rclpy gives None for an empty list ('arms:=[]')
         if not self.arms or len(set(self.arms)) != len(self.arms) or not all(self.arms):
             raise ParameterError(f"parameter 'arms' must list distinct, non-empty arm names, got {self.arms}")
         # `not 0 < x < inf` also rejects NaN (every comparison with NaN is false)
