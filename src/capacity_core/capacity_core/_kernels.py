@@ -461,6 +461,7 @@ def _vertex_search_impl(J, lo, hi, rank_tol, tol, dedup_tol, cap):
             totpos[c] += wp
             totneg[c] += wn
     Wf = np.empty((max(r, 1), k))
+    first_row = 0
     while True:
         # bounding box of T alpha, T = V2^T [-tau_{free_0} ... -tau_{free_k-1}]
         # (Eq. bounds_condition): t_ub = sum of positive entries of a row of T
@@ -484,13 +485,17 @@ def _vertex_search_impl(J, lo, hi, rank_tol, tol, dedup_tol, cap):
         if k == 0:
             for pat in range(npat):
                 ok[pat] = True
-        for row in range(k):
+        # rows are visited starting with the one that rejected the previous
+        # face set (a cheap move-to-front heuristic: the order does not change
+        # the result, only how early a hopeless face set is dropped)
+        row = first_row
+        for rr in range(k):
             lbr = tlb[row]
             ubr = tub[row]
             acc = base[row]
             proj[0, row] = acc
             v = (acc >= lbr) & (acc <= ubr)
-            if row == 0:
+            if rr == 0:
                 ok[0] = v
             else:
                 ok[0] &= v
@@ -499,14 +504,18 @@ def _vertex_search_impl(J, lo, hi, rank_tol, tol, dedup_tol, cap):
                 acc = proj[pat & (pat - 1), row] + Wf[lowbit[pat], row]
                 proj[pat, row] = acc
                 v = (acc >= lbr) & (acc <= ubr)
-                if row == 0:
+                if rr == 0:
                     ok[pat] = v
                 else:
                     ok[pat] &= v
                 alive |= ok[pat]
             if not alive:
                 any_ok = False
+                first_row = row
                 break
+            row += 1
+            if row == k:
+                row = 0
         if any_ok:
             # free (face) joints = complement of the fixed set idx (both sorted)
             c = 0
