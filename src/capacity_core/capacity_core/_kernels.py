@@ -245,48 +245,6 @@ def _lu_solve(LU, k, piv, b, x):
 
 
 @njit(cache=True, nogil=True)
-def _invert(A, k, Ainv, aug, sing_tol):
-    """Gauss-Jordan inverse (partial pivoting) of A[:k, :k]; False if singular."""
-    amax = 0.0
-    for i in range(k):
-        for j in range(k):
-            aug[i, j] = A[i, j]
-            aug[i, k + j] = 1.0 if i == j else 0.0
-            amax = max(amax, abs(A[i, j]))
-    if amax == 0.0:
-        return False
-    thr = sing_tol * amax
-    w = 2 * k
-    for c in range(k):
-        p = c
-        best = abs(aug[c, c])
-        for i in range(c + 1, k):
-            a = abs(aug[i, c])
-            if a > best:
-                best = a
-                p = i
-        if best <= thr:
-            return False
-        if p != c:
-            for j in range(c, w):
-                tmp = aug[c, j]
-                aug[c, j] = aug[p, j]
-                aug[p, j] = tmp
-        inv = 1.0 / aug[c, c]
-        for j in range(c, w):
-            aug[c, j] *= inv
-        for i in range(k):
-            if i != c:
-                l = aug[i, c]
-                for j in range(c, w):
-                    aug[i, j] -= l * aug[c, j]
-    for i in range(k):
-        for j in range(k):
-            Ainv[i, j] = aug[i, k + j]
-    return True
-
-
-@njit(cache=True, nogil=True)
 def _binom(n, k):
     if k < 0 or k > n:
         return 0

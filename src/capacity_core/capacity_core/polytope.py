@@ -28,7 +28,6 @@ no exception: for r = 0 the section is the single point 0 (or empty).  An
 empty polytope (bias beyond the limits) gives a (0, m) vertex array.
 """
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -201,13 +200,6 @@ def warmup(methods=METHODS):
 _ZEROS = {}
 _EMPTY_NULL = {}
 _STATUS_ARGS = {-1: "J", -2: "tau_min", -3: "tau_max", -4: "tau_bias"}
-
-
-def _array(name, x, shape_ok, expected):
-    a = np.asarray(x, dtype=np.float64)
-    if not shape_ok(a.shape):
-        raise InputShapeError(f"{name} must have shape {expected}, got {a.shape}")
-    return a
 
 
 def _f8(x):
