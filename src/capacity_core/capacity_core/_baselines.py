@@ -24,6 +24,7 @@ from ._kernels import (
     SINGLE_SIGNATURE,
     _INITIAL_CAPACITY,
     _add_vertex,
+    _copy_matrix,
     _binom,
     _jacobi_svd,
     _lu_factor,
@@ -206,7 +207,7 @@ def sasaki(J, tau_min, tau_max, tau_bias, rank_tol, tol, dedup_tol):
     code = _residual(J, tau_min, tau_max, tau_bias, lo, hi)
     if code < 0:
         return np.empty((0, J.shape[0])), 0, 0, code
-    Jc = np.ascontiguousarray(J)
+    Jc = _copy_matrix(J)
     cap = _INITIAL_CAPACITY
     while True:
         V, n_inv, n_chk, r = _sasaki_impl(Jc, lo, hi, rank_tol, tol, dedup_tol, cap)
@@ -224,7 +225,7 @@ def chiacchio(J, tau_min, tau_max, tau_bias, rank_tol, tol, dedup_tol):
     code = _residual(J, tau_min, tau_max, tau_bias, lo, hi)
     if code < 0:
         return np.empty((0, J.shape[0])), 0, 0, code
-    Jc = np.ascontiguousarray(J)
+    Jc = _copy_matrix(J)
     cap = _INITIAL_CAPACITY
     while True:
         V, n_inv, n_chk, r = _chiacchio_impl(Jc, lo, hi, rank_tol, tol, dedup_tol, cap)

@@ -310,6 +310,17 @@ def _origin_feasible(lo, hi, tol):
 
 
 @njit(cache=True, nogil=True)
+def _copy_matrix(J):
+    """Mutable C-contiguous copy: every kernel body sees one array type (one compile)."""
+    m, n = J.shape
+    out = np.empty((m, n))
+    for i in range(m):
+        for j in range(n):
+            out[i, j] = J[i, j]
+    return out
+
+
+@njit(cache=True, nogil=True)
 def _residual(J, tau_min, tau_max, tau_bias, lo, hi):
     """Check finiteness/order of the inputs and fill lo, hi; 0 or a STATUS code."""
     m, n = J.shape
@@ -562,7 +573,7 @@ def _vertex_search_checked(J, tau_min, tau_max, tau_bias, rank_tol, tol, dedup_t
     code = _residual(J, tau_min, tau_max, tau_bias, lo, hi)
     if code < 0:
         return np.empty((0, J.shape[0])), 0, 0, code
-    return _vertex_search_core(np.ascontiguousarray(J), lo, hi, rank_tol, tol, dedup_tol)
+    return _vertex_search_core(_copy_matrix(J), lo, hi, rank_tol, tol, dedup_tol)
 
 
 vertex_search = njit(SINGLE_SIGNATURE, cache=True, nogil=True)(_vertex_search_checked)
@@ -588,9 +599,15 @@ def vertex_search_batch(Js, lo, hi, rank_tol, tol, dedup_tol):
     n_inv = np.zeros(N, dtype=np.int64)
     n_chk = np.zeros(N, dtype=np.int64)
     rank = np.zeros(N, dtype=np.int64)
+    lot = np.empty(n)
+    hit = np.empty(n)
     total = 0
     for t in range(N):
-        v, a, b, r = _vertex_search_core(Js[t], lo[t], hi[t], rank_tol, tol, dedup_tol)
+        Jt = _copy_matrix(Js[t])
+        for j in range(n):
+            lot[j] = lo[t, j]
+            hit[j] = hi[t, j]
+        v, a, b, r = _vertex_search_core(Jt, lot, hit, rank_tol, tol, dedup_tol)
         kv = v.shape[0]
         if total + kv > cap:
             newcap = max(2 * cap, total + kv)
