@@ -105,3 +105,27 @@ def test_prediction_error_is_within_the_cover_headroom(runs):
         assert simulated and min(simulated) > pc.min_pair_ratio - COVER_HEADROOM, rs.seed
         if r.reflexes:       # the arms trip when the simulated pair capacity reaches G
             assert min(simulated) == pytest.approx(1.0, abs=0.05), rs.seed
+
+
+def test_safety_margin_warns_before_the_reflex(runs):
+    """The load-sharing node's safety_margin in a run: with the adaptive split both arms reach
+    their limits together, when the pair's capacity falls to G, so LoadShare.feasible (margin 0)
+    turns false only at the update after the reflex. With safety_margin 0.05 the same 40 Hz
+    capacities mark the split infeasible before the reflex on every path that trips (once it has
+    started), and never on a covered path."""
+    from capacity_core.load_sharing import split_load
+
+    def first_infeasible(log, weight, margin):
+        return next((t for t, caps in log if not split_load(list(caps.values()), weight, margin=margin).feasible),
+                    np.inf)
+
+    for rs, pc, r in runs:
+        if r.reflexes:
+            t_trip = min(e.time for e in r.reflexes)
+            if t_trip < 0.025:       # infeasible at the start pose: flagged by the very first split
+                assert first_infeasible(r.capacity_log, pc.weight, 0.0) == 0.0, rs.seed
+                continue
+            assert first_infeasible(r.capacity_log, pc.weight, 0.05) < t_trip - 0.02, rs.seed
+            assert first_infeasible(r.capacity_log, pc.weight, 0.0) >= t_trip - 0.025, rs.seed   # no warning
+        elif pc.covers(COVER_HEADROOM):
+            assert first_infeasible(r.capacity_log, pc.weight, 0.05) == np.inf, rs.seed
