@@ -100,6 +100,15 @@ def test_bad_input(kwargs, exc, match):
     assert issubclass(exc, ValueError)
 
 
+@pytest.mark.parametrize("which", range(5))
+def test_non_numeric_argument_names_it(which):
+    args = [np.ones((3, 7)), (0, 0, 1), -np.ones(7), np.ones(7), np.zeros(7)]
+    names = ["J", "direction", "tau_min", "tau_max", "tau_bias"]
+    args[which] = "not a number"
+    with pytest.raises(cc.InputShapeError, match=names[which]):
+        cc.max_force_along(*args)
+
+
 def test_unit_tolerance_kwarg():
     J = np.ones((3, 7))
     cc.max_force_along(J, (0, 0, 1.001), -np.ones(7), np.ones(7), unit_tol=1e-2)

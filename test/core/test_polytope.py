@@ -326,3 +326,58 @@ def test_many_vertices_grow_the_output():
     assert len(ref) > 256
     for method in ("vertex_search", "sasaki"):
         assert_same_vertex_set(cc.force_polytope_vertices(J, tmin, tmax, bias, method=method), ref)
+
+
+# ---------------------------------------------------------------------------
+# zero-width joints (tau_min == tau_max): equality constraints
+# ---------------------------------------------------------------------------
+def test_single_point_polytope_from_zero_width_joints():
+    J = np.array([[0.216, 1.601, -1.263]])
+    lo = np.array([-2.536, 1.191, 0.853])
+    hi = np.array([4.147, 1.191, 0.853])  # joints 2 and 3: tau_min == tau_max == bias
+    b = np.array([-0.412, 1.191, 0.853])
+    for method in cc.METHODS:
+        res = cc.force_polytope(J, lo, hi, b, method=method)
+        np.testing.assert_allclose(res.vertices, [[0.0]], atol=1e-12)
+        assert res.rank == 1
+
+
+@pytest.mark.parametrize("method", cc.METHODS)
+def test_zero_width_joints_match_cdd(method):
+    rng = np.random.default_rng(71)
+    for _ in range(40):
+        n = int(rng.integers(2, 7))
+        m = int(rng.integers(1, min(n, 4) + 1))
+        J, tmin, tmax, bias = random_problem(rng, n, m)
+        k = rng.choice(n, int(rng.integers(1, n)), replace=False)
+        tmin[k] = tmax[k] = bias[k] + rng.choice([0.0, 0.3], len(k))
+        res = cc.force_polytope(J, tmin, tmax, bias, method=method)
+        assert np.isfinite(res.vertices).all()
+        if res.rank < m:
+            continue  # cdd would report lines; the section is checked elsewhere
+        assert_same_vertex_set(res.vertices, cdd_vertices(J, tmin, tmax, bias), rtol=1e-6)
+
+
+def test_batch_with_zero_width_joints():
+    rng = np.random.default_rng(73)
+    Js = rng.standard_normal((5, 3, 7))
+    tmin, tmax = -np.ones(7), np.ones(7)
+    B = np.zeros((5, 7))
+    lo = np.tile(tmin, (5, 1))
+    hi = np.tile(tmax, (5, 1))
+    lo[2, 3] = hi[2, 3] = 0.0  # one degenerate configuration in the middle
+    batch = cc.force_polytope_vertices_batch(Js, lo, hi, B)
+    for t in range(5):
+        assert_same_vertex_set(batch[t], cdd_vertices(Js[t], lo[t], hi[t], B[t]), rtol=1e-6)
+    assert batch.rank.tolist() == [3] * 5
+
+
+@pytest.mark.parametrize("which", range(4))
+def test_non_numeric_argument_names_it(which):
+    args = [np.ones((3, 7)), -np.ones(7), np.ones(7), np.zeros(7)]
+    names = ["J", "tau_min", "tau_max", "tau_bias"]
+    args[which] = "not a number"
+    with pytest.raises(cc.InputShapeError, match=names[which]):
+        cc.force_polytope(*args)
+    with pytest.raises(cc.InputShapeError, match=names[which]):
+        cc.force_polytope_vertices_batch(np.ones((2, 3, 7)) if which else "x", *args[1:])

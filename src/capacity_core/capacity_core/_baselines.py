@@ -25,6 +25,7 @@ from ._kernels import (
     _INITIAL_CAPACITY,
     _add_vertex,
     _copy_matrix,
+    _degenerate,
     _binom,
     _jacobi_svd,
     _lu_factor,
@@ -207,6 +208,8 @@ def sasaki(J, tau_min, tau_max, tau_bias, rank_tol, tol, dedup_tol):
     code = _residual(J, tau_min, tau_max, tau_bias, lo, hi)
     if code < 0:
         return np.empty((0, J.shape[0])), 0, 0, code
+    if _degenerate(lo, hi, tol):
+        return np.empty((0, J.shape[0])), 0, 0, -6
     Jc = _copy_matrix(J)
     cap = _INITIAL_CAPACITY
     while True:
@@ -225,6 +228,8 @@ def chiacchio(J, tau_min, tau_max, tau_bias, rank_tol, tol, dedup_tol):
     code = _residual(J, tau_min, tau_max, tau_bias, lo, hi)
     if code < 0:
         return np.empty((0, J.shape[0])), 0, 0, code
+    if _degenerate(lo, hi, tol):
+        return np.empty((0, J.shape[0])), 0, 0, -6
     Jc = _copy_matrix(J)
     cap = _INITIAL_CAPACITY
     while True:

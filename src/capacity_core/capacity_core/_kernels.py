@@ -49,6 +49,10 @@ STATUS_TAU_MIN_NONFINITE = -2
 STATUS_TAU_MAX_NONFINITE = -3
 STATUS_BIAS_NONFINITE = -4
 STATUS_LIMITS_ORDER = -5
+#: some joint has (numerically) zero width, tau_min == tau_max: an equality
+#: constraint, which makes every T with that joint free singular; the Python
+#: layer eliminates such joints first (polytope._with_equalities)
+STATUS_DEGENERATE = -6
 
 _MAX_SWEEPS = 60
 
@@ -307,6 +311,15 @@ def _origin_feasible(lo, hi, tol):
         if lo[i] > sc or hi[i] < -sc:
             return False
     return True
+
+
+@njit(cache=True, nogil=True)
+def _degenerate(lo, hi, tol):
+    """True if some joint's residual limits have (numerically) zero width."""
+    for i in range(lo.shape[0]):
+        if hi[i] - lo[i] <= tol * (1.0 + max(abs(lo[i]), abs(hi[i]))):
+            return True
+    return False
 
 
 @njit(cache=True, nogil=True)
@@ -573,6 +586,8 @@ def _vertex_search_checked(J, tau_min, tau_max, tau_bias, rank_tol, tol, dedup_t
     code = _residual(J, tau_min, tau_max, tau_bias, lo, hi)
     if code < 0:
         return np.empty((0, J.shape[0])), 0, 0, code
+    if _degenerate(lo, hi, tol):
+        return np.empty((0, J.shape[0])), 0, 0, -6
     return _vertex_search_core(_copy_matrix(J), lo, hi, rank_tol, tol, dedup_tol)
 
 
@@ -607,7 +622,10 @@ def vertex_search_batch(Js, lo, hi, rank_tol, tol, dedup_tol):
         for j in range(n):
             lot[j] = lo[t, j]
             hit[j] = hi[t, j]
-        v, a, b, r = _vertex_search_core(Jt, lot, hit, rank_tol, tol, dedup_tol)
+        if _degenerate(lot, hit, tol):  # redone by the Python layer
+            v, a, b, r = np.empty((0, m)), 0, 0, -6
+        else:
+            v, a, b, r = _vertex_search_core(Jt, lot, hit, rank_tol, tol, dedup_tol)
         kv = v.shape[0]
         if total + kv > cap:
             newcap = max(2 * cap, total + kv)

@@ -137,8 +137,15 @@ def _not_finite(values):
     return s - s != 0.0
 
 
+def _array(name, x):
+    try:
+        return np.asarray(x, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InputShapeError(f"{name} must be a numeric array, got {type(x).__name__}") from exc
+
+
 def _list(name, x, n):
-    a = np.asarray(x, dtype=np.float64)
+    a = _array(name, x)
     if a.shape != (n,):
         raise InputShapeError(f"{name} must have shape ({n},), got {a.shape}")
     return a.tolist()
@@ -180,7 +187,7 @@ def max_force_along(J, direction, tau_min, tau_max, tau_bias=None, *, unit_tol=1
     -------
     ForceCapacity
     """
-    J = np.asarray(J, dtype=np.float64)
+    J = _array("J", J)
     if J.ndim != 2 or J.size == 0:
         raise InputShapeError(f"J must be 2-D (m, n) and non-empty, got shape {J.shape}")
     m, n = J.shape
@@ -256,7 +263,7 @@ def arm_capacity_along(
     ForceCapacity
     """
     model = robot.model
-    q = np.asarray(q, dtype=np.float64)
+    q = _array("q", q)
     if q.shape != (model.nq,):
         raise InputShapeError(f"q must have shape ({model.nq},), got {q.shape}")
     u = _task_direction(robot, direction, unit_tol)

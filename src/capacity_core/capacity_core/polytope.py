@@ -26,6 +26,10 @@ expressed in R^m), with ``rank = r`` and the unbounded directions in
 ``PolytopeResult.null_space``; ``P_f = section ⊕ span(null_space)``.  No NaN and
 no exception: for r = 0 the section is the single point 0 (or empty).  An
 empty polytope (bias beyond the limits) gives a (0, m) vertex array.
+
+Zero-width joints (``tau_min == tau_max`` within ``tol``) are equality
+constraints; they are eliminated before the search (:func:`_with_equalities`),
+whose work counts then refer to the reduced problem.
 """
 
 from dataclasses import dataclass, field
@@ -202,11 +206,14 @@ _EMPTY_NULL = {}
 _STATUS_ARGS = {-1: "J", -2: "tau_min", -3: "tau_max", -4: "tau_bias"}
 
 
-def _f8(x):
+def _f8(name, x):
     # fast path for float64 ndarrays (np.asarray costs more than the type test)
     if type(x) is np.ndarray and x.dtype is _F8:
         return x
-    return np.asarray(x, dtype=np.float64)
+    try:
+        return np.asarray(x, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InputShapeError(f"{name} must be a numeric array, got {type(x).__name__}") from exc
 
 
 _F8 = np.dtype(np.float64)
@@ -214,15 +221,15 @@ _F8 = np.dtype(np.float64)
 
 def _prepare(J, tau_min, tau_max, tau_bias):
     """Shape-checked float arrays (finiteness and order are checked in the kernel)."""
-    J = _f8(J)
+    J = _f8("J", J)
     shape = J.shape
     if len(shape) != 2 or shape[0] == 0 or shape[1] == 0:
         raise InputShapeError(f"J must be a non-empty 2-D (m, n) array, got shape {J.shape}")
     n1 = (shape[1],)
-    lo = _f8(tau_min)
+    lo = _f8("tau_min", tau_min)
     if lo.shape != n1:
         raise InputShapeError(f"tau_min must have shape ({shape[1]},), got {lo.shape}")
-    hi = _f8(tau_max)
+    hi = _f8("tau_max", tau_max)
     if hi.shape != n1:
         raise InputShapeError(f"tau_max must have shape ({shape[1]},), got {hi.shape}")
     if tau_bias is None:
@@ -231,7 +238,7 @@ def _prepare(J, tau_min, tau_max, tau_bias):
             b = _ZEROS[shape[1]] = np.zeros(shape[1])
             b.setflags(write=False)
     else:
-        b = _f8(tau_bias)
+        b = _f8("tau_bias", tau_bias)
         if b.shape != n1:
             raise InputShapeError(f"tau_bias must have shape ({shape[1]},), got {b.shape}")
     return J, lo, hi, b
@@ -290,6 +297,8 @@ def force_polytope(
     fn = _KERNELS.get(method) or _kernel(method)
     V, n_inv, n_chk, r = fn(J, lo, hi, b, rank_tol, tol, dedup_tol)
     if r < 0:
+        if r == -6:
+            return _with_equalities(J, lo - b, hi - b, method, rank_tol, tol, dedup_tol)
         _raise_status(r, lo, hi)
     m, n = J.shape
     if method == "vertex_search":
@@ -306,6 +315,46 @@ def force_polytope(
             ns = _EMPTY_NULL[m] = np.zeros((m, 0))
             ns.setflags(write=False)
     return _make_result(V, n_inv, n_chk, size, r, method, ns)
+
+
+def _with_equalities(J, lo, hi, method, rank_tol, tol, dedup_tol):
+    """Slow path for joints of zero width (``tau_min == tau_max``), residual limits lo, hi.
+
+    Such a joint is an equality ``J_i^T f = c_i``: the equalities E give
+    ``f = f0 + N g`` (least squares f0, N = null(J_E^T)), the other joints F a
+    polytope in g, found by the same method; inconsistent equalities give an
+    empty polytope.  Vertices are returned in the section by range(J) as usual.
+    """
+    m, n = J.shape
+    eq = (hi - lo) <= tol * (1.0 + np.maximum(np.abs(lo), np.abs(hi)))
+    E, F = np.flatnonzero(eq), np.flatnonzero(~eq)
+    c = 0.5 * (lo[E] + hi[E])
+    A = J[:, E].T
+    U, s, Vt = np.linalg.svd(A)
+    rE = int(np.sum(s > rank_tol * s[0])) if s.size and s[0] > 0 else 0
+    f0 = Vt[:rE].T @ ((U[:, :rE].T @ c) / s[:rE])
+    N = Vt[rE:].T
+    UJ, sJ, _ = np.linalg.svd(J)
+    rJ = int(np.sum(sJ > rank_tol * sJ[0])) if sJ.size and sJ[0] > 0 else 0
+    null = UJ[:, rJ:].copy()
+    empty = _make_result(np.zeros((0, m)), 0, 0, 0, rJ, method, null)
+    if np.any(np.abs(A @ f0 - c) > tol * (1.0 + np.abs(c) + np.abs(A).sum(axis=1) * np.abs(f0).max())):
+        return empty
+    JF = J[:, F]
+    tau0 = JF.T @ f0
+    if N.shape[1] == 0 or F.size == 0:
+        sc = tol * (1.0 + np.maximum(np.abs(lo[F]), np.abs(hi[F])))
+        if np.any(tau0 < lo[F] - sc) or np.any(tau0 > hi[F] + sc):
+            return empty
+        V, n_inv, n_chk, size = f0[None, :], 0, 0, 0
+    else:
+        sub = force_polytope(N.T @ JF, lo[F] - tau0, hi[F] - tau0, None, method,
+                             rank_tol=rank_tol, tol=tol, dedup_tol=dedup_tol)
+        V = f0 + sub.vertices @ N.T
+        n_inv, n_chk, size = sub.n_inversions, sub.n_condition_checks, sub.matrix_size
+    if rJ < m:  # translate along null(J^T) into the section by range(J)
+        V = V - (V @ null) @ null.T
+    return _make_result(np.ascontiguousarray(V), n_inv, n_chk, size, rJ, method, null)
 
 
 def force_polytope_vertices(J, tau_min, tau_max, tau_bias=None, method="vertex_search", **tols):
@@ -340,7 +389,7 @@ def force_polytope_vertices_batch(
         raise InputShapeError(f"Js must have non-empty (m, n), got shape {Js.shape}")
 
     def per_config(name, x):
-        a = np.asarray(x, dtype=np.float64)
+        a = _f8(name, x)
         if a.shape == (n,):
             a = np.broadcast_to(a, (N, n))
         elif a.shape != (N, n):
@@ -381,6 +430,15 @@ def force_polytope_vertices_batch(
         shift = np.cumsum([0] + [q[1][-1] for q in parts[:-1]])
         off = np.concatenate([[0]] + [q[1][1:] + c for q, c in zip(parts, shift)])
         n_inv, n_chk, rank = (np.concatenate([q[i] for q in parts]) for i in (2, 3, 4))
+    redo = np.flatnonzero(rank == -6)
+    if redo.size:  # zero-width joints: the slow path, spliced into the packed arrays
+        pieces = np.split(V, off[1:-1])
+        for t in redo:
+            res = _with_equalities(Js[t], lo[t], hi[t], "vertex_search", *tols)
+            pieces[t] = res.vertices
+            n_inv[t], n_chk[t], rank[t] = res.n_inversions, res.n_condition_checks, res.rank
+        V = np.concatenate(pieces) if pieces else V
+        off = np.concatenate([[0], np.cumsum([len(q) for q in pieces])]).astype(np.int64)
     return PolytopeBatch(V, off, n_inv, n_chk, rank)
 
 
