@@ -85,6 +85,17 @@ if [ $FORCE = 1 ] || [ "$(cat "$build_stamp" 2>/dev/null)" != "$build_hash" ] ||
         colcon build 2>&1 | sed 's/^/[colcon] /'
         exit "${PIPESTATUS[0]}"
     ) || die "colcon build failed (logs: $WS/log/latest_build)"
+    # Compile capacity_core's numba kernels into the workspace cache now (20-30 s, once), so no
+    # test, benchmark or node pays it later. The cache is keyed by the kernel sources.
+    (
+        set +u
+        # shellcheck disable=SC1091
+        source "$VENV/bin/activate"
+        # shellcheck disable=SC1091
+        source "$WS/install/setup.bash"
+        export NUMBA_CACHE_DIR=$WS/build/numba_cache
+        python -c 'import capacity_core; print("[setup] numba kernels ready in %.1f s" % capacity_core.warmup())'
+    ) || die "capacity_core numba warm-up failed"
     echo "$build_hash" > "$build_stamp"
     log "built in $((SECONDS - t0)) s"
 fi
