@@ -158,10 +158,6 @@ def _is_single_point(J, lo, hi, b, N):
     return True
 
 
-@pytest.mark.xfail(reason='capacity_core vertex_search returns no vertex (an empty polytope) when the limits '
-                   'of the joints that pin the force have zero width at the bias (tau_min == tau_max == '
-                   'tau_bias) and the polytope is the single point f = 0; sasaki, chiacchio and '
-                   'max_force_along return f = 0. capacity_core is not ours to edit', strict=False)
 def test_vertex_search_single_point_polytope():
     J = np.array([[0.216, 1.601, -1.263]])                 # fuzz case 160 (seed 1), rounded
     lo = np.array([-2.536, 1.191, 0.853])
@@ -324,9 +320,6 @@ def test_load_sharing_law_never_publishes_nonsense():
         assert np.all(np.isfinite(again.setpoints))
 
 
-@pytest.mark.xfail(reason='capacity_core: a non-numeric argument (e.g. a string) raises numpy\'s plain '
-                   'ValueError (not an InputShapeError naming the argument) in force_polytope and '
-                   'max_force_along (force_ellipsoid names it); capacity_core is not ours to edit', strict=False)
 @pytest.mark.parametrize('fn', ['force_polytope', 'max_force_along'])
 @pytest.mark.parametrize('which', range(4))
 def test_non_numeric_argument_raises_a_documented_error(fn, which):
