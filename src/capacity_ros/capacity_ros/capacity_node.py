@@ -21,6 +21,7 @@ import capacity_core
 from capacity_ros.diagnostics import StatusReporter
 from capacity_ros.params import ParameterError, declare_parameters
 from capacity_ros.runtime import run_node
+from capacity_ros.spin import spin_lean
 
 JOINT_STATE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 CAPACITY_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -178,7 +179,7 @@ class CapacityNode(Node):
 
 
 def main(args=None):
-    run_node(CapacityNode, 'capacity_node', args)
+    run_node(CapacityNode, 'capacity_node', args, spin=spin_lean)
 
 
 if __name__ == '__main__':

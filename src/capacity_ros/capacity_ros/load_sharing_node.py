@@ -9,7 +9,6 @@ split stale: the last valid split is held and marked stale; nothing is ever publ
 import math
 
 import numpy as np
-import rclpy
 from capacity_msgs.msg import ArmCapacity, LoadShare
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import WrenchStamped
@@ -22,6 +21,7 @@ from capacity_core.load_sharing import STRATEGIES, evaluate_shares, limit_share_
 from capacity_ros.diagnostics import StatusReporter
 from capacity_ros.params import ParameterError, declare_parameters
 from capacity_ros.runtime import run_node
+from capacity_ros.spin import spin_lean
 
 CAPACITY_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 SETPOINT_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -211,8 +211,7 @@ class LoadSharingNode(Node):
 
 def spin_until_configuration_error(node):
     """Spin; a configuration problem found after discovery (see on_discovery_deadline) ends the node."""
-    while rclpy.ok() and node.discovery_error is None:
-        rclpy.spin_once(node)
+    spin_lean(node, until=lambda: node.discovery_error is not None)
     if node.discovery_error is not None:
         raise node.discovery_error
 

@@ -36,8 +36,6 @@ from __future__ import annotations
 
 import math
 import os
-import sys
-import threading
 import time
 from typing import Dict, Optional
 
@@ -48,12 +46,16 @@ from builtin_interfaces.msg import Time as TimeMsg
 from capacity_msgs.msg import ReflexEvent as ReflexEventMsg
 from geometry_msgs.msg import PoseStamped, Vector3Stamped, WrenchStamped
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+
+from capacity_ros.params import ParameterError
+from capacity_ros.runtime import run_node
 
 from .config import load_config
 from .model import JOINT_NAMES
@@ -95,8 +97,47 @@ PARAMETERS = {
 }
 
 
-class ParameterError(ValueError):
-    """A parameter value the node cannot run with; the message names the parameter."""
+class _SubscriptionWait:
+    """Waits for and takes the messages of a few subscriptions, without the executor.
+
+    The sim's hot path is the lockstep wait for the next setpoints: rclpy's Python executor
+    rebuilds a wait set of every entity of the node (publishers' event handlers, parameter
+    services, ...) for each message, ~0.3-0.5 ms of CPU per message on this machine, which the
+    capacity chain beside it needs. This wait set holds only the setpoint subscriptions and is
+    built once; messages are taken and handed to the subscription's own callback, as the
+    executor would (the executor still serves everything else, see DualPandaSim._serve).
+    """
+
+    def __init__(self, node: Node, subscriptions):
+        self.subs = list(subscriptions)
+        self.context = node.context
+        self.wait_set = _rclpy.WaitSet(len(self.subs), 0, 0, 0, 0, 0, self.context.handle)
+
+    def take(self) -> int:
+        """Run the callback of every message that has arrived; returns how many."""
+        n = 0
+        for sub in self.subs:
+            with sub.handle:
+                while True:
+                    info = sub.handle.take_message(sub.msg_type, sub.raw)
+                    if info is None:
+                        break
+                    sub.callback(info[0])
+                    n += 1
+        return n
+
+    def wait(self, timeout: float) -> int:
+        """Take what has arrived; if nothing, wait up to ``timeout`` s for a message and take it."""
+        n = self.take()
+        if n or timeout <= 0.0:
+            return n
+        ws = self.wait_set
+        with self.context.handle:
+            ws.clear_entities()
+            for sub in self.subs:
+                ws.add_subscription(sub.handle)
+            ws.wait(int(timeout * 1e9))
+        return self.take()
 
 
 def _stamp(step: int, dt_ns: int) -> TimeMsg:
@@ -136,6 +177,7 @@ class DualPandaSim(Node):
 
         self.clock_pub = self.create_publisher(Clock, '/clock', CLOCK_QOS)
         self.js_pub, self.cmd_pub, self.err_pub, self.reflex_pub = {}, {}, {}, {}
+        self._setpoint_subs = []
         for arm in self.arms:
             self.js_pub[arm] = self.create_publisher(JointState, f'/{arm}/joint_states', STATE_QOS)
             self.cmd_pub[arm] = self.create_publisher(JointState, f'/{arm}/commanded_torque',
@@ -144,20 +186,23 @@ class DualPandaSim(Node):
                                                       STATE_QOS)
             self.reflex_pub[arm] = self.create_publisher(ReflexEventMsg, f'/{arm}/reflex',
                                                          REFLEX_QOS)
-            self.create_subscription(WrenchStamped, f'/{arm}/force_setpoint',
-                                     lambda msg, a=arm: self.on_setpoint(a, msg), SETPOINT_QOS)
+            self._setpoint_subs.append(self.create_subscription(
+                WrenchStamped, f'/{arm}/force_setpoint', lambda msg, a=arm: self.on_setpoint(a, msg),
+                SETPOINT_QOS))
         self.pose_pub = self.create_publisher(PoseStamped, '/object/pose', STATE_QOS)
         self.target_pub = self.create_publisher(PoseStamped, '/object/target_pose', STATE_QOS)
 
-        self._cond = threading.Condition()
         self._latest: Dict[str, Optional[tuple]] = {a: None for a in self.arms}  # (stamp_ns, f)
         self._stop = False
+        self._first_states_acked = False
         self.finished = Future()
         self.rejected = 0
-        self._t_physics = self._t_publish = 0.0
-        self._thread = threading.Thread(target=self._run_guarded, name='dual_panda_sim_physics',
-                                        daemon=True)
-        self._thread.start()
+        self._t_physics = self._t_publish = self._t_wait = 0.0
+        self._wall_release = None                 # wall time (monotonic) of the brake release
+        self._ages = []                           # sim-time age (ns) of the setpoints applied
+        self._executor = None                     # set by spin(): physics and callbacks share it
+        self._setpoint_wait = _SubscriptionWait(self, self._setpoint_subs)
+        self._next_serve = 0.0
 
     # ------------------------------------------------------------------ parameters
     @staticmethod
@@ -201,34 +246,79 @@ class DualPandaSim(Node):
                                       throttle_duration_sec=1.0)
             return
         stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        with self._cond:
-            self._latest[arm] = (stamp_ns, np.array(f))
-            self._cond.notify_all()
+        self._latest[arm] = (stamp_ns, np.array(f))
 
     def _have_setpoints(self, min_stamp_ns: Optional[int]) -> bool:
         return all(v is not None and (min_stamp_ns is None or v[0] >= min_stamp_ns)
                    for v in self._latest.values())
 
+    def _running(self) -> bool:
+        return not self._stop and self.context.ok()
+
+    SERVE_PERIOD = 0.05   # s wall: the executor serves the rest (parameter services ...) this often
+
+    def _serve(self, force: bool = False) -> None:
+        """Let the executor run what is ready besides the setpoints (at most every SERVE_PERIOD)."""
+        now = time.monotonic()
+        if force or now >= self._next_serve:
+            self._next_serve = now + self.SERVE_PERIOD
+            for _ in range(8):
+                self._executor.spin_once(timeout_sec=0.0)
+
+    def _spin_for(self, seconds: float) -> None:
+        """Spend ``seconds`` of wall time handling setpoints and serving the node."""
+        deadline = time.monotonic() + seconds
+        while self._running():
+            self._serve()
+            left = deadline - time.monotonic()
+            if left <= 0.0:
+                return
+            self._setpoint_wait.wait(min(left, self.SERVE_PERIOD))
+
+    def _poll(self) -> None:
+        """Handle the setpoints that have arrived (free run: between physics chunks)."""
+        self._setpoint_wait.take()
+        self._serve()
+
     def _wait_setpoints(self, min_stamp_ns: Optional[int], timeout: float) -> bool:
-        deadline = time.monotonic() + timeout
-        with self._cond:
-            while not self._have_setpoints(min_stamp_ns) and not self._stop:
+        t0 = time.monotonic()
+        deadline = t0 + timeout
+        try:
+            while not self._have_setpoints(min_stamp_ns) and self._running():
                 left = deadline - time.monotonic()
                 if left <= 0.0:
                     return False
-                self._cond.wait(min(left, 0.1))
+                self._serve()             # may itself run the setpoint callbacks
+                if self._have_setpoints(min_stamp_ns):
+                    break
+                self._setpoint_wait.wait(min(left, self.SERVE_PERIOD))
             return self._have_setpoints(min_stamp_ns)
+        finally:
+            if self.sim.released:
+                self._t_wait += time.monotonic() - t0
+
+    def _latest_stamps(self) -> Dict[str, Optional[str]]:
+        return {a: (None if v is None else f'{v[0] * 1e-9:.3f}') for a, v in self._latest.items()}
 
     def _apply_setpoints(self) -> None:
-        with self._cond:
-            latest = dict(self._latest)
+        latest = self._latest
+        now_ns = self.sim.steps * self.dt_ns
         for arm, v in latest.items():
             if v is not None:
                 self.sim.set_force_setpoint(arm, v[1])
+                if self.sim.released:
+                    self._ages.append(now_ns - v[0])
 
     # ------------------------------------------------------------------ output
     def _publish(self, step: int, joints: bool = True, telemetry: bool = True) -> None:
-        """Publish the state at ``step``: joint_states, then telemetry, then /clock last."""
+        """Publish the state at ``step``: joint_states, then /clock, then telemetry.
+
+        /clock(t) follows the joint states of t at once (the capacity nodes' tick that it
+        triggers computes from them; the telemetry, which nothing in the loop waits for, goes out
+        while the chain computes). The first joint states are confirmed received (acknowledged)
+        by every matched reader before the first /clock: a reader that is still completing
+        discovery would get them late, after /clock, and its capacity node would tick on none.
+        """
         t0 = time.perf_counter()
         try:
             self._publish_state(step, joints, telemetry)
@@ -248,10 +338,16 @@ class DualPandaSim(Node):
                 js.velocity = a.velocity.tolist()
                 js.effort = a.effort.tolist()
                 self.js_pub[arm].publish(js)
+            if not self._first_states_acked:
+                self._first_states_acked = True
+                timeout = Duration(seconds=self.p['startup_timeout'])
+                for arm in self.arms:
+                    if not self.js_pub[arm].wait_for_all_acked(timeout):
+                        self.get_logger().warning(f'first /{arm}/joint_states not acknowledged by '
+                                                  'every subscriber')
+            self.clock_pub.publish(Clock(clock=stamp))
         if telemetry:
             self._publish_telemetry(st, stamp)
-        if joints:
-            self.clock_pub.publish(Clock(clock=stamp))
 
     def _publish_telemetry(self, st, stamp) -> None:
         for arm in self.arms:
@@ -290,20 +386,40 @@ class DualPandaSim(Node):
                 f'{ev.limit:.2f} Nm limit at t={ev.time:.3f} s; the arm stopped, brakes hold. '
                 'The run has failed.')
 
-    # ------------------------------------------------------------------ physics thread
-    def _run_guarded(self) -> None:
+    # ------------------------------------------------------------------ the run
+    def spin(self) -> int:
+        """Run the simulation to its end in this thread; returns the exit code (run_node's spin).
+
+        Physics and ROS callbacks share one thread: the executor runs while the sim waits (for
+        setpoints in lockstep, for wall time when paced) and between chunks (free run). A second
+        thread would only contend for the GIL, and hand-offs between the two cost more than the
+        callbacks themselves.
+        """
+        self._executor = SingleThreadedExecutor(context=self.context)
+        self._executor.add_node(self)
+        try:
+            code = self._run_guarded()
+        finally:
+            self._executor.remove_node(self)
+            self._executor.shutdown(timeout_sec=0.0)
+        return code
+
+    def _run_guarded(self) -> int:
         try:
             self._run()
         except Exception as err:   # report, then let main() exit non-zero
-            self.get_logger().fatal(f'simulation thread failed: {err!r}')
+            if not self.context.ok():   # Ctrl-C / external shutdown while publishing: not a failure
+                return 0
+            self.get_logger().fatal(f'simulation failed: {err!r}')
             self.finished.set_result(1)
-            return
+            return 1
         if not self.finished.done():
             self.finished.set_result(0)
+        return 0
 
     def _wait_for_graph(self) -> None:
         deadline = time.monotonic() + self.p['startup_timeout']
-        while not self._stop:
+        while self._running():
             # Matched readers (not just graph entries), so the first samples reach every one.
             missing = [f'/{a}/joint_states subscribers' for a in self.arms
                        if self.js_pub[a].get_subscription_count() < self.p['min_state_subscribers']]
@@ -314,7 +430,7 @@ class DualPandaSim(Node):
             if time.monotonic() > deadline:
                 self.get_logger().warning(f'starting without: {", ".join(missing)}')
                 return
-            time.sleep(0.05)
+            self._spin_for(0.05)
 
     def _step(self, n: int, step: int) -> int:
         t0 = time.perf_counter()
@@ -326,7 +442,7 @@ class DualPandaSim(Node):
 
     def _run(self) -> None:
         self._wait_for_graph()
-        self._t_physics = self._t_publish = 0.0
+        self._t_physics = self._t_publish = self._t_wait = 0.0
         wall0 = time.monotonic()
         if self.p['lockstep']:
             self._run_lockstep()
@@ -339,9 +455,23 @@ class DualPandaSim(Node):
             f'{st.time / max(wall, 1e-9):.1f}; physics+control {self._t_physics:.2f} s, '
             f'publishing {self._t_publish:.2f} s); reflex events: '
             f'{[e.as_dict() for e in self.sim.events] or "none"}')
+        if self._wall_release is not None:
+            run_wall = time.monotonic() - self._wall_release
+            ages = np.array(self._ages or [0]) * 1e-6
+            self.get_logger().info(
+                f'after the brake release: {self.sim.scenario_time:.3f} s sim in {run_wall:.3f} s '
+                f'wall (RTF {self.sim.scenario_time / max(run_wall, 1e-9):.2f}); physics+control '
+                f'{self._t_physics:.3f} s, publishing {self._t_publish:.3f} s, waiting for setpoints '
+                f'{self._t_wait:.3f} s; setpoint age when applied: mean {ages.mean():.1f} ms, '
+                f'max {ages.max():.1f} ms')
+
+    def _release(self) -> None:
+        self.sim.release_brakes()
+        self._wall_release = time.monotonic()
+        self._t_physics = self._t_publish = self._t_wait = 0.0
 
     def _end_reached(self, step: int) -> bool:
-        if self._stop:
+        if not self._running():
             return True
         if self.duration_steps is None or self.sim.release_time is None:
             return False
@@ -358,9 +488,7 @@ class DualPandaSim(Node):
             t_ns = step * self.dt_ns
             if self.sim.released:
                 if not self._wait_setpoints(t_ns, self.p['lockstep_timeout']):
-                    with self._cond:
-                        got = {a: (None if v is None else f'{v[0] * 1e-9:.3f}')
-                               for a, v in self._latest.items()}
+                    got = self._latest_stamps()
                     self.get_logger().warning(
                         f'lockstep: no setpoints stamped >= {t_ns * 1e-9:.3f} s for every arm '
                         f'within {self.p["lockstep_timeout"]:g} s (latest stamps {got}); '
@@ -371,12 +499,14 @@ class DualPandaSim(Node):
                     self.p['lockstep_timeout']
                 if self._wait_setpoints(t_ns, timeout):
                     self._apply_setpoints()
-                    self.sim.release_brakes()
+                    self._release()
                     self.get_logger().info(f'setpoints received; brakes released at '
                                            f'{t_ns * 1e-9:.3f} s')
                 elif not warned_start:
                     warned_start = True
-                    self.get_logger().warning('no force setpoints yet; arms stay braked')
+                    self.get_logger().warning(f'no force setpoints stamped >= {t_ns * 1e-9:.3f} s '
+                                              f'yet (latest stamps {self._latest_stamps()}); '
+                                              'arms stay braked')
             # Within the chunk only telemetry: a burst of intermediate joint states would queue
             # up in a capacity node, whose 40 Hz tick could then run on a stale sample.
             for k in range(0, chunk, self.tel_every):
@@ -394,7 +524,7 @@ class DualPandaSim(Node):
             if not self.sim.released:
                 if self._have_setpoints(None):
                     self._apply_setpoints()
-                    self.sim.release_brakes()
+                    self._release()
                     self.get_logger().info(f'setpoints received; brakes released at '
                                            f'{step * dt:.3f} s')
                     wall0, sim0 = time.monotonic(), step
@@ -409,38 +539,22 @@ class DualPandaSim(Node):
             if pace > 0.0:
                 ahead = wall0 + (step - sim0) * dt / pace - time.monotonic()
                 if ahead > 0.0:
-                    time.sleep(ahead)
+                    self._spin_for(ahead)
+                    continue
+            self._poll()
 
     def shutdown(self) -> None:
         self._stop = True
-        with self._cond:
-            self._cond.notify_all()
-        if self._thread.is_alive() and threading.current_thread() is not self._thread:
-            self._thread.join(timeout=5.0)
-        # Reliable delivery of the last samples (the recorder's tail) before the writers go away.
-        for pub in self.publishers:
-            pub.wait_for_all_acked(Duration(seconds=2.0))
+        # Reliable delivery of the last samples (the recorder's tail) before the writers go away;
+        # after Ctrl-C the context is already shut down and nothing more can be sent.
+        if self.context.ok():
+            for pub in self.publishers:
+                pub.wait_for_all_acked(Duration(seconds=2.0))
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    code = 0
-    try:
-        node = DualPandaSim()
-        rclpy.spin_until_future_complete(node, node.finished)
-        code = node.finished.result() if node.finished.done() else 0
-    except ParameterError as err:
-        rclpy.logging.get_logger('dual_panda_sim').fatal(str(err))
-        code = 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.shutdown()
-            node.destroy_node()
-        rclpy.try_shutdown()
-    sys.exit(code)
+    run_node(DualPandaSim, 'dual_panda_sim', args, spin=DualPandaSim.spin,
+             cleanup=DualPandaSim.shutdown)
 
 
 if __name__ == '__main__':

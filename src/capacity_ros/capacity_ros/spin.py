@@ -1,0 +1,82 @@
+"""A lean replacement of ``rclpy.spin(node)`` for nodes whose work is a few subscriptions and timers.
+
+rclpy's Python executor rebuilds a wait set of every entity of the node (7 parameter/type
+services, the QoS event handlers of each publisher and subscription, ...) for every callback it
+runs: ~0.3-0.5 ms of CPU per message on the 2-core target, more than the capacity computation
+itself, and at 40 Hz x 3 callbacks per node it is what the lockstep simulation waits for.
+``spin_lean`` waits on the node's subscriptions and timers only, takes every message that has
+arrived and runs the callbacks the way the executor does (the same ``take_message`` /
+``call_timer`` calls; messages first, then the timers that are due, so a tick triggered by a
+/clock message sees the samples that arrived with it), and lets a SingleThreadedExecutor serve
+everything else (services, event handlers, guard conditions) every ``serve_period`` s.
+
+rclpy's EventsExecutor (rclpy.experimental, rclpy 7.1) would be the other way to cut the cost,
+but it does not drive ROS-time timers under ``use_sim_time`` (the tick never fires; it spins
+at 100 % CPU), so it cannot run these nodes.
+"""
+import time
+
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.subscription import Subscription
+
+__all__ = ['spin_lean']
+
+
+def _take_all(sub):
+    with sub.handle:
+        while True:
+            info = sub.handle.take_message(sub.msg_type, sub.raw)
+            if info is None:
+                return
+            if sub._callback_type is Subscription.CallbackType.MessageOnly:
+                sub.callback(info[0])
+            else:
+                sub.callback(*info)
+
+
+def spin_lean(node, until=None, serve_period=0.05):
+    """Spin ``node`` until its context shuts down or ``until()`` is true (checked every wake-up).
+
+    Callbacks must be plain functions (no coroutines), as in this package's nodes.
+    """
+    context = node.context
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    next_serve = 0.0
+    try:
+        while context.ok() and not (until is not None and until()):
+            now = time.monotonic()
+            if now >= next_serve:
+                next_serve = now + serve_period
+                for _ in range(16):      # services, QoS events, ... (and whatever is ready)
+                    executor.spin_once(timeout_sec=0.0)
+                    if not context.ok():
+                        return
+            subs = [s for s in node.subscriptions if s.callback_group.can_execute(s)]
+            timers = [t for t in node.timers if not t.is_canceled()]
+            wait_set = _rclpy.WaitSet(len(subs), 0, len(timers), 0, 0, 0, context.handle)
+            with context.handle:
+                wait_set.clear_entities()
+                for s in subs:
+                    wait_set.add_subscription(s.handle)
+                for t in timers:
+                    wait_set.add_timer(t.handle)
+                wait_set.wait(max(0, int((next_serve - time.monotonic()) * 1e9)))
+            if not context.ok():
+                return
+            ready_subs = set(wait_set.get_ready_entities('subscription'))
+            ready_timers = set(wait_set.get_ready_entities('timer'))
+            for s in subs:
+                if s.handle.pointer in ready_subs:
+                    _take_all(s)
+            for t in timers:
+                if t.handle.pointer in ready_timers or t.handle.is_timer_ready():
+                    with t.handle:
+                        if not t.handle.is_timer_ready():
+                            continue
+                        t.handle.call_timer()
+                    t.callback()
+    finally:
+        executor.remove_node(node)
+        executor.shutdown(timeout_sec=0.0)
