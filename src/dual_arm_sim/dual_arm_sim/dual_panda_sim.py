@@ -1,8 +1,9 @@
 """dual_panda_sim: the simulated pair of torque-controlled Pandas — what a robot driver exposes.
 
 The MuJoCo simulation (:class:`dual_arm_sim.simulation.DualArmSimulation`, 1 kHz physics and
-per-arm torque loops) runs in its own thread, as a robot's real-time controller would; the ROS
-executor thread only translates messages.
+per-arm torque loops) and the ROS callbacks share one thread (see :meth:`DualPandaSim.spin`):
+setpoints are taken from their subscriptions directly whenever the sim waits or between chunks,
+and an executor serves the rest of the node (parameter services ...) every 50 ms.
 
 Publishes (sim time, ``world`` frame unless noted)
     ``/clock`` (rosgraph_msgs/Clock), ``/<arm>/joint_states`` (sensor_msgs/JointState,
@@ -24,8 +25,8 @@ moment, and the run lasts ``duration`` s of sim time after it; then the node exi
 Modes
     free run (default): as fast as possible (``real_time_factor`` 0) or at that real-time factor.
     ``lockstep:=true`` (deterministic): the sim advances in chunks of ``lockstep_period`` (25 ms = the
-    40 Hz capacity period). At each chunk boundary t it publishes joint_states(t) (and the other
-    outputs) first, then /clock(t); then it waits until it holds a setpoint for every arm stamped
+    40 Hz capacity period). At each chunk boundary t it publishes joint_states(t) first, then
+    /clock(t), then the telemetry; then it waits until it holds a setpoint for every arm stamped
     >= t (the capacity nodes stamp capacities with the joint-state time they used, the
     load-sharing node stamps setpoints with the older of those), applies them and steps the
     next chunk. A wait longer than ``lockstep_timeout`` (wall) logs a warning and continues with
