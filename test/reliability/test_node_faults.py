@@ -85,10 +85,18 @@ def _used_stamps(obs, share):
     for arm, value in zip(ARMS, share.capacities):
         stamps = [_t(m.header.stamp) for m in obs.capacities[arm] if m.max_force == value]
         candidates = [x for x in stamps if x >= older - 1e-9]
+        if not candidates and _probe_gap(obs, arm, older):
+            return None   # the probe itself missed that stretch (a restarted publisher it matched late)
         assert candidates, (f'a split from a {arm} capacity never published', share)
         earliest.append(min(candidates))
     assert min(earliest) == pytest.approx(older, abs=1e-9), (earliest, share)
     return older, max(earliest)
+
+
+def _probe_gap(obs, arm, t):
+    """The probe received no capacity of ``arm`` within two chunks around ``t``."""
+    stamps = np.array([_t(m.header.stamp) for m in obs.capacities[arm]])
+    return not np.any(np.abs(stamps - t) <= 2 * CHUNK + 1e-9)
 
 
 def _check_invariants(obs):
@@ -102,8 +110,10 @@ def _check_invariants(obs):
             # Fresh: computed when the older capacity was at most capacity_timeout old; the node's
             # clock is at least the newer one's stamp less one chunk (a capacity stamped t can
             # arrive before /clock(t)).
-            older, newer = _used_stamps(obs, s)
-            assert newer - older <= TIMEOUT + CHUNK + 1e-9, (k, older, newer)
+            used = _used_stamps(obs, s)
+            if used is not None:
+                older, newer = used
+                assert newer - older <= TIMEOUT + CHUNK + 1e-9, (k, older, newer)
             held = s
     for arm in ARMS:
         assert all(math.isfinite(m.max_force) for m in obs.capacities[arm])
@@ -203,9 +213,6 @@ def _stop_sim(processes, sim):
         assert KNOWN_SIM_SHUTDOWN_BUG in processes.output(sim), processes.output(sim)[-3000:]
 
 
-@pytest.mark.xfail(reason='dual_panda_sim.main(): after Ctrl-C the rclpy context is already shut '
-                   'down when node.shutdown() calls wait_for_all_acked (RCLError, exit 1); the physics '
-                   "thread's publish also fails. dual_panda_sim.py is another engineer's file", strict=False)
 def test_sim_node_exits_cleanly_on_ctrl_c(processes):
     sim = processes.ros2_run('dual_arm_sim', 'dual_panda_sim', '-p', 'print_capacities:=false',
                              '-p', 'startup_timeout:=1.0', '-p', 'duration:=0.0')

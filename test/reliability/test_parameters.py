@@ -95,10 +95,6 @@ def test_unusable_scenario_file_exits_nonzero(results, case):
     assert code not in (0, None), text[-2000:]
 
 
-@pytest.mark.xfail(reason="dual_panda_sim builds the simulation outside its ParameterError path: a malformed "
-                   "or unreachable scenario file ends in a ScenarioError/ValueError traceback (exit 1) that "
-                   "does not name the 'scenario' parameter; dual_panda_sim.py is another engineer's file",
-                   strict=False)
 @pytest.mark.parametrize('case', sorted(BAD_FILES))
 def test_unusable_scenario_file_names_the_parameter(results, case):
     code, text = results[case]

@@ -143,6 +143,11 @@ class CapacityNode(Node):
             return
         t0 = time.perf_counter()
         cap = self.compute_capacity()
+        if not (np.isfinite(cap.max_force) and np.isfinite(cap.min_force)):
+            # Exactly singular along the direction: no joint torque resists it. Never publish inf.
+            self.status.report(DiagnosticStatus.WARN, 'singular configuration: the force along the direction '
+                               'loads no joint (unbounded capacity); not published')
+            return
         msg = ArmCapacity()
         msg.header.stamp = self.sample_stamp.to_msg()
         msg.header.frame_id = self.base_frame
@@ -154,7 +159,11 @@ class CapacityNode(Node):
         self.last_compute_time = msg.compute_time = time.perf_counter() - t0
         self.capacity_pub.publish(msg)
         self.published += 1
-        self.status.report(DiagnosticStatus.OK, 'publishing capacity')
+        if cap.feasible:
+            self.status.report(DiagnosticStatus.OK, 'publishing capacity')
+        else:
+            self.status.report(DiagnosticStatus.WARN, 'the residual terms (gravity ...) alone exceed the torque '
+                               f'limits: max_force {cap.max_force:.1f} N')
 
     def compute_capacity(self):
         """The residual capacity at the latest sample, with the configured residual terms."""

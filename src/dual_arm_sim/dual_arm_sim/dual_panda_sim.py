@@ -46,7 +46,6 @@ from rclpy.duration import Duration
 from builtin_interfaces.msg import Time as TimeMsg
 from capacity_msgs.msg import ReflexEvent as ReflexEventMsg
 from geometry_msgs.msg import PoseStamped, Vector3Stamped, WrenchStamped
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
@@ -55,7 +54,7 @@ from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from capacity_ros.params import ParameterError
+from capacity_ros.params import ParameterError, declare_parameters
 from capacity_ros.runtime import run_node
 
 from .config import load_config
@@ -88,6 +87,8 @@ PARAMETERS = {
                               'warning; the sim then continues with the held setpoints'),
     'min_state_subscribers': (1, 'Matched subscribers each arm\'s joint_states needs before the sim '
                                  'starts (the experiment sets 2: capacity node and bag recorder)'),
+    'min_clock_subscribers': (0, 'Matched /clock subscribers needed before the sim starts (the '
+                                 'experiment sets 4: two capacity nodes, load sharing, recorder)'),
     'startup_timeout': (30.0, 's wall to wait for subscribers/publishers and the first '
                               'setpoints before starting anyway (with a warning)'),
     'duration': (-1.0, 's of sim time to run after the brakes release; < 0: the scenario\'s '
@@ -151,13 +152,18 @@ class DualPandaSim(Node):
 
     def __init__(self, **kwargs):
         super().__init__('dual_panda_sim', **kwargs)
-        p = {name: self.declare_parameter(name, default, ParameterDescriptor(
-            description=desc)).value for name, (default, desc) in PARAMETERS.items()}
+        p = declare_parameters(self, PARAMETERS)
         self._validate(p)
         self.p = p
-        config = load_config(p['sim_config'] or None).with_mass(p['object_mass'])
-        scenario = load_scenario(p['scenario'] or config.scenario_path)
-        self.sim = DualArmSimulation(config, scenario, start_braked=True)
+        try:
+            config = load_config(p['sim_config'] or None).with_mass(p['object_mass'])
+        except (ValueError, OSError) as err:   # ConfigError, YAML and file errors
+            raise ParameterError(f"parameter 'sim_config': {err}") from err
+        try:
+            scenario = load_scenario(p['scenario'] or config.scenario_path)
+            self.sim = DualArmSimulation(config, scenario, start_braked=True)
+        except (ValueError, OSError) as err:   # ScenarioError, unreachable poses, file errors
+            raise ParameterError(f"parameter 'scenario': {err}") from err
         self.arms = list(self.sim.arm_names)
         self.dt_ns = int(round(self.sim.model.opt.timestep * 1e9))
         dt = self.sim.model.opt.timestep
@@ -257,6 +263,7 @@ class DualPandaSim(Node):
         return not self._stop and self.context.ok()
 
     SERVE_PERIOD = 0.05   # s wall: the executor serves the rest (parameter services ...) this often
+    CLOCK_REPUBLISH_PERIOD = 0.5   # s wall: lockstep re-sends /clock(t) while it waits this long
 
     def _serve(self, force: bool = False) -> None:
         """Let the executor run what is ready besides the setpoints (at most every SERVE_PERIOD)."""
@@ -285,10 +292,18 @@ class DualPandaSim(Node):
         t0 = time.monotonic()
         deadline = t0 + timeout
         try:
+            republish = t0 + self.CLOCK_REPUBLISH_PERIOD
             while not self._have_setpoints(min_stamp_ns) and self._running():
-                left = deadline - time.monotonic()
+                now = time.monotonic()
+                left = deadline - now
                 if left <= 0.0:
                     return False
+                if min_stamp_ns is not None and now > republish:
+                    # /clock subscribers are best effort (rclpy's TimeSource): a lost sample would stall
+                    # the capacity nodes' tick. The same time again is harmless: no timer fires twice.
+                    republish = now + self.CLOCK_REPUBLISH_PERIOD
+                    self.clock_pub.publish(Clock(clock=TimeMsg(sec=min_stamp_ns // 1_000_000_000,
+                                                               nanosec=min_stamp_ns % 1_000_000_000)))
                 self._serve()             # may itself run the setpoint callbacks
                 if self._have_setpoints(min_stamp_ns):
                     break
@@ -424,8 +439,10 @@ class DualPandaSim(Node):
             # Matched readers (not just graph entries), so the first samples reach every one.
             missing = [f'/{a}/joint_states subscribers' for a in self.arms
                        if self.js_pub[a].get_subscription_count() < self.p['min_state_subscribers']]
-            missing += [f'/{a}/force_setpoint publisher' for a in self.arms
-                        if self.count_publishers(f'/{a}/force_setpoint') == 0]
+            missing += [f'/{a}/force_setpoint publisher' for a, sub in zip(self.arms, self._setpoint_subs)
+                        if sub.get_publisher_count() == 0]
+            if self.clock_pub.get_subscription_count() < self.p['min_clock_subscribers']:
+                missing.append('/clock subscribers')
             if not missing:
                 return
             if time.monotonic() > deadline:

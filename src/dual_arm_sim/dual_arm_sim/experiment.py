@@ -156,7 +156,7 @@ def run_strategy(strategy, args, monitor):
         if run.failed() or time.monotonic() > deadline:
             run.stop_all()
             raise RuntimeError(f'[{strategy}] nodes did not come up: {run.failed()} (see {run.log_dir})')
-    sim_args = ['-p', f'sim_config:={args.sim_config}', '-p', 'lockstep:=true', '-p', 'min_state_subscribers:=2',
+    sim_args = ['-p', f'sim_config:={args.sim_config}', '-p', 'lockstep:=true', '-p', 'min_state_subscribers:=2', '-p', 'min_clock_subscribers:=4',
                 # deterministic run: wait for each split rather than continue with held setpoints
                 '-p', 'lockstep_timeout:=10.0', *mass]
     if args.scenario is not None:
