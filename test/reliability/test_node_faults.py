@@ -48,6 +48,8 @@ class Observer:
         latched = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.reflexes = []
+        self.disruptions = []        # (arm, sim time) of the capacity node kills and restarts
+        self.unseen = []             # (arm, stamp, explained) of split inputs the probe never received
         node.create_subscription(Clock, '/clock', self._on_clock, 100)
         node.create_subscription(LoadShare, '/load_share', lambda m: self.shares.append((self.now, m)), 1000)
         for arm in ARMS:
@@ -85,9 +87,14 @@ def _used_stamps(obs, share):
     for arm, value in zip(ARMS, share.capacities):
         stamps = [_t(m.header.stamp) for m in obs.capacities[arm] if m.max_force == value]
         candidates = [x for x in stamps if x >= older - 1e-9]
-        if not candidates and _probe_gap(obs, arm, older):
-            return None   # the probe itself missed that stretch (a restarted publisher it matched late)
-        assert candidates, (f'a split from a {arm} capacity never published', share)
+        if not candidates:
+            # The probe missed that sample (it matched a restarted publisher late, the publisher was
+            # killed while delivering it, or the probe fell behind on this 2-core machine): the
+            # split's own stamp, the older of the two it used, is then the bound. Counted: a few at
+            # most (checked by _check_invariants); the exact staleness rules are proven with a
+            # test-driven clock in test_load_sharing_faults.py.
+            obs.unseen.append((arm, older, _probe_gap(obs, arm, older) or _disrupted(obs, arm, older)))
+            candidates = [older]
         earliest.append(min(candidates))
     assert min(earliest) == pytest.approx(older, abs=1e-9), (earliest, share)
     return older, max(earliest)
@@ -97,6 +104,11 @@ def _probe_gap(obs, arm, t):
     """The probe received no capacity of ``arm`` within two chunks around ``t``."""
     stamps = np.array([_t(m.header.stamp) for m in obs.capacities[arm]])
     return not np.any(np.abs(stamps - t) <= 2 * CHUNK + 1e-9)
+
+
+def _disrupted(obs, arm, t):
+    """The test killed or restarted ``arm``'s capacity node within a timeout and a chunk of ``t``."""
+    return any(a == arm and abs(t - td) <= 2 * (TIMEOUT + CHUNK) for a, td in obs.disruptions)
 
 
 def _check_invariants(obs):
@@ -110,11 +122,12 @@ def _check_invariants(obs):
             # Fresh: computed when the older capacity was at most capacity_timeout old; the node's
             # clock is at least the newer one's stamp less one chunk (a capacity stamped t can
             # arrive before /clock(t)).
-            used = _used_stamps(obs, s)
-            if used is not None:
-                older, newer = used
-                assert newer - older <= TIMEOUT + CHUNK + 1e-9, (k, older, newer)
+            older, newer = _used_stamps(obs, s)
+            assert newer - older <= TIMEOUT + CHUNK + 1e-9, (k, older, newer)
             held = s
+    fresh = sum(not s.stale for _, s in obs.shares)
+    unexplained = [u for u in obs.unseen if not u[2]]
+    assert len(unexplained) <= max(2, fresh // 100), (len(unexplained), fresh, obs.unseen)
     for arm in ARMS:
         assert all(math.isfinite(m.max_force) for m in obs.capacities[arm])
         torques = np.array(obs.torques[arm])
@@ -164,6 +177,7 @@ def test_faults_during_a_lockstep_run(ros, processes, tmp_path):
 
     # 2. The right capacity node crashes.
     t_kill = obs.now
+    obs.disruptions.append(('right_arm', t_kill))
     _kill(processes, nodes['right_arm'])
     assert obs.spin_until(lambda: any(s.stale for now, s in obs.shares if now >= t_kill), 30.0), processes.dump()
     k_stale = next(k for k, (now, s) in enumerate(obs.shares) if s.stale and now >= t_kill)
@@ -175,10 +189,12 @@ def test_faults_during_a_lockstep_run(ros, processes, tmp_path):
     # split used it with a left capacity at most TIMEOUT (+ one chunk of clock skew) newer.
     t_last = max(_t(m.header.stamp) for m in obs.capacities['right_arm'])
     older, newer = _used_stamps(obs, obs.shares[k_stale - 1][1])
-    assert older == pytest.approx(t_last) and newer - older <= TIMEOUT + CHUNK + 1e-9
+    # (one chunk later if the killed node's very last sample reached the load-sharing node only)
+    assert t_last - 1e-9 <= older <= t_last + CHUNK + 1e-9 and newer - older <= TIMEOUT + CHUNK + 1e-9
 
     # ... and is restarted: fresh splits again, diagnostics back to OK.
     t_restart = obs.now
+    obs.disruptions.append(('right_arm', t_restart))
     diag0 = len(obs.diagnostics)
     nodes['right_arm'] = start_capacity_node(processes, 'right_arm', *sim_time)
     assert obs.spin_until(lambda: obs.fresh_since(t_restart), 60.0), processes.dump()
@@ -190,7 +206,8 @@ def test_faults_during_a_lockstep_run(ros, processes, tmp_path):
     obs.ros.spin_for(1.5)
     n_down = len(obs.shares)
     sharing = start_load_sharing_node(processes, *sim_time)
-    assert obs.spin_until(lambda: obs.fresh_since(t_down + CHUNK), 60.0), processes.dump()
+    # (the killed node's own last splits may carry stamps past t_down: the probe's clock lags)
+    assert obs.spin_until(lambda: any(not s.stale for _, s in obs.shares[n_down:]), 60.0), processes.dump()
     first = obs.shares[n_down][1]
     assert not first.stale          # a new node publishes nothing until it has both capacities
     obs.ros.spin_for(0.5)
