@@ -19,7 +19,7 @@ stop() {
     kill -INT "${pids[@]}" 2>/dev/null || true
     wait "${pids[@]}" 2>/dev/null || true
 }
-trap stop INT TERM
+trap 'stop; exit 0' INT TERM   # Ctrl-C: a clean stop of every node
 for arm in ${ARMS:-left_arm right_arm}; do
     ros2 run capacity_ros capacity_node --ros-args -r __ns:=/"$arm" \
         --params-file "$ROOT/config/capacity.yaml" "$@" &

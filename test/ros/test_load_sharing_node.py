@@ -173,3 +173,28 @@ def test_arm_without_capacity_publisher_is_a_startup_error(processes):
                             capture_output=True, text=True, timeout=60)
     assert result.returncode == 2, result.stdout + result.stderr
     assert "parameter 'arms'" in result.stderr + result.stdout and '/middle_arm/capacity' in result.stderr + result.stdout
+
+
+def test_launch_script_starts_the_chain_and_stops_on_ctrl_c(ros, processes):
+    """launch_scripts/run_capacity_nodes.sh: a user's robot drivers only add their joint states."""
+    import os
+    import signal
+
+    from capacity_msgs.msg import LoadShare
+    from sensor_msgs.msg import JointState
+
+    from capacity_testing import REPO
+
+    script = processes.start('bash', REPO / 'launch_scripts' / 'run_capacity_nodes.sh', name='run_capacity_nodes')
+    shares = ros.collect(LoadShare, '/load_share')
+    pubs = {arm: ros.node.create_publisher(JointState, f'/{arm}/joint_states', 10) for arm in ARMS}
+    for pub in pubs.values():
+        ros.wait_for_subscribers(pub, timeout=60.0)
+    ros.node.create_timer(0.01, lambda: [p.publish(joint_state(ros.node, PANDA_JOINTS, READY)) for p in pubs.values()])
+    assert ros.spin_until(lambda: [s for s in shares if not s.stale], 30.0), processes.dump()
+    np.testing.assert_allclose([s for s in shares if not s.stale][-1].shares, [0.5, 0.5], atol=1e-12)
+    os.killpg(script.pid, signal.SIGINT)
+    script.wait(20)
+    assert script.returncode in (0, 130), processes.dump()
+    ros.spin_for(1.0)
+    assert ros.node.count_publishers('/load_share') == 0      # every node it started is gone

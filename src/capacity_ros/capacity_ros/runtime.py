@@ -3,6 +3,7 @@ import sys
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 
 from capacity_ros.params import ParameterError
 
@@ -34,6 +35,10 @@ def run_node(make_node, name, args=None, spin=rclpy.spin, cleanup=None):
         code = 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except _rclpy.RCLError:
+        if rclpy.ok():
+            raise
+        # Ctrl-C shut the context down while a callback was publishing: a clean stop.
     finally:
         if node is not None:
             if cleanup is not None:
