@@ -81,7 +81,8 @@ def run_once(seconds, spin):
     from rclpy.qos import QoSProfile, ReliabilityPolicy
 
     ros_args = ['--ros-args', '-r', '__ns:=/left_arm', '-p', 'rate_hz:=1000.0', '-p', 'robot:=panda',
-                '-p', 'base_frame:=left_panda_link0', '-p', 'joint_state_timeout:=0.1']
+                '-p', 'base_frame:=left_panda_link0', '-p', 'joint_state_timeout:=0.1',
+                '-p', f"trigger:={os.environ.get('BENCH_TRIGGER', 'timer')}"]
     cmd = (['ros2', 'run', 'capacity_ros', 'capacity_node'] if spin == 'lean'
            else [sys.executable, '-c', NODE_RCLPY]) + ros_args
     node_proc = subprocess.Popen(cmd, env=env(), stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT,
@@ -149,7 +150,10 @@ def main(argv=None):
     ap.add_argument('--seconds', type=float, default=10.0)
     ap.add_argument('--repeat', type=int, default=3)
     ap.add_argument('--spin', choices=('lean', 'rclpy'), default='lean')
+    ap.add_argument('--trigger', choices=('timer', 'joint_state'), default='timer',
+                    help="capacity_node's trigger parameter (timer: the 1 kHz tick; joint_state: on arrival)")
     args = ap.parse_args(argv)
+    os.environ['BENCH_TRIGGER'] = args.trigger
     load0 = '/'.join(f'{v:.2f}' for v in os.getloadavg())
     runs = []
     for _ in range(args.repeat):   # each run in a fresh process: rclpy init/shutdown once per process
@@ -159,7 +163,7 @@ def main(argv=None):
             raise SystemExit(f'run failed:\n{out.stdout[-2000:]}\n{out.stderr[-2000:]}')
         runs.append(eval(out.stdout.strip().splitlines()[-1]))   # noqa: S307 (our own child's dict)
     cpu = next((line.split(':', 1)[1].strip() for line in open('/proc/cpuinfo') if line.startswith('model name')), '')
-    print(f'## capacity_node, rate_hz 1000, 1 kHz JointStates ({args.spin} spin)\n')
+    print(f'## capacity_node, rate_hz 1000, 1 kHz JointStates ({args.spin} spin, trigger {args.trigger})\n')
     print(f"Machine: {cpu or platform.processor()}, {os.cpu_count()} cores; load average before/after "
           f"{load0} / {'/'.join(f'{v:.2f}' for v in os.getloadavg())}; {args.repeat} runs of {args.seconds:g} s, "
           'median [min-max]\n')

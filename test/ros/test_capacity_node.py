@@ -156,3 +156,26 @@ def test_invalid_parameters_exit_nonzero_naming_the_parameter(args, parameter):
                             capture_output=True, text=True, timeout=60)
     assert result.returncode == 2, result.stdout + result.stderr
     assert f"'{parameter}'" in result.stdout + result.stderr
+
+
+def test_joint_state_trigger_publishes_one_capacity_per_sample(ros, processes):
+    from capacity_msgs.msg import ArmCapacity
+    from sensor_msgs.msg import JointState
+
+    start_capacity_node(processes, 'left_arm', '-p', 'trigger:=joint_state')
+    received = ros.collect(ArmCapacity, '/left_arm/capacity', qos=100)
+    pub = ros.node.create_publisher(JointState, '/left_arm/joint_states', 10)
+    ros.wait_for_subscribers(pub)
+    ros.spin_for(0.5)
+    sent = []
+    for q in _configs():
+        msg = joint_state(ros.node, PANDA_JOINTS, q)
+        sent.append((msg.header.stamp, q))
+        pub.publish(msg)
+        ros.spin_for(0.05)
+    assert ros.spin_until(lambda: len(received) >= len(sent), 10.0), processes.dump()
+    ros.spin_for(0.3)                                   # and nothing more: no timer
+    assert [m.header.stamp for m in received] == [stamp for stamp, _ in sent]
+    for m, (_, q) in zip(received, sent):
+        (f_max, _), _ = panda_capacity_oracle(q)
+        assert m.max_force == pytest.approx(f_max, abs=1e-6)

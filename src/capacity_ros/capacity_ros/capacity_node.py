@@ -34,6 +34,8 @@ PARAMETERS = {
     'locked_joints': (None, 'Joints of urdf_path locked at 0 (e.g. fingers); unset: none'),
     'base_frame': ('panda_link0', 'frame_id of ArmCapacity: the arm base frame the direction is expressed in'),
     'direction': ([0.0, 0.0, 1.0], 'Unit direction of the force, in the base frame (default: up)'),
+    'trigger': ('timer', 'timer: publish at rate_hz from the latest sample (the paper: 40 Hz); joint_state: '
+                         'compute and publish on every accepted sample (lowest latency, the driver\'s rate)'),
     'rate_hz': (40.0, 'Publishing rate of ArmCapacity (Hz, node clock: sim time under use_sim_time)'),
     'tau_min': (None, 'Nm, lower joint torque limits in model joint order; unset: minus the URDF effort limits'),
     'tau_max': (None, 'Nm, upper joint torque limits in model joint order; unset: the URDF effort limits'),
@@ -79,7 +81,11 @@ class CapacityNode(Node):
         self.status = StatusReporter(self, f'capacity_node: {self.arm}', hardware_id=self.arm)
         self.capacity_pub = self.create_publisher(ArmCapacity, 'capacity', CAPACITY_QOS)
         self.create_subscription(JointState, 'joint_states', self.on_joint_state, JOINT_STATE_QOS)
-        self.create_timer(1.0 / p['rate_hz'], self.on_tick)
+        if p['trigger'] not in ('timer', 'joint_state'):
+            raise ParameterError(f"parameter 'trigger' must be 'timer' or 'joint_state', got '{p['trigger']}'")
+        self.on_sample = self.on_tick if p['trigger'] == 'joint_state' else None
+        if self.on_sample is None:
+            self.create_timer(1.0 / p['rate_hz'], self.on_tick)
         self.get_logger().info(
             f"{self.arm}: {self.robot.name} tip '{self.robot.tip_frame}', direction {self.direction.tolist()}, "
             f"{p['rate_hz']:g} Hz, limits [{', '.join(f'{v:g}' for v in self.robot.tau_max)}] Nm")
@@ -127,6 +133,8 @@ class CapacityNode(Node):
             dt = (stamp - self.sample_stamp).nanoseconds * 1e-9
             self.ddq = (dq - self.dq) / dt if dt > 0.0 else self.ddq
         self.q, self.dq, self.sample_stamp = q, dq, stamp
+        if self.on_sample is not None:
+            self.on_sample()
 
     def on_tick(self):
         if self.q is None:
