@@ -225,6 +225,8 @@ def write_summary(out, summaries):
 
 
 def main(argv=None):
+    # A simulated experiment has no reason to talk to other machines (the network rule).
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     args = parse_args(sys.argv[1:] if argv is None else argv)
     args.out.mkdir(parents=True, exist_ok=True)
     strategies = STRATEGIES if args.strategy == 'both' else (args.strategy,)
