@@ -67,7 +67,10 @@ def test_rate_is_40_hz_under_sim_time(ros, processes):
     step_ns = 5_000_000          # 5 ms of sim time per /clock message, 2.5 s of sim time
     for k in range(1, 501):
         t = Time(nanoseconds=k * step_ns)
-        js_pub.publish(joint_state(ros.node, PANDA_JOINTS, READY, stamp=t))
+        # Samples stamped off the 25 ms tick grid, like a driver's (one stamped exactly at a tick's
+        # time that arrives after the tick makes the node re-issue that tick: see test below).
+        sample_t = Time(nanoseconds=k * step_ns - 1_000_000)
+        js_pub.publish(joint_state(ros.node, PANDA_JOINTS, READY, stamp=sample_t))
         clock_pub.publish(Clock(clock=t.to_msg()))
         ros.spin_for(0.004)
     ros.spin_for(0.5)
@@ -179,3 +182,35 @@ def test_joint_state_trigger_publishes_one_capacity_per_sample(ros, processes):
     for m, (_, q) in zip(received, sent):
         (f_max, _), _ = panda_capacity_oracle(q)
         assert m.max_force == pytest.approx(f_max, abs=1e-6)
+
+
+def test_sample_of_a_ticks_own_time_arriving_late_reissues_the_tick(ros, processes):
+    """joint_states(t) after /clock(t) (no order between topics): the capacity of t is re-issued."""
+    from capacity_msgs.msg import ArmCapacity
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import JointState
+
+    start_capacity_node(processes, 'left_arm', '-p', 'use_sim_time:=true')
+    received = ros.collect(ArmCapacity, '/left_arm/capacity', qos=100)
+    clock_pub = ros.node.create_publisher(Clock, '/clock', 10)
+    js_pub = ros.node.create_publisher(JointState, '/left_arm/joint_states', 10)
+    ros.wait_for_subscribers(clock_pub)
+    ros.wait_for_subscribers(js_pub)
+    q_late = np.array([0.3, 0.4, -0.2, -1.6, 0.1, 2.2, 0.0])
+    for k in range(1, 9):                     # 0.2 s of ticks with the ready pose, in order
+        t = Time(nanoseconds=k * 25_000_000)
+        js_pub.publish(joint_state(ros.node, PANDA_JOINTS, READY, stamp=t))
+        ros.spin_for(0.02)
+        clock_pub.publish(Clock(clock=t.to_msg()))
+        ros.spin_for(0.05)
+    late = Time(nanoseconds=9 * 25_000_000)
+    clock_pub.publish(Clock(clock=late.to_msg()))          # the tick of 0.225 s runs first ...
+    assert ros.spin_until(lambda: any(m.header.stamp == Time(nanoseconds=8 * 25_000_000).to_msg()
+                                      for m in received[-1:]) and len(received) >= 9, 5.0)
+    ros.spin_for(0.2)
+    js_pub.publish(joint_state(ros.node, PANDA_JOINTS, q_late, stamp=late))   # ... then its sample
+    assert ros.spin_until(lambda: any(m.header.stamp == late.to_msg() for m in received), 5.0), processes.dump()
+    reissued = [m for m in received if m.header.stamp == late.to_msg()]
+    assert len(reissued) == 1
+    (f_max, _), _ = panda_capacity_oracle(q_late)
+    assert reissued[0].max_force == pytest.approx(f_max, abs=1e-6)

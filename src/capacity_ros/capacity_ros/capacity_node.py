@@ -73,6 +73,7 @@ class CapacityNode(Node):
         self.timeout = p['joint_state_timeout']
 
         self.q = self.dq = self.ddq = None
+        self.tick = None             # (time, sample stamp) of the last published tick
         self.sample_stamp = None     # rclpy Time of the latest accepted joint state
         self.rejected = 0
         self.published = 0
@@ -135,6 +136,12 @@ class CapacityNode(Node):
         self.q, self.dq, self.sample_stamp = q, dq, stamp
         if self.on_sample is not None:
             self.on_sample()
+        elif self.tick is not None and stamp == self.tick[0] and self.tick[1] < stamp:
+            # The sample stamped exactly at the last tick's time arrived after that tick (joint_states
+            # and /clock are different topics, with no order between them): re-issue the tick's
+            # capacity from it, so a tick never rests on an older sample than the one of its own time.
+            # This is what keeps a lockstep simulation (joint_states(t), then /clock(t)) reproducible.
+            self.on_tick()
 
     def on_tick(self):
         if self.q is None:
@@ -166,6 +173,7 @@ class CapacityNode(Node):
         msg.limiting_joint = self.robot.joint_names[cap.limiting_joint_max] if cap.limiting_joint_max >= 0 else ''
         self.last_compute_time = msg.compute_time = time.perf_counter() - t0
         self.capacity_pub.publish(msg)
+        self.tick = (self.get_clock().now(), self.sample_stamp)   # (time of the tick, sample it used)
         self.published += 1
         if cap.feasible:
             self.status.report(DiagnosticStatus.OK, 'publishing capacity')
