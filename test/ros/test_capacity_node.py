@@ -205,8 +205,9 @@ def test_sample_of_a_ticks_own_time_arriving_late_reissues_the_tick(ros, process
         ros.spin_for(0.05)
     late = Time(nanoseconds=9 * 25_000_000)
     clock_pub.publish(Clock(clock=late.to_msg()))          # the tick of 0.225 s runs first ...
-    assert ros.spin_until(lambda: any(m.header.stamp == Time(nanoseconds=8 * 25_000_000).to_msg()
-                                      for m in received[-1:]) and len(received) >= 9, 5.0)
+    previous = Time(nanoseconds=8 * 25_000_000).to_msg()   # the tick of 0.225 s uses the 0.2 s sample
+    assert ros.spin_until(lambda: received and received[-1].header.stamp == previous
+                          and sum(m.header.stamp == previous for m in received) >= 2, 5.0), processes.dump()
     ros.spin_for(0.2)
     js_pub.publish(joint_state(ros.node, PANDA_JOINTS, q_late, stamp=late))   # ... then its sample
     assert ros.spin_until(lambda: any(m.header.stamp == late.to_msg() for m in received), 5.0), processes.dump()
