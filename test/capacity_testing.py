@@ -6,7 +6,6 @@ assert on messages actually received before a deadline, then check clean exit co
 import os
 import random
 import shutil
-import signal
 import subprocess
 import tempfile
 import time
@@ -51,14 +50,9 @@ class Processes:
 
     def stop(self, proc, timeout=10.0):
         """SIGINT like Ctrl-C; returns the exit code (SIGKILL after ``timeout``)."""
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGINT)
-            try:
-                proc.wait(timeout)
-            except subprocess.TimeoutExpired:
-                os.killpg(proc.pid, signal.SIGKILL)
-                proc.wait()
-        return proc.returncode
+        from dual_arm_sim.experiment import stop_process_group
+
+        return stop_process_group(proc, timeout)
 
     def stop_all(self):
         return {proc.name: self.stop(proc) for proc in self.procs}

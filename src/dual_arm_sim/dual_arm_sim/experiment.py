@@ -53,6 +53,19 @@ def parse_args(argv):
     return args
 
 
+def stop_process_group(proc, timeout=10.0):
+    """Stop a process started with ``start_new_session=True`` like Ctrl-C (SIGINT to its group),
+    SIGKILL after ``timeout`` s; returns its exit code."""
+    if proc.poll() is None:
+        os.killpg(proc.pid, signal.SIGINT)
+        try:
+            proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    return proc.returncode
+
+
 class Run:
     """The processes of one strategy's run, each in its own process group with its log in out/logs."""
 
@@ -72,15 +85,7 @@ class Run:
         return {n: p.returncode for n, p in self.procs.items() if p.poll() is not None and p.returncode != 0}
 
     def stop(self, name, timeout=10.0):
-        proc = self.procs[name]
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGINT)
-            try:
-                proc.wait(timeout)
-            except subprocess.TimeoutExpired:
-                os.killpg(proc.pid, signal.SIGKILL)
-                proc.wait()
-        return proc.returncode
+        return stop_process_group(self.procs[name], timeout)
 
     def stop_all(self):
         return {name: self.stop(name) for name in list(self.procs)}
