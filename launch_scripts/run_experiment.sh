@@ -13,4 +13,4 @@ set +u
 # shellcheck disable=SC1091
 source "$ROOT/capacity_ws/setup.bash"
 set -u
-exec ros2 run dual_arm_sim run_experiment "$@"
+exec ros2 run capacity_bringup run_experiment "$@"

@@ -50,7 +50,7 @@ class Processes:
 
     def stop(self, proc, timeout=10.0):
         """SIGINT like Ctrl-C; returns the exit code (SIGKILL after ``timeout``)."""
-        from dual_arm_sim.experiment import stop_process_group
+        from capacity_bringup.experiment import stop_process_group
 
         return stop_process_group(proc, timeout)
 

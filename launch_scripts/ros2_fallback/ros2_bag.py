@@ -90,7 +90,7 @@ def cmd_bag_info(args):
 
 
 def cmd_bag_play(args):
-    """Delegates to `ros2 run dual_arm_sim replay <bag> --ros-args -p rate:=R -p start_delay:=D`."""
+    """Delegates to `ros2 run capacity_bringup replay <bag> --ros-args -p rate:=R -p start_delay:=D`."""
     reader = _open_reader(args.bag_path)   # fail here, clearly, on a missing or unreadable bag
     reader.close()
     if args.rate is not None and not args.rate > 0.0:
@@ -114,11 +114,11 @@ def add_parser(verbs):
     info.add_argument('bag_path', help='Bag to open')
     info.set_defaults(func=cmd_bag_info)
 
-    play = sub.add_parser('play', help='Play back ROS data from a bag (dual_arm_sim replay)')
+    play = sub.add_parser('play', help='Play back ROS data from a bag (capacity_bringup replay)')
     play.add_argument('bag_path', help='Bag to open')
     play.add_argument('-r', '--rate', type=float, default=None,
                       help='Rate at which to play back messages; valid range > 0.0 (default: 1.0)')
     play.add_argument('-d', '--delay', type=float, default=None,
                       help='Sleep duration before play, in seconds (default: 1.0)')
-    play.set_defaults(func=cmd_bag_play, replay_package='dual_arm_sim', replay_executable='replay')
+    play.set_defaults(func=cmd_bag_play, replay_package='capacity_bringup', replay_executable='replay')
     return bag

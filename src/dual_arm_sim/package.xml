@@ -3,11 +3,12 @@
 <package format="3">
   <name>dual_arm_sim</name>
   <version>0.1.0</version>
-  <description>MuJoCo simulation of two torque-controlled Panda arms carrying a load, and the dual-arm experiment</description>
+  <description>MuJoCo simulation of two torque-controlled Panda arms carrying a load (the robot)</description>
   <maintainer email="dev@capacity.example">Capacity team</maintainer>
   <license>Apache-2.0</license>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>capacity_core</exec_depend>
+  <exec_depend>node_runtime</exec_depend>
   <exec_depend>capacity_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>

@@ -12,19 +12,11 @@ setup(
     ],
     install_requires=['setuptools', 'numpy', 'mujoco', 'numba', 'pyyaml'],
     zip_safe=True,
-    description='MuJoCo simulation of two torque-controlled Panda arms carrying a load, and the dual-arm experiment',
+    description='MuJoCo simulation of two torque-controlled Panda arms carrying a load: the robot (it imports neither the nodes nor the experiment)',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
             'dual_panda_sim = dual_arm_sim.dual_panda_sim:main',
-            'capacity_check = dual_arm_sim.capacity_check:main',
-            'bag_recorder = dual_arm_sim.bag_recorder:main',
-            'replay = dual_arm_sim.replay:main',
-            'plot_run = dual_arm_sim.plot:main',
-            'plot_polytopes = dual_arm_sim.plot_polytopes:main',
-            'run_experiment = dual_arm_sim.experiment:main',
-            'render_run = dual_arm_sim.render:main',
-            'max_mass = dual_arm_sim.max_mass:main',
         ],
     },
 )

@@ -64,7 +64,7 @@ print(n, flush=True)
 node.destroy_node(); rclpy.try_shutdown()
 '''
 
-NODE_RCLPY = ("import rclpy, capacity_ros.capacity_node as m; from capacity_ros.runtime import run_node; "
+NODE_RCLPY = ("import rclpy, capacity_ros.capacity_node as m; from node_runtime.runtime import run_node; "
               "run_node(m.CapacityNode, 'capacity_node', None, spin=rclpy.spin)")
 
 
@@ -114,7 +114,7 @@ def run_once(seconds, spin):
             rclpy.spin_once(node, timeout_sec=0.05)
         # the listener takes messages outside rclpy's Python executor (its ~0.3 ms per message
         # would otherwise be part of the measured latency)
-        from capacity_ros.spin import spin_lean
+        from node_runtime.spin import spin_lean
         t_start = time.monotonic() + 1.0
         spin_lean(node, until=lambda: time.monotonic() >= t_start)
         i0 = len(rx_times)

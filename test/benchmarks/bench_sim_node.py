@@ -10,7 +10,7 @@ Starts the real processes with ``ros2 run`` in a private ROS domain (loopback on
 * free run at each ``--rtf`` (0 = as fast as possible), where it also reports how far the
   capacity chain fell behind (setpoint age in sim time when applied, from the node's log).
 
-``--experiment`` also times ``ros2 run dual_arm_sim run_experiment --strategy adaptive`` (the same
+``--experiment`` also times ``ros2 run capacity_bringup run_experiment --strategy adaptive`` (the same
 lockstep run plus the bag recorder of every topic, end to end incl. start-up and the bag read-back).
 
 The RTF is the node's own report: scenario sim time / wall time from the brake release to the
@@ -87,7 +87,7 @@ def run_node(lockstep, rtf, duration, extra=()):
         sim = procs.start('sim', 'dual_arm_sim', 'dual_panda_sim', '--ros-args',
                           '-p', f'lockstep:={"true" if lockstep else "false"}',
                           '-p', f'real_time_factor:={rtf}', '-p', f'duration:={duration}',
-                          '-p', 'print_capacities:=false', '-p', 'lockstep_timeout:=10.0', *extra)
+                          '-p', 'lockstep_timeout:=10.0', *extra)
         sim.wait(timeout=900)
         total = time.monotonic() - t0
     finally:
@@ -106,7 +106,7 @@ def run_node(lockstep, rtf, duration, extra=()):
 
 def run_experiment(duration):
     out = Path(tempfile.mkdtemp(prefix='bench-experiment-')) / 'out'
-    args = ['ros2', 'run', 'dual_arm_sim', 'run_experiment', '--strategy', 'adaptive', '--out', str(out)]
+    args = ['ros2', 'run', 'capacity_bringup', 'run_experiment', '--strategy', 'adaptive', '--out', str(out)]
     if duration is not None:
         args += ['--duration', str(duration)]
     t0 = time.monotonic()

@@ -4,7 +4,7 @@ classified ahead of time by the pair's capacity along the path, then run with th
 
 Default: the pure-Python simulation with the in-process 40 Hz adaptive law (test/sim/simutil.py's
 SetpointLaw), about 0.5 s per path. ``--ros``: also (or instead, with ``--ros-only``) the full ROS
-pipeline for each path — ``ros2 run dual_arm_sim run_experiment --strategy adaptive --scenario
+pipeline for each path — ``ros2 run capacity_bringup run_experiment --strategy adaptive --scenario
 <path>`` (MuJoCo node in lockstep, both capacity nodes, the load-sharing node, the bag recorder;
 private ROS domain, loopback only) — whose columns come from its summary.json and bag
 (reflex events, peak torque ratio, max object error, LoadShare.feasible). About 30-60 s per path.
@@ -29,7 +29,7 @@ from reliability_util import COVER_HEADROOM, format_table, run_random, verdict  
 
 def run_ros(rs, workdir):
     """One path through the real nodes; returns a dict of the table's run columns."""
-    from dual_arm_sim.analysis import load_run
+    from capacity_bringup.analysis import load_run
 
     scenario = Path(workdir) / f'random_{rs.seed:03d}.yaml'
     rs.write(str(scenario))
@@ -37,7 +37,7 @@ def run_ros(rs, workdir):
     env = {**os.environ, 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
     env.setdefault('ROS_DOMAIN_ID', '73')
     t0 = time.monotonic()
-    proc = subprocess.run(['ros2', 'run', 'dual_arm_sim', 'run_experiment', '--strategy', 'adaptive',
+    proc = subprocess.run(['ros2', 'run', 'capacity_bringup', 'run_experiment', '--strategy', 'adaptive',
                            '--scenario', str(scenario), '--out', str(out)],
                           capture_output=True, text=True, env=env, cwd=REPO, timeout=900)
     if proc.returncode != 0:
@@ -65,7 +65,7 @@ def main():
 
     import capacity_core
     from dual_arm_sim.config import load_config
-    from dual_arm_sim.random_scenarios import classify, random_scenarios
+    from capacity_bringup.random_scenarios import classify, random_scenarios
 
     config = load_config()
     robot = capacity_core.load_robot('panda')

@@ -1,4 +1,4 @@
-"""dual_arm_sim.plot_polytopes (the paper's Fig. 1): the PNG, the three methods' vertex sets, bad input."""
+"""capacity_bringup.plot_polytopes (the paper's Fig. 1): the PNG, the three methods' vertex sets, bad input."""
 import subprocess
 
 import numpy as np
@@ -6,7 +6,7 @@ import pytest
 
 import capacity_core as cc
 
-plot_polytopes = pytest.importorskip('dual_arm_sim.plot_polytopes')
+plot_polytopes = pytest.importorskip('capacity_bringup.plot_polytopes')
 
 READY = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
 PNG_MAGIC = b'\x89PNG\r\n\x1a\n'
@@ -98,11 +98,11 @@ def test_unwritable_output_directory(tmp_path, capsys):
 
 def test_entry_point(tmp_path):
     out = tmp_path / 'fig.png'
-    result = subprocess.run(['ros2', 'run', 'dual_arm_sim', 'plot_polytopes', '--out', str(out)],
+    result = subprocess.run(['ros2', 'run', 'capacity_bringup', 'plot_polytopes', '--out', str(out)],
                             capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stdout + result.stderr
     assert 'identical sets (1e-6 relative): yes' in result.stdout
     assert out.read_bytes()[:8] == PNG_MAGIC
-    bad = subprocess.run(['ros2', 'run', 'dual_arm_sim', 'plot_polytopes', '--q', '1', '2'],
+    bad = subprocess.run(['ros2', 'run', 'capacity_bringup', 'plot_polytopes', '--q', '1', '2'],
                          capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1, bad.stderr

@@ -2,7 +2,7 @@
 `ros2 bag play` re-offers /<arm>/reflex as transient local (latched) and the rest as volatile."""
 import yaml
 
-from dual_arm_sim.bag import BagWriter, experiment_topics
+from capacity_bringup.bag import BagWriter, experiment_topics
 
 
 def test_metadata_records_distro_and_offered_qos(tmp_path):

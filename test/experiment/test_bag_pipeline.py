@@ -66,11 +66,11 @@ def _publish_synthetic_run(ros, steps=80):
 def test_record_read_summarize_plot_and_replay(ros, processes, tmp_path):
     from capacity_msgs.msg import LoadShare
 
-    from dual_arm_sim.analysis import load_run, summarize
-    from dual_arm_sim.plot import plot_run
+    from capacity_bringup.analysis import load_run, summarize
+    from capacity_bringup.plot import plot_run
 
     bag = tmp_path / 'bag'
-    recorder = processes.ros2_run('dual_arm_sim', 'bag_recorder', '-p', f'output:={bag}',
+    recorder = processes.ros2_run('capacity_bringup', 'bag_recorder', '-p', f'output:={bag}',
                                   '-p', 'use_sim_time:=true')
     sent = _publish_synthetic_run(ros)
     assert processes.stop(recorder) == 0, processes.output(recorder)
@@ -100,7 +100,7 @@ def test_record_read_summarize_plot_and_replay(ros, processes, tmp_path):
 
     # Replay: the recorded load shares come back on their topic, unchanged and in order.
     received = ros.collect(LoadShare, '/load_share')
-    replay = processes.start('ros2', 'run', 'dual_arm_sim', 'replay', str(bag), '--ros-args', '-p', 'rate:=4.0',
+    replay = processes.start('ros2', 'run', 'capacity_bringup', 'replay', str(bag), '--ros-args', '-p', 'rate:=4.0',
                              name='replay_bag')
     assert ros.spin_until(lambda: replay.poll() is not None and len(received) >= len(sent), 30.0), \
         processes.output(replay)
@@ -109,6 +109,6 @@ def test_record_read_summarize_plot_and_replay(ros, processes, tmp_path):
 
 
 def test_plot_run_command_line(tmp_path):
-    result = subprocess.run(['ros2', 'run', 'dual_arm_sim', 'plot_run', str(tmp_path / 'missing')],
+    result = subprocess.run(['ros2', 'run', 'capacity_bringup', 'plot_run', str(tmp_path / 'missing')],
                             capture_output=True, text=True, timeout=60, cwd=REPO)
     assert result.returncode != 0

@@ -71,7 +71,7 @@ def interrupted_run(tmp_path_factory):
     """run_experiment, SIGINT once the simulation runs (its brakes released); the rest observed."""
     tmp = tmp_path_factory.mktemp('ctrl_c')
     out = tmp / 'out'
-    proc = start(['ros2', 'run', 'dual_arm_sim', 'run_experiment', '--strategy', 'adaptive', '--out', out,
+    proc = start(['ros2', 'run', 'capacity_bringup', 'run_experiment', '--strategy', 'adaptive', '--out', out,
                   '--duration', '60'], tmp, 'run_experiment')
     sim_log = out / 'logs' / 'adaptive' / 'dual_panda_sim.log'
     try:
@@ -108,7 +108,7 @@ def test_ctrl_c_on_run_experiment_stops_every_child(interrupted_run):
 
 
 def test_ctrl_c_on_run_experiment_finalises_the_bag(interrupted_run):
-    from dual_arm_sim.bag import read_bag
+    from capacity_bringup.bag import read_bag
 
     bag = interrupted_run['out'] / 'adaptive'
     assert (bag / 'metadata.yaml').is_file()
@@ -120,7 +120,7 @@ def test_ctrl_c_on_run_experiment_finalises_the_bag(interrupted_run):
 @pytest.mark.parametrize('sig', [signal.SIGTERM, signal.SIGINT])
 def test_replay_stops_cleanly_on_signal(interrupted_run, tmp_path, sig):
     bag = interrupted_run['out'] / 'adaptive'
-    proc = start(['ros2', 'run', 'dual_arm_sim', 'replay', bag, '--ros-args', '-p', 'rate:=0.2'], tmp_path,
+    proc = start(['ros2', 'run', 'capacity_bringup', 'replay', bag, '--ros-args', '-p', 'rate:=0.2'], tmp_path,
                  'replay')
     try:
         wait_for(lambda: 'replaying' in output(proc) or proc.poll() is not None, 60, 'replay to start')
@@ -138,9 +138,9 @@ def test_replay_stops_cleanly_on_signal(interrupted_run, tmp_path, sig):
 
 @pytest.mark.parametrize('sig', [signal.SIGTERM, signal.SIGINT])
 def test_bag_recorder_closes_the_bag_on_signal(tmp_path, sig):
-    from dual_arm_sim.bag import read_bag
+    from capacity_bringup.bag import read_bag
 
-    proc = start(['ros2', 'run', 'dual_arm_sim', 'bag_recorder', '--ros-args', '-p', f'output:={tmp_path / "bag"}'],
+    proc = start(['ros2', 'run', 'capacity_bringup', 'bag_recorder', '--ros-args', '-p', f'output:={tmp_path / "bag"}'],
                  tmp_path, 'bag_recorder')
     try:
         wait_for(lambda: 'recording' in output(proc) or proc.poll() is not None, 60, 'the recorder to start')

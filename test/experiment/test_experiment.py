@@ -13,7 +13,7 @@ LIMITS = np.array([87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0])
 
 
 def run_experiment(out, *args, timeout=300):
-    result = subprocess.run(['ros2', 'run', 'dual_arm_sim', 'run_experiment', '--out', str(out), *args],
+    result = subprocess.run(['ros2', 'run', 'capacity_bringup', 'run_experiment', '--out', str(out), *args],
                             capture_output=True, text=True, timeout=timeout, cwd=REPO)
     logs = '\n'.join(f'--- {p}\n{p.read_text()[-3000:]}' for p in sorted(out.glob('logs/*/*.log')))
     assert result.returncode == 0, result.stdout + result.stderr + logs
@@ -21,7 +21,7 @@ def run_experiment(out, *args, timeout=300):
 
 
 def bag_messages(bag, topic):
-    from dual_arm_sim.bag import read_bag
+    from capacity_bringup.bag import read_bag
 
     return [m for _, m in read_bag(bag, topics=[topic]).get(topic, [])]
 
@@ -136,7 +136,7 @@ def test_replay_of_a_recorded_run_delivers_its_messages(both_strategies, ros, pr
     out, _ = both_strategies
     recorded = bag_messages(out / 'adaptive', '/load_share')
     received = ros.collect(LoadShare, '/load_share', qos=1000)
-    replay = processes.start('ros2', 'run', 'dual_arm_sim', 'replay', str(out / 'adaptive'),
+    replay = processes.start('ros2', 'run', 'capacity_bringup', 'replay', str(out / 'adaptive'),
                              '--ros-args', '-p', 'rate:=4.0', name='replay')
     assert ros.spin_until(lambda: replay.poll() is not None, 60.0), processes.output(replay)
     ros.spin_for(0.5)
@@ -197,7 +197,7 @@ def test_lockstep_runs_reproduce_exactly(tmp_path):
 
 
 def test_help_documents_the_options():
-    result = subprocess.run(['ros2', 'run', 'dual_arm_sim', 'run_experiment', '--help'],
+    result = subprocess.run(['ros2', 'run', 'capacity_bringup', 'run_experiment', '--help'],
                             capture_output=True, text=True, timeout=60)
     assert result.returncode == 0
     for option in ('--scenario', '--strategy', '--mass', '--true-mass', '--ideal', '--out'):

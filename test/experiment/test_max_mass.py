@@ -11,7 +11,7 @@ pytestmark = pytest.mark.slow
 
 
 def test_bisection_brackets_the_constant_splits_ceiling(tmp_path):
-    result = subprocess.run(['ros2', 'run', 'dual_arm_sim', 'max_mass', '--strategy', 'constant', '--lo', '6',
+    result = subprocess.run(['ros2', 'run', 'capacity_bringup', 'max_mass', '--strategy', 'constant', '--lo', '6',
                              '--hi', '12', '--tol', '3', '--duration', '1.0', '--out', str(tmp_path)],
                             capture_output=True, text=True, timeout=400, cwd=REPO)
     assert result.returncode == 0, result.stdout + result.stderr
@@ -24,6 +24,6 @@ def test_bisection_brackets_the_constant_splits_ceiling(tmp_path):
 
 @pytest.mark.parametrize('args', [['--lo', '10', '--hi', '5'], ['--tol', '0'], ['--scenario', '/nonexistent.yaml']])
 def test_bad_arguments_exit_2(args, tmp_path):
-    result = subprocess.run(['ros2', 'run', 'dual_arm_sim', 'max_mass', *args, '--out', str(tmp_path)],
+    result = subprocess.run(['ros2', 'run', 'capacity_bringup', 'max_mass', *args, '--out', str(tmp_path)],
                             capture_output=True, text=True, timeout=60, cwd=REPO)
     assert result.returncode == 2 and 'Traceback' not in result.stderr, result.stderr

@@ -16,11 +16,11 @@ pytestmark = pytest.mark.slow
 def far_reach(tmp_path_factory):
     out = tmp_path_factory.mktemp('far_reach')
     # --force: the experiment predicts (rightly) that the lambda rule cannot carry it; run it to see the reflex
-    result = subprocess.run(['ros2', 'run', 'dual_arm_sim', 'run_experiment', '--out', str(out), '--strategy',
+    result = subprocess.run(['ros2', 'run', 'capacity_bringup', 'run_experiment', '--out', str(out), '--strategy',
                              'adaptive', '--force', '--scenario', str(REPO / 'config' / 'scenarios' / 'far_reach.yaml')],
                             capture_output=True, text=True, timeout=400, cwd=REPO)
     assert result.returncode == 0, result.stdout + result.stderr
-    result = subprocess.run(['ros2', 'run', 'dual_arm_sim', 'run_experiment', '--out', str(out / 'o'), '--strategy',
+    result = subprocess.run(['ros2', 'run', 'capacity_bringup', 'run_experiment', '--out', str(out / 'o'), '--strategy',
                              'optimal', '--scenario', str(REPO / 'config' / 'scenarios' / 'far_reach.yaml')],
                             capture_output=True, text=True, timeout=400, cwd=REPO)
     assert result.returncode == 0, result.stdout + result.stderr
@@ -39,7 +39,7 @@ def test_lambda_rule_trips_where_the_wrench_lp_carries(far_reach):
 
 
 def test_optimal_splits_are_balanced_and_report_their_margin(far_reach):
-    from dual_arm_sim.bag import read_bag
+    from capacity_bringup.bag import read_bag
 
     _, out = far_reach
     shares = [m for _, m in read_bag(out / 'o' / 'optimal', topics=['/load_share'])['/load_share'] if not m.stale]

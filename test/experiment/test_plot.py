@@ -50,7 +50,7 @@ def write_bag(path, strategy='optimal', reflex=True, load_share=True):
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState
 
-    from dual_arm_sim.bag import BagWriter, experiment_topics
+    from capacity_bringup.bag import BagWriter, experiment_topics
 
     writer = BagWriter(path, experiment_topics(ARMS))
     for k in range(int(round(DURATION * RATE)) + 1):
@@ -109,7 +109,7 @@ def bag(tmp_path_factory):
 def figure(bag):
     import matplotlib.pyplot as plt
 
-    from dual_arm_sim.plot import make_figure
+    from capacity_bringup.plot import make_figure
 
     fig = make_figure(bag)
     fig.canvas.draw()
@@ -219,8 +219,8 @@ def test_title_says_each_thing_once(figure):
 def test_adaptive_has_no_twin_and_no_reflex_marks(tmp_path):
     import matplotlib.pyplot as plt
 
-    from dual_arm_sim.analysis import load_run
-    from dual_arm_sim.plot import make_figure, plot_run
+    from capacity_bringup.analysis import load_run
+    from capacity_bringup.plot import make_figure, plot_run
 
     bag = write_bag(tmp_path / 'adaptive', strategy='adaptive', reflex=False)
     fig = make_figure(load_run(bag))          # a RunSeries, as the experiment passes it
@@ -239,8 +239,8 @@ def test_adaptive_has_no_twin_and_no_reflex_marks(tmp_path):
 def test_plot_comparison(bag, tmp_path):
     import matplotlib.pyplot as plt
 
-    from dual_arm_sim.analysis import load_run
-    from dual_arm_sim.plot import make_comparison_figure, plot_comparison
+    from capacity_bringup.analysis import load_run
+    from capacity_bringup.plot import make_comparison_figure, plot_comparison
 
     adaptive = write_bag(tmp_path / 'adaptive', strategy='adaptive', reflex=False)
     bags = {'adaptive': load_run(adaptive), 'optimal': bag}
@@ -262,7 +262,7 @@ def test_plot_comparison(bag, tmp_path):
 
 
 def test_pose_markers_and_reflex_groups_units():
-    from dual_arm_sim.plot import pose_markers, reflex_groups
+    from capacity_bringup.plot import pose_markers, reflex_groups
 
     t = np.arange(0, 3.0, 0.025)
     x = np.where(t < 1.0, 0.0, np.where(t < 1.5, t - 1.0, np.where(t < 2.0, 0.5 - (t - 1.5), 0.0)))
@@ -280,7 +280,7 @@ def test_pose_markers_and_reflex_groups_units():
 # --- command line ------------------------------------------------------------------------------
 
 def _plot_run(*args):
-    return subprocess.run(['ros2', 'run', 'dual_arm_sim', 'plot_run', *map(str, args)],
+    return subprocess.run(['ros2', 'run', 'capacity_bringup', 'plot_run', *map(str, args)],
                           capture_output=True, text=True, timeout=120, cwd=REPO)
 
 
@@ -310,7 +310,7 @@ def test_command_line_bad_input_one_line_exit_2(case, bag, tmp_path):
 
 
 def test_main_usage():
-    from dual_arm_sim.plot import main
+    from capacity_bringup.plot import main
 
     assert main([]) == 2
     assert main(['a', 'b', 'c']) == 2

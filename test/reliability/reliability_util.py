@@ -1,6 +1,6 @@
 """Helpers of the reliability tests and of test/benchmarks/report_reliability.py.
 
-``run_random`` runs one random operator path (dual_arm_sim.random_scenarios) in the pure-Python
+``run_random`` runs one random operator path (capacity_bringup.random_scenarios) in the pure-Python
 simulation with the adaptive split of test/sim/simutil.SetpointLaw (capacity_core's residual
 capacity along +z at the arms' current joint angles, lambda_i = f_i / sum f_j, at 40 Hz), and
 records what the safety case needs: reflex events, peak |commanded torque| / limit, object error,

@@ -7,7 +7,7 @@ import pytest
 from capacity_testing import CONFIG, REPO
 
 NODES = [('capacity_ros', 'capacity_node'), ('capacity_ros', 'load_sharing_node'),
-         ('dual_arm_sim', 'dual_panda_sim'), ('dual_arm_sim', 'bag_recorder')]
+         ('dual_arm_sim', 'dual_panda_sim'), ('capacity_bringup', 'bag_recorder')]
 
 
 def run(*cmd, timeout=120):
@@ -64,18 +64,18 @@ def test_unparsable_ros_args_rule_exits_2():
                                          ('unknown_pose.yaml', "'b' is not in poses"),
                                          ('unreachable.yaml', 'unreachable')])
 def test_capacity_check_on_a_bad_scenario_exits_2_naming_it(files, case, expect):
-    code, text = run('ros2', 'run', 'dual_arm_sim', 'capacity_check', files / case)
+    code, text = run('ros2', 'run', 'capacity_bringup', 'capacity_check', files / case)
     line = assert_one_line(code, text, files / case, expect)
     assert line.startswith('capacity_check: error:'), line
 
 
 def test_capacity_check_on_a_bad_sim_config_exits_2_naming_it(files):
-    code, text = run('ros2', 'run', 'dual_arm_sim', 'capacity_check', '--config', files / 'malformed_scenario.yaml')
+    code, text = run('ros2', 'run', 'capacity_bringup', 'capacity_check', '--config', files / 'malformed_scenario.yaml')
     assert_one_line(code, text, files / 'malformed_scenario.yaml', 'malformed YAML')
 
 
 def test_replay_of_a_missing_bag_exits_2_naming_it(files):
-    code, text = run('ros2', 'run', 'dual_arm_sim', 'replay', files / 'no_bag')
+    code, text = run('ros2', 'run', 'capacity_bringup', 'replay', files / 'no_bag')
     assert_one_line(code, text, files / 'no_bag')
 
 
@@ -83,7 +83,7 @@ def test_replay_of_a_missing_bag_exits_2_naming_it(files):
                                          ('unknown_pose.yaml', "'b' is not in poses"),
                                          ('unreachable.yaml', 'unreachable at pose a')])
 def test_experiment_checks_the_scenario_before_any_node_starts(files, tmp_path, case, expect):
-    code, text = run('ros2', 'run', 'dual_arm_sim', 'run_experiment', '--scenario', files / case, '--out', tmp_path / 'o')
+    code, text = run('ros2', 'run', 'capacity_bringup', 'run_experiment', '--scenario', files / case, '--out', tmp_path / 'o')
     line = assert_one_line(code, text, files / case, expect)
     assert not (tmp_path / 'o').exists(), 'nothing is started or written'
     if case == 'unreachable.yaml':
@@ -91,7 +91,7 @@ def test_experiment_checks_the_scenario_before_any_node_starts(files, tmp_path, 
 
 
 def test_experiment_refuses_a_mass_the_pair_cannot_lift(tmp_path):
-    code, text = run('ros2', 'run', 'dual_arm_sim', 'run_experiment', '--mass', '40', '--strategy', 'adaptive',
+    code, text = run('ros2', 'run', 'capacity_bringup', 'run_experiment', '--mass', '40', '--strategy', 'adaptive',
                      '--out', tmp_path / 'o')
     assert code == 2 and 'Traceback' not in text, text
     assert 'the pair can lift at most 16.' in text and 'kg at pose pose1' in text and '0.41 G' in text, text
@@ -99,6 +99,6 @@ def test_experiment_refuses_a_mass_the_pair_cannot_lift(tmp_path):
 
 
 def test_experiment_help_explains_duration_0_and_negative():
-    code, text = run('ros2', 'run', 'dual_arm_sim', 'run_experiment', '--help')
+    code, text = run('ros2', 'run', 'capacity_bringup', 'run_experiment', '--help')
     flat = ' '.join(text.split())
     assert code == 0 and 'until Ctrl-C' in flat and '< 0 such as -1' in flat and '--force' in flat, text

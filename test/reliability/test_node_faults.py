@@ -153,7 +153,7 @@ def test_faults_during_a_lockstep_run(ros, processes, tmp_path):
                           and all(ros.node.count_subscribers(f'/{a}/capacity') >= 2 for a in ARMS)), \
         processes.dump()
     sim = processes.ros2_run('dual_arm_sim', 'dual_panda_sim', '-p', 'lockstep:=true', '-p', f'scenario:={scenario}',
-                       '-p', 'duration:=0.0', '-p', 'print_capacities:=false', '-p', 'lockstep_timeout:=0.25',
+                       '-p', 'duration:=0.0', '-p', 'lockstep_timeout:=0.25',
                        '-p', 'min_state_subscribers:=1')
     assert obs.spin_until(lambda: obs.now > 0.5 and obs.fresh_since(0.4), 60.0), processes.dump()
 
@@ -230,7 +230,7 @@ def _stop_sim(processes, sim):
 def test_sim_node_exits_cleanly_on_ctrl_c(processes):
     import time
 
-    sim = processes.ros2_run('dual_arm_sim', 'dual_panda_sim', '-p', 'print_capacities:=false',
+    sim = processes.ros2_run('dual_arm_sim', 'dual_panda_sim',
                              '-p', 'startup_timeout:=1.0', '-p', 'duration:=0.0')
     deadline = time.monotonic() + 60.0       # interrupt it once it is running, whatever the machine's speed
     while 'waiting' not in processes.output(sim) and time.monotonic() < deadline and sim.poll() is None:

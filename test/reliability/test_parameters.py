@@ -103,7 +103,7 @@ def results(tmp_path_factory):
     for name, text in BAD_FILES.items():
         path = tmp / f'{name}.yaml'
         path.write_text(text)
-        cases[name] = ('dual_arm_sim', 'dual_panda_sim', ['-p', f'scenario:={path}', '-p', 'print_capacities:=false'],
+        cases[name] = ('dual_arm_sim', 'dual_panda_sim', ['-p', f'scenario:={path}'],
                        'scenario')
     for name in BAD_CONFIGS:
         cases[name] = _bad_config_case(tmp, name)

@@ -15,7 +15,7 @@ COUNT = 24     # seeds 0..23: 24 paths of 3 poses, 5.8 s each (about 15 s in all
 
 @pytest.fixture(scope='module')
 def runs(sim_config, panda):
-    from dual_arm_sim.random_scenarios import classify, random_scenarios
+    from capacity_bringup.random_scenarios import classify, random_scenarios
 
     rows = []
     for rs in random_scenarios(COUNT, 0, sim_config):
@@ -25,7 +25,7 @@ def runs(sim_config, panda):
 
 
 def test_generator_is_seeded_and_every_pose_is_reachable(sim_config, runs):
-    from dual_arm_sim.random_scenarios import (WORKSPACE, _Kinematics, pose_reachable,
+    from capacity_bringup.random_scenarios import (WORKSPACE, _Kinematics, pose_reachable,
                                                random_scenario)
 
     assert len(runs) >= 20

@@ -52,7 +52,7 @@ def test_lockstep_node_publishes_and_trips_reflex(processes, ros, tmp_path):
     ros.node.create_subscription(JointState, '/left_arm/joint_states', answer, 10)
     sim = processes.ros2_run('dual_arm_sim', 'dual_panda_sim', '-p', 'lockstep:=true',
                              '-p', f'scenario:={scenario}', '-p', 'duration:=0.5',
-                             '-p', 'print_capacities:=false', '-p', 'lockstep_timeout:=5.0')
+                             '-p', 'lockstep_timeout:=5.0')
     assert ros.spin_until(lambda: sim.poll() is not None, 90.0), processes.dump()
     ros.spin_for(0.5)
     assert sim.returncode == 0, processes.dump()

@@ -5,7 +5,7 @@ import pytest
 
 import capacity_core
 from capacity_ros.posture_node import PostureOptimizer
-from dual_arm_sim.capacity_check import scenario_capacities
+from capacity_bringup.capacity_check import scenario_capacities
 from dual_arm_sim.simulation import DualArmSimulation
 
 from simutil import SYMMETRIC_POSE, hold_scenario

@@ -1,9 +1,9 @@
-"""render_run: offscreen MuJoCo video of a recorded run (dual_arm_sim.render).
+"""render_run: offscreen MuJoCo video of a recorded run (capacity_bringup.render).
 
 The frames are checked against independent oracles: pinocchio's forward kinematics (the TCP of
 each arm) projected into the image with a pinhole camera built from the free camera's documented
 parameters (lookat, distance, azimuth, elevation, the model's fovy); the videos are read back with
-imageio. Bags are written by the test (rosbag2 MCAP via dual_arm_sim.bag.BagWriter).
+imageio. Bags are written by the test (rosbag2 MCAP via capacity_bringup.bag.BagWriter).
 
 Needs headless OpenGL (MUJOCO_GL=egl: Mesa's EGL + llvmpipe, Debian libegl1 libegl-mesa0
 libgl1-mesa-dri, which .ci/run installs). Without it the rendering tests skip, except in CI
@@ -17,7 +17,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from dual_arm_sim import render
+from capacity_bringup import render
 from dual_arm_sim.model import JOINT_NAMES, build_model
 
 ARMS = ('left_arm', 'right_arm')
@@ -137,7 +137,7 @@ def _write_bag(path, duration=1.0, arms=ARMS, joint_states=True, reflex_at=0.5,
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState
 
-    from dual_arm_sim.bag import BagWriter, experiment_topics
+    from capacity_bringup.bag import BagWriter, experiment_topics
 
     writer = BagWriter(path, experiment_topics(arms))
     n = int(round(duration * rate))
@@ -259,7 +259,7 @@ def test_bad_input_exits_2_with_one_line(tmp_path):
         'bad fps': ([str(good), str(tmp_path / 'e.mp4'), '--fps', '0'], 'fps'),
     }
     (tmp_path / 'plain.mp4').mkdir()
-    procs = {name: subprocess.Popen(['ros2', 'run', 'dual_arm_sim', 'render_run', *args],
+    procs = {name: subprocess.Popen(['ros2', 'run', 'capacity_bringup', 'render_run', *args],
                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
              for name, (args, _) in cases.items()}
     for name, proc in procs.items():

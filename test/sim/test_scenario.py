@@ -5,7 +5,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from dual_arm_sim.capacity_check import format_capacity_table, scenario_capacities
+from capacity_bringup.capacity_check import format_capacity_table, scenario_capacities
 from dual_arm_sim.scenario import ScenarioError, scenario_from_dict
 from dual_arm_sim.simulation import DualArmSimulation
 

@@ -196,7 +196,7 @@ def _write_bag(path):
     from rclpy.serialization import serialize_message
     from std_msgs.msg import String
 
-    from dual_arm_sim.bag import BagWriter
+    from capacity_bringup.bag import BagWriter
 
     topics = [(f'/{UNIQUE}/chatter', 'std_msgs/msg/String'), (f'/{UNIQUE}/wrench', 'geometry_msgs/msg/WrenchStamped')]
     writer = BagWriter(path, topics)

@@ -41,9 +41,9 @@ import capacity_core
 from capacity_core.load_sharing import (STRATEGIES, carriable_mass, evaluate_shares, limit_share_rate, optimal_split,
                                         split_load)
 from capacity_ros.diagnostics import StatusReporter
-from capacity_ros.params import ParameterError, choice_problem, declare_parameters, warn_unknown_parameters
-from capacity_ros.runtime import run_node
-from capacity_ros.spin import spin_lean
+from node_runtime.params import ParameterError, choice_problem, declare_parameters, warn_unknown_parameters
+from node_runtime.runtime import run_node
+from node_runtime.spin import spin_lean
 
 CAPACITY_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 SETPOINT_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)

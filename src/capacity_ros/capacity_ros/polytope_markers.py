@@ -45,10 +45,10 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 import capacity_core
 from capacity_ros.diagnostics import StatusReporter
-from capacity_ros.params import ParameterError, declare_parameters
+from node_runtime.params import ParameterError, declare_parameters
 from capacity_ros.robot_params import robot_from_parameters
-from capacity_ros.runtime import run_node
-from capacity_ros.spin import spin_lean
+from node_runtime.runtime import run_node
+from node_runtime.spin import spin_lean
 
 JOINT_STATE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 MARKER_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)

@@ -4,7 +4,7 @@ import dataclasses
 import numpy as np
 
 import capacity_core
-from capacity_ros.params import ParameterError
+from node_runtime.params import ParameterError
 
 __all__ = ['robot_from_parameters']
 

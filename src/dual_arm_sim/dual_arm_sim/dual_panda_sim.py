@@ -57,8 +57,8 @@ from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from capacity_ros.params import ParameterError, declare_parameters
-from capacity_ros.runtime import run_node
+from node_runtime.params import ParameterError, declare_parameters
+from node_runtime.runtime import run_node
 
 from .config import load_config
 from .model import JOINT_NAMES
@@ -102,8 +102,6 @@ PARAMETERS = {
     'duration': (-1.0, 's of sim time to run after the brakes release; < 0: the scenario\'s '
                        'duration; 0: until shut down. Then the node exits with code 0'),
     'world_frame': ('world', 'frame_id of the object poses and tracking errors'),
-    'print_capacities': (True, 'Log each scenario pose\'s per-arm capacity at start-up '
-                               '(capacity_core at the settled configurations)'),
 }
 
 
@@ -193,8 +191,6 @@ class DualPandaSim(Node):
             f" kg, {'lockstep' if p['lockstep'] else 'free run'}, joint_state_rate {p['joint_state_rate']:g} Hz, "
             f"{'IDEAL hardware' if p['ideal'] else 'realistic hardware'} (operator ≤ "
             f"{config.operator.force_max:g} N, ≤ {config.operator.torque_max:g} Nm)")
-        if p['print_capacities']:
-            self._log_capacities(config, scenario)
 
         self.clock_pub = self.create_publisher(Clock, '/clock', CLOCK_QOS)
         self.js_pub, self.cmd_pub, self.err_pub, self.reflex_pub = {}, {}, {}, {}
@@ -255,16 +251,6 @@ class DualPandaSim(Node):
         for name in ('sim_config', 'scenario'):
             if p[name] and not os.path.isfile(p[name]):
                 raise ParameterError(f"parameter '{name}': no such file '{p[name]}'")
-
-    def _log_capacities(self, config, scenario):
-        try:
-            from .capacity_check import format_capacity_table, scenario_capacities
-            table = format_capacity_table(scenario_capacities(config, scenario))
-        except Exception as err:  # the table is information only; never block the robot on it
-            self.get_logger().warning(f'could not compute the scenario capacities: {err!r}')
-            return
-        for line in table.splitlines():
-            self.get_logger().info(line)
 
     # ------------------------------------------------------------------ input
     def on_setpoint(self, arm: str, msg: WrenchStamped) -> None:

@@ -6,7 +6,7 @@ of each arm settles where the controller's null-space posture torque vanishes, w
 warm-started IK therefore predicts the simulated configurations (the tests check this against
 the simulation), and ``capacity_core`` gives each arm's residual upward force capacity there.
 
-Run ``python -m dual_arm_sim.capacity_check [scenario.yaml] [--config sim.yaml] [--mass kg]``
+Run ``python -m capacity_bringup.capacity_check [scenario.yaml] [--config sim.yaml] [--mass kg]``
 to print the table.
 """
 
@@ -20,10 +20,10 @@ from typing import Dict, List, Optional, Tuple
 import mujoco
 import numpy as np
 
-from .config import SimConfig, load_config
-from .kinematics import place_object_and_arms
-from .model import JOINT_NAMES, build_model
-from .scenario import Scenario, ScenarioError, load_scenario
+from dual_arm_sim.config import SimConfig, load_config
+from dual_arm_sim.kinematics import place_object_and_arms
+from dual_arm_sim.model import JOINT_NAMES, build_model
+from dual_arm_sim.scenario import Scenario, ScenarioError, load_scenario
 
 __all__ = ['PoseCapacity', 'PathCapacity', 'ScenarioCapacity', 'arm_capacity',
            'scenario_capacities', 'format_capacity_table', 'load_inputs', 'pose_at']
@@ -211,7 +211,7 @@ def _one_line(err) -> str:
 
 def main(argv: Optional[List[str]] = None) -> int:
     """Bad input: one line on stderr, exit 2; Ctrl-C / SIGTERM: exit 0."""
-    from capacity_ros.runtime import interrupt_on_sigterm
+    from node_runtime.runtime import interrupt_on_sigterm
 
     interrupt_on_sigterm()
     parser = argparse.ArgumentParser(prog='capacity_check', description=__doc__.split('\n')[0])

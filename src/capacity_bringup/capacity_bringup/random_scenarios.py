@@ -4,7 +4,7 @@ A random scenario is a sequence of object poses drawn in the box in front of bot
 (:data:`WORKSPACE`), held and moved between with the scenario's minimum-jerk profile. A pose is
 kept only if both grasps are reachable there with joint-limit headroom (posture-regularised IK,
 :func:`dual_arm_sim.kinematics.place_object_and_arms`), and the whole path only if the warm-started
-IK of :func:`dual_arm_sim.capacity_check.scenario_capacities` follows it to the end.
+IK of :func:`capacity_bringup.capacity_check.scenario_capacities` follows it to the end.
 
 Each path is then *classified ahead of time* from ``capacity_core`` at the configurations the arms
 settle in: the per-arm capacities along the path, the pair's total over the weight G = M g, and
@@ -12,7 +12,7 @@ whether the adaptive split of ``capacity_core.load_sharing.split_load`` is feasi
 sample (what the load-sharing node publishes as ``LoadShare.feasible``). Paths the pair cannot
 carry are kept, not redrawn: they must be *detected* ahead, not hidden.
 
-    python -m dual_arm_sim.random_scenarios [--count 20] [--seed 0] [--write DIR]
+    python -m capacity_bringup.random_scenarios [--count 20] [--seed 0] [--write DIR]
 
 prints the classification table (and writes the scenario YAML files to DIR).
 """
@@ -30,10 +30,10 @@ import numpy as np
 import yaml
 
 from .capacity_check import ScenarioCapacity, scenario_capacities
-from .config import SimConfig, load_config
-from .kinematics import place_object_and_arms
-from .model import build_model, rpy_to_quat
-from .scenario import Scenario, scenario_from_dict
+from dual_arm_sim.config import SimConfig, load_config
+from dual_arm_sim.kinematics import place_object_and_arms
+from dual_arm_sim.model import build_model, rpy_to_quat
+from dual_arm_sim.scenario import Scenario, scenario_from_dict
 
 __all__ = ['WORKSPACE', 'RandomScenario', 'PathClass', 'random_scenario', 'random_scenarios',
            'classify', 'pose_reachable', 'format_table']
@@ -69,7 +69,7 @@ class RandomScenario:
     def write(self, path: str) -> str:
         with open(path, 'w', encoding='utf-8') as f:
             f.write(f'# Random operator path, seed {self.seed} '
-                    '(dual_arm_sim.random_scenarios; regenerate, do not edit)\n')
+                    '(capacity_bringup.random_scenarios; regenerate, do not edit)\n')
             f.write(self.to_yaml())
         return path
 

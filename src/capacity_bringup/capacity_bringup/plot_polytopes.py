@@ -8,7 +8,7 @@ method and both baselines (capacity_core.METHODS: vertex_search, sasaki, chiacch
 be identical (sorted, each vertex matched to one of the other set within 1e-6 relative to the
 largest force) and the check is printed; the exit code is 1 if they differ.
 
-    ros2 run dual_arm_sim plot_polytopes [--robot panda] [--q q1 ... q7] [--no-gravity] [--out fig1.png]
+    ros2 run capacity_bringup plot_polytopes [--robot panda] [--q q1 ... q7] [--no-gravity] [--out fig1.png]
 
 Bad input (wrong number of q values, unknown robot, unwritable output) prints one line and exits 2.
 """

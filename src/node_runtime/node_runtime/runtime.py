@@ -15,7 +15,7 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 
-from capacity_ros.params import ParameterError
+from node_runtime.params import ParameterError
 
 __all__ = ['run_node', 'ros_args_error', 'interrupt_on_sigterm', 'EXIT_INTERRUPTED', 'EXIT_BAD_INPUT']
 

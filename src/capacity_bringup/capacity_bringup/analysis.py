@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from dual_arm_sim.bag import read_bag
+from capacity_bringup.bag import read_bag
 
 __all__ = ['RunSeries', 'load_run', 'summarize']
 

@@ -1,6 +1,6 @@
 """The paper's Fig. 3 from a recorded bag, and the strategies side by side.
 
-    ros2 run dual_arm_sim plot_run <bag> [<out.png>]
+    ros2 run capacity_bringup plot_run <bag> [<out.png>]
 
 Three panels over sim time:
 
@@ -33,7 +33,7 @@ from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.patches import Patch  # noqa: E402
 from matplotlib.transforms import ScaledTranslation  # noqa: E402
 
-from dual_arm_sim.analysis import DROP_HEIGHT, RunSeries, load_run  # noqa: E402
+from capacity_bringup.analysis import DROP_HEIGHT, RunSeries, load_run  # noqa: E402
 
 __all__ = ['make_figure', 'plot_run', 'plot_comparison', 'pose_markers', 'reflex_groups', 'main']
 
@@ -135,7 +135,7 @@ def _extras(run):
     bag = Path(run.bag)
     if not bag.exists():
         return out
-    from dual_arm_sim.bag import read_bag
+    from capacity_bringup.bag import read_bag
 
     topics = [f'/{a}/joint_states' for a in run.arms] + ['/load_share', '/object/target_pose']
     data = read_bag(bag, topics)
@@ -344,7 +344,7 @@ def _place_legends(grid, twins, bands):
 
 
 def make_figure(run_or_bag):
-    """The figure of one run (a :class:`~dual_arm_sim.analysis.RunSeries` or a bag path)."""
+    """The figure of one run (a :class:`~capacity_bringup.analysis.RunSeries` or a bag path)."""
     run = _as_run(run_or_bag)
     fig, axes = plt.subplots(3, 1, figsize=(12.5, 9), sharex=True, constrained_layout=True)
     try:

@@ -1,6 +1,6 @@
 """replay: republishes a recorded bag on its original topics, with its /clock, like `ros2 bag play`.
 
-    ros2 run dual_arm_sim replay <bag> [--ros-args -p rate:=2.0]
+    ros2 run capacity_bringup replay <bag> [--ros-args -p rate:=2.0]
 
 Messages go out in recorded order, paced by their recorded (sim) timestamps scaled by ``rate``
 (0: as fast as possible). Subscribers running with ``use_sim_time`` follow the recorded /clock.
@@ -15,9 +15,9 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.utilities import remove_ros_args
 from rosbags.rosbag2 import Reader
 
-from capacity_ros.params import ParameterError, declare_parameters
-from capacity_ros.runtime import run_node
-from dual_arm_sim.bag import TRANSIENT_LOCAL_TOPICS, message_class
+from node_runtime.params import ParameterError, declare_parameters
+from node_runtime.runtime import run_node
+from capacity_bringup.bag import TRANSIENT_LOCAL_TOPICS, message_class
 
 PARAMETERS = {
     'rate': (1.0, 'Playback speed relative to the recorded timestamps; 0: as fast as possible'),
@@ -92,7 +92,7 @@ class Replay(Node):
 def main(args=None):
     argv = remove_ros_args(args if args is not None else sys.argv)[1:]
     if len(argv) != 1 or argv[0].startswith('-'):
-        print('usage: ros2 run dual_arm_sim replay <bag> [--ros-args -p rate:=R]', file=sys.stderr)
+        print('usage: ros2 run capacity_bringup replay <bag> [--ros-args -p rate:=R]', file=sys.stderr)
         sys.exit(2)
     # Ctrl-C / SIGTERM: a clean stop, exit 0; a bag that cannot be opened: one line, exit 2.
     run_node(lambda: Replay(argv[0]), 'replay', args, spin=lambda node: node.play() and 0,

@@ -5,7 +5,7 @@ probe is a full ``run_experiment`` run (MuJoCo robots, capacity nodes, load-shar
 judged by its summary's ``success`` (no reflex, torques within limits, the object on target and
 level). Writes ``max_mass.json``, ``max_mass.md`` and ``max_mass.png`` into ``--out``.
 
-    ros2 run dual_arm_sim max_mass [--strategy all] [--lo 6] [--hi 30] [--tol 0.25] [--duration S]
+    ros2 run capacity_bringup max_mass [--strategy all] [--lo 6] [--hi 30] [--tol 0.25] [--duration S]
                                    [--scenario FILE] [--out DIR] [-- extra run_experiment args]
 """
 import argparse
@@ -45,7 +45,7 @@ def probe(strategy, mass, args):
     """Run the chain at ``mass``; returns its summary (dict)."""
     out = args.out / 'runs' / f'{strategy}_{mass:.3f}'
     # --force: the probe is the measurement, even where run_experiment predicts the run fails
-    cmd = ['ros2', 'run', 'dual_arm_sim', 'run_experiment', '--strategy', strategy, '--mass', f'{mass}',
+    cmd = ['ros2', 'run', 'capacity_bringup', 'run_experiment', '--strategy', strategy, '--mass', f'{mass}',
            '--force', '--out', str(out), *args.extra]
     if args.duration is not None:
         cmd += ['--duration', f'{args.duration}']

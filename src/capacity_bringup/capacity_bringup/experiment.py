@@ -8,7 +8,7 @@ recorder — runs the scenario in sim time, then reads the bag back and writes, 
     <strategy>.png         the paper's Fig. 3 for that run
     summary.json / .md     per strategy: success, reflex events, peak torque ratios, margins, errors
 
-    ros2 run dual_arm_sim run_experiment [--scenario FILE] [--strategy S] [--mass KG] [--out DIR]
+    ros2 run capacity_bringup run_experiment [--scenario FILE] [--strategy S] [--mass KG] [--out DIR]
 
 Before any node starts it loads and checks the simulation config and the scenario (malformed
 files, unreachable poses) and the mass against the pair's capacity along the path (``--force`` runs
@@ -25,9 +25,9 @@ import sys
 import time
 from pathlib import Path
 
-from dual_arm_sim.analysis import load_run, summarize
+from capacity_bringup.analysis import load_run, summarize
 from dual_arm_sim.config import load_config, repo_root
-from dual_arm_sim.plot import plot_run
+from capacity_bringup.plot import plot_run
 
 ARMS = ('left_arm', 'right_arm')
 STRATEGIES = ('adaptive', 'constant', 'optimal')
@@ -272,7 +272,7 @@ def run_strategy(strategy, args, monitor):
     moments = ['-p', f'object_description:={args.object_description}', '-p', f'hand_moments:={not args.ideal}']
     monitor.reset()
     print(f'[{strategy}] starting nodes (logs: {run.log_dir})', flush=True)
-    run.start('bag_recorder', 'dual_arm_sim', 'bag_recorder', *sim_time, '-p', f'output:={bag}')
+    run.start('bag_recorder', 'capacity_bringup', 'bag_recorder', *sim_time, '-p', f'output:={bag}')
     for arm in ARMS:
         # Lockstep: the sim publishes one joint state per 25 ms boundary, so trigger:=joint_state gives
         # exactly one capacity per boundary, from exactly that sample (whatever /clock's arrival order).
@@ -409,7 +409,7 @@ def preflight(args, strategies):
     import numpy as np
     import yaml
 
-    from dual_arm_sim.capacity_check import load_inputs, pose_at, scenario_capacities
+    from capacity_bringup.capacity_check import load_inputs, pose_at, scenario_capacities
 
     true_mass = args.true_mass if args.true_mass is not None else args.mass
     config, scenario = load_inputs(None if args.scenario is None else str(args.scenario), str(args.sim_config),
@@ -418,7 +418,7 @@ def preflight(args, strategies):
         caps = scenario_capacities(config, scenario)
     except ValueError as err:      # an unreachable pose: no strategy can be blamed for it
         raise ValueError(f'{err}; no strategy can run this scenario (check the poses with '
-                         '`ros2 run dual_arm_sim capacity_check <scenario>`)') from err
+                         '`ros2 run capacity_bringup capacity_check <scenario>`)') from err
     mass, weight = config.model.obj.mass, caps.weight
     g = weight / mass
     total, ts = caps.path.total, caps.path.t
@@ -550,7 +550,7 @@ def _main(argv):
         if summaries:
             write_summary(args.out, summaries)
     if len(summaries) > 1:
-        from dual_arm_sim.plot import plot_comparison
+        from capacity_bringup.plot import plot_comparison
 
         plot_comparison({s: args.out / s for s in summaries}, args.out / 'comparison.png')
         print(f"comparison figure {args.out / 'comparison.png'}", flush=True)
@@ -562,7 +562,7 @@ def _main(argv):
 
 def render_videos(args, strategies):
     """<strategy>.mp4 for every run and comparison.mp4 side by side (from the bags)."""
-    from dual_arm_sim.render import BackendUnavailable, RenderError, render_comparison, render_run
+    from capacity_bringup.render import BackendUnavailable, RenderError, render_comparison, render_run
 
     try:
         for strategy in strategies:

@@ -1,6 +1,6 @@
 """render_run: a video of a recorded run, rendered offscreen (headless) with MuJoCo.
 
-    ros2 run dual_arm_sim render_run <bag> out.mp4 [--fps 25] [--width 640 --height 480]
+    ros2 run capacity_bringup render_run <bag> out.mp4 [--fps 25] [--width 640 --height 480]
                                      [--sim-config FILE] [--compare NAME=BAG ...]
 
 The model is rebuilt from the simulation config (``config/sim.yaml`` by default, the one the run
@@ -56,7 +56,7 @@ if 'mujoco' not in sys.modules:
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .model import JOINT_NAMES, BuiltModel, build_model  # noqa: E402
+from dual_arm_sim.model import JOINT_NAMES, BuiltModel, build_model  # noqa: E402
 
 __all__ = ['RenderError', 'BackendUnavailable', 'CameraSpec', 'RunTrack', 'SceneRenderer',
            'gl_backend', 'backend_available', 'load_track', 'frame_times', 'render_run',
@@ -565,7 +565,7 @@ def _check_size(fps, size):
 
 
 def _built_model(sim_config) -> BuiltModel:
-    from .config import load_config
+    from dual_arm_sim.config import load_config
     try:
         cfg = load_config(str(sim_config) if sim_config else None)
     except (OSError, ValueError) as err:

@@ -5,14 +5,14 @@ raw (the CDR bytes go straight into the bag) and reliable with a deep history, s
 while the simulation runs faster than real time. Timestamps are the node clock: sim time under
 ``use_sim_time``. The bag is closed (metadata written) on shutdown, Ctrl-C or SIGTERM (exit 0)::
 
-    ros2 run dual_arm_sim bag_recorder --ros-args -p output:=results/run1 -p use_sim_time:=true
+    ros2 run capacity_bringup bag_recorder --ros-args -p output:=results/run1 -p use_sim_time:=true
 """
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from capacity_ros.params import ParameterError, declare_parameters
-from capacity_ros.runtime import run_node
-from dual_arm_sim.bag import TRANSIENT_LOCAL_TOPICS, BagWriter, experiment_topics, message_class
+from node_runtime.params import ParameterError, declare_parameters
+from node_runtime.runtime import run_node
+from capacity_bringup.bag import TRANSIENT_LOCAL_TOPICS, BagWriter, experiment_topics, message_class
 
 RECORD_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 LATCHED_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,

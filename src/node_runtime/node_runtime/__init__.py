@@ -1,0 +1,7 @@
+"""Shared rclpy runtime for every node of the workspace (the application's nodes and the simulated robot).
+
+- :mod:`node_runtime.runtime`: ``run_node`` (clean exit 0 on Ctrl-C/SIGTERM, one line and exit 2 on bad
+  arguments or parameters), ``interrupt_on_sigterm``.
+- :mod:`node_runtime.params`: parameters declared with descriptions, ranges, choices and ``read_only``.
+- :mod:`node_runtime.spin`: the lean spinner (the one module that uses rclpy internals; pinned by a test).
+"""
