@@ -1,0 +1,400 @@
+"""Capacity maps of the dual-arm cell, one grid line at a time (issue 11): the numerical kernel.
+
+For object poses (level, position and yaw) visited in order, every arm's configuration as the
+controller settles it (the TCP on its grasp, the null-space posture torque zero: the fixed point of
+:func:`dual_arm_sim.kinematics.solve_arm_ik`, warm-started from the previous reachable pose), each
+arm's vertical (world +z) residual force capacity (``capacity_core.arm_capacity_along``) and the
+mass the pair can carry per load-sharing strategy.
+
+Carriable mass, two criteria
+----------------------------
+``mass_vertical``: the paper's (and ``LoadShare.carriable_mass``'s) criterion: shares lambda_i of
+the weight, ``lambda_i M g <= f_i,max`` for every arm (:func:`capacity_core.carriable_mass`).
+
+``mass`` (the honest one): the largest M for which the strategy's *full* commanded wrenches, the
+vertical shares of M g plus the equal split of the balancing couple
+(:func:`capacity_core.balancing_moments`), keep every joint of every arm within its torque limits
+with gravity (bias convention of ``capacity_core``: ``tau = g(q) + J^T w``, w applied by the hand on
+the load). The wrench is linear in M, so this is a per-joint ratio (closed form):
+
+.. math:: M^* = \\min_{i,j} \\frac{\\tau_{lim,j} - g_{i,j}(q_i)}{(J_i^T \\tilde w_i)_j},\\quad
+          \\tilde w_i = \\partial w_i / \\partial M
+
+with the upper limit where the denominator is positive, the lower one where it is negative.
+``mass['optimal']`` (``optimal=True``): the wrench-optimal LP of the load-sharing node
+(:func:`capacity_core.load_sharing.optimal_split`, its gripper bounds), ``max_scale * M``.
+
+:func:`map_line` runs compiled kernels (:mod:`._map_kernels`, no MuJoCo, no pinocchio, releases
+the GIL); :func:`map_line_reference` is the slow oracle built from the project's existing pieces
+(MuJoCo IK of ``dual_arm_sim``, pinocchio capacities of ``capacity_core``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Dict, Optional, Tuple
+
+import numpy as np
+
+__all__ = ['Cell', 'LineResult', 'cell_from_config', 'map_line', 'map_line_reference',
+           'STRATEGIES', 'REACH_TOL']
+
+STRATEGIES = ('constant', 'adaptive', 'optimal')
+REACH_TOL = 1e-5
+"""Largest final pose error (m and rad combined) of a reachable pose (as ``capacity_check``)."""
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Cell:
+    """Everything about the cell a map needs, as plain numpy arrays and floats (picklable).
+
+    Per arm (A arms, index order of ``arms``): upright base pose, grasp (TCP pose in the object
+    frame), posture target. Shared by the arms (one robot model): the kinematic chain (pinocchio's
+    joint placements of the URDF, all joints revolute about their local z), link masses and
+    centres of mass (the hand and locked fingers merged into link 7), limits.
+    """
+
+    arms: Tuple[str, ...]
+    base_pos: np.ndarray          # (A, 3) m, world
+    base_yaw: np.ndarray          # (A,) rad about world z
+    prefixes: Tuple[str, ...]     # MuJoCo name prefixes (the reference builds the model)
+    grasp_pos: np.ndarray         # (A, 3) m, TCP position in the object frame
+    grasp_rpy: np.ndarray         # (A, 3) rad, TCP orientation in the object frame
+    grasp_rot: np.ndarray         # (A, 3, 3) obj_R_tcp
+    q_posture: np.ndarray         # (A, 7) rad, the controller's null-space target
+    kn: np.ndarray                # (7,) Nm/rad, null-space posture stiffness (the IK's weights)
+    q_min: np.ndarray             # (7,) rad
+    q_max: np.ndarray             # (7,) rad
+    tau_min: np.ndarray           # (7,) Nm
+    tau_max: np.ndarray           # (7,) Nm
+    joint_pos: np.ndarray         # (7, 3) m, joint placement in the parent joint frame
+    joint_rot: np.ndarray         # (7, 3, 3)
+    link_mass: np.ndarray         # (7,) kg
+    link_com: np.ndarray          # (7, 3) m, centre of mass in the joint frame
+    tip_pos: np.ndarray           # (3,) m, TCP in the joint-7 frame
+    tip_rot: np.ndarray           # (3, 3)
+    mass: float                   # kg, the object
+    gravity: float                # m/s^2 (gravity is -gravity along world z)
+    object_size: np.ndarray       # (3,) m, full edges (the reference's MuJoCo model)
+    constant_shares: np.ndarray   # (A,) the constant strategy's shares
+    hand_force_bound: Optional[float] = None    # N, optimal: horizontal hand force (None: inf)
+    hand_moment_bound: Optional[float] = None   # Nm, optimal: per-axis hand moment (None: inf)
+
+    @property
+    def n_arms(self) -> int:
+        return len(self.arms)
+
+    @property
+    def base_rot(self) -> np.ndarray:
+        """(A, 3, 3) world_R_base."""
+        c, s = np.cos(self.base_yaw), np.sin(self.base_yaw)
+        rot = np.zeros((self.n_arms, 3, 3))
+        rot[:, 0, 0], rot[:, 0, 1], rot[:, 1, 0], rot[:, 1, 1] = c, -s, s, c
+        rot[:, 2, 2] = 1.0
+        return rot
+
+    def with_bases(self, base_pos, base_yaw) -> 'Cell':
+        """The same cell with other (upright) base poses: ``base_pos`` (A, 3) m, ``base_yaw`` (A,)
+        rad. Raises ValueError naming the argument on a wrong shape or a non-finite value."""
+        pos = np.array(base_pos, dtype=float)
+        yaw = np.array(base_yaw, dtype=float).reshape(-1)
+        if pos.shape != (self.n_arms, 3) or not np.all(np.isfinite(pos)):
+            raise ValueError(f'base_pos must be {self.n_arms}x3 finite numbers (m), got {base_pos!r}')
+        if yaw.shape != (self.n_arms,) or not np.all(np.isfinite(yaw)):
+            raise ValueError(f'base_yaw must be {self.n_arms} finite numbers (rad), got {base_yaw!r}')
+        return dataclasses.replace(self, base_pos=pos, base_yaw=yaw)
+
+    @property
+    def grasps(self):
+        """The grasps as ``capacity_core.Grasp`` (what balancing_moments / optimal_split take)."""
+        import capacity_core
+        return [capacity_core.Grasp(position=self.grasp_pos[i], rotation=self.grasp_rot[i])
+                for i in range(self.n_arms)]
+
+
+def _optimal_bounds(path: Optional[str] = None) -> Tuple[Optional[float], Optional[float]]:
+    """The load-sharing node's gripper bounds: ``hand_side_force_max`` and ``hand_moment_max`` of
+    ``config/load_sharing.yaml`` when set there, else the node's defaults (inf: None)."""
+    import os
+
+    import yaml
+
+    from capacity_ros.load_sharing_node import PARAMETERS
+    from dual_arm_sim.config import repo_root
+
+    values = {k: PARAMETERS[k][0] for k in ('hand_side_force_max', 'hand_moment_max')}
+    path = path or os.path.join(repo_root(), 'config', 'load_sharing.yaml')
+    if os.path.isfile(path):
+        with open(path, 'r', encoding='utf-8') as f:
+            raw = yaml.safe_load(f) or {}
+        params = (raw.get('load_sharing_node') or {}).get('ros__parameters') or {}
+        values.update({k: float(params[k]) for k in values if k in params})
+    out = tuple(None if not np.isfinite(v) else float(v) for v in values.values())
+    return out[0], out[1]
+
+
+def cell_from_config(config, load_sharing_path: Optional[str] = None) -> Cell:
+    """The :class:`Cell` of a simulation configuration (``dual_arm_sim.config.SimConfig``).
+
+    Kinematics, inertias and torque limits come from ``capacity_core.load_robot('panda')`` (the
+    URDF MuJoCo is built from), the optimal strategy's gripper bounds from
+    ``load_sharing_path`` (default ``config/load_sharing.yaml``, else the node's defaults).
+    """
+    import capacity_core
+
+    robot = capacity_core.load_robot('panda')
+    model = robot.model
+    if model.nq != 7 or any(model.joints[j].shortname() != 'JointModelRZ' for j in range(1, 8)):
+        raise ValueError('cell_from_config: the kernels need a 7-joint arm of revolute-z joints')
+    tip = model.frames[robot.tip_frame_id]
+    if tip.parentJoint != 7:
+        raise ValueError(f'cell_from_config: tip frame {robot.tip_frame} is not on joint 7')
+    arms = config.model.arms
+    names = tuple(a.name for a in arms)
+    hf, hm = _optimal_bounds(load_sharing_path)
+    rpy = np.array([a.grasp_rpy for a in arms], dtype=float)
+    return Cell(
+        arms=names,
+        base_pos=np.array([a.base_position for a in arms], dtype=float),
+        base_yaw=np.array([a.base_yaw for a in arms], dtype=float),
+        prefixes=tuple(a.prefix for a in arms),
+        grasp_pos=np.array([a.grasp_position for a in arms], dtype=float),
+        grasp_rpy=rpy,
+        grasp_rot=np.array([capacity_core.rpy_matrix(r) for r in rpy]),
+        q_posture=np.array([config.q_posture[n] for n in names], dtype=float),
+        kn=np.array(config.controller.kn, dtype=float),
+        q_min=np.array(robot.q_min, dtype=float), q_max=np.array(robot.q_max, dtype=float),
+        tau_min=np.array(robot.tau_min, dtype=float), tau_max=np.array(robot.tau_max, dtype=float),
+        joint_pos=np.array([model.jointPlacements[j].translation for j in range(1, 8)]),
+        joint_rot=np.array([model.jointPlacements[j].rotation for j in range(1, 8)]),
+        link_mass=np.array([model.inertias[j].mass for j in range(1, 8)]),
+        link_com=np.array([model.inertias[j].lever for j in range(1, 8)]),
+        tip_pos=np.array(tip.placement.translation), tip_rot=np.array(tip.placement.rotation),
+        mass=float(config.model.obj.mass), gravity=float(-model.gravity.linear[2]),
+        object_size=np.array(config.model.obj.size, dtype=float),
+        constant_shares=np.full(len(arms), 1.0 / len(arms)),
+        hand_force_bound=hf, hand_moment_bound=hm)
+
+
+@dataclasses.dataclass
+class LineResult:
+    """One map line: arrays of length N, one entry per pose in the order given.
+
+    Every per-pose value but ``reachable``, ``ik_error`` and ``null_residual`` is NaN where the
+    pose is unreachable.
+    """
+
+    reachable: np.ndarray        # (N,) bool: IK converged, posture fixed point, no joint on a limit
+    q: np.ndarray                # (N, A, 7) rad
+    ik_error: np.ndarray         # (N,) largest final pose error norm over the arms (m, rad)
+    f_max: np.ndarray            # (N, A) N, max vertical (world +z) force, gravity residual
+    share_adaptive: np.ndarray   # (N, A) lambda_i = f_i / sum f
+    mass: Dict[str, np.ndarray]  # strategy -> (N,) kg, full wrenches within the torque limits
+    mass_vertical: Dict[str, np.ndarray]   # 'constant', 'adaptive' -> (N,) kg, lambda_i M g <= f_i
+    null_residual: np.ndarray    # (N, A) rad, |(I - J^+ J) k (q_posture - q)| at the final q
+    iterations: np.ndarray       # (N, A) IK iterations
+
+
+# --------------------------------------------------------------------------- input checks
+
+
+def _check_line(cell: Cell, positions, yaws, q_start):
+    pos = np.ascontiguousarray(positions, dtype=float)
+    yaw = np.ascontiguousarray(yaws, dtype=float).reshape(-1)
+    if pos.ndim != 2 or pos.shape[1] != 3:
+        raise ValueError(f'positions must have shape (N, 3) (m), got {pos.shape}')
+    if yaw.shape != (pos.shape[0],):
+        raise ValueError(f'yaws must have shape ({pos.shape[0]},) (rad), got {yaw.shape}')
+    if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(yaw))):
+        raise ValueError('positions and yaws must be finite')
+    if q_start is None:
+        q0 = cell.q_posture.copy()
+    else:
+        q0 = np.array(q_start, dtype=float)
+        if q0.shape != (cell.n_arms, 7) or not np.all(np.isfinite(q0)):
+            raise ValueError(f'q_start must be {cell.n_arms}x7 finite joint angles (rad), '
+                             f'got shape {q0.shape}')
+    return pos, yaw, q0
+
+
+def _empty_result(n: int, a: int, optimal: bool) -> LineResult:
+    nan = np.full(n, np.nan)
+    mass = {s: nan.copy() for s in STRATEGIES[:2]}
+    if optimal:
+        mass['optimal'] = nan.copy()
+    return LineResult(reachable=np.zeros(n, dtype=bool), q=np.full((n, a, 7), np.nan),
+                      ik_error=np.full(n, np.inf), f_max=np.full((n, a), np.nan),
+                      share_adaptive=np.full((n, a), np.nan), mass=mass,
+                      mass_vertical={s: nan.copy() for s in STRATEGIES[:2]},
+                      null_residual=np.full((n, a), np.nan),
+                      iterations=np.zeros((n, a), dtype=np.int64))
+
+
+def _optimal_mass(cell: Cell, jac_base, g, tcp_rot_base) -> float:
+    """kg: the load-sharing node's wrench-optimal LP at one pose (``optimal_split(...).max_scale``
+    times M), from each arm's (6, 7) base-frame Jacobian, gravity torque and base_R_tcp."""
+    from capacity_core.load_sharing import optimal_split
+
+    a = cell.n_arms
+    split = optimal_split(list(jac_base), [cell.tau_min - g[i] for i in range(a)],
+                          [cell.tau_max - g[i] for i in range(a)], np.asarray(tcp_rot_base),
+                          np.tile([0.0, 0.0, 1.0], (a, 1)), cell.grasps, cell.mass * cell.gravity,
+                          hand_force_bound=cell.hand_force_bound,
+                          hand_moment_bound=cell.hand_moment_bound)
+    return float(split.max_scale * cell.mass) if np.isfinite(split.max_scale) else 0.0
+
+
+def _mass_of_wrenches(jac, g, w_unit, tau_min, tau_max) -> float:
+    """kg: largest M >= 0 with ``tau_min <= g_i + M J_i^T w_unit_i <= tau_max`` for all arms
+    (``w_unit``: the wrenches per kg; 0 when the bias alone violates a limit)."""
+    best = np.inf
+    for J, gi, w in zip(jac, g, w_unit):
+        a = J.T @ w
+        for j in range(a.size):
+            if gi[j] > tau_max[j] or gi[j] < tau_min[j]:
+                return 0.0
+            if a[j] > 0.0:
+                best = min(best, (tau_max[j] - gi[j]) / a[j])
+            elif a[j] < 0.0:
+                best = min(best, (tau_min[j] - gi[j]) / a[j])
+    return float(best)
+
+
+def _strategy_masses(cell: Cell, f_max, jac_base, g, tcp_rot_base, optimal: bool):
+    """The masses of every strategy at one reachable pose (Python; the reference's and the
+    optimal path's). Returns (lambda, {strategy: kg}, {strategy: kg vertical})."""
+    import capacity_core
+    from capacity_core.load_sharing import carriable_mass, split_load
+
+    weight = cell.mass * cell.gravity
+    grasps = cell.grasps
+    mass, vertical = {}, {}
+    lam = None
+    for strategy in STRATEGIES[:2]:
+        split = split_load(f_max, weight, strategy, cell.constant_shares)
+        if strategy == 'adaptive':
+            lam = split.shares
+        vertical[strategy] = carriable_mass(f_max, split.setpoints, cell.mass)
+        forces = np.zeros((cell.n_arms, 3))
+        forces[:, 2] = split.shares * cell.gravity       # per kg, +z of each (upright) base
+        moments = capacity_core.balancing_moments(forces, tcp_rot_base, grasps)
+        w = np.hstack((forces, moments))
+        mass[strategy] = _mass_of_wrenches(jac_base, g, w, cell.tau_min, cell.tau_max)
+    if optimal:
+        mass['optimal'] = _optimal_mass(cell, jac_base, g, tcp_rot_base)
+    return lam, mass, vertical
+
+
+# --------------------------------------------------------------------------- reference
+
+
+def _model_spec(cell: Cell):
+    from dual_arm_sim.model import ArmSpec, ModelSpec, ObjectSpec
+
+    arms = tuple(ArmSpec(name=n, prefix=cell.prefixes[i],
+                         base_position=tuple(float(v) for v in cell.base_pos[i]),
+                         base_yaw=float(cell.base_yaw[i]),
+                         grasp_position=tuple(float(v) for v in cell.grasp_pos[i]),
+                         grasp_rpy=tuple(float(v) for v in cell.grasp_rpy[i]))
+                 for i, n in enumerate(cell.arms))
+    return ModelSpec(arms=arms, obj=ObjectSpec(mass=cell.mass,
+                                               size=tuple(float(v) for v in cell.object_size)))
+
+
+def map_line_reference(cell: Cell, positions, yaws, q_start=None, *, optimal: bool = False,
+                       tol: float = 1e-10, limit_tol: float = 1e-6,
+                       null_tol: float = 1e-6) -> LineResult:
+    """:func:`map_line` in slow pure Python from the project's existing pieces: the oracle.
+
+    MuJoCo model of ``dual_arm_sim.model.build_model`` and its IK
+    (:func:`dual_arm_sim.kinematics.place_object_and_arms`, pose tolerance ``tol``), pinocchio
+    capacities (:func:`capacity_bringup.capacity_check.arm_capacity`), and
+    ``capacity_core.balancing_moments`` / ``split_load`` / ``carriable_mass`` /
+    ``optimal_split`` for the masses. A pose is reachable when every arm's final pose error is
+    <= :data:`REACH_TOL`, its posture residual <= ``null_tol`` and every joint is more than
+    ``limit_tol`` rad inside its limits.
+    """
+    import mujoco
+    import pinocchio as pin
+
+    import capacity_core
+    from dual_arm_sim.kinematics import place_object_and_arms, tcp_jacobian
+    from dual_arm_sim.model import build_model, yaw_quat
+
+    from .capacity_check import arm_capacity
+
+    pos, yaw, q0 = _check_line(cell, positions, yaws, q_start)
+    n, a = pos.shape[0], cell.n_arms
+    out = _empty_result(n, a, optimal)
+    built = build_model(_model_spec(cell))
+    data = mujoco.MjData(built.model)
+    robot = capacity_core.load_robot('panda')
+    pin_data = robot.model.createData()
+    posture = {name: cell.q_posture[i] for i, name in enumerate(cell.arms)}
+    k_post = cell.kn / cell.kn.max()
+    jacp = np.zeros((3, built.model.nv))
+    jacr = np.zeros((3, built.model.nv))
+    start = {name: q0[i] for i, name in enumerate(cell.arms)}
+    for p in range(n):
+        res = place_object_and_arms(built, data, pos[p], yaw_quat(yaw[p]), start, posture,
+                                    cell.kn, tol=tol)
+        ok = True
+        q = np.zeros((a, 7))
+        for i, name in enumerate(cell.arms):
+            q[i], err = res[name]
+            arm = built.arms[name]
+            data.qpos[arm.qpos_adr] = q[i]
+            mujoco.mj_kinematics(built.model, data)
+            mujoco.mj_comPos(built.model, data)
+            J = tcp_jacobian(built.model, data, arm, jacp, jacr)
+            null = np.eye(7) - np.linalg.pinv(J) @ J
+            out.null_residual[p, i] = np.linalg.norm(null @ (k_post * (cell.q_posture[i] - q[i])))
+            out.ik_error[p] = err if i == 0 else max(out.ik_error[p], err)
+            ok &= bool(err <= REACH_TOL and out.null_residual[p, i] <= null_tol
+                       and np.all(q[i] > cell.q_min + limit_tol)
+                       and np.all(q[i] < cell.q_max - limit_tol))
+        if not ok:
+            start = {name: cell.q_posture[i] for i, name in enumerate(cell.arms)}
+            continue
+        start = {name: q[i] for i, name in enumerate(cell.arms)}
+        out.reachable[p] = True
+        out.q[p] = q
+        jac, g, rot = np.zeros((a, 6, 7)), np.zeros((a, 7)), np.zeros((a, 3, 3))
+        for i in range(a):
+            # the base frame is upright: world +z is +z of every base
+            out.f_max[p, i] = arm_capacity(robot, pin_data, q[i], (0.0, 0.0, 1.0))[0]
+            jac[i] = pin.computeFrameJacobian(robot.model, pin_data, q[i], robot.tip_frame_id,
+                                              pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+            pin.framesForwardKinematics(robot.model, pin_data, q[i])
+            rot[i] = pin_data.oMf[robot.tip_frame_id].rotation
+            g[i] = pin.computeGeneralizedGravity(robot.model, pin_data, q[i])
+        lam, mass, vertical = _strategy_masses(cell, out.f_max[p], jac, g, rot, optimal)
+        out.share_adaptive[p] = lam
+        for s, v in mass.items():
+            out.mass[s][p] = v
+        for s, v in vertical.items():
+            out.mass_vertical[s][p] = v
+    return out
+
+
+def map_line(cell: Cell, positions, yaws, q_start=None, *, optimal: bool = False,
+             **kwargs) -> LineResult:
+    """The map along one line of object poses (visited in order, IK warm-started).
+
+    Parameters
+    ----------
+    cell : Cell
+    positions : (N, 3) array_like, m, object centre of mass, world
+    yaws : (N,) array_like, rad, object yaw (the object is level)
+    q_start : (A, 7) array_like, optional
+        Start of the first pose's IK (default: the posture); later poses start from the
+        previous reachable pose, or from the posture after an unreachable one.
+    optimal : bool
+        Also the wrench-optimal LP's mass (about 1 ms per pose).
+
+    Returns
+    -------
+    LineResult
+    """
+    # The compiled kernels land in the next commit; until then this is the reference.
+    return map_line_reference(cell, positions, yaws, q_start, optimal=optimal, **kwargs)
