@@ -3,5 +3,7 @@
 - :mod:`node_runtime.runtime`: ``run_node`` (clean exit 0 on Ctrl-C/SIGTERM, one line and exit 2 on bad
   arguments or parameters), ``interrupt_on_sigterm``.
 - :mod:`node_runtime.params`: parameters declared with descriptions, ranges, choices and ``read_only``.
-- :mod:`node_runtime.spin`: the lean spinner (the one module that uses rclpy internals; pinned by a test).
+- :mod:`node_runtime.spin`: the lean spinner.
+- :mod:`node_runtime._rclpy_private`: the one module that uses rclpy's private API (pinned to rclpy 7.1.6
+  by ``test/ros/test_rclpy_private.py``).
 """

@@ -29,6 +29,8 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.parameter import Parameter
 
+from node_runtime._rclpy_private import parameter_overrides
+
 __all__ = ['ParameterError', 'choice_problem', 'declare_parameters', 'describe_range', 'warn_unknown_parameters']
 
 _KEYS = {'range', 'choices', 'dynamic'}
@@ -68,13 +70,6 @@ def _descriptor(name, default, description, constraints, read_only):
     return descriptor
 
 
-def _overrides(node):
-    # rclpy (7.x, Jazzy) keeps the values given to the node (params files, -p) in this attribute and
-    # has no public accessor; without it only the int -> float conversion and the unknown-name
-    # warning are lost, so a different rclpy degrades gracefully.
-    return getattr(node, '_parameter_overrides', {}) or {}
-
-
 def choice_problem(table, name, value):
     """Why ``value`` is not an allowed choice of ``table[name]`` ('' if it is, or has no choices)."""
     _, _, constraints = _entry(table, name)
@@ -91,7 +86,7 @@ def declare_parameters(node, table, read_only=False):
     Any value outside its range or choices, or of the wrong type, is a :class:`ParameterError`
     naming the parameter.
     """
-    overrides = _overrides(node)
+    overrides = parameter_overrides(node)
     floats = set()
     values = {}
     for name in table:
@@ -134,7 +129,7 @@ def warn_unknown_parameters(node):
     Call it once the node has declared everything (its table, ``use_sim_time``, QoS overrides ...).
     Returns the unknown names.
     """
-    unknown = sorted(name for name in _overrides(node) if not node.has_parameter(name))
+    unknown = sorted(name for name in parameter_overrides(node) if not node.has_parameter(name))
     if unknown:
         node.get_logger().warning(f'unknown parameters ignored (misspelt? not parameters of {node.get_name()}): '
                                   + ', '.join(unknown))

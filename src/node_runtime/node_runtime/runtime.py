@@ -13,8 +13,8 @@ import sys
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 
+from node_runtime._rclpy_private import RCLError
 from node_runtime.params import ParameterError
 
 __all__ = ['run_node', 'ros_args_error', 'interrupt_on_sigterm', 'EXIT_INTERRUPTED', 'EXIT_BAD_INPUT']
@@ -91,7 +91,7 @@ def run_node(make_node, name, args=None, spin=rclpy.spin, cleanup=None):
         rclpy.init(args=args)
         if rclpy.logging.get_logger_level('rcl') == rclpy.logging.LoggingSeverity.FATAL:
             rclpy.logging.set_logger_level('rcl', quiet)
-    except _rclpy.RCLError as err:
+    except RCLError as err:
         line = ros_args_error(err)
         if line is None:
             raise
@@ -109,7 +109,7 @@ def run_node(make_node, name, args=None, spin=rclpy.spin, cleanup=None):
         code = EXIT_BAD_INPUT
     except (KeyboardInterrupt, ExternalShutdownException):
         code = EXIT_INTERRUPTED
-    except _rclpy.RCLError:
+    except RCLError:
         if rclpy.ok():
             raise
         # Ctrl-C / SIGTERM shut the context down while a callback was publishing: a clean stop.
@@ -121,7 +121,7 @@ def run_node(make_node, name, args=None, spin=rclpy.spin, cleanup=None):
                     if cleanup is not None:
                         try:
                             cleanup(node)
-                        except _rclpy.RCLError:
+                        except RCLError:
                             if rclpy.ok():
                                 raise
                             # Ctrl-C / SIGTERM arrived during the cleanup: its ROS work is moot now.

@@ -13,26 +13,17 @@ everything else (services, event handlers, guard conditions) every ``serve_perio
 rclpy's EventsExecutor (rclpy.experimental, rclpy 7.1) would be the other way to cut the cost,
 but it does not drive ROS-time timers under ``use_sim_time`` (the tick never fires; it spins
 at 100 % CPU), so it cannot run these nodes.
+
+The wait, take and timer calls are rclpy private API: they live in :mod:`node_runtime._rclpy_private`
+(pinned to rclpy 7.1.6, with a contract test), this module uses public API only.
 """
 import time
 
 from rclpy.executors import SingleThreadedExecutor
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
-from rclpy.subscription import Subscription
+
+from node_runtime._rclpy_private import LeanWaitSet, call_timer_if_ready, take_all
 
 __all__ = ['spin_lean']
-
-
-def _take_all(sub):
-    with sub.handle:
-        while True:
-            info = sub.handle.take_message(sub.msg_type, sub.raw)
-            if info is None:
-                return
-            if sub._callback_type is Subscription.CallbackType.MessageOnly:
-                sub.callback(info[0])
-            else:
-                sub.callback(*info)
 
 
 def spin_lean(node, until=None, serve_period=0.05):
@@ -43,6 +34,7 @@ def spin_lean(node, until=None, serve_period=0.05):
     context = node.context
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
+    wait_set = LeanWaitSet(context)
     next_serve = 0.0
     try:
         while context.ok() and not (until is not None and until()):
@@ -55,28 +47,13 @@ def spin_lean(node, until=None, serve_period=0.05):
                         return
             subs = [s for s in node.subscriptions if s.callback_group.can_execute(s)]
             timers = [t for t in node.timers if not t.is_canceled()]
-            wait_set = _rclpy.WaitSet(len(subs), 0, len(timers), 0, 0, 0, context.handle)
-            with context.handle:
-                wait_set.clear_entities()
-                for s in subs:
-                    wait_set.add_subscription(s.handle)
-                for t in timers:
-                    wait_set.add_timer(t.handle)
-                wait_set.wait(max(0, int((next_serve - time.monotonic()) * 1e9)))
+            ready_subs, ready_timers = wait_set.wait(subs, timers, (next_serve - time.monotonic()) * 1e9)
             if not context.ok():
                 return
-            ready_subs = set(wait_set.get_ready_entities('subscription'))
-            ready_timers = set(wait_set.get_ready_entities('timer'))
-            for s in subs:
-                if s.handle.pointer in ready_subs:
-                    _take_all(s)
-            for t in timers:
-                if t.handle.pointer in ready_timers or t.handle.is_timer_ready():
-                    with t.handle:
-                        if not t.handle.is_timer_ready():
-                            continue
-                        t.handle.call_timer()
-                    t.callback()
+            for s in ready_subs:
+                take_all(s)
+            for t in ready_timers:
+                call_timer_if_ready(t)
     finally:
         executor.remove_node(node)
         executor.shutdown(timeout_sec=0.0)
