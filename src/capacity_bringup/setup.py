@@ -25,6 +25,7 @@ setup(
             'plot_polytopes = capacity_bringup.plot_polytopes:main',
             'render_run = capacity_bringup.render:main',
             'max_mass = capacity_bringup.max_mass:main',
+            'capacity_map = capacity_bringup.capacity_map:main',
         ],
     },
 )
