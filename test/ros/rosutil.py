@@ -1,4 +1,7 @@
-"""Helpers for the node integration tests: messages, oracles, process start-up."""
+"""Helpers for the node integration tests: messages, bad-input tables, oracles, process start-up."""
+import math
+import subprocess
+
 import numpy as np
 from scipy.optimize import linprog
 
@@ -17,6 +20,28 @@ def joint_state(node, names, positions, stamp=None, velocities=()):
     msg.position = [float(v) for v in positions]
     msg.velocity = [float(v) for v in velocities]
     return msg
+
+
+def _with(q, index, value):
+    q = np.array(q, dtype=float)
+    q[index] = value
+    return q
+
+
+# Joint states every per-arm node must refuse (names, positions, the joint the message must name or '').
+BAD_JOINT_STATES = {
+    'nan': (PANDA_JOINTS, _with(READY, 3, math.nan), 'panda_joint4'),
+    'inf': (PANDA_JOINTS, _with(READY, 6, math.inf), 'panda_joint7'),
+    'wrong_length': (PANDA_JOINTS, READY[:5], ''),
+    'missing_joint': (PANDA_JOINTS[:6], READY[:6], 'panda_joint7'),
+    'unknown_joint': (PANDA_JOINTS[:6] + ['elbow'], READY, 'elbow'),
+    'duplicate_joint': (PANDA_JOINTS[:6] + ['panda_joint1'], READY, 'panda_joint1'),
+}
+
+
+def bad_joint_states(node):
+    """{kind: sensor_msgs/JointState} of :data:`BAD_JOINT_STATES`, stamped now on ``node``'s clock."""
+    return {kind: joint_state(node, names, q) for kind, (names, q, _) in BAD_JOINT_STATES.items()}
 
 
 def lp_vertical_force(J, g, tau_min, tau_max, direction=(0.0, 0.0, 1.0)):
@@ -41,10 +66,63 @@ def panda_capacity_oracle(q):
     return lp_vertical_force(J, g, robot.tau_min, robot.tau_max), robot
 
 
+def start_arm_node(processes, executable, arm, params_file, *ros_args):
+    """``ros2 run capacity_ros <executable> --ros-args -r __ns:=/<arm> --params-file config/<params_file> ...``"""
+    return processes.ros2_run('capacity_ros', executable, '-r', f'__ns:=/{arm}',
+                              '--params-file', str(CONFIG / params_file), *ros_args, name=f'{executable}_{arm}')
+
+
 def start_capacity_node(processes, arm, *ros_args):
-    return processes.ros2_run('capacity_ros', 'capacity_node', '-r', f'__ns:=/{arm}',
-                              '--params-file', str(CONFIG / 'capacity.yaml'), *ros_args,
-                              name=f'capacity_node_{arm}')
+    return start_arm_node(processes, 'capacity_node', arm, 'capacity.yaml', *ros_args)
+
+
+def start_polytope_markers(processes, arm, *ros_args):
+    return start_arm_node(processes, 'polytope_markers', arm, 'polytope_markers.yaml', *ros_args)
+
+
+def start_posture_node(processes, arm, *ros_args):
+    return start_arm_node(processes, 'posture_node', arm, 'posture.yaml', *ros_args)
+
+
+def joint_state_publisher(ros, arm):
+    """A publisher of ``/<arm>/joint_states`` that a node under test has already subscribed to."""
+    from sensor_msgs.msg import JointState
+
+    pub = ros.node.create_publisher(JointState, f'/{arm}/joint_states', 10)
+    ros.wait_for_subscribers(pub)
+    return pub
+
+
+def stream_until_answered(ros, pub, received, names, positions, timeout=10.0, period=0.01):
+    """Publish joint states of ``positions`` every ``period`` s until a message of ``received`` carries
+    the stamp of one of them (``header.stamp``, or its first marker's for a MarkerArray); returns it (or None)."""
+    sent = []
+
+    def stamp(msg):
+        return msg.markers[0].header.stamp if hasattr(msg, 'markers') else msg.header.stamp
+
+    def answer():
+        return next((m for m in received if (not hasattr(m, 'markers') or m.markers) and stamp(m) in sent), None)
+
+    def publish():
+        msg = joint_state(ros.node, names, positions)
+        sent.append(msg.header.stamp)
+        pub.publish(msg)
+
+    timer = ros.node.create_timer(period, publish)
+    try:
+        ros.spin_until(lambda: answer() is not None, timeout)
+    finally:
+        timer.cancel()
+        ros.node.destroy_timer(timer)
+    return answer()
+
+
+def run_with_parameters(executable, *args):
+    """``ros2 run capacity_ros <executable> --ros-args <args>`` to its end (for bad parameters); (code, output)."""
+    result = subprocess.run(['ros2', 'run', 'capacity_ros', executable, '--ros-args', *args],
+                            capture_output=True, text=True, timeout=60)
+    return result.returncode, result.stdout + result.stderr
 
 
 def start_load_sharing_node(processes, *ros_args):

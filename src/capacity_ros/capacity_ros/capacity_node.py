@@ -18,11 +18,11 @@ from capacity_msgs.msg import ArmCapacity
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from rclpy.time import Time
 from sensor_msgs.msg import JointState
 
 import capacity_core
 from capacity_ros.diagnostics import StatusReporter
+from capacity_ros.joint_state_input import ArmStateInput
 from node_runtime.params import ParameterError, declare_parameters, warn_unknown_parameters
 from capacity_ros.robot_params import robot_from_parameters
 from node_runtime.runtime import run_node
@@ -81,13 +81,11 @@ class CapacityNode(Node):
         self.wrench_polytope = p['wrench_polytope']
         self.timeout = p['joint_state_timeout']
 
-        self.q = self.dq = self.ddq = None
-        self.sample_stamp = None     # rclpy Time of the latest accepted joint state
-        self.rejected = 0
         self.published = 0
         self.last_compute_time = 0.0
 
         self.status = StatusReporter(self, f'capacity_node: {self.arm}', hardware_id=self.arm)
+        self.input = ArmStateInput(self, self.robot, self.status, velocities=self.include_dynamics)
         self.capacity_pub = self.create_publisher(ArmCapacity, 'capacity', CAPACITY_QOS)
         self.create_subscription(JointState, 'joint_states', self.on_joint_state, JOINT_STATE_QOS)
         self.on_sample = self.on_tick if p['trigger'] == 'joint_state' else None
@@ -99,41 +97,15 @@ class CapacityNode(Node):
             f"{trigger}, limits [{', '.join(f'{v:g}' for v in self.robot.tau_max)}] Nm")
         warn_unknown_parameters(self)
 
-    # --------------------------------------------------------------------------- set-up
     # --------------------------------------------------------------------------- callbacks
     def on_joint_state(self, msg):
-        try:
-            q = capacity_core.joint_positions_from_names(self.robot, msg.name, msg.position)
-            dq = None
-            if self.include_dynamics:
-                dq = capacity_core.joint_positions_from_names(self.robot, msg.name, msg.velocity)
-        except ValueError as err:
-            self.rejected += 1
-            self.get_logger().warning(f'rejected joint state: {err}', throttle_duration_sec=1.0)
-            self.status.report(DiagnosticStatus.WARN, f'rejected joint state: {err}', force=True)
-            return
-        # The header stamp is the sample's time (0 is a valid sim time): capacities are stamped with it
-        # and its age decides staleness. An unstamped driver therefore shows up as stale on /diagnostics.
-        stamp = Time.from_msg(msg.header.stamp, clock_type=self.get_clock().clock_type)
-        if dq is not None and self.dq is not None and self.sample_stamp is not None:
-            dt = (stamp - self.sample_stamp).nanoseconds * 1e-9
-            self.ddq = (dq - self.dq) / dt if dt > 0.0 else self.ddq
-        self.q, self.dq, self.sample_stamp = q, dq, stamp
-        if self.on_sample is not None:   # trigger joint_state; with the timer, the next tick uses it
-            self.on_sample()
+        if self.input.accept(msg) and self.on_sample is not None:
+            self.on_sample()   # trigger joint_state; with the timer, the next tick uses it
 
     def on_tick(self):
-        if self.q is None:
-            self.status.report(DiagnosticStatus.WARN, 'no joint state received yet')
-            return
-        age = (self.get_clock().now() - self.sample_stamp).nanoseconds * 1e-9
-        if age > self.timeout:
-            self.status.report(DiagnosticStatus.WARN, f'joint state stale ({age:.3f} s old > {self.timeout:g} s; '
-                               'is the driver stamping its joint states, on the same clock?)')
-            return
-        if age < -self.timeout:   # else a sample from the future would stay "fresh" until the clock got there
-            self.status.report(DiagnosticStatus.WARN, f'joint state stamped {-age:.3f} s in the future '
-                               f'(> {self.timeout:g} s; a clock jump back, or a driver on another clock?)')
+        problem = self.input.problem(self.timeout)
+        if problem:
+            self.status.report(DiagnosticStatus.WARN, problem)
             return
         t0 = time.perf_counter()
         cap = self.compute_capacity()
@@ -143,7 +115,7 @@ class CapacityNode(Node):
                                'loads no joint (unbounded capacity); not published')
             return
         msg = ArmCapacity()
-        msg.header.stamp = self.sample_stamp.to_msg()
+        msg.header.stamp = self.input.stamp.to_msg()
         msg.header.frame_id = self.base_frame
         msg.arm = self.arm
         msg.direction.x, msg.direction.y, msg.direction.z = (float(v) for v in self.direction)
@@ -164,15 +136,14 @@ class CapacityNode(Node):
 
     def _fill_wrench_polytope(self, msg):
         """J6 (LOCAL_WORLD_ALIGNED: base axes) and tau limits minus the same bias as the capacity."""
-        model, data = self.robot.model, self.data
-        J6 = pin.computeFrameJacobian(model, data, self.q, self.robot.tip_frame_id, pin.LOCAL_WORLD_ALIGNED)
-        dq = self.dq if self.include_dynamics else None
-        ddq = self.ddq if self.include_dynamics else None
+        model, data, q = self.robot.model, self.data, self.input.q
+        J6 = pin.computeFrameJacobian(model, data, q, self.robot.tip_frame_id, pin.LOCAL_WORLD_ALIGNED)
+        dq, ddq = self.input.dq, self.input.ddq     # None unless include_dynamics
         bias = np.zeros(self.robot.n)
         if self.include_gravity or dq is not None:
-            bias = capacity_core.residual_bias(self.robot, data, self.q, dq=dq, ddq=ddq)
+            bias = capacity_core.residual_bias(self.robot, data, q, dq=dq, ddq=ddq)
             if not self.include_gravity:
-                bias = bias - capacity_core.gravity_torque(self.robot, data, self.q)
+                bias = bias - capacity_core.gravity_torque(self.robot, data, q)
         if np.any(self.nominal_wrench):
             bias = bias + J6[:3].T @ self.nominal_wrench
         msg.wrench_jacobian = J6.ravel().tolist()
@@ -189,23 +160,22 @@ class CapacityNode(Node):
 
     def compute_capacity(self):
         """The residual capacity at the latest sample, with the configured residual terms."""
-        dq = self.dq if self.include_dynamics else None
-        ddq = self.ddq if self.include_dynamics else None
+        q, dq, ddq = self.input.q, self.input.dq, self.input.ddq     # dq, ddq None unless include_dynamics
         f_nominal = self.nominal_wrench if np.any(self.nominal_wrench) else None
         if self.include_gravity:   # the fast path: g [+ M ddq + C dq] [+ J^T f_n] in one pinocchio call
-            return capacity_core.arm_capacity_along(self.robot, self.data, self.q, self.direction,
+            return capacity_core.arm_capacity_along(self.robot, self.data, q, self.direction,
                                                     dq=dq, ddq=ddq, f_nominal=f_nominal)
-        J = capacity_core.task_jacobian(self.robot, self.data, self.q)
+        J = capacity_core.task_jacobian(self.robot, self.data, q)
         bias = np.zeros(self.robot.n)
         if dq is not None:
-            bias += capacity_core.residual_bias(self.robot, self.data, self.q, dq=dq, ddq=ddq) \
-                - capacity_core.gravity_torque(self.robot, self.data, self.q)
+            bias += capacity_core.residual_bias(self.robot, self.data, q, dq=dq, ddq=ddq) \
+                - capacity_core.gravity_torque(self.robot, self.data, q)
         if f_nominal is not None:
             bias += J.T @ f_nominal
         return capacity_core.max_force_along(J, self.direction, self.robot.tau_min, self.robot.tau_max, bias)
 
     def diagnostic_values(self):
-        return {'published': self.published, 'rejected_samples': self.rejected,
+        return {'published': self.published, 'rejected_samples': self.input.rejected,
                 'last_compute_time_s': f'{self.last_compute_time:.2e}'}
 
 

@@ -39,12 +39,12 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import Point
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from rclpy.time import Time
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import Marker, MarkerArray
 
 import capacity_core
 from capacity_ros.diagnostics import StatusReporter
+from capacity_ros.joint_state_input import ArmStateInput
 from node_runtime.params import ParameterError, declare_parameters
 from capacity_ros.robot_params import robot_from_parameters
 from node_runtime.runtime import run_node
@@ -146,14 +146,11 @@ class PolytopeMarkersNode(Node):
         capacity_core.warmup((self.method,))   # numba kernels loaded now, not in the first tick
         from scipy.spatial import ConvexHull  # noqa: F401  (qhull import off the first tick too)
 
-        self.q = None
-        self.sample_stamp = None
-        self.fresh = False          # a sample arrived since the last published tick
-        self.rejected = 0
         self.published = 0
         self.last_compute_time = 0.0
 
         self.status = StatusReporter(self, f'polytope_markers: {self.arm}', hardware_id=self.arm)
+        self.input = ArmStateInput(self, self.robot, self.status)
         self.marker_pub = self.create_publisher(MarkerArray, 'force_polytope', MARKER_QOS)
         self.create_subscription(JointState, 'joint_states', self.on_joint_state, JOINT_STATE_QOS)
         self.create_timer(1.0 / p['rate_hz'], self.on_tick)
@@ -161,32 +158,21 @@ class PolytopeMarkersNode(Node):
             f"{self.arm}: {self.robot.name} tip '{self.robot.tip_frame}' in '{self.base_frame}', "
             f"{p['rate_hz']:g} Hz, scale {self.scale:g} m/N, gravity {'on' if self.include_gravity else 'off'}")
 
-    # --------------------------------------------------------------------------- set-up
     # --------------------------------------------------------------------------- callbacks
     def on_joint_state(self, msg):
-        try:
-            q = capacity_core.joint_positions_from_names(self.robot, msg.name, msg.position)
-        except ValueError as err:
-            self.rejected += 1
-            self.get_logger().warning(f'rejected joint state: {err}', throttle_duration_sec=1.0)
-            self.status.report(DiagnosticStatus.WARN, f'rejected joint state: {err}', force=True)
-            return
-        self.q = q
-        self.sample_stamp = Time.from_msg(msg.header.stamp, clock_type=self.get_clock().clock_type)
-        self.fresh = True
+        self.input.accept(msg)
 
     def on_tick(self):
-        if not self.fresh:
+        if not self.input.take_fresh():   # no new sample since the last tick: the markers stay as they are
             return
-        self.fresh = False
         t0 = time.perf_counter()
         try:
-            result = compute_arm_polytope(self.robot, self.data, self.q, self.include_gravity, self.method)
+            result = compute_arm_polytope(self.robot, self.data, self.input.q, self.include_gravity, self.method)
         except ValueError as err:   # not expected for a finite q; never let it stop the node
             self.status.report(DiagnosticStatus.WARN, f'polytope not computed: {err}')
             return
         self.last_compute_time = time.perf_counter() - t0
-        self.marker_pub.publish(self.marker_array(result, self.sample_stamp.to_msg()))
+        self.marker_pub.publish(self.marker_array(result, self.input.stamp.to_msg()))
         self.published += 1
         if result.vertices.shape[0] == 0:
             self.status.report(DiagnosticStatus.WARN, 'gravity alone exceeds the torque limits: empty polytope')
@@ -253,7 +239,7 @@ class PolytopeMarkersNode(Node):
         return MarkerArray(markers=markers)
 
     def diagnostic_values(self):
-        return {'published': self.published, 'rejected_samples': self.rejected,
+        return {'published': self.published, 'rejected_samples': self.input.rejected,
                 'last_compute_time_s': f'{self.last_compute_time:.2e}'}
 
 

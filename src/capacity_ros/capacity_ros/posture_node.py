@@ -39,11 +39,11 @@ import pinocchio as pin
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from rclpy.time import Time
 from sensor_msgs.msg import JointState
 
 import capacity_core
 from capacity_ros.diagnostics import StatusReporter
+from capacity_ros.joint_state_input import ArmStateInput
 from node_runtime.params import ParameterError, declare_parameters, warn_unknown_parameters
 from capacity_ros.robot_params import robot_from_parameters
 from node_runtime.runtime import run_node
@@ -258,13 +258,12 @@ class PostureNode(Node):
             raise ParameterError(f"parameter '{name}': {err}") from err
         self.robot = robot
         self.timeout = p['joint_state_timeout']
-        self.q = None
-        self.sample_stamp = None
-        self.rejected = self.published = 0
+        self.published = 0
         self.last = None
         self.last_compute_time = 0.0
 
         self.status = StatusReporter(self, f'posture_node: {self.arm}', hardware_id=self.arm)
+        self.input = ArmStateInput(self, robot, self.status)
         self.target_pub = self.create_publisher(JointState, 'posture_target', TARGET_QOS)
         self.create_subscription(JointState, 'joint_states', self.on_joint_state, JOINT_STATE_QOS)
         self.on_sample = self.on_tick if p['trigger'] == 'joint_state' else None
@@ -278,30 +277,17 @@ class PostureNode(Node):
         warn_unknown_parameters(self)
 
     def on_joint_state(self, msg):
-        try:
-            q = capacity_core.joint_positions_from_names(self.robot, msg.name, msg.position)
-        except ValueError as err:
-            self.rejected += 1
-            self.get_logger().warning(f'rejected joint state: {err}', throttle_duration_sec=1.0)
-            self.status.report(DiagnosticStatus.WARN, f'rejected joint state: {err}', force=True)
-            return
-        self.q = q
-        self.sample_stamp = Time.from_msg(msg.header.stamp, clock_type=self.get_clock().clock_type)
-        if self.on_sample is not None:
+        if self.input.accept(msg) and self.on_sample is not None:
             self.on_sample()
 
     def on_tick(self):
-        if self.q is None:
-            self.status.report(DiagnosticStatus.WARN, 'no joint state received yet')
-            return
-        age = (self.get_clock().now() - self.sample_stamp).nanoseconds * 1e-9
-        if abs(age) > self.timeout:
-            self.status.report(DiagnosticStatus.WARN, f'joint state stale ({age:.3f} s old, limit '
-                               f'{self.timeout:g} s; same clock as the driver?)')
+        problem = self.input.problem(self.timeout)
+        if problem:
+            self.status.report(DiagnosticStatus.WARN, problem)
             return
         t0 = time.perf_counter()
         try:
-            step = self.optimizer.step(self.q, None if self.last is None else self.last.q_target)
+            step = self.optimizer.step(self.input.q, None if self.last is None else self.last.q_target)
         except Exception as err:   # never let one sample stop the node
             self.status.report(DiagnosticStatus.ERROR, f'posture step failed: {err!r}', force=True)
             return
@@ -309,7 +295,7 @@ class PostureNode(Node):
             self.status.report(DiagnosticStatus.WARN, 'non-finite posture target: not published', force=True)
             return
         msg = JointState()
-        msg.header.stamp = self.sample_stamp.to_msg()
+        msg.header.stamp = self.input.stamp.to_msg()
         msg.name = list(self.robot.joint_names)
         msg.position = step.q_target.tolist()
         self.target_pub.publish(msg)
@@ -323,7 +309,7 @@ class PostureNode(Node):
             self.status.report(DiagnosticStatus.OK, 'publishing posture targets')
 
     def diagnostic_values(self):
-        values = {'published': self.published, 'rejected_samples': self.rejected,
+        values = {'published': self.published, 'rejected_samples': self.input.rejected,
                   'last_compute_time_s': f'{self.last_compute_time:.2e}'}
         if self.last is not None:
             values.update(capacity_N=f'{self.last.capacity:.2f}', barrier_N=f'{self.last.barrier:.2f}',
