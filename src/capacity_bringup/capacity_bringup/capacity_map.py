@@ -495,7 +495,7 @@ def carriable_region(ds, strategy: str, mass: float, margin: float = 0.0) -> np.
         raise MapError(f'--strategy {strategy}: the map has no {name} (strategies in the map: '
                        f'{ds.attrs.get("strategies", "?")})')
     m = ds[name].values
-    return ds['reachable'].values & np.nan_to_num(m, nan=-np.inf) >= mass + margin
+    return ds['reachable'].values & (np.nan_to_num(m, nan=-np.inf) >= mass + margin)
 
 
 # ---------------------------------------------------------------------------------------- Dask --
@@ -577,8 +577,33 @@ def load_map(path: str):
 
 # ----------------------------------------------------------------------------------------- CLI --
 
+class _Parser(argparse.ArgumentParser):
+    """Bad arguments: one line (no usage block), exit 2."""
+
+    def error(self, message):
+        self.exit(2, f'{self.prog}: error: {" ".join(message.split())} (see --help)\n')
+
+
+_RANGE_OPTIONS = tuple(f'--{n}' for n in AXES) + ('--separation', '--base-yaw')
+
+
+def _join_negative_ranges(argv: Sequence[str]) -> List[str]:
+    """``--y -0.3:0.3:0.1`` as ``--y=-0.3:0.3:0.1`` (argparse takes a leading '-' for an option)."""
+    out, k = [], 0
+    while k < len(argv):
+        a = argv[k]
+        if a in _RANGE_OPTIONS and k + 1 < len(argv) and argv[k + 1][:1] == '-' \
+                and argv[k + 1][1:2] in '0123456789.':
+            out.append(f'{a}={argv[k + 1]}')
+            k += 2
+            continue
+        out.append(a)
+        k += 1
+    return out
+
+
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog='capacity_map', description=__doc__.split('\n')[0])
+    p = _Parser(prog='capacity_map', description=__doc__.split('\n')[0])
     p.add_argument('--config', help='sim.yaml (default: <repo>/config/sim.yaml)')
     p.add_argument('--map-config', help='capacity_map.yaml (default: <repo>/config/capacity_map.yaml)')
     for name in AXES:
@@ -748,7 +773,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     os.environ.setdefault('MPLBACKEND', 'Agg')
     parser = _parser()
     try:
-        args = parser.parse_args(argv)
+        args = parser.parse_args(_join_negative_ranges(sys.argv[1:] if argv is None else argv))
         try:
             return run(args)
         except MapError as err:
