@@ -37,7 +37,7 @@ from typing import Dict, Optional, Tuple
 import numpy as np
 
 __all__ = ['Cell', 'LineResult', 'cell_from_config', 'map_line', 'map_line_reference',
-           'STRATEGIES', 'REACH_TOL']
+           'STRATEGIES', 'REACH_TOL', 'DEFAULT_SETTINGS']
 
 STRATEGIES = ('constant', 'adaptive', 'optimal')
 REACH_TOL = 1e-5
@@ -302,12 +302,13 @@ def _model_spec(cell: Cell):
 
 
 def map_line_reference(cell: Cell, positions, yaws, q_start=None, *, optimal: bool = False,
-                       tol: float = 1e-10, limit_tol: float = 1e-6,
-                       null_tol: float = 1e-6) -> LineResult:
+                       tol: float = 1e-10, ik_null_tol: float = 1e-10, max_iter: int = 300,
+                       limit_tol: float = 1e-6, null_tol: float = 1e-6) -> LineResult:
     """:func:`map_line` in slow pure Python from the project's existing pieces: the oracle.
 
     MuJoCo model of ``dual_arm_sim.model.build_model`` and its IK
-    (:func:`dual_arm_sim.kinematics.place_object_and_arms`, pose tolerance ``tol``), pinocchio
+    (:func:`dual_arm_sim.kinematics.solve_arm_ik` on each arm's grasp target, pose tolerance
+    ``tol``, posture-step tolerance ``ik_null_tol``, ``max_iter`` iterations), pinocchio
     capacities (:func:`capacity_bringup.capacity_check.arm_capacity`), and
     ``capacity_core.balancing_moments`` / ``split_load`` / ``carriable_mass`` /
     ``optimal_split`` for the masses. A pose is reachable when every arm's final pose error is
@@ -318,7 +319,7 @@ def map_line_reference(cell: Cell, positions, yaws, q_start=None, *, optimal: bo
     import pinocchio as pin
 
     import capacity_core
-    from dual_arm_sim.kinematics import place_object_and_arms, tcp_jacobian
+    from dual_arm_sim.kinematics import grasp_target, quat_to_mat, solve_arm_ik, tcp_jacobian
     from dual_arm_sim.model import build_model, yaw_quat
 
     from .capacity_check import arm_capacity
@@ -336,13 +337,15 @@ def map_line_reference(cell: Cell, positions, yaws, q_start=None, *, optimal: bo
     jacr = np.zeros((3, built.model.nv))
     start = {name: q0[i] for i, name in enumerate(cell.arms)}
     for p in range(n):
-        res = place_object_and_arms(built, data, pos[p], yaw_quat(yaw[p]), start, posture,
-                                    cell.kn, tol=tol)
+        rot_obj = quat_to_mat(yaw_quat(yaw[p]))
         ok = True
         q = np.zeros((a, 7))
         for i, name in enumerate(cell.arms):
-            q[i], err = res[name]
             arm = built.arms[name]
+            pos_t, rot_t = grasp_target(pos[p], rot_obj, arm)
+            q[i], err = solve_arm_ik(built.model, data, arm, pos_t, rot_t, start[name],
+                                     posture[name], cell.kn, tol=tol, null_tol=ik_null_tol,
+                                     max_iter=max_iter)
             data.qpos[arm.qpos_adr] = q[i]
             mujoco.mj_kinematics(built.model, data)
             mujoco.mj_comPos(built.model, data)
@@ -377,9 +380,32 @@ def map_line_reference(cell: Cell, positions, yaws, q_start=None, *, optimal: bo
     return out
 
 
+DEFAULT_SETTINGS = {'tol': 1e-12, 'null_tol': 1e-9, 'limit_tol': 1e-6, 'null_reach_tol': 1e-6,
+                    'max_iter': 200, 'switch_err': 1e-2, 'switch_null': 1e-2}
+"""Keyword arguments of :func:`map_line`: pose / posture tolerances of the IK's stop (m+rad, rad),
+how far inside its limits a joint must end (rad), the posture residual of a reachable pose, the
+iteration cap, and when the IK switches from solve_arm_ik's iteration to Newton's method."""
+
+
+def _settings(kwargs) -> np.ndarray:
+    from . import _map_kernels as K
+
+    unknown = set(kwargs) - set(DEFAULT_SETTINGS)
+    if unknown:
+        raise TypeError(f'map_line: unknown keyword(s) {sorted(unknown)}; '
+                        f'known: {sorted(DEFAULT_SETTINGS)}')
+    opts = {**DEFAULT_SETTINGS, **kwargs}
+    out = np.zeros(K.N_SETTINGS)
+    out[K.S_TOL], out[K.S_NULL_TOL] = opts['tol'], opts['null_tol']
+    out[K.S_LIMIT_TOL], out[K.S_REACH_TOL] = opts['limit_tol'], REACH_TOL
+    out[K.S_NULL_REACH_TOL], out[K.S_MAX_ITER] = opts['null_reach_tol'], opts['max_iter']
+    out[K.S_SWITCH_ERR], out[K.S_SWITCH_NULL] = opts['switch_err'], opts['switch_null']
+    return out
+
+
 def map_line(cell: Cell, positions, yaws, q_start=None, *, optimal: bool = False,
              **kwargs) -> LineResult:
-    """The map along one line of object poses (visited in order, IK warm-started).
+    """The map along one line of object poses (visited in order, IK warm-started); compiled.
 
     Parameters
     ----------
@@ -390,11 +416,41 @@ def map_line(cell: Cell, positions, yaws, q_start=None, *, optimal: bool = False
         Start of the first pose's IK (default: the posture); later poses start from the
         previous reachable pose, or from the posture after an unreachable one.
     optimal : bool
-        Also the wrench-optimal LP's mass (about 1 ms per pose).
+        Also the wrench-optimal LP's mass (about 1 ms per pose, Python).
+    **kwargs
+        IK settings, see :data:`DEFAULT_SETTINGS`.
 
     Returns
     -------
     LineResult
+        A pose is reachable when every arm's IK ends with a pose error <= :data:`REACH_TOL`, a
+        posture residual <= ``null_reach_tol`` and every joint more than ``limit_tol`` inside
+        its limits. The numba kernels release the GIL: threads run lines in parallel.
     """
-    # The compiled kernels land in the next commit; until then this is the reference.
-    return map_line_reference(cell, positions, yaws, q_start, optimal=optimal, **kwargs)
+    from . import _map_kernels as K
+
+    pos, yaw, q0 = _check_line(cell, positions, yaws, q_start)
+    settings = _settings(kwargs)
+    n, a = pos.shape[0], cell.n_arms
+    out = _empty_result(n, a, optimal)
+    reach = np.zeros(n, dtype=np.uint8)
+    mass = np.empty((n, 2))
+    vertical = np.empty((n, 2))
+    shape = (n, a) if optimal else (0, a)
+    jac = np.empty(shape + (6, 7))
+    grav = np.empty(shape + (7,))
+    rot = np.empty(shape + (3, 3))
+    K.map_line_kernel(cell.base_pos, cell.base_rot, cell.grasp_pos, cell.grasp_rot,
+                      cell.q_posture, cell.kn, cell.q_min, cell.q_max, cell.tau_min, cell.tau_max,
+                      cell.joint_pos, cell.joint_rot, cell.link_mass, cell.link_com, cell.tip_pos,
+                      cell.tip_rot, float(cell.gravity), cell.constant_shares, pos, yaw, q0,
+                      settings, out.q, out.ik_error, reach, out.null_residual, out.iterations,
+                      out.f_max, out.share_adaptive, mass, vertical, bool(optimal), jac, grav, rot)
+    out.reachable = reach.astype(bool)
+    for s, name in enumerate(STRATEGIES[:2]):
+        out.mass[name] = mass[:, s]
+        out.mass_vertical[name] = vertical[:, s]
+    if optimal:
+        for p in np.flatnonzero(out.reachable):
+            out.mass['optimal'][p] = _optimal_mass(cell, jac[p], grav[p], rot[p])
+    return out
