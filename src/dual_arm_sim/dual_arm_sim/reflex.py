@@ -51,6 +51,15 @@ class ReflexEvent:
     def as_dict(self) -> dict:
         return dataclasses.asdict(self)
 
+    def describe(self) -> str:
+        """What happened, in words with units (for the log)."""
+        return {'torque_limit': f'{self.joint} commanded {self.demanded:.2f} Nm exceeds the {self.limit:.2f} Nm limit',
+                'joint_position_limit': f'{self.joint} at {self.demanded:.4f} rad reached its {self.limit:.4f} rad '
+                                        'position limit',
+                'joint_velocity_limit': f'{self.joint} at {self.demanded:.3f} rad/s exceeds its {self.limit:.3f} '
+                                        'rad/s velocity limit',
+                'supervisor': 'the other arm stopped: the supervisor stops the pair'}[self.reason]
+
 
 class Reflex:
     """Monitors one arm and brakes it on the first violation.
