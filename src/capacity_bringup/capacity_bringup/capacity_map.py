@@ -209,15 +209,12 @@ def load_map_config(path: Optional[str] = None) -> dict:
     unknown = set(raw) - _MAP_KEYS
     if unknown:
         raise MapError(f'map config {path}: unknown key(s) {sorted(unknown)}')
-    try:
-        grid_from_config(raw.get('grid'), f'map config {path}: grid')
-        check_mass(raw.get('mass', 12.0), f'map config {path}: mass')
-        check_strategies(raw.get('strategies', list(STRATEGIES)), f'map config {path}: strategies')
-        for key in ('paths', 'placement', 'slices'):
-            if not isinstance(raw.get(key, {}), dict):
-                raise MapError(f'map config {path}: {key}: expected a mapping')
-    except MapError:
-        raise
+    check_mass(raw.get('mass', 12.0), f'map config {path}: mass')
+    check_strategies(raw.get('strategies', list(STRATEGIES)), f'map config {path}: strategies')
+    grid_from_config(raw.get('grid'), f'map config {path}: grid')
+    for key in ('paths', 'placement', 'slices'):
+        if not isinstance(raw.get(key, {}), dict):
+            raise MapError(f'map config {path}: {key}: expected a mapping')
     raw['_path'] = path
     return raw
 
@@ -773,7 +770,10 @@ def main(argv: Optional[List[str]] = None) -> int:
     os.environ.setdefault('MPLBACKEND', 'Agg')
     parser = _parser()
     try:
-        args = parser.parse_args(_join_negative_ranges(sys.argv[1:] if argv is None else argv))
+        try:
+            args = parser.parse_args(_join_negative_ranges(sys.argv[1:] if argv is None else argv))
+        except SystemExit as err:       # --help (0) or a bad argument (2, one line printed)
+            return int(err.code or 0)
         try:
             return run(args)
         except MapError as err:

@@ -139,7 +139,8 @@ def plot_isosurface(ds, mass: float, yaw: float, path: str,
 
 def plot_placement(pl, path: str) -> str:
     """The placement study (a Dataset with ``volume_<strategy>`` over (separation, base_yaw), m^3):
-    one heat map per strategy, the best placement starred."""
+    one heat map per strategy and one of the reachable volume, the best placement starred (the
+    first of equal ones in (separation, base_yaw) order)."""
     strategies = [n[7:] for n in pl.data_vars if n.startswith('volume_')]
     sep, yaw = pl.separation.values, pl.base_yaw.values
     vmax = max(float(np.nanmax(pl[f'volume_{s}'].values)) for s in strategies) * 1e3 or 1.0
@@ -151,7 +152,8 @@ def plot_placement(pl, path: str) -> str:
         mesh = ax.pcolormesh(sep, yaw, v.T, cmap=_CMAP, vmin=0.0, vmax=vmax, shading='nearest')
         i, j = np.unravel_index(int(np.nanargmax(v)), v.shape)
         ax.plot(sep[i], yaw[j], marker='*', color='w', mec='k', ms=16)
-        ax.set_title(f'{s}: best {v[i, j]:.1f} L at {sep[i]:.2f} m, {yaw[j]:+.2f} rad', fontsize=9)
+        what = 'reachable by both arms' if s == 'reachable' else s
+        ax.set_title(f'{what}: best {v[i, j]:.1f} L at {sep[i]:.2f} m, {yaw[j]:+.2f} rad', fontsize=9)
         ax.set_xlabel('base separation [m]')
     axes[0].set_ylabel('base yaw, toed in [rad]')
     fig.suptitle(f'workspace volume where {pl.attrs.get("mass", "?")} kg can be carried', fontsize=10)
