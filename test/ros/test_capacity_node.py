@@ -1,13 +1,11 @@
 """capacity_node, started with `ros2 run`: values, rate under sim time, bad input, the CLI."""
-import math
-import subprocess
-
 import numpy as np
 import pytest
 from rclpy.time import Time
 
-from rosutil import (PANDA_JOINTS, READY, diagnostics_matching, joint_state, panda_capacity_oracle,
-                     start_capacity_node)
+from rosutil import (BAD_JOINT_STATES, PANDA_JOINTS, READY, bad_joint_states, diagnostics_matching, joint_state,
+                     joint_state_publisher, panda_capacity_oracle, run_with_parameters, start_capacity_node,
+                     stream_until_answered)
 
 pytestmark = pytest.mark.slow
 
@@ -21,28 +19,16 @@ def _configs():
 
 def test_capacity_equals_core_and_lp_for_known_configurations(ros, processes):
     from capacity_msgs.msg import ArmCapacity
-    from sensor_msgs.msg import JointState
 
     start_capacity_node(processes, 'left_arm')
     received = ros.collect(ArmCapacity, '/left_arm/capacity')
-    pub = ros.node.create_publisher(JointState, '/left_arm/joint_states', 10)
-    ros.wait_for_subscribers(pub)
+    pub = joint_state_publisher(ros, 'left_arm')
     order = np.random.default_rng(3).permutation(7)
     for k, q in enumerate(_configs()):
         names = PANDA_JOINTS if k % 2 == 0 else [PANDA_JOINTS[i] for i in order]   # shuffled joint order
         values = q if k % 2 == 0 else q[order]
-        sent = []                        # stamps of this configuration's samples, streamed at 100 Hz
-
-        def publish():
-            msg = joint_state(ros.node, names, values)
-            sent.append(msg.header.stamp)
-            pub.publish(msg)
-
-        timer = ros.node.create_timer(0.01, publish)
-        assert ros.spin_until(lambda: any(m.header.stamp in sent for m in received), 10.0), processes.dump()
-        timer.cancel()
-        ros.node.destroy_timer(timer)
-        cap = next(m for m in received if m.header.stamp in sent)
+        cap = stream_until_answered(ros, pub, received, names, values)   # 100 Hz until one is answered
+        assert cap is not None, processes.dump()
         (f_max, f_min), robot = panda_capacity_oracle(q)
         assert cap.max_force == pytest.approx(f_max, abs=1e-6)
         assert cap.min_force == pytest.approx(f_min, abs=1e-6)
@@ -107,30 +93,22 @@ def test_rate_is_exactly_40_hz_under_sim_time_whatever_the_order(ros, processes,
 def test_bad_joint_states_are_rejected_and_the_node_survives(ros, processes):
     from capacity_msgs.msg import ArmCapacity
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-    from sensor_msgs.msg import JointState
 
     node = start_capacity_node(processes, 'left_arm')
     received = ros.collect(ArmCapacity, '/left_arm/capacity')
     diagnostics = ros.collect(DiagnosticArray, '/diagnostics')
-    pub = ros.node.create_publisher(JointState, '/left_arm/joint_states', 10)
-    ros.wait_for_subscribers(pub)
-    nan_q = READY.copy()
-    nan_q[3] = math.nan
-    bad = {
-        'nan': joint_state(ros.node, PANDA_JOINTS, nan_q),
-        'wrong_length': joint_state(ros.node, PANDA_JOINTS, READY[:5]),
-        'missing_joint': joint_state(ros.node, PANDA_JOINTS[:6], READY[:6]),
-        'unknown_joint': joint_state(ros.node, PANDA_JOINTS[:6] + ['elbow'], READY),
-    }
+    pub = joint_state_publisher(ros, 'left_arm')
+    bad = bad_joint_states(ros.node)
     for kind, msg in bad.items():
         pub.publish(msg)
         ros.spin_for(0.3)
         assert not any(m.header.stamp == msg.header.stamp for m in received), kind
-    ros.spin_until(lambda: len(diagnostics_matching(diagnostics, 'rejected')) >= 4, 5.0)
+    ros.spin_until(lambda: len(diagnostics_matching(diagnostics, 'rejected')) >= len(bad), 5.0)
     rejected = diagnostics_matching(diagnostics, 'rejected joint state')
-    assert len(rejected) >= 4 and all(s.level == DiagnosticStatus.WARN for s in rejected), \
+    assert len(rejected) >= len(bad) and all(s.level == DiagnosticStatus.WARN for s in rejected), \
         [s.message for a in diagnostics for s in a.status]
-    assert any('panda_joint4' in s.message for s in rejected)   # the NaN joint is named
+    for kind, (_, _, joint) in BAD_JOINT_STATES.items():       # the bad joint is named
+        assert not joint or any(joint in s.message for s in rejected), kind
     assert node.poll() is None
     good = joint_state(ros.node, PANDA_JOINTS, READY)
     pub.publish(good)
@@ -140,14 +118,12 @@ def test_bad_joint_states_are_rejected_and_the_node_survives(ros, processes):
 def test_no_or_stale_joint_state_publishes_nothing_and_warns(ros, processes):
     from capacity_msgs.msg import ArmCapacity
     from diagnostic_msgs.msg import DiagnosticArray
-    from sensor_msgs.msg import JointState
 
     start_capacity_node(processes, 'left_arm')
     received = ros.collect(ArmCapacity, '/left_arm/capacity')
     diagnostics = ros.collect(DiagnosticArray, '/diagnostics')
     assert ros.spin_until(lambda: diagnostics_matching(diagnostics, 'no joint state'), 10.0)
-    pub = ros.node.create_publisher(JointState, '/left_arm/joint_states', 10)
-    ros.wait_for_subscribers(pub)
+    pub = joint_state_publisher(ros, 'left_arm')
     pub.publish(joint_state(ros.node, PANDA_JOINTS, READY))
     assert ros.spin_until(lambda: received, 5.0)
     ros.spin_for(0.3)                      # the sample is now older than joint_state_timeout (0.1 s)
@@ -158,11 +134,8 @@ def test_no_or_stale_joint_state_publishes_nothing_and_warns(ros, processes):
 
 
 def test_topic_echo_once_prints_the_capacity(ros, processes):
-    from sensor_msgs.msg import JointState
-
     start_capacity_node(processes, 'left_arm')
-    pub = ros.node.create_publisher(JointState, '/left_arm/joint_states', 10)
-    ros.wait_for_subscribers(pub)
+    pub = joint_state_publisher(ros, 'left_arm')
     ros.node.create_timer(0.01, lambda: pub.publish(joint_state(ros.node, PANDA_JOINTS, READY)))
     echo = processes.start('ros2', 'topic', 'echo', '/left_arm/capacity', '--once', name='echo')
     assert ros.spin_until(lambda: echo.poll() is not None, 30.0), processes.dump()
@@ -180,20 +153,17 @@ def test_topic_echo_once_prints_the_capacity(ros, processes):
     (['-p', 'direction:=[0.0,0.0,2.0]'], 'direction'),
 ])
 def test_invalid_parameters_exit_nonzero_naming_the_parameter(args, parameter):
-    result = subprocess.run(['ros2', 'run', 'capacity_ros', 'capacity_node', '--ros-args', *args],
-                            capture_output=True, text=True, timeout=60)
-    assert result.returncode == 2, result.stdout + result.stderr
-    assert f"'{parameter}'" in result.stdout + result.stderr
+    code, out = run_with_parameters('capacity_node', *args)
+    assert code == 2, out
+    assert f"'{parameter}'" in out
 
 
 def test_joint_state_trigger_publishes_one_capacity_per_sample(ros, processes):
     from capacity_msgs.msg import ArmCapacity
-    from sensor_msgs.msg import JointState
 
     start_capacity_node(processes, 'left_arm', '-p', 'trigger:=joint_state')
     received = ros.collect(ArmCapacity, '/left_arm/capacity', qos=100)
-    pub = ros.node.create_publisher(JointState, '/left_arm/joint_states', 10)
-    ros.wait_for_subscribers(pub)
+    pub = joint_state_publisher(ros, 'left_arm')
     ros.spin_for(0.5)
     sent = []
     for q in _configs():

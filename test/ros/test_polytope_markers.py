@@ -5,26 +5,17 @@ force polytope (TRIANGLE_LIST at the TCP, points = scale * forces), the force el
 the vertical capacity (ARROW). Oracles: capacity_core's polytope vertices at the same q, an
 independent scipy ConvexHull of them (facets, area), pinocchio's TCP placement and the LP of rosutil.
 """
-import math
-import subprocess
-
 import numpy as np
 import pytest
 from scipy.spatial import ConvexHull
 
-from capacity_testing import CONFIG
-from rosutil import PANDA_JOINTS, READY, joint_state, lp_vertical_force
+from rosutil import (PANDA_JOINTS, READY, bad_joint_states, joint_state, joint_state_publisher,
+                     lp_vertical_force, run_with_parameters, start_polytope_markers, stream_until_answered)
 
 pytestmark = pytest.mark.slow
 
 SCALE = 0.002          # config/polytope_markers.yaml
 NAMESPACES = {'force_polytope', 'force_ellipsoid', 'vertical_capacity'}
-
-
-def start_markers(processes, arm, *ros_args):
-    return processes.ros2_run('capacity_ros', 'polytope_markers', '-r', f'__ns:=/{arm}',
-                              '--params-file', str(CONFIG / 'polytope_markers.yaml'), *ros_args,
-                              name=f'polytope_markers_{arm}')
 
 
 def _oracle(q):
@@ -55,27 +46,6 @@ def _rotation(o):
                      [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
 
 
-def _stream_until_received(ros, pub, received, names, q, timeout=10.0, period=0.02):
-    """Publish joint states of q until a MarkerArray computed from one of them arrives; return it."""
-    sent = []
-
-    def publish():
-        msg = joint_state(ros.node, names, q)
-        sent.append(msg.header.stamp)
-        pub.publish(msg)
-
-    def match():
-        return next((a for a in received if a.markers and a.markers[0].header.stamp in sent), None)
-
-    timer = ros.node.create_timer(period, publish)
-    try:
-        assert ros.spin_until(lambda: match() is not None, timeout)
-    finally:
-        timer.cancel()
-        ros.node.destroy_timer(timer)
-    return match()
-
-
 def _configs():
     rng = np.random.default_rng(11)
     lo = np.array([-2.8, -1.7, -2.8, -3.0, -2.8, 0.0, -2.8])
@@ -84,18 +54,16 @@ def _configs():
 
 
 def test_markers_match_capacity_core_and_the_convex_hull(ros, processes):
-    from sensor_msgs.msg import JointState
     from visualization_msgs.msg import Marker, MarkerArray
 
-    start_markers(processes, 'left_arm')
+    start_polytope_markers(processes, 'left_arm')
     received = ros.collect(MarkerArray, '/left_arm/force_polytope')
-    pub = ros.node.create_publisher(JointState, '/left_arm/joint_states', 10)
-    ros.wait_for_subscribers(pub)
+    pub = joint_state_publisher(ros, 'left_arm')
     order = np.random.default_rng(5).permutation(7)
     for k, q in enumerate(_configs()):
         names = PANDA_JOINTS if k % 2 == 0 else [PANDA_JOINTS[i] for i in order]   # any joint order
         values = q if k % 2 == 0 else q[order]
-        array = _stream_until_received(ros, pub, received, names, values)
+        array = stream_until_answered(ros, pub, received, names, values, period=0.02)
         assert array is not None, processes.dump()
         robot, tcp, J, g, V, E = _oracle(q)
         by_ns = {m.ns: m for m in array.markers}
@@ -163,13 +131,11 @@ def test_markers_match_capacity_core_and_the_convex_hull(ros, processes):
 
 
 def test_at_most_one_marker_array_per_tick_stamped_with_the_sample(ros, processes):
-    from sensor_msgs.msg import JointState
     from visualization_msgs.msg import MarkerArray
 
-    start_markers(processes, 'right_arm')
+    start_polytope_markers(processes, 'right_arm')
     received = ros.collect(MarkerArray, '/right_arm/force_polytope', qos=100)
-    pub = ros.node.create_publisher(JointState, '/right_arm/joint_states', 10)
-    ros.wait_for_subscribers(pub)
+    pub = joint_state_publisher(ros, 'right_arm')
     sent = []
 
     def publish():
@@ -192,30 +158,21 @@ def test_at_most_one_marker_array_per_tick_stamped_with_the_sample(ros, processe
 
 
 def test_bad_joint_states_publish_nothing_and_the_node_keeps_running(ros, processes):
-    from sensor_msgs.msg import JointState
     from visualization_msgs.msg import MarkerArray
 
-    node = start_markers(processes, 'left_arm')
+    node = start_polytope_markers(processes, 'left_arm')
     received = ros.collect(MarkerArray, '/left_arm/force_polytope')
-    pub = ros.node.create_publisher(JointState, '/left_arm/joint_states', 10)
-    ros.wait_for_subscribers(pub)
-    nan_q = READY.copy()
-    nan_q[3] = math.nan
-    bad = [
-        joint_state(ros.node, PANDA_JOINTS, nan_q),
-        joint_state(ros.node, PANDA_JOINTS, READY[:5]),                          # wrong length
-        joint_state(ros.node, PANDA_JOINTS[:6], READY[:6]),                      # a joint missing
-        joint_state(ros.node, [f'joint{i}' for i in range(1, 8)], READY),        # wrong names
-    ]
+    pub = joint_state_publisher(ros, 'left_arm')
     for _ in range(3):
-        for msg in bad:
+        for msg in bad_joint_states(ros.node).values():
             pub.publish(msg)
             ros.spin_for(0.1)
     ros.spin_for(0.5)                       # > 4 ticks at 10 Hz
     assert received == [], 'a marker was published from a bad joint state'
     assert node.poll() is None, processes.dump()
     log = processes.output(node)
-    assert 'rejected joint state' in log and 'panda_joint4' in log, log   # the NaN joint is named
+    assert 'rejected joint state' in log, log
+    assert 'panda_joint4' in log, log       # the NaN joint is named (one line per second: the first one)
     good = joint_state(ros.node, PANDA_JOINTS, READY)
     pub.publish(good)
     assert ros.spin_until(lambda: received, 5.0), processes.dump()
@@ -230,9 +187,7 @@ def test_bad_joint_states_publish_nothing_and_the_node_keeps_running(ros, proces
     (['-p', 'robot:=planar4r'], 'robot'),
 ])
 def test_invalid_parameters_exit_2_naming_the_parameter(args, parameter):
-    result = subprocess.run(['ros2', 'run', 'capacity_ros', 'polytope_markers', '--ros-args', *args],
-                            capture_output=True, text=True, timeout=60)
-    out = result.stdout + result.stderr
-    assert result.returncode == 2, out
+    code, out = run_with_parameters('polytope_markers', *args)
+    assert code == 2, out
     assert f"'{parameter}'" in out
     assert 'Traceback' not in out

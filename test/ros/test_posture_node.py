@@ -1,24 +1,17 @@
 """posture_node, started with `ros2 run`: targets in the null space that raise the objective, the
 rate, bad joint states (no output, the node survives), bad parameters (exit 2 naming them)."""
 import math
-import subprocess
 
 import numpy as np
 import pytest
 
-from capacity_testing import CONFIG
-from rosutil import PANDA_JOINTS, diagnostics_matching, joint_state
+from rosutil import (BAD_JOINT_STATES, PANDA_JOINTS, bad_joint_states, diagnostics_matching, joint_state,
+                     joint_state_publisher, run_with_parameters, start_posture_node)
 
 pytestmark = pytest.mark.slow
 
 # fig3 pose 1, the left arm stretched (capacity ~50 N): its settled configuration
 POSE1_LEFT = np.array([-0.78669, 0.72936, -0.22224, -1.12873, 0.15308, 1.84268, -0.20962])
-
-
-def _start(processes, arm='left_arm', *ros_args):
-    return processes.ros2_run('capacity_ros', 'posture_node', '-r', f'__ns:=/{arm}',
-                              '--params-file', str(CONFIG / 'posture.yaml'), *ros_args,
-                              name=f'posture_node_{arm}')
 
 
 def _optimizer():
@@ -32,10 +25,9 @@ def test_targets_are_in_the_null_space_and_raise_the_objective(ros, processes):
     from sensor_msgs.msg import JointState
 
     # a generous staleness limit: this test is about the target, not about a loaded machine's delivery time
-    _start(processes, 'left_arm', '-p', 'trigger:=joint_state', '-p', 'joint_state_timeout:=2.0')
+    start_posture_node(processes, 'left_arm', '-p', 'trigger:=joint_state', '-p', 'joint_state_timeout:=2.0')
     received = ros.collect(JointState, '/left_arm/posture_target', qos=100)
-    pub = ros.node.create_publisher(JointState, '/left_arm/joint_states', 10)
-    ros.wait_for_subscribers(pub)
+    pub = joint_state_publisher(ros, 'left_arm')
     opt = _optimizer()
     order = np.random.default_rng(5).permutation(7)
     msg = joint_state(ros.node, [PANDA_JOINTS[i] for i in order], POSE1_LEFT[order])   # any joint order
@@ -56,7 +48,7 @@ def test_timer_rate_10_hz_under_sim_time(ros, processes):
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState
 
-    _start(processes, 'right_arm', '-p', 'use_sim_time:=true')
+    start_posture_node(processes, 'right_arm', '-p', 'use_sim_time:=true')
     received = ros.collect(JointState, '/right_arm/posture_target', qos=100)
     clock_pub = ros.node.create_publisher(Clock, '/clock', 10)
     js_pub = ros.node.create_publisher(JointState, '/right_arm/joint_states', 10)
@@ -83,28 +75,20 @@ def test_bad_joint_states_give_no_output_and_the_node_keeps_running(ros, process
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
     from sensor_msgs.msg import JointState
 
-    node = _start(processes, 'left_arm', '-p', 'trigger:=joint_state', '-p', 'joint_state_timeout:=2.0')
+    node = start_posture_node(processes, 'left_arm', '-p', 'trigger:=joint_state', '-p', 'joint_state_timeout:=2.0')
     received = ros.collect(JointState, '/left_arm/posture_target', qos=100)
     diagnostics = ros.collect(DiagnosticArray, '/diagnostics')
-    pub = ros.node.create_publisher(JointState, '/left_arm/joint_states', 10)
-    ros.wait_for_subscribers(pub)
-    nan_q = POSE1_LEFT.copy()
-    nan_q[3] = math.nan
-    bad = {
-        'nan': joint_state(ros.node, PANDA_JOINTS, nan_q),
-        'inf': joint_state(ros.node, PANDA_JOINTS, np.r_[POSE1_LEFT[:6], math.inf]),
-        'wrong_length': joint_state(ros.node, PANDA_JOINTS, POSE1_LEFT[:5]),
-        'missing_joint': joint_state(ros.node, PANDA_JOINTS[:6], POSE1_LEFT[:6]),
-        'unknown_joint': joint_state(ros.node, PANDA_JOINTS[:6] + ['elbow'], POSE1_LEFT),
-    }
+    pub = joint_state_publisher(ros, 'left_arm')
+    bad = bad_joint_states(ros.node)
     for kind, msg in bad.items():
         pub.publish(msg)
         ros.spin_for(0.3)
         assert not received, (kind, received)
-    ros.spin_until(lambda: len(diagnostics_matching(diagnostics, 'rejected joint state')) >= 5, 5.0)
+    ros.spin_until(lambda: len(diagnostics_matching(diagnostics, 'rejected joint state')) >= len(bad), 5.0)
     rejected = diagnostics_matching(diagnostics, 'rejected joint state')
-    assert len(rejected) >= 5 and all(s.level == DiagnosticStatus.WARN for s in rejected)
-    assert any('panda_joint4' in s.message for s in rejected)
+    assert len(rejected) >= len(bad) and all(s.level == DiagnosticStatus.WARN for s in rejected)
+    for kind, (_, _, joint) in BAD_JOINT_STATES.items():       # the bad joint is named
+        assert not joint or any(joint in s.message for s in rejected), kind
     assert node.poll() is None
     good = joint_state(ros.node, PANDA_JOINTS, POSE1_LEFT)
     pub.publish(good)
@@ -116,10 +100,9 @@ def test_stale_joint_state_publishes_nothing(ros, processes):
     from rclpy.duration import Duration
     from sensor_msgs.msg import JointState
 
-    _start(processes, 'left_arm', '-p', 'trigger:=joint_state')
+    start_posture_node(processes, 'left_arm', '-p', 'trigger:=joint_state')
     received = ros.collect(JointState, '/left_arm/posture_target', qos=100)
-    pub = ros.node.create_publisher(JointState, '/left_arm/joint_states', 10)
-    ros.wait_for_subscribers(pub)
+    pub = joint_state_publisher(ros, 'left_arm')
     old = ros.node.get_clock().now() - Duration(seconds=5.0)
     pub.publish(joint_state(ros.node, PANDA_JOINTS, POSE1_LEFT, stamp=old))
     ros.spin_for(1.0)
@@ -137,7 +120,6 @@ def test_stale_joint_state_publishes_nothing(ros, processes):
     (['-p', 'tip_frame:=no_such_frame'], 'tip_frame'),
 ])
 def test_invalid_parameters_exit_2_naming_the_parameter(args, parameter):
-    result = subprocess.run(['ros2', 'run', 'capacity_ros', 'posture_node', '--ros-args', *args],
-                            capture_output=True, text=True, timeout=60)
-    assert result.returncode == 2, result.stdout + result.stderr
-    assert f"'{parameter}'" in result.stdout + result.stderr
+    code, out = run_with_parameters('posture_node', *args)
+    assert code == 2, out
+    assert f"'{parameter}'" in out
