@@ -65,6 +65,9 @@ def test_model_structure(config, robot):
     assert m.nu == 14
     limits = urdf_effort_limits(robot.urdf_path)
     np.testing.assert_array_equal(limits, robot.tau_max)
+    # the brakes' default holding torque is the joints' rated torque: the URDF's figure
+    from dual_arm_sim.hardware import RATED_TORQUE
+    np.testing.assert_array_equal(np.array(RATED_TORQUE), limits)
     for name, arm in built.arms.items():
         assert [m.joint(j).name for j in arm.joint_ids] == [arm.prefix + n for n in JOINT_NAMES]
         np.testing.assert_array_equal(m.actuator_ctrlrange[arm.actuator_ids, 1], limits)

@@ -14,6 +14,8 @@ import math
 import numpy as np
 from numba import njit
 
+from .model import N_JOINTS
+
 __all__ = ['torque_law', 'operator_wrench', 'estimate_object', 'ground_truth_object',
            'quat_rotvec', 'mat_rotvec']
 
@@ -31,8 +33,9 @@ P_QMAX = 57              # 7 entries (inf: none)
 P_VMAX = 64              # 7 entries: velocity limits that trip the reflex (inf: none)
 P_KLEVEL, P_DLEVEL = 71, 72   # this arm's part of the pair's levelling stiffness / damping
 N_PARAMS = 73
-# layout of the int flags output: the first joint past its position limit, past its velocity
-# limit (NO_JOINT: none)
+# layout of the int flags output of torque_law: each entry is a joint index (0..N_JOINTS-1), never a
+# count or a status: the first joint past its position limit (F_POSITION), past its velocity limit
+# (F_VELOCITY); NO_JOINT: none. The kernels return no status codes (torque_law returns max |tau|/tau_max).
 F_POSITION, F_VELOCITY = 0, 1
 N_FLAGS = 2
 NO_JOINT = -1
@@ -74,7 +77,7 @@ def torque_law(qpos, qvel, xpos, xmat, jacp, jacr, jacs, params, index, w_set, o
     ``err_out`` (6,) receives the position and orientation errors, ``flags_out`` (N_FLAGS,) the
     first joint beyond its position / velocity limit (NO_JOINT if none).
     """
-    n = 7
+    n = N_JOINTS
     J = np.empty((6, n))
     q = np.empty(n)
     qd = np.empty(n)
@@ -257,7 +260,7 @@ def estimate_object(xpos, xmat, qvel, tcp_ids, dof_adr, jacps, jacrs, grasp_pos,
         v = np.zeros(3)
         w = np.zeros(3)
         for i in range(3):
-            for j in range(7):
+            for j in range(N_JOINTS):
                 v[i] += jacps[a, i, dof_adr[a, j]] * qvel[dof_adr[a, j]]
                 w[i] += jacrs[a, i, dof_adr[a, j]] * qvel[dof_adr[a, j]]
         # v_com = v_tcp + w x (p_com - p_tcp) = v_tcp - w x r

@@ -22,7 +22,7 @@ import capacity_core
 
 from .controller import ControllerGains
 from .hardware import HardwareSpec
-from .model import ArmSpec, ModelSpec, ObjectSpec
+from .model import N_JOINTS, ArmSpec, ModelSpec, ObjectSpec
 from .operator import OperatorGains
 
 __all__ = ['ConfigError', 'SimConfig', 'load_config', 'config_from_dict', 'repo_root',
@@ -161,8 +161,8 @@ def config_from_dict(raw: dict, base_dir: str = '.') -> SimConfig:
             raise ConfigError(f'arms.{name}: {exc!r} (needs prefix, base_position; optional '
                               'base_yaw, q_posture)') from None
         posture[str(name)] = np.asarray(a.get('q_posture', READY), dtype=float)
-        if posture[str(name)].shape != (7,):
-            raise ConfigError(f'arms.{name}.q_posture must have 7 entries')
+        if posture[str(name)].shape != (N_JOINTS,):
+            raise ConfigError(f'arms.{name}.q_posture must have {N_JOINTS} entries')
     obj = ObjectSpec(mass=desc.mass, size=tuple(float(v) for v in desc.size))
     model = ModelSpec(arms=tuple(arms), obj=obj,
                       timestep=float(raw.get('timestep', 0.001)),

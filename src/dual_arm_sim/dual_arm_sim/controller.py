@@ -34,7 +34,7 @@ import numpy as np
 
 from . import _kernels as K
 from .kinematics import gravity_torque, quat_to_mat
-from .model import ArmIndex
+from .model import N_JOINTS, ArmIndex
 
 __all__ = ['ControllerGains', 'ArmController', 'ControllerOutput', 'ReferenceController',
            'ground_truth_estimate']
@@ -120,7 +120,7 @@ class ArmController:
         self._jacs = np.zeros((3, model.nv))
         self._err = np.zeros(6)
         self._truth = np.zeros(K.OBJ_EST_SIZE)
-        self.out = ControllerOutput(np.zeros(7), self._err[:3], self._err[3:],
+        self.out = ControllerOutput(np.zeros(N_JOINTS), self._err[:3], self._err[3:],
                                     np.full(K.N_FLAGS, K.NO_JOINT, dtype=np.int64))
         self.max_ratio = 0.0
 
@@ -132,7 +132,7 @@ class ArmController:
         caller checks joint limits (:meth:`DualArmSimulation.set_posture_target`).
         """
         q = np.array(q, dtype=float).reshape(-1)
-        if q.shape != (7,) or not np.all(np.isfinite(q)):
+        if q.shape != (N_JOINTS,) or not np.all(np.isfinite(q)):
             raise ValueError(f'posture target must be 7 finite joint angles, got {q.tolist()}')
         self.q_posture[:] = q
         self._params[K.P_QPOST:K.P_QPOST + 7] = q
@@ -190,12 +190,12 @@ class ReferenceController:
         self._reg = gains.damping_pinv * np.eye(6)
         self._quat = np.zeros(4)
         self._rvec = np.zeros(3)
-        self.out = ControllerOutput(np.zeros(7), np.zeros(3), np.zeros(3))
+        self.out = ControllerOutput(np.zeros(N_JOINTS), np.zeros(3), np.zeros(3))
 
     def set_posture(self, q) -> None:
         """:meth:`ArmController.set_posture`."""
         q = np.array(q, dtype=float).reshape(-1)
-        if q.shape != (7,) or not np.all(np.isfinite(q)):
+        if q.shape != (N_JOINTS,) or not np.all(np.isfinite(q)):
             raise ValueError(f'posture target must be 7 finite joint angles, got {q.tolist()}')
         self.q_posture[:] = q
 

@@ -28,23 +28,34 @@ import dataclasses
 import math
 from typing import Tuple
 
-__all__ = ['HardwareSpec', 'STATE_ESTIMATES']
+from .model import N_JOINTS
+
+__all__ = ['HardwareSpec', 'STATE_ESTIMATES', 'RATED_TORQUE', 'VELOCITY_LIMIT', 'TORQUE_RATE_LIMIT',
+           'FRICTION_COULOMB']
 
 STATE_ESTIMATES = ('forward_kinematics', 'ground_truth')
+
+# The Panda's limits, joint order panda_joint1..7 (sources in the module doc). The torque limits the
+# controllers and reflexes use are read from the URDF (model.ArmIndex.tau_max); RATED_TORQUE is the
+# same figure for the brakes' default holding torque (a test checks that they agree).
+RATED_TORQUE: Tuple[float, ...] = (87.0,) * 4 + (12.0,) * 3          # Nm
+VELOCITY_LIMIT: Tuple[float, ...] = (2.175,) * 4 + (2.61,) * 3       # rad/s, libfranka kMaxJointVelocity
+TORQUE_RATE_LIMIT: float = 1000.0                                      # Nm/s, libfranka kMaxTorqueRate
+FRICTION_COULOMB: Tuple[float, ...] = (0.55, 0.87, 0.64, 1.28, 0.84, 0.30, 0.56)   # Nm, Gaz et al. 2019
 
 
 @dataclasses.dataclass(frozen=True)
 class HardwareSpec:
     """Per-arm hardware limits and imperfections (SI units, joint order panda_joint1..7)."""
 
-    friction_coulomb: Tuple[float, ...] = (0.55, 0.87, 0.64, 1.28, 0.84, 0.30, 0.56)   # Nm
-    friction_viscous: Tuple[float, ...] = (0.1,) * 7     # Nm s/rad
+    friction_coulomb: Tuple[float, ...] = FRICTION_COULOMB              # Nm
+    friction_viscous: Tuple[float, ...] = (0.1,) * N_JOINTS              # Nm s/rad
     friction_compensation: float = 0.8    # fraction of that friction the robot's own torque loop
     friction_compensation_speed: float = 0.02   # rad/s: tanh smoothing of its Coulomb term
     actuation_delay: float = 0.001                       # s from command to motor torque
-    torque_rate_limit: float = 1000.0                    # Nm/s per joint (inf: none)
-    brake_torque: Tuple[float, ...] = (87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0)  # Nm (inf: ideal)
-    velocity_limit: Tuple[float, ...] = (2.175,) * 4 + (2.61,) * 3   # rad/s, reflex above (inf: none)
+    torque_rate_limit: float = TORQUE_RATE_LIMIT         # Nm/s per joint (inf: none)
+    brake_torque: Tuple[float, ...] = RATED_TORQUE       # Nm (inf: ideal)
+    velocity_limit: Tuple[float, ...] = VELOCITY_LIMIT   # rad/s, reflex above (inf: none)
     position_limit_reflex: bool = True    # reaching a joint's position limit is a reflex
     supervisor: bool = True               # a reflex on one arm stops every arm of the pair
     state_estimate: str = 'forward_kinematics'   # or 'ground_truth' (the simulator's object state)
@@ -53,9 +64,10 @@ class HardwareSpec:
     def ideal(cls) -> 'HardwareSpec':
         """Everything off: the idealised robot the first version of the simulation had."""
         inf = math.inf
-        return cls(friction_coulomb=(0.0,) * 7, friction_viscous=(0.0,) * 7, friction_compensation=0.0,
-                   actuation_delay=0.0,
-                   torque_rate_limit=inf, brake_torque=(inf,) * 7, velocity_limit=(inf,) * 7,
+        none = (0.0,) * N_JOINTS
+        return cls(friction_coulomb=none, friction_viscous=none, friction_compensation=0.0,
+                   actuation_delay=0.0, torque_rate_limit=inf, brake_torque=(inf,) * N_JOINTS,
+                   velocity_limit=(inf,) * N_JOINTS,
                    position_limit_reflex=False, supervisor=False, state_estimate='ground_truth')
 
     @property
@@ -67,8 +79,8 @@ class HardwareSpec:
         of ``timestep``, non-positive limits, an unknown state estimate."""
         for name in ('friction_coulomb', 'friction_viscous', 'brake_torque', 'velocity_limit'):
             values = getattr(self, name)
-            if len(values) != 7 or any(not (v >= 0.0) for v in values):   # NaN fails too
-                raise ValueError(f'hardware.{name} must be 7 values >= 0, got {list(values)}')
+            if len(values) != N_JOINTS or any(not (v >= 0.0) for v in values):   # NaN fails too
+                raise ValueError(f'hardware.{name} must be {N_JOINTS} values >= 0, got {list(values)}')
         for name in ('brake_torque', 'velocity_limit'):
             if any(v == 0.0 for v in getattr(self, name)):
                 raise ValueError(f'hardware.{name} must be > 0 (inf: no limit)')

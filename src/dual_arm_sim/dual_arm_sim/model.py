@@ -35,6 +35,7 @@ __all__ = [
     'ArmIndex',
     'BuiltModel',
     'JOINT_NAMES',
+    'N_JOINTS',
     'panda_urdf_path',
     'urdf_effort_limits',
     'build_model',
@@ -43,7 +44,9 @@ __all__ = [
 ]
 
 JOINT_NAMES: Tuple[str, ...] = tuple(f'panda_joint{i}' for i in range(1, 8))
-"""The seven arm joints, as the URDF (and every topic) names them."""
+"""The seven arm joints, as the URDF (and every topic) names them: the joint order of every per-arm
+vector in this package."""
+N_JOINTS: int = len(JOINT_NAMES)
 
 _FINGER_JOINTS = ('panda_finger_joint1', 'panda_finger_joint2')
 _HAND_BODIES = ('panda_link7', 'panda_link8', 'panda_hand', 'panda_hand_tcp',
@@ -129,8 +132,8 @@ class ModelSpec:
     weld_solref: Tuple[float, float] = (0.005, 1.0)
     brake_solref: Tuple[float, float] = (0.005, 1.0)
     urdf_path: str = ''                   # '' = example-robot-data's panda.urdf
-    friction_coulomb: Tuple[float, ...] = (0.0,) * 7   # Nm per joint (MuJoCo frictionloss)
-    friction_viscous: Tuple[float, ...] = (0.0,) * 7   # Nm s/rad per joint (MuJoCo damping)
+    friction_coulomb: Tuple[float, ...] = (0.0,) * N_JOINTS   # Nm per joint (MuJoCo frictionloss)
+    friction_viscous: Tuple[float, ...] = (0.0,) * N_JOINTS   # Nm s/rad per joint (MuJoCo damping)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -168,8 +171,8 @@ class BuiltModel:
     spec: ModelSpec
 
 
-def _panda_spec(urdf_path: str, armature: float, coulomb: Sequence[float] = (0.0,) * 7,
-                viscous: Sequence[float] = (0.0,) * 7) -> mujoco.MjSpec:
+def _panda_spec(urdf_path: str, armature: float, coulomb: Sequence[float] = (0.0,) * N_JOINTS,
+                viscous: Sequence[float] = (0.0,) * N_JOINTS) -> mujoco.MjSpec:
     """One Panda as an ``MjSpec``: meshes resolved, fingers locked, armature and joint friction
     (Coulomb: ``frictionloss``, viscous: ``damping``) set, motors added."""
     spec = mujoco.MjSpec.from_file(urdf_path)

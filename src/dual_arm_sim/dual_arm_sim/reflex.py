@@ -26,11 +26,17 @@ from typing import Optional, Sequence
 import mujoco
 import numpy as np
 
-from .model import JOINT_NAMES, ArmIndex
+from .model import JOINT_NAMES, N_JOINTS, ArmIndex
 
-__all__ = ['ReflexEvent', 'Reflex', 'REASONS']
+__all__ = ['ReflexEvent', 'Reflex', 'REASONS', 'TORQUE_LIMIT', 'JOINT_POSITION_LIMIT', 'JOINT_VELOCITY_LIMIT',
+           'SUPERVISOR']
 
-REASONS = ('torque_limit', 'joint_position_limit', 'joint_velocity_limit', 'supervisor')
+# ReflexEvent.reason (and capacity_msgs/ReflexEvent.reason on /<arm>/reflex)
+TORQUE_LIMIT = 'torque_limit'
+JOINT_POSITION_LIMIT = 'joint_position_limit'
+JOINT_VELOCITY_LIMIT = 'joint_velocity_limit'
+SUPERVISOR = 'supervisor'
+REASONS = (TORQUE_LIMIT, JOINT_POSITION_LIMIT, JOINT_VELOCITY_LIMIT, SUPERVISOR)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -46,19 +52,19 @@ class ReflexEvent:
     joint: str           # URDF joint name, e.g. 'panda_joint2'
     demanded: float
     limit: float         # signed like ``demanded``
-    reason: str = 'torque_limit'
+    reason: str = TORQUE_LIMIT
 
     def as_dict(self) -> dict:
         return dataclasses.asdict(self)
 
     def describe(self) -> str:
         """What happened, in words with units (for the log)."""
-        return {'torque_limit': f'{self.joint} commanded {self.demanded:.2f} Nm exceeds the {self.limit:.2f} Nm limit',
-                'joint_position_limit': f'{self.joint} at {self.demanded:.4f} rad reached its {self.limit:.4f} rad '
+        return {TORQUE_LIMIT: f'{self.joint} commanded {self.demanded:.2f} Nm exceeds the {self.limit:.2f} Nm limit',
+                JOINT_POSITION_LIMIT: f'{self.joint} at {self.demanded:.4f} rad reached its {self.limit:.4f} rad '
                                         'position limit',
-                'joint_velocity_limit': f'{self.joint} at {self.demanded:.3f} rad/s exceeds its {self.limit:.3f} '
+                JOINT_VELOCITY_LIMIT: f'{self.joint} at {self.demanded:.3f} rad/s exceeds its {self.limit:.3f} '
                                         'rad/s velocity limit',
-                'supervisor': 'the other arm stopped: the supervisor stops the pair'}[self.reason]
+                SUPERVISOR: 'the other arm stopped: the supervisor stops the pair'}[self.reason]
 
 
 class Reflex:
@@ -72,8 +78,8 @@ class Reflex:
     """
 
     def __init__(self, model: mujoco.MjModel, arm: ArmIndex,
-                 brake_torque: Sequence[float] = (math.inf,) * 7,
-                 coulomb: Sequence[float] = (0.0,) * 7):
+                 brake_torque: Sequence[float] = (math.inf,) * N_JOINTS,
+                 coulomb: Sequence[float] = (0.0,) * N_JOINTS):
         self.model = model
         self.arm = arm
         self.brake_torque = np.asarray(brake_torque, dtype=float)
@@ -97,19 +103,19 @@ class Reflex:
             j = int(np.flatnonzero(~np.isfinite(tau_cmd))[0])
         demanded = float(tau_cmd[j])
         limit = float(np.copysign(self.arm.tau_max[j], demanded if np.isfinite(demanded) else 1.0))
-        return self.trip(data, t, 'torque_limit', JOINT_NAMES[j], demanded, limit)
+        return self.trip(data, t, TORQUE_LIMIT, JOINT_NAMES[j], demanded, limit)
 
     def check_position(self, data: mujoco.MjData, j: int, t: float) -> ReflexEvent:
         """Trip: joint ``j`` is at or beyond its position limit."""
         q = float(data.qpos[self.arm.qpos_adr[j]])
         lo, hi = float(self.arm.q_min[j]), float(self.arm.q_max[j])
-        return self.trip(data, t, 'joint_position_limit', JOINT_NAMES[j], q,
+        return self.trip(data, t, JOINT_POSITION_LIMIT, JOINT_NAMES[j], q,
                          hi if abs(q - hi) < abs(q - lo) else lo)
 
     def check_velocity(self, data: mujoco.MjData, j: int, limit: float, t: float) -> ReflexEvent:
         """Trip: joint ``j`` moves faster than ``limit`` rad/s."""
         qd = float(data.qvel[self.arm.dof_adr[j]])
-        return self.trip(data, t, 'joint_velocity_limit', JOINT_NAMES[j], qd, math.copysign(limit, qd))
+        return self.trip(data, t, JOINT_VELOCITY_LIMIT, JOINT_NAMES[j], qd, math.copysign(limit, qd))
 
     def trip(self, data: mujoco.MjData, t: float, reason: str, joint: str = '',
              demanded: float = 0.0, limit: float = 0.0) -> Optional[ReflexEvent]:

@@ -32,9 +32,9 @@ from . import _kernels as K
 from .config import SimConfig, load_config
 from .controller import ArmController, ground_truth_estimate
 from .kinematics import place_object_and_arms, quat_to_mat
-from .model import JOINT_NAMES, BuiltModel, build_model
+from .model import JOINT_NAMES, N_JOINTS, BuiltModel, build_model
 from .operator import Operator
-from .reflex import Reflex, ReflexEvent
+from .reflex import SUPERVISOR, Reflex, ReflexEvent
 from .scenario import Scenario, load_scenario
 
 __all__ = ['ArmState', 'SimState', 'Trajectory', 'DualArmSimulation', 'JOINT_NAMES']
@@ -222,10 +222,10 @@ class DualArmSimulation:
             q = np.array(q, dtype=float).reshape(-1)
         except (TypeError, ValueError) as err:
             raise ValueError(f'posture target for {arm} must be 7 numbers, got {q!r}') from err
-        if q.shape != (7,):
-            raise ValueError(f'posture target for {arm} must be 7 joint angles, got {q.size}')
+        if q.shape != (N_JOINTS,):
+            raise ValueError(f'posture target for {arm} must be {N_JOINTS} joint angles, got {q.size}')
         a = self.built.arms[arm]
-        for j in range(7):
+        for j in range(N_JOINTS):
             if not np.isfinite(q[j]):
                 raise ValueError(f'posture target for {arm}: {JOINT_NAMES[j]} is not finite ({q[j]})')
             if not a.q_min[j] <= q[j] <= a.q_max[j]:
@@ -339,7 +339,7 @@ class DualArmSimulation:
         events = [event]
         if self.hardware.supervisor:
             for name, reflex in self.reflexes.items():
-                other = reflex.trip(self.data, event.time, 'supervisor')
+                other = reflex.trip(self.data, event.time, SUPERVISOR)
                 if other is not None:
                     self._tau_cmd[name][:] = 0.0
                     self._tau_applied[name][:] = 0.0
