@@ -2,9 +2,10 @@
 
 The probe is the /clock and both capacity publishers, so every age is exact: a phase sets the
 clock, then sends capacities stamped as the fault needs (delayed, dropped, out of order, from the
-future, malformed, after a clock jump back). Checked on every LoadShare: nothing non-finite; a
-fresh (stale = false) split only from capacities within capacity_timeout of the node's clock; a
-stale split is the last fresh one, held; one split per tick: a fresh split only once every arm's
+future, malformed, after a clock jump back, ahead of a lagging clock). Checked on every LoadShare:
+nothing non-finite; a fresh (stale = false) split only from capacities at most capacity_timeout
+older and at most clock_lag_tolerance newer than the node's clock; a stale split is the last fresh
+one, held; one split per tick: a fresh split only once every arm's
 capacity of the tick is in (never on each arrival, never mixing an arm's new capacity with the
 other's previous one); every fault on /diagnostics.
 """
@@ -18,7 +19,12 @@ from rosutil import diagnostics_matching, start_load_sharing_node
 pytestmark = pytest.mark.slow
 G = 12.0 * 9.81
 TIMEOUT = 0.075          # config/load_sharing.yaml capacity_timeout
+LAG_TOLERANCE = 1.0      # the node's clock_lag_tolerance (default)
 ARMS = ('left_arm', 'right_arm')
+
+
+def _seconds(stamp):
+    return stamp.sec + stamp.nanosec * 1e-9
 
 
 class Driver:
@@ -79,8 +85,8 @@ class Driver:
             np.testing.assert_array_equal(s.shares, self.fresh_held.shares)
             np.testing.assert_array_equal(s.setpoints, self.fresh_held.setpoints)
         else:
-            age = self.now - (s.header.stamp.sec + s.header.stamp.nanosec * 1e-9)
-            assert abs(age) <= TIMEOUT + 1e-9, f'fresh split from a capacity {age:.3f} s old'
+            age = self.now - _seconds(s.header.stamp)
+            assert -LAG_TOLERANCE - 1e-9 <= age <= TIMEOUT + 1e-9, f'fresh split from a capacity {age:.3f} s old'
             self.fresh_held = s
 
     def expect_fresh(self, shares, capacities):
@@ -115,6 +121,20 @@ def test_faulty_capacity_streams_never_give_a_fresh_split_from_stale_data(ros, p
     assert d.shares == []
     d.expect_fresh(d.send('left_arm', 60.0, t), [60.0, 90.0])
     assert d.diagnosed('sharing load')
+
+    # The node's clock lags its capacities (its /clock samples lost or late, as rclpy subscribes /clock best
+    # effort: 125 ms were seen beside a CPU hog): capacities up to clock_lag_tolerance ahead of it are fresh,
+    # one split per tick, and nothing is held while the other arm's capacity of the tick is on its way.
+    # (Judged stale, a lockstep run lost that tick's split, or got an extra stale one: issue 12.)
+    t = 10.5
+    d.clock(t)
+    d.send('right_arm', 90.0, t, answered=False)
+    d.expect_fresh(d.send('left_arm', 60.0, t), [60.0, 90.0])
+    for k in range(1, 9):                                              # up to 0.2 s ahead, the clock stays at t
+        tick = t + 0.025 * k
+        assert d.send('right_arm', 90.0 + k, tick, answered=False) == []
+        split = d.expect_fresh(d.send('left_arm', 60.0, tick), [60.0, 90.0 + k])
+        assert _seconds(split.header.stamp) == pytest.approx(tick, abs=1e-9)
 
     # Delayed within the timeout (50 ms old): used.
     t = 11.0
@@ -188,6 +208,12 @@ def test_faulty_capacity_streams_never_give_a_fresh_split_from_stale_data(ros, p
     d.clock(t)
     d.expect_stale(d.send('right_arm', 70.0, t))
     d.expect_fresh(d.send('left_arm', 70.0, t), [70.0, 70.0])
+    # A step back smaller than clock_lag_tolerance (restarted 0.3 s earlier): the old samples are not from
+    # another clock, yet the new run's are not out of order either: the step back makes every arm start over.
+    t = 1.7
+    d.clock(t)
+    d.expect_stale(d.send('right_arm', 75.0, t))
+    d.expect_fresh(d.send('left_arm', 75.0, t), [75.0, 75.0])
 
     assert node.poll() is None, processes.dump()
     values = {kv.key: kv.value for a in d.diagnostics for s in a.status for kv in s.values}

@@ -14,9 +14,16 @@ with the same header stamp (a lockstep simulation, synchronised drivers); arms w
 coincide (independent drivers) form a tick when every arm has sent a capacity newer than the
 previous split's — never on every arrival, never mixing a fresh and a superseded capacity of an
 arm. A tick whose capacities are not all in by its deadline — a missing arm's last capacity older
-than ``capacity_timeout`` — or that holds such a capacity, or one stamped more than the timeout in
-the future, gives the last valid split again, marked stale; nothing is ever published as NaN.
-A capacity older than the arm's newest (delivered out of order) is dropped.
+than ``capacity_timeout`` — or that holds such a capacity, or one from another clock (stamped more
+than ``clock_lag_tolerance`` ahead of the node's clock), gives the last valid split again, marked
+stale; nothing is ever published as NaN. A capacity older than the arm's newest (delivered out of
+order) is dropped; the node's clock stepping back (a restarted simulation) forgets every capacity.
+
+Capacities ahead of the node's clock are fresh (up to ``clock_lag_tolerance``): under
+``use_sim_time`` the clock is the last /clock message, which rclpy subscribes best effort with a
+depth of 1 and which, on a loaded machine, lags the capacities computed from newer joint states
+(measured: 125 ms, 5 ticks, beside a CPU hog). Judging those capacities stale made the lockstep
+run lose a tick's split, or publish an extra stale one (issue 12).
 
 ``strategy``, ``object_mass``, ``safety_margin``, ``max_share_rate``, ``constant_shares`` and the
 optimal bounds can be changed at run time (``ros2 param set``): checked by the on-set callback (a
@@ -35,7 +42,6 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from rclpy.time import Time
 
 import capacity_core
 from capacity_core.load_sharing import (STRATEGIES, carriable_mass, evaluate_shares, limit_share_rate, optimal_split,
@@ -62,6 +68,9 @@ PARAMETERS = {
                         {'dynamic': True}),
     'capacity_timeout': (0.075, 's, a capacity older than this is stale (default: 3 periods at 40 Hz)',
                          {'range': (0.001, 60.0)}),
+    'clock_lag_tolerance': (1.0, "s, a capacity stamped up to this much ahead of the node's clock is fresh (the "
+                                 'clock, /clock under use_sim_time, lags the capacities on a loaded machine); '
+                                 'further ahead it is from another clock: stale', {'range': (0.0, 60.0)}),
     'safety_margin': (0.0, 'A setpoint counts as feasible only within (1 - margin) of capacity',
                       {'range': (0.0, 0.99), 'dynamic': True}),
     'max_share_rate': (0.0, '1/s, largest change of any share per second of the capacities\' time (0: no limit)',
@@ -129,6 +138,8 @@ class LoadSharingNode(Node):
         self.gravity = p['gravity']
         self.timeout = p['capacity_timeout']
         self.timeout_ns = int(round(self.timeout * 1e9))
+        self.lag_ns = int(round(p['clock_lag_tolerance'] * 1e9))
+        self.last_now = None      # ns, the node's clock at the last capacity (detects a step back)
         self.lp_failures = 0
         # The grasps: for the balancing hand moments (hand_moments) and for the optimal strategy,
         # which may also be chosen at run time.
@@ -271,6 +282,7 @@ class LoadSharingNode(Node):
             self.status.report(DiagnosticStatus.WARN, f'rejected capacity of {arm}: tcp_pose has no unit '
                                'quaternion (needed for the hand moments)', force=True)
             return
+        self._detect_clock_step_back()
         stamp = self._stamp_ns(msg)
         previous = self.latest[arm]
         if previous is not None and stamp < self._stamp_ns(previous):
@@ -281,7 +293,7 @@ class LoadSharingNode(Node):
                 self.status.report(DiagnosticStatus.WARN, f'dropped out-of-order capacity of {arm} (stamped '
                                    f'{self._stamp_ns(previous) - stamp} ns before the held one)', force=True)
                 return
-            # After a clock jump back (a restarted simulation) the held one is stale: start this arm over.
+            # The newer one is stale (e.g. from another clock, far ahead): start this arm over.
             self.new[arm].clear()
             self.used[arm] = None
         self.latest[arm] = msg
@@ -341,15 +353,25 @@ class LoadSharingNode(Node):
     def _stamp_ns(msg):
         return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
 
-    def _age(self, msg):
-        stamp = Time.from_msg(msg.header.stamp, clock_type=self.get_clock().clock_type)
-        return (self.get_clock().now() - stamp).nanoseconds * 1e-9
-
     def _is_stale(self, msg):
-        # Older than the timeout, or stamped more than the timeout in the future (a clock jump back,
-        # e.g. a restarted simulation, or a publisher on another clock): such a sample would
-        # otherwise count as fresh until the clock caught up with it.
-        return abs(self._age(msg)) > self.timeout
+        """Older than ``capacity_timeout``, or from another clock: stamped more than ``clock_lag_tolerance``
+        ahead of the node's clock (such a sample would otherwise count as fresh until the clock got there).
+        One less far ahead is fresh: the node's clock lags (the last /clock received, best effort)."""
+        age_ns = self.get_clock().now().nanoseconds - self._stamp_ns(msg)
+        return age_ns > self.timeout_ns or -age_ns > self.lag_ns
+
+    def _detect_clock_step_back(self):
+        """The node's clock went back (a restarted simulation): forget every arm's capacities (not the held
+        split: it is what a stale split repeats until the new run's first tick is complete)."""
+        now = self.get_clock().now().nanoseconds
+        if self.last_now is not None and now < self.last_now:
+            self.get_logger().info(f'clock stepped back by {(self.last_now - now) * 1e-9:.3f} s: every arm '
+                                   'starts over')
+            for arm in self.arms:
+                self.latest[arm], self.used[arm] = None, None
+                self.new[arm].clear()
+            self.stale_ticks.clear()
+        self.last_now = now
 
     def _stale_arms(self):
         return [arm for arm, msg in self.latest.items() if msg is None or self._is_stale(msg)]
