@@ -38,19 +38,40 @@ class Graph:
         self.node = Node(name, start_parameter_services=False, enable_rosout=False)
         self.own_name = name
 
-    def spin_for(self, seconds):
-        deadline = time.monotonic() + seconds
-        while time.monotonic() < deadline:
-            self.rclpy.spin_once(self.node, timeout_sec=min(0.05, max(0.0, deadline - time.monotonic())))
+    def __enter__(self):
+        return self
 
-    def wait_for(self, predicate, seconds):
-        deadline = time.monotonic() + seconds
-        while time.monotonic() < deadline:
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+    def spin_until(self, predicate, seconds=None, period=0.05, every=None, on_wait=None):
+        """Spin the node until ``predicate()`` is truthy and return its value, or ``seconds`` pass
+        (None: for ever, until the context shuts down), then return ``predicate()``.
+
+        ``on_wait()`` (optional) is called before the first wait and then every ``every`` s while waiting.
+        """
+        deadline = None if seconds is None else time.monotonic() + seconds
+        next_call = time.monotonic()
+        while self.rclpy.ok():
             value = predicate()
             if value:
                 return value
-            self.rclpy.spin_once(self.node, timeout_sec=0.05)
+            now = time.monotonic()
+            if deadline is not None and now >= deadline:
+                break
+            if on_wait is not None and now >= next_call:
+                on_wait()
+                next_call = now + (every or 1.0)
+            timeout = period if deadline is None else min(period, max(0.0, deadline - now))
+            self.rclpy.spin_once(self.node, timeout_sec=timeout)
         return predicate()
+
+    def spin_for(self, seconds):
+        self.spin_until(lambda: False, seconds)
+
+    def wait_for(self, predicate, seconds):
+        return self.spin_until(predicate, seconds)
 
     def topic_types(self):
         return dict(self.node.get_topic_names_and_types())

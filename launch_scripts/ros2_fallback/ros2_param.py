@@ -1,4 +1,5 @@
 """``ros2 param list/get/set/describe/dump`` through the standard rcl_interfaces parameter services."""
+import contextlib
 import re
 
 from ros2_common import DISCOVERY_WAIT_S, CliError, Graph, normalize_name
@@ -86,20 +87,17 @@ class _Params:
         return self._call('set_parameters', SetParameters, request).results[0]
 
 
-def _open(args, graph_name):
-    graph = Graph(graph_name)
-    node_name = normalize_name(args.node_name)
-    try:
+@contextlib.contextmanager
+def _node_parameters(args, graph_name):
+    """The parameter services of ``args.node_name`` once that node is in the graph (its graph closed after)."""
+    with Graph(graph_name) as graph:
+        node_name = normalize_name(args.node_name)
         graph.wait_for_node(node_name)
-    except CliError:
-        graph.close()
-        raise
-    return graph, _Params(graph, node_name)
+        yield _Params(graph, node_name)
 
 
 def cmd_param_list(args):
-    graph = Graph('_ros2cli_param_list')
-    try:
+    with Graph('_ros2cli_param_list') as graph:
         if args.node_name:
             node_name = normalize_name(args.node_name)
             graph.wait_for_node(node_name)
@@ -121,14 +119,11 @@ def cmd_param_list(args):
                 print(f'{node_name}:')
             for name in names:
                 print(f'  {name} (type: {types[name]})' if args.param_type else f'  {name}')
-    finally:
-        graph.close()
     return 0
 
 
 def cmd_param_get(args):
-    graph, params = _open(args, '_ros2cli_param_get')
-    try:
+    with _node_parameters(args, '_ros2cli_param_get') as params:
         values = params.get([args.parameter_name])
         if not values:
             raise CliError(f"Parameter not set: node {params.node} has no parameter '{args.parameter_name}'")
@@ -141,14 +136,11 @@ def cmd_param_get(args):
         label = _GET_LABELS[pvalue.type][0]
         value = plain_value(pvalue)
         print(value if args.hide_type else f'{label} {value}')
-    finally:
-        graph.close()
     return 0
 
 
 def cmd_param_set(args):
-    graph, params = _open(args, '_ros2cli_param_set')
-    try:
+    with _node_parameters(args, '_ros2cli_param_set') as params:
         result = params.set(args.parameter_name, parameter_value(args.value))
         if result.successful:
             print('Set parameter successful' + (f': {result.reason}' if result.reason else ''))
@@ -157,8 +149,6 @@ def cmd_param_set(args):
         if 'undeclared' in reason:
             reason = f"node {params.node} has no parameter '{args.parameter_name}'"
         raise CliError('Setting parameter failed' + (f': {reason}' if reason else ''))
-    finally:
-        graph.close()
 
 
 def _print_descriptor(descriptor):
@@ -184,8 +174,7 @@ def _print_descriptor(descriptor):
 
 
 def cmd_param_describe(args):
-    graph, params = _open(args, '_ros2cli_param_describe')
-    try:
+    with _node_parameters(args, '_ros2cli_param_describe') as params:
         descriptors = params.describe(args.parameter_names)
         if not descriptors:
             missing = [n for n in args.parameter_names if n not in set(params.list())]
@@ -193,16 +182,13 @@ def cmd_param_describe(args):
                            f"{', '.join(repr(n) for n in missing or args.parameter_names)}")
         for descriptor in descriptors:
             _print_descriptor(descriptor)
-    finally:
-        graph.close()
     return 0
 
 
 def cmd_param_dump(args):
     import yaml
 
-    graph, params = _open(args, '_ros2cli_param_dump')
-    try:
+    with _node_parameters(args, '_ros2cli_param_dump') as params:
         names = params.list()
         tree = {}
         for name, pvalue in zip(names, params.get(names) if names else []):
@@ -214,8 +200,6 @@ def cmd_param_dump(args):
                 node = node.setdefault(part, {})
             node[leaf] = plain_value(pvalue)
         print(yaml.dump({params.node: {'ros__parameters': tree}}, default_flow_style=False, width=10**6), end='')
-    finally:
-        graph.close()
     return 0
 
 

@@ -1,24 +1,30 @@
 """``ros2 topic list/echo/hz/pub/info``."""
+import contextlib
 import time
 
 from ros2_common import (DISCOVERY_WAIT_S, CliError, Graph, interrupts, message_class, normalize_name,
                          qos_for_topic, resolve_type, to_yaml)
 
 
-def cmd_topic_list(args):
-    graph = Graph('_ros2cli_topic_list')
+@contextlib.contextmanager
+def _stop_quietly():
+    """Ctrl-C ends the command cleanly (exit 0), as in the real tool."""
     try:
+        yield
+    except interrupts():
+        pass
+
+
+def cmd_topic_list(args):
+    with Graph('_ros2cli_topic_list') as graph:
         graph.spin_for(DISCOVERY_WAIT_S)
         for name, types in sorted(graph.topic_types().items()):
             print(f"{name} [{', '.join(types)}]" if args.show_types else name)
-    finally:
-        graph.close()
     return 0
 
 
 def cmd_topic_echo(args):
-    graph = Graph('_ros2cli_topic_echo')
-    try:
+    with Graph('_ros2cli_topic_echo') as graph, _stop_quietly():
         type_name = resolve_type(graph, args.topic, args.type, args.timeout or DISCOVERY_WAIT_S * 2)
         if type_name is None:
             raise CliError(f'Could not determine the type for the passed topic {args.topic}')
@@ -31,23 +37,16 @@ def cmd_topic_echo(args):
             received.append(1)
 
         graph.node.create_subscription(msg_class, args.topic, on_message, qos_for_topic(graph, args.topic))
-        deadline = None if args.timeout is None else time.monotonic() + args.timeout
-        while not (args.once and received) and graph.rclpy.ok():
-            if deadline is not None and time.monotonic() > deadline:
-                raise CliError(f'No message received on {args.topic} within {args.timeout} s')
-            graph.rclpy.spin_once(graph.node, timeout_sec=0.1)
-    except interrupts():
-        pass
-    finally:
-        graph.close()
+        done = graph.spin_until(lambda: args.once and received, args.timeout, period=0.1)
+        if not done and args.timeout is not None and graph.rclpy.ok():
+            raise CliError(f'No message received on {args.topic} within {args.timeout} s')
     return 0
 
 
 def cmd_topic_hz(args):
     import statistics
 
-    graph = Graph('_ros2cli_topic_hz')
-    try:
+    with Graph('_ros2cli_topic_hz') as graph, _stop_quietly():
         type_name = resolve_type(graph, args.topic, None, DISCOVERY_WAIT_S * 2)
         if type_name is None:
             print(f'WARNING: topic [{args.topic}] does not appear to be published yet', flush=True)
@@ -58,31 +57,28 @@ def cmd_topic_hz(args):
         graph.node.create_subscription(
             message_class(type_name), args.topic, lambda _msg: stamps.append(time.monotonic()),
             qos_for_topic(graph, args.topic), raw=True)
-        next_print = time.monotonic() + 1.0
-        while graph.rclpy.ok():
-            graph.rclpy.spin_once(graph.node, timeout_sec=0.05)
-            if time.monotonic() < next_print:
-                continue
-            next_print += 1.0
+        started = []
+
+        def report():
+            if not started:          # the first call is before the first wait: nothing to say yet
+                started.append(1)
+                return
             del stamps[:-(args.window + 1)]
             if len(stamps) < 2:
                 print('no new messages', flush=True)
-                continue
+                return
             periods = [b - a for a, b in zip(stamps[:-1], stamps[1:])]
             mean = statistics.fmean(periods)
             std = statistics.pstdev(periods)
             print(f'average rate: {1.0 / mean:.3f}\n\tmin: {min(periods):.3f}s max: {max(periods):.3f}s '
                   f'std dev: {std:.5f}s window: {len(periods) + 1}', flush=True)
-    except interrupts():
-        pass
-    finally:
-        graph.close()
+
+        graph.spin_until(lambda: False, None, every=1.0, on_wait=report)
     return 0
 
 
 def cmd_topic_info(args):
-    graph = Graph('_ros2cli_topic_info')
-    try:
+    with Graph('_ros2cli_topic_info') as graph:
         # The whole discovery wait, so that the counts include every endpoint, not just the first.
         graph.spin_for(DISCOVERY_WAIT_S)
         types = graph.wait_for(lambda: graph.topic_types().get(args.topic), DISCOVERY_WAIT_S)
@@ -98,8 +94,6 @@ def cmd_topic_info(args):
         if args.verbose:
             for info in graph.node.get_subscriptions_info_by_topic(args.topic):
                 print(info, end=end)
-    finally:
-        graph.close()
     return 0
 
 
@@ -149,18 +143,14 @@ def cmd_topic_pub(args):
     if wait_subs is None:
         wait_subs = 1 if args.once else 0
 
-    graph = Graph(args.node_name or '_ros2cli_topic_pub')
-    try:
+    with Graph(args.node_name or '_ros2cli_topic_pub') as graph, _stop_quietly():
         msg = fill_message(msg_class, values, now=lambda: graph.node.get_clock().now().to_msg())
         publisher = graph.node.create_publisher(msg_class, args.topic, _pub_qos(args))
         print('publisher: beginning loop', flush=True)
         if wait_subs:
-            next_log = 0.0
-            while publisher.get_subscription_count() < wait_subs and graph.rclpy.ok():
-                if time.monotonic() >= next_log:
-                    print(f'Waiting for at least {wait_subs} matching subscription(s)...', flush=True)
-                    next_log = time.monotonic() + 1.0
-                time.sleep(0.05)
+            graph.spin_until(lambda: publisher.get_subscription_count() >= wait_subs, None, every=1.0,
+                             on_wait=lambda: print(f'Waiting for at least {wait_subs} matching subscription(s)...',
+                                                   flush=True))
         period = 1.0 / args.rate
         count = 0
         next_time = time.monotonic()
@@ -181,10 +171,6 @@ def cmd_topic_pub(args):
         publisher.wait_for_all_acked(Duration(seconds=max(args.keep_alive, 1.0)))
         if args.keep_alive > 0.0:
             time.sleep(args.keep_alive)
-    except interrupts():
-        pass
-    finally:
-        graph.close()
     return 0
 
 
