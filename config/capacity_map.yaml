@@ -15,9 +15,9 @@ grid:
 mass: 12.0                              # kg: the contour of the slices, the isosurface, paths, placement
 strategies: [constant, adaptive, optimal]   # constant (0.5), adaptive (the lambda rule), optimal (wrench LP)
 
-# Dask tasks: the grid is walked in lines along x (snake order over y, one (z, yaw) plane after the
-# other) so the IK is warm-started from the neighbouring pose; a task is a run of whole lines of at
-# most this many poses.
+# Dask tasks: the grid is walked in lines along x, in snake order through y, z and yaw, so the IK
+# is warm-started from a neighbouring pose; a task is a run of whole lines of at most this many
+# poses (fewer, larger tasks: less Dask overhead; enough of them to keep every worker busy).
 block_poses: 4000
 
 # Figures: heat-map slices at these heights and yaws (nearest grid values) and the isosurface at this yaw.

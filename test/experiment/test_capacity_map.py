@@ -39,14 +39,15 @@ def cmap(cell, grid):
     return cm.compute_map(cell, grid, STRATEGIES, block_poses=8, progress=False)
 
 
-def test_grid_walk_covers_every_pose_once_in_snake_order(grid):
+def test_grid_walk_covers_every_pose_once_as_neighbours(grid):
     blocks = grid.blocks(8)
     idx = np.concatenate(blocks)
     flat = np.ravel_multi_index(tuple(idx.T), grid.shape)
     assert np.array_equal(np.sort(flat), np.arange(grid.size))
-    steps = np.abs(np.diff(blocks[0], axis=0)).sum(axis=1)
-    assert np.all(steps == 1)          # within a block every next pose is a grid neighbour
-    assert all(len(b) <= 8 for b in blocks)
+    steps = np.abs(np.diff(idx, axis=0)).sum(axis=1)
+    assert np.all(steps == 1)          # every next pose of the walk is a grid neighbour
+    assert all(len(b) == 8 for b in blocks)            # two lines of 4 per task
+    assert len(grid.blocks(10_000)) == 1
 
 
 def test_map_equals_reference_at_sampled_points(cell, grid, cmap):
@@ -106,7 +107,7 @@ def _listening_addresses():
     return out
 
 
-@pytest.mark.parametrize('processes', [False])
+@pytest.mark.parametrize('processes', [False, True], ids=['threads', 'processes'])
 def test_one_and_two_workers_give_identical_maps(cell, grid, cmap, processes):
     maps = {}
     for workers in (1, 2):

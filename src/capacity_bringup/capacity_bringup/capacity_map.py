@@ -5,9 +5,9 @@ level object poses (x, y, z of the centre of mass, world frame, and yaw), every 
 :func:`capacity_bringup.map_cell.map_line`: both arms' settled configurations (the posture-
 regularised IK of ``capacity_check``, warm-started from the neighbouring pose; an IK that fails or
 ends on a joint limit marks the pose unreachable), each arm's vertical capacity f_max, the λ-rule
-shares and the pair's carriable mass per strategy. The grid is walked in lines along x, snake
-order over y, one (z, yaw) plane after the other; a run of whole lines is one Dask task, so the
-map does not depend on how many workers computed it.
+shares and the pair's carriable mass per strategy. The grid is walked in lines along x, in snake
+order through y, z and yaw (every pose a neighbour of the one before); a run of whole lines is
+one Dask task, so the map does not depend on how many workers computed it.
 
     capacity_map [--x 0.3:0.8:0.05 ...] [--mass 12] [--strategy adaptive] [--workers 2]
                  [--scheduler tcp://host:8786] [--out DIR]          # map.nc + PNG slices + isosurface
@@ -146,33 +146,34 @@ class MapGrid:
                          for n, v in self.coords().items())
 
     def lines(self) -> List[np.ndarray]:
-        """The walk of the grid as lines along x: (nx, 4) index arrays (ix, iy, iz, iyaw), in
-        snake order (x reversed on every other y) over y, plane (z, yaw) after plane."""
+        """The walk of the grid as lines along x: (nx, 4) index arrays (ix, iy, iz, iyaw).
+
+        A boustrophedon: x reversed on every other line, y on every other (z, yaw) plane, z on
+        every other yaw, so each pose of the walk is a grid neighbour of the one before (the IK
+        warm start never jumps)."""
         nx, ny, nz, nw = self.shape
         ix = np.arange(nx)
         out = []
         for iw in range(nw):
-            for iz in range(nz):
-                for iy in range(ny):
-                    xs = ix if iy % 2 == 0 else ix[::-1]
+            for kz in range(nz):
+                iz = kz if iw % 2 == 0 else nz - 1 - kz
+                plane = iw * nz + kz
+                for ky in range(ny):
+                    iy = ky if plane % 2 == 0 else ny - 1 - ky
+                    xs = ix if len(out) % 2 == 0 else ix[::-1]
                     out.append(np.stack((xs, np.full(nx, iy), np.full(nx, iz), np.full(nx, iw)),
                                         axis=1))
         return out
 
     def blocks(self, block_poses: int) -> List[np.ndarray]:
-        """The lines grouped into tasks: runs of consecutive whole lines of one (z, yaw) plane, at
-        most ``block_poses`` poses each (at least one line); (k, 4) index arrays in walk order."""
+        """The walk cut into tasks: runs of consecutive whole lines, at most ``block_poses`` poses
+        each (at least one line); (k, 4) index arrays in walk order. Depends on the grid and
+        ``block_poses`` only, never on the workers."""
         if block_poses < 1:
             raise MapError(f'block_poses {block_poses}: must be >= 1')
-        nx, ny = self.x.size, self.y.size
-        per = max(1, block_poses // nx)
+        per = max(1, block_poses // self.x.size)
         lines = self.lines()
-        out = []
-        for start in range(0, len(lines), ny):          # one (z, yaw) plane
-            plane = lines[start:start + ny]
-            for k in range(0, ny, per):
-                out.append(np.concatenate(plane[k:k + per]))
-        return out
+        return [np.concatenate(lines[k:k + per]) for k in range(0, len(lines), per)]
 
     def poses(self, idx: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
         """Positions (k, 3) m and yaws (k,) rad of grid indices ``idx`` (k, 4)."""
@@ -467,7 +468,7 @@ def _to_dataset(cell, grid: MapGrid, strategies, blocks, parts, elapsed, attrs):
         'base_position_units': 'm',
         'base_yaw': base_yaw,
         'base_yaw_units': 'rad',
-        'grid_walk': 'lines along x, snake order over y, (z, yaw) plane after plane; '
+        'grid_walk': 'lines along x, snake order through y, z and yaw; '
                      f'{len(blocks)} tasks of whole lines',
         'unreachable_fill': 'NaN (mass, f_max, share, q) where reachable is 0',
         'compute_seconds': float(elapsed),
@@ -497,7 +498,7 @@ def carriable_region(ds, strategy: str, mass: float, margin: float = 0.0) -> np.
 
 # ---------------------------------------------------------------------------------------- Dask --
 
-def local_client(workers: int, processes: bool = True):
+def local_client(workers: int, processes: bool = False):
     """A ``distributed.Client`` on a new LocalCluster of ``workers`` single-threaded workers.
 
     ``processes``: worker processes, else threads of this process; either way they talk TCP on
@@ -518,7 +519,7 @@ def local_client(workers: int, processes: bool = True):
 
 
 @contextlib.contextmanager
-def open_client(workers: int = 0, scheduler: Optional[str] = None, processes: bool = True
+def open_client(workers: int = 0, scheduler: Optional[str] = None, processes: bool = False
                 ) -> Iterator:
     """The Client of an existing scheduler (``scheduler`` address) or of a new LocalCluster
     (``workers``; 0: one per core). Closed (and the cluster stopped) on exit."""
@@ -611,8 +612,9 @@ def _parser() -> argparse.ArgumentParser:
                    help='strategy to map (repeatable; default: the map config\'s; with --paths the '
                         'one whose region the paths stay in)')
     p.add_argument('--workers', type=int, default=0, help='LocalCluster workers (default: one per core)')
-    p.add_argument('--threads', action='store_true',
-                   help='LocalCluster with threads in this process instead of worker processes')
+    p.add_argument('--processes', action='store_true',
+                   help='LocalCluster of worker processes (default: worker threads of this process; '
+                        'the kernels release the GIL, threads start at once and measured faster)')
     p.add_argument('--scheduler', help='address of an existing dask.distributed scheduler '
                                        '(tcp://host:port) instead of a LocalCluster')
     p.add_argument('--serial', action='store_true', help='no Dask: compute in this process')
@@ -739,7 +741,7 @@ def _compute(cell, grid, strategies, args, block_poses, progress, attrs):
     if args.serial:
         return compute_map(cell, grid, strategies, progress=progress, block_poses=block_poses,
                            attrs=attrs)
-    with open_client(args.workers, args.scheduler, processes=not args.threads) as client:
+    with open_client(args.workers, args.scheduler, processes=args.processes) as client:
         attrs = dict(attrs, dask_workers=len(client.scheduler_info()['workers']),
                      dask_scheduler=args.scheduler or 'LocalCluster')
         return compute_map(cell, grid, strategies, client=client, progress=progress,

@@ -172,7 +172,7 @@ def run_placement(args, mcfg, cell, mass, out, attrs, block_poses, progress) -> 
     if args.serial:
         pl = placement_study(cell, grid, seps, yaws, strategies, mass, **kw)
     else:
-        with open_client(args.workers, args.scheduler, processes=not args.threads) as client:
+        with open_client(args.workers, args.scheduler, processes=args.processes) as client:
             pl = placement_study(cell, grid, seps, yaws, strategies, mass, client=client, **kw)
     if not float(pl['volume_reachable'].max()) > 0.0:
         raise MapError(f'placement grid ({grid.describe()}) lies outside the arms\' reach at every '
