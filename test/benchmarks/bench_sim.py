@@ -2,9 +2,11 @@
 """Real-time factor of the dual-arm simulation over the default 20 s scenario.
 
 Core (always): ``DualArmSimulation`` — 2 Pandas + 12 kg object at 1 kHz, both torque loops, the
-operator and the reflex monitor — stepped for the scenario's 20 s, (a) alone and (b) with the 40 Hz
-adaptive load sharing computed in-process from capacity_core (what the ROS chain does), recording
-at 100 Hz. Target: >= 10x real time.
+operator and the reflex monitor — stepped for the scenario's 20 s, (a) alone, with the compiled
+actuation (``_kernels.actuate``) and, in the same run, with the numpy code it replaced
+(``actuation.actuate_reference``: the reference, printed as a ratio), and (b) with the 40 Hz adaptive
+load sharing computed in-process from capacity_core (what the ROS chain does), recording at 100 Hz.
+Target: >= 10x real time.
 
 ``--node``: also the ROS node ``dual_panda_sim`` with both capacity nodes and the load-sharing node
 running beside it (real processes, private ROS domain, loopback only), in lockstep and in free run
@@ -29,10 +31,14 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[2]
 
 
+REFERENCE = 'physics + control, numpy actuation (the old step)'
+
+
 def bench_core(repeat):
     import capacity_core
     from dual_arm_sim.config import load_config
     from dual_arm_sim.scenario import load_scenario
+    from dual_arm_sim.actuation import actuate_reference
     from dual_arm_sim.simulation import DualArmSimulation
 
     config = load_config()
@@ -49,18 +55,21 @@ def bench_core(repeat):
         return {n: np.array([0.0, 0.0, sim.weight * c / total]) for n, c in caps.items()}
 
     import logging
-    results = {'physics + control only': [], 'with 40 Hz adaptive split + 100 Hz recording': []}
+    results = {'physics + control only': [], REFERENCE: [],
+               'with 40 Hz adaptive split + 100 Hz recording': []}
+    initial = adaptive(DualArmSimulation(config, scenario))
     for _ in range(repeat):
         # (a) setpoints of t = 0 held for the whole run: the right arm trips its reflex near
-        # pose 4 (expected: its capacity drops); silence that log line here
+        # pose 4 (expected: its capacity drops); silence that log line here. Kernel and reference
+        # alternate, so both see the same machine load.
         logging.getLogger('dual_arm_sim').setLevel(logging.CRITICAL)
-        sim = DualArmSimulation(config, scenario, initial_setpoints=adaptive(
-            DualArmSimulation(config, scenario)))
-        n = int(round(scenario.duration / sim.model.opt.timestep))
-        t0 = time.perf_counter()
-        for _k in range(0, n, 25):          # setpoints held (no updates): pure stepping cost
-            sim.step(25)
-        results['physics + control only'].append(scenario.duration / (time.perf_counter() - t0))
+        for name, actuation in (('physics + control only', None), (REFERENCE, actuate_reference)):
+            sim = DualArmSimulation(config, scenario, initial_setpoints=initial, actuation=actuation)
+            n = int(round(scenario.duration / sim.model.opt.timestep))
+            t0 = time.perf_counter()
+            for _k in range(0, n, 25):          # setpoints held (no updates): pure stepping cost
+                sim.step(25)
+            results[name].append(scenario.duration / (time.perf_counter() - t0))
         logging.getLogger('dual_arm_sim').setLevel(logging.WARNING)
         sim = DualArmSimulation(config, scenario)
         t0 = time.perf_counter()
@@ -120,9 +129,15 @@ def main(argv=None):
     ap.add_argument('--duration', type=float, default=20.0, help='node runs: s of sim time')
     args = ap.parse_args(argv)
     print(f'dual_arm_sim core, default scenario (20 s), {os.cpu_count()} cores:')
-    for name, rtfs in bench_core(args.repeat).items():
-        print(f'  {name:<48} RTF best {max(rtfs):5.1f}x  median {statistics.median(rtfs):5.1f}x'
+    print(f'  load average before: {"/".join(f"{v:.2f}" for v in os.getloadavg())}')
+    results = bench_core(args.repeat)
+    for name, rtfs in results.items():
+        print(f'  {name:<52} RTF best {max(rtfs):5.1f}x  median {statistics.median(rtfs):5.1f}x'
               f'  (target >= 10x)')
+    ratios = [a / b for a, b in zip(results['physics + control only'], results[REFERENCE])]
+    print(f'  compiled actuation / numpy actuation, same run: {statistics.median(ratios):.2f}x '
+          f'(per pair: {", ".join(f"{r:.2f}" for r in ratios)})')
+    print(f'  load average after: {"/".join(f"{v:.2f}" for v in os.getloadavg())}')
     if args.node:
         for lockstep in (True, False):
             rtf, phys, pub, events, logs = bench_node(lockstep, args.duration)

@@ -1,4 +1,4 @@
-"""Compiled (numba) inner loops of the 1 kHz step: the arm torque law and the operator's wrench.
+"""Compiled (numba) inner loops of the 1 kHz step: the arm torque law, its actuation and the operator's wrench.
 
 Only this module imports numba. The kernels read MuJoCo's arrays in place (``qpos``, ``qvel``,
 ``xpos``, ``xmat``, ``xquat`` and the Jacobians MuJoCo just filled) and write preallocated
@@ -16,7 +16,7 @@ from numba import njit
 
 from .model import N_JOINTS
 
-__all__ = ['torque_law', 'operator_wrench', 'estimate_object', 'ground_truth_object',
+__all__ = ['torque_law', 'actuate', 'operator_wrench', 'estimate_object', 'ground_truth_object',
            'quat_rotvec', 'mat_rotvec']
 
 # layout of the float parameter vector of torque_law
@@ -318,3 +318,53 @@ def _quat_mat(w, x, y, z):
     R[2, 1] = 2 * (y * z + w * x)
     R[2, 2] = 1 - 2 * (x * x + y * y)
     return R
+
+
+@njit(cache=True)
+def actuate(tau_cmd, pending, tau_app, primed, max_step, tau_max, qvel, dof_adr, fc_coulomb, fc_viscous,
+            fc_speed, fc_on, ctrl, actuator_ids):
+    """One arm's motor torque for this cycle from its command (see :mod:`dual_arm_sim.actuation`).
+
+    ``pending`` (delay + 1, 7): the commands of the last ``delay`` cycles, oldest first (updated);
+    ``tau_app`` (7,): the motor torque, moved toward ``pending[0]`` by at most ``max_step`` Nm and
+    clipped to ``±tau_max`` (updated); ``primed`` False: the first cycle after the start-up hold, every
+    buffer starts at the command. ``ctrl[actuator_ids]`` receives the motor torque plus the robot's
+    friction compensation ``fc_coulomb tanh(qd / fc_speed) + fc_viscous qd`` (if ``fc_on``), clipped
+    to ``±tau_max``.
+    """
+    n = tau_cmd.shape[0]
+    delay = pending.shape[0] - 1
+    if not primed:
+        for k in range(delay + 1):
+            for j in range(n):
+                pending[k, j] = tau_cmd[j]
+        for j in range(n):
+            tau_app[j] = tau_cmd[j]
+    for j in range(n):
+        pending[delay, j] = tau_cmd[j]
+    for j in range(n):
+        s = pending[0, j] - tau_app[j]
+        if s < -max_step:          # np.clip's order: max with the lower bound, then min with the upper
+            s = -max_step
+        if s > max_step:
+            s = max_step
+        tau_app[j] += s
+    for k in range(delay):
+        for j in range(n):
+            pending[k, j] = pending[k + 1, j]
+    for j in range(n):
+        lim = tau_max[j]
+        u = tau_app[j]
+        if u < -lim:
+            u = -lim
+        if u > lim:
+            u = lim
+        tau_app[j] = u
+        if fc_on:
+            qd = qvel[dof_adr[j]]
+            u = u + fc_coulomb[j] * math.tanh(qd / fc_speed) + fc_viscous[j] * qd
+            if u < -lim:
+                u = -lim
+            if u > lim:
+                u = lim
+        ctrl[actuator_ids[j]] = u

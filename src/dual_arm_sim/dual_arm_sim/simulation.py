@@ -29,6 +29,7 @@ import mujoco
 import numpy as np
 
 from . import _kernels as K
+from .actuation import actuate as _actuate
 from .config import SimConfig, load_config
 from .controller import ArmController, ground_truth_estimate
 from .kinematics import place_object_and_arms, quat_to_mat
@@ -103,12 +104,17 @@ class DualArmSimulation:
         Start with every arm's brakes on and motors off (as a Panda before its controller
         starts) until :meth:`release_brakes`; the scenario clock starts at the release. The ROS
         node does this and releases once setpoints for every arm have arrived.
+    actuation : callable, optional
+        Command -> motor torque of one arm per cycle (default the compiled
+        :func:`dual_arm_sim._kernels.actuate`; :func:`dual_arm_sim.actuation.actuate_reference` is the
+        same in numpy, for tests and benchmarks).
     """
 
     def __init__(self, config: Optional[SimConfig] = None, scenario: Optional[Scenario] = None,
                  initial_setpoints: Optional[Mapping[str, np.ndarray]] = None,
-                 start_braked: bool = False):
+                 start_braked: bool = False, actuation=None):
         self.config = config or load_config()
+        self._actuate = _actuate if actuation is None else actuation
         self.scenario = scenario or load_scenario(self.config.scenario_path)
         hw = self.hardware = self.config.hardware
         self.built: BuiltModel = build_model(dataclasses.replace(
@@ -138,20 +144,20 @@ class DualArmSimulation:
         self._setpoint_world = {n: np.zeros(6) for n in self.arm_names}
         for name, f in (initial_setpoints or {}).items():
             self.set_force_setpoint(name, f)
-        self._tau_cmd = {n: np.zeros(7) for n in self.arm_names}
-        self._tau_applied = {n: np.zeros(7) for n in self.arm_names}
+        self._tau_cmd = {n: np.zeros(N_JOINTS) for n in self.arm_names}
+        self._tau_applied = {n: np.zeros(N_JOINTS) for n in self.arm_names}
         self._err = {n: np.zeros(3) for n in self.arm_names}
         # actuation: commands wait delay_steps cycles, then the motor torque moves toward them by at
         # most rate * dt per cycle. Both start at the first command after the start-up hold: a Panda
         # whose brakes open already holds its own weight.
         self._delay = hw.delay_steps(self.model.opt.timestep)
         self._max_step = hw.torque_rate_limit * self.model.opt.timestep
-        self._pending = {n: np.zeros((self._delay + 1, 7)) for n in self.arm_names}
+        self._pending = {n: np.zeros((self._delay + 1, N_JOINTS)) for n in self.arm_names}
         self._actuation_primed = False
         # the robot's own friction compensation (added to the motor torque, like a Panda's joint loop)
         self._fc_coulomb = hw.friction_compensation * np.asarray(hw.friction_coulomb, dtype=float)
         self._fc_viscous = hw.friction_compensation * np.asarray(hw.friction_viscous, dtype=float)
-        self._fc_speed = hw.friction_compensation_speed
+        self._fc_speed = float(hw.friction_compensation_speed)
         self._fc_on = bool(np.any(self._fc_coulomb) or np.any(self._fc_viscous))
         # the controllers' object estimate, from every arm's forward kinematics (or the truth)
         self._obj_est = np.zeros(K.OBJ_EST_SIZE)
@@ -281,8 +287,9 @@ class DualArmSimulation:
         operator = self.operator
         running = self.released
         t_rel = self.release_time if running else 0.0
-        delay, max_step = self._delay, self._max_step
+        max_step = float(self._max_step)
         fc_on, fc_c, fc_d, fc_v = self._fc_on, self._fc_coulomb, self._fc_viscous, self._fc_speed
+        actuate, qvel = self._actuate, d.qvel
         for _ in range(int(n)):
             mujoco.mj_step1(m, d)
             t = d.time
@@ -310,23 +317,9 @@ class DualArmSimulation:
                     tau_app[:] = 0.0
                     ctrl_arr[arm.actuator_ids] = 0.0
                     continue
-                if not self._actuation_primed:
-                    pending[:] = out.tau
-                    tau_app[:] = out.tau
-                # delay: pending[0] is the command of `delay` cycles ago; rate limit toward it
-                pending[delay] = out.tau
-                step = pending[0] - tau_app
-                np.clip(step, -max_step, max_step, out=step)
-                tau_app += step
-                if delay:
-                    pending[:-1] = pending[1:]
-                np.clip(tau_app, -arm.tau_max, arm.tau_max, out=tau_app)   # the motor's own limit
-                if fc_on:
-                    qd = d.qvel[arm.dof_adr]
-                    ctrl_arr[arm.actuator_ids] = np.clip(
-                        tau_app + fc_c * np.tanh(qd / fc_v) + fc_d * qd, -arm.tau_max, arm.tau_max)
-                else:
-                    ctrl_arr[arm.actuator_ids] = tau_app
+                # delay, rate limit, the motor's own limit, friction compensation (actuation.py)
+                actuate(out.tau, pending, tau_app, self._actuation_primed, max_step, arm.tau_max, qvel,
+                        arm.dof_adr, fc_c, fc_d, fc_v, fc_on, ctrl_arr, arm.actuator_ids)
             if running:
                 self._actuation_primed = True
             operator.apply(d, t - t_rel if running else 0.0)
