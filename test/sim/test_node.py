@@ -75,3 +75,66 @@ def test_lockstep_node_publishes_and_trips_reflex(processes, ros, tmp_path):
     assert 0.25 <= _ns(ev.header.stamp) * 1e-9 <= 0.30
     right_after = [m for m in js['right_arm'] if _ns(m.header.stamp) > _ns(ev.header.stamp)]
     assert right_after and all(e == 0.0 for m in right_after for e in m.effort)   # motors off
+
+
+@pytest.mark.parametrize('wait', [True, False])
+def test_lockstep_waits_for_posture_targets_only_when_asked(processes, ros, tmp_path, config, wait):
+    """The stand-in chain answers each boundary's joint states with setpoints at once and with posture
+    targets (stamped with the boundary) 0.3 s later. wait_for_posture_targets:=true: the sim publishes
+    no boundary before the previous boundary's posture targets were sent; false: it runs ahead."""
+    import time
+
+    scenario = tmp_path / 'hold.yaml'
+    scenario.write_text(yaml.safe_dump({
+        'name': 'hold', 'duration': 0.2,
+        'poses': {'p': {'position': [0.45, 0.0, 0.30]}},
+        'waypoints': [{'t': 0.0, 'pose': 'p'}, {'t': 0.2, 'pose': 'p'}]}))
+    arms = ('left_arm', 'right_arm')
+    setpoint_pubs = {a: ros.node.create_publisher(WrenchStamped, f'/{a}/force_setpoint', 10) for a in arms}
+    posture_pubs = {a: ros.node.create_publisher(JointState, f'/{a}/posture_target', 10) for a in arms}
+    events, pending, answered = [], [], set()
+
+    def answer(msg):
+        t = _ns(msg.header.stamp)
+        events.append(('js', t))
+        if t in answered:
+            return
+        answered.add(t)
+        for pub in setpoint_pubs.values():
+            w = WrenchStamped()
+            w.header.stamp = msg.header.stamp
+            w.wrench.force.z = 0.5 * 12.0 * 9.81
+            pub.publish(w)
+        pending.append((time.monotonic() + 0.3, msg.header.stamp))
+
+    def publish_due():
+        while pending and pending[0][0] <= time.monotonic():
+            _, stamp = pending.pop(0)
+            for arm, pub in posture_pubs.items():       # the posture the controllers hold anyway
+                target = JointState(name=[f'panda_joint{i}' for i in range(1, 8)],
+                                    position=[float(v) for v in config.q_posture[arm]])
+                target.header.stamp = stamp
+                pub.publish(target)
+            events.append(('posture', _ns(stamp)))
+
+    ros.node.create_subscription(JointState, '/left_arm/joint_states', answer, 10)
+    ros.collect(JointState, '/right_arm/joint_states')
+    sim = processes.ros2_run('dual_arm_sim', 'dual_panda_sim', '-p', 'lockstep:=true',
+                             '-p', f'scenario:={scenario}', '-p', 'duration:=0.2',
+                             '-p', 'lockstep_timeout:=5.0', '-p', f'wait_for_posture_targets:={str(wait).lower()}')
+    assert ros.spin_until(lambda: publish_due() or sim.poll() is not None, 120.0), processes.dump()
+    assert sim.returncode == 0, processes.dump()
+    log = processes.output(sim)
+    assert 'WARN' not in log, log                       # no lockstep timeout
+    assert ('waiting for posture targets' in log) == wait
+    boundaries = sorted({t for kind, t in events if kind == 'js'})
+    assert boundaries[-1] >= 200_000_000 and all(t % 25_000_000 == 0 for t in boundaries)
+    published = [t for kind, t in events if kind == 'posture']
+    # boundaries whose previous boundary's posture target was not yet sent when they arrived
+    ahead = [t for t in boundaries[2:]
+             if t - 25_000_000 not in [p for p in published if events.index(('posture', p)) < events.index(('js', t))]]
+    if wait:
+        assert ahead == [], (ahead, events)
+        assert len(published) >= len(boundaries) - 2
+    else:
+        assert len(ahead) >= len(boundaries) // 2, events
