@@ -19,6 +19,7 @@ setup(
             'capacity_node = capacity_ros.capacity_node:main',
             'load_sharing_node = capacity_ros.load_sharing_node:main',
             'polytope_markers = capacity_ros.polytope_markers:main',
+            'pair_polytope_markers = capacity_ros.pair_polytope_markers:main',
             'posture_node = capacity_ros.posture_node:main',
         ],
     },

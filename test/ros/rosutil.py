@@ -130,5 +130,43 @@ def start_load_sharing_node(processes, *ros_args):
                               '--params-file', str(CONFIG / 'load_sharing.yaml'), *ros_args)
 
 
+def assert_same_points(A, B, tol):
+    """The point sets A (a, m) and B (b, m) are equal: each point of one within ``tol`` of one of the other."""
+    A, B = np.asarray(A, dtype=float), np.asarray(B, dtype=float)
+    assert A.shape == B.shape, (A.shape, B.shape)
+    d = np.linalg.norm(A[:, None, :] - B[None, :, :], axis=2)
+    assert d.min(axis=1).max() <= tol and d.min(axis=0).max() <= tol, (d.min(axis=1).max(), d.min(axis=0).max())
+
+
+def assert_mesh_is_the_hull_surface(P, V):
+    """A TRIANGLE_LIST's corners P (3t, 3) against the expected vertices V (k, 3) (same units): P's vertex
+    set is V (to 1e-6 of the largest coordinate), every triangle lies on a facet of V's convex hull (scipy's
+    qhull, an independent oracle) and is wound outwards, and the triangles cover the hull's surface once
+    (their areas sum to its area). Returns the hull."""
+    import pytest
+    from scipy.spatial import ConvexHull
+
+    P, V = np.asarray(P, dtype=float), np.asarray(V, dtype=float)
+    assert P.shape[0] % 3 == 0 and P.shape[0] > 0, P.shape
+    fmax = np.abs(V).max()
+    assert_same_points(np.unique(P, axis=0), V, 1e-6 * fmax)
+    hull = ConvexHull(V)
+    assert len(hull.vertices) == len(V), 'an expected vertex is not extreme'
+    tri = P.reshape(-1, 3, 3)
+    normals = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    area2 = np.linalg.norm(normals, axis=1)
+    assert np.all(area2 > 0.0)
+    unit = normals / area2[:, None]
+    side = np.einsum('tj,vtj->vt', unit, V[:, None, :] - tri[None, :, 0])   # (k, t) signed distances
+    assert side.max() <= 1e-7 * fmax, 'a vertex lies outside a triangle\'s plane: not a hull facet'
+    eq = hull.equations                      # n . x + c <= 0 inside, |n| = 1
+    for t in range(len(tri)):
+        on_facet = (np.abs(eq[:, :3] @ unit[t] - 1.0) < 1e-6) & \
+                   (np.abs(eq[:, :3] @ tri[t, 0] + eq[:, 3]) < 1e-6 * fmax)
+        assert on_facet.any(), f'triangle {t} lies on no facet of the hull'
+    assert 0.5 * area2.sum() == pytest.approx(hull.area, rel=1e-9)
+    return hull
+
+
 def diagnostics_matching(arrays, text):
     return [s for a in arrays for s in a.status if text in s.message]

@@ -7,10 +7,9 @@ independent scipy ConvexHull of them (facets, area), pinocchio's TCP placement a
 """
 import numpy as np
 import pytest
-from scipy.spatial import ConvexHull
 
-from rosutil import (PANDA_JOINTS, READY, bad_joint_states, joint_state, joint_state_publisher,
-                     lp_vertical_force, run_with_parameters, start_polytope_markers, stream_until_answered)
+from rosutil import (PANDA_JOINTS, READY, assert_mesh_is_the_hull_surface, bad_joint_states, joint_state,
+                     joint_state_publisher, lp_vertical_force, run_with_parameters, start_polytope_markers, stream_until_answered)
 
 pytestmark = pytest.mark.slow
 
@@ -81,29 +80,11 @@ def test_markers_match_capacity_core_and_the_convex_hull(ros, processes):
                 mesh.pose.orientation.w) == (0.0, 0.0, 0.0, 1.0)
         P = np.array([_xyz(p) for p in mesh.points]) / SCALE      # N, in the TCP-offset frame
         assert P.shape[0] % 3 == 0 and P.shape[0] > 0
-        mesh_vertices = np.unique(P, axis=0)
+        # its vertices are capacity_core's, every triangle lies on a facet of the hull (an independent
+        # qhull of capacity_core's vertices), wound outwards, and together they cover its surface once
+        hull = assert_mesh_is_the_hull_surface(P, V)
         fmax = np.abs(V).max()
-        assert mesh_vertices.shape == V.shape, (mesh_vertices.shape, V.shape)
-        d = np.linalg.norm(mesh_vertices[:, None, :] - V[None, :, :], axis=2)
-        assert d.min(axis=1).max() <= 1e-6 * fmax and d.min(axis=0).max() <= 1e-6 * fmax
-
-        # every triangle lies on a facet of the hull (independent qhull of capacity_core's vertices),
-        # wound outwards, and together they cover the hull's surface once
-        hull = ConvexHull(V)
-        assert len(hull.vertices) == len(V)
-        tri = P.reshape(-1, 3, 3)
-        normals = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-        area2 = np.linalg.norm(normals, axis=1)
-        assert np.all(area2 > 0.0)
-        unit = normals / area2[:, None]
-        side = np.einsum('tj,vtj->vt', unit, V[:, None, :] - tri[None, :, 0])   # (k, t) signed distances
-        assert side.max() <= 1e-7 * fmax, 'a vertex lies outside a triangle\'s plane: not a hull facet'
         eq = hull.equations                      # n . x + c <= 0 inside, |n| = 1
-        for t in range(len(tri)):
-            on_facet = (np.abs(eq[:, :3] @ unit[t] - 1.0) < 1e-6) & \
-                       (np.abs(eq[:, :3] @ tri[t, 0] + eq[:, 3]) < 1e-6 * fmax)
-            assert on_facet.any(), f'triangle {t} lies on no facet of the hull'
-        assert 0.5 * area2.sum() == pytest.approx(hull.area, rel=1e-9)
 
         # (b) ellipsoid: centre offset by the bias, diameters along its axes
         ell = by_ns['force_ellipsoid']

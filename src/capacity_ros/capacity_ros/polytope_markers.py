@@ -115,6 +115,47 @@ def _quaternion(axes):
     return quat.x, quat.y, quat.z, quat.w
 
 
+def marker(ns, kind, frame_id, stamp, rgb, alpha):
+    """An ADD marker of namespace ``ns`` (id 0), identity orientation."""
+    m = Marker()
+    m.header.stamp = stamp
+    m.header.frame_id = frame_id
+    m.ns, m.id, m.type, m.action = ns, 0, kind, Marker.ADD
+    m.pose.orientation.w = 1.0
+    m.color.r, m.color.g, m.color.b = rgb
+    m.color.a = alpha
+    return m
+
+
+def delete_marker(ns, frame_id, stamp):
+    """The DELETE of namespace ``ns`` / id 0 (a shape that cannot be drawn must not stay on screen)."""
+    m = Marker()
+    m.header.stamp = stamp
+    m.header.frame_id = frame_id
+    m.ns, m.id, m.action = ns, 0, Marker.DELETE
+    return m
+
+
+def mesh_marker(ns, frame_id, stamp, origin, points, faces, rgb, alpha):
+    """TRIANGLE_LIST at ``origin`` (m): the triangles ``faces`` (t, 3) of ``points`` (k, 3), m relative to it."""
+    mesh = marker(ns, Marker.TRIANGLE_LIST, frame_id, stamp, rgb, alpha)
+    mesh.pose.position.x, mesh.pose.position.y, mesh.pose.position.z = (float(v) for v in origin)
+    mesh.scale.x = mesh.scale.y = mesh.scale.z = 1.0
+    mesh.points = [Point(x=float(x), y=float(y), z=float(z)) for x, y, z in points[faces.reshape(-1)]]
+    return mesh
+
+
+def vertical_arrow_marker(ns, frame_id, stamp, origin, length, rgb):
+    """ARROW (two points) from ``origin`` up by ``length`` m (+z of the frame)."""
+    arrow = marker(ns, Marker.ARROW, frame_id, stamp, rgb, 1.0)
+    x, y, z = (float(v) for v in origin)
+    arrow.points = [Point(x=x, y=y, z=z), Point(x=x, y=y, z=z + length)]
+    arrow.scale.x = 0.01                       # shaft diameter (m)
+    arrow.scale.y = 0.025                      # head diameter
+    arrow.scale.z = min(0.05, 0.3 * length)    # head length
+    return arrow
+
+
 class PolytopeMarkersNode(Node):
     """Publishes one arm's force polytope, force ellipsoid and vertical capacity as markers."""
 
@@ -180,42 +221,19 @@ class PolytopeMarkersNode(Node):
             self.status.report(DiagnosticStatus.OK, 'publishing force polytope markers')
 
     # --------------------------------------------------------------------------- markers
-    def _marker(self, ns, kind, stamp, rgb, alpha):
-        m = Marker()
-        m.header.stamp = stamp
-        m.header.frame_id = self.base_frame
-        m.ns, m.id, m.type, m.action = ns, 0, kind, Marker.ADD
-        m.pose.orientation.w = 1.0
-        m.color.r, m.color.g, m.color.b = rgb
-        m.color.a = alpha
-        return m
-
-    def _delete(self, ns, stamp):
-        m = Marker()
-        m.header.stamp = stamp
-        m.header.frame_id = self.base_frame
-        m.ns, m.id, m.action = ns, 0, Marker.DELETE
-        return m
-
     def marker_array(self, r, stamp):
         """The MarkerArray of one tick: polytope mesh, ellipsoid, vertical capacity arrow."""
-        s = self.scale
-        tx, ty, tz = (float(v) for v in r.tcp)
+        s, frame = self.scale, self.base_frame
         markers = []
-
         if r.faces.shape[0]:
-            mesh = self._marker(NS_POLYTOPE, Marker.TRIANGLE_LIST, stamp, POLYTOPE_RGB, self.alpha)
-            mesh.pose.position.x, mesh.pose.position.y, mesh.pose.position.z = tx, ty, tz
-            mesh.scale.x = mesh.scale.y = mesh.scale.z = 1.0
-            pts = (r.vertices * s)[r.faces.reshape(-1)]
-            mesh.points = [Point(x=float(x), y=float(y), z=float(z)) for x, y, z in pts]
-            markers.append(mesh)
+            markers.append(mesh_marker(NS_POLYTOPE, frame, stamp, r.tcp, r.vertices * s, r.faces,
+                                       POLYTOPE_RGB, self.alpha))
         else:
-            markers.append(self._delete(NS_POLYTOPE, stamp))
+            markers.append(delete_marker(NS_POLYTOPE, frame, stamp))
 
         e = r.ellipsoid
         if not e.empty and np.all(np.isfinite(e.radii)) and np.all(e.radii > 0):
-            ell = self._marker(NS_ELLIPSOID, Marker.SPHERE, stamp, ELLIPSOID_RGB, self.alpha)
+            ell = marker(NS_ELLIPSOID, Marker.SPHERE, frame, stamp, ELLIPSOID_RGB, self.alpha)
             c = r.tcp + s * e.center
             ell.pose.position.x, ell.pose.position.y, ell.pose.position.z = (float(v) for v in c)
             o = ell.pose.orientation
@@ -223,19 +241,13 @@ class PolytopeMarkersNode(Node):
             ell.scale.x, ell.scale.y, ell.scale.z = (float(2.0 * s * v) for v in e.radii)
             markers.append(ell)
         else:
-            markers.append(self._delete(NS_ELLIPSOID, stamp))
+            markers.append(delete_marker(NS_ELLIPSOID, frame, stamp))
 
         cap = r.capacity
         if cap.feasible and math.isfinite(cap.max_force) and cap.max_force > 0.0:
-            arrow = self._marker(NS_CAPACITY, Marker.ARROW, stamp, CAPACITY_RGB, 1.0)
-            length = s * cap.max_force
-            arrow.points = [Point(x=tx, y=ty, z=tz), Point(x=tx, y=ty, z=tz + length)]
-            arrow.scale.x = 0.01                       # shaft diameter (m)
-            arrow.scale.y = 0.025                      # head diameter
-            arrow.scale.z = min(0.05, 0.3 * length)    # head length
-            markers.append(arrow)
+            markers.append(vertical_arrow_marker(NS_CAPACITY, frame, stamp, r.tcp, s * cap.max_force, CAPACITY_RGB))
         else:
-            markers.append(self._delete(NS_CAPACITY, stamp))
+            markers.append(delete_marker(NS_CAPACITY, frame, stamp))
         return MarkerArray(markers=markers)
 
     def diagnostic_values(self):
