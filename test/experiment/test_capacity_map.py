@@ -1,5 +1,6 @@
 """capacity_map (issue 11): the map against the slow reference, its NetCDF file, map-drawn paths,
 the placement volume against a direct count, Dask with 1 and 2 workers, bad input."""
+import json
 import subprocess
 
 import numpy as np
@@ -107,11 +108,10 @@ def _listening_addresses():
     return out
 
 
-@pytest.mark.parametrize('processes', [False, True], ids=['threads', 'processes'])
-def test_one_and_two_workers_give_identical_maps(cell, grid, cmap, processes):
+def test_one_and_two_workers_give_identical_maps(cell, grid, cmap):
     maps = {}
     for workers in (1, 2):
-        with cm.open_client(workers, processes=processes) as client:
+        with cm.open_client(workers) as client:             # the command's default: threads
             assert len(client.scheduler_info()['workers']) == workers
             addrs = _listening_addresses()
             assert addrs and addrs <= {'127.0.0.1'}, addrs     # network rule: loopback only
@@ -120,6 +120,15 @@ def test_one_and_two_workers_give_identical_maps(cell, grid, cmap, processes):
     for name in cmap.data_vars:
         np.testing.assert_array_equal(maps[1][name].values, maps[2][name].values, err_msg=name)
         np.testing.assert_array_equal(maps[2][name].values, cmap[name].values, err_msg=name)
+
+
+def test_worker_processes_give_the_same_map(cell, grid, cmap):
+    """--processes: the cell and the results cross process boundaries (as on a remote cluster)."""
+    with cm.open_client(2, processes=True) as client:
+        assert _listening_addresses() <= {'127.0.0.1'}
+        ds = cm.compute_map(cell, grid, STRATEGIES, client=client, block_poses=8, progress=False)
+    for name in cmap.data_vars:
+        np.testing.assert_array_equal(ds[name].values, cmap[name].values, err_msg=name)
 
 
 def test_segment_check_catches_a_corner_the_waypoints_miss():
@@ -250,3 +259,20 @@ def test_command_writes_map_and_figures(cell, tmp_path):
                           '--out', str(tmp_path / 'bad')], capture_output=True, text=True,
                          timeout=60, cwd=REPO)
     assert bad.returncode == 2 and bad.stderr.count('\n') == 1 and 'Traceback' not in bad.stderr
+
+
+@pytest.mark.slow
+def test_a_map_drawn_path_is_carried_in_the_real_experiment(cmap, tmp_path):
+    """The real chain (sim + capacity nodes + load sharing, honest physics) carries 12 kg along a
+    path drawn inside the adaptive region of the map (1 kg margin)."""
+    region = MapRegion(cmap, 'adaptive', 12.0, 1.0)
+    (path,) = draw_paths(region, 1, base_seed=7, n_poses=2, hold=0.5, move=2.0, first_hold=0.5)
+    (scenario,) = write_paths([path], str(tmp_path / 'paths'))
+    res = subprocess.run(['ros2', 'run', 'capacity_bringup', 'run_experiment', '--scenario', scenario,
+                          '--strategy', 'adaptive', '--out', str(tmp_path / 'run')],
+                         capture_output=True, text=True, timeout=300, cwd=REPO)
+    assert res.returncode == 0, res.stdout + res.stderr
+    summary = json.loads((tmp_path / 'run' / 'summary.json').read_text())['adaptive']
+    peak = max(max(j.values()) for j in summary['peak_torque_ratio'].values())
+    assert summary['success'] and not summary['reflex_events'], summary
+    assert peak < 1.0 and not summary['object_dropped'], summary

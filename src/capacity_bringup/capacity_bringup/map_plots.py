@@ -22,6 +22,7 @@ __all__ = ['mass_strategies', 'nearest', 'plot_slice', 'plot_isosurface', 'plot_
            'plot_map', 'region_mesh']
 
 _CMAP = 'viridis'
+_COLORS = ('tab:red', 'tab:blue', 'tab:green')
 
 
 def mass_strategies(ds) -> List[str]:
@@ -103,6 +104,7 @@ def plot_isosurface(ds, mass: float, yaw: float, path: str,
                     strategies: Optional[Sequence[str]] = None) -> str:
     """3D view of the region where each strategy carries ``mass`` (kg), at the grid yaw nearest
     ``yaw``: the surface ``mass_<strategy> = mass`` over (x, y, z), the bases."""
+    from matplotlib.colors import LightSource
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
     strategies = list(strategies or mass_strategies(ds))
@@ -118,8 +120,10 @@ def plot_isosurface(ds, mass: float, yaw: float, path: str,
         n = int(np.sum(np.nan_to_num(vol, nan=-np.inf) >= mass))
         if mesh is not None:
             verts, faces = mesh
-            ax.add_collection3d(Poly3DCollection(verts[faces], facecolor='tab:green', alpha=0.45,
-                                                 edgecolor='none'))
+            ax.add_collection3d(Poly3DCollection(verts[faces], facecolors=_COLORS[k % len(_COLORS)],
+                                                 shade=True, lightsource=LightSource(azdeg=225,
+                                                                                     altdeg=45),
+                                                 alpha=0.8, edgecolor='none'))
         else:
             ax.text2D(0.5, 0.5, f'{mass:g} kg nowhere', transform=ax.transAxes, ha='center')
         if bases.size:
