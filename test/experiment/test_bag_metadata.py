@@ -17,3 +17,27 @@ def test_metadata_records_distro_and_offered_qos(tmp_path):
         assert len(profiles) == 1 and profiles[0]['reliability'] == 'reliable' and profiles[0]['depth'] == 10
         expected = 'transient_local' if topic.endswith('/reflex') else 'volatile'
         assert profiles[0]['durability'] == expected, topic
+
+
+def test_markers_option_records_the_polytope_markers_and_they_read_back(tmp_path):
+    from rclpy.serialization import serialize_message
+    from visualization_msgs.msg import Marker, MarkerArray
+
+    from capacity_bringup.bag import read_bag
+
+    arms = ['left_arm', 'right_arm']
+    plain = experiment_topics(arms)
+    with_markers = experiment_topics(arms, markers=True)
+    added = set(with_markers) - set(plain)
+    assert set(plain) <= set(with_markers) and len(with_markers) == len(plain) + 3
+    assert added == {('/left_arm/force_polytope', 'visualization_msgs/msg/MarkerArray'),
+                     ('/right_arm/force_polytope', 'visualization_msgs/msg/MarkerArray'),
+                     ('/pair/force_polytope', 'visualization_msgs/msg/MarkerArray')}
+    writer = BagWriter(tmp_path / 'bag', with_markers)
+    sent = MarkerArray(markers=[Marker(ns='pair_force_polytope', type=Marker.TRIANGLE_LIST)])
+    sent.markers[0].header.frame_id = 'left_panda_link0'
+    sent.markers[0].points = [sent.markers[0].pose.position] * 3
+    writer.write('/pair/force_polytope', 123, serialize_message(sent))
+    writer.close()
+    got = read_bag(tmp_path / 'bag', ['/pair/force_polytope'])['/pair/force_polytope']
+    assert [t for t, _ in got] == [123] and got[0][1] == sent

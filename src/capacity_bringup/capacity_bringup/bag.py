@@ -30,13 +30,19 @@ SHARED_TOPICS = (
     ('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray'),
 )
 TRANSIENT_LOCAL_TOPICS = ('reflex',)
+# The markers (visualization_msgs/MarkerArray), recorded with ``markers=True``: per arm from
+# `polytope_markers` (in the arm's namespace), the pair's from `pair_polytope_markers`.
+PER_ARM_MARKER_TOPICS = (('force_polytope', 'visualization_msgs/msg/MarkerArray'),)
+SHARED_MARKER_TOPICS = (('/pair/force_polytope', 'visualization_msgs/msg/MarkerArray'),)
 
 
-def experiment_topics(arms):
-    """[(topic, type)] of every topic recorded in a run of the given arms."""
-    topics = list(SHARED_TOPICS)
+def experiment_topics(arms, markers=False):
+    """[(topic, type)] of every topic recorded in a run of the given arms; ``markers``: also the force
+    polytope markers (``/<arm>/force_polytope``, ``/pair/force_polytope``), for Foxglove / RViz."""
+    per_arm = PER_ARM_TOPICS + (PER_ARM_MARKER_TOPICS if markers else ())
+    topics = list(SHARED_TOPICS) + (list(SHARED_MARKER_TOPICS) if markers else [])
     for arm in arms:
-        topics += [(f'/{arm}/{name}', msg_type) for name, msg_type in PER_ARM_TOPICS]
+        topics += [(f'/{arm}/{name}', msg_type) for name, msg_type in per_arm]
     return topics
 
 
