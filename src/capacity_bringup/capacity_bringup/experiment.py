@@ -30,6 +30,7 @@ from dual_arm_sim.config import load_config, repo_root
 from capacity_bringup.plot import plot_run
 
 ARMS = ('left_arm', 'right_arm')
+LOCKSTEP_PERIOD = 0.025   # s: one boundary per capacity tick (40 Hz); passed to the sim
 STRATEGIES = ('adaptive', 'constant', 'optimal')
 GROUPS = {'both': ('adaptive', 'constant'),            # the paper's comparison
           'all': ('constant', 'adaptive', 'optimal')}
@@ -278,9 +279,13 @@ def run_strategy(strategy, args, monitor):
         # exactly one capacity per boundary, from exactly that sample (whatever /clock's arrival order).
         run.start(f'capacity_node_{arm}', 'capacity_ros', 'capacity_node', '-r', f'__ns:=/{arm}',
                   '--params-file', cfg / 'capacity.yaml', *sim_time, '-p', 'trigger:=joint_state')
-        if args.posture:      # targets at 10 Hz of sim time; the sim applies the latest at each boundary
+        if args.posture:
+            # Lockstep: one posture target per 25 ms boundary sample (trigger:=joint_state), which the sim
+            # waits for (wait_for_posture_targets), so --posture runs reproduce. posture.yaml's gain and
+            # max_step are per update at its rate_hz (10 Hz): scaled to 40 updates/s they keep its speed.
             run.start(f'posture_node_{arm}', 'capacity_ros', 'posture_node', '-r', f'__ns:=/{arm}',
-                      '--params-file', cfg / 'posture.yaml', *sim_time)
+                      '--params-file', cfg / 'posture.yaml', *sim_time, '-p', 'trigger:=joint_state',
+                      *posture_per_boundary(cfg / 'posture.yaml', arm))
     run.start('load_sharing_node', 'capacity_ros', 'load_sharing_node', '--params-file', cfg / 'load_sharing.yaml',
               *sim_time, '-p', f'strategy:={strategy}', *mass, *moments)
     deadline = time.monotonic() + 60.0
@@ -292,10 +297,11 @@ def run_strategy(strategy, args, monitor):
             why = f'a node failed at start-up: {run.causes(failed)}' if failed else 'nodes did not come up in 60 s'
             raise RuntimeError(f'[{strategy}] {why} (logs: {run.log_dir})')
     subscribers = (3, 6) if args.posture else (2, 4)   # joint_states (per arm), /clock: every node must see them
-    sim_args = ['-p', f'sim_config:={args.sim_config}', '-p', 'lockstep:=true',
+    sim_args = ['-p', f'sim_config:={args.sim_config}', '-p', 'lockstep:=true', '-p', f'lockstep_period:={LOCKSTEP_PERIOD}',
                 '-p', f'min_state_subscribers:={subscribers[0]}', '-p', f'min_clock_subscribers:={subscribers[1]}',
                 # deterministic run: wait for each split rather than continue with held setpoints
-                '-p', 'lockstep_timeout:=10.0', '-p', f'ideal:={args.ideal}', *sim_mass]
+                '-p', 'lockstep_timeout:=10.0', '-p', f'ideal:={args.ideal}', *sim_mass,
+                '-p', f'wait_for_posture_targets:={bool(args.posture)}']
     if args.scenario is not None:
         sim_args += ['-p', f'scenario:={args.scenario}']
     if args.duration is not None:
@@ -346,6 +352,20 @@ def run_strategy(strategy, args, monitor):
     summary['lockstep_timeouts'] = sim_log.count('lockstep: no setpoints')
     figure = plot_run(series, out / f'{strategy}.png')
     return summary, figure
+
+
+def posture_per_boundary(posture_yaml, arm):
+    """``-p`` overrides that give a posture node updating at every lockstep boundary the speed its
+    params file sets at ``rate_hz``: ``gain`` and ``max_step`` are per update, so both scale by
+    ``rate_hz * LOCKSTEP_PERIOD``."""
+    import yaml
+
+    from capacity_ros.posture_node import PARAMETERS
+    with open(posture_yaml) as f:
+        params = (yaml.safe_load(f) or {}).get(f'/{arm}/posture_node', {}).get('ros__parameters', {})
+    value = {k: float(params.get(k, PARAMETERS[k][0])) for k in ('rate_hz', 'gain', 'max_step')}
+    scale = value['rate_hz'] * LOCKSTEP_PERIOD
+    return ['-p', f"gain:={value['gain'] * scale!r}", '-p', f"max_step:={value['max_step'] * scale!r}"]
 
 
 def _panda_limits():
@@ -439,6 +459,9 @@ def preflight(args, strategies):
                 notes.append(f'[optimal] {line}; with hand moments (at most {bound / g:.1f} kg) it may still carry it')
         if len(problems) < len(strategies):   # a strategy of the comparison may carry it: a comparison
             notes += [f'{p} (expected to fail)' for p in problems]
+            problems = []
+        elif args.posture:   # the prediction is for the fixed posture; the posture nodes move the elbows
+            notes += [f'{p} at the fixed posture; --posture may raise it' for p in problems]
             problems = []
     if 'constant' in strategies and not any(p.startswith('[constant]') for p in problems):
         try:
