@@ -238,6 +238,22 @@ def test_malformed_sim_config_exits_2(capsys, tmp_path):
     assert rc == 2 and err.count('\n') == 1 and str(bad) in err, err
 
 
+def test_scheduler_address_runs_on_an_existing_cluster(cell, capsys, tmp_path):
+    """--scheduler: the command's work goes to a cluster it did not start (here one of 2 threads)."""
+    from distributed import LocalCluster
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=False, host='127.0.0.1',
+                      protocol='tcp', dashboard_address=None,
+                      scheduler_kwargs={'dashboard_address': '127.0.0.1:0'}) as cluster:
+        rc = cm.main(['--scheduler', cluster.scheduler_address, '--x', '0.4,0.5', '--y', '0',
+                      '--z', '0.2', '--yaw', '0', '--strategy', 'adaptive', '--no-plots',
+                      '--no-progress', '--out', str(tmp_path)])
+        assert rc == 0, capsys.readouterr().err
+    ds = cm.load_map(str(tmp_path / 'capacity_map.nc'))
+    assert ds.attrs['dask_workers'] == 2 and ds.attrs['dask_scheduler'] == cluster.scheduler_address
+    ref = map_line_reference(cell, [[0.4, 0.0, 0.2], [0.5, 0.0, 0.2]], [0.0, 0.0])
+    np.testing.assert_allclose(ds['mass_adaptive'].values.ravel(), ref.mass['adaptive'], atol=M_ATOL)
+
+
 def test_command_writes_map_and_figures(cell, tmp_path):
     """The installed command end to end on the default LocalCluster (2 workers)."""
     out = tmp_path / 'out'

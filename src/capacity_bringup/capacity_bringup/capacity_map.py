@@ -642,19 +642,14 @@ def _strategies(args, default) -> Tuple[str, ...]:
 
 def _load_cell(config_path: Optional[str]):
     from dual_arm_sim.config import load_config, default_config_path
+    from .capacity_check import _one_line
     from .map_cell import cell_from_config
     path = config_path or default_config_path()
     try:
         config = load_config(path)
         cell = cell_from_config(config)
-    except FileNotFoundError:
-        raise MapError(f'sim config {path}: no such file') from None
-    except IsADirectoryError:
-        raise MapError(f'sim config {path}: is a directory, not a file') from None
-    except yaml.YAMLError as err:
-        raise MapError(f'sim config {path}: malformed YAML ({" ".join(str(err).split())})') from None
-    except (OSError, ValueError, TypeError, KeyError) as err:
-        raise MapError(f'sim config {path}: {" ".join(str(err).split())}') from None
+    except (OSError, ValueError, TypeError, KeyError, yaml.YAMLError) as err:
+        raise MapError(f'sim config {path}: {_one_line(err)}') from None
     return path, config, cell
 
 
