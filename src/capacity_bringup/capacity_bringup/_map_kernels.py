@@ -41,6 +41,7 @@ N_SETTINGS = 8
 _DAMPING = 1e-12        # solve_arm_ik's (J J^T + 1e-12 I)
 _MAX_STEP = 0.2         # rad, solve_arm_ik's step bound
 _STALL_ERR = 1e-3       # m+rad: above this, a pose error that stalls means out of reach
+_STALL_ITER = 40
 _STEP_TOL = 1e-10       # rad: a Newton step this small has converged (rounding and damping floor)
 
 
@@ -208,7 +209,8 @@ def _solve_arm(q, q_post, k, q_min, q_max, base_p, base_R, joint_pos, joint_rot,
     null_res = np.inf
     it = 0
     clipped_runs = 0
-    err_ref = np.inf
+    err_best = np.inf
+    it_best = 0
     last_step = np.inf
     for it in range(max_iter + 1):
         _fk(q, base_p, base_R, joint_pos, joint_rot, link_com, tip_pos, tip_rot, P, Z, C, pe, Re)
@@ -252,11 +254,13 @@ def _solve_arm(q, q_post, k, q_min, q_max, base_p, base_R, joint_pos, joint_rot,
             break
         if not newton and newton_ok and err < sw_err and null_res < sw_null:
             newton = True
-        if it % 5 == 0:
-            # out of reach: the pose error stalls (less than 10 % gain in 5 iterations)
-            if it >= 10 and err > _STALL_ERR and err > 0.9 * err_ref:
-                break
-            err_ref = err
+        # out of reach: the pose error stalls (no 1 % gain on its best for _STALL_ITER iterations;
+        # from a far start solve_arm_ik's error may rise for 25 iterations before it converges)
+        if err < 0.99 * err_best:
+            err_best = err
+            it_best = it
+        elif err > _STALL_ERR and it - it_best >= _STALL_ITER:
+            break
         solved = False
         if newton:
             # unit null vector: the column of N of largest diagonal
@@ -455,8 +459,9 @@ def map_line_kernel(base_p, base_R, grasp_pos, grasp_rot, q_post, kn, q_min, q_m
     k = np.empty(7)
     for j in range(7):
         k[j] = kn[j] / kmax
-    # reach bound of every arm: from its (fixed) joint-1 origin, the sum of the link offsets
-    reach = math.sqrt(tip_pos[0] ** 2 + tip_pos[1] ** 2 + tip_pos[2] ** 2)
+    # reach bound of every arm: from its (fixed) joint-1 origin to the joint-7 origin (which the
+    # TCP target fixes: p_7 = p_t - R_t tip_rot^T tip_pos), the sum of the link offsets
+    reach = 0.0
     for j in range(1, 7):
         reach += math.sqrt(joint_pos[j, 0] ** 2 + joint_pos[j, 1] ** 2 + joint_pos[j, 2] ** 2)
     shoulder = np.empty((na, 3))
@@ -464,6 +469,10 @@ def map_line_kernel(base_p, base_R, grasp_pos, grasp_rot, q_post, kn, q_min, q_m
         for a in range(3):
             shoulder[i, a] = base_p[i, a] + base_R[i, a, 0] * joint_pos[0, 0] + \
                 base_R[i, a, 1] * joint_pos[0, 1] + base_R[i, a, 2] * joint_pos[0, 2]
+    tip_off = np.empty(3)      # tip_rot^T tip_pos: joint-7 origin from the TCP, TCP axes
+    for b in range(3):
+        tip_off[b] = tip_rot[0, b] * tip_pos[0] + tip_rot[1, b] * tip_pos[1] + \
+            tip_rot[2, b] * tip_pos[2]
     P = np.empty((7, 3))
     Z = np.empty((7, 3))
     C = np.empty((7, 3))
@@ -502,8 +511,13 @@ def map_line_kernel(base_p, base_R, grasp_pos, grasp_rot, q_post, kn, q_min, q_m
                 for b in range(3):
                     R_t[a, b] = Ro[a, 0] * grasp_rot[i, 0, b] + Ro[a, 1] * grasp_rot[i, 1, b] + \
                         Ro[a, 2] * grasp_rot[i, 2, b]
-            dist = math.sqrt((p_t[0] - shoulder[i, 0]) ** 2 + (p_t[1] - shoulder[i, 1]) ** 2 +
-                             (p_t[2] - shoulder[i, 2]) ** 2)
+            dist = 0.0
+            for a in range(3):
+                d = p_t[a] - shoulder[i, a]
+                for b in range(3):
+                    d -= R_t[a, b] * tip_off[b]
+                dist += d * d
+            dist = math.sqrt(dist)
             if not ok:
                 # the pose is lost already: the other arms' IK would change nothing
                 null_out[p, i] = np.nan

@@ -381,7 +381,7 @@ def map_line_reference(cell: Cell, positions, yaws, q_start=None, *, optimal: bo
 
 
 DEFAULT_SETTINGS = {'tol': 1e-12, 'null_tol': 1e-9, 'limit_tol': 1e-6, 'null_reach_tol': 1e-6,
-                    'max_iter': 200, 'switch_err': 1e-2, 'switch_null': 1e-2}
+                    'max_iter': 300, 'switch_err': 1e-2, 'switch_null': 1e-2}
 """Keyword arguments of :func:`map_line`: pose / posture tolerances of the IK's stop (m+rad, rad),
 how far inside its limits a joint must end (rad), the posture residual of a reachable pose, the
 iteration cap, and when the IK switches from solve_arm_ik's iteration to Newton's method."""
