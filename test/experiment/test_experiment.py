@@ -157,11 +157,21 @@ def _ns(msg):
     return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
 
 
-@pytest.mark.xfail(strict=False, reason='open (issue 12 item 2): beside a CPU hog, 2 of 4 fresh-clone CI runs '
-                   'recorded one /load_share more in one run than in the other (60 vs 61, 61 vs 62); not yet explained')
+def _stamps_only_in_one(runs):
+    """The stamps (s) one run has more often than the other: where a tick was lost or repeated."""
+    from collections import Counter
+
+    a, b = (Counter(_ns(m) for m in run) for run in runs)
+    return {'run 1': sorted(k * 1e-9 for k in a - b), 'run 2': sorted(k * 1e-9 for k in b - a)}
+
+
 def test_lockstep_runs_reproduce_exactly(tmp_path):
     """Two lockstep runs beside a CPU-heavy process give the same messages: every field of the joint
-    states, capacities, splits and setpoints, except the measured compute / solve times."""
+    states, capacities, splits and setpoints, except the measured compute / solve times.
+
+    Beside the hog the nodes' sim clocks lag the data (rclpy receives /clock best effort, depth 1): a
+    capacity ahead of the load-sharing node's clock once counted as stale, losing that tick's split or
+    adding a stale one (issue 12; the load-sharing node's clock_lag_tolerance)."""
     import os
     import signal
     import sys
@@ -174,6 +184,12 @@ def test_lockstep_runs_reproduce_exactly(tmp_path):
         os.killpg(hog.pid, signal.SIGKILL)
         hog.wait()
     bags = [tmp_path / f'run{k}' / 'adaptive' for k in (1, 2)]
+    summaries = [json.loads((tmp_path / f'run{k}' / 'summary.json').read_text())['adaptive'] for k in (1, 2)]
+    # A lockstep wait that timed out is a tick without its split (the sim went on with the previous one):
+    # the nodes' warnings say why (e.g. a sample judged stale against a lagging clock).
+    warnings = [line for k in (1, 2) for log in sorted((tmp_path / f'run{k}' / 'logs').glob('*/*.log'))
+                for line in log.read_text().splitlines() if '[WARN]' in line or '[ERROR]' in line]
+    assert summaries[0]['lockstep_timeouts'] == summaries[1]['lockstep_timeouts'] == 0, warnings
     # The last boundary's joint states end the run: the capacities and split computed from them come
     # after the simulation stopped (nothing waits for them), so whether the recorder still gets them
     # before it is stopped depends on timing. Every message the lockstep loop consumed must agree.
@@ -182,16 +198,16 @@ def test_lockstep_runs_reproduce_exactly(tmp_path):
     topics = ['/load_share'] + [f'/{arm}/{t}' for arm in ARMS for t in ('joint_states', 'capacity', 'force_setpoint')]
     for topic in topics:
         keep = (lambda m: True) if topic.endswith('joint_states') else (lambda m: _ns(m) < ends[0])
-        runs = [[_fields(m) for m in bag_messages(bag, topic) if keep(m)] for bag in bags]
-        assert len(runs[0]) == len(runs[1]) >= 50, (topic, len(runs[0]), len(runs[1]))
+        msgs = [[m for m in bag_messages(bag, topic) if keep(m)] for bag in bags]
+        assert len(msgs[0]) == len(msgs[1]) >= 50, (topic, len(msgs[0]), len(msgs[1]), _stamps_only_in_one(msgs))
+        runs = [[_fields(m) for m in run] for run in msgs]
         for k, (a, b) in enumerate(zip(*runs)):
             assert a == b, (topic, k, a, b)
-    shares = bag_messages(bags[0], '/load_share')
-    assert not any(s.stale for s in shares)
-    stamps = [(s.header.stamp.sec, s.header.stamp.nanosec) for s in shares]
-    assert len(set(stamps)) == len(stamps)            # one split per tick
-    summaries = [json.loads((tmp_path / f'run{k}' / 'summary.json').read_text())['adaptive'] for k in (1, 2)]
-    assert summaries[0]['lockstep_timeouts'] == summaries[1]['lockstep_timeouts'] == 0
+    for bag in bags:
+        shares = bag_messages(bag, '/load_share')
+        assert not any(s.stale for s in shares)
+        stamps = [(s.header.stamp.sec, s.header.stamp.nanosec) for s in shares]
+        assert len(set(stamps)) == len(stamps)        # one split per tick
     for key in ('min_capacity_margin', 'max_object_error', 'peak_torque_ratio', 'lambda_range'):
         assert summaries[0][key] == summaries[1][key], key
 
