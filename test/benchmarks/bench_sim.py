@@ -12,10 +12,15 @@ Target: >= 10x real time.
 running beside it (real processes, private ROS domain, loopback only), in lockstep and in free run
 (real_time_factor 0); the RTF is the node's own report (sim time / wall time after start-up).
 
-Usage: source capacity_ws/setup.bash; python test/benchmarks/bench_sim.py [--repeat 3] [--node]
+``--before REV``: also the physics + control RTF of the simulation package as it was at git revision
+REV (its ``src/dual_arm_sim`` extracted with ``git archive``), alternating with the current one, each
+in a fresh process: before/after in the same run, as a ratio per pair.
+
+Usage: source capacity_ws/setup.bash; python test/benchmarks/bench_sim.py [--repeat 3] [--node] [--before REV]
 Timings are noisy on the shared 2-core machine: best of ``--repeat`` is printed with the median.
 """
 import argparse
+import json
 import os
 import re
 import signal
@@ -58,6 +63,8 @@ def bench_core(repeat):
     results = {'physics + control only': [], REFERENCE: [],
                'with 40 Hz adaptive split + 100 Hz recording': []}
     initial = adaptive(DualArmSimulation(config, scenario))
+    for actuation in (None, actuate_reference):   # compile / load every kernel before timing
+        DualArmSimulation(config, scenario, initial_setpoints=initial, actuation=actuation).step(2)
     for _ in range(repeat):
         # (a) setpoints of t = 0 held for the whole run: the right arm trips its reflex near
         # pose 4 (expected: its capacity drops); silence that log line here. Kernel and reference
@@ -78,6 +85,43 @@ def bench_core(repeat):
         assert not sim.events, sim.events
         results['with 40 Hz adaptive split + 100 Hz recording'].append(scenario.duration / wall)
     return results
+
+
+def physics_only_rtf():
+    """One 20 s physics + control run of whatever dual_arm_sim is importable (any revision)."""
+    import logging
+
+    from dual_arm_sim.config import load_config
+    from dual_arm_sim.scenario import load_scenario
+    from dual_arm_sim.simulation import DualArmSimulation
+    logging.getLogger('dual_arm_sim').setLevel(logging.CRITICAL)
+    config = load_config()
+    scenario = load_scenario(config.scenario_path)
+    initial = {'left_arm': np.array([0.0, 0.0, 36.0]), 'right_arm': np.array([0.0, 0.0, 81.7])}
+    DualArmSimulation(config, scenario, initial_setpoints=initial).step(2)      # kernels compiled/loaded
+    sim = DualArmSimulation(config, scenario, initial_setpoints=initial)
+    n = int(round(scenario.duration / sim.model.opt.timestep))
+    t0 = time.perf_counter()
+    for _k in range(0, n, 25):
+        sim.step(25)
+    return scenario.duration / (time.perf_counter() - t0)
+
+
+def bench_before_after(rev, repeat):
+    """(RTFs of rev, RTFs of the working tree), alternating fresh processes."""
+    old = Path(tempfile.mkdtemp(prefix='bench-sim-before-'))
+    archive = subprocess.run(['git', 'archive', rev, 'src/dual_arm_sim/dual_arm_sim'], cwd=REPO, check=True,
+                             capture_output=True).stdout
+    subprocess.run(['tar', '-x', '-C', str(old)], input=archive, check=True)
+    pkg = old / 'src' / 'dual_arm_sim'
+    env_old = {**os.environ, 'PYTHONPATH': f'{pkg}{os.pathsep}{os.environ.get("PYTHONPATH", "")}'}
+    before, after = [], []
+    for _ in range(repeat):
+        for env, out in ((env_old, before), (dict(os.environ), after)):
+            res = subprocess.run([sys.executable, __file__, '--physics-only-json'], env=env, check=True,
+                                 capture_output=True, text=True)
+            out.append(json.loads(res.stdout.strip().splitlines()[-1])['rtf'])
+    return before, after
 
 
 def bench_node(lockstep, duration):
@@ -127,7 +171,12 @@ def main(argv=None):
     ap.add_argument('--repeat', type=int, default=3)
     ap.add_argument('--node', action='store_true', help='also benchmark the ROS node')
     ap.add_argument('--duration', type=float, default=20.0, help='node runs: s of sim time')
+    ap.add_argument('--before', metavar='REV', help='also time dual_arm_sim as of git revision REV (same run)')
+    ap.add_argument('--physics-only-json', action='store_true', help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
+    if args.physics_only_json:
+        print(json.dumps({'rtf': physics_only_rtf()}))
+        return 0
     print(f'dual_arm_sim core, default scenario (20 s), {os.cpu_count()} cores:')
     print(f'  load average before: {"/".join(f"{v:.2f}" for v in os.getloadavg())}')
     results = bench_core(args.repeat)
@@ -137,6 +186,13 @@ def main(argv=None):
     ratios = [a / b for a, b in zip(results['physics + control only'], results[REFERENCE])]
     print(f'  compiled actuation / numpy actuation, same run: {statistics.median(ratios):.2f}x '
           f'(per pair: {", ".join(f"{r:.2f}" for r in ratios)})')
+    if args.before:
+        before, after = bench_before_after(args.before, args.repeat)
+        print(f'  physics + control, dual_arm_sim at {args.before[:10]:<10}           RTF median {statistics.median(before):5.1f}x '
+              f'({", ".join(f"{v:.1f}" for v in before)})')
+        print(f'  physics + control, working tree (fresh processes)     RTF median {statistics.median(after):5.1f}x '
+              f'({", ".join(f"{v:.1f}" for v in after)})')
+        print(f'  after / before, same run: {statistics.median([a / b for a, b in zip(after, before)]):.2f}x')
     print(f'  load average after: {"/".join(f"{v:.2f}" for v in os.getloadavg())}')
     if args.node:
         for lockstep in (True, False):

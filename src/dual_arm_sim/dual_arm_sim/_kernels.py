@@ -16,7 +16,7 @@ from numba import njit
 
 from .model import N_JOINTS
 
-__all__ = ['torque_law', 'actuate', 'operator_wrench', 'estimate_object', 'ground_truth_object',
+__all__ = ['torque_law', 'actuate', 'control_all', 'actuate_all', 'operator_wrench', 'estimate_object', 'ground_truth_object',
            'quat_rotvec', 'mat_rotvec']
 
 # layout of the float parameter vector of torque_law
@@ -368,3 +368,40 @@ def actuate(tau_cmd, pending, tau_app, primed, max_step, tau_max, qvel, dof_adr,
             if u > lim:
                 u = lim
         ctrl[actuator_ids[j]] = u
+
+
+# state estimates of control_all (HardwareSpec.state_estimate)
+EST_FORWARD_KINEMATICS, EST_GROUND_TRUTH = 0, 1
+
+
+@njit(cache=True)
+def control_all(qpos, qvel, xpos, xmat, jacp, jacr, jacs, params, index, w_set, active, est_mode, est_tcp,
+                est_dof, grasp_pos, grasp_rot, obj, odof, obj_est, tau_out, err_out, flags_out, ratio_out):
+    """One control cycle of every arm in one call: the object estimate, then :func:`torque_law` of each
+    ``active`` arm (the same arithmetic as one call per arm: bit-identical results).
+
+    Per-arm arrays are stacked on a first axis of length n_arms: ``jacp``/``jacr``/``jacs`` (n, 3, nv),
+    ``params`` (n, N_PARAMS), ``index`` (n, N_INDEX), ``w_set`` (n, 6), ``tau_out`` (n, 7), ``err_out``
+    (n, 6), ``flags_out`` (n, N_FLAGS), ``ratio_out`` (n,) (max |tau| / tau_max). ``est_mode``:
+    EST_FORWARD_KINEMATICS (:func:`estimate_object` from ``est_tcp``, ``est_dof``, ``grasp_pos``,
+    ``grasp_rot``) or EST_GROUND_TRUTH (:func:`ground_truth_object` of body ``obj``, dof ``odof``);
+    ``obj_est`` receives it. Inactive arms' outputs are left as they were.
+    """
+    if est_mode == EST_GROUND_TRUTH:
+        ground_truth_object(xpos, xmat, qvel, obj, odof, obj_est)
+    else:
+        estimate_object(xpos, xmat, qvel, est_tcp, est_dof, jacp, jacr, grasp_pos, grasp_rot, obj_est)
+    for k in range(active.shape[0]):
+        if active[k]:
+            ratio_out[k] = torque_law(qpos, qvel, xpos, xmat, jacp[k], jacr[k], jacs[k], params[k], index[k],
+                                      w_set[k], obj_est, tau_out[k], err_out[k], flags_out[k])
+
+
+@njit(cache=True)
+def actuate_all(tau_cmd, pending, tau_app, active, primed, max_step, tau_max, qvel, dof_adr, fc_coulomb,
+                fc_viscous, fc_speed, fc_on, ctrl, actuator_ids):
+    """:func:`actuate` for every ``active`` arm; per-arm arrays stacked on a first axis (n_arms)."""
+    for k in range(active.shape[0]):
+        if active[k]:
+            actuate(tau_cmd[k], pending[k], tau_app[k], primed, max_step, tau_max[k], qvel, dof_adr[k],
+                    fc_coulomb, fc_viscous, fc_speed, fc_on, ctrl, actuator_ids[k])

@@ -140,19 +140,49 @@ class DualArmSimulation:
                                  self.built.object_dof_adr, dt=self.model.opt.timestep)
         self.events: List[ReflexEvent] = []
         self.steps = 0                        # physics steps taken
-        self._setpoint_base = {n: np.zeros(6) for n in self.arm_names}
-        self._setpoint_world = {n: np.zeros(6) for n in self.arm_names}
-        for name, f in (initial_setpoints or {}).items():
-            self.set_force_setpoint(name, f)
-        self._tau_cmd = {n: np.zeros(N_JOINTS) for n in self.arm_names}
-        self._tau_applied = {n: np.zeros(N_JOINTS) for n in self.arm_names}
-        self._err = {n: np.zeros(3) for n in self.arm_names}
+        self._ready = False                   # set_force_setpoint: recompute state() at t = 0
+        # Per-arm state in arrays stacked over the arms (the compiled control cycle takes them in one
+        # call); the per-arm dicts hold views of row k.
+        na, nv = len(self.arm_names), self.model.nv
+        self._delay = hw.delay_steps(self.model.opt.timestep)
+        self._w_world = np.zeros((na, 6))     # wrench setpoints, world axes
+        self._tau_cmd_all = np.zeros((na, N_JOINTS))
+        self._tau_app_all = np.zeros((na, N_JOINTS))
+        self._err_all = np.zeros((na, 3))
         # actuation: commands wait delay_steps cycles, then the motor torque moves toward them by at
         # most rate * dt per cycle. Both start at the first command after the start-up hold: a Panda
         # whose brakes open already holds its own weight.
-        self._delay = hw.delay_steps(self.model.opt.timestep)
+        self._pending_all = np.zeros((na, self._delay + 1, N_JOINTS))
+        # the control cycle's scratch outputs, the arms' Jacobians and controller parameters
+        self._cyc_tau = np.zeros((na, N_JOINTS))
+        self._cyc_err = np.zeros((na, 6))
+        self._cyc_flags = np.full((na, K.N_FLAGS), K.NO_JOINT, dtype=np.int64)
+        self._cyc_ratio = np.zeros(na)
+        self._active = np.zeros(na, dtype=np.bool_)
+        self._jacp_all = np.zeros((na, 3, nv))
+        self._jacr_all = np.zeros((na, 3, nv))
+        self._jacs_all = np.zeros((na, 3, nv))
+        self._params_all = np.zeros((na, K.N_PARAMS))
+        self._index_all = np.zeros((na, K.N_INDEX), dtype=np.int64)
+        for k, ctrl in enumerate(self.controllers.values()):
+            self._params_all[k] = ctrl._params
+            self._index_all[k] = ctrl._index
+            # the controller keeps working on views of the stacked rows (set_posture writes its params)
+            ctrl._params, ctrl.jacp, ctrl.jacr, ctrl._jacs = (self._params_all[k], self._jacp_all[k],
+                                                              self._jacr_all[k], self._jacs_all[k])
+        self._setpoint_base = {n: np.zeros(6) for n in self.arm_names}
+        self._setpoint_world = {n: self._w_world[k] for k, n in enumerate(self.arm_names)}
+        self._tau_cmd = {n: self._tau_cmd_all[k] for k, n in enumerate(self.arm_names)}
+        self._tau_applied = {n: self._tau_app_all[k] for k, n in enumerate(self.arm_names)}
+        self._err = {n: self._err_all[k] for k, n in enumerate(self.arm_names)}
+        self._pending = {n: self._pending_all[k] for k, n in enumerate(self.arm_names)}
+        arms = [self.built.arms[n] for n in self.arm_names]
+        self._tau_max_all = np.array([a.tau_max for a in arms])
+        self._dof_all = np.array([a.dof_adr for a in arms])
+        self._act_all = np.array([a.actuator_ids for a in arms])
+        for name, f in (initial_setpoints or {}).items():
+            self.set_force_setpoint(name, f)
         self._max_step = hw.torque_rate_limit * self.model.opt.timestep
-        self._pending = {n: np.zeros((self._delay + 1, N_JOINTS)) for n in self.arm_names}
         self._actuation_primed = False
         # the robot's own friction compensation (added to the motor torque, like a Panda's joint loop)
         self._fc_coulomb = hw.friction_compensation * np.asarray(hw.friction_coulomb, dtype=float)
@@ -161,13 +191,12 @@ class DualArmSimulation:
         self._fc_on = bool(np.any(self._fc_coulomb) or np.any(self._fc_viscous))
         # the controllers' object estimate, from every arm's forward kinematics (or the truth)
         self._obj_est = np.zeros(K.OBJ_EST_SIZE)
-        arms = [self.built.arms[n] for n in self.arm_names]
+        self._est_mode = (K.EST_GROUND_TRUTH if hw.state_estimate == 'ground_truth'
+                          else K.EST_FORWARD_KINEMATICS)
         self._est_tcp = np.array([a.tcp_body for a in arms], dtype=np.int64)
         self._est_dof = np.array([a.dof_adr for a in arms], dtype=np.int64)
         self._est_gpos = np.array([a.grasp_position for a in arms])
         self._est_grot = np.array([quat_to_mat(a.grasp_quat) for a in arms])
-        self._est_jacp = np.zeros((len(arms), 3, self.model.nv))
-        self._est_jacr = np.zeros((len(arms), 3, self.model.nv))
         self.release_step: Optional[int] = None
         self.release_time: Optional[float] = None
         if start_braked:
@@ -178,6 +207,7 @@ class DualArmSimulation:
         # the first control cycle's outputs, so state() at t = 0 is complete
         mujoco.mj_forward(self.model, self.data)
         self._compute_outputs_only()
+        self._ready = True
 
     # ------------------------------------------------------------------ set-up
     def _initial_state(self) -> Dict[str, np.ndarray]:
@@ -211,7 +241,7 @@ class DualArmSimulation:
         self._setpoint_base[arm][:] = w
         self._setpoint_world[arm][:3] = rot @ w[:3]
         self._setpoint_world[arm][3:] = rot @ w[3:]
-        if self.steps == 0 and hasattr(self, '_tau_cmd'):   # keep state() at t = 0 consistent
+        if self.steps == 0 and self._ready:   # keep state() at t = 0 consistent
             self._compute_outputs_only()
 
     def set_posture_target(self, arm: str, q) -> None:
@@ -279,48 +309,68 @@ class DualArmSimulation:
         """Advance ``n`` steps of 1 ms; returns the reflex events that happened in them."""
         m, d = self.model, self.data
         new = []
-        loop = [(name, self.built.arms[name], ctrl, self.reflexes[name], self._tau_cmd[name],
-                 self._tau_applied[name], self._err[name], self._setpoint_world[name],
-                 self._pending[name])
-                for name, ctrl in self.controllers.items()]
+        loop = [(k, self.built.arms[name], ctrl, self.reflexes[name], self._tau_cmd[name], self._tau_applied[name],
+                 self._err[name]) for k, (name, ctrl) in enumerate(self.controllers.items())]
+        ctrls = list(self.controllers.values())
         ctrl_arr = d.ctrl
         operator = self.operator
         running = self.released
         t_rel = self.release_time if running else 0.0
         max_step = float(self._max_step)
         fc_on, fc_c, fc_d, fc_v = self._fc_on, self._fc_coulomb, self._fc_viscous, self._fc_speed
-        actuate, qvel = self._actuate, d.qvel
+        qpos, qvel, xpos, xmat = d.qpos, d.qvel, d.xpos, d.xmat
+        active, cyc_tau, cyc_err, cyc_flags, cyc_ratio = (self._active, self._cyc_tau, self._cyc_err,
+                                                          self._cyc_flags, self._cyc_ratio)
+        compiled = self._actuate is _actuate
         for _ in range(int(n)):
             mujoco.mj_step1(m, d)
             t = d.time
             if running:
-                est = self._estimate()
-            for name, arm, ctrl, reflex, tau_cmd, tau_app, err, w_world, pending in loop:
+                for k, (_, _, _, reflex, _, _, _) in enumerate(loop):
+                    active[k] = not reflex.tripped
+                for ctrl in ctrls:
+                    ctrl.update_jacobians(d)
+                # the object estimate and every running arm's torque law, in one compiled call
+                K.control_all(qpos, qvel, xpos, xmat, self._jacp_all, self._jacr_all, self._jacs_all,
+                              self._params_all, self._index_all, self._w_world, active, self._est_mode,
+                              self._est_tcp, self._est_dof, self._est_gpos, self._est_grot,
+                              self.built.object_body, self.built.object_dof_adr, self._obj_est, cyc_tau,
+                              cyc_err, cyc_flags, cyc_ratio)
+            for k, arm, ctrl, reflex, tau_cmd, tau_app, err in loop:
                 if reflex.tripped or not running:  # stopped: brakes hold, motors off
+                    active[k] = False
                     tau_cmd[:] = 0.0
                     tau_app[:] = 0.0
                     ctrl_arr[arm.actuator_ids] = 0.0
                     continue
-                out = ctrl.compute(d, w_world, est, jacobians_ready=True)
-                tau_cmd[:] = out.tau
-                err[:] = out.tracking_error
+                tau = cyc_tau[k]
+                tau_cmd[:] = tau
+                err[:] = cyc_err[k, :3]
+                flags = cyc_flags[k]
                 event = None       # the state's limits first (they explain a torque that follows)
-                if out.flags[K.F_POSITION] != K.NO_JOINT:
-                    event = reflex.check_position(d, int(out.flags[K.F_POSITION]), t)
-                elif out.flags[K.F_VELOCITY] != K.NO_JOINT:
-                    j = int(out.flags[K.F_VELOCITY])
+                if flags[K.F_POSITION] != K.NO_JOINT:
+                    event = reflex.check_position(d, int(flags[K.F_POSITION]), t)
+                elif flags[K.F_VELOCITY] != K.NO_JOINT:
+                    j = int(flags[K.F_VELOCITY])
                     event = reflex.check_velocity(d, j, float(self._vmax[j]), t)
-                elif not ctrl.max_ratio <= 1.0:        # above a limit, or NaN
-                    event = reflex.check(d, out.tau, t)
+                elif not cyc_ratio[k] <= 1.0:        # above a limit, or NaN
+                    event = reflex.check(d, tau, t)
                 if event is not None:
                     new.extend(self._stop_pair(event))
+                    active[k] = False
                     tau_app[:] = 0.0
                     ctrl_arr[arm.actuator_ids] = 0.0
                     continue
-                # delay, rate limit, the motor's own limit, friction compensation (actuation.py)
-                actuate(out.tau, pending, tau_app, self._actuation_primed, max_step, arm.tau_max, qvel,
-                        arm.dof_adr, fc_c, fc_d, fc_v, fc_on, ctrl_arr, arm.actuator_ids)
+                if not compiled:      # a reference actuation (numpy), one arm at a time
+                    self._actuate(tau, self._pending_all[k], tau_app, self._actuation_primed, max_step,
+                                  arm.tau_max, qvel, arm.dof_adr, fc_c, fc_d, fc_v, fc_on, ctrl_arr,
+                                  arm.actuator_ids)
             if running:
+                if compiled:
+                    # delay, rate limit, the motor's own limit, friction compensation (actuation.py)
+                    K.actuate_all(cyc_tau, self._pending_all, self._tau_app_all, active, self._actuation_primed,
+                                  max_step, self._tau_max_all, qvel, self._dof_all, fc_c, fc_d, fc_v, fc_on,
+                                  ctrl_arr, self._act_all)
                 self._actuation_primed = True
             operator.apply(d, t - t_rel if running else 0.0)
             mujoco.mj_step2(m, d)
@@ -347,15 +397,13 @@ class DualArmSimulation:
     def _estimate(self) -> np.ndarray:
         """Jacobians of every arm, then the object estimate the controllers use this cycle."""
         d = self.data
-        for k, ctrl in enumerate(self.controllers.values()):
-            ctrl.update_jacobians(d)
-            self._est_jacp[k] = ctrl.jacp
-            self._est_jacr[k] = ctrl.jacr
-        if self.hardware.state_estimate == 'ground_truth':
+        for ctrl in self.controllers.values():
+            ctrl.update_jacobians(d)          # into the stacked rows (views)
+        if self._est_mode == K.EST_GROUND_TRUTH:
             return ground_truth_estimate(d, self.built.object_body, self.built.object_dof_adr,
                                          self._obj_est)
-        K.estimate_object(d.xpos, d.xmat, d.qvel, self._est_tcp, self._est_dof, self._est_jacp,
-                          self._est_jacr, self._est_gpos, self._est_grot, self._obj_est)
+        K.estimate_object(d.xpos, d.xmat, d.qvel, self._est_tcp, self._est_dof, self._jacp_all,
+                          self._jacr_all, self._est_gpos, self._est_grot, self._obj_est)
         return self._obj_est
 
     def _compute_outputs_only(self) -> None:
