@@ -42,6 +42,8 @@ _DAMPING = 1e-12        # solve_arm_ik's (J J^T + 1e-12 I)
 _MAX_STEP = 0.2         # rad, solve_arm_ik's step bound
 _STALL_ERR = 1e-3       # m+rad: above this, a pose error that stalls means out of reach
 _STALL_ITER = 40
+_PLATEAU_ITER = 10      # the pose error changed by less than _PLATEAU_REL in this many iterations
+_PLATEAU_REL = 1e-4
 _STEP_TOL = 1e-10       # rad: a Newton step this small has converged (rounding and damping floor)
 
 
@@ -211,6 +213,7 @@ def _solve_arm(q, q_post, k, q_min, q_max, base_p, base_R, joint_pos, joint_rot,
     clipped_runs = 0
     err_best = np.inf
     it_best = 0
+    err_plateau = np.inf
     last_step = np.inf
     for it in range(max_iter + 1):
         _fk(q, base_p, base_R, joint_pos, joint_rot, link_com, tip_pos, tip_rot, P, Z, C, pe, Re)
@@ -261,6 +264,11 @@ def _solve_arm(q, q_post, k, q_min, q_max, base_p, base_R, joint_pos, joint_rot,
             it_best = it
         elif err > _STALL_ERR and it - it_best >= _STALL_ITER:
             break
+        # or it has settled on a plateau (the least-squares pose of an out-of-reach target)
+        if it % _PLATEAU_ITER == 0:
+            if err > _STALL_ERR and abs(err - err_plateau) < _PLATEAU_REL * err:
+                break
+            err_plateau = err
         solved = False
         if newton:
             # unit null vector: the column of N of largest diagonal

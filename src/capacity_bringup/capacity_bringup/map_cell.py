@@ -180,8 +180,11 @@ def cell_from_config(config, load_sharing_path: Optional[str] = None) -> Cell:
 class LineResult:
     """One map line: arrays of length N, one entry per pose in the order given.
 
-    Every per-pose value but ``reachable``, ``ik_error`` and ``null_residual`` is NaN where the
-    pose is unreachable.
+    Every per-pose value but ``reachable``, ``ik_error``, ``null_residual`` and ``iterations`` is
+    NaN where the pose is unreachable. :func:`map_line` stops at the first arm that fails (the
+    others get ``null_residual`` NaN, 0 iterations), and a target beyond an arm's reach bound
+    (the sum of its link lengths from joint 1 to joint 7) is not iterated: its ``ik_error`` is
+    the distance beyond that bound.
     """
 
     reachable: np.ndarray        # (N,) bool: IK converged, posture fixed point, no joint on a limit
