@@ -1,8 +1,12 @@
-"""capacity_core.load_sharing: the paper's split law, the baseline, margins and the share rate limit."""
+"""capacity_core.load_sharing: the paper's split law, the baseline, margins, the share rate limit, and one
+tick's split by every strategy with the optimal strategy's fallbacks."""
 import numpy as np
 import pytest
 
-from capacity_core.load_sharing import evaluate_shares, limit_share_rate, split_load
+from capacity_core import Grasp
+from capacity_core.load_sharing import (ADAPTIVE, CONSTANT, HELD, LAMBDA, LEAST_VIOLATING, OPTIMAL, OPTIMAL_FALLBACKS,
+                                        PRIMARY, STRATEGIES, STRATEGY_SPLITS, SplitSettings, TickInputs, TickSplit,
+                                        evaluate_shares, limit_share_rate, split_load, split_tick)
 
 G = 12.0 * 9.81
 
@@ -84,3 +88,107 @@ def test_evaluate_shares_of_rate_limited_split():
     split = evaluate_shares([0.5, 0.5], [44.0, 110.0], G)
     assert not split.feasible
     np.testing.assert_allclose(split.setpoints, [G / 2, G / 2])
+
+
+# ------------------------------------------------------------------ one tick: the strategy table and the fallbacks
+# Two hands 0.3 m apart along the object's x axis, every frame aligned with the base; each arm's "joints" are
+# the six wrench components (J = I, J^T w = w), so its polytope is the box |w_k| <= bound_k and every number
+# below follows by hand.
+GRASPS = (Grasp(position=np.array([-0.15, 0.0, 0.0]), rotation=np.eye(3)),
+          Grasp(position=np.array([0.15, 0.0, 0.0]), rotation=np.eye(3)))
+UP = np.tile([0.0, 0.0, 1.0], (2, 1))
+
+
+def _tick(capacities, fz_bound, tilt=0.0, dt=0.025):
+    bound = np.array([200.0, 200.0, fz_bound, 50.0, 50.0, 50.0])
+    c, s = np.cos(tilt), np.sin(tilt)
+    rx = np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+    return TickInputs(capacities=np.asarray(capacities, dtype=float), directions=UP, tcp_rotations=np.array([rx, rx]),
+                      dt=dt, jacobians=(np.eye(6), np.eye(6)), residual_min=(-bound, -bound),
+                      residual_max=(bound, bound))
+
+
+def _settings(strategy, **kw):
+    return SplitSettings(strategy=strategy, mass=12.0, demand=G, grasps=GRASPS, object_grasps=GRASPS,
+                         bounds=dict(hand_force_bound=40.0, hand_moment_bound=10.0), **kw)
+
+
+def test_every_strategy_has_one_function_of_one_signature():
+    assert tuple(STRATEGY_SPLITS) == STRATEGIES
+    for name in STRATEGIES:
+        split = split_tick(_tick([70.0, 100.0], 100.0), _settings(name))
+        assert isinstance(split, TickSplit) and split.source == PRIMARY and split.feasible
+        assert split.setpoints.sum() == pytest.approx(G, abs=1e-6)
+    with pytest.raises(ValueError, match="'greedy'"):
+        split_tick(_tick([50.0, 100.0], 100.0), _settings('greedy'))
+    with pytest.raises(ValueError, match='strategy'):
+        split_load([1.0, 1.0], G, strategy=OPTIMAL)        # not a fixed-share rule: optimal_split / split_tick
+
+
+def test_rule_split_commands_the_balancing_couple_shared_equally():
+    """lambda = 1/3, 2/3: the couple -sum p_i x F_i = (0, 0.15 (f_2 - f_1), 0), half on each hand."""
+    split = split_tick(_tick([50.0, 100.0], 100.0), _settings(ADAPTIVE))
+    f = np.array([1.0, 2.0]) / 3.0 * G
+    np.testing.assert_allclose(split.shares, [1 / 3, 2 / 3], rtol=1e-14)
+    np.testing.assert_allclose(split.forces, [[0.0, 0.0, f[0]], [0.0, 0.0, f[1]]], rtol=1e-14)
+    couple = 0.15 * (f[1] - f[0])
+    np.testing.assert_allclose(split.moments, [[0.0, couple / 2, 0.0]] * 2, rtol=1e-12)
+    assert split.moment_residual < 1e-12
+    assert split.carriable_mass == pytest.approx(12.0 * 150.0 / G, rel=1e-12)     # F_max / g
+    constant = split_tick(_tick([50.0, 100.0], 100.0), _settings(CONSTANT))
+    np.testing.assert_allclose(constant.shares, [0.5, 0.5])
+    assert not constant.feasible and 'infeasible: demand 117.7 N' in constant.reason     # 58.9 N > 50 N
+    np.testing.assert_allclose(constant.moments, 0.0, atol=1e-12)                        # even split: no couple
+
+
+def test_rule_split_is_rate_limited_from_the_previous_one():
+    start = split_tick(_tick([100.0, 100.0], 100.0), _settings(ADAPTIVE))
+    step = split_tick(_tick([50.0, 100.0], 100.0, dt=0.025), _settings(ADAPTIVE, max_share_rate=1.0), start)
+    np.testing.assert_allclose(step.shares, [0.475, 0.525], rtol=1e-12)     # 1/s * 25 ms toward 1/3, 2/3
+
+
+def test_optimal_split_within_the_limits():
+    """Symmetric hands: each carries G / 2 = 58.9 N of its 100 N, margin (100 - 58.9) / 200, no moments."""
+    split = split_tick(_tick([100.0, 100.0], 100.0), _settings(OPTIMAL))
+    assert split.feasible and split.source == PRIMARY and split.reason == ''
+    np.testing.assert_allclose(split.forces, [[0.0, 0.0, G / 2]] * 2, atol=1e-6)
+    np.testing.assert_allclose(split.moments, 0.0, atol=1e-6)
+    np.testing.assert_allclose(split.margins, [(100.0 - G / 2) / 200.0] * 2, atol=1e-9)
+    assert split.carriable_mass == pytest.approx(200.0 / 9.81, rel=1e-6)         # both hands at 100 N
+    assert split.solve_time > 0.0
+
+
+def test_optimal_fallback_chain():
+    """Hands of 50 N vertical: 117.7 N does not fit (100 N at most). In order: (1) the last feasible split
+    held, marked infeasible; (2) without one, the least-violating distribution (each hand 58.9 N, margin
+    (50 - 58.9) / 100); (3) when even that breaks the gripper bounds (the object tilted 60 deg: 102 N of its
+    weight sideways in its frame > 2 x 40 N), the lambda split. Every one balanced, infeasible, never NaN."""
+    settings = _settings(OPTIMAL)
+    assert OPTIMAL_FALLBACKS == (HELD, LEAST_VIOLATING, LAMBDA)
+    feasible = split_tick(_tick([100.0, 100.0], 100.0), settings)
+
+    held = split_tick(_tick([40.0, 60.0], 50.0), settings, previous=feasible)
+    assert held.source == HELD and not held.feasible and 'holding the last feasible one' in held.reason
+    np.testing.assert_array_equal(held.forces, feasible.forces)
+    np.testing.assert_array_equal(held.moments, feasible.moments)
+    assert held.carriable_mass == pytest.approx(100.0 / 9.81, rel=1e-6)        # of this tick's polytopes
+
+    least = split_tick(_tick([40.0, 60.0], 50.0), settings, previous=None)
+    assert least.source == LEAST_VIOLATING and not least.feasible and 'least-violating' in least.reason
+    np.testing.assert_allclose(least.forces, [[0.0, 0.0, G / 2]] * 2, atol=1e-6)
+    np.testing.assert_allclose(least.margins, [(50.0 - G / 2) / 100.0] * 2, atol=1e-9)
+    assert least.moment_residual < 1e-6
+    held_infeasible = split_tick(_tick([40.0, 60.0], 50.0), settings, previous=least)
+    assert held_infeasible.source == LEAST_VIOLATING      # an infeasible split is never the one held
+
+    lam = split_tick(_tick([40.0, 60.0], 100.0, tilt=np.radians(60.0)), settings)
+    assert lam.source == LAMBDA and not lam.feasible and 'sending the lambda split' in lam.reason
+    np.testing.assert_allclose(lam.shares, [0.4, 0.6], rtol=1e-14)
+    assert lam.setpoints.sum() == pytest.approx(G, rel=1e-14) and lam.moment_residual < 1e-9
+    for split in (held, least, lam):
+        assert np.all(np.isfinite(split.forces)) and np.all(np.isfinite(split.moments))
+
+
+def test_optimal_needs_the_grasps():
+    with pytest.raises(ValueError, match='grasps'):
+        split_tick(_tick([100.0, 100.0], 100.0), SplitSettings(strategy=OPTIMAL, mass=12.0, demand=G))

@@ -8,15 +8,41 @@ The paper's law (Skuric et al., ICRA 2021, Sec. IV-B) for two arms, generalised 
 
 so every arm works at the same fraction G / F_max of its capacity. The baseline splits with fixed
 shares (0.5 / 0.5). Capacities are the residual maximum forces along the lifting direction (N).
+Beyond the paper, the ``optimal`` strategy distributes the object's wrench over the arms' residual
+wrench polytopes (:func:`optimal_split`, an LP).
+
+One tick of a load-sharing loop (the ROS node's split) is :func:`split_tick`: the strategy's
+function from :data:`STRATEGY_SPLITS` (name -> function, all of one signature) turns the arms'
+inputs of the tick (:class:`TickInputs`) into the hand wrenches to command (:class:`TickSplit`).
+The optimal strategy's fallback chain, when its LP finds no distribution within the torque
+limits and gripper bounds (:data:`OPTIMAL_FALLBACKS`, in order):
+
+1. ``held``: the last feasible split again (marked infeasible), when there is one;
+2. ``least_violating``: the same LP with the torque margin free to go negative;
+3. ``lambda``: the paper's rule with its balancing moments, marked infeasible.
+
+So there is always one split per tick, balanced, never NaN.
 """
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field, replace
+from typing import Callable, Optional
 
 import numpy as np
 
-__all__ = ['LoadSplit', 'split_load', 'evaluate_shares', 'limit_share_rate', 'STRATEGIES',
-           'WrenchSplit', 'optimal_split', 'carriable_mass']
+__all__ = ['LoadSplit', 'split_load', 'evaluate_shares', 'limit_share_rate', 'STRATEGIES', 'ADAPTIVE', 'CONSTANT',
+           'OPTIMAL', 'SHARE_RULES', 'SHARE_SUM_TOL', 'WrenchSplit', 'optimal_split', 'carriable_mass',
+           'TickInputs', 'SplitSettings', 'TickSplit', 'STRATEGY_SPLITS', 'split_tick', 'OPTIMAL_FALLBACKS',
+           'NEEDS_WRENCH_POLYTOPES', 'PRIMARY', 'HELD', 'LEAST_VIOLATING', 'LAMBDA']
 
-STRATEGIES = ('adaptive', 'constant', 'optimal')
+#: Strategy names, named here only.
+ADAPTIVE, CONSTANT, OPTIMAL = 'adaptive', 'constant', 'optimal'
+STRATEGIES = (ADAPTIVE, CONSTANT, OPTIMAL)
+#: How far the constant shares' sum may be from 1.
+SHARE_SUM_TOL = 1e-9
+#: What a tick sent: the strategy's own split (PRIMARY), or one of the optimal strategy's fallbacks (in the
+#: order they are tried).
+PRIMARY, HELD, LEAST_VIOLATING, LAMBDA = 'primary', 'held', 'least_violating', 'lambda'
+OPTIMAL_FALLBACKS = (HELD, LEAST_VIOLATING, LAMBDA)
 
 
 @dataclass(frozen=True)
@@ -50,7 +76,27 @@ def _check_capacities(capacities):
     return c
 
 
-def split_load(capacities, demand, strategy='adaptive', constant_shares=None, margin=0.0):
+def _adaptive_shares(usable, constant_shares):
+    """The paper's law: shares proportional to the (non-negative) capacities; equal when none has any."""
+    total = float(usable.sum())
+    return usable / total if total > 0.0 else np.full(usable.size, 1.0 / usable.size)
+
+
+def _constant_shares(usable, constant_shares):
+    """Fixed shares: ``constant_shares`` (non-negative, sum 1), or equal ones."""
+    n = usable.size
+    shares = np.full(n, 1.0 / n) if constant_shares is None else np.asarray(constant_shares, dtype=float)
+    if shares.shape != (n,) or np.any(shares < 0.0) or not np.all(np.isfinite(shares)) \
+            or abs(shares.sum() - 1.0) > SHARE_SUM_TOL:
+        raise ValueError(f'constant_shares must be {n} non-negative numbers summing to 1, got {constant_shares}')
+    return shares
+
+
+#: The fixed-share rules: name -> ``(usable capacities (N,), constant_shares) -> shares (N,)``.
+SHARE_RULES = {ADAPTIVE: _adaptive_shares, CONSTANT: _constant_shares}
+
+
+def split_load(capacities, demand, strategy=ADAPTIVE, constant_shares=None, margin=0.0):
     """Split the weight ``demand`` between arms of the given capacities.
 
     Parameters
@@ -61,7 +107,8 @@ def split_load(capacities, demand, strategy='adaptive', constant_shares=None, ma
     demand : float
         N, the weight to carry, M g (> 0).
     strategy : {'adaptive', 'constant'}
-        'adaptive': shares proportional to capacity (the paper's law). 'constant': ``constant_shares``.
+        A rule of :data:`SHARE_RULES`. 'adaptive': shares proportional to capacity (the paper's law).
+        'constant': ``constant_shares``.
     constant_shares : (N,) array_like, optional
         Shares of the constant strategy (non-negative, sum 1); default equal shares.
     margin : float
@@ -75,23 +122,14 @@ def split_load(capacities, demand, strategy='adaptive', constant_shares=None, ma
         split is infeasible.
     """
     c = _check_capacities(capacities)
-    n = c.size
     if not (np.isfinite(demand) and demand > 0.0):
         raise ValueError(f'demand must be a finite positive weight in N, got {demand}')
     if not 0.0 <= margin < 1.0:
         raise ValueError(f'margin must be in [0, 1), got {margin}')
-    usable = np.maximum(c, 0.0)
-    total = float(usable.sum())
-    if strategy == 'adaptive':
-        shares = usable / total if total > 0.0 else np.full(n, 1.0 / n)
-    elif strategy == 'constant':
-        shares = np.full(n, 1.0 / n) if constant_shares is None else np.asarray(constant_shares, dtype=float)
-        if shares.shape != (n,) or np.any(shares < 0.0) or not np.all(np.isfinite(shares)) \
-                or abs(shares.sum() - 1.0) > 1e-9:
-            raise ValueError(f'constant_shares must be {n} non-negative numbers summing to 1, got {constant_shares}')
-    else:
-        raise ValueError(f"strategy must be one of {STRATEGIES[:2]} (optimal: optimal_split), got '{strategy}'")
-    return evaluate_shares(shares, c, demand, margin)
+    rule = SHARE_RULES.get(strategy)
+    if rule is None:
+        raise ValueError(f"strategy must be one of {tuple(SHARE_RULES)} (optimal: optimal_split), got '{strategy}'")
+    return evaluate_shares(rule(np.maximum(c, 0.0), constant_shares), c, demand, margin)
 
 
 def evaluate_shares(shares, capacities, demand, margin=0.0):
@@ -227,3 +265,215 @@ def optimal_split(jacobians, residual_min, residual_max, tcp_rotations, directio
     return WrenchSplit(forces=forces, moments=moments, shares=(w[:, :3] @ up) / weight, margins=margins,
                        feasible=bool(result.feasible), max_scale=float(result.max_scale),
                        status=str(result.status), solve_time=float(result.solve_time))
+
+
+# ----------------------------------------------------------------------------------- one tick
+@dataclass(frozen=True)
+class TickInputs:
+    """Every arm's inputs of one tick (arm order fixed by the caller), in each arm's base frame.
+
+    Attributes
+    ----------
+    capacities : (N,) array
+        N, maximum force along the lifting direction.
+    directions : (N, 3) array
+        Unit lifting directions.
+    tcp_rotations : (N, 3, 3) array
+        base_R_tcp (each arm's view of the object's orientation, through its grasp).
+    dt : float
+        s since the previous split (for the share rate limit).
+    jacobians, residual_min, residual_max : tuples of N arrays
+        The residual wrench polytopes ``{w : residual_min <= J^T w <= residual_max}``, J (6, n)
+        base axes, Nm: needed by the optimal strategy only.
+    """
+
+    capacities: np.ndarray
+    directions: np.ndarray
+    tcp_rotations: np.ndarray
+    dt: float = 0.0
+    jacobians: tuple = ()
+    residual_min: tuple = ()
+    residual_max: tuple = ()
+
+
+@dataclass(frozen=True)
+class SplitSettings:
+    """What a split is computed with.
+
+    Attributes
+    ----------
+    strategy : str
+        One of :data:`STRATEGIES`.
+    mass : float
+        kg, nominal mass of the object.
+    demand : float
+        N, its weight M g.
+    margin : float
+        Safety margin of the fixed-share rules' feasibility, [0, 1).
+    max_share_rate : float
+        1/s, largest change of a share per second (0: none).
+    constant_shares : (N,) array or None
+    grasps : tuple of N Grasp, or None
+        For the fixed-share rules' balancing hand moments (None: pure forces).
+    object_grasps : tuple of N Grasp, or None
+        For the optimal strategy (required by it).
+    bounds : dict
+        :func:`optimal_split` keyword -> gripper bound (None: unbounded).
+    """
+
+    strategy: str
+    mass: float
+    demand: float
+    margin: float = 0.0
+    max_share_rate: float = 0.0
+    constant_shares: Optional[np.ndarray] = None
+    grasps: Optional[tuple] = None
+    object_grasps: Optional[tuple] = None
+    bounds: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class TickSplit:
+    """The split of one tick: what every hand applies on the object (arm base frames).
+
+    Attributes
+    ----------
+    shares : (N,) array
+        lambda_i, each arm's part of the weight.
+    setpoints : (N,) array
+        N, each hand's force along its lifting direction.
+    capacities : (N,) array
+        N, the capacities it was computed from.
+    forces, moments : (N, 3) arrays
+        N / Nm (moments about the TCPs).
+    feasible : bool
+    moment_residual : float
+        Nm, norm of the object's moment imbalance (NaN: pure forces, not computed).
+    carriable_mass : float
+        kg, the largest mass this kind of split could carry here.
+    margins : tuple
+        optimal: the smallest normalised torque margin per arm.
+    solve_time : float
+        s, optimal: the LPs of this tick.
+    source : str
+        :data:`PRIMARY`: the strategy's own split (a rule's, or the optimal LP's when feasible); else
+        the optimal strategy's fallback (:data:`OPTIMAL_FALLBACKS`).
+    reason : str
+        Why it is infeasible ('' when feasible).
+    """
+
+    shares: np.ndarray
+    setpoints: np.ndarray
+    capacities: np.ndarray
+    forces: np.ndarray
+    moments: np.ndarray
+    feasible: bool
+    moment_residual: float
+    carriable_mass: float
+    margins: tuple = ()
+    solve_time: float = 0.0
+    source: str = PRIMARY
+    reason: str = ''
+
+
+def _balancing(forces, tick, grasps):
+    """Balancing hand moments (N, 3) and the moment residual (Nm) of the hand forces (NaN without grasps)."""
+    from .grasp import balancing_moments, moment_balance_residual
+
+    if grasps is None:
+        return np.zeros_like(forces), float('nan')
+    moments = balancing_moments(forces, tick.tcp_rotations, grasps)
+    return moments, float(np.linalg.norm(moment_balance_residual(forces, moments, tick.tcp_rotations, grasps)))
+
+
+def _rule_split(rule, tick, settings, previous, infeasible=''):
+    """A fixed-share split by ``rule`` (rate-limited from ``previous``) with its balancing moments;
+    ``infeasible``: the reason to mark it infeasible whatever the rule says (the optimal's last resort)."""
+    split = split_load(tick.capacities, settings.demand, rule, settings.constant_shares, settings.margin)
+    shares = split.shares
+    if previous is not None and settings.max_share_rate > 0.0:
+        shares = limit_share_rate(previous.shares, split.shares, settings.max_share_rate, tick.dt)
+        split = evaluate_shares(shares, tick.capacities, settings.demand, settings.margin)
+    forces = split.setpoints[:, None] * tick.directions
+    moments, residual = _balancing(forces, tick, settings.grasps)
+    reason = infeasible or ('' if split.feasible else f'infeasible: demand {settings.demand:.1f} N, capacities '
+                                                      f'{np.round(tick.capacities, 1).tolist()} N')
+    return TickSplit(shares=shares, setpoints=split.setpoints, capacities=np.asarray(tick.capacities, dtype=float),
+                     forces=forces, moments=moments, feasible=split.feasible and not infeasible,
+                     moment_residual=residual, carriable_mass=carriable_mass(tick.capacities, split.setpoints,
+                                                                             settings.mass),
+                     source=LAMBDA if infeasible else PRIMARY, reason=reason)
+
+
+def _adaptive_split(tick, settings, previous):
+    return _rule_split(ADAPTIVE, tick, settings, previous)
+
+
+def _constant_split(tick, settings, previous):
+    return _rule_split(CONSTANT, tick, settings, previous)
+
+
+def _from_wrenches(split, tick, settings, feasible, carriable, source, reason, solve_time):
+    from .grasp import moment_balance_residual
+
+    residual = moment_balance_residual(split.forces, split.moments, tick.tcp_rotations, settings.object_grasps)
+    return TickSplit(shares=split.shares, setpoints=np.sum(split.forces * tick.directions, axis=1),
+                     capacities=np.asarray(tick.capacities, dtype=float), forces=split.forces,
+                     moments=split.moments, feasible=feasible, moment_residual=float(np.linalg.norm(residual)),
+                     carriable_mass=carriable, margins=tuple(split.margins), solve_time=solve_time,
+                     source=source, reason=reason)
+
+
+def _optimal_split(tick, settings, previous):
+    """The LP's distribution that maximises the smallest torque margin, else the fallback chain
+    (:data:`OPTIMAL_FALLBACKS`): hold the last feasible split, the least-violating distribution, the
+    lambda split, each marked infeasible."""
+    if settings.object_grasps is None:
+        raise ValueError("strategy 'optimal' needs the object's grasps (settings.object_grasps)")
+    args = (tick.jacobians, tick.residual_min, tick.residual_max, tick.tcp_rotations, tick.directions,
+            settings.object_grasps, settings.demand)
+    lp = optimal_split(*args, **settings.bounds)
+    if lp.feasible:
+        return _from_wrenches(lp, tick, settings, True, lp.max_scale * settings.mass, PRIMARY, '', lp.solve_time)
+    carriable = lp.max_scale * settings.mass if math.isfinite(lp.max_scale) else 0.0
+    why = f'optimal: no feasible distribution ({lp.status})'
+    if previous is not None and previous.feasible:
+        return replace(previous, feasible=False, carriable_mass=carriable, solve_time=lp.solve_time, source=HELD,
+                       reason=f'{why}; holding the last feasible one')
+    least = optimal_split(*args, **settings.bounds, min_margin=-math.inf)
+    solve_time = lp.solve_time + least.solve_time
+    if least.feasible:          # only the gripper bounds or a solver error can make this fail
+        return _from_wrenches(least, tick, settings, False, carriable, LEAST_VIOLATING,
+                              f'{why}; sending the least-violating one (margin {min(least.margins):.3f})', solve_time)
+    lam = _rule_split(ADAPTIVE, tick, settings, previous,
+                      infeasible=f'{why}; no least-violating one either ({least.status}): sending the lambda split')
+    return replace(lam, solve_time=solve_time)
+
+
+#: name -> ``(TickInputs, SplitSettings, previous TickSplit or None) -> TickSplit``: one per strategy.
+STRATEGY_SPLITS = {ADAPTIVE: _adaptive_split, CONSTANT: _constant_split, OPTIMAL: _optimal_split}
+#: The strategies that need each arm's residual wrench polytope and the object's grasps.
+NEEDS_WRENCH_POLYTOPES = frozenset({OPTIMAL})
+
+
+def split_tick(tick, settings, previous=None):
+    """The split of one tick by ``settings.strategy`` (:data:`STRATEGY_SPLITS`).
+
+    Parameters
+    ----------
+    tick : TickInputs
+    settings : SplitSettings
+    previous : TickSplit, optional
+        The split the arms hold: the start of the share rate limit, and the optimal strategy's first
+        fallback when it is feasible. A split whose ``source`` is :data:`HELD` repeats it: keep
+        ``previous`` then (the last feasible one stays the one to hold).
+
+    Returns
+    -------
+    TickSplit
+        Never NaN in the wrenches; ``feasible`` False with a ``reason`` when the demand does not fit.
+    """
+    split: Callable = STRATEGY_SPLITS.get(settings.strategy)
+    if split is None:
+        raise ValueError(f'strategy must be one of {STRATEGIES}, got {settings.strategy!r}')
+    return split(tick, settings, previous)

@@ -31,7 +31,6 @@ bad value is refused with its reason), used from the next split on. The others a
 """
 import dataclasses
 import math
-from typing import Optional
 
 import numpy as np
 from capacity_msgs.msg import ArmCapacity, LoadShare
@@ -44,8 +43,9 @@ from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 import capacity_core
-from capacity_core.load_sharing import (STRATEGIES, carriable_mass, evaluate_shares, limit_share_rate, optimal_split,
-                                        split_load)
+from capacity_core.load_sharing import (ADAPTIVE, CONSTANT, HELD, NEEDS_WRENCH_POLYTOPES, OPTIMAL_FALLBACKS,
+                                        STRATEGIES, SplitSettings, TickInputs, TickSplit, optimal_split, split_load,
+                                        split_tick)
 from capacity_ros.diagnostics import StatusReporter
 from node_runtime.params import ParameterError, choice_problem, declare_parameters, warn_unknown_parameters
 from node_runtime.runtime import run_node
@@ -60,7 +60,7 @@ PARAMETERS = {
     'arms': (['left_arm', 'right_arm'], 'Arm namespaces; capacities are read from /<arm>/capacity'),
     'object_mass': (12.0, 'kg, mass of the carried object', {'range': (0.001, 1000.0), 'dynamic': True}),
     'gravity': (9.81, 'm/s^2, gravitational acceleration', {'range': (0.01, 100.0)}),
-    'strategy': ('adaptive', 'adaptive: shares proportional to capacity (the paper); constant: constant_shares; '
+    'strategy': (ADAPTIVE, 'adaptive: shares proportional to capacity (the paper); constant: constant_shares; '
                              'optimal: the wrench distribution over the arms\' residual wrench polytopes that '
                              'maximises the smallest torque margin (an LP per split; needs object_description)',
                  {'choices': STRATEGIES, 'dynamic': True}),
@@ -96,34 +96,13 @@ BOUNDS = (('hand_side_force_max', 'hand_force_bound'), ('hand_moment_max', 'hand
 
 
 @dataclasses.dataclass(frozen=True)
-class Settings:
-    """What a split is computed with: the parameters that may change at run time."""
-
-    strategy: str
-    mass: float                   # kg
-    demand: float                 # N, mass * gravity
-    margin: float
-    max_share_rate: float         # 1/s
-    constant_shares: Optional[np.ndarray]
-    bounds: dict                  # optimal_split keyword -> bound (None: unbounded)
-
-
-@dataclasses.dataclass(frozen=True)
 class HeldSplit:
-    """The last valid split, re-published (marked stale) while inputs are stale."""
+    """A split as published: what the arms hold until the next one (re-published, marked stale, while
+    the inputs are stale; the optimal strategy's first fallback when it is feasible)."""
 
-    shares: np.ndarray            # lambda_i
-    setpoints: np.ndarray         # N along each arm's direction
-    capacities: np.ndarray        # N
-    feasible: bool
+    split: TickSplit              # the wrenches, shares, feasibility ... (capacity_core.load_sharing)
     stamp: object                 # builtin_interfaces/Time: the oldest input's stamp
-    frames: list                  # each arm's base frame
-    forces: np.ndarray            # (N, 3) N, base frames
-    moments: np.ndarray           # (N, 3) Nm about the TCPs, base frames
-    moment_residual: float        # Nm
-    carriable_mass: float         # kg
-    margins: tuple = ()           # optimal: smallest normalised torque margin per arm
-    solve_time: float = 0.0       # s, optimal: the LPs
+    frames: tuple                 # each arm's base frame (the wrenches' frame_id)
 
 
 class LoadSharingNode(Node):
@@ -145,7 +124,7 @@ class LoadSharingNode(Node):
         # which may also be chosen at run time.
         self.object_grasps = self._load_grasps(p['object_description'], warn=p['hand_moments'])
         self.grasps = self.object_grasps if p['hand_moments'] else None
-        self.settings = self._settings({name: p[name] for name in DYNAMIC})
+        self.settings = self._settings({name: p[name] for name in DYNAMIC})   # capacity_core SplitSettings
 
         self.latest = {arm: None for arm in self.arms}   # arm -> last accepted ArmCapacity
         self.new = {arm: {} for arm in self.arms}         # arm -> {stamp ns: ArmCapacity} not yet split
@@ -195,8 +174,8 @@ class LoadSharingNode(Node):
             if problem:
                 raise ParameterError(problem)
         strategy = values['strategy']
-        if strategy == 'optimal' and self.object_grasps is None:
-            raise ParameterError("parameter 'object_description' is required by strategy 'optimal' (the grasps "
+        if strategy in NEEDS_WRENCH_POLYTOPES and self.object_grasps is None:
+            raise ParameterError(f"parameter 'object_description' is required by strategy '{strategy}' (the grasps "
                                  'locate the hands around the centre of mass)')
         shares = values['constant_shares']
         if shares is not None:
@@ -206,12 +185,14 @@ class LoadSharingNode(Node):
             shares = np.asarray(list(shares), dtype=float)
         demand = values['object_mass'] * self.gravity
         try:   # the shares (one per arm, sum 1) whatever the strategy now: it may become 'constant' later
-            split_load(np.ones(len(self.arms)), demand, 'constant', shares, values['safety_margin'])
+            split_load(np.ones(len(self.arms)), demand, CONSTANT, shares, values['safety_margin'])
         except ValueError as err:
             raise ParameterError(f"parameters 'constant_shares' / 'safety_margin': {err}") from err
         bounds = {key: None if math.isinf(values[name]) else values[name] for name, key in BOUNDS}
-        return Settings(strategy=strategy, mass=values['object_mass'], demand=demand, margin=values['safety_margin'],
-                        max_share_rate=values['max_share_rate'], constant_shares=shares, bounds=bounds)
+        return SplitSettings(strategy=strategy, mass=values['object_mass'], demand=demand,
+                             margin=values['safety_margin'], max_share_rate=values['max_share_rate'],
+                             constant_shares=shares, grasps=self.grasps, object_grasps=self.object_grasps,
+                             bounds=bounds)
 
     def _dynamic_values(self, changes=()):
         values = {name: self.get_parameter(name).value for name in DYNAMIC}
@@ -259,7 +240,7 @@ class LoadSharingNode(Node):
         values = (msg.max_force, msg.min_force, msg.direction.x, msg.direction.y, msg.direction.z)
         o, t = msg.tcp_pose.orientation, msg.tcp_pose.position
         pose = (o.x, o.y, o.z, o.w, t.x, t.y, t.z)
-        optimal = self.settings.strategy == 'optimal'
+        optimal = self.settings.strategy in NEEDS_WRENCH_POLYTOPES
         if not all(np.isfinite(values)) or abs(np.linalg.norm(values[2:]) - 1.0) > 1e-6 \
                 or not all(np.isfinite(pose)):
             self.rejected += 1
@@ -396,115 +377,54 @@ class LoadSharingNode(Node):
             return
         self._report_stale([])
         self.splits += 1
-        settings = self.settings
-        capacities = np.array([m.max_force for m in msgs])
         stamp = min((m.header.stamp for m in msgs), key=lambda s: (s.sec, s.nanosec))
-        if settings.strategy == 'optimal':
-            self._update_optimal(msgs, capacities, stamp)
-            return
-        self._update_rule(msgs, capacities, stamp, settings.strategy)
-
-    def _update_rule(self, msgs, capacities, stamp, strategy, infeasible=False):
-        """A fixed-share split (adaptive or constant) with its balancing hand moments (``infeasible``: the
-        optimal strategy's last resort, marked infeasible whatever the rule says)."""
-        settings = self.settings
-        split = split_load(capacities, settings.demand, strategy, settings.constant_shares, settings.margin)
-        shares = split.shares
-        if self.held is not None and settings.max_share_rate > 0.0:
-            # in the capacities' time (their stamps), so a lockstep run is reproducible
-            dt = (_ns(stamp) - _ns(self.held.stamp)) * 1e-9
-            shares = limit_share_rate(self.held.shares, split.shares, settings.max_share_rate, dt)
-            split = evaluate_shares(shares, capacities, settings.demand, settings.margin)
-        setpoints, feasible = split.setpoints, split.feasible and not infeasible
-        directions = np.array([(m.direction.x, m.direction.y, m.direction.z) for m in msgs])
-        forces = setpoints[:, None] * directions
-        moments, residual = self._moments(forces, msgs)
-        self.held = HeldSplit(shares=shares, setpoints=setpoints, capacities=capacities, feasible=feasible,
-                              stamp=stamp, frames=[m.header.frame_id for m in msgs], forces=forces,
-                              moments=moments, moment_residual=residual,
-                              carriable_mass=carriable_mass(capacities, setpoints, settings.mass))
-        self.publish(self.held, stale=False)
-        if not feasible:
-            self.status.report(DiagnosticStatus.WARN, f'infeasible: demand {settings.demand:.1f} N, capacities '
-                               f'{np.round(capacities, 1).tolist()} N')
+        previous = None if self.held is None else self.held.split
+        # the rate limit runs in the capacities' time (their stamps), so a lockstep run is reproducible
+        dt = 0.0 if self.held is None else (_ns(stamp) - _ns(self.held.stamp)) * 1e-9
+        split = split_tick(self._tick_inputs(msgs, dt), self.settings, previous)
+        held = HeldSplit(split=split, stamp=stamp, frames=tuple(m.header.frame_id for m in msgs))
+        if split.source != HELD:          # holding: the last feasible split stays the one to hold
+            self.held = held
+        self.publish(held, stale=False)
+        if split.source in OPTIMAL_FALLBACKS:
+            self.lp_failures += 1
+            self.status.report(DiagnosticStatus.WARN, split.reason, force=True)
+        elif not split.feasible:
+            self.status.report(DiagnosticStatus.WARN, split.reason)
         else:
-            self.status.report(DiagnosticStatus.OK, 'sharing load')
+            self.status.report(DiagnosticStatus.OK, f'sharing load ({self.settings.strategy})')
 
-    def _update_optimal(self, msgs, capacities, stamp):
-        """One LP split: the distribution that maximises the smallest torque margin. When the LP finds none,
-        the last feasible one is held (marked infeasible); with none yet, the least-violating distribution
-        (the same LP with the margin free to go negative) is sent, marked infeasible: the arms get balanced
-        setpoints rather than none (the robots' reflexes then decide), never NaN."""
-        settings = self.settings
-        n = [len(m.residual_min) for m in msgs]
-        args = ([np.reshape(m.wrench_jacobian, (6, k)) for m, k in zip(msgs, n)],
-                [np.asarray(m.residual_min) for m in msgs], [np.asarray(m.residual_max) for m in msgs],
-                np.array([_rotation(m.tcp_pose.orientation) for m in msgs]),
-                np.array([(m.direction.x, m.direction.y, m.direction.z) for m in msgs]),
-                self.object_grasps, settings.demand)
-        split = optimal_split(*args, **settings.bounds)
-        if split.feasible:
-            self.held = self._held_optimal(split, msgs, capacities, stamp, feasible=True)
-            self.publish(self.held, stale=False)
-            self.status.report(DiagnosticStatus.OK, 'sharing load (optimal)')
-            return
-        self.lp_failures += 1
-        carriable = split.max_scale * settings.mass if math.isfinite(split.max_scale) else 0.0
-        if self.held is not None and self.held.feasible:
-            what = 'holding the last feasible one'
-            self.publish(dataclasses.replace(self.held, feasible=False, stamp=stamp, carriable_mass=carriable),
-                         stale=False)
-        else:
-            least = optimal_split(*args, **settings.bounds, min_margin=-math.inf)
-            if least.feasible:      # only the gripper bounds or a solver error can make this fail
-                what = f'sending the least-violating one (margin {min(least.margins):.3f})'
-                self.held = self._held_optimal(least, msgs, capacities, stamp, feasible=False,
-                                               carriable=carriable)
-                self.publish(self.held, stale=False)
-            else:                   # still one split per tick: the paper's rule, marked infeasible
-                what = f'no least-violating one either ({least.status}): sending the lambda split'
-                self._update_rule(msgs, capacities, stamp, 'adaptive', infeasible=True)
-        self.status.report(DiagnosticStatus.WARN, f'optimal: no feasible distribution ({split.status}); {what}',
-                           force=True)
-
-    def _held_optimal(self, split, msgs, capacities, stamp, feasible, carriable=None):
-        directions = np.array([(m.direction.x, m.direction.y, m.direction.z) for m in msgs])
-        rotations = np.array([_rotation(m.tcp_pose.orientation) for m in msgs])
-        residual = capacity_core.moment_balance_residual(split.forces, split.moments, rotations, self.object_grasps)
-        return HeldSplit(shares=split.shares, setpoints=np.sum(split.forces * directions, axis=1),
-                         capacities=capacities, feasible=feasible, stamp=stamp,
-                         frames=[m.header.frame_id for m in msgs], forces=split.forces, moments=split.moments,
-                         moment_residual=float(np.linalg.norm(residual)),
-                         carriable_mass=split.max_scale * self.settings.mass if carriable is None else carriable,
-                         margins=tuple(split.margins), solve_time=split.solve_time)
-
-    def _moments(self, forces, msgs):
-        """Balancing hand moments (N, 3) and the moment residual (Nm) of the commanded wrenches."""
-        if self.grasps is None:
-            return np.zeros_like(forces), float('nan')
-        rotations = np.array([_rotation(m.tcp_pose.orientation) for m in msgs])
-        moments = capacity_core.balancing_moments(forces, rotations, self.grasps)
-        residual = capacity_core.moment_balance_residual(forces, moments, rotations, self.grasps)
-        return moments, float(np.linalg.norm(residual))
+    def _tick_inputs(self, msgs, dt):
+        """capacity_core's inputs of one tick from every arm's ArmCapacity (polytopes only if needed)."""
+        tick = TickInputs(capacities=np.array([m.max_force for m in msgs]),
+                          directions=np.array([(m.direction.x, m.direction.y, m.direction.z) for m in msgs]),
+                          tcp_rotations=np.array([_rotation(m.tcp_pose.orientation) for m in msgs]), dt=dt)
+        if self.settings.strategy not in NEEDS_WRENCH_POLYTOPES:
+            return tick
+        return dataclasses.replace(
+            tick, jacobians=tuple(np.reshape(m.wrench_jacobian, (6, len(m.residual_min))) for m in msgs),
+            residual_min=tuple(np.asarray(m.residual_min) for m in msgs),
+            residual_max=tuple(np.asarray(m.residual_max) for m in msgs))
 
     def publish(self, held, stale):
+        split = held.split
         share = LoadShare()
         share.header.stamp = held.stamp
         share.header.frame_id = 'world'
         share.strategy = self.settings.strategy
         share.arms = self.arms
-        share.shares = [float(v) for v in held.shares]
-        share.capacities = [float(v) for v in held.capacities]
-        share.setpoints = [float(v) for v in held.setpoints]
+        share.shares = [float(v) for v in split.shares]
+        share.capacities = [float(v) for v in split.capacities]
+        share.setpoints = [float(v) for v in split.setpoints]
         share.demand = float(self.settings.demand)
-        share.total_capacity = float(np.maximum(held.capacities, 0.0).sum())
-        share.feasible = held.feasible
+        share.total_capacity = float(np.maximum(split.capacities, 0.0).sum())
+        share.feasible = split.feasible
         share.stale = stale
-        share.moment_residual = held.moment_residual
-        share.carriable_mass = float(held.carriable_mass)
-        share.torque_margins = [float(v) for v in held.margins]
-        share.solve_time = float(held.solve_time)
-        for arm, frame, force, moment in zip(self.arms, held.frames, held.forces, held.moments):
+        share.moment_residual = split.moment_residual
+        share.carriable_mass = float(split.carriable_mass)
+        share.torque_margins = [float(v) for v in split.margins]
+        share.solve_time = float(split.solve_time)
+        for arm, frame, force, moment in zip(self.arms, held.frames, split.forces, split.moments):
             wrench = WrenchStamped()
             wrench.header.stamp = held.stamp
             wrench.header.frame_id = frame
@@ -521,8 +441,9 @@ class LoadSharingNode(Node):
                   'out_of_order_capacities': self.out_of_order, 'splits': self.splits}
         values['lp_failures'] = self.lp_failures
         if self.held is not None:
-            values.update(shares=np.round(self.held.shares, 4).tolist(), feasible=self.held.feasible,
-                          moment_residual_Nm=f'{self.held.moment_residual:.2e}')
+            split = self.held.split
+            values.update(shares=np.round(split.shares, 4).tolist(), feasible=split.feasible,
+                          moment_residual_Nm=f'{split.moment_residual:.2e}')
         return values
 
 
