@@ -42,8 +42,9 @@ paths:
 # between the two bases, symmetric about their current midpoint, along their current axis) and base
 # yaws (each base turned by this angle toward the other: + toes in). A grid position counts when
 # the strategy carries the mass at every yaw of the placement grid; it stands for one voxel.
+# Collisions (arm with arm, arm with object) are not checked: run the best placement in the sim.
 placement:
-  separation: {min: 0.6, max: 1.4, step: 0.1}
+  separation: {min: 0.5, max: 1.4, step: 0.1}
   base_yaw: {min: -0.6, max: 0.6, step: 0.2}
   strategies: [constant, adaptive]
   grid:

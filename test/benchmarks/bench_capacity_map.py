@@ -1,7 +1,7 @@
 """Capacity map throughput (issue 11): object poses per second of the lambda-rule map, IK included.
 
     source capacity_ws/setup.bash
-    python test/benchmarks/bench_capacity_map.py [--grid default|small] [--repeat 3] [--optimal]
+    python test/benchmarks/bench_capacity_map.py [--grid default|small|large] [--repeat 3] [--optimal]
 
 Prints markdown: the machine (cores, load before/after), then poses/s, wall and CPU seconds
 (CPU / wall = cores actually used) of
@@ -29,7 +29,11 @@ from capacity_bringup import capacity_map as cm
 from capacity_bringup.map_cell import cell_from_config, map_line
 from dual_arm_sim.config import load_config, repo_root
 
-SMALL = {'x': '0.25:0.75:0.05', 'y': '-0.35:0.35:0.05', 'z': '0.0:0.5:0.05', 'yaw': '-0.4:0.4:0.2'}
+GRIDS = {   # overrides of config/capacity_map.yaml's grid
+    'default': {},
+    'small': {'x': '0.25:0.75:0.05', 'y': '-0.35:0.35:0.05', 'z': '0.0:0.5:0.05'},
+    'large': {'x': '0.25:0.75:0.0125', 'y': '-0.35:0.35:0.0125', 'z': '0.0:0.5:0.0125'},
+}
 
 
 def _cpu():
@@ -65,8 +69,9 @@ def _row(name, n, wall, cpu, ref=None):
 
 def main():
     p = argparse.ArgumentParser(description=__doc__.split('\n')[0])
-    p.add_argument('--grid', choices=('default', 'small'), default='default',
-                   help='default: config/capacity_map.yaml (64 k poses); small: 0.05 m steps')
+    p.add_argument('--grid', choices=tuple(GRIDS), default='default',
+                   help='default: config/capacity_map.yaml (64 k poses, 0.025 m steps); small: '
+                        '0.05 m steps (8.5 k); large: 0.0125 m steps (479 k)')
     p.add_argument('--repeat', type=int, default=3)
     p.add_argument('--optimal', action='store_true', help='also time the optimal strategy (LP per pose)')
     p.add_argument('--no-command', action='store_true', help='skip the whole-command timings')
@@ -74,7 +79,7 @@ def main():
 
     cell = cell_from_config(load_config())
     mcfg = cm.load_map_config()
-    overrides = {k: cm.parse_axis(v, k) for k, v in SMALL.items()} if args.grid == 'small' else {}
+    overrides = {k: cm.parse_axis(v, k) for k, v in GRIDS[args.grid].items()}
     grid = cm.grid_from_config(mcfg['grid'], 'grid', overrides)
     block = int(mcfg.get('block_poses', 4000))
     blocks = [grid.poses(b) for b in grid.blocks(block)]
@@ -116,7 +121,7 @@ def main():
                        n, wall, cpu, ref), flush=True)
 
     if not args.no_command:
-        axes = SMALL if args.grid == 'small' else {}
+        axes = GRIDS[args.grid]
         for workers in (1, 2):
             with tempfile.TemporaryDirectory() as out:
                 cmd = ['ros2', 'run', 'capacity_bringup', 'capacity_map', '--no-plots',

@@ -335,6 +335,7 @@ def compute_maps(cells: Sequence, grid: MapGrid, strategies: Sequence[str] = STR
     results = _run_tasks(client, jobs, optimal, line_fn, progress,
                          'capacity map' if len(cells) == 1 else f'capacity maps ({len(cells)})')
     elapsed = time.perf_counter() - t0
+    attrs = {'versions': _versions(), **(attrs or {})}
     out = []
     for c, cell in enumerate(cells):
         parts = results[c * len(blocks):(c + 1) * len(blocks)]
@@ -472,7 +473,6 @@ def _to_dataset(cell, grid: MapGrid, strategies, blocks, parts, elapsed, attrs):
                      f'{len(blocks)} tasks of whole lines',
         'unreachable_fill': 'NaN (mass, f_max, share, q) where reachable is 0',
         'compute_seconds': float(elapsed),
-        'versions': _versions(),
         'created': time.strftime('%Y-%m-%dT%H:%M:%SZ', time.gmtime()),
     }
     ds_attrs.update(attrs or {})

@@ -7,6 +7,11 @@ their distance to the separation d; each base is then turned by the base yaw ψ 
 Dask job for all placements); a grid position (x, y, z) counts when the strategy carries M at
 every yaw of the grid, and stands for one voxel dx dy dz of the (uniform) grid. The volume is the
 count times the voxel.
+
+Not checked: collisions between the arms or with the object (close bases score well until the
+arms would touch), and the base yaw barely matters for a Panda: its first joint turns about the
+base's vertical, so a base yaw is a joint-1 offset that changes only the posture target's pull and
+joint 1's limits.
 """
 
 from __future__ import annotations
