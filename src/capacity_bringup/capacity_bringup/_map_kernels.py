@@ -184,6 +184,38 @@ def _lu_solve7(M, b, x):
 
 
 @njit(cache=True, nogil=True)
+def _null_vector(J, L, B, n):
+    """Unit null vector n of J: the column of N = I - J^T (J J^T)^-1 J of largest diagonal
+    (B (6, 7) scratch). Returns that diagonal (0: rank-deficient J gives no unique n)."""
+    col = np.empty(6)
+    w = np.empty(6)
+    for c in range(7):
+        for a in range(6):
+            col[a] = J[a, c]
+        _chol_solve(L, col, w)
+        for a in range(6):
+            B[a, c] = w[a]
+    best = -1.0
+    ib = 0
+    for i in range(7):
+        d = 1.0
+        for a in range(6):
+            d -= J[a, i] * B[a, i]
+        if d > best:
+            best = d
+            ib = i
+    if best <= 1e-12:
+        return 0.0
+    sc = 1.0 / math.sqrt(best)
+    for j in range(7):
+        acc = 1.0 if j == ib else 0.0
+        for a in range(6):
+            acc -= J[a, j] * B[a, ib]
+        n[j] = acc * sc
+    return best
+
+
+@njit(cache=True, nogil=True)
 def _solve_arm(q, q_post, k, q_min, q_max, base_p, base_R, joint_pos, joint_rot, link_com,
                tip_pos, tip_rot, p_t, R_t, settings, P, Z, C, pe, Re, J, L):
     """The settled IK of one arm, ``q`` (7,) in/out. Returns (pose error, posture residual
@@ -207,6 +239,7 @@ def _solve_arm(q, q_post, k, q_min, q_max, base_p, base_R, joint_pos, joint_rot,
     Rrel = np.empty((3, 3))
     newton = False
     newton_ok = True
+    have_n = False
     err = np.inf
     null_res = np.inf
     it = 0
@@ -228,21 +261,15 @@ def _solve_arm(q, q_post, k, q_min, q_max, base_p, base_R, joint_pos, joint_rot,
         err = math.sqrt(err)
         _jacobian(P, Z, pe, J)
         _chol6(J, L)
-        # B = (J J^T)^-1 J, column by column
-        for c in range(7):
-            for a in range(6):
-                col[a] = J[a, c]
-            _chol_solve(L, col, w6)
-            for a in range(6):
-                B[a, c] = w6[a]
-        # posture step s = N r, N = I - J^T B; u = B r
+        # posture step s = N r, N = I - J^T (J J^T)^-1 J; u = (J J^T)^-1 J r
         for j in range(7):
             r[j] = k[j] * (q_post[j] - q[j])
         for a in range(6):
             acc = 0.0
             for j in range(7):
-                acc += B[a, j] * r[j]
-            u[a] = acc
+                acc += J[a, j] * r[j]
+            col[a] = acc
+        _chol_solve(L, col, u)
         null_res = 0.0
         for j in range(7):
             acc = r[j]
@@ -271,23 +298,30 @@ def _solve_arm(q, q_post, k, q_min, q_max, base_p, base_R, joint_pos, joint_rot,
             err_plateau = err
         solved = False
         if newton:
-            # unit null vector: the column of N of largest diagonal
-            best = -1.0
-            ib = 0
-            for i in range(7):
-                d = 1.0
+            # unit null vector: N applied to the previous one (N is a rank-1 projector), or at
+            # first the column of N of largest diagonal
+            nn = 0.0
+            if have_n:
                 for a in range(6):
-                    d -= J[a, i] * B[a, i]
-                if d > best:
-                    best = d
-                    ib = i
-            if best > 1e-12:
-                sc = 1.0 / math.sqrt(best)
+                    acc = 0.0
+                    for j in range(7):
+                        acc += J[a, j] * n[j]
+                    col[a] = acc
+                _chol_solve(L, col, w6)
                 for j in range(7):
-                    acc = 1.0 if j == ib else 0.0
+                    acc = n[j]
                     for a in range(6):
-                        acc -= J[a, j] * B[a, ib]
-                    n[j] = acc * sc
+                        acc -= J[a, j] * w6[a]
+                    dq[j] = acc
+                    nn += acc * acc
+            if nn > 0.25:
+                sc = 1.0 / math.sqrt(nn)
+                for j in range(7):
+                    n[j] = dq[j] * sc
+            else:
+                nn = _null_vector(J, L, B, n)
+            have_n = nn > 1e-12
+            if have_n:
                 h = 0.0
                 for j in range(7):
                     h += n[j] * r[j]
