@@ -23,7 +23,6 @@ import sys
 import tempfile
 import time
 
-import numpy as np
 
 from capacity_bringup import capacity_map as cm
 from capacity_bringup.map_cell import cell_from_config, map_line

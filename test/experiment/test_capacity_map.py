@@ -122,15 +122,6 @@ def test_one_and_two_workers_give_identical_maps(cell, grid, cmap):
         np.testing.assert_array_equal(maps[2][name].values, cmap[name].values, err_msg=name)
 
 
-def test_worker_processes_give_the_same_map(cell, grid, cmap):
-    """--processes: the cell and the results cross process boundaries (as on a remote cluster)."""
-    with cm.open_client(2, processes=True) as client:
-        assert _listening_addresses() <= {'127.0.0.1'}
-        ds = cm.compute_map(cell, grid, STRATEGIES, client=client, block_poses=8, progress=False)
-    for name in cmap.data_vars:
-        np.testing.assert_array_equal(ds[name].values, cmap[name].values, err_msg=name)
-
-
 def test_segment_check_catches_a_corner_the_waypoints_miss():
     import xarray as xr
     c = np.arange(5.0)
@@ -255,10 +246,12 @@ def test_scheduler_address_runs_on_an_existing_cluster(cell, capsys, tmp_path):
 
 
 def test_command_writes_map_and_figures(cell, tmp_path):
-    """The installed command end to end on the default LocalCluster (2 workers)."""
+    """The installed command end to end, on a LocalCluster of 2 worker processes (the cell and
+    the results cross process boundaries, as on a remote cluster)."""
     out = tmp_path / 'out'
     res = subprocess.run(['ros2', 'run', 'capacity_bringup', 'capacity_map', '--x', '0.35:0.55:0.1',
-                          '--y', '-0.1:0.1:0.1', '--z', '0.15,0.3', '--yaw', '-0.1', '--workers', '2',
+                          '--y', '-0.1:0.1:0.1', '--z', '0.15,0.3', '--yaw', '-0.1',
+                          '--workers', '2', '--processes',
                           '--strategy', 'adaptive', '--strategy', 'constant', '--mass', '12',
                           '--out', str(out), '--no-progress'],
                          capture_output=True, text=True, timeout=180, cwd=REPO)
