@@ -189,6 +189,28 @@ def test_placement_volume_matches_a_direct_count(cell):
     assert float(pl['volume_adaptive'].sum()) > float(pl['volume_constant'].sum())
 
 
+def test_reach_bound_is_a_bound_and_the_far_grid_check_keeps_reachable_grids(cell, cmap):
+    import mujoco
+    from capacity_bringup.map_cell import _model_spec
+    from dual_arm_sim.model import build_model
+
+    # TCP distance from the shoulder over random configurations (MuJoCo FK of the reference model)
+    q = np.random.default_rng(5).uniform(cell.q_min, cell.q_max, size=(500, 7))
+    built = build_model(_model_spec(cell))
+    data = mujoco.MjData(built.model)
+    arm = built.arms[cell.arms[0]]
+    far = 0.0
+    for qk in q:
+        data.qpos[arm.qpos_adr] = qk
+        mujoco.mj_kinematics(built.model, data)
+        shoulder = cell.base_pos[0] + cell.joint_pos[0]
+        far = max(far, float(np.linalg.norm(data.xpos[arm.tcp_body] - shoulder)))
+    assert 0.8 < far <= cm.reach_bound(cell)
+    cm.check_reach(cell, cm.MapGrid.from_dataset(cmap))          # reachable grid: no error
+    with pytest.raises(cm.MapError, match='reach'):
+        cm.check_reach(cell, cm.MapGrid([1.3], [0.0], [0.2], [0.0]))
+
+
 def _run_main(capsys, *argv):
     rc = cm.main(list(argv))
     err = capsys.readouterr().err
@@ -199,6 +221,7 @@ def _run_main(capsys, *argv):
     (['--x', '0.8:0.3:0.05'], '--x'),                            # empty grid
     (['--x', '0.3:0.8:0'], 'step'),
     (['--x', '2.0:2.2:0.1', '--y', '0', '--z', '0', '--yaw', '0'], 'reach'),   # outside reach
+    (['--x', '1.0', '--y', '0', '--z', '0.05', '--yaw', '0'], 'reach'),  # within the bound, no IK
     (['--mass', '0'], '--mass'),
     (['--mass', '-3'], '--mass'),
     (['--config', '/nonexistent/sim.yaml'], '/nonexistent/sim.yaml'),

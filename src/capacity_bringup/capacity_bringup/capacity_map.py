@@ -673,6 +673,34 @@ def _grid_overrides(args, names=AXES) -> Dict[str, np.ndarray]:
     return {n: parse_axis(getattr(args, n), n) for n in names if getattr(args, n) is not None}
 
 
+def reach_bound(cell) -> float:
+    """m: no TCP is farther than this from its arm's shoulder (joint 2's origin): the sum of the
+    lengths of the chain's offsets after it (rotations keep lengths: an upper bound)."""
+    jp = np.asarray(cell.joint_pos, float)
+    return float(np.linalg.norm(jp[1:], axis=1).sum() + np.linalg.norm(cell.tip_pos))
+
+
+def check_reach(cell, grid: MapGrid, what: str = 'the grid'):
+    """MapError, before any IK, when no pose of ``grid`` can be reached: at every pose some arm's
+    grasp lies beyond :func:`reach_bound` of its shoulder."""
+    ix = np.stack(np.meshgrid(*(np.arange(n) for n in grid.shape), indexing='ij'), -1)
+    pos, yaw = grid.poses(ix.reshape(-1, 4))
+    c, s = np.cos(yaw), np.sin(yaw)
+    bound = reach_bound(cell) + 1e-9
+    possible = np.ones(len(yaw), bool)
+    for i in range(len(cell.arms)):
+        g = np.asarray(cell.grasp_pos[i], float)
+        tcp = pos + np.stack((c * g[0] - s * g[1], s * g[0] + c * g[1], np.full_like(c, g[2])), 1)
+        cb, sb = np.cos(cell.base_yaw[i]), np.sin(cell.base_yaw[i])
+        j1 = np.asarray(cell.joint_pos[0], float)
+        shoulder = np.asarray(cell.base_pos[i], float) + [cb * j1[0] - sb * j1[1],
+                                                         sb * j1[0] + cb * j1[1], j1[2]]
+        possible &= np.linalg.norm(tcp - shoulder, axis=1) <= bound
+    if not possible.any():
+        raise MapError(f'{what} ({grid.describe()}) lies outside the arms\' reach: at every pose '
+                       f'a grasp is farther than {bound:.3f} m from its arm\'s shoulder')
+
+
 def _require_reachable(ds, grid: MapGrid, what: str = 'the grid'):
     if not bool(ds['reachable'].any()):
         raise MapError(f'{what} ({grid.describe()}) lies outside the arms\' reach: no pose of it '
@@ -714,6 +742,7 @@ def run(args) -> int:
             strategies = check_strategies(
                 args.strategy or [mcfg.get('paths', {}).get('strategy', 'adaptive')])
         attrs['mass_requested'] = mass
+        check_reach(cell, grid)
         ds = _compute(cell, grid, strategies, args, block_poses, progress, attrs)
         _require_reachable(ds, grid)
         os.makedirs(out, exist_ok=True)
