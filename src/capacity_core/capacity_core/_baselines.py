@@ -22,17 +22,18 @@ from numba import njit
 
 from ._kernels import (
     SINGLE_SIGNATURE,
+    STATUS_BUFFER_FULL,
+    STATUS_OK,
+    _checked_limits,
     _INITIAL_CAPACITY,
     _add_vertex,
     _copy_matrix,
-    _degenerate,
     _binom,
     _jacobi_svd,
     _lu_factor,
     _lu_solve,
     _next_combination,
     _origin_feasible,
-    _residual,
 )
 
 __all__ = ["sasaki", "chiacchio"]
@@ -72,14 +73,14 @@ def _lift(g, U1, f):
 def _sasaki_impl(J, lo, hi, rank_tol, tol, dedup_tol, cap):
     """Sasaki et al.: for each of the C(n, m) sets of m joints held at a limit,
     invert the m x m block J_I^T once and test its 2^m face origins against the
-    other joints' limits. Returns (vertices, n_inversions, n_checks, rank)."""
+    other joints' limits. Returns (vertices, n_inversions, n_checks, rank, status)."""
     m, n = J.shape
     r, Jr, U1 = _reduced(J, rank_tol)
     if r == 0:
         out = np.zeros((1, m))
         if _origin_feasible(lo, hi, tol):
-            return out, 0, 0, r
-        return np.empty((0, m)), 0, 0, r
+            return out, 0, 0, r, STATUS_OK
+        return np.empty((0, m)), 0, 0, r, STATUS_OK
     n_comb = _binom(n, r)
     npat = 1 << r
     out = np.empty((min(n_comb * npat, cap), m))
@@ -117,12 +118,12 @@ def _sasaki_impl(J, lo, hi, rank_tol, tol, dedup_tol, cap):
                         break
                 if feasible:
                     _lift(g, U1, f)
-                    count = _add_vertex(out, count, f, dedup_tol)
-                    if count < 0:
-                        return out[:0].copy(), n_inv, n_chk, -1
+                    count, full = _add_vertex(out, count, f, dedup_tol)
+                    if full:
+                        return out[:0].copy(), n_inv, n_chk, r, STATUS_BUFFER_FULL
         if not _next_combination(idx, r, n):
             break
-    return out[:count].copy(), n_inv, n_chk, r
+    return out[:count].copy(), n_inv, n_chk, r, STATUS_OK
 
 
 @njit(cache=True, nogil=True)
@@ -131,14 +132,14 @@ def _chiacchio_impl(J, lo, hi, rank_tol, tol, dedup_tol, cap):
 
     Every basic solution with m of the 2n slacks set to zero is computed by
     inverting the 2n x 2n basis matrix [A | I_basic]: C(2n, m) inversions.
-    Returns (vertices, n_inversions, n_checks, rank)."""
+    Returns (vertices, n_inversions, n_checks, rank, status)."""
     m, n = J.shape
     r, Jr, U1 = _reduced(J, rank_tol)
     if r == 0:
         out = np.zeros((1, m))
         if _origin_feasible(lo, hi, tol):
-            return out, 0, 0, r
-        return np.empty((0, m)), 0, 0, r
+            return out, 0, 0, r, STATUS_OK
+        return np.empty((0, m)), 0, 0, r, STATUS_OK
     n2 = 2 * n
     n_comb = _binom(n2, r)
     out = np.empty((min(n_comb, cap), m))
@@ -189,12 +190,12 @@ def _chiacchio_impl(J, lo, hi, rank_tol, tol, dedup_tol, cap):
                 for c in range(r):
                     g[c] = x[c]
                 _lift(g, U1, f)
-                count = _add_vertex(out, count, f, dedup_tol)
-                if count < 0:
-                    return out[:0].copy(), n_inv, n_chk, -1
+                count, full = _add_vertex(out, count, f, dedup_tol)
+                if full:
+                    return out[:0].copy(), n_inv, n_chk, r, STATUS_BUFFER_FULL
         if not _next_combination(idx, r, n2):
             break
-    return out[:count].copy(), n_inv, n_chk, r
+    return out[:count].copy(), n_inv, n_chk, r, STATUS_OK
 
 
 
@@ -205,17 +206,15 @@ def sasaki(J, tau_min, tau_max, tau_bias, rank_tol, tol, dedup_tol):
     n = J.shape[1]
     lo = np.empty(n)
     hi = np.empty(n)
-    code = _residual(J, tau_min, tau_max, tau_bias, lo, hi)
-    if code < 0:
-        return np.empty((0, J.shape[0])), 0, 0, code
-    if _degenerate(lo, hi, tol):
-        return np.empty((0, J.shape[0])), 0, 0, -6
+    status = _checked_limits(J, tau_min, tau_max, tau_bias, tol, lo, hi)
+    if status != STATUS_OK:
+        return np.empty((0, J.shape[0])), 0, 0, 0, status
     Jc = _copy_matrix(J)
     cap = _INITIAL_CAPACITY
     while True:
-        V, n_inv, n_chk, r = _sasaki_impl(Jc, lo, hi, rank_tol, tol, dedup_tol, cap)
-        if r >= 0:
-            return V, n_inv, n_chk, r
+        V, n_inv, n_chk, r, status = _sasaki_impl(Jc, lo, hi, rank_tol, tol, dedup_tol, cap)
+        if status != STATUS_BUFFER_FULL:
+            return V, n_inv, n_chk, r, status
         cap *= 8
 
 
@@ -225,15 +224,13 @@ def chiacchio(J, tau_min, tau_max, tau_bias, rank_tol, tol, dedup_tol):
     n = J.shape[1]
     lo = np.empty(n)
     hi = np.empty(n)
-    code = _residual(J, tau_min, tau_max, tau_bias, lo, hi)
-    if code < 0:
-        return np.empty((0, J.shape[0])), 0, 0, code
-    if _degenerate(lo, hi, tol):
-        return np.empty((0, J.shape[0])), 0, 0, -6
+    status = _checked_limits(J, tau_min, tau_max, tau_bias, tol, lo, hi)
+    if status != STATUS_OK:
+        return np.empty((0, J.shape[0])), 0, 0, 0, status
     Jc = _copy_matrix(J)
     cap = _INITIAL_CAPACITY
     while True:
-        V, n_inv, n_chk, r = _chiacchio_impl(Jc, lo, hi, rank_tol, tol, dedup_tol, cap)
-        if r >= 0:
-            return V, n_inv, n_chk, r
+        V, n_inv, n_chk, r, status = _chiacchio_impl(Jc, lo, hi, rank_tol, tol, dedup_tol, cap)
+        if status != STATUS_BUFFER_FULL:
+            return V, n_inv, n_chk, r, status
         cap *= 8

@@ -22,6 +22,11 @@ The numerical rank ``r`` is the number of singular values above
 ``rank_tol * sigma_max``; when ``r < m`` the kernels return the vertices of the
 section of the force polytope by range(J) (see :mod:`capacity_core.polytope`).
 
+Every single-polytope kernel returns ``(vertices, n_inversions, n_checks, rank,
+status)``: the rank is always a rank (0 when the input was rejected) and the
+``status`` one of the ``STATUS_*`` codes below, named here only; the outputs
+other than ``status`` are meaningful only when it is :data:`STATUS_OK`.
+
 Conventions: ``lo = tau_min - tau_bias`` and ``hi = tau_max - tau_bias`` are the
 residual limits, so the polytope is ``{f : lo <= J^T f <= hi}``.
 """
@@ -30,6 +35,13 @@ import numpy as np
 from numba import njit, types
 
 __all__ = [
+    "STATUS_OK",
+    "STATUS_J_NONFINITE",
+    "STATUS_TAU_MIN_NONFINITE",
+    "STATUS_TAU_MAX_NONFINITE",
+    "STATUS_BIAS_NONFINITE",
+    "STATUS_LIMITS_ORDER",
+    "STATUS_DEGENERATE",
     "vertex_search",
     "vertex_search_batch",
     "thin_svd",
@@ -43,16 +55,33 @@ _i8_1d = types.int64[::1]
 _f8_2d_any = types.Array(types.float64, 2, "A", readonly=True)
 _f8_1d_any = types.Array(types.float64, 1, "A", readonly=True)
 
-#: status codes returned in place of the rank by the single-polytope kernels
-STATUS_J_NONFINITE = -1
-STATUS_TAU_MIN_NONFINITE = -2
-STATUS_TAU_MAX_NONFINITE = -3
-STATUS_BIAS_NONFINITE = -4
-STATUS_LIMITS_ORDER = -5
-#: some joint has (numerically) zero width, tau_min == tau_max: an equality
+#: Status codes of the kernels, returned beside the rank (never in its place).
+#: The input was valid and the vertices were found.
+STATUS_OK = 0
+#: J contains NaN or inf.
+STATUS_J_NONFINITE = 1
+#: tau_min contains NaN or inf.
+STATUS_TAU_MIN_NONFINITE = 2
+#: tau_max contains NaN or inf.
+STATUS_TAU_MAX_NONFINITE = 3
+#: tau_bias contains NaN or inf.
+STATUS_BIAS_NONFINITE = 4
+#: tau_min > tau_max for some joint.
+STATUS_LIMITS_ORDER = 5
+#: Some joint has (numerically) zero width, tau_min == tau_max: an equality
 #: constraint, which makes every T with that joint free singular; the Python
-#: layer eliminates such joints first (polytope._with_equalities)
-STATUS_DEGENERATE = -6
+#: layer eliminates such joints first (polytope._with_equalities).
+STATUS_DEGENERATE = 6
+#: Internal: the vertex buffer of ``cap`` rows is full; the caller reruns with a
+#: larger one (never returned by the public kernels).
+STATUS_BUFFER_FULL = 7
+#: Which argument a non-finite status names.
+NONFINITE_ARGUMENT = {
+    STATUS_J_NONFINITE: "J",
+    STATUS_TAU_MIN_NONFINITE: "tau_min",
+    STATUS_TAU_MAX_NONFINITE: "tau_max",
+    STATUS_BIAS_NONFINITE: "tau_bias",
+}
 
 _MAX_SWEEPS = 60
 
@@ -274,8 +303,11 @@ def _next_combination(idx, r, n):
 
 @njit(cache=True, nogil=True)
 def _add_vertex(out, count, f, dedup_tol):
-    """Append f to out[:count] unless an equal vertex is there; the new count,
-    or -1 if ``out`` is full (the caller then reruns with a larger buffer)."""
+    """Append f to out[:count] unless an equal vertex is there.
+
+    Returns (the new count, False), or (count, True) if f is new but ``out`` is
+    full (the caller then reruns with a larger buffer).
+    """
     m = f.shape[0]
     fmax = 0.0
     for j in range(m):
@@ -290,12 +322,12 @@ def _add_vertex(out, count, f, dedup_tol):
                 same = False
                 break
         if same:
-            return count
+            return count, False
     if count == out.shape[0]:
-        return -1
+        return count, True
     for j in range(m):
         out[count, j] = f[j]
-    return count + 1
+    return count + 1, False
 
 
 #: initial vertex buffer rows; a kernel that fills it reruns with 8x more (no
@@ -335,27 +367,28 @@ def _copy_matrix(J):
 
 @njit(cache=True, nogil=True)
 def _residual(J, tau_min, tau_max, tau_bias, lo, hi):
-    """Check finiteness/order of the inputs and fill lo, hi; 0 or a STATUS code."""
+    """Check finiteness/order of the inputs and fill lo, hi; STATUS_OK or the first problem's status."""
     m, n = J.shape
     for i in range(m):
         for j in range(n):
             if not np.isfinite(J[i, j]):
-                return -1
+                return STATUS_J_NONFINITE
     for i in range(n):
         if not np.isfinite(tau_min[i]):
-            return -2
+            return STATUS_TAU_MIN_NONFINITE
         if not np.isfinite(tau_max[i]):
-            return -3
+            return STATUS_TAU_MAX_NONFINITE
         if not np.isfinite(tau_bias[i]):
-            return -4
+            return STATUS_BIAS_NONFINITE
         if tau_min[i] > tau_max[i]:
-            return -5
+            return STATUS_LIMITS_ORDER
         lo[i] = tau_min[i] - tau_bias[i]
         hi[i] = tau_max[i] - tau_bias[i]
-    return 0
+    return STATUS_OK
 
 
-SINGLE_SIGNATURE = types.Tuple((_f8_2d, types.int64, types.int64, types.int64))(
+#: (vertices, n_inversions, n_checks, rank, status) of J, tau_min, tau_max, tau_bias, rank_tol, tol, dedup_tol
+SINGLE_SIGNATURE = types.Tuple((_f8_2d, types.int64, types.int64, types.int64, types.int64))(
     _f8_2d_any, _f8_1d_any, _f8_1d_any, _f8_1d_any, types.float64, types.float64, types.float64
 )
 
@@ -373,8 +406,8 @@ def _vertex_search_impl(J, lo, hi, rank_tol, tol, dedup_tol, cap):
     if r == 0:
         out = np.zeros((1, m))
         if _origin_feasible(lo, hi, tol):
-            return out, 0, 0, r
-        return np.empty((0, m)), 0, 0, r
+            return out, 0, 0, r, STATUS_OK
+        return np.empty((0, m)), 0, 0, r, STATUS_OK
     k = n - r
     Q = np.empty((n, n))
     _complement(V1, r, Q)
@@ -556,45 +589,54 @@ def _vertex_search_impl(J, lo, hi, rank_tol, tol, dedup_tol, cap):
                         for cc in range(k):
                             acc += alpha[cc] * Pd[i, free[cc]]
                         f[i] = acc
-                    count = _add_vertex(out, count, f, dedup_tol)
-                    if count < 0:
-                        return out[:0].copy(), n_inv, n_chk, -1
+                    count, full = _add_vertex(out, count, f, dedup_tol)
+                    if full:
+                        return out[:0].copy(), n_inv, n_chk, r, STATUS_BUFFER_FULL
         if r == n or not _next_combination(idx, r, n):
             break
-    return out[:count].copy(), n_inv, n_chk, r
+    return out[:count].copy(), n_inv, n_chk, r, STATUS_OK
 
 
 @njit(cache=True, nogil=True)
 def _vertex_search_core(J, lo, hi, rank_tol, tol, dedup_tol):
+    """The search, rerun with an 8x larger vertex buffer while it is full; status STATUS_OK."""
     cap = _INITIAL_CAPACITY
     while True:
-        V, n_inv, n_chk, r = _vertex_search_impl(J, lo, hi, rank_tol, tol, dedup_tol, cap)
-        if r >= 0:
-            return V, n_inv, n_chk, r
+        V, n_inv, n_chk, r, status = _vertex_search_impl(J, lo, hi, rank_tol, tol, dedup_tol, cap)
+        if status != STATUS_BUFFER_FULL:
+            return V, n_inv, n_chk, r, status
         cap *= 8
+
+
+@njit(cache=True, nogil=True)
+def _checked_limits(J, tau_min, tau_max, tau_bias, tol, lo, hi):
+    """STATUS_OK with the residual limits in lo, hi; else the status that rejects the input."""
+    status = _residual(J, tau_min, tau_max, tau_bias, lo, hi)
+    if status == STATUS_OK and _degenerate(lo, hi, tol):
+        return STATUS_DEGENERATE
+    return status
 
 
 def _vertex_search_checked(J, tau_min, tau_max, tau_bias, rank_tol, tol, dedup_tol):
     """Paper's Algorithm 1 on validated inputs.
 
-    Returns (vertices (k, m), n_inversions, n_checks, rank), rank < 0 being a
-    STATUS code for invalid input (then no vertices).
+    Returns (vertices (k, m), n_inversions, n_checks, rank, status); when
+    ``status`` is not STATUS_OK the input was rejected: no vertices, rank 0.
     """
     n = J.shape[1]
     lo = np.empty(n)
     hi = np.empty(n)
-    code = _residual(J, tau_min, tau_max, tau_bias, lo, hi)
-    if code < 0:
-        return np.empty((0, J.shape[0])), 0, 0, code
-    if _degenerate(lo, hi, tol):
-        return np.empty((0, J.shape[0])), 0, 0, -6
+    status = _checked_limits(J, tau_min, tau_max, tau_bias, tol, lo, hi)
+    if status != STATUS_OK:
+        return np.empty((0, J.shape[0])), 0, 0, 0, status
     return _vertex_search_core(_copy_matrix(J), lo, hi, rank_tol, tol, dedup_tol)
 
 
 vertex_search = njit(SINGLE_SIGNATURE, cache=True, nogil=True)(_vertex_search_checked)
 
+
 @njit(
-    types.Tuple((_f8_2d, _i8_1d, _i8_1d, _i8_1d, _i8_1d))(
+    types.Tuple((_f8_2d, _i8_1d, _i8_1d, _i8_1d, _i8_1d, _i8_1d))(
         types.Array(types.float64, 3, "C", readonly=True),
         types.Array(types.float64, 2, "C", readonly=True),
         types.Array(types.float64, 2, "C", readonly=True),
@@ -606,7 +648,11 @@ vertex_search = njit(SINGLE_SIGNATURE, cache=True, nogil=True)(_vertex_search_ch
     nogil=True,
 )
 def vertex_search_batch(Js, lo, hi, rank_tol, tol, dedup_tol):
-    """Algorithm 1 over a stack. Returns (vertices, offsets (N+1), n_inv, n_chk, rank)."""
+    """Algorithm 1 over a stack of residual limits ``lo``, ``hi`` (finite and ordered: checked by the caller).
+
+    Returns (vertices, offsets (N+1), n_inv, n_chk, rank, status), one entry per
+    configuration; status STATUS_DEGENERATE marks one the Python layer redoes.
+    """
     N, m, n = Js.shape
     cap = max(16, N * 16)
     out = np.empty((cap, m))
@@ -614,6 +660,7 @@ def vertex_search_batch(Js, lo, hi, rank_tol, tol, dedup_tol):
     n_inv = np.zeros(N, dtype=np.int64)
     n_chk = np.zeros(N, dtype=np.int64)
     rank = np.zeros(N, dtype=np.int64)
+    status = np.zeros(N, dtype=np.int64)
     lot = np.empty(n)
     hit = np.empty(n)
     total = 0
@@ -623,9 +670,9 @@ def vertex_search_batch(Js, lo, hi, rank_tol, tol, dedup_tol):
             lot[j] = lo[t, j]
             hit[j] = hi[t, j]
         if _degenerate(lot, hit, tol):  # redone by the Python layer
-            v, a, b, r = np.empty((0, m)), 0, 0, -6
+            v, a, b, r, st = np.empty((0, m)), 0, 0, 0, STATUS_DEGENERATE
         else:
-            v, a, b, r = _vertex_search_core(Jt, lot, hit, rank_tol, tol, dedup_tol)
+            v, a, b, r, st = _vertex_search_core(Jt, lot, hit, rank_tol, tol, dedup_tol)
         kv = v.shape[0]
         if total + kv > cap:
             newcap = max(2 * cap, total + kv)
@@ -639,7 +686,8 @@ def vertex_search_batch(Js, lo, hi, rank_tol, tol, dedup_tol):
         n_inv[t] = a
         n_chk[t] = b
         rank[t] = r
-    return out[:total].copy(), offsets, n_inv, n_chk, rank
+        status[t] = st
+    return out[:total].copy(), offsets, n_inv, n_chk, rank, status
 
 
 @njit(

@@ -203,7 +203,6 @@ def warmup(methods=METHODS):
 
 _ZEROS = {}
 _EMPTY_NULL = {}
-_STATUS_ARGS = {-1: "J", -2: "tau_min", -3: "tau_max", -4: "tau_bias"}
 
 
 def _f8(name, x):
@@ -244,10 +243,15 @@ def _prepare(J, tau_min, tau_max, tau_bias):
     return J, lo, hi, b
 
 
-def _raise_status(code, lo, hi):
-    if code == -5:
+def _raise_status(status, lo, hi):
+    """The error of a kernel status that rejects the input (the kernels are loaded: numba is imported)."""
+    from ._kernels import NONFINITE_ARGUMENT, STATUS_LIMITS_ORDER
+
+    if status == STATUS_LIMITS_ORDER:
         as_limits(lo, hi, lo.shape[0])  # raises LimitsError naming the joint
-    raise NonFiniteInputError(f"{_STATUS_ARGS.get(code, 'input')} contains NaN or inf")
+    if status in NONFINITE_ARGUMENT:
+        raise NonFiniteInputError(f"{NONFINITE_ARGUMENT[status]} contains NaN or inf")
+    raise RuntimeError(f"capacity_core kernel returned the unknown status {status}")  # a bug, not bad input
 
 
 def _null_space(J, r):
@@ -295,11 +299,13 @@ def force_polytope(
     """
     J, lo, hi, b = _prepare(J, tau_min, tau_max, tau_bias)
     fn = _KERNELS.get(method) or _kernel(method)
-    V, n_inv, n_chk, r = fn(J, lo, hi, b, rank_tol, tol, dedup_tol)
-    if r < 0:
-        if r == -6:
+    V, n_inv, n_chk, r, status = fn(J, lo, hi, b, rank_tol, tol, dedup_tol)
+    if status:  # not _kernels.STATUS_OK (0), named there; not imported here to keep this module numba-free
+        from ._kernels import STATUS_DEGENERATE
+
+        if status == STATUS_DEGENERATE:
             return _with_equalities(J, lo - b, hi - b, method, rank_tol, tol, dedup_tol)
-        _raise_status(r, lo, hi)
+        _raise_status(status, lo, hi)
     m, n = J.shape
     if method == "vertex_search":
         size = n - r
@@ -408,7 +414,7 @@ def force_polytope_vertices_batch(
         b = per_config("tau_bias", tau_bias)
         lo = lo - b
         hi = hi - b
-    from ._kernels import vertex_search_batch
+    from ._kernels import STATUS_DEGENERATE, STATUS_OK, vertex_search_batch
 
     Js = np.ascontiguousarray(Js)
     lo = np.ascontiguousarray(lo)
@@ -418,7 +424,7 @@ def force_polytope_vertices_batch(
     if n_threads < 1:
         raise ValueError(f"n_threads must be >= 1, got {n_threads}")
     if n_threads == 1 or N < 2 * n_threads:
-        V, off, n_inv, n_chk, rank = vertex_search_batch(Js, lo, hi, *tols)
+        V, off, n_inv, n_chk, rank, status = vertex_search_batch(Js, lo, hi, *tols)
     else:
         from concurrent.futures import ThreadPoolExecutor
 
@@ -429,8 +435,8 @@ def force_polytope_vertices_batch(
         V = np.concatenate([q[0] for q in parts])
         shift = np.cumsum([0] + [q[1][-1] for q in parts[:-1]])
         off = np.concatenate([[0]] + [q[1][1:] + c for q, c in zip(parts, shift)])
-        n_inv, n_chk, rank = (np.concatenate([q[i] for q in parts]) for i in (2, 3, 4))
-    redo = np.flatnonzero(rank == -6)
+        n_inv, n_chk, rank, status = (np.concatenate([q[i] for q in parts]) for i in (2, 3, 4, 5))
+    redo = np.flatnonzero(status == STATUS_DEGENERATE)
     if redo.size:  # zero-width joints: the slow path, spliced into the packed arrays
         pieces = np.split(V, off[1:-1])
         for t in redo:
@@ -439,6 +445,9 @@ def force_polytope_vertices_batch(
             n_inv[t], n_chk[t], rank[t] = res.n_inversions, res.n_condition_checks, res.rank
         V = np.concatenate(pieces) if pieces else V
         off = np.concatenate([[0], np.cumsum([len(q) for q in pieces])]).astype(np.int64)
+        status[redo] = STATUS_OK
+    if np.any(status != STATUS_OK):  # the inputs were checked above: any other status is a bug
+        raise RuntimeError(f"capacity_core batch kernel returned status {status[status != STATUS_OK][0]}")
     return PolytopeBatch(V, off, n_inv, n_chk, rank)
 
 
