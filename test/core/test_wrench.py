@@ -469,3 +469,34 @@ def test_bad_inputs_name_the_argument(panda, panda_data):
         with pytest.raises(exc, match=name.replace("[", r"\[").replace("]", r"\]")):
             call()
         assert issubclass(exc, ValueError)
+
+
+@pytest.mark.parametrize("kwargs, exc, name", [
+    (dict(hand_force_bounds=-1.0), cc.LimitsError, "hand_force_bounds"),
+    (dict(hand_force_bounds=[1.0, 2.0, 3.0]), cc.InputShapeError, "hand_force_bounds"),
+    (dict(hand_moment_bounds=[1.0, np.nan, 1.0]), cc.NonFiniteInputError, "hand_moment_bounds"),
+    (dict(max_internal_force=-5.0), cc.LimitsError, "max_internal_force"),
+    (dict(max_internal_moment=np.inf), cc.NonFiniteInputError, "max_internal_moment"),
+    (dict(min_margin=0.6), cc.LimitsError, "min_margin"),
+    (dict(min_margin=np.nan), cc.NonFiniteInputError, "min_margin"),
+    (dict(method="simplex"), cc.InputShapeError, "method"),
+])
+def test_both_lps_check_their_common_arguments_alike(panda, panda_data, kwargs, exc, name):
+    """distribute_wrench and max_wrench_scale share one argument check: the same error, the same message."""
+    polys, com = random_pair(panda, panda_data, np.random.default_rng(12))
+    messages = []
+    for fn in (cc.distribute_wrench, cc.max_wrench_scale):
+        with pytest.raises(exc, match=name) as info:
+            fn(polys, weight(), com, **kwargs)
+        messages.append(str(info.value))
+    assert messages[0] == messages[1]
+
+
+def test_shared_tcp_positions_have_no_grasp_axis_in_either_lp(panda, panda_data):
+    polys, com = random_pair(panda, panda_data, np.random.default_rng(13))
+    twin = [polys[0], cc.residual_wrench_polytope(polys[1].J6, polys[1].tau_min, polys[1].tau_max,
+                                                  polys[1].tau_bias, polys[0].tcp_position)]
+    for fn in (cc.distribute_wrench, cc.max_wrench_scale):
+        with pytest.raises(cc.InputShapeError, match="share a TCP position"):
+            fn(twin, weight(), com, max_internal_force=10.0)
+        assert fn(twin, weight(), com) is not None          # no internal bound: no axis needed

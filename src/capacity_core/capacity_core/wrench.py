@@ -363,22 +363,38 @@ def _scalar(name, value, lo, hi, allow_inf=False):
     return v
 
 
-def _check_common(polytopes, object_wrench, com, opts):
+@dataclass(frozen=True, eq=False)
+class _Problem:
+    """The checked arguments shared by :func:`distribute_wrench` and :func:`max_wrench_scale`, and the
+    LP rows both of their LPs are built from (computed once)."""
+
+    polys: tuple
+    w_obj: np.ndarray             # (6,) N, N m
+    com: np.ndarray               # (3,) m
+    o: dict                       # hf, hm, fi, mi: gripper bounds (None: none); margin; method
+    torque_rows: tuple            # _torque_rows: (M_w, r, b)
+    grasp: np.ndarray             # _grasp_matrix (6, 6N)
+    gripper_rows: tuple           # _gripper_rows: (M, u)
+
+
+def _problem(polytopes, object_wrench, com, *, max_internal_force, max_internal_moment, hand_force_bounds,
+             hand_moment_bounds, min_margin, method):
+    """Check the arguments common to both public LPs (each error names its argument) and build their rows."""
     polys = _check_polytopes(polytopes)
     N = len(polys)
     w_obj = as_vector("object_wrench", object_wrench, 6)
     c = as_vector("com", com, 3)
     o = {
-        "hf": _bound("hand_force_bounds", opts["hand_force_bounds"], (N,)),
-        "hm": _bound("hand_moment_bounds", opts["hand_moment_bounds"], (N, 3)),
-        "fi": _bound("max_internal_force", opts["max_internal_force"], ()),
-        "mi": _bound("max_internal_moment", opts["max_internal_moment"], ()),
-        "margin": _scalar("min_margin", opts["min_margin"], -math.inf, 0.5, allow_inf=True),
-        "method": opts["method"],
+        "hf": _bound("hand_force_bounds", hand_force_bounds, (N,)),
+        "hm": _bound("hand_moment_bounds", hand_moment_bounds, (N, 3)),
+        "fi": _bound("max_internal_force", max_internal_force, ()),
+        "mi": _bound("max_internal_moment", max_internal_moment, ()),
+        "margin": _scalar("min_margin", min_margin, -math.inf, 0.5, allow_inf=True),
+        "method": method,
     }
-    if o["method"] not in WRENCH_METHODS:
-        raise InputShapeError(f"method must be one of {WRENCH_METHODS}, got {o['method']!r}")
-    return polys, w_obj, c, o
+    if method not in WRENCH_METHODS:
+        raise InputShapeError(f"method must be one of {WRENCH_METHODS}, got {method!r}")
+    return _Problem(polys, w_obj, c, o, _torque_rows(polys), _grasp_matrix(polys, c), _gripper_rows(polys, o))
 
 
 # --------------------------------------------------------------------------- LP rows on w
@@ -559,12 +575,10 @@ def _solve(lp, method):
 # --------------------------------------------------------------------------- the two LPs
 
 
-def _margin_lp(polys, w_obj, com, o, regularization):
+def _margin_lp(problem, regularization):
     """LP over x = [p (6N), n (6N), t], w = p - n: max t - reg sum(p + n)."""
-    N = len(polys)
-    Mw, rr, b = _torque_rows(polys)
-    G = _grasp_matrix(polys, com)
-    Mg, ug = _gripper_rows(polys, o)
+    N, w_obj, o = len(problem.polys), problem.w_obj, problem.o
+    (Mw, rr, b), G, (Mg, ug) = problem.torque_rows, problem.grasp, problem.gripper_rows
     M = np.vstack([
         np.hstack([Mw, -Mw, rr[:, None]]),
         np.hstack([G, -G, np.zeros((6, 1))]),
@@ -579,12 +593,10 @@ def _margin_lp(polys, w_obj, com, o, regularization):
     return _LP(c, M, row_lo, row_hi, col_lo, col_hi)
 
 
-def _scale_lp(polys, w_obj, com, o):
+def _scale_lp(problem):
     """LP over x = [w (6N), s]: max s with G w = s w_obj and the margin >= min_margin."""
-    N = len(polys)
-    Mw, rr, b = _torque_rows(polys)
-    G = _grasp_matrix(polys, com)
-    Mg, ug = _gripper_rows(polys, o)
+    N, w_obj, o = len(problem.polys), problem.w_obj, problem.o
+    (Mw, rr, b), G, (Mg, ug) = problem.torque_rows, problem.grasp, problem.gripper_rows
     M = np.vstack([
         np.hstack([Mw, np.zeros((len(b), 1))]),
         np.hstack([G, -w_obj[:, None]]),
@@ -597,10 +609,10 @@ def _scale_lp(polys, w_obj, com, o):
     return _LP(c, M, row_lo, row_hi, np.concatenate([-ub, [0.0]]), np.concatenate([ub, [SCALE_CAP]]))
 
 
-def _scale(polys, w_obj, com, o):
+def _scale(problem):
     t0 = time.perf_counter()
-    N = len(polys)
-    status, x = _solve(_scale_lp(polys, w_obj, com, o), o["method"])
+    N = len(problem.polys)
+    status, x = _solve(_scale_lp(problem), problem.o["method"])
     if x is None:
         scale = 0.0 if status == "infeasible" else math.nan
         return WrenchScale(scale, np.zeros((N, 6)), False, status, time.perf_counter() - t0)
@@ -638,9 +650,9 @@ def max_wrench_scale(
     WrenchScale
         ``scale * M`` is the carriable mass when ``object_wrench`` is the weight of M.
     """
-    opts = dict(locals())
-    polys, w_obj, c, o = _check_common(polytopes, object_wrench, com, opts)
-    return _scale(polys, w_obj, c, o)
+    return _scale(_problem(polytopes, object_wrench, com, max_internal_force=max_internal_force,
+                           max_internal_moment=max_internal_moment, hand_force_bounds=hand_force_bounds,
+                           hand_moment_bounds=hand_moment_bounds, min_margin=min_margin, method=method))
 
 
 def _result(polys, x, status, max_scale, t0):
@@ -721,9 +733,10 @@ def distribute_wrench(
         Bad argument (named).
     """
     t0 = time.perf_counter()
-    opts = dict(locals())
-    polys, w_obj, c, o = _check_common(polytopes, object_wrench, com, opts)
+    problem = _problem(polytopes, object_wrench, com, max_internal_force=max_internal_force,
+                       max_internal_moment=max_internal_moment, hand_force_bounds=hand_force_bounds,
+                       hand_moment_bounds=hand_moment_bounds, min_margin=min_margin, method=method)
     reg = _scalar("regularization", regularization, 0.0, math.inf)
-    status, x = _solve(_margin_lp(polys, w_obj, c, o, reg), method)
-    max_scale = _scale(polys, w_obj, c, o).scale if compute_max_scale else math.nan
-    return _result(polys, x, status, max_scale, t0)
+    status, x = _solve(_margin_lp(problem, reg), method)
+    max_scale = _scale(problem).scale if compute_max_scale else math.nan
+    return _result(problem.polys, x, status, max_scale, t0)
