@@ -620,7 +620,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument('--serial', action='store_true', help='no Dask: compute in this process')
     p.add_argument('--block-poses', type=int, help='most poses per Dask task')
     p.add_argument('--out', help='output folder (default: <repo>/results/capacity_map-<date-time>)')
-    p.add_argument('--map', help='use this map file (NetCDF) instead of computing one (--paths)')
+    p.add_argument('--map', help='use this map file (NetCDF) instead of computing one: for --paths, '
+                                 'or to redraw its figures (at --mass)')
     p.add_argument('--no-plots', action='store_true', help='write the map file only')
     p.add_argument('--no-progress', action='store_true', help='no progress bar')
     p.add_argument('--paths', type=int, metavar='N', help='draw N random operator paths (scenario YAML)')
@@ -732,8 +733,16 @@ def run(args) -> int:
         return run_placement(args, mcfg, cell, mass, out, attrs, block_poses, progress)
 
     if args.map:
+        given = [f'--{n}' for n in AXES if getattr(args, n) is not None]
+        if given:
+            raise MapError(f'{given[0]}: not with --map (the grid is the map file\'s)')
         ds = load_map(args.map)
-        grid = MapGrid.from_dataset(ds)
+        if args.paths is None:          # the summary and the figures of an existing map
+            print(format_summary(ds, mass))
+            if not args.no_plots:
+                from .map_plots import plot_map
+                for f in plot_map(ds, mass, out, mcfg):
+                    print(f'figure: {f}')
     else:
         grid = grid_from_config(mcfg.get('grid'), f'map config {mcfg["_path"]}: grid',
                                 _grid_overrides(args))
