@@ -209,3 +209,39 @@ def test_no_distribution_within_the_gripper_bounds_still_gives_one_split_per_tic
     fresh = [s for s in shares if not s.stale]
     assert all(s.feasible is False for s in fresh)
     assert all(abs(sum(s.setpoints) - G) < 1e-6 and np.all(np.isfinite(s.setpoints)) for s in fresh)
+
+
+def test_demand_beyond_reach_holds_the_last_feasible_split(ros, processes):
+    """The fallback chain's first step through the node: 12 kg split, then object_mass 60 kg at run time
+    (no distribution within the limits). The node re-sends the last feasible wrenches, marked infeasible
+    (not stale), one per tick, and keeps holding them (the held split is not replaced by its infeasible
+    copy); its carriable mass stays the LP's (s* M is the same mass whatever M), and it says so."""
+    from capacity_msgs.msg import ArmCapacity, LoadShare
+    from diagnostic_msgs.msg import DiagnosticArray
+    from geometry_msgs.msg import WrenchStamped
+
+    from test_load_sharing_node import _set_parameters
+
+    start_load_sharing_node(processes, '-p', 'strategy:=optimal', '-p', f'object_description:={OBJECT}', *BOUNDS)
+    shares = ros.collect(LoadShare, '/load_share')
+    diagnostics = ros.collect(DiagnosticArray, '/diagnostics')
+    setpoints = ros.collect(WrenchStamped, '/left_arm/force_setpoint')
+    pubs = {arm: ros.node.create_publisher(ArmCapacity, f'/{arm}/capacity', 10) for arm in ARMS}
+    for pub in pubs.values():
+        ros.wait_for_subscribers(pub)
+    ros.node.create_timer(0.025, lambda: [pubs[a].publish(_capacity_msg(ros.node, a)) for a in ARMS])
+    assert ros.spin_until(lambda: [s for s in shares if not s.stale and s.feasible], 10.0), processes.dump()
+    assert _set_parameters(ros, '/load_sharing_node', object_mass=60.0)['object_mass'] == (True, '')
+    held = lambda: [s for s in shares if not s.stale and s.demand == pytest.approx(60.0 * 9.81)]  # noqa: E731
+    assert ros.spin_until(lambda: len(held()) >= 5, 10.0), processes.dump()
+    feasible = [s for s in shares if not s.stale and s.feasible][-1]
+    assert all(s.feasible is False for s in held())
+    for s in held():
+        assert list(s.shares) == list(feasible.shares) and list(s.setpoints) == list(feasible.setpoints)
+        assert [(w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y, w.torque.z) for w in s.wrenches] == \
+            [(w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y, w.torque.z) for w in feasible.wrenches]
+        assert s.carriable_mass == pytest.approx(feasible.carriable_mass, rel=1e-6) and s.carriable_mass < 60.0
+        assert s.solve_time > 0.0                     # this tick's LP, not the held one's
+    last = held()[-1]
+    assert ros.spin_until(lambda: any(w.header.stamp == last.header.stamp for w in setpoints), 5.0)
+    assert ros.spin_until(lambda: diagnostics_matching(diagnostics, 'holding the last feasible one'), 5.0)
