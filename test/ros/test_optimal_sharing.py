@@ -108,19 +108,28 @@ def _capacity_msg(node, arm, good=True):
     return msg
 
 
-@pytest.mark.parametrize('bad', ['nan', 'missing', 'wrong_arm'])
-def test_bad_polytopes_are_rejected_and_never_published(ros, processes, bad):
+def _optimal_node(ros, processes, *args):
+    """The node with strategy optimal (default object, 40 N / 10 Nm grippers, ``args`` more), the probe's
+    /load_share and /diagnostics, and its capacity publishers matched: (shares, diagnostics, pubs)."""
     from capacity_msgs.msg import ArmCapacity, LoadShare
     from diagnostic_msgs.msg import DiagnosticArray
-    from geometry_msgs.msg import WrenchStamped
 
-    start_load_sharing_node(processes, '-p', 'strategy:=optimal', '-p', f'object_description:={OBJECT}', *BOUNDS)
+    start_load_sharing_node(processes, '-p', 'strategy:=optimal', '-p', f'object_description:={OBJECT}', *BOUNDS,
+                            *args)
     shares = ros.collect(LoadShare, '/load_share')
     diagnostics = ros.collect(DiagnosticArray, '/diagnostics')
-    setpoints = ros.collect(WrenchStamped, '/right_arm/force_setpoint')
     pubs = {arm: ros.node.create_publisher(ArmCapacity, f'/{arm}/capacity', 10) for arm in ARMS}
     for pub in pubs.values():
         ros.wait_for_subscribers(pub)
+    return shares, diagnostics, pubs
+
+
+@pytest.mark.parametrize('bad', ['nan', 'missing', 'wrong_arm'])
+def test_bad_polytopes_are_rejected_and_never_published(ros, processes, bad):
+    from geometry_msgs.msg import WrenchStamped
+
+    shares, diagnostics, pubs = _optimal_node(ros, processes)
+    setpoints = ros.collect(WrenchStamped, '/right_arm/force_setpoint')
 
     def publish(right_good):
         pubs['left_arm'].publish(_capacity_msg(ros.node, 'left_arm'))
@@ -163,16 +172,7 @@ def test_optimal_needs_an_object_description():
 def test_infeasible_from_the_start_sends_the_least_violating_distribution(ros, processes):
     """60 kg from the first split: no feasible distribution and none to hold. The node sends the
     least-violating balanced one, marked infeasible (the arms' reflexes decide), and says so."""
-    from capacity_msgs.msg import ArmCapacity, LoadShare
-    from diagnostic_msgs.msg import DiagnosticArray
-
-    start_load_sharing_node(processes, '-p', 'strategy:=optimal', '-p', f'object_description:={OBJECT}',
-                            '-p', 'object_mass:=60.0', *BOUNDS)
-    shares = ros.collect(LoadShare, '/load_share')
-    diagnostics = ros.collect(DiagnosticArray, '/diagnostics')
-    pubs = {arm: ros.node.create_publisher(ArmCapacity, f'/{arm}/capacity', 10) for arm in ARMS}
-    for pub in pubs.values():
-        ros.wait_for_subscribers(pub)
+    shares, diagnostics, pubs = _optimal_node(ros, processes, '-p', 'object_mass:=60.0')
     ros.node.create_timer(0.025, lambda: [pubs[a].publish(_capacity_msg(ros.node, a)) for a in ARMS])
     assert ros.spin_until(lambda: [s for s in shares if not s.stale], 10.0), processes.dump()
     share = [s for s in shares if not s.stale][-1]
@@ -187,13 +187,7 @@ def test_no_distribution_within_the_gripper_bounds_still_gives_one_split_per_tic
     sideways part in the object frame, more than the hands may hold sideways (2 x 40 N), so even the
     least-violating LP fails. The node still sends one split per tick (the lambda split, marked
     infeasible) instead of nothing, so a lockstep robot never waits for it."""
-    from capacity_msgs.msg import ArmCapacity, LoadShare
-
-    start_load_sharing_node(processes, '-p', 'strategy:=optimal', '-p', f'object_description:={OBJECT}', *BOUNDS)
-    shares = ros.collect(LoadShare, '/load_share')
-    pubs = {arm: ros.node.create_publisher(ArmCapacity, f'/{arm}/capacity', 10) for arm in ARMS}
-    for pub in pubs.values():
-        ros.wait_for_subscribers(pub)
+    shares, _, pubs = _optimal_node(ros, processes)
     half = np.radians(60.0) / 2          # Rx(60 deg) Rx(180 deg), the top-down TCP tilted: w, x below
 
     def publish():
@@ -216,19 +210,12 @@ def test_demand_beyond_reach_holds_the_last_feasible_split(ros, processes):
     (no distribution within the limits). The node re-sends the last feasible wrenches, marked infeasible
     (not stale), one per tick, and keeps holding them (the held split is not replaced by its infeasible
     copy); its carriable mass stays the LP's (s* M is the same mass whatever M), and it says so."""
-    from capacity_msgs.msg import ArmCapacity, LoadShare
-    from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import WrenchStamped
 
     from test_load_sharing_node import _set_parameters
 
-    start_load_sharing_node(processes, '-p', 'strategy:=optimal', '-p', f'object_description:={OBJECT}', *BOUNDS)
-    shares = ros.collect(LoadShare, '/load_share')
-    diagnostics = ros.collect(DiagnosticArray, '/diagnostics')
+    shares, diagnostics, pubs = _optimal_node(ros, processes)
     setpoints = ros.collect(WrenchStamped, '/left_arm/force_setpoint')
-    pubs = {arm: ros.node.create_publisher(ArmCapacity, f'/{arm}/capacity', 10) for arm in ARMS}
-    for pub in pubs.values():
-        ros.wait_for_subscribers(pub)
     ros.node.create_timer(0.025, lambda: [pubs[a].publish(_capacity_msg(ros.node, a)) for a in ARMS])
     assert ros.spin_until(lambda: [s for s in shares if not s.stale and s.feasible], 10.0), processes.dump()
     assert _set_parameters(ros, '/load_sharing_node', object_mass=60.0)['object_mass'] == (True, '')
