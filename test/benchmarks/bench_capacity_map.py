@@ -4,7 +4,7 @@
     python test/benchmarks/bench_capacity_map.py [--grid default|small|large] [--repeat 3] [--optimal]
 
 Prints markdown: the machine (cores, load before/after), then poses/s, wall and CPU seconds
-(CPU / wall = cores actually used) of
+(CPU / wall = cores actually used; poses per CPU second does not depend on the load) of
 
 * ``map_line`` alone, one thread, over the same blocks (the reference of the ratios);
 * ``compute_map`` without Dask (the same blocks one after the other, plus assembling the Dataset);
@@ -63,7 +63,8 @@ def _cluster_cpu(client):
 
 def _row(name, n, wall, cpu, ref=None):
     ratio = f'{(n / wall) / ref:.2f}x' if ref else ''
-    return f'| {name} | {n / wall:,.0f} | {wall:.2f} | {cpu:.2f} | {cpu / wall:.2f} | {ratio} |'
+    return (f'| {name} | {n / wall:,.0f} | {wall:.2f} | {cpu:.2f} | {cpu / wall:.2f} | '
+            f'{n / cpu:,.0f} | {ratio} |')
 
 
 def main():
@@ -88,8 +89,9 @@ def main():
           f'{platform.processor() or platform.machine()}, python {platform.python_version()}, '
           f'load {os.getloadavg()[0]:.1f} (1 min) at start')
     print(f'grid: {grid.describe()} = {n} poses, {len(blocks)} tasks; strategies {strategies}\n')
-    print('| what | poses/s | wall [s] | CPU [s] | CPU/wall | vs map_line 1 thread |')
-    print('|---|---|---|---|---|---|')
+    print('| what | poses/s | wall [s] | CPU [s] | CPU/wall | poses per CPU s | poses/s vs map_line '
+          '1 thread |')
+    print('|---|---|---|---|---|---|---|')
 
     map_line(cell, *blocks[0])                          # numba load / compile outside the timings
     wall, cpu, _ = _timed(lambda: [map_line(cell, pos, yaw, optimal=args.optimal)
