@@ -21,7 +21,8 @@ Variants (all public API except ``lean``):
 
 Ratios are against ``rclpy`` measured in the same run (the machine is shared: absolute numbers move).
 
-Usage: source capacity_ws/setup.bash; python test/benchmarks/bench_spinners.py [--seconds 8] [--repeat 2]
+Usage: source capacity_ws/setup.bash; python test/benchmarks/bench_spinners.py [--seconds 8] [--repeat 2] [--rate 1000]
+(``--rate``: of the JointStates and of the node's timer; below saturation the CPU per message is the spinner's cost.)
 """
 import argparse
 import os
@@ -73,7 +74,7 @@ def cpu_seconds(pid):
     return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
-def run_once(seconds, variant):
+def run_once(seconds, variant, rate):
     os.environ.update(env())
     import rclpy
     from capacity_msgs.msg import ArmCapacity
@@ -82,7 +83,7 @@ def run_once(seconds, variant):
 
     from node_runtime.spin import spin_lean
 
-    ros_args = ['--ros-args', '-r', '__ns:=/left_arm', '-p', 'rate_hz:=1000.0', '-p', 'robot:=panda',
+    ros_args = ['--ros-args', '-r', '__ns:=/left_arm', '-p', f'rate_hz:={rate:g}', '-p', 'robot:=panda',
                 '-p', 'base_frame:=left_panda_link0', '-p', 'joint_state_timeout:=0.1']
     if variant.startswith('public'):   # rclpy 7.1 has no constructor argument for it, only this parameter
         ros_args += ['-p', 'start_type_description_service:=false']
@@ -107,7 +108,8 @@ def run_once(seconds, variant):
             if time.monotonic() > deadline or node_proc.poll() is not None:
                 raise SystemExit(f'{variant}: the node did not start (exit code {node_proc.poll()})')
             rclpy.spin_once(node, timeout_sec=0.05)
-        probe = subprocess.Popen([sys.executable, '-c', PROBE, str(seconds + 2.0)], env=env(),
+        probe = subprocess.Popen([sys.executable, '-c', PROBE.replace('period = 1e-3', f'period = {1.0 / rate!r}'),
+                                  str(seconds + 2.0)], env=env(),
                                  stdout=subprocess.PIPE, text=True)
         while not rx and probe.poll() is None:
             rclpy.spin_once(node, timeout_sec=0.05)
@@ -145,18 +147,19 @@ def main(argv=None):
     ap.add_argument('--seconds', type=float, default=8.0)
     ap.add_argument('--repeat', type=int, default=2)
     ap.add_argument('--variants', default=','.join(VARIANTS))
+    ap.add_argument('--rate', type=float, default=1000.0, help='Hz of the JointStates and of the node (rate_hz)')
     args = ap.parse_args(argv)
     variants = args.variants.split(',')
     load0 = '/'.join(f'{v:.2f}' for v in os.getloadavg())
     runs = {v: [] for v in variants}
     for _ in range(args.repeat):            # interleaved, so load changes hit every variant alike
         for v in variants:
-            out = subprocess.run([sys.executable, __file__, '--_child', str(args.seconds), v],
+            out = subprocess.run([sys.executable, __file__, '--_child', str(args.seconds), v, str(args.rate)],
                                  capture_output=True, text=True, env=env(), timeout=args.seconds + 120)
             if out.returncode != 0:
                 raise SystemExit(f'{v} failed:\n{out.stdout[-2000:]}\n{out.stderr[-2000:]}')
             runs[v].append(eval(out.stdout.strip().splitlines()[-1]))   # noqa: S307 (our own child's dict)
-    print(f'## capacity_node at rate_hz 1000 with 1 kHz JointStates, per spinner\n')
+    print(f'## capacity_node at rate_hz {args.rate:g} with {args.rate:g} Hz JointStates, per spinner\n')
     print(f"{os.cpu_count()} cores; load average before/after {load0} / "
           f"{'/'.join(f'{v:.2f}' for v in os.getloadavg())}; {args.repeat} x {args.seconds:g} s per variant, "
           'medians; CPU ratio against rclpy\n')
@@ -174,6 +177,6 @@ def main(argv=None):
 
 if __name__ == '__main__':
     if len(sys.argv) > 1 and sys.argv[1] == '--_child':
-        print(run_once(float(sys.argv[2]), sys.argv[3]))
+        print(run_once(float(sys.argv[2]), sys.argv[3], float(sys.argv[4])))
         sys.exit(0)
     sys.exit(main())

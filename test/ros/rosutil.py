@@ -93,6 +93,18 @@ def joint_state_publisher(ros, arm):
     return pub
 
 
+def publish_until(ros, publish, answer, timeout=10.0, period=0.01):
+    """Call ``publish()`` every ``period`` s (a timer of the probe node) until ``answer()`` is not None or
+    ``timeout`` s pass; returns the answer (or None)."""
+    timer = ros.node.create_timer(period, publish)
+    try:
+        ros.spin_until(lambda: answer() is not None, timeout)
+    finally:
+        timer.cancel()
+        ros.node.destroy_timer(timer)
+    return answer()
+
+
 def stream_until_answered(ros, pub, received, names, positions, timeout=10.0, period=0.01):
     """Publish joint states of ``positions`` every ``period`` s until a message of ``received`` carries
     the stamp of one of them (``header.stamp``, or its first marker's for a MarkerArray); returns it (or None)."""
@@ -109,13 +121,7 @@ def stream_until_answered(ros, pub, received, names, positions, timeout=10.0, pe
         sent.append(msg.header.stamp)
         pub.publish(msg)
 
-    timer = ros.node.create_timer(period, publish)
-    try:
-        ros.spin_until(lambda: answer() is not None, timeout)
-    finally:
-        timer.cancel()
-        ros.node.destroy_timer(timer)
-    return answer()
+    return publish_until(ros, publish, answer, timeout, period)
 
 
 def run_with_parameters(executable, *args):

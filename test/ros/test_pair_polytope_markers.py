@@ -15,7 +15,8 @@ from scipy.optimize import linprog
 from scipy.spatial import ConvexHull
 
 from capacity_testing import CONFIG
-from rosutil import READY, assert_mesh_is_the_hull_surface, assert_same_points, lp_vertical_force, run_with_parameters
+from rosutil import (READY, assert_mesh_is_the_hull_surface, assert_same_points, lp_vertical_force, publish_until,
+                     run_with_parameters)
 
 pytestmark = pytest.mark.slow
 
@@ -111,20 +112,12 @@ def _publish_until_answered(ros, pubs, arms_msgs, received, timeout=15.0):
     """Publish both capacities every 50 ms until a MarkerArray stamped with the display arm's arrives."""
     stamp = arms_msgs[0].header.stamp
 
-    def answer():
-        return next((a for a in received if a.markers and a.markers[0].header.stamp == stamp), None)
-
     def publish():
         for pub, msg in zip(pubs, arms_msgs):
             pub.publish(msg)
 
-    timer = ros.node.create_timer(0.05, publish)
-    try:
-        ros.spin_until(lambda: answer() is not None, timeout)
-    finally:
-        timer.cancel()
-        ros.node.destroy_timer(timer)
-    return answer()
+    return publish_until(ros, publish, lambda: next(
+        (a for a in received if a.markers and a.markers[0].header.stamp == stamp), None), timeout, period=0.05)
 
 
 @pytest.fixture
@@ -244,13 +237,9 @@ def test_from_both_capacity_nodes(ros, processes):
             pubs[arm].publish(joint_state(ros.node, PANDA_JOINTS, qs[arm], stamp=stamp))
         sent.append(stamp.to_msg())
 
-    timer = ros.node.create_timer(0.02, publish)
-    try:
-        assert ros.spin_until(lambda: any(a.markers and a.markers[0].header.stamp in sent for a in received), 20.0), \
-            processes.dump()
-    finally:
-        timer.cancel()
-    array = next(a for a in received if a.markers and a.markers[0].header.stamp in sent)
+    array = publish_until(ros, publish, lambda: next(
+        (a for a in received if a.markers and a.markers[0].header.stamp in sent), None), 20.0, period=0.02)
+    assert array is not None, processes.dump()
     arms = [Arm(qs[arm], grasps[arm]) for arm in ARMS]
     mesh = next(m for m in array.markers if m.ns == 'pair_force_polytope')
     np.testing.assert_allclose(_xyz(mesh.pose.position), arms[0].object_position, atol=1e-6)

@@ -18,8 +18,14 @@ What is private, and why no public API replaces it (measured: ``test/benchmarks/
   ``Subscription.handle.take_message``, ``Subscription._callback_type``, ``Timer.handle.call_timer``):
   the lean spinner's wait on a few subscriptions and timers, doing what
   ``Executor._take_subscription`` / ``_take_timer`` do. rclpy's executor rebuilds a wait set of every
-  entity of the node for each callback; the public ways to shrink that set (no default QoS event
-  handlers, no type-description or parameter services) leave most of the cost (see the benchmark).
+  entity of the node for each callback. The public ways to shrink that set (the nodes without their
+  default QoS event handlers and type-description service, ``rclpy.spin``) were measured against it
+  (capacity_node, 3 runs, 2 cores at load average 7-10): node CPU per ArmCapacity relative to
+  ``rclpy.spin`` 0.89 / 0.81 / 0.81 (public) against 0.71 / 0.83 / 0.81 (lean), latency p50 3.9 / 3.2 /
+  5.2 ms against 0.75 / 2.8 / 1.9 ms. Not a clear CPU win, a latency win in every run; the public way
+  also loses the incompatible-QoS warnings (the default handlers) and runs timers before messages (the
+  lean spinner takes the samples first, so a tick sees the samples that arrived with its /clock). Kept;
+  re-measure on an idle machine (``test/benchmarks/bench_spinners.py --rate 200 --repeat 5``).
 """
 from rclpy.impl.implementation_singleton import rclpy_implementation as _impl
 from rclpy.subscription import Subscription
