@@ -92,10 +92,60 @@ def test_problem_none_yet_fresh_stale_and_future(ros, arm):
     old = re.fullmatch(r'joint state stale \((\S+) s old > 1 s; .*\)', arm_input.problem(1.0))
     assert old is not None and 5.0 <= float(old.group(1)) < 6.0, arm_input.problem(1.0)
     assert arm_input.problem(10.0) == ''
+    # ahead of the node's clock: usable within clock_lag_tolerance (default 1 s), whatever the timeout
+    arm_input.accept(joint_state(ros.node, PANDA_JOINTS, READY, stamp=now + Duration(seconds=0.5)))
+    assert arm_input.problem(0.1) == ''
     arm_input.accept(joint_state(ros.node, PANDA_JOINTS, READY, stamp=now + Duration(seconds=5.0)))
-    ahead = re.fullmatch(r'joint state stamped (\S+) s in the future \(> 1 s; .*\)', arm_input.problem(1.0))
-    assert ahead is not None and 4.0 < float(ahead.group(1)) <= 5.0, arm_input.problem(1.0)
-    assert arm_input.problem(10.0) == ''
+    ahead = re.fullmatch(r'joint state stamped (\S+) s in the future \(> clock_lag_tolerance 1 s; .*\)',
+                         arm_input.problem(10.0))
+    assert ahead is not None and 4.0 < float(ahead.group(1)) <= 5.0, arm_input.problem(10.0)
+    tolerant, _ = arm(clock_lag_tolerance=10.0)
+    tolerant.accept(joint_state(ros.node, PANDA_JOINTS, READY, stamp=now + Duration(seconds=5.0)))
+    assert tolerant.problem(0.1) == ''
+
+
+class _SimClockNode:
+    """The node's logger, and a ROS-time clock the test sets (as /clock would)."""
+
+    def __init__(self, node):
+        from rclpy.clock import ClockType
+
+        self.node, self.clock_type, self.t_ns = node, ClockType.ROS_TIME, 0
+
+    def get_logger(self):
+        return self.node.get_logger()
+
+    def get_clock(self):
+        return self
+
+    def now(self):
+        from rclpy.time import Time
+
+        return Time(nanoseconds=self.t_ns, clock_type=self.clock_type)
+
+
+def test_a_clock_lagging_the_samples_keeps_them_and_a_step_back_drops_them(ros):
+    import capacity_core
+    from rclpy.time import Time
+
+    from capacity_ros.diagnostics import StatusReporter
+    from capacity_ros.joint_state_input import ArmStateInput
+
+    sim = _SimClockNode(ros.node)
+    arm_input = ArmStateInput(sim, capacity_core.load_robot('panda'),
+                              StatusReporter(ros.node, 'test: left_arm', hardware_id='left_arm'))
+    sim.t_ns = 10_000_000_000
+    # the lockstep case: the sample of boundary 10.125 s arrives while /clock still says 10.0 s
+    msg = joint_state(ros.node, PANDA_JOINTS, READY, stamp=Time(seconds=10, nanoseconds=125_000_000))
+    assert arm_input.accept(msg) and arm_input.problem(0.1) == ''
+    sim.t_ns = 10_150_000_000
+    assert arm_input.problem(0.1) == ''
+    sim.t_ns = 2_000_000_000          # the simulation restarted: the old sample is not "fresh" again
+    assert arm_input.problem(0.1).startswith('the clock stepped back')
+    assert arm_input.q is None and arm_input.stamp is None and not arm_input.take_fresh()
+    assert arm_input.problem(0.1) == 'no joint state received yet'
+    assert arm_input.accept(joint_state(ros.node, PANDA_JOINTS, READY, stamp=Time(seconds=2)))
+    assert arm_input.problem(0.1) == ''
 
 
 def test_take_fresh_is_true_once_per_accepted_sample(ros, arm):

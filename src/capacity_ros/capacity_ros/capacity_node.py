@@ -55,6 +55,9 @@ PARAMETERS = {
     'nominal_wrench': ([0.0, 0.0, 0.0], 'N, nominal force the hand already applies (subtracted as J^T f_n)'),
     'joint_state_timeout': (0.1, 's, a joint state older than this is stale: nothing is published',
                             {'range': (0.001, 60.0)}),
+    'clock_lag_tolerance': (1.0, "s, a joint state stamped up to this much ahead of the node's clock is used (under "
+                                 'use_sim_time /clock is received best effort and lags on a loaded machine); '
+                                 'further ahead it is from another clock', {'range': (0.0, 60.0)}),
     'wrench_polytope': (True, 'Also publish the residual wrench polytope (H-rep: the 6 x n tip Jacobian and the '
                               'residual torque bounds) in ArmCapacity, for the optimal load sharing'),
 }
@@ -85,7 +88,8 @@ class CapacityNode(Node):
         self.last_compute_time = 0.0
 
         self.status = StatusReporter(self, f'capacity_node: {self.arm}', hardware_id=self.arm)
-        self.input = ArmStateInput(self, self.robot, self.status, velocities=self.include_dynamics)
+        self.input = ArmStateInput(self, self.robot, self.status, velocities=self.include_dynamics,
+                                   clock_lag_tolerance=p['clock_lag_tolerance'])
         self.capacity_pub = self.create_publisher(ArmCapacity, 'capacity', CAPACITY_QOS)
         self.create_subscription(JointState, 'joint_states', self.on_joint_state, JOINT_STATE_QOS)
         self.on_sample = self.on_tick if p['trigger'] == 'joint_state' else None

@@ -27,6 +27,12 @@ class ArmStateInput:
     velocities : bool
         Also map ``velocity`` (rad/s) into :attr:`dq` (then a sample without valid velocities is
         refused) and differentiate it into :attr:`ddq` (rad/s², between consecutive samples).
+    clock_lag_tolerance : float
+        s, a sample stamped up to this far ahead of the node's clock is usable. Under ``use_sim_time``
+        the node's clock is the last /clock message, which rclpy subscribes best effort with depth 1:
+        on a loaded machine it lags the joint states (measured 125 ms beside a CPU hog), and judging
+        such a sample "in the future" with the staleness timeout lost a lockstep tick (issue 12).
+        Further ahead, the sample is from another clock.
 
     Attributes
     ----------
@@ -38,15 +44,17 @@ class ArmStateInput:
         Samples refused so far.
     """
 
-    def __init__(self, node, robot, status, velocities=False):
+    def __init__(self, node, robot, status, velocities=False, clock_lag_tolerance=1.0):
         self.node = node
         self.robot = robot
         self.status = status
         self.velocities = velocities
+        self.clock_lag_tolerance = float(clock_lag_tolerance)
         self.q = self.dq = self.ddq = None
         self.stamp = None
         self.rejected = 0
         self._fresh = False
+        self._last_now = None
 
     def accept(self, msg):
         """Take ``msg`` (sensor_msgs/JointState) as the latest sample, or refuse it; True if accepted."""
@@ -79,16 +87,26 @@ class ArmStateInput:
 
     def problem(self, timeout):
         """Why the latest sample cannot be used now ('' if it can): none yet, older than ``timeout`` s,
-        or stamped more than ``timeout`` s in the future (else it would stay fresh until the clock got there)."""
-        age = self.age()
-        if age is None:
+        or stamped more than ``clock_lag_tolerance`` s ahead of the node's clock (another clock; else it
+        would stay fresh until the clock got there). The node's clock stepping back (a restarted
+        simulation) forgets the sample."""
+        now = self.node.get_clock().now()
+        stepped_back = self._last_now is not None and now < self._last_now
+        self._last_now = now
+        if stepped_back and self.stamp is not None:
+            self.q = self.dq = self.ddq = None
+            self.stamp = None
+            self._fresh = False
+            return 'the clock stepped back (a restarted simulation?): the joint state before it is dropped'
+        if self.stamp is None:
             return 'no joint state received yet'
+        age = (now - self.stamp).nanoseconds * 1e-9
         if age > timeout:
             return (f'joint state stale ({age:.3f} s old > {timeout:g} s; '
                     'is the driver stamping its joint states, on the same clock?)')
-        if age < -timeout:
-            return (f'joint state stamped {-age:.3f} s in the future '
-                    f'(> {timeout:g} s; a clock jump back, or a driver on another clock?)')
+        if -age > self.clock_lag_tolerance:
+            return (f'joint state stamped {-age:.3f} s in the future (> clock_lag_tolerance '
+                    f'{self.clock_lag_tolerance:g} s; a clock jump back, or a driver on another clock?)')
         return ''
 
     def take_fresh(self):

@@ -88,6 +88,9 @@ PARAMETERS = {
                        {'range': (0, 10)}),
     'joint_state_timeout': (0.1, 's, a joint state older than this is stale: nothing is published',
                             {'range': (0.001, 60.0)}),
+    'clock_lag_tolerance': (1.0, "s, a joint state stamped up to this much ahead of the node's clock is used (under "
+                                 'use_sim_time /clock is received best effort and lags on a loaded machine); '
+                                 'further ahead it is from another clock', {'range': (0.0, 60.0)}),
 }
 
 
@@ -263,7 +266,7 @@ class PostureNode(Node):
         self.last_compute_time = 0.0
 
         self.status = StatusReporter(self, f'posture_node: {self.arm}', hardware_id=self.arm)
-        self.input = ArmStateInput(self, robot, self.status)
+        self.input = ArmStateInput(self, robot, self.status, clock_lag_tolerance=p['clock_lag_tolerance'])
         self.target_pub = self.create_publisher(JointState, 'posture_target', TARGET_QOS)
         self.create_subscription(JointState, 'joint_states', self.on_joint_state, JOINT_STATE_QOS)
         self.on_sample = self.on_tick if p['trigger'] == 'joint_state' else None
