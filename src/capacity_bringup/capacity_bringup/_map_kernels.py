@@ -31,17 +31,18 @@ from numba import njit
 from dual_arm_sim._kernels import mat_rotvec
 
 __all__ = ['map_line_kernel', 'S_TOL', 'S_NULL_TOL', 'S_LIMIT_TOL', 'S_REACH_TOL',
-           'S_NULL_REACH_TOL', 'S_MAX_ITER', 'S_SWITCH_ERR', 'S_SWITCH_NULL', 'N_SETTINGS']
+           'S_NULL_REACH_TOL', 'S_MAX_ITER', 'S_SWITCH_ERR', 'S_SWITCH_NULL', 'S_STALL_ITER',
+           'S_STALL_ITER_COLD', 'N_SETTINGS']
 
 # layout of the settings vector
 S_TOL, S_NULL_TOL, S_LIMIT_TOL, S_REACH_TOL, S_NULL_REACH_TOL, S_MAX_ITER = range(6)
-S_SWITCH_ERR, S_SWITCH_NULL = 6, 7
-N_SETTINGS = 8
+S_SWITCH_ERR, S_SWITCH_NULL, S_STALL_ITER, S_STALL_ITER_COLD = 6, 7, 8, 9
+N_SETTINGS = 10
 
 _DAMPING = 1e-12        # solve_arm_ik's (J J^T + 1e-12 I)
 _MAX_STEP = 0.2         # rad, solve_arm_ik's step bound
 _STALL_ERR = 1e-3       # m+rad: above this, a pose error that stalls means out of reach
-_STALL_ITER = 40
+_MERIT_FLOOR = 1e-8     # m+rad: below this, Newton's progress is rounding
 _PLATEAU_ITER = 10      # the pose error changed by less than _PLATEAU_REL in this many iterations
 _PLATEAU_REL = 1e-4
 _STEP_TOL = 1e-10       # rad: a Newton step this small has converged (rounding and damping floor)
@@ -217,7 +218,7 @@ def _null_vector(J, L, B, n):
 
 @njit(cache=True, nogil=True)
 def _solve_arm(q, q_post, k, q_min, q_max, base_p, base_R, joint_pos, joint_rot, link_com,
-               tip_pos, tip_rot, p_t, R_t, settings, P, Z, C, pe, Re, J, L):
+               tip_pos, tip_rot, p_t, R_t, settings, stall_iter, P, Z, C, pe, Re, J, L):
     """The settled IK of one arm, ``q`` (7,) in/out. Returns (pose error, posture residual
     |(I - J^+ J) k (q_post - q)|, iterations, ended on a joint limit)."""
     tol = settings[S_TOL]
@@ -240,6 +241,7 @@ def _solve_arm(q, q_post, k, q_min, q_max, base_p, base_R, joint_pos, joint_rot,
     newton = False
     newton_ok = True
     have_n = False
+    merit_last = np.inf
     err = np.inf
     null_res = np.inf
     it = 0
@@ -282,18 +284,27 @@ def _solve_arm(q, q_post, k, q_min, q_max, base_p, base_R, joint_pos, joint_rot,
             break
         if it == max_iter:
             break
-        if not newton and newton_ok and err < sw_err and null_res < sw_null:
+        if newton:
+            # Newton must make progress (err + posture residual falls, above the rounding floor);
+            # where it does not (a flat posture potential) solve_arm_ik's iteration takes over
+            merit = err + null_res
+            if merit > merit_last and merit > _MERIT_FLOOR:
+                newton = False
+                newton_ok = False
+            merit_last = merit
+        elif newton_ok and err < sw_err and null_res < sw_null:
             newton = True
-        # out of reach: the pose error stalls (no 1 % gain on its best for _STALL_ITER iterations;
+            merit_last = err + null_res
+        # out of reach: the pose error stalls (no 1 % gain on its best for stall_iter iterations;
         # from a far start solve_arm_ik's error may rise for 25 iterations before it converges)
         if err < 0.99 * err_best:
             err_best = err
             it_best = it
-        elif err > _STALL_ERR and it - it_best >= _STALL_ITER:
+        elif err > _STALL_ERR and stall_iter > 0 and it - it_best >= stall_iter:
             break
         # or it has settled on a plateau (the least-squares pose of an out-of-reach target)
         if it % _PLATEAU_ITER == 0:
-            if err > _STALL_ERR and abs(err - err_plateau) < _PLATEAU_REL * err:
+            if err > _STALL_ERR and stall_iter > 0 and abs(err - err_plateau) < _PLATEAU_REL * err:
                 break
             err_plateau = err
         solved = False
@@ -481,7 +492,7 @@ def _honest_mass(Js, gs, Res, grasp_pos, grasp_rot, shares, gravity, tau_min, ta
 @njit(cache=True, nogil=True)
 def map_line_kernel(base_p, base_R, grasp_pos, grasp_rot, q_post, kn, q_min, q_max, tau_min,
                     tau_max, joint_pos, joint_rot, link_mass, link_com, tip_pos, tip_rot,
-                    gravity, const_shares, positions, yaws, q_start, settings,
+                    gravity, const_shares, positions, yaws, q_start, start_warm, settings,
                     q_out, err_out, reach_out, null_out, iter_out, fmax_out, lam_out,
                     mass_out, massv_out, want_wrench, jac_out, g_out, rot_out):
     """One line of object poses, in order (see :func:`capacity_bringup.map_cell.map_line`).
@@ -538,6 +549,7 @@ def map_line_kernel(base_p, base_R, grasp_pos, grasp_rot, q_post, kn, q_min, q_m
                 q[i, j] = q_min[j]
             elif q[i, j] > q_max[j]:
                 q[i, j] = q_max[j]
+    warm = start_warm          # the IK starts near a solution (else: from the posture)
     for p in range(npose):
         c = math.cos(yaws[p])
         sn = math.sin(yaws[p])
@@ -574,7 +586,9 @@ def map_line_kernel(base_p, base_R, grasp_pos, grasp_rot, q_post, kn, q_min, q_m
                 qi = q[i]
                 err, nres, its, on_limit = _solve_arm(
                     qi, q_post[i], k, q_min, q_max, base_p[i], base_R[i], joint_pos, joint_rot,
-                    link_com, tip_pos, tip_rot, p_t, R_t, settings, P, Z, C, pe, Re, J, L)
+                    link_com, tip_pos, tip_rot, p_t, R_t, settings,
+                    int(settings[S_STALL_ITER] if warm else settings[S_STALL_ITER_COLD]),
+                    P, Z, C, pe, Re, J, L)
                 null_out[p, i] = nres
                 iter_out[p, i] = its
                 if err > settings[S_REACH_TOL] or nres > settings[S_NULL_REACH_TOL] or on_limit:
@@ -590,6 +604,7 @@ def map_line_kernel(base_p, base_R, grasp_pos, grasp_rot, q_post, kn, q_min, q_m
             if err > worst or not err == err:
                 worst = err
         err_out[p] = worst
+        warm = ok
         if not ok:
             reach_out[p] = 0
             for i in range(na):

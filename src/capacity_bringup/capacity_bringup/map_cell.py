@@ -383,11 +383,15 @@ def map_line_reference(cell: Cell, positions, yaws, q_start=None, *, optimal: bo
     return out
 
 
-DEFAULT_SETTINGS = {'tol': 1e-12, 'null_tol': 1e-9, 'limit_tol': 1e-6, 'null_reach_tol': 1e-6,
-                    'max_iter': 300, 'switch_err': 1e-2, 'switch_null': 1e-2}
+DEFAULT_SETTINGS = {'tol': 1e-10, 'null_tol': 1e-9, 'limit_tol': 1e-6, 'null_reach_tol': 1e-6,
+                    'max_iter': 300, 'switch_err': 1e-2, 'switch_null': 1e-2, 'stall_iter': 40,
+                    'stall_iter_cold': 120}
 """Keyword arguments of :func:`map_line`: pose / posture tolerances of the IK's stop (m+rad, rad),
 how far inside its limits a joint must end (rad), the posture residual of a reachable pose, the
-iteration cap, and when the IK switches from solve_arm_ik's iteration to Newton's method."""
+iteration cap, when the IK switches from solve_arm_ik's iteration to Newton's method, and after
+how many iterations without a 1 % gain on its best pose error (above 1 mm) an IK gives up (out
+of reach; 0: never, run to max_iter like solve_arm_ik), warm-started or from the posture (whose
+path can wander for longer before it converges)."""
 
 
 def _settings(kwargs) -> np.ndarray:
@@ -403,6 +407,7 @@ def _settings(kwargs) -> np.ndarray:
     out[K.S_LIMIT_TOL], out[K.S_REACH_TOL] = opts['limit_tol'], REACH_TOL
     out[K.S_NULL_REACH_TOL], out[K.S_MAX_ITER] = opts['null_reach_tol'], opts['max_iter']
     out[K.S_SWITCH_ERR], out[K.S_SWITCH_NULL] = opts['switch_err'], opts['switch_null']
+    out[K.S_STALL_ITER], out[K.S_STALL_ITER_COLD] = opts['stall_iter'], opts['stall_iter_cold']
     return out
 
 
@@ -447,7 +452,7 @@ def map_line(cell: Cell, positions, yaws, q_start=None, *, optimal: bool = False
                       cell.q_posture, cell.kn, cell.q_min, cell.q_max, cell.tau_min, cell.tau_max,
                       cell.joint_pos, cell.joint_rot, cell.link_mass, cell.link_com, cell.tip_pos,
                       cell.tip_rot, float(cell.gravity), cell.constant_shares, pos, yaw, q0,
-                      settings, out.q, out.ik_error, reach, out.null_residual, out.iterations,
+                      q_start is not None, settings, out.q, out.ik_error, reach, out.null_residual, out.iterations,
                       out.f_max, out.share_adaptive, mass, vertical, bool(optimal), jac, grav, rot)
     out.reachable = reach.astype(bool)
     for s, name in enumerate(STRATEGIES[:2]):
