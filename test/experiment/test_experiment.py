@@ -212,6 +212,20 @@ def test_lockstep_runs_reproduce_exactly(tmp_path):
         assert summaries[0][key] == summaries[1][key], key
 
 
+def test_the_bags_record_the_force_polytope_markers(both_strategies):
+    """Markers are on by default: each arm's polytope and the pair's Minkowski sum, 10 Hz of sim time,
+    drawn from the capacities of that run (a mesh with triangles, stamped with the run's sim time)."""
+    out, _ = both_strategies
+    bag = out / 'adaptive'
+    joint_end = max(_ns(m) for m in bag_messages(bag, '/left_arm/joint_states')) * 1e-9
+    for topic in ('/left_arm/force_polytope', '/right_arm/force_polytope', '/pair/force_polytope'):
+        arrays = bag_messages(bag, topic)
+        assert len(arrays) >= 10 * (joint_end - 0.5), (topic, len(arrays), joint_end)
+        meshes = [m for a in arrays for m in a.markers if m.type == m.TRIANGLE_LIST]
+        assert meshes and all(len(m.points) >= 3 * 4 and len(m.points) % 3 == 0 for m in meshes), topic
+        assert all(0.0 <= _ns(m) * 1e-9 <= joint_end + 1e-9 for m in meshes), topic
+
+
 def test_help_documents_the_options():
     result = subprocess.run(['ros2', 'run', 'capacity_bringup', 'run_experiment', '--help'],
                             capture_output=True, text=True, timeout=60)

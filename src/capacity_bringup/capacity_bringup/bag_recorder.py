@@ -21,6 +21,7 @@ LATCHED_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
 PARAMETERS = {
     'output': ('', 'Directory of the new bag (must not exist)'),
     'arms': (['left_arm', 'right_arm'], 'Arm namespaces whose topics are recorded'),
+    'record_markers': (False, 'Also record the force polytope markers (/<arm>/force_polytope, /pair/force_polytope)'),
 }
 
 
@@ -32,7 +33,7 @@ class BagRecorder(Node):
         p = declare_parameters(self, PARAMETERS)
         if not p['output']:
             raise ParameterError("parameter 'output' (bag directory) is required")
-        topics = experiment_topics(p['arms'])
+        topics = experiment_topics(p['arms'], markers=p['record_markers'])
         try:
             self.bag = BagWriter(p['output'], topics)
         except Exception as err:   # rosbags raises its own errors (e.g. the path exists)

@@ -50,6 +50,10 @@ def parse_args(argv):
     parser.add_argument('--posture', action='store_true',
                         help='capacity-aware redundancy: a posture_node per arm moves its elbow in the null space '
                              'up its own capacity gradient, off its joint limits (config/posture.yaml)')
+    parser.add_argument('--markers', action=argparse.BooleanOptionalAction, default=True,
+                        help='run the force polytope marker nodes (per arm and /pair/force_polytope, off the '
+                             '40 Hz path; lockstep does not wait for them) and record their MarkerArrays in the '
+                             'bags, for Foxglove / RViz (default: on)')
     parser.add_argument('--video', action='store_true',
                         help='also render <strategy>.mp4 per run and comparison.mp4 (MuJoCo offscreen, from the bags)')
     parser.add_argument('--mass', type=float, default=None,
@@ -273,7 +277,14 @@ def run_strategy(strategy, args, monitor):
     moments = ['-p', f'object_description:={args.object_description}', '-p', f'hand_moments:={not args.ideal}']
     monitor.reset()
     print(f'[{strategy}] starting nodes (logs: {run.log_dir})', flush=True)
-    run.start('bag_recorder', 'capacity_bringup', 'bag_recorder', *sim_time, '-p', f'output:={bag}')
+    run.start('bag_recorder', 'capacity_bringup', 'bag_recorder', *sim_time, '-p', f'output:={bag}',
+              '-p', f'record_markers:={bool(args.markers)}')
+    if args.markers:
+        for arm in ARMS:
+            run.start(f'polytope_markers_{arm}', 'capacity_ros', 'polytope_markers', '-r', f'__ns:=/{arm}',
+                      '--params-file', cfg / 'polytope_markers.yaml', *sim_time)
+        run.start('pair_polytope_markers', 'capacity_ros', 'pair_polytope_markers', *sim_time,
+                  '-p', f'object_description:={args.object_description}')
     for arm in ARMS:
         # Lockstep: the sim publishes one joint state per 25 ms boundary, so trigger:=joint_state gives
         # exactly one capacity per boundary, from exactly that sample (whatever /clock's arrival order).
