@@ -448,12 +448,14 @@ def map_line(cell: Cell, positions, yaws, q_start=None, *, optimal: bool = False
     jac = np.empty(shape + (6, 7))
     grav = np.empty(shape + (7,))
     rot = np.empty(shape + (3, 3))
-    K.map_line_kernel(cell.base_pos, cell.base_rot, cell.grasp_pos, cell.grasp_rot,
-                      cell.q_posture, cell.kn, cell.q_min, cell.q_max, cell.tau_min, cell.tau_max,
-                      cell.joint_pos, cell.joint_rot, cell.link_mass, cell.link_com, cell.tip_pos,
-                      cell.tip_rot, float(cell.gravity), cell.constant_shares, pos, yaw, q0,
-                      q_start is not None, settings, out.q, out.ik_error, reach, out.null_residual, out.iterations,
-                      out.f_max, out.share_adaptive, mass, vertical, bool(optimal), jac, grav, rot)
+    f = [np.ascontiguousarray(v, dtype=float) for v in (
+        cell.base_pos, cell.base_rot, cell.grasp_pos, cell.grasp_rot, cell.q_posture, cell.kn,
+        cell.q_min, cell.q_max, cell.tau_min, cell.tau_max, cell.joint_pos, cell.joint_rot,
+        cell.link_mass, cell.link_com, cell.tip_pos, cell.tip_rot)]
+    K.map_line_kernel(*f, float(cell.gravity), np.ascontiguousarray(cell.constant_shares, float),
+                      pos, yaw, q0, q_start is not None, settings, out.q, out.ik_error, reach,
+                      out.null_residual, out.iterations, out.f_max, out.share_adaptive, mass,
+                      vertical, bool(optimal), jac, grav, rot)
     out.reachable = reach.astype(bool)
     for s, name in enumerate(STRATEGIES[:2]):
         out.mass[name] = mass[:, s]
