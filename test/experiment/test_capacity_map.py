@@ -162,6 +162,22 @@ def test_paths_stay_inside_the_region_and_load(cell, cmap, tmp_path):
         assert np.min(ref.mass['adaptive']) >= mass, (f, np.min(ref.mass['adaptive']))
 
 
+def test_paths_command_writes_scenarios_and_figure(cmap, capsys, tmp_path):
+    mapfile = cm.write_map(cmap, str(tmp_path / 'map.nc'))
+    rc = cm.main(['--paths', '2', '--mass', '12', '--margin', '0.5', '--strategy', 'constant',
+                  '--map', mapfile, '--seed', '4', '--out', str(tmp_path / 'out')])
+    assert rc == 0, capsys.readouterr().err
+    files = sorted((tmp_path / 'out' / 'paths').glob('*.yaml'))
+    assert [f.name for f in files] == ['map_constant_12kg_004.yaml', 'map_constant_12kg_005.yaml']
+    region = MapRegion(cmap, 'constant', 12.0, 0.5)
+    for f in files:
+        sc = load_scenario(str(f))
+        poses = [np.r_[p.position, _yaw_of(p.quat[None])[0]] for p in sc.poses.values()]
+        assert all(region.contains(p) for p in poses)
+        assert all(region.segment_inside(a, b) for a, b in zip(poses, poses[1:]))
+    assert (tmp_path / 'out' / 'paths' / 'paths.png').read_bytes()[:4] == b'\x89PNG'
+
+
 def test_placement_volume_matches_a_direct_count(cell):
     grid = cm.MapGrid(x=[0.35, 0.45, 0.55], y=[-0.1, 0.0, 0.1], z=[0.15, 0.3], yaw=[0.0])
     seps, yaws, mass = [0.8, 1.1], [0.0, 0.3], 13.0

@@ -183,4 +183,9 @@ def run_paths(args, mcfg, ds, mass: float, out: str) -> int:
     for p, f in zip(paths, files):
         poses = ' '.join(f'({q[0]:.3f},{q[1]:+.3f},{q[2]:.3f},{q[3]:+.2f})' for q in p.poses)
         print(f'  {f}  seed {p.seed}, {p.draws} draws: {poses}')
+    if not args.no_plots:
+        from .map_plots import plot_paths
+        fig = plot_paths(ds, strategy, mass + margin, [p.poses for p in paths],
+                         os.path.join(out, 'paths', 'paths.png'))
+        print(f'figure: {fig}')
     return 0

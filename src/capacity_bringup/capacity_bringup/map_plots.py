@@ -19,7 +19,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 __all__ = ['mass_strategies', 'nearest', 'plot_slice', 'plot_isosurface', 'plot_placement',
-           'plot_map', 'region_mesh']
+           'plot_paths', 'plot_map', 'region_mesh']
 
 _CMAP = 'viridis'
 _COLORS = ('tab:red', 'tab:blue', 'tab:green')
@@ -162,6 +162,40 @@ def plot_placement(pl, path: str) -> str:
     axes[0].set_ylabel('base yaw, toed in [rad]')
     fig.suptitle(f'workspace volume where {pl.attrs.get("mass", "?")} kg can be carried', fontsize=10)
     fig.colorbar(mesh, ax=list(axes), label='volume [L]', shrink=0.9)
+    fig.savefig(path, dpi=110)
+    return path
+
+
+def plot_paths(ds, strategy: str, level: float, paths: Sequence[np.ndarray], path: str) -> str:
+    """The drawn operator paths (each (k, 4) poses x, y, z, yaw, joined by straight moves) in 3D,
+    inside the surface ``mass_<strategy> = level`` (kg) at the grid yaw nearest the paths' median
+    yaw (the region is 4D: at other yaws it differs)."""
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    yaw = float(np.median(np.concatenate([p[:, 3] for p in paths]))) if paths else 0.0
+    iw = nearest(ds.yaw.values, yaw)
+    coords = (ds.x.values, ds.y.values, ds.z.values)
+    fig = Figure(figsize=(6.0, 5.4), layout='constrained')
+    ax = fig.add_subplot(1, 1, 1, projection='3d')
+    mesh = region_mesh(ds[f'mass_{strategy}'].values[:, :, :, iw], coords, level)
+    if mesh is not None:
+        verts, faces = mesh
+        ax.add_collection3d(Poly3DCollection(verts[faces], facecolor='tab:blue', alpha=0.12,
+                                             edgecolor='none'))
+    for k, p in enumerate(paths):
+        line, = ax.plot(p[:, 0], p[:, 1], p[:, 2], '-', lw=2, label=f'path {k}')
+        ax.scatter(p[:, 0], p[:, 1], p[:, 2], color=line.get_color(), s=18)
+        ax.scatter(p[0, 0], p[0, 1], p[0, 2], color=line.get_color(), marker='s', s=40)
+    bases = _bases(ds)
+    if bases.size:
+        ax.scatter(bases[:, 0], bases[:, 1], bases[:, 2], c='k', marker='^', s=40)
+    ax.set_xlabel('x [m]')
+    ax.set_ylabel('y [m]')
+    ax.set_zlabel('z [m]')
+    if paths:
+        ax.legend(fontsize=7, loc='upper left')
+    ax.set_title(f'operator paths inside {strategy} >= {level:g} kg (surface at yaw '
+                 f'{ds.yaw.values[iw]:+.2f} rad; squares: starts)', fontsize=9)
     fig.savefig(path, dpi=110)
     return path
 
