@@ -46,6 +46,7 @@ import capacity_core
 from capacity_core.load_sharing import (ADAPTIVE, CONSTANT, HELD, NEEDS_WRENCH_POLYTOPES, OPTIMAL_FALLBACKS,
                                         STRATEGIES, SplitSettings, TickInputs, TickSplit, optimal_split, split_load,
                                         split_tick)
+from capacity_ros.arm_capacity_msg import quaternion_matrix, wrench_polytope_problem
 from capacity_ros.diagnostics import StatusReporter
 from node_runtime.params import ParameterError, choice_problem, declare_parameters, warn_unknown_parameters
 from node_runtime.runtime import run_node
@@ -253,7 +254,7 @@ class LoadSharingNode(Node):
                                force=True)
             return
         if optimal:
-            problem = _polytope_problem(msg)
+            problem = wrench_polytope_problem(msg)
             if problem:
                 self.rejected += 1
                 self.status.report(DiagnosticStatus.WARN, f'rejected capacity of {arm}: {problem}', force=True)
@@ -451,28 +452,13 @@ def _ns(stamp):
     return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
-def _polytope_problem(msg):
-    """Why an ArmCapacity's wrench polytope is unusable ('' if it is fine)."""
-    n = len(msg.residual_min)
-    if n == 0 or len(msg.residual_max) != n or len(msg.wrench_jacobian) != 6 * n:
-        return (f'no residual wrench polytope (wrench_jacobian {len(msg.wrench_jacobian)} values, residual bounds '
-                f'{n} / {len(msg.residual_max)}; is the capacity node publishing wrench_polytope?)')
-    values = np.concatenate((msg.wrench_jacobian, msg.residual_min, msg.residual_max))
-    if not np.all(np.isfinite(values)):
-        return 'non-finite wrench polytope'
-    return ''
-
-
 def _rotation(q):
-    """Rotation matrix of a geometry_msgs/Quaternion (normalised; identity if it is all zero)."""
-    x, y, z, w = q.x, q.y, q.z, q.w
-    n = math.sqrt(x * x + y * y + z * z + w * w)
-    if not n > 0.0:
+    """Rotation matrix of a TCP orientation. on_capacity refuses a non-unit quaternion wherever the
+    rotations are used (hand moments, optimal); elsewhere an unusable one is ignored (identity)."""
+    try:
+        return quaternion_matrix(q)
+    except ValueError:
         return np.eye(3)
-    x, y, z, w = x / n, y / n, z / n, w / n
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
 
 
 def spin_until_configuration_error(node):
