@@ -26,14 +26,14 @@ import time
 from pathlib import Path
 
 from capacity_bringup.analysis import load_run, summarize
-from dual_arm_sim.config import load_config, repo_root
 from capacity_bringup.plot import plot_run
+from capacity_core.load_sharing import ADAPTIVE, CONSTANT, OPTIMAL, STRATEGIES
+from dual_arm_sim.config import load_config, repo_root
 
 ARMS = ('left_arm', 'right_arm')
 LOCKSTEP_PERIOD = 0.025   # s: one boundary per capacity tick (40 Hz); passed to the sim
-STRATEGIES = ('adaptive', 'constant', 'optimal')
-GROUPS = {'both': ('adaptive', 'constant'),            # the paper's comparison
-          'all': ('constant', 'adaptive', 'optimal')}
+GROUPS = {'both': (ADAPTIVE, CONSTANT),            # the paper's comparison
+          'all': (CONSTANT, ADAPTIVE, OPTIMAL)}
 
 
 def parse_args(argv):

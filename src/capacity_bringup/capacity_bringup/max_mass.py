@@ -16,9 +16,10 @@ import sys
 import time
 from pathlib import Path
 
+from capacity_core.load_sharing import ADAPTIVE, CONSTANT, OPTIMAL
 from dual_arm_sim.config import repo_root
 
-STRATEGIES = ('constant', 'adaptive', 'optimal')
+STRATEGIES = (CONSTANT, ADAPTIVE, OPTIMAL)   # the order of the table (capacity_core names them)
 
 
 def parse_args(argv):
