@@ -211,7 +211,7 @@ def _one_line(err) -> str:
 
 def main(argv: Optional[List[str]] = None) -> int:
     """Bad input: one line on stderr, exit 2; Ctrl-C / SIGTERM: exit 0."""
-    from node_runtime.runtime import interrupt_on_sigterm
+    from node_runtime.signals import interrupt_on_sigterm
 
     interrupt_on_sigterm()
     parser = argparse.ArgumentParser(prog='capacity_check', description=__doc__.split('\n')[0])

@@ -799,7 +799,7 @@ def format_summary(ds, mass: float) -> str:
 
 def main(argv: Optional[List[str]] = None) -> int:
     """Bad input: one line on stderr, exit 2; Ctrl-C / SIGTERM: exit 0."""
-    from node_runtime.runtime import interrupt_on_sigterm
+    from node_runtime.signals import interrupt_on_sigterm
 
     interrupt_on_sigterm()
     os.environ.setdefault('MPLBACKEND', 'Agg')

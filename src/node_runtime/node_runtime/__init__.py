@@ -1,7 +1,8 @@
 """Shared rclpy runtime for every node of the workspace (the application's nodes and the simulated robot).
 
 - :mod:`node_runtime.runtime`: ``run_node`` (clean exit 0 on Ctrl-C/SIGTERM, one line and exit 2 on bad
-  arguments or parameters), ``interrupt_on_sigterm``.
+  arguments or parameters).
+- :mod:`node_runtime.signals`: ``interrupt_on_sigterm`` for command-line tools (no rclpy import).
 - :mod:`node_runtime.params`: parameters declared with descriptions, ranges, choices and ``read_only``.
 - :mod:`node_runtime.spin`: the lean spinner.
 - :mod:`node_runtime._rclpy_private`: the one module that uses rclpy's private API (pinned to rclpy 7.1.6

@@ -8,7 +8,6 @@ every entry point of the suite follows:
 """
 import os
 import re
-import signal
 import sys
 
 import rclpy
@@ -16,22 +15,12 @@ from rclpy.executors import ExternalShutdownException
 
 from node_runtime._rclpy_private import RCLError
 from node_runtime.params import ParameterError
+from node_runtime.signals import interrupt_on_sigterm  # noqa: F401  (re-exported)
 
 __all__ = ['run_node', 'ros_args_error', 'interrupt_on_sigterm', 'EXIT_INTERRUPTED', 'EXIT_BAD_INPUT']
 
 EXIT_INTERRUPTED = 0   # Ctrl-C / SIGTERM
 EXIT_BAD_INPUT = 2
-
-
-def interrupt_on_sigterm():
-    """Make SIGTERM raise KeyboardInterrupt like SIGINT does (for entry points without rclpy's
-    signal handlers), so one ``except KeyboardInterrupt`` stops cleanly on either."""
-    def _raise(signum, frame):
-        raise KeyboardInterrupt(signal.Signals(signum).name)
-
-    signal.signal(signal.SIGTERM, _raise)
-    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:   # started in the background by a shell
-        signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 _RCL_TAIL = re.compile(r',? at /\S+:\d+')
