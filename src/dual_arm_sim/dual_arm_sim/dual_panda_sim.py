@@ -50,18 +50,17 @@ import os
 import time
 from typing import List
 
-import rclpy  # noqa: F401  (the node's context)
 from capacity_msgs.msg import ReflexEvent as ReflexEventMsg
 from geometry_msgs.msg import PoseStamped, Vector3Stamped, WrenchStamped
 from rclpy.duration import Duration
 from rclpy.executors import SingleThreadedExecutor
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
+from node_runtime._rclpy_private import LeanWaitSet, take_all
 from node_runtime.params import ParameterError, declare_parameters
 from node_runtime.runtime import run_node
 
@@ -116,46 +115,31 @@ PARAMETERS = {
 
 
 
-class _SubscriptionWait:
-    """Waits for and takes the messages of a few subscriptions, without the executor.
+class _InputWait:
+    """Waits for and takes the messages of the input subscriptions only, without the executor.
 
-    The sim's hot path is the lockstep wait for the next setpoints: rclpy's Python executor
-    rebuilds a wait set of every entity of the node (publishers' event handlers, parameter
-    services, ...) for each message, ~0.3-0.5 ms of CPU per message on this machine, which the
-    capacity chain beside it needs. This wait set holds only the input subscriptions and is
-    built once; messages are taken and handed to the subscription's own callback, as the
-    executor would (the executor still serves everything else, see DualPandaSim.serve).
+    The sim's hot path is the lockstep wait for the next inputs: rclpy's Python executor rebuilds a
+    wait set of every entity of the node (publishers' event handlers, parameter services, ...) for
+    each message, ~0.3-0.5 ms of CPU per message on this machine, which the capacity chain beside it
+    needs. This waits on the input subscriptions alone (node_runtime's one module of rclpy private
+    API, as the lean spinner does) and runs their callbacks as the executor would; the executor still
+    serves everything else (DualPandaSim.serve).
     """
 
     def __init__(self, node: Node, subscriptions):
         self.subs = list(subscriptions)
-        self.context = node.context
-        self.wait_set = _rclpy.WaitSet(len(self.subs), 0, 0, 0, 0, 0, self.context.handle)
+        self.wait_set = LeanWaitSet(node.context)
 
     def take(self) -> int:
         """Run the callback of every message that has arrived; returns how many."""
-        n = 0
-        for sub in self.subs:
-            with sub.handle:
-                while True:
-                    info = sub.handle.take_message(sub.msg_type, sub.raw)
-                    if info is None:
-                        break
-                    sub.callback(info[0])
-                    n += 1
-        return n
+        return sum(take_all(sub) for sub in self.subs)
 
     def wait(self, timeout: float) -> int:
         """Take what has arrived; if nothing, wait up to ``timeout`` s for a message and take it."""
         n = self.take()
         if n or timeout <= 0.0:
             return n
-        ws = self.wait_set
-        with self.context.handle:
-            ws.clear_entities()
-            for sub in self.subs:
-                ws.add_subscription(sub.handle)
-            ws.wait(int(timeout * 1e9))
+        self.wait_set.wait(self.subs, [], int(timeout * 1e9))
         return self.take()
 
 
@@ -256,7 +240,7 @@ class DualPandaSim(Node):
         self.rejected = 0
         self.posture_targets_applied = 0
         self._executor = None                     # set by spin(): physics and callbacks share it
-        self._inputs = _SubscriptionWait(self, self._setpoint_subs + self._posture_subs)
+        self._inputs = _InputWait(self, self._setpoint_subs + self._posture_subs)
 
     # ------------------------------------------------------------------ input
     def on_setpoint(self, arm: str, msg: WrenchStamped) -> None:
