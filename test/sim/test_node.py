@@ -138,3 +138,26 @@ def test_lockstep_waits_for_posture_targets_only_when_asked(processes, ros, tmp_
         assert len(published) >= len(boundaries) - 2
     else:
         assert len(ahead) >= len(boundaries) // 2, events
+
+
+def test_parameters_are_read_only_and_unknown_ones_warned_about(processes, ros):
+    """Every parameter is read once: `ros2 param set` is refused (read-only); a misspelt one is named."""
+    from rclpy.parameter import Parameter
+    from rclpy.parameter_client import AsyncParameterClient
+
+    sim = processes.ros2_run('dual_arm_sim', 'dual_panda_sim', '-p', 'startup_timeout:=60.0', '-p', 'duration:=0.0',
+                             '-p', 'lockstep_timout:=2.0')
+    assert ros.spin_until(lambda: 'waiting (up to 60 s)' in processes.output(sim) or sim.poll() is not None, 60.0)
+    assert "unknown parameters ignored (misspelt? not parameters of dual_panda_sim): lockstep_timout" \
+        in processes.output(sim)
+    client = AsyncParameterClient(ros.node, 'dual_panda_sim')
+    assert client.wait_for_services(timeout_sec=30.0)
+    future = client.set_parameters([Parameter('lockstep', value=True), Parameter('object_mass', value=8.0)])
+    assert ros.spin_until(future.done, 30.0)
+    results = future.result().results
+    assert [r.successful for r in results] == [False, False]
+    assert all('read-only' in r.reason for r in results), [r.reason for r in results]
+    future = client.get_parameters(['lockstep', 'object_mass'])
+    assert ros.spin_until(future.done, 30.0)
+    assert [v.bool_value for v in future.result().values][:1] == [False]
+    assert future.result().values[1].double_value == 0.0

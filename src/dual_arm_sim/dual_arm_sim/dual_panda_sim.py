@@ -45,7 +45,6 @@ Modes
 
 from __future__ import annotations
 
-import math
 import os
 import time
 from typing import List
@@ -61,7 +60,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from node_runtime._rclpy_private import LeanWaitSet, take_all
-from node_runtime.params import ParameterError, declare_parameters
+from node_runtime.params import ParameterError, declare_parameters, warn_unknown_parameters
 from node_runtime.runtime import run_node
 
 from . import conversions as conv
@@ -76,13 +75,15 @@ SETPOINT_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 REFLEX_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
+# Every parameter is read-only (read once at start-up); ranges are in the descriptors, the checks they
+# cannot express (rates dividing 1000 Hz, whole milliseconds, files) in _check_parameters.
 PARAMETERS = {
     'sim_config': ('', 'Path of sim.yaml (model, gains, default scenario); empty: '
                        '<repo>/config/sim.yaml'),
     'scenario': ('', 'Path of the operator scenario YAML; empty: the one sim.yaml names'),
     'object_mass': (0.0, 'kg, the true mass of the carried object (> 0) overriding the object '
                          'description; 0: the description\'s (the load-sharing node has its own, '
-                         'nominal, object_mass: a mismatch is a model error)'),
+                         'nominal, object_mass: a mismatch is a model error)', {'range': (0.0, 1000.0)}),
     'ideal': (False, 'true: the idealised robots of the first version (no friction, delay or torque-rate '
                      'limit, brakes of unlimited torque, ground-truth object state, no position/velocity '
                      'reflex or supervisor, operator 150 N / 25 Nm) for comparison'),
@@ -90,22 +91,30 @@ PARAMETERS = {
                         'setpoints stamped >= it; false: free run'),
     'real_time_factor': (1.0, 'free run only: target sim time / wall time (1 = like the real '
                               'robots); 0 = as fast as possible (the 40 Hz capacity chain may '
-                              'then fall behind and go stale: use lockstep for experiments)'),
+                              'then fall behind and go stale: use lockstep for experiments)',
+                         {'range': (0.0, 1000.0)}),
     'joint_state_rate': (100.0, 'Hz of sim time, free run: joint_states and /clock (must divide '
-                                '1000 Hz). Lockstep publishes them at the chunk boundaries only'),
+                                '1000 Hz). Lockstep publishes them at the chunk boundaries only',
+                         {'range': (0.001, 1000.0)}),
     'telemetry_rate': (40.0, 'Hz of sim time for commanded_torque, tracking_error and the '
-                              'object poses (must divide 1000 Hz and, in lockstep, the chunk)'),
-    'lockstep_period': (0.025, 's of sim time per lockstep chunk (the 40 Hz capacity period)'),
+                              'object poses (must divide 1000 Hz and, in lockstep, the chunk)',
+                       {'range': (0.001, 1000.0)}),
+    'lockstep_period': (0.025, 's of sim time per lockstep chunk (the 40 Hz capacity period; a multiple of '
+                               'the 1 ms step)', {'range': (0.001, 10.0)}),
     'lockstep_timeout': (1.0, 's wall to wait at a chunk boundary for setpoints before a '
-                              'warning; the sim then continues with the held setpoints'),
+                              'warning; the sim then continues with the held setpoints',
+                         {'range': (0.001, 3600.0)}),
     'min_state_subscribers': (1, 'Matched subscribers each arm\'s joint_states needs before the sim '
-                                 'starts (the experiment sets 2: capacity node and bag recorder)'),
+                                 'starts (the experiment sets 2: capacity node and bag recorder)',
+                              {'range': (0, 1000)}),
     'min_clock_subscribers': (0, 'Matched /clock subscribers needed before the sim starts (the '
-                                 'experiment sets 4: two capacity nodes, load sharing, recorder)'),
+                                 'experiment sets 4: two capacity nodes, load sharing, recorder)',
+                              {'range': (0, 1000)}),
     'startup_timeout': (30.0, 's wall to wait for subscribers/publishers and the first '
-                              'setpoints before starting anyway (with a warning)'),
+                              'setpoints before starting anyway (with a warning)', {'range': (0.001, 3600.0)}),
     'duration': (-1.0, 's of sim time to run after the brakes release; < 0: the scenario\'s '
-                       'duration; 0: until shut down. Then the node exits with code 0'),
+                       'duration; 0: until shut down. Then the node exits with code 0',
+                 {'range': (-1.0e9, 1.0e9)}),
     'world_frame': ('world', 'frame_id of the object poses and tracking errors'),
     'wait_for_posture_targets': (False, 'lockstep only: also wait at every chunk boundary t for each arm\'s '
                                         '/<arm>/posture_target stamped >= t (posture nodes with '
@@ -144,23 +153,15 @@ class _InputWait:
 
 
 def _check_parameters(p) -> None:
-    if not (p['object_mass'] >= 0.0 and math.isfinite(p['object_mass'])):
-        raise ParameterError(f"parameter 'object_mass' must be > 0 kg (0: the object description's), "
-                             f"got {p['object_mass']}")
-    if not p['real_time_factor'] >= 0.0:
-        raise ParameterError("parameter 'real_time_factor' must be >= 0, got "
-                             f"{p['real_time_factor']}")
+    """What the descriptors' ranges cannot express."""
     for name in ('joint_state_rate', 'telemetry_rate'):
         rate = p[name]
-        if not rate > 0.0 or abs(1000.0 / rate - round(1000.0 / rate)) > 1e-9:
+        if abs(1000.0 / rate - round(1000.0 / rate)) > 1e-9:
             raise ParameterError(f"parameter '{name}' must divide 1000 Hz, got {rate}")
     per = p['lockstep_period']
-    if not per > 0.0 or abs(per * 1000.0 - round(per * 1000.0)) > 1e-9:
+    if abs(per * 1000.0 - round(per * 1000.0)) > 1e-9:
         raise ParameterError(f"parameter 'lockstep_period' must be a positive multiple of "
                              f"1 ms, got {per}")
-    for name in ('lockstep_timeout', 'startup_timeout'):
-        if not p[name] > 0.0:
-            raise ParameterError(f"parameter '{name}' must be > 0, got {p[name]}")
     for name in ('sim_config', 'scenario'):
         if p[name] and not os.path.isfile(p[name]):
             raise ParameterError(f"parameter '{name}': no such file '{p[name]}'")
@@ -174,7 +175,7 @@ class DualPandaSim(Node):
 
     def __init__(self, **kwargs):
         super().__init__('dual_panda_sim', **kwargs)
-        p = declare_parameters(self, PARAMETERS)
+        p = declare_parameters(self, PARAMETERS, read_only=True)
         _check_parameters(p)
         self.p = p
         try:
@@ -241,6 +242,7 @@ class DualPandaSim(Node):
         self.posture_targets_applied = 0
         self._executor = None                     # set by spin(): physics and callbacks share it
         self._inputs = _InputWait(self, self._setpoint_subs + self._posture_subs)
+        warn_unknown_parameters(self)
 
     # ------------------------------------------------------------------ input
     def on_setpoint(self, arm: str, msg: WrenchStamped) -> None:
