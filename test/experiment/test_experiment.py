@@ -213,17 +213,24 @@ def test_lockstep_runs_reproduce_exactly(tmp_path):
 
 
 def test_the_bags_record_the_force_polytope_markers(both_strategies):
-    """Markers are on by default: each arm's polytope and the pair's Minkowski sum, 10 Hz of sim time,
-    drawn from the capacities of that run (a mesh with triangles, stamped with the run's sim time)."""
+    """Markers are on by default: each arm's polytope and the pair's Minkowski sum, drawn from the
+    capacities of that run. They run off the lockstep path on a 10 Hz timer of sim time, which advances
+    in 25 ms boundaries: one MarkerArray per timer period that fired, a period a loaded marker node
+    misses is skipped (an rcl timer does not catch up). Each is stamped with the capacity it draws (a
+    boundary's joint-state time). Asserted: the stream starts with the run (the sim waits for the marker
+    nodes' subscriptions), its stamps are boundary times, increasing, and it covers the run."""
     out, _ = both_strategies
     bag = out / 'adaptive'
     joint_end = max(_ns(m) for m in bag_messages(bag, '/left_arm/joint_states')) * 1e-9
     for topic in ('/left_arm/force_polytope', '/right_arm/force_polytope', '/pair/force_polytope'):
         arrays = bag_messages(bag, topic)
-        assert len(arrays) >= 10 * (joint_end - 0.5), (topic, len(arrays), joint_end)
         meshes = [m for a in arrays for m in a.markers if m.type == m.TRIANGLE_LIST]
         assert meshes and all(len(m.points) >= 3 * 4 and len(m.points) % 3 == 0 for m in meshes), topic
-        assert all(0.0 <= _ns(m) * 1e-9 <= joint_end + 1e-9 for m in meshes), topic
+        stamps = np.array([_ns(m) for m in meshes]) * 1e-9
+        assert np.all(np.diff(stamps) > 0.0) and np.all(np.diff(stamps) < 1.0), (topic, stamps)
+        assert np.allclose(stamps / 0.025, np.round(stamps / 0.025), atol=1e-6), (topic, stamps)
+        assert stamps[0] <= 0.5 and stamps[-1] >= joint_end - 1.0, (topic, stamps[0], stamps[-1], joint_end)
+        assert len(stamps) >= 0.5 * 10 * joint_end, (topic, len(stamps), joint_end)
 
 
 def test_help_documents_the_options():

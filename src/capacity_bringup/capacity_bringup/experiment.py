@@ -307,7 +307,12 @@ def run_strategy(strategy, args, monitor):
             run.stop_all()
             why = f'a node failed at start-up: {run.causes(failed)}' if failed else 'nodes did not come up in 60 s'
             raise RuntimeError(f'[{strategy}] {why} (logs: {run.log_dir})')
-    subscribers = (3, 6) if args.posture else (2, 4)   # joint_states (per arm), /clock: every node must see them
+    # The sim starts once every node that must see the first samples is matched: per arm, joint_states
+    # go to the capacity node and the recorder (+ posture node, + markers); /clock to the 2 capacity
+    # nodes, the load-sharing node and the recorder (+ 2 posture nodes, + 3 marker nodes). Counting
+    # fewer lets the sim start before a capacity node is matched (a lost first tick).
+    posture, markers = int(bool(args.posture)), int(bool(args.markers))
+    subscribers = (2 + posture + markers, 4 + 2 * posture + 3 * markers)
     sim_args = ['-p', f'sim_config:={args.sim_config}', '-p', 'lockstep:=true', '-p', f'lockstep_period:={LOCKSTEP_PERIOD}',
                 '-p', f'min_state_subscribers:={subscribers[0]}', '-p', f'min_clock_subscribers:={subscribers[1]}',
                 # deterministic run: wait for each split rather than continue with held setpoints
