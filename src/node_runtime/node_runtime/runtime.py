@@ -6,6 +6,7 @@ every entry point of the suite follows:
 - bad input (a parameter, a ``--params-file``, a ``--ros-args`` rule, a file given on the command
   line): one line naming it, exit code 2.
 """
+import faulthandler
 import os
 import re
 import sys
@@ -71,6 +72,10 @@ def run_node(make_node, name, args=None, spin=rclpy.spin, cleanup=None):
         Called before the node is destroyed (e.g. to close a bag); after Ctrl-C / SIGTERM, when
         the context is already shut down, after it is destroyed (only non-ROS work then).
     """
+    # A crash in native code (rcl, rmw, numba, MuJoCo) prints every thread's Python stack on stderr
+    # before the process dies, so a node's log says where it was (cheap: a signal handler only).
+    if not faulthandler.is_enabled():
+        faulthandler.enable()
     # rcl logs its own '[ERROR] [rcl]: Failed to parse global arguments' before raising: quiet it
     # during init, so that bad arguments give the one line below (logging is configured, with any
     # --log-level of the arguments, by the init itself).

@@ -1,0 +1,33 @@
+"""A node that crashes in native code says where: run_node enables faulthandler, so a SIGSEGV prints
+the Python stack of every thread on stderr before the process dies (what a user sends in a bug report)."""
+import os
+import signal
+import subprocess
+import time
+
+from capacity_testing import REPO
+
+
+def test_a_segfaulting_node_prints_its_python_stack():
+    proc = subprocess.Popen(['ros2', 'run', 'capacity_ros', 'capacity_node', '--ros-args', '-r', '__ns:=/left_arm',
+                             '--params-file', str(REPO / 'config' / 'capacity.yaml')],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 60.0
+        seen = ''
+        while 'panda tip' not in seen and time.monotonic() < deadline:   # its start-up line: it spins now
+            line = proc.stdout.readline()
+            if not line:
+                break
+            seen += line
+        assert 'panda tip' in seen, seen
+        os.killpg(proc.pid, signal.SIGSEGV)
+        out, _ = proc.communicate(timeout=30.0)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    text = seen + out
+    assert proc.returncode == -signal.SIGSEGV, (proc.returncode, text)
+    assert 'Fatal Python error: Segmentation fault' in text, text
+    assert 'node_runtime/spin.py' in text or 'node_runtime/_rclpy_private.py' in text, text
