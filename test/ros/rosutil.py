@@ -176,3 +176,14 @@ def assert_mesh_is_the_hull_surface(P, V):
 
 def diagnostics_matching(arrays, text):
     return [s for a in arrays for s in a.status if text in s.message]
+
+
+def diagnostic_value(status, key):
+    """The value of ``key`` in a DiagnosticStatus's key/values (None if absent)."""
+    return next((kv.value for kv in status.values if kv.key == key), None)
+
+
+def stamp_ns(msg):
+    from rclpy.time import Time
+
+    return Time.from_msg(msg.header.stamp).nanoseconds

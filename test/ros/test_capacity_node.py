@@ -3,8 +3,9 @@ import numpy as np
 import pytest
 from rclpy.time import Time
 
-from rosutil import (BAD_JOINT_STATES, PANDA_JOINTS, READY, bad_joint_states, diagnostics_matching, joint_state,
-                     joint_state_publisher, panda_capacity_oracle, run_with_parameters, start_capacity_node,
+from rosutil import (BAD_JOINT_STATES, PANDA_JOINTS, READY, bad_joint_states, diagnostic_value, diagnostics_matching,
+                     joint_state, stamp_ns,
+                     joint_state_publisher, panda_capacity_oracle, publish_until, run_with_parameters, start_capacity_node,
                      stream_until_answered)
 
 pytestmark = pytest.mark.slow
@@ -69,22 +70,22 @@ def test_rate_is_exactly_40_hz_under_sim_time_whatever_the_order(ros, processes,
                 js_pub.publish(sample)
             ros.spin_for(0.003)
 
-    def settled():
-        """Wait until the node has answered every tick so far (sim time stands still meanwhile)."""
-        n = -1
-        while n != len(received):
-            n = len(received)
-            ros.spin_for(0.5)
-        return n
+    def answered(last_tick_ms):
+        """Wait for the message of the tick at ``last_tick_ms`` (its stamp is the tick's own sample or, when
+        the sample comes after the /clock, the one 10 ms before): sim time then stands still, and one
+        publisher's messages arrive in order, so every message of earlier ticks (re-issues too) is in."""
+        return ros.spin_until(lambda: received and stamp_ns(received[-1]) >= (last_tick_ms - 10) * 1_000_000, 10.0)
 
     run(0, 200)                           # sim time 0 .. 1.0 s: warm-up (discovery may cost the first ticks)
-    assert received, processes.dump()
-    counts[1.0] = settled()
+    assert answered(1000), processes.dump()
     run(201, 400)                         # 1.0 .. 2.0 s: ticks at 1025, 1050, ..., 2000 ms
-    counts[2.0] = settled()
+    assert answered(2000), processes.dump()
     run(401, 600)                         # 2.0 .. 3.0 s
-    counts[3.0] = settled()
-    assert counts[2.0] - counts[1.0] == 40 and counts[3.0] - counts[2.0] == 40, (counts, processes.dump())
+    run(601, 610)                         # the barrier: the tick at 3050 ms, after every tick counted
+    assert answered(3050), processes.dump()
+    for window in (2.0, 3.0):             # the messages stamped in (window - 1 s, window]: a re-issue counts
+        counts[window] = sum((window - 1.0) * 1e9 < stamp_ns(m) <= window * 1e9 for m in received)
+    assert counts == {2.0: 40, 3.0: 40}, (counts, processes.dump())
     stamps = [Time.from_msg(m.header.stamp).nanoseconds for m in received]
     assert len(set(stamps)) == len(stamps)          # never a second capacity from the same sample
     assert all(b > a for a, b in zip(stamps, stamps[1:]))
@@ -99,11 +100,11 @@ def test_bad_joint_states_are_rejected_and_the_node_survives(ros, processes):
     diagnostics = ros.collect(DiagnosticArray, '/diagnostics')
     pub = joint_state_publisher(ros, 'left_arm')
     bad = bad_joint_states(ros.node)
-    for kind, msg in bad.items():
+    for k, (kind, msg) in enumerate(bad.items(), start=1):       # each one is seen refused (counted) ...
         pub.publish(msg)
-        ros.spin_for(0.3)
-        assert not any(m.header.stamp == msg.header.stamp for m in received), kind
-    ros.spin_until(lambda: len(diagnostics_matching(diagnostics, 'rejected')) >= len(bad), 5.0)
+        assert ros.spin_until(lambda: any(diagnostic_value(s, 'rejected_samples') == str(k)
+                                          for s in diagnostics_matching(diagnostics, 'rejected joint state')),
+                              5.0), (kind, processes.dump())
     rejected = diagnostics_matching(diagnostics, 'rejected joint state')
     assert len(rejected) >= len(bad) and all(s.level == DiagnosticStatus.WARN for s in rejected), \
         [s.message for a in diagnostics for s in a.status]
@@ -111,8 +112,10 @@ def test_bad_joint_states_are_rejected_and_the_node_survives(ros, processes):
         assert not joint or any(joint in s.message for s in rejected), kind
     assert node.poll() is None
     good = joint_state(ros.node, PANDA_JOINTS, READY)
-    pub.publish(good)
+    pub.publish(good)             # ... and the barrier: the good sample after them is answered
     assert ros.spin_until(lambda: any(m.header.stamp == good.header.stamp for m in received), 5.0)
+    assert {m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in received} == \
+        {good.header.stamp.sec * 10**9 + good.header.stamp.nanosec}   # nothing from a bad sample, ever
 
 
 def test_no_or_stale_joint_state_publishes_nothing_and_warns(ros, processes):
@@ -124,13 +127,18 @@ def test_no_or_stale_joint_state_publishes_nothing_and_warns(ros, processes):
     diagnostics = ros.collect(DiagnosticArray, '/diagnostics')
     assert ros.spin_until(lambda: diagnostics_matching(diagnostics, 'no joint state'), 10.0)
     pub = joint_state_publisher(ros, 'left_arm')
-    pub.publish(joint_state(ros.node, PANDA_JOINTS, READY))
+    sample = joint_state(ros.node, PANDA_JOINTS, READY)
+    pub.publish(sample)
     assert ros.spin_until(lambda: received, 5.0)
-    ros.spin_for(0.3)                      # the sample is now older than joint_state_timeout (0.1 s)
-    count = len(received)
-    ros.spin_for(0.5)
-    assert len(received) == count
-    assert diagnostics_matching(diagnostics, 'stale')
+    # Each tick that finds the sample older than joint_state_timeout (0.1 s) says so on /diagnostics (the
+    # age changes the message), with the node's own count of capacities published: 8 stale ticks later
+    # the count must not have moved.
+    assert ros.spin_until(lambda: len(diagnostics_matching(diagnostics, 'stale')) >= 9, 5.0), processes.dump()
+    first, later = diagnostics_matching(diagnostics, 'stale')[0:9:8]
+    published = int(diagnostic_value(first, 'published'))
+    assert published >= 1 and diagnostic_value(later, 'published') == str(published)
+    assert ros.spin_until(lambda: len(received) >= published, 5.0)
+    assert len(received) == published and all(m.header.stamp == sample.header.stamp for m in received)
 
 
 def test_topic_echo_once_prints_the_capacity(ros, processes):
@@ -164,16 +172,34 @@ def test_joint_state_trigger_publishes_one_capacity_per_sample(ros, processes):
     start_capacity_node(processes, 'left_arm', '-p', 'trigger:=joint_state')
     received = ros.collect(ArmCapacity, '/left_arm/capacity', qos=100)
     pub = joint_state_publisher(ros, 'left_arm')
-    ros.spin_for(0.5)
+    warm_up = []                        # until one is answered: the capacity stream reaches the probe
+
+    def answered(stamp):
+        return any(m.header.stamp == stamp for m in received) or None
+
+    def publish_warm_up():
+        warm_up.append(joint_state(ros.node, PANDA_JOINTS, READY))
+        pub.publish(warm_up[-1])
+
+    assert publish_until(ros, publish_warm_up, lambda: any(answered(m.header.stamp) for m in warm_up) or None,
+                         period=0.2), processes.dump()
     sent = []
     for q in _configs():
         msg = joint_state(ros.node, PANDA_JOINTS, q)
         sent.append((msg.header.stamp, q))
         pub.publish(msg)
-        ros.spin_for(0.05)
-    assert ros.spin_until(lambda: len(received) >= len(sent), 10.0), processes.dump()
-    ros.spin_for(0.3)                                   # and nothing more: no timer
-    assert [m.header.stamp for m in received] == [stamp for stamp, _ in sent]
+        assert ros.spin_until(lambda: answered(msg.header.stamp), 5.0), processes.dump()
+    # A timer would publish the last sample again without a new one; nothing the node says tells that no
+    # timer exists, so give one 6 periods of the default 40 Hz, then a barrier sample: once it is
+    # answered, whatever the node published before it is in.
+    ros.spin_for(0.15)
+    barrier = joint_state(ros.node, PANDA_JOINTS, READY)
+    pub.publish(barrier)
+    assert ros.spin_until(lambda: answered(barrier.header.stamp), 5.0), processes.dump()
+    warm_stamps = [m.header.stamp for m in warm_up]
+    assert [m.header.stamp for m in received if m.header.stamp not in warm_stamps] == \
+        [stamp for stamp, _ in sent] + [barrier.header.stamp]
+    received = [m for m in received if m.header.stamp not in warm_stamps]
     for m, (_, q) in zip(received, sent):
         (f_max, _), _ = panda_capacity_oracle(q)
         assert m.max_force == pytest.approx(f_max, abs=1e-6)
@@ -200,7 +226,6 @@ def test_sample_of_a_ticks_own_time_arriving_late_is_used_by_the_next_tick_only(
         clock_pub.publish(Clock(clock=t.to_msg()))
         ros.spin_for(0.05)
     assert ros.spin_until(lambda: received and received[-1].header.stamp == t.to_msg(), 5.0), processes.dump()
-    ros.spin_for(0.3)
     n = len(received)                         # (discovery may have cost the first ticks)
     late = Time(nanoseconds=9 * 25_000_000)
     clock_pub.publish(Clock(clock=late.to_msg()))          # the tick of 0.225 s runs first ...
@@ -208,12 +233,18 @@ def test_sample_of_a_ticks_own_time_arriving_late_is_used_by_the_next_tick_only(
     assert ros.spin_until(lambda: len(received) == n + 1, 5.0), processes.dump()
     assert received[-1].header.stamp == previous
     js_pub.publish(joint_state(ros.node, PANDA_JOINTS, q_late, stamp=late))   # ... then its sample
+    # In timer mode the node says nothing when it accepts a sample: no condition to wait for before the
+    # next /clock, so give the late sample time to arrive (the assertion below fails if it had not).
     ros.spin_for(0.5)
-    assert len(received) == n + 1                            # no re-issue of the tick
     clock_pub.publish(Clock(clock=Time(nanoseconds=10 * 25_000_000).to_msg()))
-    assert ros.spin_until(lambda: len(received) == n + 2, 5.0), processes.dump()
-    assert received[-1].header.stamp == late.to_msg()        # the next tick uses it
+    assert ros.spin_until(lambda: len(received) >= n + 2 and received[-1].header.stamp == late.to_msg(), 5.0), \
+        processes.dump()
     (f_max, _), _ = panda_capacity_oracle(q_late)
     assert received[-1].max_force == pytest.approx(f_max, abs=1e-6)
-    ros.spin_for(0.3)
-    assert len(received) == n + 2
+    barrier = Time(nanoseconds=10 * 25_000_000 + 10_000_000).to_msg()   # a sample of 0.26 s, its own stamp
+    js_pub.publish(joint_state(ros.node, PANDA_JOINTS, READY, stamp=Time.from_msg(barrier)))
+    ros.spin_for(0.5)                                        # (as above: no observable for an accepted sample)
+    clock_pub.publish(Clock(clock=Time(nanoseconds=11 * 25_000_000).to_msg()))   # the barrier tick
+    assert ros.spin_until(lambda: received[-1].header.stamp == barrier, 5.0), processes.dump()
+    # exactly one capacity per tick, in order: no re-issue of 0.225 s, the next tick on the late sample
+    assert [m.header.stamp for m in received[n:]] == [previous, late.to_msg(), barrier]
