@@ -187,3 +187,22 @@ def stamp_ns(msg):
     from rclpy.time import Time
 
     return Time.from_msg(msg.header.stamp).nanoseconds
+
+
+def wait_rejected(ros, diagnostics, count, timeout=5.0):
+    """Spin until a node's /diagnostics reports ``count`` rejected samples (its own counter)."""
+    return ros.spin_until(lambda: any(diagnostic_value(s, 'rejected_samples') == str(count)
+                                      for s in diagnostics_matching(diagnostics, 'rejected joint state')), timeout)
+
+
+def status_after(ros, diagnostics, name, after, timeout=5.0):
+    """The first DiagnosticStatus named ``name*`` stamped at or after ``after`` (an rclpy Time, the probe's
+    clock; the nodes' statuses come at least once a second on the steady clock), or None."""
+    from rclpy.time import Time
+
+    def find():
+        return next((s for a in diagnostics if Time.from_msg(a.header.stamp) >= after
+                     for s in a.status if s.name.startswith(name)), None)
+
+    ros.spin_until(lambda: find() is not None, timeout)
+    return find()

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from rosutil import (BAD_JOINT_STATES, PANDA_JOINTS, bad_joint_states, diagnostics_matching, joint_state,
-                     joint_state_publisher, run_with_parameters, start_posture_node)
+                     joint_state_publisher, run_with_parameters, start_posture_node, wait_rejected)
 
 pytestmark = pytest.mark.slow
 
@@ -63,11 +63,12 @@ def test_timer_rate_10_hz_under_sim_time(ros, processes):
             clock_pub.publish(Clock(clock=t.to_msg()))
             ros.spin_for(0.01)
 
-    run(0, 40)
-    n1 = len(received)
-    run(41, 80)                            # 1 s more of sim time
-    ros.spin_for(0.5)
-    assert len(received) - n1 == pytest.approx(10, abs=1), (n1, len(received), processes.dump())
+    run(0, 80)                             # 2 s of sim time (discovery may cost the first ticks) ...
+    run(81, 84)                            # ... and a barrier: once a target stamped after 2.0 s is in,
+    assert ros.spin_until(lambda: received and Time.from_msg(received[-1].header.stamp).nanoseconds > 2 * 10**9,
+                          10.0), processes.dump()       # every earlier one is (one publisher, in order)
+    in_second = [m for m in received if 1 * 10**9 < Time.from_msg(m.header.stamp).nanoseconds <= 2 * 10**9]
+    assert len(in_second) == pytest.approx(10, abs=1), (len(in_second), len(received), processes.dump())
     assert all(Time.from_msg(m.header.stamp).nanoseconds % 25_000_000 == 0 for m in received)
 
 
@@ -80,19 +81,18 @@ def test_bad_joint_states_give_no_output_and_the_node_keeps_running(ros, process
     diagnostics = ros.collect(DiagnosticArray, '/diagnostics')
     pub = joint_state_publisher(ros, 'left_arm')
     bad = bad_joint_states(ros.node)
-    for kind, msg in bad.items():
+    for k, (kind, msg) in enumerate(bad.items(), start=1):       # each one seen refused (the node's count)
         pub.publish(msg)
-        ros.spin_for(0.3)
-        assert not received, (kind, received)
-    ros.spin_until(lambda: len(diagnostics_matching(diagnostics, 'rejected joint state')) >= len(bad), 5.0)
+        assert wait_rejected(ros, diagnostics, k), (kind, processes.dump())
     rejected = diagnostics_matching(diagnostics, 'rejected joint state')
     assert len(rejected) >= len(bad) and all(s.level == DiagnosticStatus.WARN for s in rejected)
     for kind, (_, _, joint) in BAD_JOINT_STATES.items():       # the bad joint is named
         assert not joint or any(joint in s.message for s in rejected), kind
     assert node.poll() is None
     good = joint_state(ros.node, PANDA_JOINTS, POSE1_LEFT)
-    pub.publish(good)
+    pub.publish(good)                        # the barrier: once its target is in, any earlier one is
     assert ros.spin_until(lambda: any(m.header.stamp == good.header.stamp for m in received), 5.0)
+    assert [m.header.stamp for m in received] == [good.header.stamp]   # nothing from a bad sample
     assert all(math.isfinite(v) for m in received for v in m.position)
 
 
@@ -100,13 +100,19 @@ def test_stale_joint_state_publishes_nothing(ros, processes):
     from rclpy.duration import Duration
     from sensor_msgs.msg import JointState
 
+    from diagnostic_msgs.msg import DiagnosticArray
+
     start_posture_node(processes, 'left_arm', '-p', 'trigger:=joint_state')
     received = ros.collect(JointState, '/left_arm/posture_target', qos=100)
+    diagnostics = ros.collect(DiagnosticArray, '/diagnostics')
     pub = joint_state_publisher(ros, 'left_arm')
     old = ros.node.get_clock().now() - Duration(seconds=5.0)
     pub.publish(joint_state(ros.node, PANDA_JOINTS, POSE1_LEFT, stamp=old))
-    ros.spin_for(1.0)
-    assert not received
+    assert ros.spin_until(lambda: diagnostics_matching(diagnostics, 'stale'), 5.0), processes.dump()   # seen
+    fresh = joint_state(ros.node, PANDA_JOINTS, POSE1_LEFT)
+    pub.publish(fresh)                       # the barrier: its target proves the old one was processed
+    assert ros.spin_until(lambda: received, 5.0), processes.dump()
+    assert [m.header.stamp for m in received] == [fresh.header.stamp]   # nothing from the stale sample
 
 
 @pytest.mark.parametrize('args, parameter', [
