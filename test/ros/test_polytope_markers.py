@@ -8,8 +8,9 @@ independent scipy ConvexHull of them (facets, area), pinocchio's TCP placement a
 import numpy as np
 import pytest
 
-from rosutil import (PANDA_JOINTS, READY, assert_mesh_is_the_hull_surface, bad_joint_states, joint_state,
-                     joint_state_publisher, lp_vertical_force, run_with_parameters, start_polytope_markers, stream_until_answered)
+from rosutil import (PANDA_JOINTS, READY, assert_mesh_is_the_hull_surface, bad_joint_states, diagnostic_value, joint_state,
+                     joint_state_publisher, lp_vertical_force, run_with_parameters, start_polytope_markers, status_after,
+                     stream_until_answered, wait_rejected)
 
 pytestmark = pytest.mark.slow
 
@@ -114,8 +115,12 @@ def test_markers_match_capacity_core_and_the_convex_hull(ros, processes):
 def test_at_most_one_marker_array_per_tick_stamped_with_the_sample(ros, processes):
     from visualization_msgs.msg import MarkerArray
 
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.duration import Duration
+
     start_polytope_markers(processes, 'right_arm')
     received = ros.collect(MarkerArray, '/right_arm/force_polytope', qos=100)
+    diagnostics = ros.collect(DiagnosticArray, '/diagnostics')
     pub = joint_state_publisher(ros, 'right_arm')
     sent = []
 
@@ -127,38 +132,52 @@ def test_at_most_one_marker_array_per_tick_stamped_with_the_sample(ros, processe
     timer = ros.node.create_timer(0.01, publish)            # 100 Hz of samples, 10 Hz of markers
     ros.spin_for(2.0)
     timer.cancel()
-    ros.spin_for(0.5)
+    # the barrier: the tick after the last sample draws it (one publisher: every earlier array is in)
+    assert ros.spin_until(lambda: received and received[-1].markers[0].header.stamp == sent[-1], 5.0), \
+        processes.dump()
     count = len(received)
     assert 8 <= count <= 22, count                          # 2 s at rate_hz 10 (+1 tick, loaded machine)
     ns = [a.markers[0].header.stamp.sec * 10 ** 9 + a.markers[0].header.stamp.nanosec for a in received]
     assert all(a.markers[0].header.stamp in sent for a in received)
     assert all(b > a for a, b in zip(ns, ns[1:]))
     assert all(m.header.frame_id == 'right_panda_link0' for a in received for m in a.markers)
-    ros.spin_for(0.5)                                      # no new sample: nothing more
-    assert len(received) == count
+    # no new sample: nothing more. The node's own count of published arrays, in a status it sends at
+    # least 0.25 s (2+ ticks) later, is exactly what arrived.
+    status = status_after(ros, diagnostics, 'polytope_markers: right_arm',
+                          ros.node.get_clock().now() + Duration(seconds=0.25))
+    assert status is not None, processes.dump()
+    assert diagnostic_value(status, 'published') == str(count) and len(received) == count
 
 
 def test_bad_joint_states_publish_nothing_and_the_node_keeps_running(ros, processes):
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.duration import Duration
     from visualization_msgs.msg import MarkerArray
 
     node = start_polytope_markers(processes, 'left_arm')
     received = ros.collect(MarkerArray, '/left_arm/force_polytope')
+    diagnostics = ros.collect(DiagnosticArray, '/diagnostics')
     pub = joint_state_publisher(ros, 'left_arm')
+    k = 0
     for _ in range(3):
-        for msg in bad_joint_states(ros.node).values():
+        for kind, msg in bad_joint_states(ros.node).items():   # each one seen refused (the node's count)
             pub.publish(msg)
-            ros.spin_for(0.1)
-    ros.spin_for(0.5)                       # > 4 ticks at 10 Hz
-    assert received == [], 'a marker was published from a bad joint state'
+            k += 1
+            assert wait_rejected(ros, diagnostics, k), (kind, processes.dump())
     assert node.poll() is None, processes.dump()
+    good = joint_state(ros.node, PANDA_JOINTS, READY)
+    pub.publish(good)                       # the barrier: the next tick draws it, after any bad one
+    assert ros.spin_until(lambda: received, 5.0), processes.dump()
+    assert [a.markers[0].header.stamp for a in received] == [good.header.stamp], \
+        'a marker was published from a bad joint state'
+    # and nothing more without a new sample: the node's count in a status 2+ ticks later
+    status = status_after(ros, diagnostics, 'polytope_markers: left_arm',
+                          ros.node.get_clock().now() + Duration(seconds=0.25))
+    assert status is not None and diagnostic_value(status, 'published') == '1', processes.dump()
+    assert len(received) == 1
     log = processes.output(node)
     assert 'rejected joint state' in log, log
     assert 'panda_joint4' in log, log       # the NaN joint is named (one line per second: the first one)
-    good = joint_state(ros.node, PANDA_JOINTS, READY)
-    pub.publish(good)
-    assert ros.spin_until(lambda: received, 5.0), processes.dump()
-    ros.spin_for(0.4)
-    assert len(received) == 1 and received[0].markers[0].header.stamp == good.header.stamp
     assert node.poll() is None
 
 
