@@ -33,6 +33,8 @@ def _setup(ros, processes, *args):
     # and the node's writers matched by the probe's readers (a split published before is lost)
     topics = ['/load_share'] + [f'/{arm}/force_setpoint' for arm in ARMS]
     assert ros.spin_until(lambda: all(ros.node.count_publishers(t) >= 1 for t in topics), 15.0), processes.dump()
+    # kept: the probe sees the node's writers, but not whether they have matched its readers yet; the only
+    # observable would be a split, and a warm-up split would be held by the stale logic the tests check
     ros.spin_for(0.2)
     return pubs, shares, setpoints
 
@@ -130,7 +132,12 @@ def test_one_split_per_tick_from_that_ticks_capacities(ros, processes):
             sent[(t.nanoseconds // 10**9, t.nanoseconds % 10**9)] = [50.0 + k + i, 100.0 + k + i]
         ros.spin_for(0.05)
     assert ros.spin_until(lambda: len(shares) >= ticks, 10.0), (len(shares), processes.dump())
-    ros.spin_for(0.3)
+    # the barrier: a distinguishable pair after the stream; once its split is in, every split (and
+    # stale hold) of the stream is (one publisher, in order)
+    barrier = _publish_pair(ros, pubs, 999.0, 999.0)
+    assert ros.spin_until(lambda: any(s.header.stamp == barrier and not s.stale for s in shares), 10.0), \
+        processes.dump()
+    shares = shares[:next(i for i, s in enumerate(shares) if s.header.stamp == barrier)]
     fresh = [s for s in shares if not s.stale]     # (then stale holds: the stream stopped)
     assert len(fresh) == ticks and shares[:ticks] == fresh, [(s.header.stamp, s.stale) for s in shares]
     for s in fresh:                           # one tick each: both capacities of that stamp
@@ -332,5 +339,5 @@ def test_launch_script_starts_the_chain_and_stops_on_ctrl_c(ros, processes):
     os.killpg(script.pid, signal.SIGINT)
     script.wait(20)
     assert script.returncode in (0, 130), processes.dump()
-    ros.spin_for(1.0)
-    assert ros.node.count_publishers('/load_share') == 0      # every node it started is gone
+    # every node it started is gone (seen on the graph within the same 1 s as before, without waiting it out)
+    assert ros.spin_until(lambda: ros.node.count_publishers('/load_share') == 0, 1.0), processes.dump()
