@@ -15,8 +15,8 @@ from scipy.optimize import linprog
 from scipy.spatial import ConvexHull
 
 from capacity_testing import CONFIG
-from rosutil import (READY, assert_mesh_is_the_hull_surface, assert_same_points, lp_vertical_force, publish_until,
-                     run_with_parameters)
+from rosutil import (READY, assert_mesh_is_the_hull_surface, assert_same_points, diagnostic_value,
+                     diagnostics_matching, lp_vertical_force, publish_until, run_with_parameters)
 
 pytestmark = pytest.mark.slow
 
@@ -277,20 +277,24 @@ def test_bad_capacities_are_refused_and_the_node_keeps_running(ros, processes, p
     bad['quaternion'] = m
     m = arms[0].message('right_arm', stamp)
     bad['other_arm'] = m
-    for kind, msg in bad.items():
+    for k, (kind, msg) in enumerate(bad.items(), start=1):      # each one seen refused (the node's count)
         pair_publishers[1].publish(good_right)
         pair_publishers[0].publish(msg)
-        ros.spin_for(0.3)                     # > 2 ticks at 10 Hz
-        assert received == [], kind
+        assert ros.spin_until(lambda: any(diagnostic_value(s, 'rejected_capacities') == str(k) for s in
+                                          diagnostics_matching(diagnostics, 'rejected capacity on /left_arm')),
+                              5.0), (kind, processes.dump())
     assert ros.spin_until(lambda: len(diagnostics_matching(diagnostics, 'rejected capacity on /left_arm')) >= 4,
                           5.0), [s.message for a in diagnostics for s in a.status]
     texts = [s.message for s in diagnostics_matching(diagnostics, 'rejected capacity on /left_arm')]
     for part in ('non-finite', 'no residual wrench polytope', 'unit quaternion', "arm 'right_arm'"):
         assert any(part in t for t in texts), (part, texts)
     assert node.poll() is None
-    good = arms[0].message('left_arm', stamp)
-    array = _publish_until_answered(ros, pair_publishers, [good, good_right], received)
+    later = ros.node.get_clock().now().to_msg()     # the barrier: a good pair, stamped after the bad ones
+    good = arms[0].message('left_arm', later)
+    array = _publish_until_answered(ros, pair_publishers, [good, arms[1].message('right_arm', later)], received)
     assert array is not None, processes.dump()
+    assert all(a.markers and a.markers[0].header.stamp == later for a in received), \
+        'a pair polytope was published from a refused capacity'
 
 
 @pytest.mark.parametrize('args, parameter', [
