@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 import yaml
 
-from rosutil import PANDA_JOINTS, diagnostics_matching, start_capacity_node, start_load_sharing_node
+from rosutil import PANDA_JOINTS, diagnostic_value, diagnostics_matching, start_capacity_node, start_load_sharing_node
 
 pytestmark = pytest.mark.slow
 ARMS = ('left_arm', 'right_arm')
@@ -170,9 +170,11 @@ def test_faults_during_a_lockstep_run(ros, processes, tmp_path):
            js(PANDA_JOINTS, q[:5]), js(PANDA_JOINTS[:6] + ['elbow'], q), js([], []),
            js(PANDA_JOINTS[:6] + ['panda_joint1'], q)]
     diag0 = len(obs.diagnostics)
-    for msg in bad:
+    for k, msg in enumerate(bad, start=1):   # each one seen refused: the right capacity node's own count
         bad_pub.publish(msg)
-        obs.ros.spin_for(0.1)
+        assert obs.spin_until(lambda: any(diagnostic_value(s, 'rejected_samples') == str(k)
+                                          for s in diagnostics_matching(obs.diagnostics[diag0:], 'rejected joint state')
+                                          if s.name == 'capacity_node: right_arm'), 10.0), (k, processes.dump())
     assert obs.spin_until(lambda: len(diagnostics_matching(obs.diagnostics[diag0:], 'rejected joint state'))
                           >= len(bad), 10.0), [s.message for a in obs.diagnostics[diag0:] for s in a.status]
     assert nodes['right_arm'].poll() is None
@@ -205,14 +207,20 @@ def test_faults_during_a_lockstep_run(ros, processes, tmp_path):
     # 3. The load-sharing node crashes (the robots hold the last setpoints) and is restarted.
     _kill(processes, sharing)
     t_down = obs.now
-    obs.ros.spin_for(1.5)
+    # the sim goes on without it (each lockstep chunk after lockstep_timeout, on the held setpoints):
+    # 6 chunks of sim time, > 1.5 s of wall time, by then the killed node's last splits are in
+    assert obs.spin_until(lambda: obs.now >= t_down + 6 * CHUNK - 1e-9, 30.0), processes.dump()
     n_down = len(obs.shares)
     sharing = start_load_sharing_node(processes, *sim_time)
     # (the killed node's own last splits may carry stamps past t_down: the probe's clock lags)
     assert obs.spin_until(lambda: any(not s.stale for _, s in obs.shares[n_down:]), 60.0), processes.dump()
     first = obs.shares[n_down][1]
     assert not first.stale          # a new node publishes nothing until it has both capacities
-    obs.ros.spin_for(0.5)
+    # and runs on: 20 fresh splits (0.5 s of sim time), and enough of the run for the invariants' torque
+    # check (> 100 commanded torques per arm)
+    t_up = _t(first.header.stamp)
+    assert obs.spin_until(lambda: len(obs.fresh_since(t_up)) >= 20 and all(len(obs.torques[a]) > 100 for a in ARMS),
+                          30.0), processes.dump()
 
     assert all(p.poll() is None for p in processes.procs), processes.dump()
     _stop_sim(processes, sim)
