@@ -14,7 +14,7 @@ import math
 import numpy as np
 import pytest
 
-from rosutil import diagnostics_matching, start_load_sharing_node
+from rosutil import diagnostic_value, diagnostics_matching, start_load_sharing_node
 
 pytestmark = pytest.mark.slow
 G = 12.0 * 9.81
@@ -53,10 +53,20 @@ class Driver:
 
         self.now = t
         self.clock_pub.publish(Clock(clock=Time(nanoseconds=int(round(t * 1e9))).to_msg()))
-        self.ros.spin_for(0.15)      # the node has the new time before the next capacity
+        # kept: the node has the new time before the next capacity. Nothing it publishes tells that it
+        # has taken a /clock message, so there is no condition to wait for.
+        self.ros.spin_for(0.15)
 
-    def send(self, arm, max_force, stamp, direction=(0.0, 0.0, 1.0), answered=True):
-        """Publish one capacity; returns the LoadShares it caused (waits for one if ``answered``)."""
+    def counter(self, key):
+        """The load-sharing node's own count ``key`` in its latest status on /diagnostics (0 before any)."""
+        values = [diagnostic_value(s, key) for a in self.diagnostics for s in a.status if s.name == 'load_sharing_node']
+        values = [int(v) for v in values if v is not None]
+        return values[-1] if values else 0
+
+    def send(self, arm, max_force, stamp, direction=(0.0, 0.0, 1.0), answered=True, counted=None):
+        """Publish one capacity; returns the LoadShares it caused (waits for one if ``answered``). With
+        ``counted`` (a key of the node's status: 'rejected_capacities', ...), waits for the node to count
+        it instead of for a fixed time (the caller then proves the absence of a split with a barrier)."""
         from capacity_msgs.msg import ArmCapacity
         from rclpy.time import Time
 
@@ -65,8 +75,12 @@ class Driver:
         msg.header.frame_id = f'{arm}_base'
         msg.direction.x, msg.direction.y, msg.direction.z = direction
         before = len(self.shares)
+        target = self.counter(counted) + 1 if counted else None
         self.pubs[arm].publish(msg)
-        if answered:
+        if counted:
+            assert self.ros.spin_until(lambda: self.counter(counted) >= target, 5.0), f'{counted} not counted'
+            assert self.counter(counted) == target
+        elif answered:
             assert self.ros.spin_until(lambda: len(self.shares) > before, 5.0), f'no LoadShare after {arm}'
             self.ros.spin_for(0.02)
         else:
@@ -171,10 +185,12 @@ def test_faulty_capacity_streams_never_give_a_fresh_split_from_stale_data(ros, p
     d.clock(t)
     d.send('right_arm', 90.0, t)
     d.expect_fresh(d.send('left_arm', 60.0, t), [60.0, 90.0])
-    assert d.send('right_arm', 30.0, t - 0.02, answered=False) == []
+    n_shares = len(d.shares)
+    d.send('right_arm', 30.0, t - 0.02, answered=False, counted='out_of_order_capacities')   # seen dropped
     assert d.send('left_arm', 60.0, t, answered=False) == []         # the same tick again: nothing new
     assert d.send('left_arm', 60.0, t + 0.025, answered=False) == []   # waits for the right arm's tick
     d.expect_fresh(d.send('right_arm', 90.0, t + 0.025), [60.0, 90.0])  # still 90, never 30
+    assert len(d.shares) == n_shares + 1     # the barrier: that split is the only one since the dropped one
     assert d.diagnosed('dropped out-of-order capacity of right_arm')
 
     # From the future (a publisher on another clock): not fresh, and not for the next 5 s either.
@@ -193,14 +209,16 @@ def test_faulty_capacity_streams_never_give_a_fresh_split_from_stale_data(ros, p
     d.send('right_arm', 90.0, t)
     d.expect_fresh(d.send('left_arm', 60.0, t), [60.0, 90.0])
     n_rejected = len(diagnostics_matching(d.diagnostics, 'rejected capacity'))
+    n_shares = len(d.shares)
     for arm, f, direction in (('right_arm', math.nan, (0.0, 0.0, 1.0)), ('right_arm', math.inf, (0.0, 0.0, 1.0)),
                               ('left_arm', -math.inf, (0.0, 0.0, 1.0)), ('right_arm', 90.0, (0.0, 0.0, 2.0)),
                               ('right_arm', 90.0, (0.0, 0.0, 0.0)), ('left_arm', 60.0, (math.nan, 0.0, 1.0))):
-        assert d.send(arm, f, t, direction=direction, answered=False) == []
-    assert ros.spin_until(lambda: len(diagnostics_matching(d.diagnostics, 'rejected capacity')) >= n_rejected + 6,
-                          5.0)
+        d.send(arm, f, t, direction=direction, answered=False, counted='rejected_capacities')   # seen refused
+    assert len(diagnostics_matching(d.diagnostics, 'rejected capacity')) >= n_rejected + 6
     assert d.send('right_arm', 90.0, t + 0.025, answered=False) == []
     d.expect_fresh(d.send('left_arm', 62.0, t + 0.025), [62.0, 90.0])
+    # the barrier: that split is the only one since the malformed capacities (none came from them)
+    assert len(d.shares) == n_shares + 1, [(list(s.capacities), s.stale) for s in d.shares[n_shares:]]
 
     # The clock jumps back (the simulation restarted): the old samples are from the "future" now,
     # so stale; the new run's samples are accepted (not dropped as out of order) and split.
