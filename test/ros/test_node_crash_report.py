@@ -1,6 +1,7 @@
 """A node that crashes in native code says where: run_node enables faulthandler, so a SIGSEGV prints
 the Python stack of every thread on stderr before the process dies (what a user sends in a bug report)."""
 import os
+import re
 import signal
 import subprocess
 import time
@@ -30,4 +31,5 @@ def test_a_segfaulting_node_prints_its_python_stack():
     text = seen + out
     assert proc.returncode == -signal.SIGSEGV, (proc.returncode, text)
     assert 'Fatal Python error: Segmentation fault' in text, text
-    assert 'node_runtime/spin.py' in text or 'node_runtime/_rclpy_private.py' in text, text
+    # the stack of the node's own code (in __init__ or spinning, wherever the signal found it)
+    assert re.search(r'File ".*/capacity_ros/(lib/capacity_ros/)?capacity_node(\.py)?", line \d+', text), text

@@ -150,9 +150,16 @@ def stop_process_groups(procs, timeout=10.0):
         try:
             proc.wait(max(0.0, deadline - time.monotonic()))
         except subprocess.TimeoutExpired:
+            # Hung on Ctrl-C: SIGABRT first, so the node's faulthandler (node_runtime.run_node) writes
+            # where every thread is into its log, then SIGKILL.
             with contextlib.suppress(ProcessLookupError):
-                os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
+                os.killpg(proc.pid, signal.SIGABRT)
+            try:
+                proc.wait(2.0)
+            except subprocess.TimeoutExpired:
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait()
         with contextlib.suppress(ProcessLookupError, PermissionError):
             os.killpg(proc.pid, signal.SIGKILL)   # leftovers of the group (none with the fallback ros2)
     return {name: proc.returncode for name, proc in procs.items()}
@@ -351,13 +358,20 @@ def run_strategy(strategy, args, monitor):
         print(flush=True)
     timed_out = sim.poll() is None
     monitor.spin(1.0)   # the recorder drains the last messages
+    failed_during_run = set(run.failed())   # exited non-zero before being told to stop
     codes = run.stop_all()
     if timed_out:
         raise RuntimeError(f'[{strategy}] the simulation did not finish within {args.wall_timeout} s '
                            f'(see {run.log_dir})')
     bad = {n: c for n, c in codes.items() if c not in (0, -signal.SIGINT)}
-    if bad:
+    if bad.keys() & failed_during_run or 'bag_recorder' in bad:   # the run itself is broken
         raise RuntimeError(f'[{strategy}] {run.causes(bad)} (logs: {run.log_dir})')
+    # A node that exited uncleanly only when stopped after the run (hung on Ctrl-C and killed, or a
+    # crash in its shutdown) did its part; the run and its bag stand, and the summary says so.
+    unclean = dict(bad)
+    for n, c in unclean.items():
+        print(f'warning: [{strategy}] {n} did not stop cleanly after the run (exit {c}; its log has the '
+              f'Python stack: {run.log_dir / (n + ".log")})', file=sys.stderr, flush=True)
     series = load_run(bag)
     true_mass = args.true_mass or args.mass or load_config(str(args.sim_config)).model.obj.mass
     summary = summarize(series, tau_max=_panda_limits(), weight=true_mass * 9.81)
@@ -366,6 +380,7 @@ def run_strategy(strategy, args, monitor):
     # Lockstep waits that timed out make a run non-reproducible: count the sim's (throttled) warnings.
     sim_log = (run.log_dir / 'dual_panda_sim.log').read_text()
     summary['lockstep_timeouts'] = sim_log.count('lockstep: no setpoints')
+    summary['unclean_stops'] = {n: int(c) for n, c in unclean.items()}
     figure = plot_run(series, out / f'{strategy}.png')
     return summary, figure
 
