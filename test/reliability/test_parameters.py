@@ -2,7 +2,9 @@
 parameter. Adds to test/ros (unknown robot, missing frame, tau_min > tau_max, bad direction,
 object_mass 0, bad strategy/shares/arms, an arm without a capacity publisher): non-finite values,
 the sim node's parameters, empty lists. All processes start in parallel (a few s in all)."""
+import signal
 import subprocess
+import time
 
 import pytest
 
@@ -111,12 +113,18 @@ def results(tmp_path_factory):
                                     stderr=subprocess.STDOUT, text=True, cwd=REPO)
              for name, (pkg, exe, args, _) in cases.items()}
     out = {}
+    deadline = time.monotonic() + 90
     for name, proc in procs.items():
         try:
-            text, _ = proc.communicate(timeout=90)
+            text, _ = proc.communicate(timeout=max(1.0, deadline - time.monotonic()))
         except subprocess.TimeoutExpired:
-            proc.kill()
-            text, _ = proc.communicate()
+            # Hung: SIGABRT first, so the node's faulthandler writes where it hangs into its output.
+            proc.send_signal(signal.SIGABRT)
+            try:
+                text, _ = proc.communicate(timeout=10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                text, _ = proc.communicate()
         out[name] = (proc.returncode, text)
     return out
 

@@ -12,6 +12,8 @@ import re
 import sys
 
 import rclpy
+import rclpy.signals
+import rclpy.utilities
 from rclpy.executors import ExternalShutdownException
 
 from node_runtime._rclpy_private import RCLError
@@ -129,6 +131,20 @@ def run_node(make_node, name, args=None, spin=rclpy.spin, cleanup=None):
                         cleanup(node)
         except KeyboardInterrupt:   # a second Ctrl-C while cleaning up: stop now, quietly
             pass
-        rclpy.try_shutdown()
+        _shut_down_ros()
     if code:
         sys.exit(code)
+
+
+def _shut_down_ros():
+    """Tear ROS down in order while the interpreter is whole, as ``rclpy.shutdown()`` does and more:
+    shut the context down, join rclpy's signal-handling thread, destroy the context (the DDS
+    participant and its threads). ``rclpy.try_shutdown()`` alone leaves the last two to the
+    interpreter's finalisation and C++ static destructors, where their order is not ours."""
+    context = rclpy.utilities.get_default_context()
+    try:
+        rclpy.try_shutdown()
+        rclpy.signals.uninstall_signal_handlers()
+        context.destroy()
+    except KeyboardInterrupt:   # Ctrl-C once rclpy's handlers are gone: we are stopping anyway
+        pass
