@@ -195,6 +195,16 @@ def wait_rejected(ros, diagnostics, count, timeout=5.0):
                                       for s in diagnostics_matching(diagnostics, 'rejected joint state')), timeout)
 
 
+def wait_accepted(ros, diagnostics, name, count, timeout=5.0):
+    """Spin until node ``name*``'s /diagnostics reports at least ``count`` accepted samples (its own
+    counter, at least once a second): a sample was handled even when nothing is published for it."""
+    def seen():
+        return max((int(diagnostic_value(s, 'accepted_samples')) for a in diagnostics for s in a.status
+                    if s.name.startswith(name) and diagnostic_value(s, 'accepted_samples') is not None), default=-1)
+
+    return ros.spin_until(lambda: seen() >= count, timeout)
+
+
 def status_after(ros, diagnostics, name, after, timeout=5.0):
     """The first DiagnosticStatus named ``name*`` stamped at or after ``after`` (an rclpy Time, the probe's
     clock; the nodes' statuses come at least once a second on the steady clock), or None."""

@@ -4,7 +4,7 @@ import pytest
 from rclpy.time import Time
 
 from rosutil import (BAD_JOINT_STATES, PANDA_JOINTS, READY, bad_joint_states, diagnostic_value, diagnostics_matching,
-                     joint_state, stamp_ns,
+                     joint_state, stamp_ns, wait_accepted,
                      joint_state_publisher, panda_capacity_oracle, publish_until, run_with_parameters, start_capacity_node,
                      stream_until_answered)
 
@@ -209,11 +209,13 @@ def test_sample_of_a_ticks_own_time_arriving_late_is_used_by_the_next_tick_only(
     """joint_states(t) after /clock(t) (no order between topics): the tick of t has already used the
     previous sample; no second capacity for t, the next tick uses the late sample."""
     from capacity_msgs.msg import ArmCapacity
+    from diagnostic_msgs.msg import DiagnosticArray
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState
 
     start_capacity_node(processes, 'left_arm', '-p', 'use_sim_time:=true')
     received = ros.collect(ArmCapacity, '/left_arm/capacity', qos=100)
+    diagnostics = ros.collect(DiagnosticArray, '/diagnostics')
     clock_pub = ros.node.create_publisher(Clock, '/clock', 10)
     js_pub = ros.node.create_publisher(JointState, '/left_arm/joint_states', 10)
     ros.wait_for_subscribers(clock_pub)
@@ -233,9 +235,8 @@ def test_sample_of_a_ticks_own_time_arriving_late_is_used_by_the_next_tick_only(
     assert ros.spin_until(lambda: len(received) == n + 1, 5.0), processes.dump()
     assert received[-1].header.stamp == previous
     js_pub.publish(joint_state(ros.node, PANDA_JOINTS, q_late, stamp=late))   # ... then its sample
-    # In timer mode the node says nothing when it accepts a sample: no condition to wait for before the
-    # next /clock, so give the late sample time to arrive (the assertion below fails if it had not).
-    ros.spin_for(0.5)
+    # In timer mode nothing is published for an accepted sample but the node's own counter.
+    assert wait_accepted(ros, diagnostics, 'capacity', 9), processes.dump()
     clock_pub.publish(Clock(clock=Time(nanoseconds=10 * 25_000_000).to_msg()))
     assert ros.spin_until(lambda: len(received) >= n + 2 and received[-1].header.stamp == late.to_msg(), 5.0), \
         processes.dump()
@@ -243,7 +244,7 @@ def test_sample_of_a_ticks_own_time_arriving_late_is_used_by_the_next_tick_only(
     assert received[-1].max_force == pytest.approx(f_max, abs=1e-6)
     barrier = Time(nanoseconds=10 * 25_000_000 + 10_000_000).to_msg()   # a sample of 0.26 s, its own stamp
     js_pub.publish(joint_state(ros.node, PANDA_JOINTS, READY, stamp=Time.from_msg(barrier)))
-    ros.spin_for(0.5)                                        # (as above: no observable for an accepted sample)
+    assert wait_accepted(ros, diagnostics, 'capacity', 10), processes.dump()
     clock_pub.publish(Clock(clock=Time(nanoseconds=11 * 25_000_000).to_msg()))   # the barrier tick
     assert ros.spin_until(lambda: received[-1].header.stamp == barrier, 5.0), processes.dump()
     # exactly one capacity per tick, in order: no re-issue of 0.225 s, the next tick on the late sample

@@ -110,7 +110,9 @@ def test_one_split_per_tick_from_that_ticks_capacities(ros, processes):
 
     from rclpy.duration import Duration
 
-    pubs, shares, setpoints = _setup(ros, processes)
+    # capacity_timeout 1 s: the pairing is under test, not staleness (a loaded machine's 75 ms gap in the
+    # 50 ms-paced stream would hold a split stale in between: 2 of 10 runs beside a CPU hog)
+    pubs, shares, setpoints = _setup(ros, processes, '-p', 'capacity_timeout:=1.0')
     for arm in ARMS:     # keep every setpoint
         setpoints[arm] = ros.collect(WrenchStamped, f'/{arm}/force_setpoint', qos=1000)
     shares[:] = []

@@ -33,16 +33,18 @@ from typing import Callable, Dict, Iterator, List, Mapping, Optional, Sequence, 
 
 import numpy as np
 import yaml
+from capacity_core.load_sharing import ADAPTIVE, CONSTANT, OPTIMAL
 
 __all__ = ['MapError', 'MapGrid', 'STRATEGIES', 'VERTICAL_STRATEGIES', 'parse_axis', 'axis_from_yaml',
            'load_map_config', 'grid_from_config', 'compute_map', 'compute_maps', 'local_client',
            'open_client', 'write_map', 'load_map', 'carriable_region', 'main']
 
 #: The carriable-mass strategies of the map (``mass_<strategy>``): the 0.5 split, the λ rule and
-#: the wrench-optimal distribution.
-STRATEGIES = ('constant', 'adaptive', 'optimal')
+#: the wrench-optimal distribution (the names of :mod:`capacity_core.load_sharing`; the map's order
+#: puts the paper's baseline first).
+STRATEGIES = (CONSTANT, ADAPTIVE, OPTIMAL)
 #: The strategies that also get the paper's vertical criterion (``mass_vertical_<strategy>``).
-VERTICAL_STRATEGIES = ('constant', 'adaptive')
+VERTICAL_STRATEGIES = (CONSTANT, ADAPTIVE)
 AXES = ('x', 'y', 'z', 'yaw')
 AXIS_UNITS = {'x': 'm', 'y': 'm', 'z': 'm', 'yaw': 'rad'}
 #: Rounding of range coordinates (removes the float noise of min + k step).

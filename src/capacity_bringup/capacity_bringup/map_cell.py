@@ -35,11 +35,13 @@ import dataclasses
 from typing import Dict, Optional, Tuple
 
 import numpy as np
+from capacity_core.load_sharing import ADAPTIVE, OPTIMAL
+
+from .capacity_map import STRATEGIES, VERTICAL_STRATEGIES
 
 __all__ = ['Cell', 'LineResult', 'cell_from_config', 'map_line', 'map_line_reference',
            'STRATEGIES', 'REACH_TOL', 'DEFAULT_SETTINGS']
 
-STRATEGIES = ('constant', 'adaptive', 'optimal')
 REACH_TOL = 1e-5
 """Largest final pose error (m and rad combined) of a reachable pose (as ``capacity_check``)."""
 
@@ -222,13 +224,13 @@ def _check_line(cell: Cell, positions, yaws, q_start):
 
 def _empty_result(n: int, a: int, optimal: bool) -> LineResult:
     nan = np.full(n, np.nan)
-    mass = {s: nan.copy() for s in STRATEGIES[:2]}
+    mass = {s: nan.copy() for s in VERTICAL_STRATEGIES}
     if optimal:
-        mass['optimal'] = nan.copy()
+        mass[OPTIMAL] = nan.copy()
     return LineResult(reachable=np.zeros(n, dtype=bool), q=np.full((n, a, 7), np.nan),
                       ik_error=np.full(n, np.inf), f_max=np.full((n, a), np.nan),
                       share_adaptive=np.full((n, a), np.nan), mass=mass,
-                      mass_vertical={s: nan.copy() for s in STRATEGIES[:2]},
+                      mass_vertical={s: nan.copy() for s in VERTICAL_STRATEGIES},
                       null_residual=np.full((n, a), np.nan),
                       iterations=np.zeros((n, a), dtype=np.int64))
 
@@ -273,9 +275,9 @@ def _strategy_masses(cell: Cell, f_max, jac_base, g, tcp_rot_base, optimal: bool
     grasps = cell.grasps
     mass, vertical = {}, {}
     lam = None
-    for strategy in STRATEGIES[:2]:
+    for strategy in VERTICAL_STRATEGIES:
         split = split_load(f_max, weight, strategy, cell.constant_shares)
-        if strategy == 'adaptive':
+        if strategy == ADAPTIVE:
             lam = split.shares
         vertical[strategy] = carriable_mass(f_max, split.setpoints, cell.mass)
         forces = np.zeros((cell.n_arms, 3))
@@ -284,7 +286,7 @@ def _strategy_masses(cell: Cell, f_max, jac_base, g, tcp_rot_base, optimal: bool
         w = np.hstack((forces, moments))
         mass[strategy] = _mass_of_wrenches(jac_base, g, w, cell.tau_min, cell.tau_max)
     if optimal:
-        mass['optimal'] = _optimal_mass(cell, jac_base, g, tcp_rot_base)
+        mass[OPTIMAL] = _optimal_mass(cell, jac_base, g, tcp_rot_base)
     return lam, mass, vertical
 
 
@@ -457,10 +459,10 @@ def map_line(cell: Cell, positions, yaws, q_start=None, *, optimal: bool = False
                       out.null_residual, out.iterations, out.f_max, out.share_adaptive, mass,
                       vertical, bool(optimal), jac, grav, rot)
     out.reachable = reach.astype(bool)
-    for s, name in enumerate(STRATEGIES[:2]):
+    for s, name in enumerate(VERTICAL_STRATEGIES):
         out.mass[name] = mass[:, s]
         out.mass_vertical[name] = vertical[:, s]
     if optimal:
         for p in np.flatnonzero(out.reachable):
-            out.mass['optimal'][p] = _optimal_mass(cell, jac[p], grav[p], rot[p])
+            out.mass[OPTIMAL][p] = _optimal_mass(cell, jac[p], grav[p], rot[p])
     return out

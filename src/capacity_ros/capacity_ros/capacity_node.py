@@ -179,7 +179,8 @@ class CapacityNode(Node):
         return capacity_core.max_force_along(J, self.direction, self.robot.tau_min, self.robot.tau_max, bias)
 
     def diagnostic_values(self):
-        return {'published': self.published, 'rejected_samples': self.input.rejected,
+        return {'published': self.published, 'accepted_samples': self.input.accepted,
+                'rejected_samples': self.input.rejected,
                 'last_compute_time_s': f'{self.last_compute_time:.2e}'}
 
 

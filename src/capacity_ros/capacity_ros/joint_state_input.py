@@ -40,8 +40,9 @@ class ArmStateInput:
         Latest accepted positions (rad), velocities, accelerations (None until known).
     stamp : rclpy.time.Time or None
         Header stamp of the latest accepted sample, on the node's clock type.
-    rejected : int
-        Samples refused so far.
+    accepted, rejected : int
+        Samples taken / refused so far (a node's ``accepted_samples`` / ``rejected_samples`` on
+        /diagnostics: what shows that a sample was handled when nothing else is published for it).
     """
 
     def __init__(self, node, robot, status, velocities=False, clock_lag_tolerance=1.0):
@@ -52,7 +53,7 @@ class ArmStateInput:
         self.clock_lag_tolerance = float(clock_lag_tolerance)
         self.q = self.dq = self.ddq = None
         self.stamp = None
-        self.rejected = 0
+        self.accepted = self.rejected = 0
         self._fresh = False
         self._last_now = None
 
@@ -77,6 +78,7 @@ class ArmStateInput:
             self.ddq = (dq - self.dq) / dt if dt > 0.0 else self.ddq
         self.q, self.dq, self.stamp = q, dq, stamp
         self._fresh = True
+        self.accepted += 1
         return True
 
     def age(self):

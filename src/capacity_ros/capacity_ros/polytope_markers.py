@@ -251,7 +251,8 @@ class PolytopeMarkersNode(Node):
         return MarkerArray(markers=markers)
 
     def diagnostic_values(self):
-        return {'published': self.published, 'rejected_samples': self.input.rejected,
+        return {'published': self.published, 'accepted_samples': self.input.accepted,
+                'rejected_samples': self.input.rejected,
                 'last_compute_time_s': f'{self.last_compute_time:.2e}'}
 
 

@@ -312,7 +312,8 @@ class PostureNode(Node):
             self.status.report(DiagnosticStatus.OK, 'publishing posture targets')
 
     def diagnostic_values(self):
-        values = {'published': self.published, 'rejected_samples': self.input.rejected,
+        values = {'published': self.published, 'accepted_samples': self.input.accepted,
+                  'rejected_samples': self.input.rejected,
                   'last_compute_time_s': f'{self.last_compute_time:.2e}'}
         if self.last is not None:
             values.update(capacity_N=f'{self.last.capacity:.2f}', barrier_N=f'{self.last.barrier:.2f}',

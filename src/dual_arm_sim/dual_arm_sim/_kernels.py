@@ -151,7 +151,9 @@ def torque_law(qpos, qvel, xpos, xmat, jacp, jacr, jacs, params, index, w_set, o
     for i in range(6):
         A[i, i] += params[P_REG]
     b = J @ tau0
-    # Cholesky solve A x = b (A symmetric positive definite, 6x6)
+    # Cholesky solve A x = b (A symmetric positive definite, 6x6). Not shared with the map's
+    # _map_kernels._chol6: numba's cache=True tracks only a function's own file, so a helper
+    # imported from another module could change without recompiling this kernel.
     L = np.zeros((6, 6))
     for i in range(6):
         for k in range(i + 1):
