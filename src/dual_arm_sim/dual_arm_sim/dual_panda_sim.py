@@ -62,6 +62,7 @@ from sensor_msgs.msg import JointState
 from node_runtime._rclpy_private import LeanWaitSet, take_all
 from node_runtime.params import ParameterError, declare_parameters, warn_unknown_parameters
 from node_runtime.runtime import run_node
+from node_runtime.spin import serve_ready
 
 from . import conversions as conv
 from .config import load_config
@@ -278,8 +279,7 @@ class DualPandaSim(Node):
 
     def serve(self) -> None:
         """Let the executor run what is ready besides the inputs (the runner calls it every 50 ms)."""
-        for _ in range(8):
-            self._executor.spin_once(timeout_sec=0.0)
+        serve_ready(self._executor, self.context, max_callbacks=8)
 
     def take(self) -> int:
         return self._inputs.take()

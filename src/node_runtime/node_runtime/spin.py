@@ -19,11 +19,12 @@ The wait, take and timer calls are rclpy private API: they live in :mod:`node_ru
 """
 import time
 
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.executors import (ExternalShutdownException, ShutdownException, SingleThreadedExecutor,
+                             TimeoutException)
 
 from node_runtime._rclpy_private import LeanWaitSet, call_timer_if_ready, take_all
 
-__all__ = ['spin_lean']
+__all__ = ['spin_lean', 'serve_ready']
 
 
 def spin_lean(node, until=None, serve_period=0.05):
@@ -41,10 +42,8 @@ def spin_lean(node, until=None, serve_period=0.05):
             now = time.monotonic()
             if now >= next_serve:
                 next_serve = now + serve_period
-                for _ in range(16):      # services, QoS events, ... (and whatever is ready)
-                    executor.spin_once(timeout_sec=0.0)
-                    if not context.ok():
-                        return
+                if not serve_ready(executor, context):
+                    return
             subs = [s for s in node.subscriptions if s.callback_group.can_execute(s)]
             timers = [t for t in node.timers if not t.is_canceled()]
             ready_subs, ready_timers = wait_set.wait(subs, timers, (next_serve - time.monotonic()) * 1e9)
@@ -57,3 +56,22 @@ def spin_lean(node, until=None, serve_period=0.05):
     finally:
         executor.remove_node(node)
         executor.shutdown(timeout_sec=0.0)
+
+
+def serve_ready(executor, context, max_callbacks=16):
+    """Run what is ready of the node's other entities (services, QoS events, ...; up to ``max_callbacks``),
+    stopping at the first wait that finds nothing: when idle that is one wait, not ``max_callbacks``
+    (~0.2 ms each: the executor's wait set holds every entity of the node). False once the context is down."""
+    for _ in range(max_callbacks):
+        try:
+            handler, _, _ = executor.wait_for_ready_callbacks(timeout_sec=0.0)
+        except TimeoutException:
+            return True
+        except (ShutdownException, ExternalShutdownException):
+            return False
+        handler()
+        if handler.exception() is not None:
+            raise handler.exception()
+        if not context.ok():
+            return False
+    return True
