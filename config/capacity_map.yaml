@@ -20,6 +20,15 @@ strategies: [constant, adaptive, optimal]   # constant (0.5), adaptive (the lamb
 # poses (fewer, larger tasks: less Dask overhead; enough of them to keep every worker busy).
 block_poses: 4000
 
+# Collisions between the two arms at their settled configurations (capacity_bringup.map_collisions:
+# every collision geometry of the URDF's arm against every one of the other arm, bases included;
+# no floor: the sim has none). Poses where they touch are kept in the map (collision_free = false)
+# but left out of the carriable region, the paths and the placement volumes.
+# `--no-collisions` sets check to false.
+collisions:
+  check: true
+  margin: 0.0            # m: shapes closer than this count as touching
+
 # Figures: heat-map slices at these heights and yaws (nearest grid values) and the isosurface at this yaw.
 slices:
   z: [0.1, 0.25, 0.4]
@@ -41,8 +50,9 @@ paths:
 # --placement: the workspace volume where the mass can be carried, over base separations (distance
 # between the two bases, symmetric about their current midpoint, along their current axis) and base
 # yaws (each base turned by this angle toward the other: + toes in). A grid position counts when
-# the strategy carries the mass at every yaw of the placement grid; it stands for one voxel.
-# Collisions (arm with arm, arm with object) are not checked: run the best placement in the sim.
+# the strategy carries the mass at every yaw of the placement grid at reachable poses where the arms
+# do not touch (`collisions` above); it stands for one voxel. Collisions of the arms with the
+# carried object are not checked: run the best placement in the sim.
 placement:
   separation: {min: 0.5, max: 1.4, step: 0.1}
   base_yaw: {min: -0.6, max: 0.6, step: 0.2}

@@ -7,7 +7,8 @@ Prints markdown: the machine (cores, load before/after), then poses/s, wall and 
 (CPU / wall = cores actually used; poses per CPU second does not depend on the load) of
 
 * ``map_line`` alone, one thread, over the same blocks (the reference of the ratios);
-* ``compute_map`` without Dask (the same blocks one after the other, plus assembling the Dataset);
+* ``compute_map`` without Dask (the same blocks one after the other, plus assembling the Dataset),
+  with the arms' collision check (the default) and without (``collisions=False``);
 * ``compute_map`` on a LocalCluster of 1 and 2 workers, threads and processes (cluster already up
   and warm; its start-up time printed apart), and the 2-vs-1 speed-up;
 * the whole command, ``capacity_map --no-plots`` (start-up, cluster, map, NetCDF), 1 and 2 workers.
@@ -101,6 +102,9 @@ def main():
     wall, cpu, _ = _timed(lambda: cm.compute_map(cell, grid, strategies, progress=False,
                                                  block_poses=block), args.repeat)
     print(_row('compute_map, no Dask', n, wall, cpu, ref), flush=True)
+    wall, cpu, _ = _timed(lambda: cm.compute_map(cell, grid, strategies, progress=False,
+                                                 block_poses=block, collisions=False), args.repeat)
+    print(_row('compute_map, no Dask, collisions not checked', n, wall, cpu, ref), flush=True)
 
     speed = {}
     warm = cm.MapGrid([0.4, 0.5], [0.0], [0.2], [0.0])

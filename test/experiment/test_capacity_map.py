@@ -179,6 +179,8 @@ def test_paths_command_writes_scenarios_and_figure(cmap, capsys, tmp_path):
 
 
 def test_placement_volume_matches_a_direct_count(cell):
+    from capacity_bringup.map_collisions import collision_free, load_arm_geometry
+    geom = load_arm_geometry()
     grid = cm.MapGrid(x=[0.35, 0.45, 0.55], y=[-0.1, 0.0, 0.1], z=[0.15, 0.3], yaw=[0.0])
     seps, yaws, mass = [0.8, 1.1], [0.0, 0.3], 13.0
     pl = placement_study(cell, grid, seps, yaws, ('constant', 'adaptive'), mass, progress=False)
@@ -193,11 +195,12 @@ def test_placement_volume_matches_a_direct_count(cell):
             counts = {s: 0 for s in ('constant', 'adaptive')}
             for k in range(len(yaw)):
                 ref = map_line_reference(placed, pos[k:k + 1], yaw[k:k + 1])
+                usable = collision_free(geom, placed, ref.q, ref.reachable)[0][0]
                 for s in counts:
                     m = ref.mass[s][0]
                     if ref.reachable[0]:
                         assert abs(m - mass) > 1e-3     # no pose on the threshold
-                    counts[s] += bool(ref.reachable[0] and m >= mass)
+                    counts[s] += bool(usable and m >= mass)
             for s, n in counts.items():
                 assert float(pl[f'volume_{s}'][i, j]) == pytest.approx(n * voxel, abs=1e-12)
                 nonzero += n

@@ -7,10 +7,14 @@ regularised IK of ``capacity_check``, warm-started from the neighbouring pose; a
 ends on a joint limit marks the pose unreachable), each arm's vertical capacity f_max, the λ-rule
 shares and the pair's carriable mass per strategy. The grid is walked in lines along x, in snake
 order through y, z and yaw (every pose a neighbour of the one before); a run of whole lines is
-one Dask task, so the map does not depend on how many workers computed it.
+one Dask task, so the map does not depend on how many workers computed it. In the same task, the
+arms are checked for collisions with each other at the settled configurations
+(:mod:`capacity_bringup.map_collisions`, the robot's collision meshes; ``--no-collisions`` skips
+it): ``collision_free`` in the map, and the carriable region, the paths and the placement volumes
+count only poses that are reachable *and* collision-free.
 
     capacity_map [--x 0.3:0.8:0.05 ...] [--mass 12] [--strategy adaptive] [--workers 2]
-                 [--scheduler tcp://host:8786] [--out DIR]          # map.nc + PNG slices + isosurface
+                 [--scheduler tcp://host:8786] [--no-collisions] [--out DIR]   # map.nc + figures
     capacity_map --paths 5 --mass 12 [--strategy adaptive] [--margin 1] [--map map.nc]
     capacity_map --placement [--separation 0.6:1.4:0.1] [--base-yaw -0.6:0.6:0.2]
 
@@ -37,7 +41,8 @@ from capacity_core.load_sharing import ADAPTIVE, CONSTANT, OPTIMAL
 
 __all__ = ['MapError', 'MapGrid', 'STRATEGIES', 'VERTICAL_STRATEGIES', 'parse_axis', 'axis_from_yaml',
            'load_map_config', 'grid_from_config', 'compute_map', 'compute_maps', 'local_client',
-           'open_client', 'write_map', 'load_map', 'carriable_region', 'main']
+           'open_client', 'write_map', 'load_map', 'carriable_region', 'usable_poses',
+           'collision_options', 'main']
 
 #: The carriable-mass strategies of the map (``mass_<strategy>``): the 0.5 split, the λ rule and
 #: the wrench-optimal distribution (the names of :mod:`capacity_core.load_sharing`; the map's order
@@ -190,7 +195,7 @@ class MapGrid:
 # ----------------------------------------------------------------------------------- the config --
 
 _MAP_KEYS = {'grid', 'mass', 'strategies', 'block_poses', 'slices', 'isosurface_yaw', 'paths',
-             'placement'}
+             'placement', 'collisions'}
 
 
 def load_map_config(path: Optional[str] = None) -> dict:
@@ -215,11 +220,32 @@ def load_map_config(path: Optional[str] = None) -> dict:
     check_mass(raw.get('mass', 12.0), f'map config {path}: mass')
     check_strategies(raw.get('strategies', list(STRATEGIES)), f'map config {path}: strategies')
     grid_from_config(raw.get('grid'), f'map config {path}: grid')
-    for key in ('paths', 'placement', 'slices'):
+    for key in ('paths', 'placement', 'slices', 'collisions'):
         if not isinstance(raw.get(key, {}), dict):
             raise MapError(f'map config {path}: {key}: expected a mapping')
+    collision_options(raw, where=f'map config {path}: collisions')
     raw['_path'] = path
     return raw
+
+
+def collision_options(mcfg: Mapping, no_collisions: bool = False,
+                      where: str = 'map config collisions') -> Tuple[bool, float]:
+    """(check, margin m) of the map config's ``collisions: {check, margin}`` (defaults: True, 0),
+    ``no_collisions`` (the ``--no-collisions`` flag) turning the check off."""
+    raw = mcfg.get('collisions') or {}
+    unknown = set(raw) - {'check', 'margin'}
+    if unknown:
+        raise MapError(f'{where}: unknown key(s) {sorted(unknown)} (keys: check, margin)')
+    check = raw.get('check', True)
+    if not isinstance(check, bool):
+        raise MapError(f'{where}.check {check!r}: expected true or false')
+    try:
+        margin = float(raw.get('margin', 0.0))
+    except (TypeError, ValueError):
+        raise MapError(f'{where}.margin {raw.get("margin")!r}: not a number') from None
+    if not 0.0 <= margin < float('inf'):
+        raise MapError(f'{where}.margin {margin!r}: must be >= 0 m')
+    return bool(check and not no_collisions), margin
 
 
 def grid_from_config(raw, where: str = 'grid', overrides: Optional[Mapping[str, np.ndarray]] = None
@@ -273,12 +299,21 @@ def _default_line_fn():
 
 
 def _map_block(cell, positions: np.ndarray, yaws: np.ndarray, optimal: bool,
-               line_fn: Callable) -> Dict[str, np.ndarray]:
-    """One Dask task: ``line_fn`` along one block's walk, the result as plain arrays."""
+               line_fn: Callable, collisions=None) -> Dict[str, np.ndarray]:
+    """One Dask task: ``line_fn`` along one block's walk, the result as plain arrays; with
+    ``collisions`` = (ArmGeometry, margin m) also ``collision_free`` at the settled
+    configurations, and ``_collision_seconds`` (this task's time in the check)."""
     res = line_fn(cell, positions, yaws, None, optimal=optimal)
-    out = {'reachable': np.asarray(res.reachable, dtype=bool), 'q': np.asarray(res.q, float),
-           'ik_error': np.asarray(res.ik_error, float), 'f_max': np.asarray(res.f_max, float),
-           'share_adaptive': np.asarray(res.share_adaptive, float)}
+    out = {}
+    if collisions is not None:
+        from .map_collisions import collision_free
+        t0 = time.perf_counter()
+        geom, margin = collisions
+        out['collision_free'], _ = collision_free(geom, cell, res.q, res.reachable, margin)
+        out['_collision_seconds'] = np.float64(time.perf_counter() - t0)
+    out.update({'reachable': np.asarray(res.reachable, dtype=bool), 'q': np.asarray(res.q, float),
+                'ik_error': np.asarray(res.ik_error, float), 'f_max': np.asarray(res.f_max, float),
+                'share_adaptive': np.asarray(res.share_adaptive, float)})
     for s, v in res.mass.items():
         out[f'mass_{s}'] = np.asarray(v, float)
     for s, v in getattr(res, 'mass_vertical', {}).items():
@@ -293,15 +328,16 @@ def _progress_bar(total: int, enabled: bool, desc: str):
 
 
 def _run_tasks(client, jobs: List[tuple], optimal: bool, line_fn: Callable, progress: bool,
-               desc: str) -> List[Dict[str, np.ndarray]]:
+               desc: str, collisions=None) -> List[Dict[str, np.ndarray]]:
     """``jobs``: (cell, positions, yaws) per task; results in the same order. On ``client`` (a
-    dask.distributed Client) when given, else in this process one after the other."""
+    dask.distributed Client) when given, else in this process one after the other.
+    ``collisions``: (ArmGeometry, margin) or None, sent to the cluster once."""
     results: List[Optional[dict]] = [None] * len(jobs)
     total = sum(len(j[2]) for j in jobs)
     with _progress_bar(total, progress, desc) as bar:
         if client is None:
             for k, (cell, pos, yaw) in enumerate(jobs):
-                results[k] = _map_block(cell, pos, yaw, optimal, line_fn)
+                results[k] = _map_block(cell, pos, yaw, optimal, line_fn, collisions)
                 bar.update(len(yaw))
             return results
         from distributed import as_completed
@@ -309,10 +345,13 @@ def _run_tasks(client, jobs: List[tuple], optimal: bool, line_fn: Callable, prog
         for cell, _, _ in jobs:     # each distinct cell sent to the cluster once
             if id(cell) not in cells:
                 cells[id(cell)] = client.scatter(cell, broadcast=True, hash=False)
+        if collisions is not None:
+            collisions = client.scatter(collisions, broadcast=True, hash=False)
         futures = {}
         for k, (cell, pos, yaw) in enumerate(jobs):
             fut = client.submit(_map_block, cells[id(cell)], pos, yaw, optimal, line_fn,
-                                pure=False, key=f'capacity-map-{k}-{os.getpid()}-{time.time_ns()}')
+                                collisions, pure=False,
+                                key=f'capacity-map-{k}-{os.getpid()}-{time.time_ns()}')
             futures[fut] = k
         for fut in as_completed(futures):
             k = futures[fut]
@@ -325,7 +364,8 @@ def _run_tasks(client, jobs: List[tuple], optimal: bool, line_fn: Callable, prog
 def compute_maps(cells: Sequence, grid: MapGrid, strategies: Sequence[str] = STRATEGIES, *,
                  client=None, optimal: bool = False, progress: bool = True,
                  block_poses: int = 4000, line_fn: Optional[Callable] = None,
-                 attrs: Optional[Mapping] = None) -> list:
+                 attrs: Optional[Mapping] = None, collisions=True,
+                 collision_margin: float = 0.0) -> list:
     """:func:`compute_map` of several cells (e.g. base placements) as one Dask job."""
     strategies = check_strategies(list(strategies) + (['optimal'] if optimal else []))
     optimal = 'optimal' in strategies
@@ -334,10 +374,31 @@ def compute_maps(cells: Sequence, grid: MapGrid, strategies: Sequence[str] = STR
     poses = [grid.poses(idx) for idx in blocks]
     jobs = [(cell, pos, yaw) for cell in cells for pos, yaw in poses]
     t0 = time.perf_counter()
+    geom = None
+    if collisions is True:
+        from .map_collisions import load_arm_geometry
+        geom = load_arm_geometry()
+    elif collisions is not None and collisions is not False:
+        geom = collisions                  # an ArmGeometry
+    if not collision_margin >= 0.0:
+        raise MapError(f'collision margin {collision_margin}: must be >= 0 m')
     results = _run_tasks(client, jobs, optimal, line_fn, progress,
-                         'capacity map' if len(cells) == 1 else f'capacity maps ({len(cells)})')
+                         'capacity map' if len(cells) == 1 else f'capacity maps ({len(cells)})',
+                         None if geom is None else (geom, float(collision_margin)))
     elapsed = time.perf_counter() - t0
     attrs = {'versions': _versions(), **(attrs or {})}
+    if geom is None:
+        attrs['collision_check'] = 'none (collisions between the arms not checked)'
+    else:
+        attrs['collision_check'] = (
+            'arm against arm at the settled configurations: every geometry of pinocchio\'s '
+            f'collision model of {os.path.basename(geom.urdf_path)} ({geom.n_geoms} per arm, '
+            'meshes as their convex hulls, solid) against every one of the other arm; bounding-'
+            'sphere broad phase, coal GJK exact phase (capacity_bringup.map_collisions); no '
+            'floor (the sim has none), not the carried box')
+        attrs['collision_margin'] = float(collision_margin)
+        attrs['collision_margin_units'] = 'm'
+        attrs['collision_seconds'] = float(sum(r.pop('_collision_seconds', 0.0) for r in results))
     out = []
     for c, cell in enumerate(cells):
         parts = results[c * len(blocks):(c + 1) * len(blocks)]
@@ -347,7 +408,8 @@ def compute_maps(cells: Sequence, grid: MapGrid, strategies: Sequence[str] = STR
 
 def compute_map(cell, grid: MapGrid, strategies: Sequence[str] = STRATEGIES, *, client=None,
                 optimal: bool = False, progress: bool = True, block_poses: int = 4000,
-                line_fn: Optional[Callable] = None, attrs: Optional[Mapping] = None):
+                line_fn: Optional[Callable] = None, attrs: Optional[Mapping] = None,
+                collisions=True, collision_margin: float = 0.0):
     """The capacity map of ``cell`` over ``grid`` as an ``xarray.Dataset``.
 
     Parameters
@@ -362,20 +424,28 @@ def compute_map(cell, grid: MapGrid, strategies: Sequence[str] = STRATEGIES, *, 
     block_poses : most poses per Dask task (whole lines along x)
     line_fn : the line kernel (default :func:`capacity_bringup.map_cell.map_line`)
     attrs : extra global attributes (str / numbers)
+    collisions : True: check the arms for collisions with each other
+        (:mod:`capacity_bringup.map_collisions`, the URDF's collision model); an
+        ``ArmGeometry``: with that geometry; False / None: not checked (no ``collision_free``)
+    collision_margin : m, shapes closer than this count as touching
 
     Returns
     -------
-    xarray.Dataset with dims (x, y, z, yaw[, arm][, joint]): ``reachable``, ``ik_error`` (m),
+    xarray.Dataset with dims (x, y, z, yaw[, arm][, joint]): ``reachable``, ``collision_free``
+    (when checked; False where unreachable), ``ik_error`` (m),
     ``f_max`` (N), ``share_adaptive``, ``mass_<strategy>`` and ``mass_vertical_<strategy>`` (kg,
     NaN where unreachable), ``q`` (rad); units and descriptions on every variable and coordinate.
     """
     return compute_maps([cell], grid, strategies, client=client, optimal=optimal,
                         progress=progress, block_poses=block_poses, line_fn=line_fn,
-                        attrs=attrs)[0]
+                        attrs=attrs, collisions=collisions,
+                        collision_margin=collision_margin)[0]
 
 
 _VAR_ATTRS = {
     'reachable': ('1', 'both grasps reachable: the IK converged with every joint off its limits'),
+    'collision_free': ('1', 'reachable and the two arms do not touch each other at the settled '
+                            'configurations (robot collision meshes; False where unreachable)'),
     'ik_error': ('m', 'largest final IK pose error of the arms (position m + orientation rad)'),
     'f_max': ('N', "arm's maximum vertical (world +z) hand force at its settled configuration: "
                    'residual of its joint torque limits after gravity'),
@@ -488,14 +558,24 @@ def _to_dataset(cell, grid: MapGrid, strategies, blocks, parts, elapsed, attrs):
     return ds
 
 
+def usable_poses(ds) -> np.ndarray:
+    """(x, y, z, yaw) bool: reachable and, when the map checked them, free of collisions
+    between the arms."""
+    ok = ds['reachable'].values.astype(bool)
+    if 'collision_free' in ds:
+        ok = ok & ds['collision_free'].values.astype(bool)
+    return ok
+
+
 def carriable_region(ds, strategy: str, mass: float, margin: float = 0.0) -> np.ndarray:
-    """(x, y, z, yaw) bool: reachable and ``strategy`` carries ``mass + margin`` kg there."""
+    """(x, y, z, yaw) bool: reachable, collision-free (when checked, :func:`usable_poses`) and
+    ``strategy`` carries ``mass + margin`` kg there."""
     name = f'mass_{strategy}'
     if name not in ds:
         raise MapError(f'--strategy {strategy}: the map has no {name} (strategies in the map: '
                        f'{ds.attrs.get("strategies", "?")})')
     m = ds[name].values
-    return ds['reachable'].values & (np.nan_to_num(m, nan=-np.inf) >= mass + margin)
+    return usable_poses(ds) & (np.nan_to_num(m, nan=-np.inf) >= mass + margin)
 
 
 # ---------------------------------------------------------------------------------------- Dask --
@@ -572,6 +652,8 @@ def load_map(path: str):
     if missing or not all(a in ds.coords for a in AXES):
         raise MapError(f'--map {path}: not a capacity map (missing {sorted(missing) or "coordinates"})')
     ds['reachable'] = ds['reachable'].astype(bool)
+    if 'collision_free' in ds:
+        ds['collision_free'] = ds['collision_free'].astype(bool)
     return ds
 
 
@@ -625,6 +707,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument('--map', help='use this map file (NetCDF) instead of computing one: for --paths, '
                                  'or to redraw its figures (at --mass)')
     p.add_argument('--no-plots', action='store_true', help='write the map file only')
+    p.add_argument('--no-collisions', action='store_true',
+                   help='do not check the arms for collisions with each other (map config '
+                        'collisions.check); the region, paths and placement then count every '
+                        'reachable pose')
     p.add_argument('--no-progress', action='store_true', help='no progress bar')
     p.add_argument('--paths', type=int, metavar='N', help='draw N random operator paths (scenario YAML)')
     p.add_argument('--margin', type=float, help='kg the strategy must carry above --mass along paths')
@@ -739,6 +825,9 @@ def run(args) -> int:
         if given:
             raise MapError(f'{given[0]}: not with --map (the grid is the map file\'s)')
         ds = load_map(args.map)
+        if args.no_collisions:
+            raise MapError('--no-collisions: not with --map (the map file says whether they were '
+                           'checked)')
         if args.paths is None:          # the summary and the figures of an existing map
             print(format_summary(ds, mass))
             if not args.no_plots:
@@ -754,11 +843,13 @@ def run(args) -> int:
                 args.strategy or [mcfg.get('paths', {}).get('strategy', 'adaptive')])
         attrs['mass_requested'] = mass
         check_reach(cell, grid)
-        ds = _compute(cell, grid, strategies, args, block_poses, progress, attrs)
+        ds = _compute(cell, grid, strategies, args, block_poses, progress, attrs, mcfg)
         _require_reachable(ds, grid)
         os.makedirs(out, exist_ok=True)
         path = write_map(ds, os.path.join(out, 'capacity_map.nc'))
-        print(f'map: {path} ({grid.size} poses, {int(ds.reachable.sum())} reachable, '
+        free = (f'{int(ds.collision_free.sum())} of them collision-free, ' if 'collision_free' in ds
+                else 'collisions not checked, ')
+        print(f'map: {path} ({grid.size} poses, {int(ds.reachable.sum())} reachable, {free}'
               f'{ds.attrs["compute_seconds"]:.1f} s, '
               f'{grid.size / max(ds.attrs["compute_seconds"], 1e-9):.0f} poses/s)')
         print(format_summary(ds, mass))
@@ -772,30 +863,48 @@ def run(args) -> int:
     return 0
 
 
-def _compute(cell, grid, strategies, args, block_poses, progress, attrs):
+def _compute(cell, grid, strategies, args, block_poses, progress, attrs, mcfg):
+    check, margin = collision_options(mcfg, args.no_collisions)
+    kw = dict(progress=progress, block_poses=block_poses, collisions=check,
+              collision_margin=margin)
     if args.serial:
-        return compute_map(cell, grid, strategies, progress=progress, block_poses=block_poses,
-                           attrs=attrs)
+        return compute_map(cell, grid, strategies, attrs=attrs, **kw)
     with open_client(args.workers, args.scheduler, processes=args.processes) as client:
         attrs = dict(attrs, dask_workers=len(client.scheduler_info()['workers']),
                      dask_scheduler=args.scheduler or 'LocalCluster')
-        return compute_map(cell, grid, strategies, client=client, progress=progress,
-                           block_poses=block_poses, attrs=attrs)
+        return compute_map(cell, grid, strategies, client=client, attrs=attrs, **kw)
 
 
 def format_summary(ds, mass: float) -> str:
-    """Per strategy: carriable mass range over the reachable poses and the fraction of reachable
-    poses where ``mass`` is carried."""
-    reach = ds['reachable'].values
-    n = int(reach.sum())
-    lines = [f'{"strategy":<22}{"max [kg]":>10}{"median [kg]":>13}  where {mass:g} kg is carried']
+    """The pose counts (reachable; reachable and collision-free, when checked), then per
+    strategy the carriable mass range over the usable poses (:func:`usable_poses`) and the
+    fraction of them where ``mass`` is carried."""
+    reach = ds['reachable'].values.astype(bool)
+    use = usable_poses(ds)
+    n_reach, n = int(reach.sum()), int(use.sum())
+    checked = 'collision_free' in ds
+    if checked:
+        head = (f'{n_reach} of {reach.size} poses reachable, {n} of them collision-free '
+                f'({n_reach - n} where the arms would touch)')
+        where = 'reachable collision-free'
+    else:
+        head = (f'{n_reach} of {reach.size} poses reachable (collisions between the arms not '
+                'checked)')
+        where = 'reachable'
+    lines = [head,
+             f'{"strategy":<22}{"max [kg]":>10}{"median [kg]":>13}  where {mass:g} kg is carried']
     for name in ds.data_vars:
         if not name.startswith('mass_'):
             continue
-        v = ds[name].values[reach]
+        v = ds[name].values[use]
         frac = float(np.mean(v >= mass)) if n else 0.0
-        lines.append(f'{name[5:]:<22}{np.nanmax(v):>10.2f}{np.nanmedian(v):>13.2f}  '
-                     f'{100 * frac:5.1f} % of the {n} reachable poses')
+        top = f'{np.nanmax(v):>10.2f}{np.nanmedian(v):>13.2f}' if n else f'{"-":>10}{"-":>13}'
+        line = f'{name[5:]:<22}{top}  {100 * frac:5.1f} % of the {n} {where} poses'
+        if checked:
+            vr = ds[name].values[reach]
+            line += (f' ({100 * float(np.mean(vr >= mass)) if n_reach else 0.0:.1f} % of the '
+                     f'{n_reach} reachable)')
+        lines.append(line)
     return '\n'.join(lines)
 
 

@@ -3,7 +3,8 @@ a strategy carries M kg with a margin.
 
 The region is taken on the map's multilinear interpolation over (x, y, z, yaw): a point is inside
 when every grid pose its interpolation uses (the corners of its grid cell; of its face, edge or
-node when it lies on one) is reachable and carries ``M + margin`` there, so the interpolated mass
+node when it lies on one) is reachable, free of collisions between the arms (when the map checked
+them: ``collision_free``) and carries ``M + margin`` there, so the interpolated mass
 is >= M + margin at that point. A path is a sequence of level poses joined by the scenario's
 minimum-jerk moves, which follow the straight segment in (x, y, z, yaw) (position linear, yaw
 slerped about z); a segment is inside when the midpoint of every grid cell it crosses is (the
@@ -31,7 +32,8 @@ _ON_NODE = 1e-9      # a coordinate this close to a grid value lies on its plane
 
 
 class MapRegion:
-    """Where ``strategy`` carries ``mass + margin`` kg on the map ``ds``, on its interpolation."""
+    """Where ``strategy`` carries ``mass + margin`` kg on the map ``ds``, on its interpolation
+    (grid poses: :func:`capacity_map.carriable_region`, reachable and collision-free)."""
 
     def __init__(self, ds, strategy: str, mass: float, margin: float = 0.0):
         if not margin >= 0.0:
@@ -178,8 +180,9 @@ def run_paths(args, mcfg, ds, mass: float, out: str) -> int:
     region = MapRegion(ds, strategy, mass, margin)
     paths = draw_paths(region, args.paths, seed, **kw)
     files = write_paths(paths, os.path.join(out, 'paths'))
+    free = ('collision-free, ' if 'collision_free' in ds else 'collisions not checked, ')
     print(f'{len(files)} paths inside the region where {strategy} carries {mass:g} + {margin:g} kg '
-          f'({int(region.nodes.sum())} of {region.nodes.size} grid poses):')
+          f'({free}{int(region.nodes.sum())} of {region.nodes.size} grid poses):')
     for p, f in zip(paths, files):
         poses = ' '.join(f'({q[0]:.3f},{q[1]:+.3f},{q[2]:.3f},{q[3]:+.2f})' for q in p.poses)
         print(f'  {f}  seed {p.seed}, {p.draws} draws: {poses}')

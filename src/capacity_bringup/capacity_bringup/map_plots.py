@@ -1,10 +1,10 @@
 """Figures of a capacity map (:mod:`capacity_bringup.capacity_map`), headless (Agg).
 
 * :func:`plot_slice`: heat maps of the carriable mass per strategy over (x, y) at one height and
-  yaw, grey where the pose is unreachable, the contour where the requested mass M is carried, the
-  arm bases;
+  yaw, grey where the pose is unreachable, red crosses where the arms would touch (both left out
+  of the colour map), the contour where the requested mass M is carried, the arm bases;
 * :func:`plot_isosurface`: the 3D region where each strategy carries M (marching cubes of
-  ``mass_<strategy> = M`` over x, y, z at one yaw);
+  ``mass_<strategy> = M`` over x, y, z at one yaw, collision-free poses only);
 * :func:`plot_placement`: the volume where M is carried over base separation and base yaw, per
   strategy, the best placement starred;
 * :func:`plot_map`: the slices and the isosurface a map's configuration asks for.
@@ -36,6 +36,12 @@ def nearest(values: np.ndarray, v: float) -> int:
     return int(np.argmin(np.abs(np.asarray(values) - v)))
 
 
+def _masses(ds, strategy: str) -> np.ndarray:
+    """``mass_<strategy>`` (kg), NaN where the pose is unreachable or the arms collide."""
+    from .capacity_map import usable_poses
+    return np.where(usable_poses(ds), ds[f'mass_{strategy}'].values, np.nan)
+
+
 def _bases(ds) -> np.ndarray:
     return np.asarray(ds.attrs.get('base_position', np.zeros(0)), float).reshape(-1, 3)
 
@@ -47,7 +53,12 @@ def plot_slice(ds, z: float, yaw: float, mass: float, path: str,
     strategies = list(strategies or mass_strategies(ds))
     iz, iw = nearest(ds.z.values, z), nearest(ds.yaw.values, yaw)
     x, y = ds.x.values, ds.y.values
-    layers = [ds[f'mass_{s}'].values[:, :, iz, iw].T for s in strategies]     # (y, x)
+    layers = [_masses(ds, s)[:, :, iz, iw].T for s in strategies]     # (y, x)
+    if 'collision_free' in ds:
+        hit = (ds['reachable'].values & ~ds['collision_free'].values)[:, :, iz, iw].T
+    else:
+        hit = np.zeros(layers[0].shape, bool)
+    hy, hx = np.nonzero(hit)
     finite = np.concatenate([v[np.isfinite(v)] for v in layers] + [np.zeros(0)])
     vmax = float(max(finite.max() if finite.size else 1.0, mass * 1.2))
     fig = Figure(figsize=(4.2 * len(strategies) + 1.2, 4.4), layout='constrained')
@@ -66,14 +77,17 @@ def plot_slice(ds, z: float, yaw: float, mass: float, path: str,
             ax.clabel(cs, fmt=f'{mass:g} kg', fontsize=8)
         reach = np.isfinite(v)
         frac = float(np.mean(v[reach] >= mass)) if reach.any() else 0.0
-        ax.set_title(f'{s}: {mass:g} kg on {100 * frac:.0f} % of the reachable slice', fontsize=9)
+        if hx.size:
+            ax.plot(x[hx], y[hy], 'x', color='tab:red', ms=4, mew=1.0, label='arms collide')
+        ax.set_title(f'{s}: {mass:g} kg on {100 * frac:.0f} % of the usable slice', fontsize=9)
         if bases.size:
             ax.plot(bases[:, 0], bases[:, 1], 'k^', ms=8, label='bases')
         ax.set_xlabel('object x [m]')
         ax.set_aspect('equal')
     axes[0].set_ylabel('object y [m]')
     fig.suptitle(f'carriable mass at z = {ds.z.values[iz]:.3f} m, yaw = {ds.yaw.values[iw]:+.2f} rad '
-                 '(grey: unreachable)', fontsize=10)
+                 '(grey: unreachable' + (', red x: the arms collide)' if 'collision_free' in ds
+                                         else '; collisions not checked)'), fontsize=10)
     fig.colorbar(mesh, ax=list(axes), label='carriable mass [kg]', shrink=0.9)
     fig.savefig(path, dpi=110)
     return path
@@ -115,7 +129,7 @@ def plot_isosurface(ds, mass: float, yaw: float, path: str,
     cell = np.prod([np.diff(c).mean() if c.size > 1 else 0.0 for c in coords])
     for k, s in enumerate(strategies):
         ax = fig.add_subplot(1, len(strategies), k + 1, projection='3d')
-        vol = ds[f'mass_{s}'].values[:, :, :, iw]
+        vol = _masses(ds, s)[:, :, :, iw]
         mesh = region_mesh(vol, coords, mass)
         n = int(np.sum(np.nan_to_num(vol, nan=-np.inf) >= mass))
         if mesh is not None:
@@ -143,9 +157,11 @@ def plot_isosurface(ds, mass: float, yaw: float, path: str,
 
 def plot_placement(pl, path: str) -> str:
     """The placement study (a Dataset with ``volume_<strategy>`` over (separation, base_yaw), m^3):
-    one heat map per strategy and one of the reachable volume, the best placement starred (the
-    first of equal ones in (separation, base_yaw) order)."""
-    strategies = [n[7:] for n in pl.data_vars if n.startswith('volume_')]
+    one heat map per strategy and one of the reachable (collision-free, when checked) volume, the
+    best placement starred (the first of equal ones in (separation, base_yaw) order)."""
+    from .placement import placement_strategies
+    strategies = placement_strategies(pl) + (['collision_free'] if 'volume_collision_free' in pl
+                                             else ['reachable'])
     sep, yaw = pl.separation.values, pl.base_yaw.values
     vmax = max(float(np.nanmax(pl[f'volume_{s}'].values)) for s in strategies) * 1e3 or 1.0
     fig = Figure(figsize=(4.2 * len(strategies) + 1.2, 4.0), layout='constrained')
@@ -156,7 +172,8 @@ def plot_placement(pl, path: str) -> str:
         mesh = ax.pcolormesh(sep, yaw, v.T, cmap=_CMAP, vmin=0.0, vmax=vmax, shading='nearest')
         i, j = np.unravel_index(int(np.nanargmax(v)), v.shape)
         ax.plot(sep[i], yaw[j], marker='*', color='w', mec='k', ms=16)
-        what = 'reachable by both arms' if s == 'reachable' else s
+        what = {'reachable': 'reachable by both arms',
+                'collision_free': 'reachable, arms apart'}.get(s, s)
         ax.set_title(f'{what}: best {v[i, j]:.1f} L at {sep[i]:.2f} m, {yaw[j]:+.2f} rad', fontsize=9)
         ax.set_xlabel('base separation [m]')
     axes[0].set_ylabel('base yaw, toed in [rad]')
@@ -177,7 +194,7 @@ def plot_paths(ds, strategy: str, level: float, paths: Sequence[np.ndarray], pat
     coords = (ds.x.values, ds.y.values, ds.z.values)
     fig = Figure(figsize=(6.0, 5.4), layout='constrained')
     ax = fig.add_subplot(1, 1, 1, projection='3d')
-    mesh = region_mesh(ds[f'mass_{strategy}'].values[:, :, :, iw], coords, level)
+    mesh = region_mesh(_masses(ds, strategy)[:, :, :, iw], coords, level)
     if mesh is not None:
         verts, faces = mesh
         ax.add_collection3d(Poly3DCollection(verts[faces], facecolor='tab:blue', alpha=0.12,

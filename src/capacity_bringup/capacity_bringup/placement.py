@@ -5,13 +5,15 @@ A placement keeps the bases' midpoint and the axis through them (from the sim co
 their distance to the separation d; each base is then turned by the base yaw ψ toward the other
 (ψ > 0 toes in). For every placement the capacity map of a fixed world-frame grid is computed (one
 Dask job for all placements); a grid position (x, y, z) counts when the strategy carries M at
-every yaw of the grid, and stands for one voxel dx dy dz of the (uniform) grid. The volume is the
-count times the voxel.
+every yaw of the grid at a pose that is reachable and where the arms do not touch each other
+(:mod:`capacity_bringup.map_collisions`; ``--no-collisions`` counts every reachable pose), and
+stands for one voxel dx dy dz of the (uniform) grid. The volume is the count times the voxel; the
+volume the study would give without the collision check is kept beside it
+(``volume_<strategy>_ignoring_collisions``).
 
-Not checked: collisions between the arms or with the object (close bases score well until the
-arms would touch), and the base yaw barely matters for a Panda: its first joint turns about the
-base's vertical, so a base yaw is a joint-1 offset that changes only the posture target's pull and
-joint 1's limits.
+Not checked: the arms against the carried object. The base yaw barely matters for a Panda: its
+first joint turns about the base's vertical, so a base yaw is a joint-1 offset that changes only
+the posture target's pull and joint 1's limits.
 """
 
 from __future__ import annotations
@@ -22,10 +24,12 @@ from typing import Sequence, Tuple
 import numpy as np
 
 from .capacity_map import (AXES, MapError, MapGrid, STRATEGIES, axis_from_yaml, check_strategies,
-                           compute_maps, grid_from_config, open_client, parse_axis)
+                           collision_options, compute_maps, grid_from_config, open_client,
+                           parse_axis, usable_poses)
 
 __all__ = ['placement_bases', 'placement_cells', 'voxel_volume', 'carried_volume',
-           'placement_study', 'format_placement', 'run_placement']
+           'placement_study', 'placement_strategies', 'best_placement', 'format_placement',
+           'run_placement']
 
 
 def placement_bases(cell, separation: float, base_yaw: float) -> Tuple[np.ndarray, np.ndarray]:
@@ -71,18 +75,25 @@ def voxel_volume(grid: MapGrid) -> float:
     return out
 
 
-def carried_volume(ds, strategy: str, mass: float, grid: MapGrid) -> float:
-    """m^3: grid positions where ``strategy`` carries ``mass`` at every yaw, times the voxel."""
+def carried_volume(ds, strategy: str, mass: float, grid: MapGrid,
+                   collisions: bool = True) -> float:
+    """m^3: grid positions where ``strategy`` carries ``mass`` at every yaw, times the voxel;
+    only at reachable, collision-free poses (:func:`capacity_map.usable_poses`) unless
+    ``collisions`` is False (then at every reachable pose)."""
     m = np.nan_to_num(ds[f'mass_{strategy}'].values, nan=-np.inf)
-    ok = (ds['reachable'].values & (m >= mass)).all(axis=3)
+    use = usable_poses(ds) if collisions else ds['reachable'].values.astype(bool)
+    ok = (use & (m >= mass)).all(axis=3)
     return float(ok.sum()) * voxel_volume(grid)
 
 
 def placement_study(cell, grid: MapGrid, separations, base_yaws, strategies, mass: float, *,
                     client=None, progress: bool = True, block_poses: int = 4000, attrs=None,
-                    line_fn=None):
+                    line_fn=None, collisions=True, collision_margin: float = 0.0):
     """The study as an ``xarray.Dataset`` over (separation, base_yaw): ``volume_<strategy>`` and
-    ``volume_reachable`` (m^3), the bases of every placement."""
+    ``volume_reachable`` (m^3), the bases of every placement; with ``collisions`` (see
+    :func:`capacity_map.compute_map`) ``volume_<strategy>`` counts collision-free poses only,
+    and ``volume_<strategy>_ignoring_collisions`` and ``volume_collision_free`` (reachable and
+    collision-free at every yaw) are added."""
     import xarray as xr
 
     strategies = check_strategies(list(strategies))
@@ -91,18 +102,34 @@ def placement_study(cell, grid: MapGrid, separations, base_yaws, strategies, mas
     voxel = voxel_volume(grid)
     cells = placement_cells(cell, separations, base_yaws)
     maps = compute_maps(cells, grid, strategies, client=client, progress=progress,
-                        block_poses=block_poses, line_fn=line_fn)
+                        block_poses=block_poses, line_fn=line_fn, collisions=collisions,
+                        collision_margin=collision_margin)
+    checked = 'collision_free' in maps[0]
     shape = (separations.size, base_yaws.size)
     data = {}
+    free = ' and collision-free' if checked else ''
     for s in strategies:
         vol = np.array([carried_volume(ds, s, mass, grid) for ds in maps]).reshape(shape)
         data[f'volume_{s}'] = (('separation', 'base_yaw'), vol,
                                {'units': 'm3', 'long_name': f'volume of the grid where {s} carries '
-                                                            f'{mass:g} kg at every yaw'})
+                                                            f'{mass:g} kg at every yaw (reachable'
+                                                            f'{free} poses)'})
     reach = np.array([float(ds['reachable'].values.all(axis=3).sum()) * voxel for ds in maps])
     data['volume_reachable'] = (('separation', 'base_yaw'), reach.reshape(shape),
                                 {'units': 'm3', 'long_name': 'volume of the grid reachable by both '
                                                              'arms at every yaw'})
+    if checked:
+        cf = np.array([float(usable_poses(ds).all(axis=3).sum()) * voxel for ds in maps])
+        data['volume_collision_free'] = (
+            ('separation', 'base_yaw'), cf.reshape(shape),
+            {'units': 'm3', 'long_name': 'volume of the grid reachable by both arms without '
+                                         'collisions between them at every yaw'})
+        for s in strategies:
+            vol = np.array([carried_volume(ds, s, mass, grid, collisions=False) for ds in maps])
+            data[f'volume_{s}_ignoring_collisions'] = (
+                ('separation', 'base_yaw'), vol.reshape(shape),
+                {'units': 'm3', 'long_name': f'volume_{s} without the collision check (every '
+                                             'reachable pose counts)'})
     data['base_position'] = (('separation', 'base_yaw', 'arm', 'xyz'),
                              np.array([c.base_pos for c in cells]).reshape(shape + (2, 3)),
                              {'units': 'm', 'long_name': 'base positions, world frame'})
@@ -118,7 +145,14 @@ def placement_study(cell, grid: MapGrid, separations, base_yaws, strategies, mas
     pl_attrs = {'title': 'base placement study (capacity_bringup.placement)', 'mass': float(mass),
                 'mass_units': 'kg', 'strategies': ' '.join(strategies),
                 'grid': grid.describe(), 'voxel_volume': voxel, 'voxel_volume_units': 'm3',
-                'compute_seconds': float(maps[0].attrs['compute_seconds'])}
+                'compute_seconds': float(maps[0].attrs['compute_seconds']),
+                'collision_check': maps[0].attrs.get('collision_check', ''),
+                'sim_separation': float(np.linalg.norm(np.subtract(*np.asarray(cell.base_pos,
+                                                                                float)[:2]))),
+                'sim_separation_units': 'm'}
+    if checked:
+        pl_attrs['collision_margin'] = float(maps[0].attrs['collision_margin'])
+        pl_attrs['collision_seconds'] = float(maps[0].attrs['collision_seconds'])
     pl_attrs.update(attrs or {})
     return xr.Dataset(data, coords=coords, attrs=pl_attrs)
 
@@ -130,17 +164,46 @@ def best_placement(pl, strategy: str) -> Tuple[float, float, float]:
     return float(pl.separation.values[i]), float(pl.base_yaw.values[j]), float(v[i, j])
 
 
+def placement_strategies(pl) -> list:
+    """The strategies of a placement study (``volume_<strategy>``), in its order."""
+    return [n[7:] for n in pl.data_vars if n.startswith('volume_') and n[7:] in STRATEGIES]
+
+
 def format_placement(pl) -> str:
-    """The best placement per strategy, and the sim config's for comparison when on the grid."""
+    """The best placement per strategy, and the sim config's (its separation, base yaw 0) when
+    on the grid; with the collision check, each volume also as it would be without."""
+    checked = 'volume_collision_free' in pl
+    mass = pl.attrs['mass']
     lines = [f'placement study: {pl.separation.size} separations x {pl.base_yaw.size} base yaws, '
-             f'grid {pl.attrs["grid"]}, {pl.attrs["mass"]:g} kg']
-    for name in pl.data_vars:
-        if not name.startswith('volume_') or name == 'volume_reachable':
-            continue
-        s = name[7:]
+             f'grid {pl.attrs["grid"]}, {mass:g} kg, '
+             + ('poses where the arms touch excluded' if checked
+                else 'collisions between the arms not checked')]
+
+    def vol(name, i, j):
+        out = f'{1e3 * float(pl[name].values[i, j]):.1f} L'
+        if checked and name != 'volume_collision_free':
+            out += f' ({1e3 * float(pl[name + "_ignoring_collisions"].values[i, j]):.1f} L ' \
+                   'without the collision check)'
+        return out
+
+    for s in placement_strategies(pl):
         d, psi, v = best_placement(pl, s)
+        i, j = int(np.argmax(pl.separation.values == d)), int(np.argmax(pl.base_yaw.values == psi))
         lines.append(f'best for {s}: separation {d:.3f} m, base yaw {psi:+.3f} rad: '
-                     f'{v:.4f} m^3 ({1e3 * v:.1f} L) where {pl.attrs["mass"]:g} kg can be carried')
+                     f'{vol(f"volume_{s}", i, j)} where {mass:g} kg can be carried')
+        if checked:
+            dn, psin, vn = best_placement(pl, f'{s}_ignoring_collisions')
+            lines.append(f'  without the collision check the best would be {dn:.3f} m, '
+                         f'{psin:+.3f} rad: {1e3 * vn:.1f} L')
+    sim = pl.attrs.get('sim_separation')
+    if sim is not None:
+        i = np.flatnonzero(np.isclose(pl.separation.values, sim, atol=1e-9))
+        j = np.flatnonzero(np.isclose(pl.base_yaw.values, 0.0, atol=1e-12))
+        if i.size and j.size:
+            names = [f'volume_{s}' for s in placement_strategies(pl)] + \
+                    (['volume_collision_free'] if checked else ['volume_reachable'])
+            parts = ', '.join(f'{n[7:]} {vol(n, i[0], j[0])}' for n in names)
+            lines.append(f'sim layout ({sim:.3f} m, base yaw 0): {parts}')
     return '\n'.join(lines)
 
 
@@ -173,7 +236,9 @@ def run_placement(args, mcfg, cell, mass, out, attrs, block_poses, progress) -> 
     else:
         strategies = check_strategies(cfg.get('strategies', ['constant', 'adaptive']),
                                       f'{where}.strategies')
-    kw = dict(progress=progress, block_poses=block_poses, attrs=attrs)
+    check, margin = collision_options(mcfg, args.no_collisions)
+    kw = dict(progress=progress, block_poses=block_poses, attrs=attrs, collisions=check,
+              collision_margin=margin)
     if args.serial:
         pl = placement_study(cell, grid, seps, yaws, strategies, mass, **kw)
     else:
