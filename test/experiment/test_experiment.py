@@ -165,9 +165,11 @@ def _stamps_only_in_one(runs):
     return {'run 1': sorted(k * 1e-9 for k in a - b), 'run 2': sorted(k * 1e-9 for k in b - a)}
 
 
-def test_lockstep_runs_reproduce_exactly(tmp_path):
+@pytest.mark.parametrize('latency', [0.0, 0.025], ids=['setpoints_at_their_state', 'chain_latency_25ms'])
+def test_lockstep_runs_reproduce_exactly(tmp_path, latency):
     """Two lockstep runs beside a CPU-heavy process give the same messages: every field of the joint
-    states, capacities, splits and setpoints, except the measured compute / solve times.
+    states, capacities, splits and setpoints, except the measured compute / solve times; also with a
+    chain latency (the sim steps on while the chain computes: the overlap must not let timing in).
 
     Beside the hog the nodes' sim clocks lag the data (rclpy receives /clock best effort, depth 1): a
     capacity ahead of the load-sharing node's clock once counted as stale, losing that tick's split or
@@ -179,7 +181,8 @@ def test_lockstep_runs_reproduce_exactly(tmp_path):
     hog = subprocess.Popen([sys.executable, '-c', 'while True: pass'], start_new_session=True)
     try:
         for k in (1, 2):
-            run_experiment(tmp_path / f'run{k}', '--strategy', 'adaptive', '--duration', '1.5')
+            run_experiment(tmp_path / f'run{k}', '--strategy', 'adaptive', '--duration', '1.5',
+                           '--chain-latency', str(latency))
     finally:
         os.killpg(hog.pid, signal.SIGKILL)
         hog.wait()
@@ -190,6 +193,11 @@ def test_lockstep_runs_reproduce_exactly(tmp_path):
     warnings = [line for k in (1, 2) for log in sorted((tmp_path / f'run{k}' / 'logs').glob('*/*.log'))
                 for line in log.read_text().splitlines() if '[WARN]' in line or '[ERROR]' in line]
     assert summaries[0]['lockstep_timeouts'] == summaries[1]['lockstep_timeouts'] == 0, warnings
+    # every setpoint acted exactly the chain latency after the state it was computed from (the sim's report)
+    for k in (1, 2):
+        sim_log = next((tmp_path / f'run{k}' / 'logs' / 'adaptive').glob('dual_panda_sim*.log')).read_text()
+        ms = latency * 1e3
+        assert f'setpoint age when applied: mean {ms:.1f} ms, max {ms:.1f} ms' in sim_log, sim_log[-2000:]
     # The last boundary's joint states end the run: the capacities and split computed from them come
     # after the simulation stopped (nothing waits for them), so whether the recorder still gets them
     # before it is stopped depends on timing. Every message the lockstep loop consumed must agree.
@@ -237,5 +245,5 @@ def test_help_documents_the_options():
     result = subprocess.run(['ros2', 'run', 'capacity_bringup', 'run_experiment', '--help'],
                             capture_output=True, text=True, timeout=60)
     assert result.returncode == 0
-    for option in ('--scenario', '--strategy', '--mass', '--true-mass', '--ideal', '--out'):
+    for option in ('--scenario', '--strategy', '--mass', '--true-mass', '--ideal', '--chain-latency', '--out'):
         assert option in result.stdout

@@ -102,3 +102,12 @@ def test_experiment_help_explains_duration_0_and_negative():
     code, text = run('ros2', 'run', 'capacity_bringup', 'run_experiment', '--help')
     flat = ' '.join(text.split())
     assert code == 0 and 'until Ctrl-C' in flat and '< 0 such as -1' in flat and '--force' in flat, text
+
+
+@pytest.mark.parametrize('value', ['-0.001', '0.03', '0.0015', 'nan'])
+def test_experiment_refuses_a_chain_latency_the_lockstep_cannot_run(tmp_path, value):
+    code, text = run('ros2', 'run', 'capacity_bringup', 'run_experiment', '--chain-latency', value,
+                     '--out', tmp_path / 'o')
+    assert code == 2 and 'Traceback' not in text, text
+    assert '--chain-latency must be a multiple of 0.001 s within [0, 0.025]' in text, text
+    assert not (tmp_path / 'o').exists(), text

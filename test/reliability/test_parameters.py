@@ -59,6 +59,8 @@ CASES = {
     'sim_telemetry_chunk': ('dual_arm_sim', 'dual_panda_sim', ['-p', 'lockstep:=true', '-p', 'telemetry_rate:=500.0',
                                                                '-p', 'lockstep_period:=0.025'], 'telemetry_rate'),
     'sim_period': ('dual_arm_sim', 'dual_panda_sim', ['-p', 'lockstep_period:=0.0005'], 'lockstep_period'),
+    'sim_latency_over_period': ('dual_arm_sim', 'dual_panda_sim', ['-p', 'lockstep_latency:=0.03'], 'lockstep_latency'),
+    'sim_latency_not_ms': ('dual_arm_sim', 'dual_panda_sim', ['-p', 'lockstep_latency:=0.0015'], 'lockstep_latency'),
     'sim_lockstep_timeout': ('dual_arm_sim', 'dual_panda_sim', ['-p', 'lockstep_timeout:=0.0'], 'lockstep_timeout'),
     'sim_scenario_missing': ('dual_arm_sim', 'dual_panda_sim', ['-p', 'scenario:=/nonexistent/s.yaml'], 'scenario'),
     'sim_config_missing': ('dual_arm_sim', 'dual_panda_sim', ['-p', 'sim_config:=/nonexistent/sim.yaml'], 'sim_config'),

@@ -202,6 +202,8 @@ def test_inputs_hold_the_latest_per_arm_and_name_what_is_missing():
     ('duration_steps', 0, 'duration_steps must be > 0 or None'),
     ('lockstep_timeout', 0.0, 'lockstep_timeout must be > 0 s'),
     ('real_time_factor', -1.0, 'real_time_factor must be >= 0'),
+    ('latency_steps', 5, 'latency_steps must be within [0, chunk = 4], got 5'),
+    ('latency_steps', -1, 'latency_steps must be within [0, chunk = 4], got -1'),
 ])
 def test_bad_settings_name_the_field(field, value, words):
     with pytest.raises(ValueError, match=re.escape(f'RunSettings.{words}')):
@@ -340,6 +342,56 @@ def test_lockstep_run_publishes_waits_and_steps_in_order():
     assert after == (f'after the brake release: 0.008 s sim in {run_wall:.3f} s wall (RTF {0.008 / run_wall:.2f}); '
                      'physics+control 0.002 s, publishing 0.004 s, waiting for setpoints 0.250 s; setpoint age '
                      'when applied: mean 0.0 ms, max 0.0 ms')
+
+
+@pytest.mark.parametrize('latency', [1, 2, 3, 4])
+def test_chain_latency_steps_the_physics_first_then_applies_the_boundarys_inputs(latency):
+    """latency_steps L: after the release, the inputs computed from the state of t act from t + L; the
+    physics steps the first L steps of the chunk (on the held inputs) while the chain computes, and the
+    next boundary's state goes out only after they are applied."""
+    runner, sim, tr, log, clock = make(latency_steps=latency)
+    chain(runner, tr)
+    applied_before_state = []
+    on_state = tr.on_state
+
+    def check(step, joints):          # every input of the previous boundary is applied before this state
+        if joints:
+            applied_before_state.append((step, [a[0] for a in sim.applied]))
+        on_state(step, joints)
+    tr.on_state = check
+    runner.run()
+    # as without latency until the release at 4 (a braked boundary waits first: nothing moves yet)
+    assert sim.release_step == 4 and sim.steps == 12
+    assert sim.applied == [(4, 'left_arm', 14.0), (4, 'right_arm', 14.0),
+                           (8 + latency, 'left_arm', 18.0), (8 + latency, 'right_arm', 18.0)]
+    assert runner.stats.ages_ns == [latency * DT_NS] * 2
+    # the state of 12 (and every boundary) is published after the inputs of the previous one are applied
+    assert applied_before_state[-1] == (12, [4, 4, 8 + latency, 8 + latency])
+    # the same telemetry and boundary states as without latency
+    assert tr.of('state') == [('state', 0, True, True), ('state', 2, False, True),
+                              ('state', 4, True, True), ('state', 6, False, True),
+                              ('state', 8, True, True), ('state', 10, False, True),
+                              ('state', 12, True, True)]
+    # the wait after the release is the chain's 0.25 s minus the physics (and telemetry) stepped meanwhile
+    hidden = latency * PHYSICS + (PUBLISH if latency > 2 else 0.0)
+    assert runner.stats.waiting == pytest.approx(0.25 - hidden, abs=1e-12)
+    assert runner.stats.physics == 8 * PHYSICS and log.of('warning') == []
+
+
+def test_chain_latency_shutdown_while_waiting_mid_chunk_ends_the_run():
+    runner, sim, tr, log, clock = make(latency_steps=2, duration_steps=None)
+    chain(runner, tr)
+    wait = tr.wait
+
+    def ctrl_c_in_the_latency_wait(timeout):
+        if sim.released and sim.steps % 4 == 2:
+            tr.alive = False                 # Ctrl-C while the chain computes the inputs of 8
+        return wait(timeout)
+    tr.wait = ctrl_c_in_the_latency_wait
+    runner.run()
+    # stopped in the wait after the first 2 steps of the chunk at 8: nothing applied after the release at 4
+    assert sim.release_step == 4 and sim.steps == 10
+    assert [a[0] for a in sim.applied] == [4, 4] and log.of('warning') == []
 
 
 def test_lockstep_without_duration_runs_until_shut_down():

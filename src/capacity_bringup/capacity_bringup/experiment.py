@@ -66,6 +66,11 @@ def parse_args(argv):
                         help='the idealised first version for comparison: ideal robots (no friction, delay, '
                              'rate limit; unlimited brakes; ground-truth state), a 150 N / 25 Nm operator, '
                              'pure hand forces')
+    parser.add_argument('--chain-latency', type=float, default=0.0, metavar='S',
+                        help='s of sim time from a state to the use of the setpoints computed from it (the '
+                             'capacity chain\'s latency, a multiple of 1 ms up to the 0.025 s period; the sim '
+                             'steps that long on the held setpoints while the chain computes). Default 0: '
+                             'the setpoints act at the state\'s own time, the sim waiting for them')
     parser.add_argument('--out', type=Path, default=None, help='output folder (default: results/<date-time>)')
     parser.add_argument('--duration', type=float, default=None,
                         help='s of sim time after the brakes release (default, or any value < 0 such as -1: '
@@ -86,6 +91,9 @@ def parse_args(argv):
             parser.error(f"--{name.replace('_', '-')} must be > 0 kg, got {value}")
     if args.scenario is not None and not args.scenario.is_file():
         parser.error(f'--scenario {args.scenario}: no such file')
+    latency = args.chain_latency
+    if not (0.0 <= latency <= LOCKSTEP_PERIOD + 1e-12 and abs(latency * 1e3 - round(latency * 1e3)) <= 1e-9):
+        parser.error(f'--chain-latency must be a multiple of 0.001 s within [0, {LOCKSTEP_PERIOD:g}], got {latency}')
     if args.out is None:
         args.out = root / 'results' / time.strftime('%Y%m%d-%H%M%S')
     if args.wall_timeout is None:
@@ -324,7 +332,8 @@ def run_strategy(strategy, args, monitor):
                 '-p', f'min_state_subscribers:={subscribers[0]}', '-p', f'min_clock_subscribers:={subscribers[1]}',
                 # deterministic run: wait for each split rather than continue with held setpoints
                 '-p', 'lockstep_timeout:=10.0', '-p', f'ideal:={args.ideal}', *sim_mass,
-                '-p', f'wait_for_posture_targets:={bool(args.posture)}']
+                '-p', f'wait_for_posture_targets:={bool(args.posture)}',
+                '-p', f'lockstep_latency:={args.chain_latency}']
     if args.scenario is not None:
         sim_args += ['-p', f'scenario:={args.scenario}']
     if args.duration is not None:
@@ -377,6 +386,7 @@ def run_strategy(strategy, args, monitor):
     summary = summarize(series, tau_max=_panda_limits(), weight=true_mass * 9.81)
     summary['true_mass'] = float(true_mass)
     summary['ideal'] = bool(args.ideal)
+    summary['chain_latency'] = float(args.chain_latency)
     # Lockstep waits that timed out make a run non-reproducible: count the sim's (throttled) warnings.
     sim_log = (run.log_dir / 'dual_panda_sim.log').read_text()
     summary['lockstep_timeouts'] = sim_log.count('lockstep: no setpoints')

@@ -38,7 +38,9 @@ Modes
     >= t (the capacity nodes stamp capacities with the joint-state time they used, the
     load-sharing node stamps setpoints with it) — with ``wait_for_posture_targets:=true`` also
     every arm's posture target stamped >= t (posture nodes with ``trigger:=joint_state``) —,
-    applies them and steps the next chunk. A wait longer than ``lockstep_timeout`` (wall) logs a
+    applies them and steps the next chunk (with ``lockstep_latency`` L > 0: it steps L first, on the held
+    inputs while the chain computes, then waits for and applies them: they act from t + L, as a real
+    chain's latency makes them). A wait longer than ``lockstep_timeout`` (wall) logs a
     warning and continues with the inputs held. Same inputs -> the same trajectory, independent of
     machine load.
 """
@@ -102,6 +104,11 @@ PARAMETERS = {
                        {'range': (0.001, 1000.0)}),
     'lockstep_period': (0.025, 's of sim time per lockstep chunk (the 40 Hz capacity period; a multiple of '
                                'the 1 ms step)', {'range': (0.001, 10.0)}),
+    'lockstep_latency': (0.0, 's of sim time, lockstep: the capacity chain\'s latency. The inputs computed '
+                              'from the state of a chunk boundary t act from t + lockstep_latency; the '
+                              'physics steps that long on the held ones while the chain computes (0: at t '
+                              'itself, the sim waiting for them; a multiple of the 1 ms step, at most '
+                              'lockstep_period)', {'range': (0.0, 10.0)}),
     'lockstep_timeout': (1.0, 's wall to wait at a chunk boundary for setpoints before a '
                               'warning; the sim then continues with the held setpoints',
                          {'range': (0.001, 3600.0)}),
@@ -163,6 +170,10 @@ def _check_parameters(p) -> None:
     if abs(per * 1000.0 - round(per * 1000.0)) > 1e-9:
         raise ParameterError(f"parameter 'lockstep_period' must be a positive multiple of "
                              f"1 ms, got {per}")
+    latency = p['lockstep_latency']
+    if abs(latency * 1000.0 - round(latency * 1000.0)) > 1e-9 or latency > per + 1e-12:
+        raise ParameterError(f"parameter 'lockstep_latency' must be a multiple of 1 ms within [0, lockstep_period "
+                             f"= {per:g}] s, got {latency}")
     for name in ('sim_config', 'scenario'):
         if p[name] and not os.path.isfile(p[name]):
             raise ParameterError(f"parameter '{name}': no such file '{p[name]}'")
@@ -208,13 +219,15 @@ class DualPandaSim(Node):
             lockstep_timeout=p['lockstep_timeout'], startup_timeout=p['startup_timeout'],
             real_time_factor=p['real_time_factor'],
             wait_for_posture_targets=p['wait_for_posture_targets'] and p['lockstep'],
-            serve_period=self.SERVE_PERIOD)
+            serve_period=self.SERVE_PERIOD,
+            latency_steps=int(round(p['lockstep_latency'] / dt)) if p['lockstep'] else 0)
         self.frame = p['world_frame']
         self.get_logger().info(
             f"scenario '{scenario.name}' ({scenario.duration:g} s), object {config.model.obj.mass:g}"
             f" kg, {'lockstep' if p['lockstep'] else 'free run'}, joint_state_rate {p['joint_state_rate']:g} Hz, "
             f"{'IDEAL hardware' if p['ideal'] else 'realistic hardware'} (operator ≤ "
             f"{config.operator.force_max:g} N, ≤ {config.operator.torque_max:g} Nm)"
+            + (f", chain latency {p['lockstep_latency'] * 1e3:g} ms" if settings.latency_steps else '')
             + (', waiting for posture targets' if settings.wait_for_posture_targets else ''))
 
         self.clock_pub = self.create_publisher(Clock, '/clock', CLOCK_QOS)

@@ -19,6 +19,13 @@ Lockstep (deterministic): the simulation advances in chunks of ``chunk`` steps. 
    (:attr:`Boundary.TIMED_OUT`). A shutdown while waiting ends the run (:attr:`Boundary.STOPPED`);
 4. steps the chunk, publishing the telemetry (no joint states) every ``telemetry_every`` steps.
 
+With a chain latency (``latency_steps`` L > 0, once released) step 3 moves inside step 4: the
+physics first steps L steps on the held inputs while the chain computes, then the runner waits for
+and applies the inputs stamped ``>= t`` and steps the rest of the chunk. The inputs computed from
+the state of ``t`` thus act from ``t + L`` (a real chain's latency: it computes while the robot
+moves), and the trajectory is still the same whatever the timing: the state of the next boundary
+is not published before they are applied, so nothing newer can arrive in their place.
+
 "Every arm's inputs stamped >= t" are the force setpoints (the load-sharing node stamps a split with
 the joint-state time its capacities used) and, with ``wait_for_posture_targets``, the posture targets
 (the posture node stamps a target with the joint state it was computed from; it must then publish one
@@ -115,6 +122,7 @@ class RunSettings:
     wait_for_posture_targets: bool = False
     clock_republish_period: float = 0.5   # s wall
     serve_period: float = 0.05            # s wall between Transport.serve calls
+    latency_steps: int = 0                # lockstep, released: steps between a boundary and its inputs' use
 
     def __post_init__(self):
         for name in ('dt_ns', 'chunk', 'telemetry_every', 'joint_state_every'):
@@ -123,6 +131,9 @@ class RunSettings:
         if self.lockstep and self.chunk % self.telemetry_every:
             raise ValueError(f'RunSettings.telemetry_every ({self.telemetry_every}) must divide the chunk '
                              f'({self.chunk} steps)')
+        if not 0 <= self.latency_steps <= self.chunk:
+            raise ValueError(f'RunSettings.latency_steps must be within [0, chunk = {self.chunk}], '
+                             f'got {self.latency_steps}')
         if self.duration_steps is not None and not self.duration_steps > 0:
             raise ValueError(f'RunSettings.duration_steps must be > 0 or None, got {self.duration_steps}')
         for name in ('lockstep_timeout', 'startup_timeout', 'clock_republish_period', 'serve_period'):
@@ -340,14 +351,26 @@ class Runner:
             self.publish(step)                      # joint_states(t) first, then /clock(t)
             if self.end_reached(step):
                 return
-            if self.boundary(step) is Boundary.STOPPED:
+            boundary_step = step
+            # Released with a chain latency: the inputs of t are waited for and applied after
+            # latency_steps of physics on the held ones (the chain computes meanwhile).
+            wait_at = s.latency_steps if self.sim.released else 0
+            if wait_at == 0 and self.boundary(step) is Boundary.STOPPED:
                 return
             # Within the chunk only telemetry: a burst of intermediate joint states would queue up in
             # a capacity node, whose tick could then run on a stale sample.
             for k in range(0, s.chunk, s.telemetry_every):
                 if k:
                     self.publish(step, joints=False)
-                step = self.advance(s.telemetry_every, step)
+                end = k + s.telemetry_every
+                if k < wait_at <= end:
+                    step = self.advance(wait_at - k, step)
+                    if self.boundary(boundary_step) is Boundary.STOPPED:
+                        return
+                    if end > wait_at:
+                        step = self.advance(end - wait_at, step)
+                else:
+                    step = self.advance(s.telemetry_every, step)
 
     # ------------------------------------------------------------------ free run
     def run_free(self) -> None:
