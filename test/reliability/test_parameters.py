@@ -239,3 +239,26 @@ def test_capacity_node_parameters_are_read_only_at_run_time(ros, processes):
     rate, trigger = future.result().descriptors
     assert rate.read_only and [(r.from_value, r.to_value) for r in rate.floating_point_range] == [(0.1, 10000.0)]
     assert trigger.read_only and trigger.additional_constraints == 'one of: timer, joint_state'
+
+
+@pytest.mark.parametrize('package, executable, service, args, name, value', [
+    ('capacity_ros', 'polytope_markers', '/left_arm/polytope_markers',
+     ['-r', '__ns:=/left_arm', '--params-file', str(REPO / 'config' / 'polytope_markers.yaml')], 'scale', 0.01),
+    ('capacity_bringup', 'bag_recorder', '/bag_recorder', ['-p', 'output:={tmp}/bag'], 'record_markers', False),
+])
+def test_parameters_read_once_are_read_only(ros, processes, tmp_path, package, executable, service, args, name, value):
+    """Nodes that read their parameters once refuse `ros2 param set` (read-only) instead of accepting a
+    value they ignore, and name a misspelt parameter at start-up."""
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.parameter import Parameter
+
+    proc = processes.ros2_run(package, executable, *[a.replace('{tmp}', str(tmp_path)) for a in args],
+                              '-p', 'sacle:=0.5')
+    client = ros.node.create_client(SetParameters, f'{service}/set_parameters')
+    assert client.wait_for_service(timeout_sec=30.0), processes.dump()
+    future = client.call_async(SetParameters.Request(parameters=[Parameter(name, value=value).to_parameter_msg()]))
+    assert ros.spin_until(future.done, 10.0)
+    (result,) = future.result().results
+    assert not result.successful and 'read-only' in result.reason, result.reason
+    assert ros.spin_until(lambda: 'unknown parameters ignored' in processes.output(proc), 10.0), processes.dump()
+    assert 'sacle' in processes.output(proc)

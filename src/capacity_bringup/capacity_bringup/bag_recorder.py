@@ -10,7 +10,7 @@ while the simulation runs faster than real time. Timestamps are the node clock: 
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from node_runtime.params import ParameterError, declare_parameters
+from node_runtime.params import ParameterError, declare_parameters, warn_unknown_parameters
 from node_runtime.runtime import run_node
 from capacity_bringup.bag import TRANSIENT_LOCAL_TOPICS, BagWriter, experiment_topics, message_class
 
@@ -30,7 +30,7 @@ class BagRecorder(Node):
 
     def __init__(self, **kwargs):
         super().__init__('bag_recorder', **kwargs)
-        p = declare_parameters(self, PARAMETERS)
+        p = declare_parameters(self, PARAMETERS, read_only=True)
         if not p['output']:
             raise ParameterError("parameter 'output' (bag directory) is required")
         topics = experiment_topics(p['arms'], markers=p['record_markers'])
@@ -44,6 +44,7 @@ class BagRecorder(Node):
             self.create_subscription(message_class(msg_type), topic,
                                      lambda data, topic=topic: self.on_message(topic, data), qos, raw=True)
         self.get_logger().info(f"recording {len(topics)} topics into {p['output']}")
+        warn_unknown_parameters(self)
 
     def on_message(self, topic, data):
         # Monotonic timestamps even before the first /clock arrives (sim time 0).

@@ -15,7 +15,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.utilities import remove_ros_args
 from rosbags.rosbag2 import Reader
 
-from node_runtime.params import ParameterError, declare_parameters
+from node_runtime.params import ParameterError, declare_parameters, warn_unknown_parameters
 from node_runtime.runtime import run_node
 from capacity_bringup.bag import TRANSIENT_LOCAL_TOPICS, message_class
 
@@ -30,7 +30,7 @@ class Replay(Node):
 
     def __init__(self, bag_path, **kwargs):
         super().__init__('replay', **kwargs)
-        p = declare_parameters(self, PARAMETERS)
+        p = declare_parameters(self, PARAMETERS, read_only=True)
         if p['rate'] < 0.0:
             raise ParameterError(f"parameter 'rate' must be >= 0, got {p['rate']}")
         self.rate, self.start_delay = p['rate'], p['start_delay']
@@ -50,6 +50,7 @@ class Replay(Node):
                 message_class(connection.msgtype), connection.topic, qos)
         self.get_logger().info(f'replaying {self.reader.message_count} messages on '
                                f'{len(self.publishers_by_id)} topics from {bag_path}')
+        warn_unknown_parameters(self)
 
     def play(self):
         """Publish every message; returns the number published (stops early on shutdown)."""

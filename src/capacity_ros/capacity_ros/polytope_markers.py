@@ -45,7 +45,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 import capacity_core
 from capacity_ros.diagnostics import StatusReporter
 from capacity_ros.joint_state_input import ArmStateInput
-from node_runtime.params import ParameterError, declare_parameters
+from node_runtime.params import ParameterError, declare_parameters, warn_unknown_parameters
 from capacity_ros.robot_params import robot_from_parameters
 from node_runtime.runtime import run_node
 from node_runtime.spin import spin_lean
@@ -161,7 +161,7 @@ class PolytopeMarkersNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__('polytope_markers', **kwargs)
-        p = declare_parameters(self, PARAMETERS)
+        p = declare_parameters(self, PARAMETERS, read_only=True)
         self.arm = p['arm'] or self.get_namespace().strip('/') or 'arm'
         self.robot = robot_from_parameters(p)
         if self.robot.m != 3:
@@ -198,6 +198,7 @@ class PolytopeMarkersNode(Node):
         self.get_logger().info(
             f"{self.arm}: {self.robot.name} tip '{self.robot.tip_frame}' in '{self.base_frame}', "
             f"{p['rate_hz']:g} Hz, scale {self.scale:g} m/N, gravity {'on' if self.include_gravity else 'off'}")
+        warn_unknown_parameters(self)
 
     # --------------------------------------------------------------------------- callbacks
     def on_joint_state(self, msg):
