@@ -29,6 +29,7 @@ from capacity_bringup.analysis import load_run, summarize
 from capacity_bringup.plot import plot_run
 from capacity_core.load_sharing import ADAPTIVE, CONSTANT, OPTIMAL, STRATEGIES
 from dual_arm_sim.config import load_config, repo_root
+from dual_arm_sim.lockstep import is_whole_ms
 
 ARMS = ('left_arm', 'right_arm')
 LOCKSTEP_PERIOD = 0.025   # s: one boundary per capacity tick (40 Hz); passed to the sim
@@ -92,7 +93,7 @@ def parse_args(argv):
     if args.scenario is not None and not args.scenario.is_file():
         parser.error(f'--scenario {args.scenario}: no such file')
     latency = args.chain_latency
-    if not (0.0 <= latency <= LOCKSTEP_PERIOD + 1e-12 and abs(latency * 1e3 - round(latency * 1e3)) <= 1e-9):
+    if not (0.0 <= latency <= LOCKSTEP_PERIOD + 1e-12 and is_whole_ms(latency)):
         parser.error(f'--chain-latency must be a multiple of 0.001 s within [0, {LOCKSTEP_PERIOD:g}], got {latency}')
     if args.out is None:
         args.out = root / 'results' / time.strftime('%Y%m%d-%H%M%S')

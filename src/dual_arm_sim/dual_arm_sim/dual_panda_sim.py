@@ -68,7 +68,7 @@ from node_runtime.spin import serve_ready
 
 from . import conversions as conv
 from .config import load_config
-from .lockstep import Runner, RunSettings
+from .lockstep import Runner, RunSettings, is_whole_ms
 from .scenario import load_scenario
 from .simulation import DualArmSimulation
 
@@ -167,11 +167,11 @@ def _check_parameters(p) -> None:
         if abs(1000.0 / rate - round(1000.0 / rate)) > 1e-9:
             raise ParameterError(f"parameter '{name}' must divide 1000 Hz, got {rate}")
     per = p['lockstep_period']
-    if abs(per * 1000.0 - round(per * 1000.0)) > 1e-9:
+    if not is_whole_ms(per):
         raise ParameterError(f"parameter 'lockstep_period' must be a positive multiple of "
                              f"1 ms, got {per}")
     latency = p['lockstep_latency']
-    if abs(latency * 1000.0 - round(latency * 1000.0)) > 1e-9 or latency > per + 1e-12:
+    if not is_whole_ms(latency) or latency > per + 1e-12:
         raise ParameterError(f"parameter 'lockstep_latency' must be a multiple of 1 ms within [0, lockstep_period "
                              f"= {per:g}] s, got {latency}")
     for name in ('sim_config', 'scenario'):

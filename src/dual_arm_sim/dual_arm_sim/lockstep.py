@@ -55,9 +55,14 @@ from typing import Callable, Dict, List, Optional, Protocol, Sequence, Tuple
 import numpy as np
 
 __all__ = ['Boundary', 'WaitResult', 'Inputs', 'RunSettings', 'RunStats', 'Transport', 'SimulationLike',
-           'Runner']
+           'Runner', 'is_whole_ms']
 
 NS = 1_000_000_000
+
+
+def is_whole_ms(seconds: float) -> bool:
+    """Whether ``seconds`` is a whole number of the 1 ms physics steps (to 1e-9 ms): a chunk or a latency."""
+    return math.isfinite(seconds) and abs(seconds * 1e3 - round(seconds * 1e3)) <= 1e-9
 
 
 class Boundary(enum.Enum):
