@@ -5,6 +5,7 @@ hand moments m_i (object frame) with sum_i m_i = -sum_i p_i x F_i of least Eucli
 (numpy.linalg.lstsq on the stacked 3 x 3N system), rotated back into each arm's base frame.
 """
 import numpy as np
+import yaml
 import pytest
 from scipy.spatial.transform import Rotation
 
@@ -73,8 +74,13 @@ def test_rpy_matrix_is_fixed_axis_rz_ry_rx():
         np.testing.assert_allclose(rpy_matrix(rpy), Rotation.from_euler('xyz', rpy).as_matrix(), atol=1e-12)
 
 
-GOOD = {'mass': 12.0, 'size': [0.2, 0.4, 0.12],
-        'grasps': {'left_arm': {'position': [0.0, 0.15, 0.06], 'rpy': [3.14159, 0, 0]}}}
+GRASP = yaml.safe_load((REPO / 'config' / 'object.yaml').read_text())['grasp']
+GOOD = {'mass': 12.0, 'size': [0.2, 0.4, 0.12], 'grasp': GRASP,
+        'grasps': {'left_arm': {'position': [0.0, 0.15, 0.075], 'rpy': [3.14159, 0, 0]}}}
+
+
+def _gripper(**change):
+    return {**GRASP, 'parallel_gripper': {**GRASP['parallel_gripper'], **change}}
 
 
 @pytest.mark.parametrize('change, words', [
@@ -82,7 +88,18 @@ GOOD = {'mass': 12.0, 'size': [0.2, 0.4, 0.12],
     ({'mass': float('nan')}, 'mass'),
     ({'size': [0.2, 0.4]}, 'size'),
     ({'grasps': {}}, 'grasps'),
-    ({'grasps': {'left_arm': {'position': [0.0, 0.35, 0.06]}}}, 'outside the object'),
+    ({'grasps': {'left_arm': {'position': [0.0, 0.35, 0.075]}}}, 'does not stand on the object'),
+    ({'grasps': {'left_arm': {'position': [0.0, 0.15, 0.11]}}}, 'does not stand on the object'),
+    ({'grasps': {'left_arm': {'position': [0.0, 0.15, 0.0]}}}, 'does not stand on the object'),
+    ({'grasp': {**GRASP, 'type': 'suction'}}, r'grasp\.type'),
+    ({'grasp': _gripper(friction=0.0)}, r'parallel_gripper\.friction'),
+    ({'grasp': _gripper(friction=-0.3)}, r'parallel_gripper\.friction'),
+    ({'grasp': _gripper(grip_force=0.0)}, r'parallel_gripper\.grip_force'),
+    ({'grasp': _gripper(grip_force=150.0)}, r'grip_force 150.0 N is above'),
+    ({'grasp': _gripper(pad_size=[0.05, 0.02])}, r'pad_size'),
+    ({'grasp': _gripper(colour='red')}, r'parallel_gripper: unknown key'),
+    ({'grasp': {**GRASP, 'fixture': {'force_max': [1, 1, 1]}}}, r'fixture: missing key'),
+    ({'grasp': {**GRASP, 'fixture': {'force_max': [1, 1, 1], 'moment_max': [1, 0, 1]}}}, r'fixture\.moment_max'),
     ({'grasps': {'left_arm': {'position': [0.0, 'a', 0.0]}}}, 'grasps.left_arm.position'),
     ({'grasps': {'left_arm': {'rpy': [0, 0, 0]}}}, 'grasps.left_arm'),
     ({'colour': 'red'}, 'unknown key'),

@@ -99,13 +99,16 @@ GRASPS = (Grasp(position=np.array([-0.15, 0.0, 0.0]), rotation=np.eye(3)),
 UP = np.tile([0.0, 0.0, 1.0], (2, 1))
 
 
-def _tick(capacities, fz_bound, tilt=0.0, dt=0.025):
-    bound = np.array([200.0, 200.0, fz_bound, 50.0, 50.0, 50.0])
+def _tick(capacities, fz_bound=None, tilt=0.0, dt=0.025):
+    """Each arm's polytope bounds its vertical force by ``fz_bound`` (one number or one per arm; default the
+    capacities): the rules' moment-aware capacities are then these bounds (the box's rows are independent)."""
+    fz = np.broadcast_to(np.asarray(capacities if fz_bound is None else fz_bound, dtype=float), (2,))
+    bounds = [np.array([200.0, 200.0, f, 50.0, 50.0, 50.0]) for f in fz]
     c, s = np.cos(tilt), np.sin(tilt)
     rx = np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
     return TickInputs(capacities=np.asarray(capacities, dtype=float), directions=UP, tcp_rotations=np.array([rx, rx]),
-                      dt=dt, jacobians=(np.eye(6), np.eye(6)), residual_min=(-bound, -bound),
-                      residual_max=(bound, bound))
+                      dt=dt, jacobians=(np.eye(6), np.eye(6)), residual_min=tuple(-b for b in bounds),
+                      residual_max=tuple(bounds))
 
 
 def _settings(strategy, **kw):
@@ -127,7 +130,7 @@ def test_every_strategy_has_one_function_of_one_signature():
 
 def test_rule_split_commands_the_balancing_couple_shared_equally():
     """lambda = 1/3, 2/3: the couple -sum p_i x F_i = (0, 0.15 (f_2 - f_1), 0), half on each hand."""
-    split = split_tick(_tick([50.0, 100.0], 100.0), _settings(ADAPTIVE))
+    split = split_tick(_tick([50.0, 100.0]), _settings(ADAPTIVE))
     f = np.array([1.0, 2.0]) / 3.0 * G
     np.testing.assert_allclose(split.shares, [1 / 3, 2 / 3], rtol=1e-14)
     np.testing.assert_allclose(split.forces, [[0.0, 0.0, f[0]], [0.0, 0.0, f[1]]], rtol=1e-14)
@@ -135,7 +138,7 @@ def test_rule_split_commands_the_balancing_couple_shared_equally():
     np.testing.assert_allclose(split.moments, [[0.0, couple / 2, 0.0]] * 2, rtol=1e-12)
     assert split.moment_residual < 1e-12
     assert split.carriable_mass == pytest.approx(12.0 * 150.0 / G, rel=1e-12)     # F_max / g
-    constant = split_tick(_tick([50.0, 100.0], 100.0), _settings(CONSTANT))
+    constant = split_tick(_tick([50.0, 100.0]), _settings(CONSTANT))
     np.testing.assert_allclose(constant.shares, [0.5, 0.5])
     assert not constant.feasible and 'infeasible: demand 117.7 N' in constant.reason     # 58.9 N > 50 N
     np.testing.assert_allclose(constant.moments, 0.0, atol=1e-12)                        # even split: no couple
@@ -143,7 +146,7 @@ def test_rule_split_commands_the_balancing_couple_shared_equally():
 
 def test_rule_split_is_rate_limited_from_the_previous_one():
     start = split_tick(_tick([100.0, 100.0], 100.0), _settings(ADAPTIVE))
-    step = split_tick(_tick([50.0, 100.0], 100.0, dt=0.025), _settings(ADAPTIVE, max_share_rate=1.0), start)
+    step = split_tick(_tick([50.0, 100.0], dt=0.025), _settings(ADAPTIVE, max_share_rate=1.0), start)
     np.testing.assert_allclose(step.shares, [0.475, 0.525], rtol=1e-12)     # 1/s * 25 ms toward 1/3, 2/3
 
 
@@ -181,7 +184,7 @@ def test_optimal_fallback_chain():
     held_infeasible = split_tick(_tick([40.0, 60.0], 50.0), settings, previous=least)
     assert held_infeasible.source == LEAST_VIOLATING      # an infeasible split is never the one held
 
-    lam = split_tick(_tick([40.0, 60.0], 100.0, tilt=np.radians(60.0)), settings)
+    lam = split_tick(_tick([40.0, 60.0], (80.0, 120.0), tilt=np.radians(60.0)), settings)
     assert lam.source == LAMBDA and not lam.feasible and 'sending the lambda split' in lam.reason
     np.testing.assert_allclose(lam.shares, [0.4, 0.6], rtol=1e-14)
     assert lam.setpoints.sum() == pytest.approx(G, rel=1e-14) and lam.moment_residual < 1e-9

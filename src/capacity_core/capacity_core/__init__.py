@@ -36,7 +36,13 @@ from .exceptions import (
     NonFiniteInputError,
     RobotModelError,
 )
+from .grasp_wrench import GraspWrenchSet, grasp_wrench_set
 from .grasp import (
+    FIXTURE,
+    GRASP_TYPES,
+    PARALLEL_GRIPPER,
+    GraspSpec,
+    grasp_spec_from_dict,
     MOMENT_ALLOCATIONS,
     Grasp,
     ObjectDescription,
@@ -138,6 +144,13 @@ __all__ = [
     "object_description_from_dict",
     "rpy_matrix",
     "balancing_moments",
+    "FIXTURE",
+    "GRASP_TYPES",
+    "PARALLEL_GRIPPER",
+    "GraspSpec",
+    "GraspWrenchSet",
+    "grasp_spec_from_dict",
+    "grasp_wrench_set",
     "moment_balance_residual",
     "MOMENT_ALLOCATIONS",
     # errors

@@ -26,11 +26,14 @@ import numpy as np
 
 from .exceptions import CapacityError, InputShapeError, NonFiniteInputError
 
-__all__ = ['Grasp', 'ObjectDescription', 'ObjectDescriptionError', 'load_object_description',
-           'object_description_from_dict', 'rpy_matrix', 'balancing_moments',
-           'moment_balance_residual', 'MOMENT_ALLOCATIONS']
+__all__ = ['Grasp', 'GraspSpec', 'ObjectDescription', 'ObjectDescriptionError', 'load_object_description',
+           'object_description_from_dict', 'grasp_spec_from_dict', 'rpy_matrix', 'balancing_moments',
+           'moment_balance_residual', 'MOMENT_ALLOCATIONS', 'GRASP_TYPES', 'FIXTURE', 'PARALLEL_GRIPPER']
 
 MOMENT_ALLOCATIONS = ('equal',)
+#: How the hands hold the object (``grasp.type`` of the object description).
+FIXTURE, PARALLEL_GRIPPER = 'fixture', 'parallel_gripper'
+GRASP_TYPES = (FIXTURE, PARALLEL_GRIPPER)
 
 
 class ObjectDescriptionError(CapacityError):
@@ -46,13 +49,61 @@ class Grasp:
 
 
 @dataclass(frozen=True)
+class GraspSpec:
+    """How every hand holds the object: the ``grasp:`` section of the object description.
+
+    Frame: the TCP (``panda_hand_tcp``): z the approach axis (into the object), y the fingers' closing
+    axis, x the third axis. All hands hold the object the same way.
+
+    Attributes
+    ----------
+    type : str
+        :data:`FIXTURE` (the object bolted to the flange through an adapter: a rigid joint with a declared
+        wrench limit) or :data:`PARALLEL_GRIPPER` (two finger pads squeezing a handle: friction only).
+    force_max, moment_max : (3,) arrays
+        fixture: N / Nm, the adapter's limit per TCP axis, ``|F_k| <= force_max_k``, ``|m_k| <= moment_max_k``.
+    grip_force : float
+        parallel gripper: N, normal force of each pad on the handle (the fingers' actuator force).
+    grip_force_max : float
+        N, the hand's largest grip force (Franka Hand: 140 N peak, 70 N continuous).
+    friction : float
+        Coulomb coefficient between pad and handle.
+    torsional_friction : float
+        m, torsion a contact resists per newton of normal force (MuJoCo's condim-4 coefficient).
+    pad_size : (2,) array
+        m, pad extent along TCP x and TCP z (the centre of pressure lies anywhere in it).
+    handle_width, handle_length, handle_height : float
+        m, the handle's extent along TCP y (= the pads' separation), x and z; centred at the TCP.
+    """
+
+    type: str
+    force_max: np.ndarray
+    moment_max: np.ndarray
+    grip_force: float
+    grip_force_max: float
+    friction: float
+    torsional_friction: float
+    pad_size: np.ndarray
+    handle_width: float
+    handle_length: float
+    handle_height: float
+
+    @property
+    def handle_size(self):
+        """(3,) m, the handle's extents along TCP x, y, z."""
+        return np.array([self.handle_length, self.handle_width, self.handle_height])
+
+
+@dataclass(frozen=True)
 class ObjectDescription:
-    """The carried box: ``mass`` (kg), ``size`` (3,) full edges (m), ``grasps`` arm -> Grasp."""
+    """The carried box: ``mass`` (kg), ``size`` (3,) full edges (m), ``grasps`` arm -> Grasp, and how the
+    hands hold it (``grasp``)."""
 
     name: str
     mass: float
     size: np.ndarray
     grasps: Dict[str, Grasp]
+    grasp: GraspSpec
 
 
 def rpy_matrix(rpy):
@@ -74,21 +125,78 @@ def _finite(where, value, n):
     return arr
 
 
+_FIXTURE_KEYS = {'force_max': 3, 'moment_max': 3}
+_GRIPPER_KEYS = {'grip_force': 1, 'grip_force_max': 1, 'friction': 1, 'torsional_friction': 1, 'pad_size': 2,
+                 'handle_width': 1, 'handle_length': 1, 'handle_height': 1}
+
+
+def _section(where, raw, keys):
+    if not isinstance(raw, dict):
+        raise ObjectDescriptionError(f'{where} must be a mapping with {sorted(keys)}')
+    unknown = set(raw) - set(keys)
+    if unknown:
+        raise ObjectDescriptionError(f'{where}: unknown key(s) {sorted(unknown)}')
+    missing = set(keys) - set(raw)
+    if missing:
+        raise ObjectDescriptionError(f'{where}: missing key(s) {sorted(missing)}')
+    out = {}
+    for key, n in keys.items():
+        value = _finite(f'{where}.{key}', raw[key], n)
+        if not np.all(value > 0.0):
+            raise ObjectDescriptionError(f'{where}.{key} must be > 0, got {raw[key]!r}')
+        out[key] = value if n > 1 else float(value[0])
+    return out
+
+
+def grasp_spec_from_dict(raw, where='grasp'):
+    """Build a :class:`GraspSpec` from the ``grasp:`` mapping (``type``, ``fixture``, ``parallel_gripper``).
+
+    Both sections are read and checked whatever the type (a file switches type by one word). Raises
+    :class:`ObjectDescriptionError` naming the key: an unknown type, a missing or unknown key, a value that is
+    not positive and finite (friction, grip force, limits, sizes), a grip force above ``grip_force_max``, pads
+    larger than the handle.
+    """
+    if not isinstance(raw, dict):
+        raise ObjectDescriptionError(f'{where} must be a mapping with type, fixture, parallel_gripper')
+    unknown = set(raw) - {'type', 'fixture', 'parallel_gripper'}
+    if unknown:
+        raise ObjectDescriptionError(f'{where}: unknown key(s) {sorted(unknown)}')
+    kind = raw.get('type')
+    if kind not in GRASP_TYPES:
+        raise ObjectDescriptionError(f'{where}.type must be one of {list(GRASP_TYPES)}, got {kind!r}')
+    fixture = _section(f'{where}.fixture', raw.get('fixture'), _FIXTURE_KEYS)
+    gripper = _section(f'{where}.parallel_gripper', raw.get('parallel_gripper'), _GRIPPER_KEYS)
+    if gripper['grip_force'] > gripper['grip_force_max']:
+        raise ObjectDescriptionError(f"{where}.parallel_gripper.grip_force {gripper['grip_force']} N is above the "
+                                     f"hand's maximum grip_force_max {gripper['grip_force_max']} N")
+    if gripper['pad_size'][0] > gripper['handle_length'] + 1e-12 or \
+            gripper['pad_size'][1] > gripper['handle_height'] + 1e-12:
+        raise ObjectDescriptionError(f"{where}.parallel_gripper.pad_size {gripper['pad_size'].tolist()} m is larger "
+                                     f"than the handle ({gripper['handle_length']} x {gripper['handle_height']} m): "
+                                     'the pads would not lie on it')
+    return GraspSpec(type=kind, **fixture, **gripper)
+
+
 def object_description_from_dict(raw, where='object description'):
-    """Build an :class:`ObjectDescription` from the YAML mapping (keys name, mass, size, grasps).
+    """Build an :class:`ObjectDescription` from the YAML mapping (keys name, mass, size, grasp, grasps).
 
     Raises :class:`ObjectDescriptionError` naming the key: a non-positive mass or edge, a grasp
-    without position, or a grasp point outside the box (more than 1 mm beyond a face).
+    without position, a bad ``grasp`` section (:func:`grasp_spec_from_dict`), or a handle that does not
+    touch the box (the handle, centred at the grasp point, more than 1 mm away from the box or inside it).
     """
     if not isinstance(raw, dict):
         raise ObjectDescriptionError(f'{where}: the top level must be a mapping')
-    unknown = set(raw) - {'name', 'mass', 'size', 'grasps'}
+    unknown = set(raw) - {'name', 'mass', 'size', 'grasp', 'grasps'}
     if unknown:
         raise ObjectDescriptionError(f'{where}: unknown key(s) {sorted(unknown)}')
     mass = _finite(f'{where}: mass', raw.get('mass'), 1)[0]
     size = _finite(f'{where}: size', raw.get('size'), 3)
     if not mass > 0.0 or not np.all(size > 0.0):
         raise ObjectDescriptionError(f'{where}: mass and size must be > 0, got {mass}, {size.tolist()}')
+    if 'grasp' not in raw:
+        raise ObjectDescriptionError(f'{where}: missing key grasp (how the hands hold the object: '
+                                     f'type {" or ".join(GRASP_TYPES)})')
+    spec = grasp_spec_from_dict(raw['grasp'], where=f'{where}: grasp')
     grasps_raw = raw.get('grasps')
     if not isinstance(grasps_raw, dict) or not grasps_raw:
         raise ObjectDescriptionError(f'{where}: grasps must map arm names to {{position, rpy}}')
@@ -98,12 +206,21 @@ def object_description_from_dict(raw, where='object description'):
         if not isinstance(g, dict) or 'position' not in g or set(g) - {'position', 'rpy'}:
             raise ObjectDescriptionError(f'{key} must be a mapping with position [and rpy]')
         pos = _finite(f'{key}.position', g['position'], 3)
-        if np.any(np.abs(pos) > size / 2 + 1e-3):
-            raise ObjectDescriptionError(f'{key}.position {pos.tolist()} is outside the object '
-                                         f'(half edges {(size / 2).tolist()} m)')
-        grasps[str(arm)] = Grasp(position=pos, rotation=rpy_matrix(
-            _finite(f'{key}.rpy', g.get('rpy', (0.0, 0.0, 0.0)), 3)))
-    return ObjectDescription(name=str(raw.get('name', '')), mass=float(mass), size=size, grasps=grasps)
+        rot = rpy_matrix(_finite(f'{key}.rpy', g.get('rpy', (0.0, 0.0, 0.0)), 3))
+        _check_handle(key, pos, rot, spec.handle_size, size)
+        grasps[str(arm)] = Grasp(position=pos, rotation=rot)
+    return ObjectDescription(name=str(raw.get('name', '')), mass=float(mass), size=size, grasps=grasps, grasp=spec)
+
+
+def _check_handle(key, pos, rot, handle_size, size):
+    """The handle (a box of ``handle_size`` TCP axes, centred at the grasp point) must stand on the box: it
+    touches the box (within 1 mm) without its centre lying inside the box."""
+    half = np.abs(rot) @ (handle_size / 2)          # the handle's half extents along the object axes
+    gap = np.abs(pos) - size / 2 - half              # > 0: apart along that axis
+    if np.any(gap > 1e-3) or np.all(np.abs(pos) < size / 2 - 1e-9):
+        raise ObjectDescriptionError(f'{key}.position {pos.tolist()} m: the handle there ({handle_size.tolist()} m, '
+                                     f'centred at the grasp point) does not stand on the object (half edges '
+                                     f'{(size / 2).tolist()} m)')
 
 
 def load_object_description(path):

@@ -32,7 +32,8 @@ import numpy as np
 __all__ = ['LoadSplit', 'split_load', 'evaluate_shares', 'limit_share_rate', 'STRATEGIES', 'ADAPTIVE', 'CONSTANT',
            'OPTIMAL', 'SHARE_RULES', 'SHARE_SUM_TOL', 'WrenchSplit', 'optimal_split', 'carriable_mass',
            'TickInputs', 'SplitSettings', 'TickSplit', 'STRATEGY_SPLITS', 'split_tick', 'OPTIMAL_FALLBACKS',
-           'NEEDS_WRENCH_POLYTOPES', 'PRIMARY', 'HELD', 'LEAST_VIOLATING', 'LAMBDA']
+           'NEEDS_WRENCH_POLYTOPES', 'PRIMARY', 'HELD', 'LEAST_VIOLATING', 'LAMBDA', 'grasp_ratios',
+           'moment_aware_shares']
 
 #: Strategy names, named here only.
 ADAPTIVE, CONSTANT, OPTIMAL = 'adaptive', 'constant', 'optimal'
@@ -213,7 +214,7 @@ class WrenchSplit:
 
 
 def optimal_split(jacobians, residual_min, residual_max, tcp_rotations, directions, grasps, weight, *,
-                  hand_force_bound=None, hand_moment_bound=None, max_internal_force=None,
+                  grasp_set=None, hand_force_bound=None, hand_moment_bound=None, max_internal_force=None,
                   max_internal_moment=None, min_margin=0.0):
     """Distribute the weight over the arms' residual wrench polytopes (one LP, and one for s*).
 
@@ -223,9 +224,10 @@ def optimal_split(jacobians, residual_min, residual_max, tcp_rotations, directio
     becomes ``J_obj = blockdiag(R_i, R_i)^T J``; the hands sit at the grasp points around the
     centre of mass; the weight acts along minus the mean of the arms' lifting ``directions``
     seen in the object frame. :func:`capacity_core.distribute_wrench` maximises the smallest
-    normalised torque margin subject to balance and the gripper bounds (horizontal hand force
-    ``hand_force_bound`` N, per-axis hand moment ``hand_moment_bound`` Nm, internal squeeze/twist),
-    and reports the carriable scale.
+    normalised torque margin subject to balance, every hand's grasp wrench set ``grasp_set``
+    (:class:`capacity_core.GraspWrenchSet`, TCP frame, the same for every hand) and optional extra
+    bounds (horizontal hand force ``hand_force_bound`` N, per-axis hand moment ``hand_moment_bound``
+    Nm, internal squeeze/twist), and reports the carriable scale.
 
     Parameters
     ----------
@@ -254,7 +256,8 @@ def optimal_split(jacobians, residual_min, residual_max, tcp_rotations, directio
         J = np.asarray(jacobians[i], dtype=float)
         polytopes.append(residual_wrench_polytope(blk.T @ J, residual_min[i], residual_max[i],
                                                   np.zeros(J.shape[1]), g.position))
-    result = distribute_wrench(polytopes, np.concatenate((weight * up, np.zeros(3))), np.zeros(3),
+    sets = None if grasp_set is None else [grasp_set.in_frame(g.rotation) for g in grasps]
+    result = distribute_wrench(polytopes, np.concatenate((weight * up, np.zeros(3))), np.zeros(3), grasp_sets=sets,
                                hand_force_bounds=hand_force_bound, hand_moment_bounds=hand_moment_bound,
                                max_internal_force=max_internal_force, max_internal_moment=max_internal_moment,
                                min_margin=min_margin)
@@ -317,8 +320,11 @@ class SplitSettings:
         For the fixed-share rules' balancing hand moments (None: pure forces).
     object_grasps : tuple of N Grasp, or None
         For the optimal strategy (required by it).
+    grasp_set : GraspWrenchSet, or None
+        What every hand's grasp transmits (:func:`capacity_core.grasp_wrench_set`, TCP frame): a constraint of
+        the optimal LP, part of every split's feasibility (None: any wrench).
     bounds : dict
-        :func:`optimal_split` keyword -> gripper bound (None: unbounded).
+        :func:`optimal_split` keyword -> extra gripper bound (None: unbounded).
     """
 
     strategy: str
@@ -329,6 +335,7 @@ class SplitSettings:
     constant_shares: Optional[np.ndarray] = None
     grasps: Optional[tuple] = None
     object_grasps: Optional[tuple] = None
+    grasp_set: Optional[object] = None
     bounds: dict = field(default_factory=dict)
 
 
@@ -343,7 +350,9 @@ class TickSplit:
     setpoints : (N,) array
         N, each hand's force along its lifting direction.
     capacities : (N,) array
-        N, the capacities it was computed from.
+        N, each arm's capacity along its lifting direction as the split used it: with the arms' residual
+        wrench polytopes and balancing moments, the largest force the arm can add to the moment it is
+        commanded (so ``capacity - setpoint`` is a true margin); else the capacity nodes' own.
     forces, moments : (N, 3) arrays
         N / Nm (moments about the TCPs).
     feasible : bool
@@ -353,6 +362,9 @@ class TickSplit:
         kg, the largest mass this kind of split could carry here.
     margins : tuple
         optimal: the smallest normalised torque margin per arm.
+    grasp_ratios : tuple
+        Per hand, the commanded wrench against the grasp wrench set (its gauge: <= 1 held, > 1 beyond what the
+        grasp transmits); empty without a grasp set.
     solve_time : float
         s, optimal: the LPs of this tick.
     source : str
@@ -371,6 +383,7 @@ class TickSplit:
     moment_residual: float
     carriable_mass: float
     margins: tuple = ()
+    grasp_ratios: tuple = ()
     solve_time: float = 0.0
     source: str = PRIMARY
     reason: str = ''
@@ -386,23 +399,169 @@ def _balancing(forces, tick, grasps):
     return moments, float(np.linalg.norm(moment_balance_residual(forces, moments, tick.tcp_rotations, grasps)))
 
 
+def grasp_ratios(forces, moments, tcp_rotations, grasp_set):
+    """Per hand, the gauge of its wrench (base frames, moment about the TCP) in ``grasp_set`` (TCP frame);
+    ``()`` without a set."""
+    if grasp_set is None:
+        return ()
+    R = np.asarray(tcp_rotations, dtype=float)
+    w = np.hstack([np.einsum('kji,kj->ki', R, np.asarray(forces, dtype=float)),
+                   np.einsum('kji,kj->ki', R, np.asarray(moments, dtype=float))])    # base_R_tcp^T, per hand
+    return tuple(float(v) for v in grasp_set.ratio(w))
+
+
+@dataclass(frozen=True)
+class _ArmRows:
+    """One arm's joint rows along its lifting direction with the balancing moments of the shares ``s``:
+    ``lo <= a f + P s <= hi`` (n rows; ``P`` (n, N): joint torques per unit share of every arm)."""
+
+    a: np.ndarray
+    P: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+
+    def capacity(self, shares):
+        """N: the largest force along the lifting direction with the moment of ``shares`` (-inf: that moment
+        alone breaks a limit no force can relieve)."""
+        off = self.P @ shares
+        up, dn = self.hi - off, self.lo - off
+        pos, neg = self.a > 1e-12, self.a < -1e-12
+        zero = ~(pos | neg)
+        if np.any(dn[zero] > 0.0) or np.any(up[zero] < 0.0):
+            return -math.inf
+        bounds = np.concatenate([up[pos] / self.a[pos], dn[neg] / self.a[neg]])
+        return float(bounds.min()) if bounds.size else math.inf
+
+
+def _arm_rows(tick, grasps, demand):
+    """Every arm's :class:`_ArmRows` (the moments are linear in the forces, so in the shares)."""
+    from .grasp import balancing_moments
+
+    n_arms = len(grasps)
+    unit = np.zeros((n_arms, n_arms, 3))          # [i, k]: hand i's moment per unit share of arm k
+    for k in range(n_arms):
+        forces = np.zeros((n_arms, 3))
+        forces[k] = demand * tick.directions[k]
+        unit[:, k] = balancing_moments(forces, tick.tcp_rotations, grasps)
+    rows = []
+    for i in range(n_arms):
+        J = np.asarray(tick.jacobians[i], dtype=float)
+        rows.append(_ArmRows(a=J[:3].T @ tick.directions[i], P=J[3:].T @ unit[i].T,
+                             lo=np.asarray(tick.residual_min[i], dtype=float),
+                             hi=np.asarray(tick.residual_max[i], dtype=float)))
+    return rows
+
+
+def _capacities(rows, shares):
+    return np.array([r.capacity(shares) for r in rows])
+
+
+def _proportional(caps):
+    usable = np.maximum(caps, 0.0)
+    total = float(usable.sum())
+    return usable / total if total > 0.0 else np.full(caps.size, 1.0 / caps.size)
+
+
+def moment_aware_shares(rows, tol=1e-14, max_iter=200):
+    """The paper's shares ``lambda_i = c_i / sum c_j`` with each capacity ``c_i`` taken at the balancing moment
+    the shares themselves command — a fixed point. Two arms: bisection on ``lambda_1`` (``lambda - c_1 / sum c``
+    is <= 0 at 0 and >= 0 at 1, so a root exists and bisection finds it to ``tol``); more arms: damped iteration.
+    The shares returned are ``c / sum c`` of the capacities returned (exactly the paper's law for them).
+    Returns (shares, capacities at them)."""
+    n = len(rows)
+    if n == 2:
+        lo, hi = 0.0, 1.0
+        for _ in range(max_iter):
+            if hi - lo <= tol:
+                break
+            lam = 0.5 * (lo + hi)
+            s = np.array([lam, 1.0 - lam])
+            if lam - _proportional(_capacities(rows, s))[0] < 0.0:
+                lo = lam
+            else:
+                hi = lam
+        shares = np.array([0.5 * (lo + hi), 1.0 - 0.5 * (lo + hi)])
+    else:
+        shares = np.full(n, 1.0 / n)
+        for _ in range(max_iter):
+            target = _proportional(_capacities(rows, shares))
+            if np.max(np.abs(target - shares)) < tol:
+                break
+            shares = 0.5 * (shares + target)
+    capacities = _capacities(rows, shares)
+    return _proportional(capacities), capacities
+
+
+def _wrench_scale(rows_J, lo, hi, forces, moments, tcp_rotations, grasp_set):
+    """Largest sigma >= 0 with every arm's ``lo <= sigma J^T w <= hi`` and ``sigma w`` in the grasp set."""
+    best = math.inf
+    for J, lo_i, hi_i, f, m in zip(rows_J, lo, hi, forces, moments):
+        t = np.asarray(J, dtype=float).T @ np.concatenate([f, m])
+        if np.any(lo_i > 0.0) or np.any(hi_i < 0.0):
+            return 0.0
+        pos, neg = t > 1e-12, t < -1e-12
+        if pos.any():
+            best = min(best, float(np.min(hi_i[pos] / t[pos])))
+        if neg.any():
+            best = min(best, float(np.min(lo_i[neg] / t[neg])))
+    if grasp_set is not None:
+        ratio = max(grasp_ratios(forces, moments, tcp_rotations, grasp_set))
+        if ratio > 0.0:
+            best = min(best, 1.0 / ratio)
+    return best
+
+
 def _rule_split(rule, tick, settings, previous, infeasible=''):
     """A fixed-share split by ``rule`` (rate-limited from ``previous``) with its balancing moments;
-    ``infeasible``: the reason to mark it infeasible whatever the rule says (the optimal's last resort)."""
-    split = split_load(tick.capacities, settings.demand, rule, settings.constant_shares, settings.margin)
+    ``infeasible``: the reason to mark it infeasible whatever the rule says (the optimal's last resort).
+
+    With the arms' residual wrench polytopes (``tick.jacobians``) and grasps, the capacities are those at the
+    moments the split commands (:func:`moment_aware_shares` for the adaptive rule), and the split is feasible only
+    if every arm's commanded wrench is within its torque limits and every hand's within the grasp set."""
+    rows = (_arm_rows(tick, settings.grasps, settings.demand)
+            if settings.grasps is not None and len(tick.jacobians) == len(settings.grasps) else None)
+    capacities = np.asarray(tick.capacities, dtype=float)
+    if rows is None:
+        split = split_load(capacities, settings.demand, rule, settings.constant_shares, settings.margin)
+    elif rule == ADAPTIVE:
+        shares, capacities = moment_aware_shares(rows)
+        split = evaluate_shares(shares, np.where(np.isfinite(capacities), capacities, 0.0), settings.demand,
+                                settings.margin)
+    else:
+        shares = SHARE_RULES[rule](np.maximum(capacities, 0.0), settings.constant_shares)
+        capacities = _capacities(rows, shares)
+        split = evaluate_shares(shares, np.where(np.isfinite(capacities), capacities, 0.0), settings.demand,
+                                settings.margin)
     shares = split.shares
     if previous is not None and settings.max_share_rate > 0.0:
         shares = limit_share_rate(previous.shares, split.shares, settings.max_share_rate, tick.dt)
-        split = evaluate_shares(shares, tick.capacities, settings.demand, settings.margin)
+        if rows is not None:
+            capacities = _capacities(rows, shares)
+        split = evaluate_shares(shares, np.where(np.isfinite(capacities), capacities, 0.0), settings.demand,
+                                settings.margin)
     forces = split.setpoints[:, None] * tick.directions
     moments, residual = _balancing(forces, tick, settings.grasps)
-    reason = infeasible or ('' if split.feasible else f'infeasible: demand {settings.demand:.1f} N, capacities '
-                                                      f'{np.round(tick.capacities, 1).tolist()} N')
-    return TickSplit(shares=shares, setpoints=split.setpoints, capacities=np.asarray(tick.capacities, dtype=float),
-                     forces=forces, moments=moments, feasible=split.feasible and not infeasible,
-                     moment_residual=residual, carriable_mass=carriable_mass(tick.capacities, split.setpoints,
-                                                                             settings.mass),
-                     source=LAMBDA if infeasible else PRIMARY, reason=reason)
+    ratios = grasp_ratios(forces, moments, tick.tcp_rotations, settings.grasp_set)
+    feasible, reason = split.feasible, ''
+    if not feasible:
+        reason = (f'infeasible: demand {settings.demand:.1f} N, capacities '
+                  f'{np.round(capacities, 1).tolist()} N')
+    elif ratios and max(ratios) > 1.0:
+        feasible, reason = False, f'infeasible: grasp wrench ratios {np.round(ratios, 3).tolist()} > 1'
+    if rows is not None:
+        scale = _wrench_scale(tick.jacobians, tick.residual_min, tick.residual_max, forces, moments,
+                              tick.tcp_rotations, settings.grasp_set)
+        carriable = settings.mass * scale
+        if feasible and scale < 1.0 - 1e-9:     # a joint's lower limit, which the capacities do not bound
+            feasible, reason = False, 'infeasible: a commanded wrench breaks a joint torque limit'
+    else:
+        carriable = carriable_mass(capacities, split.setpoints, settings.mass)
+        if ratios and max(ratios) > 0.0:
+            carriable = min(carriable, settings.mass / max(ratios))
+    return TickSplit(shares=shares, setpoints=split.setpoints, capacities=capacities,
+                     forces=forces, moments=moments, feasible=feasible and not infeasible,
+                     moment_residual=residual, carriable_mass=float(carriable), grasp_ratios=ratios,
+                     source=LAMBDA if infeasible else PRIMARY, reason=infeasible or reason)
 
 
 def _adaptive_split(tick, settings, previous):
@@ -420,8 +579,9 @@ def _from_wrenches(split, tick, settings, feasible, carriable, source, reason, s
     return TickSplit(shares=split.shares, setpoints=np.sum(split.forces * tick.directions, axis=1),
                      capacities=np.asarray(tick.capacities, dtype=float), forces=split.forces,
                      moments=split.moments, feasible=feasible, moment_residual=float(np.linalg.norm(residual)),
-                     carriable_mass=carriable, margins=tuple(split.margins), solve_time=solve_time,
-                     source=source, reason=reason)
+                     carriable_mass=carriable, margins=tuple(split.margins),
+                     grasp_ratios=grasp_ratios(split.forces, split.moments, tick.tcp_rotations, settings.grasp_set),
+                     solve_time=solve_time, source=source, reason=reason)
 
 
 def _optimal_split(tick, settings, previous):
@@ -432,7 +592,7 @@ def _optimal_split(tick, settings, previous):
         raise ValueError("strategy 'optimal' needs the object's grasps (settings.object_grasps)")
     args = (tick.jacobians, tick.residual_min, tick.residual_max, tick.tcp_rotations, tick.directions,
             settings.object_grasps, settings.demand)
-    lp = optimal_split(*args, **settings.bounds)
+    lp = optimal_split(*args, grasp_set=settings.grasp_set, **settings.bounds)
     if lp.feasible:
         return _from_wrenches(lp, tick, settings, True, lp.max_scale * settings.mass, PRIMARY, '', lp.solve_time)
     carriable = lp.max_scale * settings.mass if math.isfinite(lp.max_scale) else 0.0
@@ -440,7 +600,7 @@ def _optimal_split(tick, settings, previous):
     if previous is not None and previous.feasible:
         return replace(previous, feasible=False, carriable_mass=carriable, solve_time=lp.solve_time, source=HELD,
                        reason=f'{why}; holding the last feasible one')
-    least = optimal_split(*args, **settings.bounds, min_margin=-math.inf)
+    least = optimal_split(*args, grasp_set=settings.grasp_set, **settings.bounds, min_margin=-math.inf)
     solve_time = lp.solve_time + least.solve_time
     if least.feasible:          # only the gripper bounds or a solver error can make this fail
         return _from_wrenches(least, tick, settings, False, carriable, LEAST_VIOLATING,

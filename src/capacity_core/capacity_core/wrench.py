@@ -34,6 +34,10 @@ Optional gripper constraints (the same in both LPs):
   ``|F_xy| <= h_i`` and at least ``0.924 h_i`` is allowed in every direction.
   The vertical force is bounded by the joint torques only.
 - ``hand_moment_bounds`` mu: per axis ``|m_i,k| <= mu_i,k`` (world axes).
+- ``grasp_sets``: per hand the rows ``(A_i, b_i)`` of its grasp wrench set,
+  ``A_i w_i <= b_i`` with ``w_i`` in the polytope's axes
+  (:func:`capacity_core.grasp_wrench_set`, rotated by :meth:`GraspWrenchSet.in_frame`):
+  what the grasp transmits. These rows do not scale with the object wrench.
 - ``max_internal_force`` H / ``max_internal_moment`` T: for every pair of
   hands i < j with unit axis ``e_ij = (p_j - p_i) / |p_j - p_i|`` the squeeze
   (or pull) ``|e_ij . (F_i - F_j)| / 2 <= H`` and the twist about the grasp
@@ -375,10 +379,11 @@ class _Problem:
     torque_rows: tuple            # _torque_rows: (M_w, r, b)
     grasp: np.ndarray             # _grasp_matrix (6, 6N)
     gripper_rows: tuple           # _gripper_rows: (M, u)
+    grasp_rows: tuple             # _grasp_rows: (M, b), one-sided M w <= b
 
 
 def _problem(polytopes, object_wrench, com, *, max_internal_force, max_internal_moment, hand_force_bounds,
-             hand_moment_bounds, min_margin, method):
+             hand_moment_bounds, min_margin, method, grasp_sets=None):
     """Check the arguments common to both public LPs (each error names its argument) and build their rows."""
     polys = _check_polytopes(polytopes)
     N = len(polys)
@@ -394,7 +399,36 @@ def _problem(polytopes, object_wrench, com, *, max_internal_force, max_internal_
     }
     if method not in WRENCH_METHODS:
         raise InputShapeError(f"method must be one of {WRENCH_METHODS}, got {method!r}")
-    return _Problem(polys, w_obj, c, o, _torque_rows(polys), _grasp_matrix(polys, c), _gripper_rows(polys, o))
+    return _Problem(polys, w_obj, c, o, _torque_rows(polys), _grasp_matrix(polys, c), _gripper_rows(polys, o),
+                    _grasp_rows(grasp_sets, N))
+
+
+def _grasp_rows(grasp_sets, N):
+    """One-sided rows ``M w <= b`` of every hand's grasp wrench set ((k_i, 6) A_i, (k_i,) b_i > 0)."""
+    if grasp_sets is None:
+        return np.zeros((0, 6 * N)), np.zeros(0)
+    sets = tuple(grasp_sets)
+    if len(sets) != N:
+        raise InputShapeError(f"grasp_sets must have one (A, b) per polytope ({N}), got {len(sets)}")
+    blocks, ub = [], []
+    for i, item in enumerate(sets):
+        try:
+            A, b = item
+        except (TypeError, ValueError) as exc:
+            raise InputShapeError(f"grasp_sets[{i}] must be a pair (A (k, 6), b (k,))") from exc
+        A = np.asarray(A, dtype=float)
+        b = np.asarray(b, dtype=float).reshape(-1)
+        if A.ndim != 2 or A.shape[1] != 6 or b.shape != (A.shape[0],):
+            raise InputShapeError(f"grasp_sets[{i}]: A must be (k, 6) and b (k,), got {A.shape}, {b.shape}")
+        if not (np.isfinite(A).all() and np.isfinite(b).all()):
+            raise NonFiniteInputError(f"grasp_sets[{i}] contains NaN or inf")
+        if np.any(b <= 0):
+            raise LimitsError(f"grasp_sets[{i}]: b must be > 0 (the zero wrench inside the set)")
+        M = np.zeros((A.shape[0], 6 * N))
+        M[:, 6 * i : 6 * i + 6] = A
+        blocks.append(M)
+        ub.append(b)
+    return np.vstack(blocks), np.concatenate(ub)
 
 
 # --------------------------------------------------------------------------- LP rows on w
@@ -579,13 +613,15 @@ def _margin_lp(problem, regularization):
     """LP over x = [p (6N), n (6N), t], w = p - n: max t - reg sum(p + n)."""
     N, w_obj, o = len(problem.polys), problem.w_obj, problem.o
     (Mw, rr, b), G, (Mg, ug) = problem.torque_rows, problem.grasp, problem.gripper_rows
+    Ms, us = problem.grasp_rows
     M = np.vstack([
         np.hstack([Mw, -Mw, rr[:, None]]),
         np.hstack([G, -G, np.zeros((6, 1))]),
         np.hstack([Mg, -Mg, np.zeros((len(ug), 1))]),
+        np.hstack([Ms, -Ms, np.zeros((len(us), 1))]),
     ])
-    row_lo = np.concatenate([np.full(len(b), -np.inf), w_obj, -ug])
-    row_hi = np.concatenate([b, w_obj, ug])
+    row_lo = np.concatenate([np.full(len(b), -np.inf), w_obj, -ug, np.full(len(us), -np.inf)])
+    row_hi = np.concatenate([b, w_obj, ug, us])
     ub = _moment_bounds(N, o)
     c = np.concatenate([np.full(12 * N, regularization), [-1.0]])
     col_lo = np.concatenate([np.zeros(12 * N), [o["margin"]]])
@@ -597,13 +633,15 @@ def _scale_lp(problem):
     """LP over x = [w (6N), s]: max s with G w = s w_obj and the margin >= min_margin."""
     N, w_obj, o = len(problem.polys), problem.w_obj, problem.o
     (Mw, rr, b), G, (Mg, ug) = problem.torque_rows, problem.grasp, problem.gripper_rows
+    Ms, us = problem.grasp_rows
     M = np.vstack([
         np.hstack([Mw, np.zeros((len(b), 1))]),
         np.hstack([G, -w_obj[:, None]]),
         np.hstack([Mg, np.zeros((len(ug), 1))]),
+        np.hstack([Ms, np.zeros((len(us), 1))]),
     ])
-    row_lo = np.concatenate([np.full(len(b), -np.inf), np.zeros(6), -ug])
-    row_hi = np.concatenate([b - rr * o["margin"], np.zeros(6), ug])
+    row_lo = np.concatenate([np.full(len(b), -np.inf), np.zeros(6), -ug, np.full(len(us), -np.inf)])
+    row_hi = np.concatenate([b - rr * o["margin"], np.zeros(6), ug, us])
     ub = _moment_bounds(N, o)
     c = np.concatenate([np.zeros(6 * N), [-1.0]])
     return _LP(c, M, row_lo, row_hi, np.concatenate([-ub, [0.0]]), np.concatenate([ub, [SCALE_CAP]]))
@@ -631,6 +669,7 @@ def max_wrench_scale(
     max_internal_moment=None,
     hand_force_bounds=None,
     hand_moment_bounds=None,
+    grasp_sets=None,
     min_margin=0.0,
     method="direct",
 ):
@@ -642,7 +681,7 @@ def max_wrench_scale(
     Parameters
     ----------
     polytopes, object_wrench, com, max_internal_force, max_internal_moment,
-    hand_force_bounds, hand_moment_bounds, min_margin, method
+    hand_force_bounds, hand_moment_bounds, grasp_sets, min_margin, method
         As in :func:`distribute_wrench`.
 
     Returns
@@ -652,7 +691,8 @@ def max_wrench_scale(
     """
     return _scale(_problem(polytopes, object_wrench, com, max_internal_force=max_internal_force,
                            max_internal_moment=max_internal_moment, hand_force_bounds=hand_force_bounds,
-                           hand_moment_bounds=hand_moment_bounds, min_margin=min_margin, method=method))
+                           hand_moment_bounds=hand_moment_bounds, min_margin=min_margin, method=method,
+                           grasp_sets=grasp_sets))
 
 
 def _result(polys, x, status, max_scale, t0):
@@ -684,6 +724,7 @@ def distribute_wrench(
     max_internal_moment=None,
     hand_force_bounds=None,
     hand_moment_bounds=None,
+    grasp_sets=None,
     regularization=1e-6,
     min_margin=0.0,
     compute_max_scale=True,
@@ -711,6 +752,8 @@ def distribute_wrench(
         Horizontal hand force bound h_i [N] (inscribed octagon of ``|F_xy| <= h_i``).
     hand_moment_bounds : float or array_like (3,) or (N, 3), optional
         Per-axis hand moment bounds [N m].
+    grasp_sets : sequence of N pairs (A_i (k_i, 6), b_i (k_i,)), optional
+        Each hand's grasp wrench set ``A_i w_i <= b_i`` in the polytopes' axes (b_i > 0).
     regularization : float
         L1 weight (>= 0) [1/N, 1/(N m)] making the optimum unique; 0 disables it.
     min_margin : float
@@ -735,7 +778,8 @@ def distribute_wrench(
     t0 = time.perf_counter()
     problem = _problem(polytopes, object_wrench, com, max_internal_force=max_internal_force,
                        max_internal_moment=max_internal_moment, hand_force_bounds=hand_force_bounds,
-                       hand_moment_bounds=hand_moment_bounds, min_margin=min_margin, method=method)
+                       hand_moment_bounds=hand_moment_bounds, min_margin=min_margin, method=method,
+                       grasp_sets=grasp_sets)
     reg = _scalar("regularization", regularization, 0.0, math.inf)
     status, x = _solve(_margin_lp(problem, reg), method)
     max_scale = _scale(problem).scale if compute_max_scale else math.nan
