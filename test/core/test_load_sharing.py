@@ -4,6 +4,8 @@ import numpy as np
 import pytest
 
 from capacity_core import Grasp
+
+from capacity_testing import REPO
 from capacity_core.load_sharing import (ADAPTIVE, CONSTANT, HELD, LAMBDA, LEAST_VIOLATING, OPTIMAL, OPTIMAL_FALLBACKS,
                                         PRIMARY, STRATEGIES, STRATEGY_SPLITS, SplitSettings, TickInputs, TickSplit,
                                         evaluate_shares, limit_share_rate, split_load, split_tick)
@@ -195,3 +197,92 @@ def test_optimal_fallback_chain():
 def test_optimal_needs_the_grasps():
     with pytest.raises(ValueError, match='grasps'):
         split_tick(_tick([100.0, 100.0], 100.0), SplitSettings(strategy=OPTIMAL, mass=12.0, demand=G))
+
+
+# ----------------------------------------------------------------------- the lambda rule's true margins
+def _panda_tick(robot, data, qs, rotations):
+    """TickInputs as two capacity nodes publish them at joint angles ``qs`` (gravity bias, base axes)."""
+    import pinocchio as pin
+
+    import capacity_core
+
+    J, lo, hi, caps = [], [], [], []
+    for q in qs:
+        J.append(pin.computeFrameJacobian(robot.model, data, q, robot.tip_frame_id, pin.LOCAL_WORLD_ALIGNED))
+        g = capacity_core.gravity_torque(robot, data, q)
+        lo.append(robot.tau_min - g)
+        hi.append(robot.tau_max - g)
+        caps.append(capacity_core.arm_capacity_along(robot, data, q, (0.0, 0.0, 1.0)).max_force)
+    return TickInputs(capacities=np.array(caps), directions=UP, tcp_rotations=np.asarray(rotations), dt=0.025,
+                      jacobians=tuple(J), residual_min=tuple(lo), residual_max=tuple(hi)), J, lo, hi
+
+
+def test_lambda_capacities_are_true_margins_at_the_commanded_moments():
+    """Random Panda configurations holding the default box's grasps: every capacity the lambda rule publishes is
+    the largest vertical force the arm can add to the moment it is commanded (oracle: linprog over that force),
+    the shares are lambda_i = c_i / sum c_j of them, and a split whose published margins c_i - f_i are all
+    positive commands torques within every limit (its 'feasible' says so); one that is not is marked infeasible."""
+    import pinocchio as pin
+    from scipy.optimize import linprog
+
+    import capacity_core
+
+    robot = capacity_core.load_robot('panda')
+    data = robot.model.createData()
+    desc = capacity_core.load_object_description(REPO / 'config' / 'object.yaml')
+    grasps = tuple(desc.grasps[a] for a in ('left_arm', 'right_arm'))
+    rng = np.random.default_rng(11)
+    seen = {True: 0, False: 0}
+    for _ in range(60):
+        qs = [pin.randomConfiguration(robot.model) for _ in range(2)]
+        rotations = [_tcp_rotation(robot, data, q) for q in qs]
+        tick, J, lo, hi = _panda_tick(robot, data, qs, rotations)
+        mass = float(rng.uniform(4.0, 14.0))
+        settings = SplitSettings(strategy=ADAPTIVE, mass=mass, demand=mass * 9.81, grasps=grasps,
+                                 object_grasps=grasps, grasp_set=capacity_core.grasp_wrench_set(desc.grasp))
+        split = split_tick(tick, settings)
+        for i in range(2):
+            A = J[i].T
+            res = linprog([-1.0], A_ub=np.vstack([A[:, 2:3], -A[:, 2:3]]),
+                          b_ub=np.concatenate([hi[i] - A[:, 3:] @ split.moments[i], A[:, 3:] @ split.moments[i] - lo[i]]),
+                          bounds=[(None, None)], method='highs')
+            if res.status == 0:
+                assert split.capacities[i] == pytest.approx(-res.fun, abs=1e-6)
+        usable = np.maximum(split.capacities, 0.0)
+        if usable.sum() > 0:
+            np.testing.assert_allclose(split.shares, usable / usable.sum(), atol=1e-9)
+        margins_positive = bool(np.all(split.capacities - split.setpoints > 1e-9))
+        tau = [J[i].T @ np.concatenate([split.forces[i], split.moments[i]]) - lo[i] + robot.tau_min for i in range(2)]
+        within = all(np.all(t <= robot.tau_max + 1e-9) and np.all(t >= robot.tau_min - 1e-9) for t in tau)
+        if margins_positive:
+            assert within, (qs, split.capacities, split.setpoints)
+        assert split.feasible == (within and margins_positive and max(split.grasp_ratios) <= 1.0)
+        seen[split.feasible] += 1
+    assert seen[True] >= 5 and seen[False] >= 5, seen
+
+
+def _tcp_rotation(robot, data, q):
+    import pinocchio as pin
+
+    pin.framesForwardKinematics(robot.model, data, q)
+    return data.oMf[robot.tip_frame_id].rotation.copy()
+
+
+def test_rule_splits_respect_the_grasp_wrench_set():
+    """A weak parallel grip (20 N, mu 0.5: 20 N of pull-out per hand): the 12 kg lambda split is marked
+    infeasible for the grasp, with each hand's ratio the set's gauge of its TCP-frame wrench."""
+    import dataclasses
+
+    import capacity_core
+
+    desc = capacity_core.load_object_description(REPO / 'config' / 'object.yaml')
+    weak = capacity_core.grasp_wrench_set(dataclasses.replace(desc.grasp, type='parallel_gripper', grip_force=20.0))
+    split = split_tick(_tick([200.0, 200.0]), _settings(ADAPTIVE, grasp_set=weak))
+    assert not split.feasible and 'grasp wrench ratios' in split.reason
+    for i in range(2):
+        w_tcp = np.concatenate([split.forces[i], split.moments[i]])      # base_R_tcp = I in _tick
+        assert split.grasp_ratios[i] == pytest.approx(float(weak.ratio(w_tcp)))
+        assert split.grasp_ratios[i] > 1.0
+    assert split.carriable_mass == pytest.approx(12.0 / max(split.grasp_ratios), rel=1e-9)
+    held = split_tick(_tick([200.0, 200.0]), _settings(ADAPTIVE, grasp_set=capacity_core.grasp_wrench_set(desc.grasp)))
+    assert held.feasible and max(held.grasp_ratios) < 1.0

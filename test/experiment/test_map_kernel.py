@@ -13,6 +13,8 @@ import dataclasses
 import numpy as np
 import pinocchio as pin
 import pytest
+
+from capacity_testing import REPO
 from scipy.optimize import linprog
 
 import capacity_core
@@ -100,9 +102,10 @@ def test_vertical_mass_is_what_load_share_reports(compared, cell):
                     carriable_mass(kernel.f_max[p], split.setpoints, cell.mass), rel=1e-12)
 
 
-def _lp_mass(cell, q, obj_pos, shares):
+def _lp_mass(cell, q, obj_pos, shares, grasp_set=None):
     """LP oracle: max M s.t. F_i = shares_i M g z, sum_i m_i + (p_i - c) x F_i = 0, m_1 = ... = m_A,
-    tau_min <= g(q_i) + J_i^T (F_i, m_i) <= tau_max; variables (F_i, m_i) of every arm and M."""
+    tau_min <= g(q_i) + J_i^T (F_i, m_i) <= tau_max, and (with ``grasp_set``) every hand's wrench in its
+    TCP frame within the set; variables (F_i, m_i) of every arm (world axes) and M."""
     robot = capacity_core.load_robot('panda')
     data = robot.model.createData()
     a = cell.n_arms
@@ -137,6 +140,13 @@ def _lp_mass(cell, q, obj_pos, shares):
         rows[:, 6 * i:6 * i + 6] = Jw.T
         A_ub.extend([rows, -rows])
         b_ub.extend([cell.tau_max - g, g - cell.tau_min])
+        if grasp_set is not None:
+            world_R_tcp = rot[i] @ data.oMf[robot.tip_frame_id].rotation
+            hand = np.zeros((grasp_set.b.size, nv))
+            hand[:, 6 * i:6 * i + 3] = grasp_set.A[:, :3] @ world_R_tcp.T
+            hand[:, 6 * i + 3:6 * i + 6] = grasp_set.A[:, 3:] @ world_R_tcp.T
+            A_ub.append(hand)
+            b_ub.append(grasp_set.b)
     A_eq = np.vstack((np.array(A_eq), moment_rows))
     b_eq = np.concatenate((b_eq, np.zeros(3)))
     cost = np.zeros(nv)
@@ -159,6 +169,26 @@ def test_honest_mass_is_the_lp_optimum(compared, cell):
         for s, sh in shares.items():
             lp = _lp_mass(cell, kernel.q[p], lines[li][0][p], sh)
             assert kernel.mass[s][p] == pytest.approx(lp, rel=1e-7), (li, p, s)
+
+
+def test_masses_respect_a_weak_grip(cell):
+    """A parallel gripper at 25 N (mu 0.5): the kernel's, the reference's and the LP oracle's masses agree,
+    all bounded by the grip (25 N of pull-out per hand: at most 2 x 25 / 9.81 = 5.1 kg), far below the fixture's."""
+    import dataclasses
+
+    desc = capacity_core.load_object_description(REPO / 'config' / 'object.yaml')
+    weak = capacity_core.grasp_wrench_set(dataclasses.replace(desc.grasp, type='parallel_gripper', grip_force=25.0))
+    gripped = dataclasses.replace(cell, grasp_A=weak.A, grasp_b=weak.b, grasp_type=weak.kind)
+    pos = np.array([[0.45, -0.25, 0.22], [0.45, 0.0, 0.35], [0.42, 0.27, 0.28]])
+    yaw = np.array([0.0, 0.3, -0.2])
+    kernel, ref, fixed = map_line(gripped, pos, yaw), map_line_reference(gripped, pos, yaw), map_line(cell, pos, yaw)
+    assert kernel.reachable.all()
+    for s in ('constant', 'adaptive'):
+        np.testing.assert_allclose(kernel.mass[s], ref.mass[s], rtol=1e-7)
+        assert np.all(kernel.mass[s] <= 2 * 25.0 / cell.gravity + 1e-9) and np.all(kernel.mass[s] < fixed.mass[s])
+        for p in range(3):
+            shares = cell.constant_shares if s == 'constant' else kernel.share_adaptive[p]
+            assert kernel.mass[s][p] == pytest.approx(_lp_mass(gripped, kernel.q[p], pos[p], shares, weak), rel=1e-7)
 
 
 def test_optimal_strategy_matches_the_reference(cell):
@@ -261,7 +291,8 @@ def test_cell_is_plain_and_picklable(cell):
     back = pickle.loads(pickle.dumps(cell))
     assert isinstance(back, Cell) and back.arms == ('left_arm', 'right_arm')
     np.testing.assert_array_equal(back.base_pos, cell.base_pos)
-    assert (cell.hand_force_bound, cell.hand_moment_bound) == (40.0, 10.0)
+    assert (cell.hand_force_bound, cell.hand_moment_bound) == (None, None)     # the grasp set alone
+    assert back.grasp_type == "fixture" and back.grasp_set.ratio(np.zeros(6)) == 0.0
 
 
 # --------------------------------------------------------------------------- the simulated arms

@@ -170,14 +170,15 @@ def test_optimal_needs_an_object_description():
 
 
 def test_infeasible_from_the_start_sends_the_least_violating_distribution(ros, processes):
-    """60 kg from the first split: no feasible distribution and none to hold. The node sends the
-    least-violating balanced one, marked infeasible (the arms' reflexes decide), and says so."""
-    shares, diagnostics, pubs = _optimal_node(ros, processes, '-p', 'object_mass:=60.0')
+    """30 kg from the first split: beyond both arms' torques (about 2 x 110 N here), within the fixture's
+    200 N per hand: no feasible distribution and none to hold. The node sends the least-violating balanced one,
+    marked infeasible (the arms' reflexes decide), and says so."""
+    shares, diagnostics, pubs = _optimal_node(ros, processes, '-p', 'object_mass:=30.0')
     ros.node.create_timer(0.025, lambda: [pubs[a].publish(_capacity_msg(ros.node, a)) for a in ARMS])
     assert ros.spin_until(lambda: [s for s in shares if not s.stale], 10.0), processes.dump()
     share = [s for s in shares if not s.stale][-1]
-    assert share.feasible is False and share.carriable_mass < 60.0
-    assert sum(share.setpoints) == pytest.approx(60.0 * 9.81, abs=1e-6) and share.moment_residual < 1e-6
+    assert share.feasible is False and share.carriable_mass < 30.0
+    assert sum(share.setpoints) == pytest.approx(30.0 * 9.81, abs=1e-6) and share.moment_residual < 1e-6
     assert min(share.torque_margins) < 0.0 and np.all(np.isfinite(share.torque_margins))
     assert ros.spin_until(lambda: diagnostics_matching(diagnostics, 'least-violating'), 5.0)
 

@@ -1,8 +1,7 @@
 """Helpers and fixtures of the simulation tests: the configuration, capacity_core's Panda, setpoint laws.
 
-The setpoint laws stand in for the 40 Hz capacity and load-sharing nodes (same formulas:
-capacity_core's residual capacity along +z at the arm's current joint angles; shares
-proportional to capacity, or 50/50).
+The setpoint law stands in for the 40 Hz capacity and load-sharing nodes: it feeds the node's own law
+(capacity_core.split_tick) with what the capacity nodes publish.
 """
 import numpy as np
 import pytest
@@ -41,18 +40,28 @@ def hold_scenario(position=SYMMETRIC_POSE, duration=20.0, rpy=(0.0, 0.0, 0.0)):
 
 
 class SetpointLaw:
-    """``fn(sim) -> {arm: wrench}``: adaptive (lambda_i = f_i,max / sum) or constant shares, with the
-    balancing hand moments of capacity_core (as the load-sharing node) unless ``moments`` is False.
-    ``nominal_mass`` (kg): the mass the law assumes (default the simulated one)."""
+    """``fn(sim) -> {arm: wrench}``: the load-sharing node's law itself (``capacity_core.split_tick``) fed, as the
+    node is, with what the capacity nodes publish (the residual capacity along +z and the residual wrench polytope
+    at each arm's joint angles, its TCP orientation in its base frame) and the object description's grasps and
+    grasp wrench set. ``strategy``: adaptive, constant or optimal; ``moments`` False: pure forces (no grasps,
+    nor grasp set). ``nominal_mass`` (kg): the mass the law assumes (default the simulated one). ``log`` holds
+    (time, {arm: capacity node's capacity}) and ``splits`` the TickSplits."""
 
     def __init__(self, robot, strategy='adaptive', moments=True, nominal_mass=None):
+        from capacity_core.load_sharing import SplitSettings
+
         self.robot = robot
         self.data = robot.model.createData()
         self.strategy = strategy
-        self.moments = moments
         self.nominal_mass = nominal_mass
-        self.grasps = capacity_core.load_object_description(OBJECT_DESCRIPTION).grasps
+        desc = capacity_core.load_object_description(OBJECT_DESCRIPTION)
+        self.grasps = desc.grasps
+        self.grasp_set = capacity_core.grasp_wrench_set(desc.grasp)
+        self.moments = moments
+        self._settings = SplitSettings
+        self.previous = None
         self.log = []      # (time, {arm: capacity})
+        self.splits = []
 
     def capacities(self, sim):
         state = sim.state()
@@ -60,11 +69,10 @@ class SetpointLaw:
             self.robot, self.data, state.arms[n].position, (0.0, 0.0, 1.0)).max_force)
             for n in sim.arm_names}
 
-    def optimal(self, sim):
-        """The load-sharing node's 'optimal' strategy (capacity_core.optimal_split, 40 N / 10 Nm grippers),
-        from the arms' joint angles: wrench LP over both residual wrench polytopes, base frames."""
+    def tick(self, sim):
+        """capacity_core.TickInputs of the sim's current state, as the capacity nodes publish it."""
         import pinocchio as pin
-        from capacity_core.load_sharing import optimal_split
+        from capacity_core.load_sharing import TickInputs
 
         state = sim.state()
         names = list(sim.arm_names)
@@ -77,33 +85,28 @@ class SetpointLaw:
             rmin.append(self.robot.tau_min - bias)
             rmax.append(self.robot.tau_max - bias)
             rot.append(sim.built.arms[n].base_rotation.T @ state.arms[n].tcp_rotation)
-        weight = sim.weight if self.nominal_mass is None else self.nominal_mass * 9.81
-        split = optimal_split(J, rmin, rmax, np.array(rot), np.tile([0.0, 0.0, 1.0], (len(names), 1)),
-                              [self.grasps[n] for n in names], weight, hand_force_bound=40.0, hand_moment_bound=10.0)
-        if not split.feasible:       # as the node: the least-violating distribution, marked infeasible
-            split = optimal_split(J, rmin, rmax, np.array(rot), np.tile([0.0, 0.0, 1.0], (len(names), 1)),
-                                  [self.grasps[n] for n in names], weight, hand_force_bound=40.0,
-                                  hand_moment_bound=10.0, min_margin=-np.inf)
-        self.log.append((sim.time, self.capacities(sim)))
-        return {n: np.concatenate((split.forces[i], split.moments[i])) for i, n in enumerate(names)}
-
-    def __call__(self, sim):
-        if self.strategy == 'optimal':
-            return self.optimal(sim)
         caps = self.capacities(sim)
         self.log.append((sim.time, caps))
-        total = sum(caps.values())
-        share = {n: (c / total if self.strategy == 'adaptive' else 1.0 / len(caps))
-                 for n, c in caps.items()}
-        weight = sim.weight if self.nominal_mass is None else self.nominal_mass * 9.81
-        names = list(caps)
-        forces = np.array([[0.0, 0.0, share[n] * weight] for n in names])
-        if not self.moments:
-            return {n: forces[i] for i, n in enumerate(names)}
-        state = sim.state()
-        rotations = [sim.built.arms[n].base_rotation.T @ state.arms[n].tcp_rotation for n in names]
-        moments = capacity_core.balancing_moments(forces, rotations, [self.grasps[n] for n in names])
-        return {n: np.concatenate((forces[i], moments[i])) for i, n in enumerate(names)}
+        dt = 0.0 if not self.splits else sim.time - self._last_time
+        self._last_time = sim.time
+        return names, TickInputs(capacities=np.array([caps[n] for n in names]),
+                                 directions=np.tile([0.0, 0.0, 1.0], (len(names), 1)), tcp_rotations=np.array(rot),
+                                 dt=dt, jacobians=tuple(J), residual_min=tuple(rmin), residual_max=tuple(rmax))
+
+    def __call__(self, sim):
+        from capacity_core.load_sharing import HELD, split_tick
+
+        names, tick = self.tick(sim)
+        mass = sim.mass if self.nominal_mass is None else self.nominal_mass
+        grasps = tuple(self.grasps[n] for n in names)
+        settings = self._settings(strategy=self.strategy, mass=mass, demand=mass * 9.81,
+                                  grasps=grasps if self.moments else None, object_grasps=grasps,
+                                  grasp_set=self.grasp_set if self.moments else None)
+        split = split_tick(tick, settings, self.previous)
+        if split.source != HELD:
+            self.previous = split
+        self.splits.append(split)
+        return {n: np.concatenate((split.forces[i], split.moments[i])) for i, n in enumerate(names)}
 
 
 @pytest.fixture

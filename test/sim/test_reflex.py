@@ -21,10 +21,11 @@ def test_overload_trips_reflex_on_the_limiting_joint(config, robot, constant, ar
         sim.set_force_setpoint(name, f)
     sim.step(500)
     assert not sim.events
-    # ask this arm for 30 % more than its capacity: the limiting joint must trip
+    # ask this arm for 5 % more than its capacity: the limiting joint must trip (far beyond it, another
+    # joint may be the first over its limit)
     q = sim.state().arms[arm_name].position
     cap = capacity_core.arm_capacity_along(robot, robot.model.createData(), q, (0.0, 0.0, 1.0))
-    f = np.array([0.0, 0.0, 1.3 * cap.max_force])
+    f = np.array([0.0, 0.0, 1.05 * cap.max_force])
     tau_pred = capacity_core.gravity_torque(robot, robot.model.createData(), q) + \
         capacity_core.task_jacobian(robot, robot.model.createData(), q).T @ f
     sim.set_force_setpoint(arm_name, f)

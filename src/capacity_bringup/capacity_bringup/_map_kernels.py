@@ -434,9 +434,10 @@ def _fmax(J, g, tau_min, tau_max):
 
 
 @njit(cache=True, nogil=True)
-def _honest_mass(Js, gs, Res, grasp_pos, grasp_rot, shares, gravity, tau_min, tau_max):
+def _honest_mass(Js, gs, Res, grasp_pos, grasp_rot, shares, gravity, tau_min, tau_max, grasp_A, grasp_b):
     """kg: largest M >= 0 whose commanded wrenches (shares of M g up, the equal split of the
-    balancing couple) keep every joint of every arm within its limits with gravity."""
+    balancing couple) keep every joint of every arm within its limits with gravity, and every hand's
+    wrench (TCP frame, ``Res[i]^T w``) within the grasp wrench set ``grasp_A w <= grasp_b``."""
     na = shares.shape[0]
     # couple per kg, object frame: C = -sum_i p_i x (obj_R_world F_i), F_i = share_i g z
     c0 = 0.0
@@ -471,6 +472,15 @@ def _honest_mass(Js, gs, Res, grasp_pos, grasp_rot, shares, gravity, tau_min, ta
         w[2] = shares[i] * gravity
         for a in range(3):
             w[3 + a] = Ro[a, 0] * c0 + Ro[a, 1] * c1 + Ro[a, 2] * c2
+        for k in range(grasp_b.shape[0]):
+            ak = 0.0
+            for a in range(3):       # the hand's wrench per kg in its TCP frame: Re^T w
+                ak += grasp_A[k, a] * (Res[i, 0, a] * w[0] + Res[i, 1, a] * w[1] + Res[i, 2, a] * w[2]) + \
+                    grasp_A[k, 3 + a] * (Res[i, 0, a] * w[3] + Res[i, 1, a] * w[4] + Res[i, 2, a] * w[5])
+            if ak > 0.0:
+                v = grasp_b[k] / ak
+                if v < best:
+                    best = v
         for j in range(7):
             gj = gs[i, j]
             if gj > tau_max[j] or gj < tau_min[j]:
@@ -494,7 +504,7 @@ def map_line_kernel(base_p, base_R, grasp_pos, grasp_rot, q_post, kn, q_min, q_m
                     tau_max, joint_pos, joint_rot, link_mass, link_com, tip_pos, tip_rot,
                     gravity, const_shares, positions, yaws, q_start, start_warm, settings,
                     q_out, err_out, reach_out, null_out, iter_out, fmax_out, lam_out,
-                    mass_out, massv_out, want_wrench, jac_out, g_out, rot_out):
+                    mass_out, massv_out, want_wrench, jac_out, g_out, rot_out, grasp_A, grasp_b):
     """One line of object poses, in order (see :func:`capacity_bringup.map_cell.map_line`).
 
     Outputs (preallocated, N poses, A arms): ``q_out`` (N, A, 7), ``err_out`` (N,), ``reach_out``
@@ -642,7 +652,7 @@ def map_line_kernel(base_p, base_R, grasp_pos, grasp_rot, q_post, kn, q_min, q_m
             massv_out[p, s] = best
             mass_out[p, s] = _honest_mass(Js, gs, Res, grasp_pos, grasp_rot,
                                           const_shares if s == 0 else lam, gravity, tau_min,
-                                          tau_max)
+                                          tau_max, grasp_A, grasp_b)
         if want_wrench:
             for i in range(na):
                 # base frame: base_R^T (world quantities); gravity torques are frame-free

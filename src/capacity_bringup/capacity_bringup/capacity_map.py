@@ -387,6 +387,8 @@ def compute_maps(cells: Sequence, grid: MapGrid, strategies: Sequence[str] = STR
                          None if geom is None else (geom, float(collision_margin)))
     elapsed = time.perf_counter() - t0
     attrs = {'versions': _versions(), **(attrs or {})}
+    grasp_types = sorted({cell.grasp_type or 'any wrench' for cell in cells})
+    attrs['grasp'] = ', '.join(grasp_types)      # the masses respect this grasp wrench set
     if geom is None:
         attrs['collision_check'] = 'none (collisions between the arms not checked)'
     else:

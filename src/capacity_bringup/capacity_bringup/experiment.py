@@ -490,7 +490,10 @@ def preflight(args, strategies):
         line = (f'the pair can lift at most {total[k] / g:.1f} kg at {pose_at(scenario, ts[k])} '
                 f'(t = {ts[k]:.2f} s): the arms\' vertical capacities sum to {total[k]:.1f} N = '
                 f'{total[k] / weight:.2f} G for the {mass:g} kg object')
-        bound, kb = _max_lift_with_moments(caps, np.unique(np.r_[np.arange(0, ts.size, 5), k]))
+        import capacity_core
+
+        grasp_set = capacity_core.grasp_wrench_set(capacity_core.load_object_description(config.object_path).grasp)
+        bound, kb = _max_lift_with_moments(caps, np.unique(np.r_[np.arange(0, ts.size, 5), k]), grasp_set)
         for strategy in strategies:
             if strategy != 'optimal':
                 problems.append(f'[{strategy}] {line}')
@@ -523,13 +526,14 @@ def preflight(args, strategies):
     return problems, notes
 
 
-def _max_lift_with_moments(caps, samples, side_force=40.0, moment=10.0):
+def _max_lift_with_moments(caps, samples, grasp_set):
     """Upper bound of what the optimal split lifts: per arm the largest vertical force of its residual
-    wrench polytope within the load-sharing node's gripper bounds (its defaults ``hand_side_force_max``
-    40 N, ``hand_moment_max`` 10 Nm), an LP, summed over the arms (equilibrium ignored, hence a bound);
-    min over ``samples`` (path indices). Returns (N, index)."""
+    wrench polytope whose wrench its grasp transmits (``grasp_set``, capacity_core.GraspWrenchSet), an LP,
+    summed over the arms (equilibrium ignored, hence a bound); min over ``samples`` (path indices).
+    Returns (N, index)."""
     import capacity_core
     import numpy as np
+    import pinocchio as pin
     from scipy.optimize import linprog
 
     robot = capacity_core.load_robot('panda')
@@ -540,8 +544,10 @@ def _max_lift_with_moments(caps, samples, side_force=40.0, moment=10.0):
         total = 0.0
         for arm, qs in caps.path.q.items():
             poly = capacity_core.arm_wrench_polytope(robot, data, qs[k])
-            res = linprog(c, A_ub=poly.A, b_ub=poly.b, method='highs',
-                          bounds=[(-side_force, side_force)] * 2 + [(None, None)] + [(-moment, moment)] * 3)
+            pin.updateFramePlacement(robot.model, data, robot.tip_frame_id)
+            A_g, b_g = grasp_set.in_frame(data.oMf[robot.tip_frame_id].rotation)
+            res = linprog(c, A_ub=np.vstack([poly.A, A_g]), b_ub=np.concatenate([poly.b, b_g]), method='highs',
+                          bounds=[(None, None)] * 6)
             total += -res.fun if res.status == 0 else (float('inf') if res.status == 3 else 0.0)
         if total < best:
             best, where = total, int(k)

@@ -79,8 +79,19 @@ class Cell:
     gravity: float                # m/s^2 (gravity is -gravity along world z)
     object_size: np.ndarray       # (3,) m, full edges (the reference's MuJoCo model)
     constant_shares: np.ndarray   # (A,) the constant strategy's shares
-    hand_force_bound: Optional[float] = None    # N, optimal: horizontal hand force (None: inf)
-    hand_moment_bound: Optional[float] = None   # Nm, optimal: per-axis hand moment (None: inf)
+    hand_force_bound: Optional[float] = None    # N, optimal: an extra horizontal hand force bound (None: inf)
+    hand_moment_bound: Optional[float] = None   # Nm, optimal: an extra per-axis hand moment bound (None: inf)
+    grasp_A: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 6)))   # (k, 6) grasp wrench set,
+    grasp_b: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))        # TCP frame: A w <= b
+    grasp_type: str = ''                        # the object description's grasp type (the masses are per grasp)
+
+    @property
+    def grasp_set(self):
+        """The grasp wrench set as ``capacity_core.GraspWrenchSet`` (None when the cell has none)."""
+        if self.grasp_b.size == 0:
+            return None
+        import capacity_core
+        return capacity_core.GraspWrenchSet(self.grasp_type, self.grasp_A, self.grasp_b, np.zeros((0, 6)))
 
     @property
     def n_arms(self) -> int:
@@ -155,6 +166,7 @@ def cell_from_config(config, load_sharing_path: Optional[str] = None) -> Cell:
     names = tuple(a.name for a in arms)
     hf, hm = _optimal_bounds(load_sharing_path)
     rpy = np.array([a.grasp_rpy for a in arms], dtype=float)
+    grasp = capacity_core.grasp_wrench_set(capacity_core.load_object_description(config.object_path).grasp)
     return Cell(
         arms=names,
         base_pos=np.array([a.base_position for a in arms], dtype=float),
@@ -175,7 +187,7 @@ def cell_from_config(config, load_sharing_path: Optional[str] = None) -> Cell:
         mass=float(config.model.obj.mass), gravity=float(-model.gravity.linear[2]),
         object_size=np.array(config.model.obj.size, dtype=float),
         constant_shares=np.full(len(arms), 1.0 / len(arms)),
-        hand_force_bound=hf, hand_moment_bound=hm)
+        hand_force_bound=hf, hand_moment_bound=hm, grasp_A=grasp.A, grasp_b=grasp.b, grasp_type=grasp.kind)
 
 
 @dataclasses.dataclass
@@ -244,15 +256,21 @@ def _optimal_mass(cell: Cell, jac_base, g, tcp_rot_base) -> float:
     split = optimal_split(list(jac_base), [cell.tau_min - g[i] for i in range(a)],
                           [cell.tau_max - g[i] for i in range(a)], np.asarray(tcp_rot_base),
                           np.tile([0.0, 0.0, 1.0], (a, 1)), cell.grasps, cell.mass * cell.gravity,
-                          hand_force_bound=cell.hand_force_bound,
+                          grasp_set=cell.grasp_set, hand_force_bound=cell.hand_force_bound,
                           hand_moment_bound=cell.hand_moment_bound)
     return float(split.max_scale * cell.mass) if np.isfinite(split.max_scale) else 0.0
 
 
-def _mass_of_wrenches(jac, g, w_unit, tau_min, tau_max) -> float:
+def _mass_of_wrenches(jac, g, w_unit, tau_min, tau_max, tcp_rot=None, grasp_set=None) -> float:
     """kg: largest M >= 0 with ``tau_min <= g_i + M J_i^T w_unit_i <= tau_max`` for all arms
-    (``w_unit``: the wrenches per kg; 0 when the bias alone violates a limit)."""
+    (``w_unit``: the wrenches per kg; 0 when the bias alone violates a limit) and, with a grasp set,
+    every hand's ``M w_unit_i`` (TCP frame: ``tcp_rot_i^T``) within it."""
     best = np.inf
+    if grasp_set is not None:
+        for R, w in zip(tcp_rot, w_unit):
+            a = grasp_set.A @ np.concatenate([R.T @ w[:3], R.T @ w[3:]])
+            if np.any(a > 0.0):
+                best = min(best, float(np.min(grasp_set.b[a > 0.0] / a[a > 0.0])))
     for J, gi, w in zip(jac, g, w_unit):
         a = J.T @ w
         for j in range(a.size):
@@ -284,7 +302,8 @@ def _strategy_masses(cell: Cell, f_max, jac_base, g, tcp_rot_base, optimal: bool
         forces[:, 2] = split.shares * cell.gravity       # per kg, +z of each (upright) base
         moments = capacity_core.balancing_moments(forces, tcp_rot_base, grasps)
         w = np.hstack((forces, moments))
-        mass[strategy] = _mass_of_wrenches(jac_base, g, w, cell.tau_min, cell.tau_max)
+        mass[strategy] = _mass_of_wrenches(jac_base, g, w, cell.tau_min, cell.tau_max, tcp_rot_base,
+                                           cell.grasp_set)
     if optimal:
         mass[OPTIMAL] = _optimal_mass(cell, jac_base, g, tcp_rot_base)
     return lam, mass, vertical
@@ -457,7 +476,8 @@ def map_line(cell: Cell, positions, yaws, q_start=None, *, optimal: bool = False
     K.map_line_kernel(*f, float(cell.gravity), np.ascontiguousarray(cell.constant_shares, float),
                       pos, yaw, q0, q_start is not None, settings, out.q, out.ik_error, reach,
                       out.null_residual, out.iterations, out.f_max, out.share_adaptive, mass,
-                      vertical, bool(optimal), jac, grav, rot)
+                      vertical, bool(optimal), jac, grav, rot, np.ascontiguousarray(cell.grasp_A, float),
+                      np.ascontiguousarray(cell.grasp_b, float))
     out.reachable = reach.astype(bool)
     for s, name in enumerate(VERTICAL_STRATEGIES):
         out.mass[name] = mass[:, s]

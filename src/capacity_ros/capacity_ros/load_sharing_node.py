@@ -78,12 +78,14 @@ PARAMETERS = {
                        {'range': (0.0, 1000.0), 'dynamic': True}),
     'arm_discovery_timeout': (15.0, 's (wall), exit with an error if an arm has no capacity publisher by then (0: never)',
                               {'range': (0.0, 3600.0)}),
-    'object_description': ('', 'Path of the object description YAML (grasps relative to the centre of mass, '
-                               'config/object.yaml); empty: the hands apply pure forces'),
-    'hand_side_force_max': (40.0, 'N, optimal: largest horizontal force a hand may apply (a gripper holds only so '
-                                  'much; .inf: unbounded)', {'range': UNBOUNDED, 'dynamic': True}),
-    'hand_moment_max': (10.0, 'Nm, optimal: largest hand moment about each axis (.inf: unbounded)',
-                        {'range': UNBOUNDED, 'dynamic': True}),
+    'object_description': ('', 'Path of the object description YAML (grasps relative to the centre of mass and '
+                               'how the hands hold the object, config/object.yaml): every split respects its grasp '
+                               'wrench set; empty: the hands apply pure forces and any wrench counts as held'),
+    'hand_side_force_max': (float('inf'), 'N, optimal: an extra bound on the horizontal force of a hand, on top of '
+                                          "the object description's grasp wrench set (.inf: the set alone)",
+                            {'range': UNBOUNDED, 'dynamic': True}),
+    'hand_moment_max': (float('inf'), 'Nm, optimal: an extra bound on a hand moment about each axis, on top of the '
+                                      'grasp wrench set (.inf: the set alone)', {'range': UNBOUNDED, 'dynamic': True}),
     'internal_force_max': (float('inf'), 'N, optimal: largest squeeze/pull between two hands along their axis',
                            {'range': UNBOUNDED, 'dynamic': True}),
     'internal_moment_max': (float('inf'), 'Nm, optimal: largest twist between two hands about their axis',
@@ -123,7 +125,7 @@ class LoadSharingNode(Node):
         self.lp_failures = 0
         # The grasps: for the balancing hand moments (hand_moments) and for the optimal strategy,
         # which may also be chosen at run time.
-        self.object_grasps = self._load_grasps(p['object_description'], warn=p['hand_moments'])
+        self.object_grasps, self.grasp_set = self._load_grasps(p['object_description'], warn=p['hand_moments'])
         self.grasps = self.object_grasps if p['hand_moments'] else None
         self.settings = self._settings({name: p[name] for name in DYNAMIC})   # capacity_core SplitSettings
 
@@ -163,7 +165,7 @@ class LoadSharingNode(Node):
         n = len(self.object_grasps)
         optimal_split([eye] * n, [-100.0 * np.ones(6)] * n, [100.0 * np.ones(6)] * n,
                       np.array([g.rotation for g in self.object_grasps]), np.tile([0.0, 0.0, 1.0], (n, 1)),
-                      self.object_grasps, 1.0)
+                      self.object_grasps, 1.0, grasp_set=self.grasp_set)
         self.get_logger().info(f'{self.settings.strategy} split of {self.settings.demand:.2f} N between {self.arms}, '
                                f"{'balancing hand moments' if self.grasps else 'pure forces'}")
 
@@ -193,7 +195,7 @@ class LoadSharingNode(Node):
         return SplitSettings(strategy=strategy, mass=values['object_mass'], demand=demand,
                              margin=values['safety_margin'], max_share_rate=values['max_share_rate'],
                              constant_shares=shares, grasps=self.grasps, object_grasps=self.object_grasps,
-                             bounds=bounds)
+                             grasp_set=self.grasp_set, bounds=bounds)
 
     def _dynamic_values(self, changes=()):
         values = {name: self.get_parameter(name).value for name in DYNAMIC}
@@ -225,7 +227,7 @@ class LoadSharingNode(Node):
             if warn:
                 self.get_logger().warning("no 'object_description': the hands apply pure forces; the couple of "
                                           'an uneven split is not commanded')
-            return None
+            return None, None
         try:
             desc = capacity_core.load_object_description(path)
         except capacity_core.ObjectDescriptionError as err:
@@ -234,7 +236,7 @@ class LoadSharingNode(Node):
         if missing:
             raise ParameterError(f"parameter 'object_description': no grasp for arms {missing} in '{path}' "
                                  f'(it has {sorted(desc.grasps)})')
-        return [desc.grasps[arm] for arm in self.arms]
+        return [desc.grasps[arm] for arm in self.arms], capacity_core.grasp_wrench_set(desc.grasp)
 
     # --------------------------------------------------------------------------- callbacks
     def on_capacity(self, arm, msg):
@@ -242,6 +244,8 @@ class LoadSharingNode(Node):
         o, t = msg.tcp_pose.orientation, msg.tcp_pose.position
         pose = (o.x, o.y, o.z, o.w, t.x, t.y, t.z)
         optimal = self.settings.strategy in NEEDS_WRENCH_POLYTOPES
+        # the polytope: the optimal LP's input, and the rules' capacities at the hand moments they command
+        needs_polytope = optimal or self.grasps is not None
         if not all(np.isfinite(values)) or abs(np.linalg.norm(values[2:]) - 1.0) > 1e-6 \
                 or not all(np.isfinite(pose)):
             self.rejected += 1
@@ -253,7 +257,7 @@ class LoadSharingNode(Node):
             self.status.report(DiagnosticStatus.WARN, f"rejected capacity on /{arm}/capacity: it is arm '{msg.arm}'",
                                force=True)
             return
-        if optimal:
+        if needs_polytope:
             problem = wrench_polytope_problem(msg)
             if problem:
                 self.rejected += 1
@@ -396,11 +400,12 @@ class LoadSharingNode(Node):
             self.status.report(DiagnosticStatus.OK, f'sharing load ({self.settings.strategy})')
 
     def _tick_inputs(self, msgs, dt):
-        """capacity_core's inputs of one tick from every arm's ArmCapacity (polytopes only if needed)."""
+        """capacity_core's inputs of one tick from every arm's ArmCapacity; the residual wrench polytopes when the
+        strategy needs them or the rules command balancing moments (their capacities at those moments)."""
         tick = TickInputs(capacities=np.array([m.max_force for m in msgs]),
                           directions=np.array([(m.direction.x, m.direction.y, m.direction.z) for m in msgs]),
                           tcp_rotations=np.array([_rotation(m.tcp_pose.orientation) for m in msgs]), dt=dt)
-        if self.settings.strategy not in NEEDS_WRENCH_POLYTOPES:
+        if self.settings.strategy not in NEEDS_WRENCH_POLYTOPES and self.grasps is None:
             return tick
         return dataclasses.replace(
             tick, jacobians=tuple(np.reshape(m.wrench_jacobian, (6, len(m.residual_min))) for m in msgs),
@@ -424,6 +429,7 @@ class LoadSharingNode(Node):
         share.moment_residual = split.moment_residual
         share.carriable_mass = float(split.carriable_mass)
         share.torque_margins = [float(v) for v in split.margins]
+        share.grasp_ratios = [float(v) for v in split.grasp_ratios]
         share.solve_time = float(split.solve_time)
         for arm, frame, force, moment in zip(self.arms, held.frames, split.forces, split.moments):
             wrench = WrenchStamped()
