@@ -92,14 +92,40 @@ def test_unreachable_poses_carry_nan(compared):
 
 
 def test_vertical_mass_is_what_load_share_reports(compared, cell):
-    """mass_vertical = capacity_core.carriable_mass of split_load's setpoints (LoadShare)."""
-    from capacity_core.load_sharing import carriable_mass, split_load
+    """mass_vertical = capacity_core.carriable_mass of the shares' setpoints against the gravity capacities; the
+    adaptive shares are the load-sharing node's (split_tick on the capacity nodes' polytopes at the pose)."""
+    import pinocchio as pin
+
+    from capacity_core.load_sharing import SplitSettings, TickInputs, carriable_mass, split_load, split_tick
+
+    robot = capacity_core.load_robot('panda')
+    data = robot.model.createData()
+    checked = 0
     for kernel, _ in compared:
         for p in np.flatnonzero(kernel.reachable):
             for s in ('constant', 'adaptive'):
-                split = split_load(kernel.f_max[p], cell.mass * cell.gravity, s)
+                shares = (split_load(kernel.f_max[p], cell.mass * cell.gravity, s).shares if s == 'constant'
+                          else kernel.share_adaptive[p])
                 assert kernel.mass_vertical[s][p] == pytest.approx(
-                    carriable_mass(kernel.f_max[p], split.setpoints, cell.mass), rel=1e-12)
+                    carriable_mass(kernel.f_max[p], shares * cell.mass * cell.gravity, cell.mass), rel=1e-12)
+            if checked < 12:          # the node's law at this pose gives the kernel's adaptive shares
+                J, lo, hi, rot = [], [], [], []
+                for i in range(cell.n_arms):
+                    q = kernel.q[p, i]
+                    J.append(pin.computeFrameJacobian(robot.model, data, q, robot.tip_frame_id, pin.LOCAL_WORLD_ALIGNED))
+                    gi = pin.computeGeneralizedGravity(robot.model, data, q)
+                    lo.append(cell.tau_min - gi)
+                    hi.append(cell.tau_max - gi)
+                    pin.framesForwardKinematics(robot.model, data, q)
+                    rot.append(data.oMf[robot.tip_frame_id].rotation.copy())
+                tick = TickInputs(capacities=kernel.f_max[p], directions=np.tile([0.0, 0.0, 1.0], (cell.n_arms, 1)),
+                                  tcp_rotations=np.array(rot), jacobians=tuple(J), residual_min=tuple(lo),
+                                  residual_max=tuple(hi))
+                split = split_tick(tick, SplitSettings(strategy='adaptive', mass=cell.mass,
+                                                       demand=cell.mass * cell.gravity, grasps=tuple(cell.grasps)))
+                np.testing.assert_allclose(kernel.share_adaptive[p], split.shares, atol=1e-9)
+                checked += 1
+    assert checked == 12
 
 
 def _lp_mass(cell, q, obj_pos, shares, grasp_set=None):

@@ -40,6 +40,7 @@ class RunResult:
     first_infeasible_update: float  # s, sim time of the first one (nan if none)
     duration: float
     capacity_log: list              # (t, {arm: capacity}) of the 40 Hz updates
+    splits: list                    # (t, TickSplit) of the 40 Hz updates: what LoadShare would publish
 
 
 def run_random(config, random_scenario, robot, duration=None, record_rate=200.0, strategy='adaptive'):
@@ -74,7 +75,8 @@ def run_random(config, random_scenario, robot, duration=None, record_rate=200.0,
                      peak_joint=peak_joint, peak_applied_ratio=applied,
                      max_object_error=float(err.max()), split_infeasible_updates=len(infeasible),
                      first_infeasible_update=infeasible[0] if infeasible else float('nan'),
-                     duration=duration, capacity_log=law.log)
+                     duration=duration, capacity_log=law.log,
+                     splits=[(t, split) for (t, _), split in zip(law.log, law.splits)])
 
 
 def verdict(pc):

@@ -146,3 +146,21 @@ def test_optimal_carries_every_path_the_lambda_rule_carries(sim_config, panda, r
             assert o.max_object_error < 0.05, (rs.seed, o.max_object_error)
     print(f'\nrandom paths carried: {carried}')
     assert carried['lambda only'] == 0 and carried['both'] >= 10
+
+
+def test_no_torque_reflex_while_the_published_margin_is_positive(runs):
+    """The lambda rule's published capacities are taken at the hand moments it commands, so a positive margin
+    (capacity_i - setpoint_i > 0 for every arm, and feasible) is a true one: no torque reflex trips while the last
+    split before it said so. Paths that do trip must have been marked infeasible before the reflex."""
+    tripped = 0
+    for rs, pc, r in runs:
+        for e in r.reflexes:
+            if e.reason != 'torque_limit':
+                continue
+            tripped += 1
+            before = [split for t, split in r.splits if t <= e.time]
+            assert before, (rs.seed, e)
+            last = before[-1]
+            margins = last.capacities - last.setpoints
+            assert not (last.feasible and np.all(margins > 0.0)), (rs.seed, e, margins)
+    assert tripped >= 1

@@ -434,6 +434,103 @@ def _fmax(J, g, tau_min, tau_max):
 
 
 @njit(cache=True, nogil=True)
+def _world_R_obj(Res, grasp_rot, i, Ro):
+    """world_R_obj as arm i sees it: Re grasp_rot^T."""
+    for a in range(3):
+        for b in range(3):
+            Ro[a, b] = Res[i, a, 0] * grasp_rot[i, b, 0] + Res[i, a, 1] * grasp_rot[i, b, 1] + \
+                Res[i, a, 2] * grasp_rot[i, b, 2]
+
+
+@njit(cache=True, nogil=True)
+def _capacity_at(Js, gs, P, i, shares, tau_min, tau_max):
+    """capacity_core.load_sharing's moment-aware capacity of arm i: max f with
+    tau_min <= g + J_z^T f + P_i shares <= tau_max (-inf: the moment alone breaks a limit)."""
+    na = shares.shape[0]
+    smax = np.inf
+    for j in range(7):
+        off = 0.0
+        for k in range(na):
+            off += P[i, j, k] * shares[k]
+        hi = tau_max[j] - gs[i, j] - off
+        lo = tau_min[j] - gs[i, j] - off
+        a = Js[i, 2, j]
+        if a > 1e-12:
+            up = hi / a
+        elif a < -1e-12:
+            up = lo / a
+        else:
+            if lo > 0.0 or hi < 0.0:
+                return -np.inf
+            continue
+        if up < smax:
+            smax = up
+    return smax
+
+
+@njit(cache=True, nogil=True)
+def _adaptive_shares(Js, gs, Res, grasp_pos, grasp_rot, weight, tau_min, tau_max, lam):
+    """The load-sharing node's adaptive shares (capacity_core.load_sharing.moment_aware_shares): lambda_i =
+    c_i / sum c_j with every capacity taken at the balancing moments the shares command (equal split of the
+    couple), two arms by bisection on lambda_1 to 1e-14; other arm counts: damped iteration. Into ``lam``."""
+    na = lam.shape[0]
+    Ro = np.empty((3, 3))
+    couple = np.zeros((na, 3))          # object frame, per unit share of arm k: -p_k x (obj_R_world W z) / na
+    for k in range(na):
+        _world_R_obj(Res, grasp_rot, k, Ro)
+        x, y, z = _cross(grasp_pos[k, 0], grasp_pos[k, 1], grasp_pos[k, 2],
+                         weight * Ro[2, 0], weight * Ro[2, 1], weight * Ro[2, 2])
+        couple[k, 0] = -x / na
+        couple[k, 1] = -y / na
+        couple[k, 2] = -z / na
+    P = np.zeros((na, 7, na))           # joint torque of arm i per unit share of arm k
+    for i in range(na):
+        _world_R_obj(Res, grasp_rot, i, Ro)
+        for k in range(na):
+            m0 = Ro[0, 0] * couple[k, 0] + Ro[0, 1] * couple[k, 1] + Ro[0, 2] * couple[k, 2]
+            m1 = Ro[1, 0] * couple[k, 0] + Ro[1, 1] * couple[k, 1] + Ro[1, 2] * couple[k, 2]
+            m2 = Ro[2, 0] * couple[k, 0] + Ro[2, 1] * couple[k, 1] + Ro[2, 2] * couple[k, 2]
+            for j in range(7):
+                P[i, j, k] = Js[i, 3, j] * m0 + Js[i, 4, j] * m1 + Js[i, 5, j] * m2
+    s = np.full(na, 1.0 / na)
+    c = np.empty(na)
+    if na == 2:
+        lo, hi = 0.0, 1.0
+        for _ in range(200):
+            if hi - lo <= 1e-14:
+                break
+            mid = 0.5 * (lo + hi)
+            s[0], s[1] = mid, 1.0 - mid
+            c0 = max(_capacity_at(Js, gs, P, 0, s, tau_min, tau_max), 0.0)
+            c1 = max(_capacity_at(Js, gs, P, 1, s, tau_min, tau_max), 0.0)
+            share0 = c0 / (c0 + c1) if c0 + c1 > 0.0 else 0.5
+            if mid - share0 < 0.0:
+                lo = mid
+            else:
+                hi = mid
+        s[0], s[1] = 0.5 * (lo + hi), 1.0 - 0.5 * (lo + hi)
+    else:
+        for _ in range(200):
+            total = 0.0
+            for i in range(na):
+                c[i] = max(_capacity_at(Js, gs, P, i, s, tau_min, tau_max), 0.0)
+                total += c[i]
+            worst = 0.0
+            for i in range(na):
+                t = c[i] / total if total > 0.0 else 1.0 / na
+                worst = max(worst, abs(t - s[i]))
+                s[i] = 0.5 * (s[i] + t)
+            if worst < 1e-14:
+                break
+    total = 0.0
+    for i in range(na):
+        c[i] = max(_capacity_at(Js, gs, P, i, s, tau_min, tau_max), 0.0)
+        total += c[i]
+    for i in range(na):
+        lam[i] = c[i] / total if total > 0.0 else 1.0 / na
+
+
+@njit(cache=True, nogil=True)
 def _honest_mass(Js, gs, Res, grasp_pos, grasp_rot, shares, gravity, tau_min, tau_max, grasp_A, grasp_b):
     """kg: largest M >= 0 whose commanded wrenches (shares of M g up, the equal split of the
     balancing couple) keep every joint of every arm within its limits with gravity, and every hand's
@@ -504,7 +601,7 @@ def map_line_kernel(base_p, base_R, grasp_pos, grasp_rot, q_post, kn, q_min, q_m
                     tau_max, joint_pos, joint_rot, link_mass, link_com, tip_pos, tip_rot,
                     gravity, const_shares, positions, yaws, q_start, start_warm, settings,
                     q_out, err_out, reach_out, null_out, iter_out, fmax_out, lam_out,
-                    mass_out, massv_out, want_wrench, jac_out, g_out, rot_out, grasp_A, grasp_b):
+                    mass_out, massv_out, want_wrench, jac_out, g_out, rot_out, grasp_A, grasp_b, mass):
     """One line of object poses, in order (see :func:`capacity_bringup.map_cell.map_line`).
 
     Outputs (preallocated, N poses, A arms): ``q_out`` (N, A, 7), ``err_out`` (N,), ``reach_out``
@@ -637,8 +734,8 @@ def map_line_kernel(base_p, base_R, grasp_pos, grasp_rot, q_post, kn, q_min, q_m
             fmax_out[p, i] = fm[i]
             if fm[i] > 0.0:
                 total += fm[i]
+        _adaptive_shares(Js, gs, Res, grasp_pos, grasp_rot, mass * gravity, tau_min, tau_max, lam)
         for i in range(na):
-            lam[i] = (fm[i] if fm[i] > 0.0 else 0.0) / total if total > 0.0 else 1.0 / na
             lam_out[p, i] = lam[i]
         # vertical criterion: M * min_i f_i / (share_i M g) over loaded arms
         for s in range(2):

@@ -40,6 +40,7 @@ class PoseCapacity:
     limiting_joint: Dict[str, str]
     total: float                          # N, sum over arms
     weight: float                         # N, M g
+    carriable: Dict[str, float] = dataclasses.field(default_factory=dict)   # strategy -> kg (pose_carriable)
 
     @property
     def half_infeasible(self) -> List[str]:
@@ -94,6 +95,34 @@ def arm_capacity(robot, pin_data, q: np.ndarray, direction=(0.0, 0.0, 1.0)) -> T
     return float(cap.max_force), str(joint)
 
 
+def pose_carriable(robot, pin_data, qs, directions, grasps, grasp_set, mass, gravity=9.81) -> Dict[str, float]:
+    """kg per strategy at one pose: the ``carriable_mass`` the load-sharing node's law (``capacity_core``
+    ``split_tick``) reports for the arms at joint angles ``qs`` (gravity residual), with the object's grasps and
+    grasp wrench set — the largest mass this kind of split carries within every torque limit and the grasp."""
+    import pinocchio as pin
+
+    import capacity_core
+    from capacity_core.load_sharing import STRATEGIES, SplitSettings, TickInputs, split_tick
+
+    J, lo, hi, rot, caps = [], [], [], [], []
+    for q, d in zip(qs, directions):
+        J.append(pin.computeFrameJacobian(robot.model, pin_data, q, robot.tip_frame_id, pin.LOCAL_WORLD_ALIGNED))
+        g = capacity_core.gravity_torque(robot, pin_data, q)
+        lo.append(robot.tau_min - g)
+        hi.append(robot.tau_max - g)
+        pin.updateFramePlacement(robot.model, pin_data, robot.tip_frame_id)
+        rot.append(pin_data.oMf[robot.tip_frame_id].rotation.copy())
+        caps.append(capacity_core.arm_capacity_along(robot, pin_data, q, tuple(d)).max_force)
+    tick = TickInputs(capacities=np.array(caps), directions=np.asarray(directions, dtype=float),
+                      tcp_rotations=np.array(rot), jacobians=tuple(J), residual_min=tuple(lo), residual_max=tuple(hi))
+    out = {}
+    for strategy in STRATEGIES:
+        settings = SplitSettings(strategy=strategy, mass=mass, demand=mass * gravity, grasps=tuple(grasps),
+                                 object_grasps=tuple(grasps), grasp_set=grasp_set)
+        out[strategy] = float(split_tick(tick, settings).carriable_mass)
+    return out
+
+
 def scenario_capacities(config: SimConfig, scenario: Scenario, sample_dt: float = 0.05,
                         ) -> ScenarioCapacity:
     """Settled configurations and ``capacity_core`` capacities along ``scenario``.
@@ -132,14 +161,19 @@ def scenario_capacities(config: SimConfig, scenario: Scenario, sample_dt: float 
             q_prev[n] = q
             qs[n][k] = q
             caps[n][k], lim[n][k] = arm_capacity(robot, pin_data, q, dirs[n])
+    desc = capacity_core.load_object_description(config.object_path)
+    grasp_set = capacity_core.grasp_wrench_set(desc.grasp)
     poses = []
     for name, _, end in scenario.pose_times():
         k = int(np.argmin(np.abs(ts - end)))
         c = {n: float(caps[n][k]) for n in built.arms}
+        carriable = pose_carriable(robot, pin_data, [qs[n][k] for n in built.arms], [dirs[n] for n in built.arms],
+                                   [desc.grasps[n] for n in built.arms], grasp_set, config.model.obj.mass,
+                                   weight / config.model.obj.mass)
         poses.append(PoseCapacity(pose=name, time=float(ts[k]),
                                   q={n: qs[n][k].copy() for n in built.arms}, capacity=c,
                                   limiting_joint={n: lim[n][k] for n in built.arms},
-                                  total=float(sum(c.values())), weight=weight))
+                                  total=float(sum(c.values())), weight=weight, carriable=carriable))
     return ScenarioCapacity(scenario=scenario.name, weight=weight, poses=poses,
                             path=PathCapacity(t=ts, capacity=caps, q=qs))
 
@@ -165,13 +199,18 @@ def format_capacity_table(result: ScenarioCapacity) -> str:
     arms = list(result.poses[0].capacity) if result.poses else []
     lines = [f'scenario {result.scenario}: weight G = {result.weight:.1f} N, '
              f'G/2 = {0.5 * result.weight:.1f} N']
+    strategies = list(result.poses[0].carriable) if result.poses else []
     head = f'{"pose":<10}{"t [s]":>7}' + ''.join(f'{a + " [N]":>22}' for a in arms) + \
-        f'{"sum [N]":>10}{"sum/G":>7}  arms < G/2'
+        f'{"sum [N]":>10}{"sum/G":>7}' + ''.join(f'{s + " [kg]":>15}' for s in strategies) + '  arms < G/2'
     lines.append(head)
     for p in result.poses:
         cells = ''.join(f'{p.capacity[a]:>9.1f} ({p.limiting_joint[a]:>12})' for a in arms)
+        masses = ''.join(f'{p.carriable[s]:>15.1f}' for s in strategies)
         lines.append(f'{p.pose:<10}{p.time:>7.2f}{cells}{p.total:>10.1f}'
-                     f'{p.total / p.weight:>7.2f}  {", ".join(p.half_infeasible) or "-"}')
+                     f'{p.total / p.weight:>7.2f}{masses}  {", ".join(p.half_infeasible) or "-"}')
+    if strategies:
+        lines.append('carriable [kg]: what each strategy\'s split could carry at the pose (LoadShare.carriable_mass) '
+                     'within the torque limits and the grasp wrench set')
     lines.append(f'along the whole path: min sum/G = {result.min_total_ratio:.2f}')
     return '\n'.join(lines)
 

@@ -451,7 +451,8 @@ _VAR_ATTRS = {
     'ik_error': ('m', 'largest final IK pose error of the arms (position m + orientation rad)'),
     'f_max': ('N', "arm's maximum vertical (world +z) hand force at its settled configuration: "
                    'residual of its joint torque limits after gravity'),
-    'share_adaptive': ('1', 'lambda_i = f_i,max / sum_j f_j,max (the paper\'s load share)'),
+    'share_adaptive': ('1', 'lambda_i = c_i / sum_j c_j (the paper\'s load share, as the load-sharing node '
+                            'computes it: each capacity at the balancing moment the shares command)'),
     'q': ('rad', 'settled joint angles (posture-regularised IK, warm-started along the grid walk)'),
 }
 _MASS_DOC = {

@@ -205,7 +205,8 @@ class LineResult:
     q: np.ndarray                # (N, A, 7) rad
     ik_error: np.ndarray         # (N,) largest final pose error norm over the arms (m, rad)
     f_max: np.ndarray            # (N, A) N, max vertical (world +z) force, gravity residual
-    share_adaptive: np.ndarray   # (N, A) lambda_i = f_i / sum f
+    share_adaptive: np.ndarray   # (N, A) the load-sharing node's adaptive shares at the cell's mass (capacities at
+                                 # the balancing moments they command, capacity_core.moment_aware_shares)
     mass: Dict[str, np.ndarray]  # strategy -> (N,) kg, full wrenches within the torque limits
     mass_vertical: Dict[str, np.ndarray]   # 'constant', 'adaptive' -> (N,) kg, lambda_i M g <= f_i
     null_residual: np.ndarray    # (N, A) rad, |(I - J^+ J) k (q_posture - q)| at the final q
@@ -287,19 +288,21 @@ def _strategy_masses(cell: Cell, f_max, jac_base, g, tcp_rot_base, optimal: bool
     """The masses of every strategy at one reachable pose (Python; the reference's and the
     optimal path's). Returns (lambda, {strategy: kg}, {strategy: kg vertical})."""
     import capacity_core
-    from capacity_core.load_sharing import carriable_mass, split_load
+    from capacity_core.load_sharing import SplitSettings, TickInputs, carriable_mass, split_load, split_tick
 
     weight = cell.mass * cell.gravity
     grasps = cell.grasps
     mass, vertical = {}, {}
-    lam = None
+    # the node's adaptive shares (capacities at the moments they command), from its own law
+    tick = TickInputs(capacities=np.asarray(f_max, dtype=float), directions=np.tile([0.0, 0.0, 1.0], (cell.n_arms, 1)),
+                      tcp_rotations=np.asarray(tcp_rot_base), jacobians=tuple(jac_base),
+                      residual_min=tuple(cell.tau_min - gi for gi in g), residual_max=tuple(cell.tau_max - gi for gi in g))
+    lam = split_tick(tick, SplitSettings(strategy=ADAPTIVE, mass=cell.mass, demand=weight, grasps=tuple(grasps))).shares
     for strategy in VERTICAL_STRATEGIES:
-        split = split_load(f_max, weight, strategy, cell.constant_shares)
-        if strategy == ADAPTIVE:
-            lam = split.shares
-        vertical[strategy] = carriable_mass(f_max, split.setpoints, cell.mass)
+        shares = lam if strategy == ADAPTIVE else split_load(f_max, weight, strategy, cell.constant_shares).shares
+        vertical[strategy] = carriable_mass(f_max, shares * weight, cell.mass)
         forces = np.zeros((cell.n_arms, 3))
-        forces[:, 2] = split.shares * cell.gravity       # per kg, +z of each (upright) base
+        forces[:, 2] = shares * cell.gravity             # per kg, +z of each (upright) base
         moments = capacity_core.balancing_moments(forces, tcp_rot_base, grasps)
         w = np.hstack((forces, moments))
         mass[strategy] = _mass_of_wrenches(jac_base, g, w, cell.tau_min, cell.tau_max, tcp_rot_base,
@@ -477,7 +480,7 @@ def map_line(cell: Cell, positions, yaws, q_start=None, *, optimal: bool = False
                       pos, yaw, q0, q_start is not None, settings, out.q, out.ik_error, reach,
                       out.null_residual, out.iterations, out.f_max, out.share_adaptive, mass,
                       vertical, bool(optimal), jac, grav, rot, np.ascontiguousarray(cell.grasp_A, float),
-                      np.ascontiguousarray(cell.grasp_b, float))
+                      np.ascontiguousarray(cell.grasp_b, float), float(cell.mass))
     out.reachable = reach.astype(bool)
     for s, name in enumerate(VERTICAL_STRATEGIES):
         out.mass[name] = mass[:, s]
