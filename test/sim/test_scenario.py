@@ -28,6 +28,25 @@ def test_default_scenario_has_the_fig3_property(predicted):
     assert predicted.has_fig3_property(1.15)
 
 
+def test_carriable_masses_per_pose_match_the_map_kernel(config, default_scenario, predicted):
+    """capacity_check's per-pose masses (the node's law, capacity_core.split_tick) against the capacity map's compiled
+    kernel at the same object poses (its own IK, capacities, shares and wrench bounds); optimal against the map's LP,
+    and every mass at most what the grasp set alone allows (2 hands x 200 N / g for the fixture)."""
+    from capacity_bringup.map_cell import cell_from_config, map_line
+
+    cell = cell_from_config(config)
+    targets = default_scenario.sample(np.array([p.time for p in predicted.poses]))
+    yaws = [2.0 * np.arctan2(row[6], row[3]) for row in targets]          # level poses: the yaw of the quaternion
+    line = map_line(cell, targets[:, 0:3], np.array(yaws), optimal=True)
+    assert line.reachable.all()
+    for k, p in enumerate(predicted.poses):
+        for strategy in ('constant', 'adaptive', 'optimal'):
+            assert p.carriable[strategy] == pytest.approx(line.mass[strategy][k], rel=1e-4, abs=0.02), (p.pose, strategy)
+            assert p.carriable[strategy] <= 2 * 200.0 / 9.81
+    assert predicted.poses[0].carriable['adaptive'] > 12.0 > predicted.poses[0].carriable['constant']
+    assert 'carriable [kg]' in format_capacity_table(predicted)
+
+
 def _run_strategy(config, scenario, law, duration):
     sim = DualArmSimulation(config, scenario)
     for name, f in law(sim).items():
