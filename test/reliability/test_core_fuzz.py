@@ -104,7 +104,7 @@ def _expect_documented_error(fn, *args, **kw):
 @pytest.mark.parametrize('method', cc.METHODS)
 def test_force_polytope_matches_linprog_or_raises_a_documented_error(method):
     rng = np.random.default_rng({'vertex_search': 1, 'sasaki': 2, 'chiacchio': 3}[method])
-    checked = empty = known_point_bug = 0
+    checked = empty = 0
     for case in range(N_CASES if method == 'vertex_search' else N_CASES // 3):
         kind = KINDS[case % len(KINDS)]
         J, lo, hi, b = make_case(rng, kind)
@@ -135,17 +135,16 @@ def test_force_polytope_matches_linprog_or_raises_a_documented_error(method):
                 assert res.is_empty, (case, kind, 'LP infeasible but vertices found')
                 empty += 1
                 break
-            if res.is_empty and method == 'vertex_search' and _is_single_point(J, lo, hi, b, N):
-                known_point_bug += 1          # see test_vertex_search_single_point_polytope
-                break
-            assert not res.is_empty, (case, kind, 'LP feasible but no vertex')
+            # a single-point polytope too has its vertex (test_vertex_search_single_point_polytope)
+            assert not res.is_empty, (case, kind, method, 'LP feasible but no vertex',
+                                      'single point' if _is_single_point(J, lo, hi, b, N) else '')
             size = 1.0 + np.abs(V).max()
             assert np.max(V @ c) == pytest.approx(ref, abs=1e-6 * size), (case, kind, method)
             checked += 1
         # The same problem with one argument corrupted: a documented error, nothing else.
         args = corrupt(rng, J, lo, hi, b)
         _expect_documented_error(cc.force_polytope, *args, method)
-    assert checked > 50 and empty > 0 and known_point_bug <= 3
+    assert checked > 50 and empty > 0
 
 
 def _is_single_point(J, lo, hi, b, N):
