@@ -8,7 +8,7 @@
 # handle (or adapter) that hand holds. TCP frame: z the approach axis, y the fingers' closing axis.
 name: box_12kg
 mass: 12.0                     # kg; the simulation's true mass (`--true-mass` overrides it there only)
-size: [0.20, 0.40, 0.12]       # m, full box edges (x, y, z); the handles stand on the top face near the y ends
+size: [0.20, 0.40, 0.09]       # m, full box edges (x, y, z); the handles stand on the top face near the y ends
 
 # How the hands hold it (capacity_core.GraspSpec; its wrench set is capacity_core.grasp_wrench_set). Every law
 # (lambda, optimal), the maps and the simulation's verdict use the same set.
@@ -29,12 +29,12 @@ grasp:
     pad_size: [0.02, 0.02]     # m along TCP x, z: assumption, about a Franka fingertip's flat pad
     handle_width: 0.03         # m along TCP y: what the fingers close on (stroke 0-0.08 m)
     handle_length: 0.04        # m along TCP x
-    handle_height: 0.03        # m along TCP z: the handle stands on the top face, the TCP at its centre
+    handle_height: 0.03        # m along TCP z: the handle stands on the top face (z = 0.045), the TCP at its centre
 
 grasps:
   left_arm:
-    position: [0.0, 0.15, 0.075]           # 0.15 m left of the centre of mass, 1.5 cm above the top face
+    position: [0.0, 0.15, 0.06]            # 0.15 m left of the centre of mass, 1.5 cm above the top face
     rpy: [3.141592653589793, 0.0, 0.0]     # top-down: TCP z pointing down
   right_arm:
-    position: [0.0, -0.15, 0.075]
+    position: [0.0, -0.15, 0.06]
     rpy: [3.141592653589793, 0.0, 0.0]
