@@ -162,13 +162,36 @@ def _set_parameters(ros, node, **values):
     return {name: (r.successful, r.reason) for name, r in zip(values, future.result().results)}
 
 
+def test_a_changed_object_mass_is_ramped(ros, processes):
+    """object_mass 12 -> 8 kg with object_mass_rate 4 kg/s: the demand falls by at most 4 kg/s x the capacities'
+    dt per split, never overshoots, and reaches 8 kg after about 1 s; the ramp is logged."""
+    pubs, shares, _ = _setup(ros, processes, '-p', 'object_mass_rate:=4.0')
+    ros.node.create_timer(0.025, lambda: _publish_pair(ros, pubs, 60.0, 90.0))
+    assert ros.spin_until(lambda: shares, 10.0), processes.dump()
+    assert _set_parameters(ros, '/load_sharing_node', object_mass=8.0) == {'object_mass': (True, '')}
+    assert ros.spin_until(lambda: shares[-1].demand == pytest.approx(8.0 * 9.81), 10.0), processes.dump()
+    fresh = [s for s in shares if not s.stale]
+    demands = np.array([s.demand for s in fresh]) / 9.81
+    stamps_ns = np.array([s.header.stamp.sec * 1_000_000_000 + s.header.stamp.nanosec for s in fresh], dtype=np.int64)
+    steps = np.diff(demands)
+    assert np.all(steps <= 1e-9) and demands.min() == pytest.approx(8.0)        # down, no overshoot
+    assert np.all(-steps <= 4.0 * np.diff(stamps_ns) * 1e-9 + 1e-9)            # at most 4 kg/s
+    ramp = np.flatnonzero((demands > 8.0 + 1e-9) & (demands < 12.0 - 1e-9))
+    assert ramp.size >= 10                                                     # about 1 s of 25 ms ticks
+    for s in fresh:
+        assert sum(s.setpoints) == pytest.approx(s.demand, abs=1e-9)
+    node = processes.procs[-1]
+    assert ros.spin_until(lambda: 'object mass ramp done: 8.000 kg' in processes.output(node), 5.0)
+    assert 'the mass ramps from 12.000 kg at 4 kg/s: 1.00 s' in processes.output(node)
+
+
 def test_runtime_parameters_are_applied_or_refused_with_a_reason(ros, processes):
     """strategy, object_mass, safety_margin, max_share_rate, constant_shares change the next split; bad
     values and read-only parameters are refused with a reason (also as `ros2 param set` prints it)."""
     import math
     import subprocess
 
-    pubs, shares, setpoints = _setup(ros, processes)
+    pubs, shares, setpoints = _setup(ros, processes, '-p', 'object_mass_rate:=0.0')   # a new mass at once
     ros.node.create_timer(0.025, lambda: _publish_pair(ros, pubs, 60.0, 90.0))
 
     def next_share():

@@ -60,6 +60,8 @@ UNBOUNDED = (0.0, math.inf)
 PARAMETERS = {
     'arms': (['left_arm', 'right_arm'], 'Arm namespaces; capacities are read from /<arm>/capacity'),
     'object_mass': (12.0, 'kg, mass of the carried object', {'range': (0.001, 1000.0), 'dynamic': True}),
+    'object_mass_rate': (1.0, 'kg/s, a changed object_mass is reached at most this fast, in the capacities\' time: '
+                              'the demand ramps, and the node logs the ramp (0: at once)', {'range': (0.0, 1000.0)}),
     'gravity': (9.81, 'm/s^2, gravitational acceleration', {'range': (0.01, 100.0)}),
     'strategy': (ADAPTIVE, 'adaptive: shares proportional to capacity (the paper); constant: constant_shares; '
                              'optimal: the wrench distribution over the arms\' residual wrench polytopes that '
@@ -128,6 +130,8 @@ class LoadSharingNode(Node):
         self.object_grasps, self.grasp_set = self._load_grasps(p['object_description'], warn=p['hand_moments'])
         self.grasps = self.object_grasps if p['hand_moments'] else None
         self.settings = self._settings({name: p[name] for name in DYNAMIC})   # capacity_core SplitSettings
+        self.mass_rate = p['object_mass_rate']
+        self.mass_now = self.settings.mass   # kg, the mass split now (ramping toward settings.mass)
 
         self.latest = {arm: None for arm in self.arms}   # arm -> last accepted ArmCapacity
         self.new = {arm: {} for arm in self.arms}         # arm -> {stamp ns: ArmCapacity} not yet split
@@ -219,8 +223,12 @@ class LoadSharingNode(Node):
         if not changed:
             return
         self.settings = self._settings(self._dynamic_values())
+        ramp = ''
+        if 'object_mass' in changed and self.mass_rate > 0.0 and self.mass_now != self.settings.mass:
+            ramp = (f' (the mass ramps from {self.mass_now:.3f} kg at {self.mass_rate:g} kg/s: '
+                    f'{abs(self.settings.mass - self.mass_now) / self.mass_rate:.2f} s)')
         self.get_logger().info(f"parameters {', '.join(changed)} set: {self.settings.strategy} split of "
-                               f'{self.settings.demand:.2f} N from the next tick')
+                               f'{self.settings.demand:.2f} N from the next tick{ramp}')
 
     def _load_grasps(self, path, warn):
         if not path:
@@ -386,7 +394,7 @@ class LoadSharingNode(Node):
         previous = None if self.held is None else self.held.split
         # the rate limit runs in the capacities' time (their stamps), so a lockstep run is reproducible
         dt = 0.0 if self.held is None else (_ns(stamp) - _ns(self.held.stamp)) * 1e-9
-        split = split_tick(self._tick_inputs(msgs, dt), self.settings, previous)
+        split = split_tick(self._tick_inputs(msgs, dt), self._ramped_settings(dt), previous)
         held = HeldSplit(split=split, stamp=stamp, frames=tuple(m.header.frame_id for m in msgs))
         if split.source != HELD:          # holding: the last feasible split stays the one to hold
             self.held = held
@@ -398,6 +406,19 @@ class LoadSharingNode(Node):
             self.status.report(DiagnosticStatus.WARN, split.reason)
         else:
             self.status.report(DiagnosticStatus.OK, f'sharing load ({self.settings.strategy})')
+
+    def _ramped_settings(self, dt):
+        """The settings with the mass moved toward object_mass by at most object_mass_rate * dt (a step of the
+        demand on a held load would jerk the arms)."""
+        target = self.settings.mass
+        if self.mass_now == target:
+            return self.settings
+        step = self.mass_rate * max(dt, 0.0) if self.mass_rate > 0.0 else math.inf
+        start = self.mass_now
+        self.mass_now = target if abs(target - start) <= step else start + math.copysign(step, target - start)
+        if self.mass_now == target:
+            self.get_logger().info(f'object mass ramp done: {target:.3f} kg')
+        return dataclasses.replace(self.settings, mass=self.mass_now, demand=self.mass_now * self.gravity)
 
     def _tick_inputs(self, msgs, dt):
         """capacity_core's inputs of one tick from every arm's ArmCapacity; the residual wrench polytopes when the
@@ -422,7 +443,7 @@ class LoadSharingNode(Node):
         share.shares = [float(v) for v in split.shares]
         share.capacities = [float(v) for v in split.capacities]
         share.setpoints = [float(v) for v in split.setpoints]
-        share.demand = float(self.settings.demand)
+        share.demand = float(self.mass_now * self.gravity)      # the ramped demand the split was made for
         share.total_capacity = float(np.maximum(split.capacities, 0.0).sum())
         share.feasible = split.feasible
         share.stale = stale
