@@ -14,3 +14,9 @@ load_sharing_node:
     capacity_timeout: 0.075  # s, 3 periods of the 40 Hz capacity stream
     safety_margin: 0.0
     max_share_rate: 0.0      # 1/s, 0: lambda follows the capacities at once
+    torque_reserve: 0.5      # Nm per joint kept free for the arm controllers' own feedback (capacities leave it)
+    # The optimal LP's own bounds, on top of the grasp wrench set (the fixture transmits 200 N / 15 Nm): without
+    # them the LP equalises the joints' margins with large squeezing forces and hand moments, up to the grasp's
+    # limits, whose vertex switches then jerk the arms (a random path tripped joint 6 so). A choice of the law.
+    hand_side_force_max: 40.0   # N, horizontal force of a hand
+    hand_moment_max: 10.0       # Nm, per axis

@@ -286,3 +286,40 @@ def test_rule_splits_respect_the_grasp_wrench_set():
     assert split.carriable_mass == pytest.approx(12.0 / max(split.grasp_ratios), rel=1e-9)
     held = split_tick(_tick([200.0, 200.0]), _settings(ADAPTIVE, grasp_set=capacity_core.grasp_wrench_set(desc.grasp)))
     assert held.feasible and max(held.grasp_ratios) < 1.0
+
+
+def test_torque_reserve_leaves_room_on_every_joint():
+    """With torque_reserve r every strategy's feasible split leaves at least r Nm below every joint's limit (the
+    room the arm controllers' feedback needs), and the rules' capacities are those of the polytopes shrunk by r."""
+    import pinocchio as pin
+
+    import capacity_core
+
+    robot = capacity_core.load_robot('panda')
+    data = robot.model.createData()
+    desc = capacity_core.load_object_description(REPO / 'config' / 'object.yaml')
+    grasps = tuple(desc.grasps[a] for a in ('left_arm', 'right_arm'))
+    rng = np.random.default_rng(12)
+    feasible = 0
+    for _ in range(30):
+        qs = [pin.randomConfiguration(robot.model) for _ in range(2)]
+        tick, J, lo, hi = _panda_tick(robot, data, qs, [_tcp_rotation(robot, data, q) for q in qs])
+        mass = float(rng.uniform(3.0, 10.0))
+        for strategy in (ADAPTIVE, OPTIMAL):
+            settings = SplitSettings(strategy=strategy, mass=mass, demand=mass * 9.81, grasps=grasps,
+                                     object_grasps=grasps, grasp_set=capacity_core.grasp_wrench_set(desc.grasp),
+                                     torque_reserve=2.0)
+            split = split_tick(tick, settings)
+            if strategy == ADAPTIVE:
+                shrunk = TickInputs(capacities=tick.capacities, directions=tick.directions,
+                                    tcp_rotations=tick.tcp_rotations, jacobians=tick.jacobians,
+                                    residual_min=tuple(v + 2.0 for v in lo), residual_max=tuple(v - 2.0 for v in hi))
+                plain = split_tick(shrunk, SplitSettings(**{**settings.__dict__, 'torque_reserve': 0.0}))
+                np.testing.assert_allclose(split.capacities, plain.capacities, atol=1e-9)
+            if not split.feasible:
+                continue
+            feasible += 1
+            for i in range(2):
+                tau = J[i].T @ np.concatenate([split.forces[i], split.moments[i]]) + (robot.tau_max - hi[i])
+                assert np.all(tau <= robot.tau_max - 2.0 + 1e-6) and np.all(tau >= robot.tau_min + 2.0 - 1e-6)
+    assert feasible >= 10

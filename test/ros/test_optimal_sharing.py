@@ -13,7 +13,7 @@ pytestmark = pytest.mark.slow
 G = 12.0 * 9.81
 ARMS = ('left_arm', 'right_arm')
 OBJECT = REPO / 'config' / 'object.yaml'
-BOUNDS = ('-p', 'hand_side_force_max:=40.0', '-p', 'hand_moment_max:=10.0')
+BOUNDS = ('-p', 'hand_side_force_max:=40.0', '-p', 'hand_moment_max:=10.0', '-p', 'torque_reserve:=0.0')   # as the oracle
 
 
 @pytest.fixture(scope='module')

@@ -59,6 +59,12 @@ class SetpointLaw:
         self.grasp_set = capacity_core.grasp_wrench_set(desc.grasp)
         self.moments = moments
         self._settings = SplitSettings
+        # the node's law settings from its parameters file (the experiment's)
+        import yaml
+        params = yaml.safe_load((REPO / 'config' / 'load_sharing.yaml').read_text())['load_sharing_node']['ros__parameters']
+        self.torque_reserve = float(params.get('torque_reserve', 0.0))
+        self.bounds = {'hand_force_bound': params.get('hand_side_force_max'),
+                       'hand_moment_bound': params.get('hand_moment_max')}
         self.previous = None
         self.log = []      # (time, {arm: capacity})
         self.splits = []
@@ -101,7 +107,8 @@ class SetpointLaw:
         grasps = tuple(self.grasps[n] for n in names)
         settings = self._settings(strategy=self.strategy, mass=mass, demand=mass * 9.81,
                                   grasps=grasps if self.moments else None, object_grasps=grasps,
-                                  grasp_set=self.grasp_set if self.moments else None)
+                                  grasp_set=self.grasp_set if self.moments else None, bounds=self.bounds,
+                                  torque_reserve=self.torque_reserve)
         split = split_tick(tick, settings, self.previous)
         if split.source != HELD:
             self.previous = split

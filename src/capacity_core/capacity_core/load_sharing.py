@@ -325,6 +325,10 @@ class SplitSettings:
         the optimal LP, part of every split's feasibility (None: any wrench).
     bounds : dict
         :func:`optimal_split` keyword -> extra gripper bound (None: unbounded).
+    torque_reserve : float
+        Nm kept free on every joint for what the arm's own torque loop adds to the commanded wrench's torques
+        (its impedance and levelling feedback, the motion between two splits): the residual wrench polytopes
+        are shrunk by it on both sides, so a positive published margin leaves at least this much (0: none).
     """
 
     strategy: str
@@ -337,6 +341,7 @@ class SplitSettings:
     object_grasps: Optional[tuple] = None
     grasp_set: Optional[object] = None
     bounds: dict = field(default_factory=dict)
+    torque_reserve: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -636,4 +641,8 @@ def split_tick(tick, settings, previous=None):
     split: Callable = STRATEGY_SPLITS.get(settings.strategy)
     if split is None:
         raise ValueError(f'strategy must be one of {STRATEGIES}, got {settings.strategy!r}')
+    if settings.torque_reserve > 0.0 and tick.jacobians:
+        r = float(settings.torque_reserve)
+        tick = replace(tick, residual_min=tuple(np.asarray(lo, dtype=float) + r for lo in tick.residual_min),
+                       residual_max=tuple(np.asarray(hi, dtype=float) - r for hi in tick.residual_max))
     return split(tick, settings, previous)

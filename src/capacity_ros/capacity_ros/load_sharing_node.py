@@ -74,6 +74,10 @@ PARAMETERS = {
     'clock_lag_tolerance': (1.0, "s, a capacity stamped up to this much ahead of the node's clock is fresh (the "
                                  'clock, /clock under use_sim_time, lags the capacities on a loaded machine); '
                                  'further ahead it is from another clock: stale', {'range': (0.0, 60.0)}),
+    'torque_reserve': (0.5, 'Nm kept free on every joint for what the arm controllers add to the commanded wrench '
+                            "(impedance, levelling, the motion between two splits): the arms' residual wrench "
+                            'polytopes are shrunk by it, so capacities and margins leave at least this much',
+                       {'range': (0.0, 100.0), 'dynamic': True}),
     'safety_margin': (0.0, 'A setpoint counts as feasible only within (1 - margin) of capacity',
                       {'range': (0.0, 0.99), 'dynamic': True}),
     'max_share_rate': (0.0, '1/s, largest change of any share per second of the capacities\' time (0: no limit)',
@@ -199,7 +203,7 @@ class LoadSharingNode(Node):
         return SplitSettings(strategy=strategy, mass=values['object_mass'], demand=demand,
                              margin=values['safety_margin'], max_share_rate=values['max_share_rate'],
                              constant_shares=shares, grasps=self.grasps, object_grasps=self.object_grasps,
-                             grasp_set=self.grasp_set, bounds=bounds)
+                             grasp_set=self.grasp_set, bounds=bounds, torque_reserve=values['torque_reserve'])
 
     def _dynamic_values(self, changes=()):
         values = {name: self.get_parameter(name).value for name in DYNAMIC}
