@@ -122,7 +122,8 @@ def test_vertical_mass_is_what_load_share_reports(compared, cell):
                                   tcp_rotations=np.array(rot), jacobians=tuple(J), residual_min=tuple(lo),
                                   residual_max=tuple(hi))
                 split = split_tick(tick, SplitSettings(strategy='adaptive', mass=cell.mass,
-                                                       demand=cell.mass * cell.gravity, grasps=tuple(cell.grasps)))
+                                                       demand=cell.mass * cell.gravity, grasps=tuple(cell.grasps),
+                                                       torque_reserve=cell.torque_reserve))
                 np.testing.assert_allclose(kernel.share_adaptive[p], split.shares, atol=1e-9)
                 checked += 1
     assert checked == 12
@@ -165,7 +166,8 @@ def _lp_mass(cell, q, obj_pos, shares, grasp_set=None):
         rows = np.zeros((7, nv))
         rows[:, 6 * i:6 * i + 6] = Jw.T
         A_ub.extend([rows, -rows])
-        b_ub.extend([cell.tau_max - g, g - cell.tau_min])
+        r = cell.torque_reserve                              # the law's reserve on every joint
+        b_ub.extend([cell.tau_max - r - g, g - cell.tau_min - r])
         if grasp_set is not None:
             world_R_tcp = rot[i] @ data.oMf[robot.tip_frame_id].rotation
             hand = np.zeros((grasp_set.b.size, nv))
@@ -317,7 +319,7 @@ def test_cell_is_plain_and_picklable(cell):
     back = pickle.loads(pickle.dumps(cell))
     assert isinstance(back, Cell) and back.arms == ('left_arm', 'right_arm')
     np.testing.assert_array_equal(back.base_pos, cell.base_pos)
-    assert (cell.hand_force_bound, cell.hand_moment_bound) == (None, None)     # the grasp set alone
+    assert (cell.hand_force_bound, cell.hand_moment_bound, cell.torque_reserve) == (40.0, 10.0, 0.5)  # load_sharing.yaml
     assert back.grasp_type == "fixture" and back.grasp_set.ratio(np.zeros(6)) == 0.0
 
 

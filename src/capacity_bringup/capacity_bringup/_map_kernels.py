@@ -601,7 +601,8 @@ def map_line_kernel(base_p, base_R, grasp_pos, grasp_rot, q_post, kn, q_min, q_m
                     tau_max, joint_pos, joint_rot, link_mass, link_com, tip_pos, tip_rot,
                     gravity, const_shares, positions, yaws, q_start, start_warm, settings,
                     q_out, err_out, reach_out, null_out, iter_out, fmax_out, lam_out,
-                    mass_out, massv_out, want_wrench, jac_out, g_out, rot_out, grasp_A, grasp_b, mass):
+                    mass_out, massv_out, want_wrench, jac_out, g_out, rot_out, grasp_A, grasp_b, mass,
+                    reserve):
     """One line of object poses, in order (see :func:`capacity_bringup.map_cell.map_line`).
 
     Outputs (preallocated, N poses, A arms): ``q_out`` (N, A, 7), ``err_out`` (N,), ``reach_out``
@@ -612,6 +613,8 @@ def map_line_kernel(base_p, base_R, grasp_pos, grasp_rot, q_post, kn, q_min, q_m
     """
     na = base_p.shape[0]
     npose = positions.shape[0]
+    tmin_r = tau_min + reserve         # the limits the load-sharing law works within (its torque reserve)
+    tmax_r = tau_max - reserve
     kmax = 0.0
     for j in range(7):
         if kn[j] > kmax:
@@ -734,7 +737,7 @@ def map_line_kernel(base_p, base_R, grasp_pos, grasp_rot, q_post, kn, q_min, q_m
             fmax_out[p, i] = fm[i]
             if fm[i] > 0.0:
                 total += fm[i]
-        _adaptive_shares(Js, gs, Res, grasp_pos, grasp_rot, mass * gravity, tau_min, tau_max, lam)
+        _adaptive_shares(Js, gs, Res, grasp_pos, grasp_rot, mass * gravity, tmin_r, tmax_r, lam)
         for i in range(na):
             lam_out[p, i] = lam[i]
         # vertical criterion: M * min_i f_i / (share_i M g) over loaded arms
@@ -748,8 +751,8 @@ def map_line_kernel(base_p, base_R, grasp_pos, grasp_rot, q_post, kn, q_min, q_m
                         best = v
             massv_out[p, s] = best
             mass_out[p, s] = _honest_mass(Js, gs, Res, grasp_pos, grasp_rot,
-                                          const_shares if s == 0 else lam, gravity, tau_min,
-                                          tau_max, grasp_A, grasp_b)
+                                          const_shares if s == 0 else lam, gravity, tmin_r,
+                                          tmax_r, grasp_A, grasp_b)
         if want_wrench:
             for i in range(na):
                 # base frame: base_R^T (world quantities); gravity torques are frame-free

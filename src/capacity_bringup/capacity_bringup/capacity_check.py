@@ -95,10 +95,12 @@ def arm_capacity(robot, pin_data, q: np.ndarray, direction=(0.0, 0.0, 1.0)) -> T
     return float(cap.max_force), str(joint)
 
 
-def pose_carriable(robot, pin_data, qs, directions, grasps, grasp_set, mass, gravity=9.81) -> Dict[str, float]:
+def pose_carriable(robot, pin_data, qs, directions, grasps, grasp_set, mass, gravity=9.81, law=None) -> Dict[str, float]:
     """kg per strategy at one pose: the ``carriable_mass`` the load-sharing node's law (``capacity_core``
     ``split_tick``) reports for the arms at joint angles ``qs`` (gravity residual), with the object's grasps and
-    grasp wrench set — the largest mass this kind of split carries within every torque limit and the grasp."""
+    grasp wrench set — the largest mass this kind of split carries within every torque limit and the grasp.
+    ``law``: the node's settings (``capacity_bringup.map_cell.law_settings``; default those of
+    ``config/load_sharing.yaml``)."""
     import pinocchio as pin
 
     import capacity_core
@@ -115,10 +117,15 @@ def pose_carriable(robot, pin_data, qs, directions, grasps, grasp_set, mass, gra
         caps.append(capacity_core.arm_capacity_along(robot, pin_data, q, tuple(d)).max_force)
     tick = TickInputs(capacities=np.array(caps), directions=np.asarray(directions, dtype=float),
                       tcp_rotations=np.array(rot), jacobians=tuple(J), residual_min=tuple(lo), residual_max=tuple(hi))
+    from capacity_bringup.map_cell import law_settings
+
+    law = law_settings() if law is None else law
+    bounds = {k: law[k] for k in ('hand_force_bound', 'hand_moment_bound')}
     out = {}
     for strategy in STRATEGIES:
         settings = SplitSettings(strategy=strategy, mass=mass, demand=mass * gravity, grasps=tuple(grasps),
-                                 object_grasps=tuple(grasps), grasp_set=grasp_set)
+                                 object_grasps=tuple(grasps), grasp_set=grasp_set, bounds=bounds,
+                                 torque_reserve=law['torque_reserve'])
         out[strategy] = float(split_tick(tick, settings).carriable_mass)
     return out
 

@@ -84,6 +84,7 @@ class Cell:
     grasp_A: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 6)))   # (k, 6) grasp wrench set,
     grasp_b: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))        # TCP frame: A w <= b
     grasp_type: str = ''                        # the object description's grasp type (the masses are per grasp)
+    torque_reserve: float = 0.0                 # Nm per joint the law keeps free (the masses and shares leave it)
 
     @property
     def grasp_set(self):
@@ -125,9 +126,11 @@ class Cell:
                 for i in range(self.n_arms)]
 
 
-def _optimal_bounds(path: Optional[str] = None) -> Tuple[Optional[float], Optional[float]]:
-    """The load-sharing node's gripper bounds: ``hand_side_force_max`` and ``hand_moment_max`` of
-    ``config/load_sharing.yaml`` when set there, else the node's defaults (inf: None)."""
+def law_settings(path: Optional[str] = None) -> Dict[str, Optional[float]]:
+    """The load-sharing node's law settings that static studies must share with it: ``hand_force_bound``,
+    ``hand_moment_bound`` (from ``hand_side_force_max``, ``hand_moment_max``; None when unbounded) and
+    ``torque_reserve`` (Nm), from ``path`` (default ``config/load_sharing.yaml``) where set there, else the
+    node's defaults."""
     import os
 
     import yaml
@@ -135,23 +138,26 @@ def _optimal_bounds(path: Optional[str] = None) -> Tuple[Optional[float], Option
     from capacity_ros.load_sharing_node import PARAMETERS
     from dual_arm_sim.config import repo_root
 
-    values = {k: PARAMETERS[k][0] for k in ('hand_side_force_max', 'hand_moment_max')}
+    names = {'hand_side_force_max': 'hand_force_bound', 'hand_moment_max': 'hand_moment_bound',
+             'torque_reserve': 'torque_reserve'}
+    values = {k: PARAMETERS[k][0] for k in names}
     path = path or os.path.join(repo_root(), 'config', 'load_sharing.yaml')
     if os.path.isfile(path):
         with open(path, 'r', encoding='utf-8') as f:
             raw = yaml.safe_load(f) or {}
         params = (raw.get('load_sharing_node') or {}).get('ros__parameters') or {}
         values.update({k: float(params[k]) for k in values if k in params})
-    out = tuple(None if not np.isfinite(v) else float(v) for v in values.values())
-    return out[0], out[1]
+    out = {names[k]: (None if not np.isfinite(v) else float(v)) for k, v in values.items()}
+    out['torque_reserve'] = out['torque_reserve'] or 0.0
+    return out
 
 
 def cell_from_config(config, load_sharing_path: Optional[str] = None) -> Cell:
     """The :class:`Cell` of a simulation configuration (``dual_arm_sim.config.SimConfig``).
 
     Kinematics, inertias and torque limits come from ``capacity_core.load_robot('panda')`` (the
-    URDF MuJoCo is built from), the optimal strategy's gripper bounds from
-    ``load_sharing_path`` (default ``config/load_sharing.yaml``, else the node's defaults).
+    URDF MuJoCo is built from), the grasp wrench set from the object description, the law's extra hand
+    bounds and torque reserve from ``load_sharing_path`` (:func:`law_settings`).
     """
     import capacity_core
 
@@ -164,7 +170,8 @@ def cell_from_config(config, load_sharing_path: Optional[str] = None) -> Cell:
         raise ValueError(f'cell_from_config: tip frame {robot.tip_frame} is not on joint 7')
     arms = config.model.arms
     names = tuple(a.name for a in arms)
-    hf, hm = _optimal_bounds(load_sharing_path)
+    law = law_settings(load_sharing_path)
+    reserve = law['torque_reserve']
     rpy = np.array([a.grasp_rpy for a in arms], dtype=float)
     grasp = capacity_core.grasp_wrench_set(capacity_core.load_object_description(config.object_path).grasp)
     return Cell(
@@ -187,7 +194,8 @@ def cell_from_config(config, load_sharing_path: Optional[str] = None) -> Cell:
         mass=float(config.model.obj.mass), gravity=float(-model.gravity.linear[2]),
         object_size=np.array(config.model.obj.size, dtype=float),
         constant_shares=np.full(len(arms), 1.0 / len(arms)),
-        hand_force_bound=hf, hand_moment_bound=hm, grasp_A=grasp.A, grasp_b=grasp.b, grasp_type=grasp.kind)
+        hand_force_bound=law['hand_force_bound'], hand_moment_bound=law['hand_moment_bound'], torque_reserve=reserve,
+        grasp_A=grasp.A, grasp_b=grasp.b, grasp_type=grasp.kind)
 
 
 @dataclasses.dataclass
@@ -254,8 +262,9 @@ def _optimal_mass(cell: Cell, jac_base, g, tcp_rot_base) -> float:
     from capacity_core.load_sharing import optimal_split
 
     a = cell.n_arms
-    split = optimal_split(list(jac_base), [cell.tau_min - g[i] for i in range(a)],
-                          [cell.tau_max - g[i] for i in range(a)], np.asarray(tcp_rot_base),
+    r = cell.torque_reserve
+    split = optimal_split(list(jac_base), [cell.tau_min + r - g[i] for i in range(a)],
+                          [cell.tau_max - r - g[i] for i in range(a)], np.asarray(tcp_rot_base),
                           np.tile([0.0, 0.0, 1.0], (a, 1)), cell.grasps, cell.mass * cell.gravity,
                           grasp_set=cell.grasp_set, hand_force_bound=cell.hand_force_bound,
                           hand_moment_bound=cell.hand_moment_bound)
@@ -297,7 +306,8 @@ def _strategy_masses(cell: Cell, f_max, jac_base, g, tcp_rot_base, optimal: bool
     tick = TickInputs(capacities=np.asarray(f_max, dtype=float), directions=np.tile([0.0, 0.0, 1.0], (cell.n_arms, 1)),
                       tcp_rotations=np.asarray(tcp_rot_base), jacobians=tuple(jac_base),
                       residual_min=tuple(cell.tau_min - gi for gi in g), residual_max=tuple(cell.tau_max - gi for gi in g))
-    lam = split_tick(tick, SplitSettings(strategy=ADAPTIVE, mass=cell.mass, demand=weight, grasps=tuple(grasps))).shares
+    lam = split_tick(tick, SplitSettings(strategy=ADAPTIVE, mass=cell.mass, demand=weight, grasps=tuple(grasps),
+                                         torque_reserve=cell.torque_reserve)).shares
     for strategy in VERTICAL_STRATEGIES:
         shares = lam if strategy == ADAPTIVE else split_load(f_max, weight, strategy, cell.constant_shares).shares
         vertical[strategy] = carriable_mass(f_max, shares * weight, cell.mass)
@@ -305,8 +315,8 @@ def _strategy_masses(cell: Cell, f_max, jac_base, g, tcp_rot_base, optimal: bool
         forces[:, 2] = shares * cell.gravity             # per kg, +z of each (upright) base
         moments = capacity_core.balancing_moments(forces, tcp_rot_base, grasps)
         w = np.hstack((forces, moments))
-        mass[strategy] = _mass_of_wrenches(jac_base, g, w, cell.tau_min, cell.tau_max, tcp_rot_base,
-                                           cell.grasp_set)
+        mass[strategy] = _mass_of_wrenches(jac_base, g, w, cell.tau_min + cell.torque_reserve,
+                                           cell.tau_max - cell.torque_reserve, tcp_rot_base, cell.grasp_set)
     if optimal:
         mass[OPTIMAL] = _optimal_mass(cell, jac_base, g, tcp_rot_base)
     return lam, mass, vertical
@@ -480,7 +490,7 @@ def map_line(cell: Cell, positions, yaws, q_start=None, *, optimal: bool = False
                       pos, yaw, q0, q_start is not None, settings, out.q, out.ik_error, reach,
                       out.null_residual, out.iterations, out.f_max, out.share_adaptive, mass,
                       vertical, bool(optimal), jac, grav, rot, np.ascontiguousarray(cell.grasp_A, float),
-                      np.ascontiguousarray(cell.grasp_b, float), float(cell.mass))
+                      np.ascontiguousarray(cell.grasp_b, float), float(cell.mass), float(cell.torque_reserve))
     out.reachable = reach.astype(bool)
     for s, name in enumerate(VERTICAL_STRATEGIES):
         out.mass[name] = mass[:, s]
