@@ -63,6 +63,7 @@ class SetpointLaw:
         import yaml
         params = yaml.safe_load((REPO / 'config' / 'load_sharing.yaml').read_text())['load_sharing_node']['ros__parameters']
         self.torque_reserve = float(params.get('torque_reserve', 0.0))
+        self.grasp_margin = float(params.get('grasp_margin', 0.0))
         self.bounds = {'hand_force_bound': params.get('hand_side_force_max'),
                        'hand_moment_bound': params.get('hand_moment_max')}
         self.previous = None
@@ -108,7 +109,7 @@ class SetpointLaw:
         settings = self._settings(strategy=self.strategy, mass=mass, demand=mass * 9.81,
                                   grasps=grasps if self.moments else None, object_grasps=grasps,
                                   grasp_set=self.grasp_set if self.moments else None, bounds=self.bounds,
-                                  torque_reserve=self.torque_reserve)
+                                  grasp_margin=self.grasp_margin, torque_reserve=self.torque_reserve)
         split = split_tick(tick, settings, self.previous)
         if split.source != HELD:
             self.previous = split

@@ -125,7 +125,7 @@ def pose_carriable(robot, pin_data, qs, directions, grasps, grasp_set, mass, gra
     for strategy in STRATEGIES:
         settings = SplitSettings(strategy=strategy, mass=mass, demand=mass * gravity, grasps=tuple(grasps),
                                  object_grasps=tuple(grasps), grasp_set=grasp_set, bounds=bounds,
-                                 torque_reserve=law['torque_reserve'])
+                                 grasp_margin=law['grasp_margin'], torque_reserve=law['torque_reserve'])
         out[strategy] = float(split_tick(tick, settings).carriable_mass)
     return out
 

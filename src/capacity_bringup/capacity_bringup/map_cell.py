@@ -83,6 +83,7 @@ class Cell:
     hand_moment_bound: Optional[float] = None   # Nm, optimal: an extra per-axis hand moment bound (None: inf)
     grasp_A: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 6)))   # (k, 6) grasp wrench set,
     grasp_b: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))        # TCP frame: A w <= b
+    # (cell_from_config: the object's set less the law's grasp_margin, as the load-sharing node applies it)
     grasp_type: str = ''                        # the object description's grasp type (the masses are per grasp)
     torque_reserve: float = 0.0                 # Nm per joint the law keeps free (the masses and shares leave it)
 
@@ -128,8 +129,8 @@ class Cell:
 
 def law_settings(path: Optional[str] = None) -> Dict[str, Optional[float]]:
     """The load-sharing node's law settings that static studies must share with it: ``hand_force_bound``,
-    ``hand_moment_bound`` (from ``hand_side_force_max``, ``hand_moment_max``; None when unbounded) and
-    ``torque_reserve`` (Nm), from ``path`` (default ``config/load_sharing.yaml``) where set there, else the
+    ``hand_moment_bound`` (from ``hand_side_force_max``, ``hand_moment_max``; None when unbounded),
+    ``torque_reserve`` (Nm) and ``grasp_margin``, from ``path`` (default ``config/load_sharing.yaml``) where set there, else the
     node's defaults."""
     import os
 
@@ -139,7 +140,7 @@ def law_settings(path: Optional[str] = None) -> Dict[str, Optional[float]]:
     from dual_arm_sim.config import repo_root
 
     names = {'hand_side_force_max': 'hand_force_bound', 'hand_moment_max': 'hand_moment_bound',
-             'torque_reserve': 'torque_reserve'}
+             'torque_reserve': 'torque_reserve', 'grasp_margin': 'grasp_margin'}
     values = {k: PARAMETERS[k][0] for k in names}
     path = path or os.path.join(repo_root(), 'config', 'load_sharing.yaml')
     if os.path.isfile(path):
@@ -149,6 +150,7 @@ def law_settings(path: Optional[str] = None) -> Dict[str, Optional[float]]:
         values.update({k: float(params[k]) for k in values if k in params})
     out = {names[k]: (None if not np.isfinite(v) else float(v)) for k, v in values.items()}
     out['torque_reserve'] = out['torque_reserve'] or 0.0
+    out['grasp_margin'] = out['grasp_margin'] or 0.0
     return out
 
 
@@ -195,7 +197,7 @@ def cell_from_config(config, load_sharing_path: Optional[str] = None) -> Cell:
         object_size=np.array(config.model.obj.size, dtype=float),
         constant_shares=np.full(len(arms), 1.0 / len(arms)),
         hand_force_bound=law['hand_force_bound'], hand_moment_bound=law['hand_moment_bound'], torque_reserve=reserve,
-        grasp_A=grasp.A, grasp_b=grasp.b, grasp_type=grasp.kind)
+        grasp_A=grasp.A, grasp_b=(1.0 - law['grasp_margin']) * grasp.b, grasp_type=grasp.kind)
 
 
 @dataclasses.dataclass

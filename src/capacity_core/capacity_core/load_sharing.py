@@ -214,8 +214,8 @@ class WrenchSplit:
 
 
 def optimal_split(jacobians, residual_min, residual_max, tcp_rotations, directions, grasps, weight, *,
-                  grasp_set=None, hand_force_bound=None, hand_moment_bound=None, max_internal_force=None,
-                  max_internal_moment=None, min_margin=0.0):
+                  grasp_set=None, grasp_margin=0.0, hand_force_bound=None, hand_moment_bound=None,
+                  max_internal_force=None, max_internal_moment=None, min_margin=0.0):
     """Distribute the weight over the arms' residual wrench polytopes (one LP, and one for s*).
 
     Everything is written in the object frame, which each arm knows from its own TCP orientation
@@ -256,7 +256,8 @@ def optimal_split(jacobians, residual_min, residual_max, tcp_rotations, directio
         J = np.asarray(jacobians[i], dtype=float)
         polytopes.append(residual_wrench_polytope(blk.T @ J, residual_min[i], residual_max[i],
                                                   np.zeros(J.shape[1]), g.position))
-    sets = None if grasp_set is None else [grasp_set.in_frame(g.rotation) for g in grasps]
+    sets = None if grasp_set is None else [(A, (1.0 - grasp_margin) * b)
+                                          for A, b in (grasp_set.in_frame(g.rotation) for g in grasps)]
     result = distribute_wrench(polytopes, np.concatenate((weight * up, np.zeros(3))), np.zeros(3), grasp_sets=sets,
                                hand_force_bounds=hand_force_bound, hand_moment_bounds=hand_moment_bound,
                                max_internal_force=max_internal_force, max_internal_moment=max_internal_moment,
@@ -325,6 +326,10 @@ class SplitSettings:
         the optimal LP, part of every split's feasibility (None: any wrench).
     bounds : dict
         :func:`optimal_split` keyword -> extra gripper bound (None: unbounded).
+    grasp_margin : float
+        Fraction of the grasp wrench set kept free, [0, 1): every hand's wrench must stay within
+        ``(1 - grasp_margin)`` of the set (the arm controllers' feedback adds to the commanded wrench, and an LP
+        would otherwise put it on the set's boundary).
     torque_reserve : float
         Nm kept free on every joint for what the arm's own torque loop adds to the commanded wrench's torques
         (its impedance and levelling feedback, the motion between two splits): the residual wrench polytopes
@@ -341,6 +346,7 @@ class SplitSettings:
     object_grasps: Optional[tuple] = None
     grasp_set: Optional[object] = None
     bounds: dict = field(default_factory=dict)
+    grasp_margin: float = 0.0
     torque_reserve: float = 0.0
 
 
@@ -497,8 +503,9 @@ def moment_aware_shares(rows, tol=1e-14, max_iter=200):
     return _proportional(capacities), capacities
 
 
-def _wrench_scale(rows_J, lo, hi, forces, moments, tcp_rotations, grasp_set):
-    """Largest sigma >= 0 with every arm's ``lo <= sigma J^T w <= hi`` and ``sigma w`` in the grasp set."""
+def _wrench_scale(rows_J, lo, hi, forces, moments, tcp_rotations, grasp_set, grasp_margin=0.0):
+    """Largest sigma >= 0 with every arm's ``lo <= sigma J^T w <= hi`` and ``sigma w`` within ``1 - grasp_margin``
+    of the grasp set."""
     best = math.inf
     for J, lo_i, hi_i, f, m in zip(rows_J, lo, hi, forces, moments):
         t = np.asarray(J, dtype=float).T @ np.concatenate([f, m])
@@ -512,7 +519,7 @@ def _wrench_scale(rows_J, lo, hi, forces, moments, tcp_rotations, grasp_set):
     if grasp_set is not None:
         ratio = max(grasp_ratios(forces, moments, tcp_rotations, grasp_set))
         if ratio > 0.0:
-            best = min(best, 1.0 / ratio)
+            best = min(best, (1.0 - grasp_margin) / ratio)
     return best
 
 
@@ -551,18 +558,19 @@ def _rule_split(rule, tick, settings, previous, infeasible=''):
     if not feasible:
         reason = (f'infeasible: demand {settings.demand:.1f} N, capacities '
                   f'{np.round(capacities, 1).tolist()} N')
-    elif ratios and max(ratios) > 1.0:
-        feasible, reason = False, f'infeasible: grasp wrench ratios {np.round(ratios, 3).tolist()} > 1'
+    elif ratios and max(ratios) > 1.0 - settings.grasp_margin:
+        feasible, reason = False, (f'infeasible: grasp wrench ratios {np.round(ratios, 3).tolist()} > '
+                                   f'{1.0 - settings.grasp_margin:g}')
     if rows is not None:
         scale = _wrench_scale(tick.jacobians, tick.residual_min, tick.residual_max, forces, moments,
-                              tick.tcp_rotations, settings.grasp_set)
+                              tick.tcp_rotations, settings.grasp_set, settings.grasp_margin)
         carriable = settings.mass * scale
         if feasible and scale < 1.0 - 1e-9:     # a joint's lower limit, which the capacities do not bound
             feasible, reason = False, 'infeasible: a commanded wrench breaks a joint torque limit'
     else:
         carriable = carriable_mass(capacities, split.setpoints, settings.mass)
         if ratios and max(ratios) > 0.0:
-            carriable = min(carriable, settings.mass / max(ratios))
+            carriable = min(carriable, settings.mass * (1.0 - settings.grasp_margin) / max(ratios))
     return TickSplit(shares=shares, setpoints=split.setpoints, capacities=capacities,
                      forces=forces, moments=moments, feasible=feasible and not infeasible,
                      moment_residual=residual, carriable_mass=float(carriable), grasp_ratios=ratios,
@@ -597,7 +605,7 @@ def _optimal_split(tick, settings, previous):
         raise ValueError("strategy 'optimal' needs the object's grasps (settings.object_grasps)")
     args = (tick.jacobians, tick.residual_min, tick.residual_max, tick.tcp_rotations, tick.directions,
             settings.object_grasps, settings.demand)
-    lp = optimal_split(*args, grasp_set=settings.grasp_set, **settings.bounds)
+    lp = optimal_split(*args, grasp_set=settings.grasp_set, grasp_margin=settings.grasp_margin, **settings.bounds)
     if lp.feasible:
         return _from_wrenches(lp, tick, settings, True, lp.max_scale * settings.mass, PRIMARY, '', lp.solve_time)
     carriable = lp.max_scale * settings.mass if math.isfinite(lp.max_scale) else 0.0
@@ -605,7 +613,8 @@ def _optimal_split(tick, settings, previous):
     if previous is not None and previous.feasible:
         return replace(previous, feasible=False, carriable_mass=carriable, solve_time=lp.solve_time, source=HELD,
                        reason=f'{why}; holding the last feasible one')
-    least = optimal_split(*args, grasp_set=settings.grasp_set, **settings.bounds, min_margin=-math.inf)
+    least = optimal_split(*args, grasp_set=settings.grasp_set, grasp_margin=settings.grasp_margin, **settings.bounds,
+                          min_margin=-math.inf)
     solve_time = lp.solve_time + least.solve_time
     if least.feasible:          # only the gripper bounds or a solver error can make this fail
         return _from_wrenches(least, tick, settings, False, carriable, LEAST_VIOLATING,

@@ -78,6 +78,9 @@ PARAMETERS = {
                             "(impedance, levelling, the motion between two splits): the arms' residual wrench "
                             'polytopes are shrunk by it, so capacities and margins leave at least this much',
                        {'range': (0.0, 100.0), 'dynamic': True}),
+    'grasp_margin': (0.1, 'Fraction of the grasp wrench set kept free: every commanded hand wrench within (1 - margin) '
+                          'of what the grasp transmits (the arm controllers add to it)',
+                     {'range': (0.0, 0.99), 'dynamic': True}),
     'safety_margin': (0.0, 'A setpoint counts as feasible only within (1 - margin) of capacity',
                       {'range': (0.0, 0.99), 'dynamic': True}),
     'max_share_rate': (0.0, '1/s, largest change of any share per second of the capacities\' time (0: no limit)',
@@ -203,7 +206,8 @@ class LoadSharingNode(Node):
         return SplitSettings(strategy=strategy, mass=values['object_mass'], demand=demand,
                              margin=values['safety_margin'], max_share_rate=values['max_share_rate'],
                              constant_shares=shares, grasps=self.grasps, object_grasps=self.object_grasps,
-                             grasp_set=self.grasp_set, bounds=bounds, torque_reserve=values['torque_reserve'])
+                             grasp_set=self.grasp_set, bounds=bounds, grasp_margin=values['grasp_margin'],
+                             torque_reserve=values['torque_reserve'])
 
     def _dynamic_values(self, changes=()):
         values = {name: self.get_parameter(name).value for name in DYNAMIC}
