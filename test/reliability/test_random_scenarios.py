@@ -107,28 +107,36 @@ def test_prediction_error_is_within_the_cover_headroom(runs):
             assert min(simulated) == pytest.approx(1.0, abs=0.05), rs.seed
 
 
-def test_safety_margin_warns_before_the_reflex(runs):
-    """The load-sharing node's safety_margin in a run: with the adaptive split both arms reach
-    their limits together, when the pair's capacity falls to G, so LoadShare.feasible (margin 0)
-    turns false only at the update after the reflex. With safety_margin 0.05 the same 40 Hz
-    capacities mark the split infeasible before the reflex on every path that trips (once it has
-    started), and never on a covered path."""
+def test_the_split_warns_before_the_reflex(runs):
+    """LoadShare.feasible in a run: the load-sharing law's capacities are taken at the moments it commands and
+    leave its torque reserve, so on every path that trips a torque reflex its split turns infeasible at least one
+    40 Hz update before the reflex (once the run has started), and never on a covered path. The paper's
+    gravity-only criterion (split_load on the capacity nodes' capacities) does so only with a safety_margin
+    (0.05); without one it turned false at the update after the reflex."""
     from capacity_core.load_sharing import split_load
 
     def first_infeasible(log, weight, margin):
         return next((t for t, caps in log if not split_load(list(caps.values()), weight, margin=margin).feasible),
                     np.inf)
 
+    def first_split_infeasible(splits):
+        return next((t for t, split in splits if not split.feasible), np.inf)
+
+    tripped = 0
     for rs, pc, r in runs:
-        if r.reflexes:
-            t_trip = min(e.time for e in r.reflexes)
+        torque = [e.time for e in r.reflexes if e.reason == 'torque_limit']
+        if torque:
+            t_trip = min(torque)
             if t_trip < 0.025:       # infeasible at the start pose: flagged by the very first split
-                assert first_infeasible(r.capacity_log, pc.weight, 0.0) == 0.0, rs.seed
+                assert first_split_infeasible(r.splits) == 0.0, rs.seed
                 continue
+            tripped += 1
+            assert first_split_infeasible(r.splits) < t_trip - 0.02, rs.seed
             assert first_infeasible(r.capacity_log, pc.weight, 0.05) < t_trip - 0.02, rs.seed
-            assert first_infeasible(r.capacity_log, pc.weight, 0.0) >= t_trip - 0.025, rs.seed   # no warning
         elif pc.covers(COVER_HEADROOM):
+            assert first_split_infeasible(r.splits) == np.inf, rs.seed
             assert first_infeasible(r.capacity_log, pc.weight, 0.05) == np.inf, rs.seed
+    assert tripped >= 1
 
 
 def test_optimal_carries_every_path_the_lambda_rule_carries(sim_config, panda, runs):

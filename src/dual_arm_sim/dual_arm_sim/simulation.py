@@ -381,12 +381,13 @@ class DualArmSimulation:
         """Record ``event``; with the supervisor, every other running arm stops at once too."""
         events = [event]
         if self.hardware.supervisor:
-            for name, reflex in self.reflexes.items():
+            for k, (name, reflex) in enumerate(self.reflexes.items()):
                 other = reflex.trip(self.data, event.time, SUPERVISOR)
                 if other is not None:
                     self._tau_cmd[name][:] = 0.0
                     self._tau_applied[name][:] = 0.0
                     self.data.ctrl[self.built.arms[name].actuator_ids] = 0.0
+                    self._active[k] = False   # an arm earlier in this step's loop: no actuation after the stop
                     events.append(other)
         for ev in events:
             self.events.append(ev)
