@@ -407,3 +407,116 @@ def actuate_all(tau_cmd, pending, tau_app, active, primed, max_step, tau_max, qv
         if active[k]:
             actuate(tau_cmd[k], pending[k], tau_app[k], primed, max_step, tau_max[k], qvel, dof_adr[k],
                     fc_coulomb, fc_viscous, fc_speed, fc_on, ctrl, actuator_ids[k])
+
+
+# grasp_monitor: failure codes, ordered by severity (a grasp's latched failure only gets worse)
+GRASP_OK, GRASP_SLIP, GRASP_OVERLOAD, GRASP_DROPPED = 0, 1, 2, 3
+# layout of the float parameter vector of grasp_monitor
+G_SLIP_MM, G_SLIP_DEG, G_DROP_MM, G_DROP_STEPS, G_OVERLOAD = range(5)
+N_GRASP_PARAMS = 5
+# efc_type of MuJoCo's constraint rows (mjtConstraint)
+_EFC_EQUALITY = 0
+_EFC_CONTACT_FIRST = 5          # frictionless, pyramidal, elliptic: 5, 6, 7
+
+
+@njit(cache=True)
+def grasp_monitor(efc_type, efc_id, efc_force, efc_J, nv, con_geom, eq_arm, geom_arm, xpos, xmat, obj, odof,
+                  tcp_ids, grasp_pos, grasp_rot, ref_pos, ref_rot, A, b, params, monitoring,
+                  wrench, ratio, slip_mm, slip_deg, n_contacts, no_contact_steps, interval_max, run_max,
+                  failure):
+    """Per arm: the wrench its hand applies on the object, its grasp wrench ratio, the handle's slip.
+
+    The hand's wrench is the object free joint's part of ``J_efc^T f_efc`` over the constraint rows
+    of that hand's grasp: its weld (``eq_arm[eq] == arm``) or its pads' contacts (``geom_arm`` of
+    either geom of the contact ``== arm``). The free joint's generalised force is the force (world)
+    at the centre of mass and the moment (body frame) about it; it is returned as the wrench on the
+    object in the TCP frame, the moment about the TCP: ``wrench[a] = (F, m)``, N and Nm.
+    ``ratio[a] = max_k A_k w / b_k`` (A, b: the grasp wrench set, TCP frame; <= 1 inside).
+    Slip: the handle frame (object pose x grasp pose) in the TCP frame, against the reference
+    ``ref_pos`` / ``ref_rot`` of the closed grasp: ``slip_mm`` (position, mm), ``slip_deg`` (rotation
+    angle, deg). ``n_contacts[a]``: the pads' contact points (rows of contacts counted once).
+    ``monitoring``: update the maxima and the latched ``failure`` (GRASP_* codes; a worse one
+    replaces a milder one): slip beyond ``params[G_SLIP_MM]`` mm or ``params[G_SLIP_DEG]`` deg ->
+    GRASP_SLIP; ``ratio > 1`` with ``params[G_OVERLOAD]`` != 0 (the fixture) -> GRASP_OVERLOAD; slip
+    beyond ``params[G_DROP_MM]`` or ``params[G_DROP_STEPS]`` steps without a pad contact (the gripper)
+    -> GRASP_DROPPED. ``interval_max`` / ``run_max`` (n, 3): max ratio, slip mm, slip deg since
+    the caller last cleared them / over the run.
+    """
+    na = tcp_ids.shape[0]
+    g = np.zeros((na, 6))
+    for a in range(na):
+        n_contacts[a] = 0
+    nefc = efc_type.shape[0]
+    for r in range(nefc):
+        t = efc_type[r]
+        a = -1
+        first = False
+        if t == _EFC_EQUALITY:
+            a = eq_arm[efc_id[r]]
+        elif t >= _EFC_CONTACT_FIRST and con_geom.shape[0] > 0:
+            c = efc_id[r]
+            a = geom_arm[con_geom[c, 0]]
+            if a < 0:
+                a = geom_arm[con_geom[c, 1]]
+            first = r == 0 or efc_id[r - 1] != c or efc_type[r - 1] < _EFC_CONTACT_FIRST
+        if a < 0:
+            continue
+        if first:
+            n_contacts[a] += 1
+        f = efc_force[r]
+        base = r * nv + odof
+        for k in range(6):
+            g[a, k] += efc_J[base + k] * f
+    po = xpos[obj]
+    Ro = xmat[obj].reshape(3, 3)
+    for a in range(na):
+        tcp = tcp_ids[a]
+        pt = xpos[tcp]
+        Rt = xmat[tcp].reshape(3, 3)
+        F = g[a, :3]
+        M = Ro @ g[a, 3:]                           # about the centre of mass, world
+        d = po - pt
+        m = M + np.array([d[1] * F[2] - d[2] * F[1], d[2] * F[0] - d[0] * F[2], d[0] * F[1] - d[1] * F[0]])
+        Ft = Rt.T @ F
+        mt = Rt.T @ m
+        for k in range(3):
+            wrench[a, k] = Ft[k]
+            wrench[a, 3 + k] = mt[k]
+        worst = -np.inf
+        for i in range(A.shape[0]):
+            s = 0.0
+            for k in range(6):
+                s += A[i, k] * wrench[a, k]
+            s /= b[i]
+            if s > worst:
+                worst = s
+        ratio[a] = worst
+        ph = po + Ro @ grasp_pos[a]
+        Rh = Ro @ grasp_rot[a]
+        prel = Rt.T @ (ph - pt)
+        Rrel = Rt.T @ Rh
+        dp = prel - ref_pos[a]
+        slip_mm[a] = 1e3 * math.sqrt(dp[0] * dp[0] + dp[1] * dp[1] + dp[2] * dp[2])
+        Rd = ref_rot[a].T @ Rrel
+        c = 0.5 * (Rd[0, 0] + Rd[1, 1] + Rd[2, 2] - 1.0)
+        slip_deg[a] = math.degrees(math.acos(min(1.0, max(-1.0, c))))
+        if not monitoring:
+            continue
+        for k, v in ((0, worst), (1, slip_mm[a]), (2, slip_deg[a])):
+            if v > interval_max[a, k]:
+                interval_max[a, k] = v
+            if v > run_max[a, k]:
+                run_max[a, k] = v
+        if n_contacts[a] == 0 and params[G_DROP_STEPS] > 0:
+            no_contact_steps[a] += 1
+        else:
+            no_contact_steps[a] = 0
+        code = GRASP_OK
+        if slip_mm[a] > params[G_SLIP_MM] or slip_deg[a] > params[G_SLIP_DEG]:
+            code = GRASP_SLIP
+        if params[G_OVERLOAD] != 0.0 and worst > 1.0:
+            code = GRASP_OVERLOAD
+        if slip_mm[a] > params[G_DROP_MM] or (params[G_DROP_STEPS] > 0 and no_contact_steps[a] >= params[G_DROP_STEPS]):
+            code = GRASP_DROPPED
+        if code > failure[a]:
+            failure[a] = code

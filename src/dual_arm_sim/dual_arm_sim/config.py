@@ -1,8 +1,10 @@
 """``config/sim.yaml``: the simulation's model, gains and default scenario.
 
 The file's top-level keys: ``timestep``, ``armature``, ``weld_solref``, ``brake_solref``,
-``object`` (path of the object description — mass, size and every arm's grasp, shared with the
-load-sharing node: ``config/object.yaml``), ``arms`` (per arm: prefix, base_position, base_yaw,
+``object`` (path of the object description — mass, size, the grasp type and every arm's grasp,
+shared with the load-sharing node: ``config/object.yaml``), ``gripper`` (:class:`GripperContact`
+fields: MuJoCo settings of the parallel gripper), ``grasp_monitor`` (:class:`GraspMonitorSpec`
+fields: when a grasp has failed), ``arms`` (per arm: prefix, base_position, base_yaw,
 q_posture), ``controller`` (:class:`ControllerGains` fields), ``operator``
 (:class:`OperatorGains` fields), ``hardware`` (:class:`HardwareSpec` fields), ``scenario`` (path).
 Paths are relative to the repository root or to the file. Missing keys take the dataclass
@@ -21,8 +23,9 @@ import yaml
 import capacity_core
 
 from .controller import ControllerGains
+from .grasp import GraspMonitorSpec
 from .hardware import HardwareSpec
-from .model import N_JOINTS, ArmSpec, ModelSpec, ObjectSpec
+from .model import N_JOINTS, ArmSpec, GripperContact, ModelSpec, ObjectSpec
 from .operator import OperatorGains
 
 __all__ = ['ConfigError', 'SimConfig', 'load_config', 'config_from_dict', 'repo_root',
@@ -46,6 +49,7 @@ class SimConfig:
     scenario_path: str
     hardware: HardwareSpec = HardwareSpec()
     object_path: str = ''
+    grasp_monitor: GraspMonitorSpec = GraspMonitorSpec()
 
     def with_mass(self, mass: float) -> 'SimConfig':
         """Same configuration with another (true) object mass (kg)."""
@@ -93,7 +97,7 @@ def _fields(cls, raw: Optional[dict], where: str) -> dict:
 
 
 _TOP_KEYS = {'timestep', 'armature', 'weld_solref', 'brake_solref', 'object', 'arms',
-             'controller', 'operator', 'hardware', 'scenario'}
+             'controller', 'operator', 'hardware', 'scenario', 'gripper', 'grasp_monitor'}
 _ARM_KEYS = {'prefix', 'base_position', 'base_yaw', 'q_posture'}
 
 
@@ -124,8 +128,9 @@ def _hardware(raw: Optional[dict]) -> HardwareSpec:
     return HardwareSpec(**raw)
 
 
-def config_from_dict(raw: dict, base_dir: str = '.') -> SimConfig:
-    """Build a :class:`SimConfig` from the YAML mapping (``base_dir`` resolves the scenario)."""
+def config_from_dict(raw: dict, base_dir: str = '.', object_path: Optional[str] = None) -> SimConfig:
+    """Build a :class:`SimConfig` from the YAML mapping (``base_dir`` resolves the scenario);
+    ``object_path``: another object description than the one the mapping names."""
     if not isinstance(raw, dict):
         raise ConfigError('sim config: top level must be a mapping')
     unknown = set(raw) - _TOP_KEYS
@@ -134,10 +139,10 @@ def config_from_dict(raw: dict, base_dir: str = '.') -> SimConfig:
     arms_raw = raw.get('arms')
     if not isinstance(arms_raw, dict) or not arms_raw:
         raise ConfigError('sim config: arms must map arm names to their settings')
-    obj_path = raw.get('object', 'config/object.yaml')
+    obj_path = raw.get('object', 'config/object.yaml') if object_path is None else object_path
     if not isinstance(obj_path, str):
         raise ConfigError('object: must be the path of an object description (config/object.yaml)')
-    obj_path = _resolve(obj_path, base_dir)
+    obj_path = _resolve(obj_path, base_dir) if object_path is None else os.path.abspath(obj_path)
     try:
         desc = capacity_core.load_object_description(obj_path)
     except capacity_core.ObjectDescriptionError as err:
@@ -164,7 +169,13 @@ def config_from_dict(raw: dict, base_dir: str = '.') -> SimConfig:
         if posture[str(name)].shape != (N_JOINTS,):
             raise ConfigError(f'arms.{name}.q_posture must have {N_JOINTS} entries')
     obj = ObjectSpec(mass=desc.mass, size=tuple(float(v) for v in desc.size))
-    model = ModelSpec(arms=tuple(arms), obj=obj,
+    gripper = GripperContact(**_fields(GripperContact, raw.get('gripper'), 'gripper'))
+    monitor = GraspMonitorSpec(**_fields(GraspMonitorSpec, raw.get('grasp_monitor'), 'grasp_monitor'))
+    try:
+        monitor.validate()
+    except ValueError as err:
+        raise ConfigError(str(err)) from None
+    model = ModelSpec(arms=tuple(arms), obj=obj, grasp=getattr(desc, 'grasp', None), gripper=gripper,
                       timestep=float(raw.get('timestep', 0.001)),
                       armature=float(raw.get('armature', 0.1)),
                       weld_solref=tuple(float(v) for v in raw.get('weld_solref', (0.005, 1.0))),
@@ -183,7 +194,7 @@ def config_from_dict(raw: dict, base_dir: str = '.') -> SimConfig:
                      operator=OperatorGains(**_fields(OperatorGains, raw.get('operator'),
                                                       'operator')),
                      q_posture=posture, scenario_path=scenario, hardware=hardware,
-                     object_path=obj_path)
+                     object_path=obj_path, grasp_monitor=monitor)
 
 
 def _rpy_of(rot: np.ndarray) -> tuple:
@@ -194,9 +205,10 @@ def _rpy_of(rot: np.ndarray) -> tuple:
     return (roll, pitch, yaw)
 
 
-def load_config(path: Optional[str] = None) -> SimConfig:
-    """Load ``sim.yaml`` (default ``<repo>/config/sim.yaml``)."""
+def load_config(path: Optional[str] = None, object_path: Optional[str] = None) -> SimConfig:
+    """Load ``sim.yaml`` (default ``<repo>/config/sim.yaml``); ``object_path``: another object
+    description (mass, size, grasp type and grasps) than the one it names."""
     path = path or default_config_path()
     with open(path, 'r', encoding='utf-8') as f:
         raw = yaml.safe_load(f)
-    return config_from_dict(raw, base_dir=os.path.dirname(os.path.abspath(path)))
+    return config_from_dict(raw, base_dir=os.path.dirname(os.path.abspath(path)), object_path=object_path)

@@ -14,6 +14,13 @@ Per 1 ms step::
                        robot's own (imperfect) friction compensation
     operator wrench on the object  (PD toward the scenario target, a person's force and torque)
     mj_step2                       integrate (joint friction: MuJoCo frictionloss + damping)
+    grasp monitor                  every hand's wrench on the object, its ratio to the grasp wrench
+                                   set, the handle's slip in the fingers, grasp failures
+                                   (:mod:`dual_arm_sim.grasp`)
+
+The grasp is the object description's: a fixture (weld) or a parallel gripper whose pads hold the
+object's handles by friction only. A gripper's grasp closes before t = 0: the fingers start on the
+handles and the object settles into them for ``gripper.settle_time`` with the arms held.
 
 Pure Python (no ROS): the ROS node :mod:`dual_arm_sim.dual_panda_sim` wraps it. Deterministic:
 the same configuration, scenario and setpoint sequence give bit-identical trajectories.
@@ -32,6 +39,7 @@ from . import _kernels as K
 from .actuation import actuate as _actuate
 from .config import SimConfig, load_config
 from .controller import ArmController, ground_truth_estimate
+from .grasp import GraspMonitor, GraspReading, close_grippers, wrench_set_of
 from .kinematics import place_object_and_arms, quat_to_mat
 from .model import JOINT_NAMES, N_JOINTS, BuiltModel, build_model
 from .operator import Operator
@@ -71,6 +79,7 @@ class SimState:
     operator_force: np.ndarray    # N, world frame, at the object's centre of mass
     operator_torque: np.ndarray   # Nm
     object_estimate: np.ndarray   # (OBJ_EST_SIZE,) what the controllers believe (see _kernels)
+    grasps: Dict[str, GraspReading] = dataclasses.field(default_factory=dict)   # per arm, see grasp.py
 
 
 @dataclasses.dataclass
@@ -199,6 +208,10 @@ class DualArmSimulation:
         self._est_grot = np.array([quat_to_mat(a.grasp_quat) for a in arms])
         self.release_step: Optional[int] = None
         self.release_time: Optional[float] = None
+        self.grasp = GraspMonitor(self.built, self.arm_names, self.config.grasp_monitor,
+                                  wrench_set_of(self.config.model.grasp))
+        self.grasp_events: List[tuple] = []   # (time, arm, failure) each time a grasp failure got worse
+        self._close_grasp()
         if start_braked:
             for reflex in self.reflexes.values():
                 reflex.hold(self.data)
@@ -220,6 +233,28 @@ class DualArmSimulation:
             raise ValueError(f'scenario {self.scenario.name!r}: initial grasp not reachable '
                              f'(IK error {bad})')
         return {n: q.copy() for n, (q, e) in res.items()}
+
+    def _close_grasp(self) -> None:
+        """Gripper: fingers on the handles, grip on, the object settling into the fingers with the
+        arms held (physics only, before t = 0); then the slip reference of every grasp."""
+        m, d = self.model, self.data
+        close_grippers(self.built, d)
+        mujoco.mj_forward(m, d)
+        settle = self.config.model.gripper.settle_time if self.built.spec.grasp_type == 'parallel_gripper' else 0.0
+        n = int(round(settle / m.opt.timestep))
+        if n > 0:
+            for reflex in self.reflexes.values():
+                reflex.hold(d)
+            for _ in range(n):
+                mujoco.mj_step(m, d)
+            for reflex in self.reflexes.values():
+                d.eq_active[reflex.arm.brake_eqs] = 0
+            arm_dofs = np.concatenate([a.dof_adr for a in self.built.arms.values()])
+            d.qvel[arm_dofs] = 0.0
+            d.time = 0.0
+            mujoco.mj_forward(m, d)
+        self.grasp.set_reference(d)
+        self.grasp.update(d, monitoring=False)
 
     # ------------------------------------------------------------------ inputs
     def set_force_setpoint(self, arm: str, wrench_base: np.ndarray) -> None:
@@ -322,6 +357,7 @@ class DualArmSimulation:
         active, cyc_tau, cyc_err, cyc_flags, cyc_ratio = (self._active, self._cyc_tau, self._cyc_err,
                                                           self._cyc_flags, self._cyc_ratio)
         compiled = self._actuate is _actuate
+        grasp = self.grasp
         for _ in range(int(n)):
             mujoco.mj_step1(m, d)
             t = d.time
@@ -375,7 +411,22 @@ class DualArmSimulation:
             operator.apply(d, t - t_rel if running else 0.0)
             mujoco.mj_step2(m, d)
             self.steps += 1
+            if grasp.update(d):
+                self._grasp_failed(t)
         return new
+
+    def _grasp_failed(self, t: float) -> None:
+        for k, name in enumerate(self.arm_names):
+            what = self.grasp.failure_name(k)
+            if what != 'none' and (not self.grasp_events or
+                                   (name, what) not in [(a, w) for _, a, w in self.grasp_events]):
+                self.grasp_events.append((float(t), name, what))
+                _LOG.error('grasp failure (%s): %s at t=%.3f s, slip %.2f mm / %.2f deg, grasp wrench ratio %.2f',
+                           what, name, t, self.grasp.slip_mm[k], self.grasp.slip_deg[k], self.grasp.ratio[k])
+
+    def take_grasp_interval(self) -> Dict[str, GraspReading]:
+        """Every arm's grasp reading with its maxima since the previous call (then restarted)."""
+        return self.grasp.take_interval()
 
     def _stop_pair(self, event: ReflexEvent) -> List[ReflexEvent]:
         """Record ``event``; with the supervisor, every other running arm stops at once too."""
@@ -442,7 +493,8 @@ class DualArmSimulation:
                         target_quat=np.array(self.operator.target_quat, dtype=float),
                         operator_force=np.array(self.operator.force, dtype=float),
                         operator_torque=np.array(self.operator.torque, dtype=float),
-                        object_estimate=self._obj_est.copy())
+                        object_estimate=self._obj_est.copy(),
+                        grasps={n: self.grasp.reading(k) for k, n in enumerate(self.arm_names)})
 
     def object_tilt(self) -> float:
         """Angle (rad) between the object's z axis and the target's z axis."""
