@@ -7,8 +7,29 @@ armature: 0.1            # kg m^2 per joint (reflected rotor inertia; keeps 1 ms
 weld_solref: [0.005, 1.0]   # rigid grasp stiffness (timeconst, dampratio): ~1 mm sag at 12 kg
 brake_solref: [0.005, 1.0]  # reflex brakes (joint equality constraints)
 
-# The carried object and every arm's grasp: one description shared with the load-sharing node.
+# The carried object, how the hands hold it (grasp type: fixture or parallel_gripper, grip force, friction)
+# and every arm's grasp: one description shared with the load-sharing node.
 object: object.yaml
+
+# MuJoCo settings of the parallel gripper (dual_arm_sim.model.GripperContact); the physical grasp is the
+# object description's. Measured at dt = 1 ms, 12 kg held statically at 70 N per pad: the handles creep
+# < 0.05 mm/s (impratio 10 and solimp 0.95/0.99: 0.4 mm/s).
+gripper:
+  solref: [0.004, 1.0]                 # pad/handle contacts (timeconst s, dampratio)
+  solimp: [0.99, 0.999, 0.001, 0.5, 2.0]
+  impratio: 100.0                      # elliptic cones; frictional vs normal impedance (less creep)
+  pad_thickness: 0.006                 # m along the grip axis
+  finger_armature: 0.05                # kg, the finger drive's reflected inertia
+  finger_damping: 2.0                  # N s/m per finger
+  mimic_solref: [0.004, 1.0]           # the fingers' coupling (the URDF's mimic)
+  settle_time: 0.2                     # s the closed grasp settles under the weight, arms held, before t = 0
+
+# When a grasp has failed (dual_arm_sim.grasp.GraspMonitorSpec): the verdict's slip bound.
+grasp_monitor:
+  slip_max_mm: 2.0       # mm of the handle's motion in the fingers since the grasp closed
+  slip_max_deg: 1.0      # deg of its rotation in the fingers
+  drop_slip_mm: 20.0     # mm: the handle has left the pads (dropped)
+  drop_time: 0.05        # s without any pad contact: dropped
 
 # Bases upright, side by side 1 m apart, both facing +x (the shared workspace in front).
 arms:

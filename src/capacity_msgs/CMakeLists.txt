@@ -9,6 +9,7 @@ find_package(geometry_msgs REQUIRED)
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ArmCapacity.msg"
   "msg/LoadShare.msg"
+  "msg/GraspState.msg"
   "msg/ReflexEvent.msg"
   DEPENDENCIES std_msgs geometry_msgs
 )

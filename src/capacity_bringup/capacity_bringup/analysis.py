@@ -39,7 +39,23 @@ class RunSeries:
     operator: tuple = (np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3)))   # (t, force, torque) world
     wrenches: dict = field(default_factory=dict)          # arm -> (t, (k, 6) commanded force, moment)
     moment_residual: np.ndarray = None                    # (k,) Nm per LoadShare
+    grasp: dict = field(default_factory=dict)             # arm -> GraspSeries (/<arm>/grasp_state)
     duration: float = 0.0
+
+
+@dataclass
+class GraspSeries:
+    """One hand's /<arm>/grasp_state: times (s); wrench (k, 6) N, Nm in the TCP frame; the peaks of the
+    grasp wrench ratio and of the slip (mm, deg) over each message's interval; the latched failure."""
+
+    t: np.ndarray
+    grasp_type: str
+    wrench: np.ndarray
+    max_ratio: np.ndarray
+    max_slip_mm: np.ndarray
+    max_slip_deg: np.ndarray
+    contacts: np.ndarray
+    failure: list
 
 
 def load_run(bag_path):
@@ -72,6 +88,15 @@ def load_run(bag_path):
         run.wrenches[arm] = (np.array([_stamp(m) for m in sps]), np.array(
             [[w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y, w.torque.z]
              for w in (m.wrench for m in sps)]).reshape(len(sps), 6))
+        gs = [m for _, m in data.get(f'/{arm}/grasp_state', [])]
+        if gs:
+            run.grasp[arm] = GraspSeries(
+                t=np.array([_stamp(m) for m in gs]), grasp_type=gs[-1].grasp_type,
+                wrench=np.array([[m.wrench.force.x, m.wrench.force.y, m.wrench.force.z, m.wrench.torque.x,
+                                  m.wrench.torque.y, m.wrench.torque.z] for m in gs]),
+                max_ratio=np.array([m.max_ratio for m in gs]), max_slip_mm=np.array([m.max_slip_mm for m in gs]),
+                max_slip_deg=np.array([m.max_slip_deg for m in gs]), contacts=np.array([m.contacts for m in gs]),
+                failure=[m.failure for m in gs])
     run.reflexes.sort(key=lambda r: (r['time'], r['reason'] == 'supervisor'))
     poses = {_stamp(m): m.pose for _, m in data.get('/object/pose', [])}
     targets = {_stamp(m): m.pose for _, m in data.get('/object/target_pose', [])}
@@ -112,9 +137,42 @@ SETTLE_TIME = 0.5          # s after the first split: the arms take the load ove
 MAX_POSITION_ERROR = 0.03  # m
 MAX_ORIENTATION_ERROR = np.radians(3.0)
 DROP_HEIGHT = 0.05         # m below the target: the object has come down (onto the operator)
+# The grasp: the handle's slip in the fingers a carried object may have (the simulation's grasp_monitor bounds,
+# config/sim.yaml; the experiment passes them), and the order of the grasp failures by severity.
+MAX_GRASP_SLIP_MM = 2.0
+MAX_GRASP_SLIP_DEG = 1.0
+GRASP_FAILURES = ('none', 'slip', 'overload', 'dropped')
 
 
-def summarize(run, tau_max, weight=None):
+def summarize_grasp(run, slip_max_mm=MAX_GRASP_SLIP_MM, slip_max_deg=MAX_GRASP_SLIP_DEG):
+    """The grasp part of the summary (see :func:`summarize`); None values when the bag has no grasp states."""
+    if not run.grasp:
+        return {'grasp_type': None, 'max_grasp_slip_mm': float('nan'), 'max_grasp_slip_deg': float('nan'),
+                'max_grasp_wrench_ratio': float('nan'), 'grasp_failure': None, 'grasp_failure_time': None,
+                'grasp': {}}
+    per_arm, worst, first = {}, 'none', None
+    for arm, g in run.grasp.items():
+        failure = max(g.failure, key=GRASP_FAILURES.index)
+        slip_mm, slip_deg = float(np.max(g.max_slip_mm)), float(np.max(g.max_slip_deg))
+        if failure == 'none' and (slip_mm > slip_max_mm or slip_deg > slip_max_deg):
+            failure = 'slip'          # a bound tighter than the simulation's
+        hit = next((t for t, f in zip(g.t, g.failure) if f != 'none'), None)
+        per_arm[arm] = {'max_slip_mm': slip_mm, 'max_slip_deg': slip_deg,
+                        'max_wrench_ratio': float(np.max(g.max_ratio)), 'failure': failure,
+                        'failure_time': None if hit is None else float(hit),
+                        'max_wrench': np.max(np.abs(g.wrench), axis=0).tolist()}
+        if GRASP_FAILURES.index(failure) > GRASP_FAILURES.index(worst):
+            worst = failure
+        if hit is not None and (first is None or hit < first):
+            first = float(hit)
+    return {'grasp_type': next(iter(run.grasp.values())).grasp_type,
+            'max_grasp_slip_mm': max(a['max_slip_mm'] for a in per_arm.values()),
+            'max_grasp_slip_deg': max(a['max_slip_deg'] for a in per_arm.values()),
+            'max_grasp_wrench_ratio': max(a['max_wrench_ratio'] for a in per_arm.values()),
+            'grasp_failure': worst, 'grasp_failure_time': first, 'grasp': per_arm}
+
+
+def summarize(run, tau_max, weight=None, slip_max_mm=MAX_GRASP_SLIP_MM, slip_max_deg=MAX_GRASP_SLIP_DEG):
     """The summary of a run.
 
     Parameters
@@ -124,6 +182,8 @@ def summarize(run, tau_max, weight=None):
         joint name -> torque limit (Nm).
     weight : float, optional
         N, the object's true weight (default: the load-sharing node's demand).
+    slip_max_mm, slip_max_deg : float
+        the grasp's slip bounds (mm, deg).
 
     Returns
     -------
@@ -138,7 +198,12 @@ def summarize(run, tau_max, weight=None):
         object came DROP_HEIGHT below its target); max_operator_force (N), max_operator_torque
         (Nm), operator_weight_share (mean vertical operator force / weight, after SETTLE_TIME);
         max_moment_residual (Nm, of the commanded wrenches); the time (s) during which a 50/50
-        split would have been infeasible for at least one arm; bag.
+        split would have been infeasible for at least one arm; bag. The grasp (from /<arm>/grasp_state,
+        every 1 ms step's peaks): grasp_type, max_grasp_slip_mm / _deg (the handle's motion in the fingers),
+        max_grasp_wrench_ratio (the grasp wrench against its set), grasp_failure (none / slip / overload /
+        dropped: the worst over the run and the arms; slip also when the slip exceeds slip_max_*),
+        grasp_failure_time (s), per-arm details in grasp. success also needs grasp_failure none (a bag
+        without grasp states gives None values and leaves success to the rest).
     """
     peak = {}
     for arm, (_, torques, names) in run.commanded.items():
@@ -175,8 +240,10 @@ def summarize(run, tau_max, weight=None):
     def _max(x, scale=1.0):
         return float(np.max(x) * scale) if len(x) else float('nan')
 
+    grasp = summarize_grasp(run, slip_max_mm, slip_max_deg)
+    grasp_ok = grasp['grasp_failure'] in (None, 'none')
     return {
-        'success': bool(not run.reflexes and within_limits and bool(peak) and on_target),
+        'success': bool(not run.reflexes and within_limits and bool(peak) and on_target and grasp_ok),
         'strategy': run.strategy,
         'reflex_events': run.reflexes,
         'peak_torque_ratio': peak,
@@ -194,6 +261,7 @@ def summarize(run, tau_max, weight=None):
         'half_split_infeasible_time': half_infeasible_s,
         'lambda_range': [float(run.shares[:, 0].min()), float(run.shares[:, 0].max())]
         if run.shares is not None else [],
+        **grasp,
         'duration': run.duration,
         'bag': run.bag,
     }

@@ -20,6 +20,7 @@ PER_ARM_TOPICS = (
     ('commanded_torque', 'sensor_msgs/msg/JointState'),
     ('tracking_error', 'geometry_msgs/msg/Vector3Stamped'),
     ('reflex', 'capacity_msgs/msg/ReflexEvent'),
+    ('grasp_state', 'capacity_msgs/msg/GraspState'),
 )
 SHARED_TOPICS = (
     ('/clock', 'rosgraph_msgs/msg/Clock'),

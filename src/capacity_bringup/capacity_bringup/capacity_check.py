@@ -177,15 +177,16 @@ def format_capacity_table(result: ScenarioCapacity) -> str:
 
 
 def load_inputs(scenario_path: Optional[str] = None, config_path: Optional[str] = None,
-                mass: Optional[float] = None) -> Tuple[SimConfig, Scenario]:
-    """The simulation config (with ``mass``) and the scenario; a ValueError (one line naming the
-    file) when either is missing, unreadable or malformed."""
+                mass: Optional[float] = None, object_path: Optional[str] = None) -> Tuple[SimConfig, Scenario]:
+    """The simulation config (with ``mass``; with the object description ``object_path`` instead of the
+    one it names) and the scenario; a ValueError (one line naming the file) when either is missing,
+    unreadable or malformed."""
     import yaml
 
     if mass is not None and not 0.0 < mass < float('inf'):
         raise ValueError(f'--mass {mass}: must be > 0 kg')
     try:
-        config = load_config(config_path)
+        config = load_config(config_path, object_path)
         if mass is not None:
             config = config.with_mass(mass)
     except (ValueError, OSError, yaml.YAMLError) as err:

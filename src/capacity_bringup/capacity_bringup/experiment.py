@@ -81,6 +81,10 @@ def parse_args(argv):
                         help='run even when the check before the start finds that the pair cannot lift the '
                              'mass somewhere on the path (e.g. to see the reflex)')
     parser.add_argument('--sim-config', type=Path, default=root / 'config' / 'sim.yaml', help='simulation YAML')
+    parser.add_argument('--object', type=Path, default=None, metavar='FILE',
+                        help='object description (mass, size, grasp type, grip force, friction, grasps) for the '
+                             'simulation and the load-sharing node instead of the one --sim-config names '
+                             '(config/object.yaml)')
     parser.add_argument('--config-dir', type=Path, default=root / 'config',
                         help='folder with capacity.yaml and load_sharing.yaml')
     parser.add_argument('--wall-timeout', type=float, default=None,
@@ -99,10 +103,15 @@ def parse_args(argv):
         args.out = root / 'results' / time.strftime('%Y%m%d-%H%M%S')
     if args.wall_timeout is None:
         args.wall_timeout = float('inf') if args.duration == 0 else 600.0
+    if args.object is not None and not args.object.is_file():
+        parser.error(f'--object {args.object}: no such file')
     try:   # the grasps the load-sharing node balances the object with: the simulation's own
-        args.object_description = load_config(str(args.sim_config)).object_path
+        config = load_config(str(args.sim_config), None if args.object is None else str(args.object))
     except (ValueError, OSError) as err:
-        parser.error(f'--sim-config {args.sim_config}: {err}')
+        parser.error(f'--object {args.object}: {err}' if args.object is not None else
+                     f'--sim-config {args.sim_config}: {err}')
+    args.object_description = config.object_path
+    args.grasp_monitor = config.grasp_monitor
     return args
 
 
@@ -334,7 +343,8 @@ def run_strategy(strategy, args, monitor):
                 # deterministic run: wait for each split rather than continue with held setpoints
                 '-p', 'lockstep_timeout:=10.0', '-p', f'ideal:={args.ideal}', *sim_mass,
                 '-p', f'wait_for_posture_targets:={bool(args.posture)}',
-                '-p', f'lockstep_latency:={args.chain_latency}']
+                '-p', f'lockstep_latency:={args.chain_latency}',
+                '-p', f'object_description:={args.object_description}']
     if args.scenario is not None:
         sim_args += ['-p', f'scenario:={args.scenario}']
     if args.duration is not None:
@@ -383,8 +393,9 @@ def run_strategy(strategy, args, monitor):
         print(f'warning: [{strategy}] {n} did not stop cleanly after the run (exit {c}; its log has the '
               f'Python stack: {run.log_dir / (n + ".log")})', file=sys.stderr, flush=True)
     series = load_run(bag)
-    true_mass = args.true_mass or args.mass or load_config(str(args.sim_config)).model.obj.mass
-    summary = summarize(series, tau_max=_panda_limits(), weight=true_mass * 9.81)
+    true_mass = args.true_mass or args.mass or load_config(str(args.sim_config), args.object_description).model.obj.mass
+    summary = summarize(series, tau_max=_panda_limits(), weight=true_mass * 9.81,
+                        slip_max_mm=args.grasp_monitor.slip_max_mm, slip_max_deg=args.grasp_monitor.slip_max_deg)
     summary['true_mass'] = float(true_mass)
     summary['ideal'] = bool(args.ideal)
     summary['chain_latency'] = float(args.chain_latency)
@@ -423,8 +434,8 @@ def write_summary(out, summaries):
              '| strategy | success | reflex events | peak torque ratio (arm: joint) | min capacity margin [N] '
              '| max object error [m] | max orientation error / tilt [deg] | object dropped '
              '| operator max force [N] / torque [Nm] | operator weight share | 0.5 G infeasible [s] '
-             '| lambda range |',
-             '|---|---|---|---|---|---|---|---|---|---|---|---|']
+             '| lambda range | grasp: failure, max slip [mm / deg], max wrench ratio |',
+             '|---|---|---|---|---|---|---|---|---|---|---|---|---|']
     for name, s in summaries.items():
         peaks = ', '.join(f"{arm}: {max(j.values()):.2f} ({max(j, key=j.get)})"
                           for arm, j in s['peak_torque_ratio'].items())
@@ -435,9 +446,16 @@ def write_summary(out, summaries):
                      f"{s['max_orientation_error_deg']:.2f} / {s['max_object_tilt_deg']:.2f} | "
                      f"{'YES' if s['object_dropped'] else 'no'} | {s['max_operator_force']:.1f} / "
                      f"{s['max_operator_torque']:.2f} | {100 * s['operator_weight_share']:.1f} % | "
-                     f"{s['half_split_infeasible_time']:.2f} | {lam} |")
+                     f"{s['half_split_infeasible_time']:.2f} | {lam} | {_grasp_text(s)} |")
     lines += ['', 'Bags: ' + ', '.join(f"`{s['bag']}`" for s in summaries.values()), '']
     (out / 'summary.md').write_text('\n'.join(lines))
+
+
+def _grasp_text(s):
+    if s.get('grasp_failure') is None:
+        return 'not recorded'
+    return (f"{s['grasp_type']}: {s['grasp_failure']}, {s['max_grasp_slip_mm']:.2f} / {s['max_grasp_slip_deg']:.2f}, "
+            f"{s['max_grasp_wrench_ratio']:.2f}")
 
 
 def _event_text(e):
@@ -455,6 +473,11 @@ def verdict(summary):
     why = []
     if summary['reflex_events']:
         why.append(f"reflex: {_event_text(summary['reflex_events'][0])}")
+    if summary.get('grasp_failure') not in (None, 'none'):
+        at = summary.get('grasp_failure_time')
+        why.append(f"grasp {summary['grasp_failure']}" + (f' at t={at:.3f} s' if at is not None else '') +
+                   f" (max slip {summary['max_grasp_slip_mm']:.1f} mm / {summary['max_grasp_slip_deg']:.1f} deg, "
+                   f"max grasp wrench ratio {summary['max_grasp_wrench_ratio']:.2f})")
     if summary['object_dropped']:
         why.append('the object came down onto the operator')
     if not summary['max_object_error'] <= 0.03:
@@ -475,7 +498,7 @@ def preflight(args, strategies):
 
     true_mass = args.true_mass if args.true_mass is not None else args.mass
     config, scenario = load_inputs(None if args.scenario is None else str(args.scenario), str(args.sim_config),
-                                   true_mass)
+                                   true_mass, args.object_description)
     try:
         caps = scenario_capacities(config, scenario)
     except ValueError as err:      # an unreachable pose: no strategy can be blamed for it

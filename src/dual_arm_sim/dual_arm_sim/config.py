@@ -58,12 +58,36 @@ class SimConfig:
         obj = dataclasses.replace(self.model.obj, mass=float(mass))
         return dataclasses.replace(self, model=dataclasses.replace(self.model, obj=obj))
 
+    def with_grasp(self, **changes) -> 'SimConfig':
+        """Same configuration with the grasp's fields changed (``capacity_core.GraspSpec`` names:
+        ``type``, ``grip_force``, ``friction``, ``force_max`` ...), checked as the object description's."""
+        raw = {'type': changes.pop('type', self.model.grasp.type),
+               'fixture': {k: _plain(getattr(self.model.grasp, k)) for k in ('force_max', 'moment_max')},
+               'parallel_gripper': {k: _plain(getattr(self.model.grasp, k)) for k in (
+                   'grip_force', 'grip_force_max', 'friction', 'torsional_friction', 'pad_size',
+                   'handle_width', 'handle_length', 'handle_height')}}
+        for key, value in changes.items():
+            section = 'fixture' if key in raw['fixture'] else 'parallel_gripper'
+            if key not in raw[section]:
+                raise ConfigError(f'grasp: unknown field {key!r}')
+            raw[section][key] = _plain(value)
+        try:
+            grasp = capacity_core.grasp_spec_from_dict(raw)
+        except capacity_core.ObjectDescriptionError as err:
+            raise ConfigError(str(err)) from None
+        return dataclasses.replace(self, model=dataclasses.replace(self.model, grasp=grasp))
+
     def ideal(self) -> 'SimConfig':
         """The idealised comparison: ideal hardware and an operator strong enough to hold the
         object's couple (150 N / 25 Nm, the first version's defaults)."""
         return dataclasses.replace(self, hardware=HardwareSpec.ideal(),
                                    operator=dataclasses.replace(self.operator, force_max=150.0,
                                                                 torque_max=25.0))
+
+
+def _plain(value):
+    arr = np.asarray(value, dtype=float)
+    return arr.tolist() if arr.ndim else float(arr)
 
 
 def repo_root() -> str:
@@ -175,7 +199,7 @@ def config_from_dict(raw: dict, base_dir: str = '.', object_path: Optional[str] 
         monitor.validate()
     except ValueError as err:
         raise ConfigError(str(err)) from None
-    model = ModelSpec(arms=tuple(arms), obj=obj, grasp=getattr(desc, 'grasp', None), gripper=gripper,
+    model = ModelSpec(arms=tuple(arms), obj=obj, grasp=desc.grasp, gripper=gripper,
                       timestep=float(raw.get('timestep', 0.001)),
                       armature=float(raw.get('armature', 0.1)),
                       weld_solref=tuple(float(v) for v in raw.get('weld_solref', (0.005, 1.0))),

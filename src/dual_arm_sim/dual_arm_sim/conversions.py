@@ -13,17 +13,19 @@ from typing import Sequence, Tuple
 
 import numpy as np
 from builtin_interfaces.msg import Time as TimeMsg
+from capacity_msgs.msg import GraspState as GraspStateMsg
 from capacity_msgs.msg import ReflexEvent as ReflexEventMsg
 from geometry_msgs.msg import PoseStamped, Vector3Stamped, WrenchStamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
+from .grasp import GraspReading
 from .model import JOINT_NAMES
 from .reflex import ReflexEvent
 
 __all__ = ['stamp_msg', 'stamp_ns', 'clock_msg', 'joint_state_msg', 'joint_state_from_msg', 'wrench_msg',
            'wrench_from_msg', 'vector_msg', 'vector_from_msg', 'pose_msg', 'pose_from_msg', 'reflex_msg',
-           'reflex_from_msg', 'posture_target_from_msg']
+           'reflex_from_msg', 'posture_target_from_msg', 'grasp_state_msg', 'grasp_state_from_msg']
 
 NS = 1_000_000_000
 
@@ -146,3 +148,30 @@ def reflex_msg(event: ReflexEvent, dt_ns: int, frame_id: str) -> ReflexEventMsg:
 def reflex_from_msg(msg: ReflexEventMsg) -> ReflexEvent:
     return ReflexEvent(time=stamp_ns(msg.header.stamp) / NS, arm=msg.arm, joint=msg.joint,
                        demanded=float(msg.demanded), limit=float(msg.limit), reason=msg.reason)
+
+
+def grasp_state_msg(stamp: TimeMsg, frame_id: str, arm: str, grasp_type: str,
+                    reading: GraspReading) -> GraspStateMsg:
+    """One arm's grasp (:class:`dual_arm_sim.grasp.GraspReading`) as ``capacity_msgs/GraspState``."""
+    msg = GraspStateMsg()
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    msg.arm, msg.grasp_type = arm, grasp_type
+    w = [float(v) for v in reading.wrench]
+    f, m = msg.wrench.force, msg.wrench.torque
+    f.x, f.y, f.z, m.x, m.y, m.z = w
+    msg.ratio, msg.max_ratio = float(reading.ratio), float(reading.max_ratio)
+    msg.slip_mm, msg.slip_deg = float(reading.slip_mm), float(reading.slip_deg)
+    msg.max_slip_mm, msg.max_slip_deg = float(reading.max_slip_mm), float(reading.max_slip_deg)
+    msg.contacts = int(reading.contacts)
+    msg.failure = reading.failure
+    return msg
+
+
+def grasp_state_from_msg(msg: GraspStateMsg) -> Tuple[int, GraspReading]:
+    """(stamp ns, the reading)."""
+    f, m = msg.wrench.force, msg.wrench.torque
+    return stamp_ns(msg.header.stamp), GraspReading(
+        wrench=np.array([f.x, f.y, f.z, m.x, m.y, m.z]), ratio=msg.ratio, slip_mm=msg.slip_mm,
+        slip_deg=msg.slip_deg, contacts=int(msg.contacts), max_ratio=msg.max_ratio,
+        max_slip_mm=msg.max_slip_mm, max_slip_deg=msg.max_slip_deg, failure=msg.failure)

@@ -16,7 +16,10 @@ Publishes (sim time, ``world`` frame unless noted)
     ``/object/pose`` and ``/object/target_pose`` (geometry_msgs/PoseStamped),
     ``/object/operator_wrench`` (geometry_msgs/WrenchStamped: what the simulated person applies
     on the object, world frame, at its centre of mass — so a bag shows who carried the load),
-    ``/<arm>/reflex`` (capacity_msgs/ReflexEvent, transient local; ``reason`` says which limit).
+    ``/<arm>/reflex`` (capacity_msgs/ReflexEvent, transient local; ``reason`` says which limit),
+    ``/<arm>/grasp_state`` (capacity_msgs/GraspState, at the telemetry rate: the hand's wrench on the
+    object against its grasp wrench set, the handle's slip in the fingers with the peaks of every 1 ms
+    step since the previous message, the grasp's failure; TCP frame).
 Subscribes
     ``/<arm>/force_setpoint`` (geometry_msgs/WrenchStamped: force the hand applies on the object
     and moment about its TCP, arm base frame; held until the next one; NaN/inf rejected with a
@@ -51,6 +54,7 @@ import os
 import time
 from typing import List
 
+from capacity_msgs.msg import GraspState as GraspStateMsg
 from capacity_msgs.msg import ReflexEvent as ReflexEventMsg
 from geometry_msgs.msg import PoseStamped, Vector3Stamped, WrenchStamped
 from rclpy.duration import Duration
@@ -84,6 +88,8 @@ PARAMETERS = {
     'sim_config': ('', 'Path of sim.yaml (model, gains, default scenario); empty: '
                        '<repo>/config/sim.yaml'),
     'scenario': ('', 'Path of the operator scenario YAML; empty: the one sim.yaml names'),
+    'object_description': ('', 'Path of the object description (mass, size, grasp type, grasps); empty: '
+                               'the one sim.yaml names (config/object.yaml)'),
     'object_mass': (0.0, 'kg, the true mass of the carried object (> 0) overriding the object '
                          'description; 0: the description\'s (the load-sharing node has its own, '
                          'nominal, object_mass: a mismatch is a model error)', {'range': (0.0, 1000.0)}),
@@ -174,7 +180,7 @@ def _check_parameters(p) -> None:
     if not is_whole_ms(latency) or latency > per + 1e-12:
         raise ParameterError(f"parameter 'lockstep_latency' must be a multiple of 1 ms within [0, lockstep_period "
                              f"= {per:g}] s, got {latency}")
-    for name in ('sim_config', 'scenario'):
+    for name in ('sim_config', 'scenario', 'object_description'):
         if p[name] and not os.path.isfile(p[name]):
             raise ParameterError(f"parameter '{name}': no such file '{p[name]}'")
 
@@ -191,7 +197,7 @@ class DualPandaSim(Node):
         _check_parameters(p)
         self.p = p
         try:
-            config = load_config(p['sim_config'] or None)
+            config = load_config(p['sim_config'] or None, p['object_description'] or None)
             if p['object_mass'] > 0.0:
                 config = config.with_mass(p['object_mass'])
             if p['ideal']:
@@ -224,20 +230,21 @@ class DualPandaSim(Node):
         self.frame = p['world_frame']
         self.get_logger().info(
             f"scenario '{scenario.name}' ({scenario.duration:g} s), object {config.model.obj.mass:g}"
-            f" kg, {'lockstep' if p['lockstep'] else 'free run'}, joint_state_rate {p['joint_state_rate']:g} Hz, "
+            f" kg held by {self._grasp_text(config)}, {'lockstep' if p['lockstep'] else 'free run'}, joint_state_rate {p['joint_state_rate']:g} Hz, "
             f"{'IDEAL hardware' if p['ideal'] else 'realistic hardware'} (operator ≤ "
             f"{config.operator.force_max:g} N, ≤ {config.operator.torque_max:g} Nm)"
             + (f", chain latency {p['lockstep_latency'] * 1e3:g} ms" if settings.latency_steps else '')
             + (', waiting for posture targets' if settings.wait_for_posture_targets else ''))
 
         self.clock_pub = self.create_publisher(Clock, '/clock', CLOCK_QOS)
-        self.js_pub, self.cmd_pub, self.err_pub, self.reflex_pub = {}, {}, {}, {}
+        self.js_pub, self.cmd_pub, self.err_pub, self.reflex_pub, self.grasp_pub = {}, {}, {}, {}, {}
         self._setpoint_subs, self._posture_subs = [], []
         for arm in self.arms:
             self.js_pub[arm] = self.create_publisher(JointState, f'/{arm}/joint_states', STATE_QOS)
             self.cmd_pub[arm] = self.create_publisher(JointState, f'/{arm}/commanded_torque', STATE_QOS)
             self.err_pub[arm] = self.create_publisher(Vector3Stamped, f'/{arm}/tracking_error', STATE_QOS)
             self.reflex_pub[arm] = self.create_publisher(ReflexEventMsg, f'/{arm}/reflex', REFLEX_QOS)
+            self.grasp_pub[arm] = self.create_publisher(GraspStateMsg, f'/{arm}/grasp_state', STATE_QOS)
             self._setpoint_subs.append(self.create_subscription(
                 WrenchStamped, f'/{arm}/force_setpoint', lambda msg, a=arm: self.on_setpoint(a, msg),
                 SETPOINT_QOS))
@@ -257,6 +264,13 @@ class DualPandaSim(Node):
         self._executor = None                     # set by spin(): physics and callbacks share it
         self._inputs = _InputWait(self, self._setpoint_subs + self._posture_subs)
         warn_unknown_parameters(self)
+
+    @staticmethod
+    def _grasp_text(config) -> str:
+        g = config.model.grasp
+        if config.model.grasp_type == 'parallel_gripper':
+            return f'parallel grippers ({g.grip_force:g} N per pad, friction {g.friction:g})'
+        return 'fixtures (weld)'
 
     # ------------------------------------------------------------------ input
     def on_setpoint(self, arm: str, msg: WrenchStamped) -> None:
@@ -350,6 +364,10 @@ class DualPandaSim(Node):
         self.operator_pub.publish(conv.wrench_msg(stamp, self.frame, st.operator_force, st.operator_torque))
         self.pose_pub.publish(conv.pose_msg(stamp, self.frame, st.object_position, st.object_quat))
         self.target_pub.publish(conv.pose_msg(stamp, self.frame, st.target_position, st.target_quat))
+        grasp_type = self.sim.built.spec.grasp_type
+        for arm, reading in self.sim.take_grasp_interval().items():
+            frame = self.sim.built.arms[arm].prefix + 'panda_hand_tcp'
+            self.grasp_pub[arm].publish(conv.grasp_state_msg(stamp, frame, arm, grasp_type, reading))
 
     def publish_reflexes(self, events) -> None:
         for ev in events:

@@ -451,6 +451,12 @@ class Runner:
             f'done at t={t:.3f} s sim time in {wall:.2f} s wall (real-time factor {t / max(wall, 1e-9):.1f}; '
             f'physics+control {st.physics:.2f} s, publishing {st.publishing:.2f} s); reflex events: '
             f'{[e.as_dict() for e in sim.events] or "none"}')
+        g = getattr(sim, 'grasp', None)      # (the runner's tests drive a stand-in without grasps)
+        if g is not None:
+            self.log.info('grasps: ' + '; '.join(
+                f'{n}: max slip {g.run_max[k, 1]:.2f} mm / {g.run_max[k, 2]:.2f} deg, max grasp wrench ratio '
+                f'{g.run_max[k, 0]:.2f}, failure {g.failure_name(k)}' for k, n in enumerate(sim.arm_names))
+                + (f' (events: {sim.grasp_events})' if sim.grasp_events else ''))
         if st.wall_release is not None:
             run_wall = self.clock() - st.wall_release
             ages = np.array(st.ages_ns or [0]) * 1e-6

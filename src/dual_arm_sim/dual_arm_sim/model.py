@@ -148,8 +148,8 @@ class GripperContact:
     object description."""
 
     solref: Tuple[float, float] = (0.004, 1.0)        # pad contact (timeconst s, dampratio)
-    solimp: Tuple[float, ...] = (0.95, 0.99, 0.001, 0.5, 2.0)
-    impratio: float = 10.0         # elliptic cones: frictional / normal impedance ratio (less creep)
+    solimp: Tuple[float, ...] = (0.99, 0.999, 0.001, 0.5, 2.0)   # stiff: little creep and tilt in the pads
+    impratio: float = 100.0        # elliptic cones: frictional / normal impedance ratio (less creep)
     pad_thickness: float = 0.006   # m, along the grip axis (the URDF's rubber tip: 15 mm)
     finger_armature: float = 0.05  # kg, reflected inertia of the finger drive (spindle)
     finger_damping: float = 2.0    # N s/m per finger joint
@@ -415,6 +415,8 @@ def _add_pads(panda: mujoco.MjSpec, grasp, contact: GripperContact) -> None:
     act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
     grip_max = float(grasp.grip_force_max)
     act.ctrlrange = np.array([-grip_max, 0.0])   # N per finger: closing only, at most the hand's max
+    for name in _FINGER_JOINTS:   # the URDF's 100 N finger effort would clip the hand's 140 N maximum
+        panda.joint(name).actfrcrange = np.array([-grip_max, grip_max])
 
 
 def _add_handle_and_pairs(world: mujoco.MjSpec, obj, arm: ArmSpec, grasp,
