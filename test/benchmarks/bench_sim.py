@@ -12,11 +12,15 @@ Target: >= 10x real time.
 running beside it (real processes, private ROS domain, loopback only), in lockstep and in free run
 (real_time_factor 0); the RTF is the node's own report (sim time / wall time after start-up).
 
+``--object FILE``: the simulation with another object description (e.g. ``grasp: type: parallel_gripper``,
+the contact grasp) instead of config/object.yaml's; with ``--before`` the revision REV keeps its own.
+
 ``--before REV``: also the physics + control RTF of the simulation package as it was at git revision
 REV (its ``src/dual_arm_sim`` extracted with ``git archive``), alternating with the current one, each
 in a fresh process: before/after in the same run, as a ratio per pair.
 
 Usage: source capacity_ws/setup.bash; python test/benchmarks/bench_sim.py [--repeat 3] [--node] [--before REV]
+       [--object FILE]
 Timings are noisy on the shared 2-core machine: best of ``--repeat`` is printed with the median.
 """
 import argparse
@@ -39,14 +43,18 @@ REPO = Path(__file__).resolve().parents[2]
 REFERENCE = 'physics + control, numpy actuation (the old step)'
 
 
-def bench_core(repeat):
-    import capacity_core
+def _config(object_path=None):
     from dual_arm_sim.config import load_config
+    return load_config(None, object_path)
+
+
+def bench_core(repeat, object_path=None):
+    import capacity_core
     from dual_arm_sim.scenario import load_scenario
     from dual_arm_sim.actuation import actuate_reference
     from dual_arm_sim.simulation import DualArmSimulation
 
-    config = load_config()
+    config = _config(object_path)
     scenario = load_scenario(config.scenario_path)
     robot = capacity_core.load_robot('panda')
     pdata = robot.model.createData()
@@ -82,20 +90,21 @@ def bench_core(repeat):
         t0 = time.perf_counter()
         sim.run(scenario.duration, record_rate=100.0, setpoint_fn=adaptive)
         wall = time.perf_counter() - t0
-        assert not sim.events, sim.events
+        assert not sim.events or config.model.grasp_type != 'fixture', sim.events
         results['with 40 Hz adaptive split + 100 Hz recording'].append(scenario.duration / wall)
     return results
 
 
-def physics_only_rtf():
-    """One 20 s physics + control run of whatever dual_arm_sim is importable (any revision)."""
+def physics_only_rtf(object_path=None):
+    """One 20 s physics + control run of whatever dual_arm_sim is importable (any revision; ``object_path``
+    only where it knows object descriptions with grasps)."""
     import logging
 
     from dual_arm_sim.config import load_config
     from dual_arm_sim.scenario import load_scenario
     from dual_arm_sim.simulation import DualArmSimulation
     logging.getLogger('dual_arm_sim').setLevel(logging.CRITICAL)
-    config = load_config()
+    config = load_config() if object_path is None else load_config(None, object_path)
     scenario = load_scenario(config.scenario_path)
     initial = {'left_arm': np.array([0.0, 0.0, 36.0]), 'right_arm': np.array([0.0, 0.0, 81.7])}
     DualArmSimulation(config, scenario, initial_setpoints=initial).step(2)      # kernels compiled/loaded
@@ -107,8 +116,8 @@ def physics_only_rtf():
     return scenario.duration / (time.perf_counter() - t0)
 
 
-def bench_before_after(rev, repeat):
-    """(RTFs of rev, RTFs of the working tree), alternating fresh processes."""
+def bench_before_after(rev, repeat, object_path=None):
+    """(RTFs of rev, RTFs of the working tree [with ``object_path``]), alternating fresh processes."""
     old = Path(tempfile.mkdtemp(prefix='bench-sim-before-'))
     archive = subprocess.run(['git', 'archive', rev, 'src/dual_arm_sim/dual_arm_sim'], cwd=REPO, check=True,
                              capture_output=True).stdout
@@ -116,9 +125,10 @@ def bench_before_after(rev, repeat):
     pkg = old / 'src' / 'dual_arm_sim'
     env_old = {**os.environ, 'PYTHONPATH': f'{pkg}{os.pathsep}{os.environ.get("PYTHONPATH", "")}'}
     before, after = [], []
+    new_args = [] if object_path is None else ['--object', str(object_path)]
     for _ in range(repeat):
-        for env, out in ((env_old, before), (dict(os.environ), after)):
-            res = subprocess.run([sys.executable, __file__, '--physics-only-json'], env=env, check=True,
+        for env, out, extra in ((env_old, before, []), (dict(os.environ), after, new_args)):
+            res = subprocess.run([sys.executable, __file__, '--physics-only-json', *extra], env=env, check=True,
                                  capture_output=True, text=True)
             out.append(json.loads(res.stdout.strip().splitlines()[-1])['rtf'])
     return before, after
@@ -172,14 +182,20 @@ def main(argv=None):
     ap.add_argument('--node', action='store_true', help='also benchmark the ROS node')
     ap.add_argument('--duration', type=float, default=20.0, help='node runs: s of sim time')
     ap.add_argument('--before', metavar='REV', help='also time dual_arm_sim as of git revision REV (same run)')
+    ap.add_argument('--object', type=Path, default=None, metavar='FILE',
+                    help='object description (grasp type ...) instead of config/object.yaml')
     ap.add_argument('--physics-only-json', action='store_true', help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.physics_only_json:
-        print(json.dumps({'rtf': physics_only_rtf()}))
+        print(json.dumps({'rtf': physics_only_rtf(None if args.object is None else str(args.object))}))
         return 0
-    print(f'dual_arm_sim core, default scenario (20 s), {os.cpu_count()} cores:')
+    obj = None if args.object is None else str(args.object)
+    grasp = _config(obj).model.grasp
+    print(f'dual_arm_sim core, default scenario (20 s), {os.cpu_count()} cores, grasp {grasp.type}'
+          + (f' ({grasp.grip_force:g} N per pad, friction {grasp.friction:g})' if grasp.type != 'fixture' else '')
+          + ':')
     print(f'  load average before: {"/".join(f"{v:.2f}" for v in os.getloadavg())}')
-    results = bench_core(args.repeat)
+    results = bench_core(args.repeat, obj)
     for name, rtfs in results.items():
         print(f'  {name:<52} RTF best {max(rtfs):5.1f}x  median {statistics.median(rtfs):5.1f}x'
               f'  (target >= 10x)')
@@ -187,7 +203,7 @@ def main(argv=None):
     print(f'  compiled actuation / numpy actuation, same run: {statistics.median(ratios):.2f}x '
           f'(per pair: {", ".join(f"{r:.2f}" for r in ratios)})')
     if args.before:
-        before, after = bench_before_after(args.before, args.repeat)
+        before, after = bench_before_after(args.before, args.repeat, obj)
         print(f'  physics + control, dual_arm_sim at {args.before[:10]:<10}           RTF median {statistics.median(before):5.1f}x '
               f'({", ".join(f"{v:.1f}" for v in before)})')
         print(f'  physics + control, working tree (fresh processes)     RTF median {statistics.median(after):5.1f}x '

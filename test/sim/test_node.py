@@ -8,7 +8,7 @@ import yaml
 pytest.importorskip('rclpy')
 pytest.importorskip('capacity_msgs')
 
-from capacity_msgs.msg import ReflexEvent  # noqa: E402
+from capacity_msgs.msg import GraspState, ReflexEvent  # noqa: E402
 from geometry_msgs.msg import WrenchStamped  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
@@ -22,6 +22,13 @@ def _ns(stamp):
 
 
 def test_lockstep_node_publishes_and_trips_reflex(processes, ros, tmp_path):
+    from capacity_testing import REPO
+    obj = yaml.safe_load((REPO / 'config' / 'object.yaml').read_text())   # the object held by 140 N grippers
+    obj['grasp']['type'] = 'parallel_gripper'
+    obj['grasp']['parallel_gripper']['grip_force'] = 140.0
+    object_file = tmp_path / 'gripped.yaml'
+    object_file.write_text(yaml.safe_dump(obj))
+    grasps = {a: ros.collect(GraspState, f'/{a}/grasp_state') for a in ('left_arm', 'right_arm')}
     scenario = tmp_path / 'hold.yaml'
     scenario.write_text(yaml.safe_dump({
         'name': 'hold', 'duration': 0.5,
@@ -52,7 +59,7 @@ def test_lockstep_node_publishes_and_trips_reflex(processes, ros, tmp_path):
     ros.node.create_subscription(JointState, '/left_arm/joint_states', answer, 10)
     sim = processes.ros2_run('dual_arm_sim', 'dual_panda_sim', '-p', 'lockstep:=true',
                              '-p', f'scenario:={scenario}', '-p', 'duration:=0.5',
-                             '-p', 'lockstep_timeout:=5.0')
+                             '-p', 'lockstep_timeout:=5.0', '-p', f'object_description:={object_file}')
     assert ros.spin_until(lambda: sim.poll() is not None, 90.0), processes.dump()
     ros.spin_for(0.5)
     assert sim.returncode == 0, processes.dump()
@@ -75,6 +82,17 @@ def test_lockstep_node_publishes_and_trips_reflex(processes, ros, tmp_path):
     assert 0.25 <= _ns(ev.header.stamp) * 1e-9 <= 0.30
     right_after = [m for m in js['right_arm'] if _ns(m.header.stamp) > _ns(ev.header.stamp)]
     assert right_after and all(e == 0.0 for m in right_after for e in m.effort)   # motors off
+    # the grippers (object_description's) hold the box until the reflex: 40 Hz grasp states in the TCP frame
+    for arm, msgs in grasps.items():
+        assert len(msgs) >= 20 and msgs[-1].grasp_type == 'parallel_gripper'
+        assert msgs[-1].header.frame_id == arm.split('_')[0] + '_panda_hand_tcp'
+        assert all(m.contacts >= 4 and m.max_ratio >= m.ratio - 1e-12 for m in msgs), \
+            [(m.contacts, m.ratio, m.max_ratio) for m in msgs]
+        held = [m for m in msgs if _ns(m.header.stamp) <= 250_000_000]
+        assert held and all(m.failure == 'none' and m.max_slip_mm < 1.0 for m in held), \
+            [(m.failure, m.max_slip_mm) for m in held]
+        lifting = [-m.wrench.force.z for m in msgs if 100_000_000 <= _ns(m.header.stamp) < 250_000_000]
+        assert lifting and all(abs(f - 0.5 * 12.0 * 9.81) < 10.0 for f in lifting), lifting   # TCP z points down
 
 
 @pytest.mark.parametrize('wait', [True, False])

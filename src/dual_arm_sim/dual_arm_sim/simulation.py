@@ -255,6 +255,7 @@ class DualArmSimulation:
             mujoco.mj_forward(m, d)
         self.grasp.set_reference(d)
         self.grasp.update(d, monitoring=False)
+        self.grasp.take_interval()            # the first interval starts from the closed grasp
 
     # ------------------------------------------------------------------ inputs
     def set_force_setpoint(self, arm: str, wrench_base: np.ndarray) -> None:
