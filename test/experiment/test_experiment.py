@@ -123,6 +123,11 @@ def test_summary_and_figures(both_strategies):
     for key in ('success', 'reflex_events', 'peak_torque_ratio', 'min_capacity_margin', 'max_object_error', 'bag',
                 'max_object_tilt_deg', 'max_operator_force', 'max_operator_torque', 'operator_weight_share'):
         assert key in adaptive and key in constant
+    # config/object.yaml's fixture: measured every 1 ms, within its declared limits, nothing slipped
+    assert adaptive['grasp_type'] == 'fixture' and adaptive['grasp_failure'] == 'none'
+    assert 0.2 < adaptive['max_grasp_wrench_ratio'] < 1.0
+    assert adaptive['max_grasp_slip_mm'] < 2.0 and adaptive['max_grasp_slip_deg'] < 1.0
+    assert set(adaptive['grasp']) == set(ARMS)
     assert '| adaptive | yes |' in (out / 'summary.md').read_text()
     for strategy in ('adaptive', 'constant'):
         png = out / f'{strategy}.png'
@@ -241,9 +246,45 @@ def test_the_bags_record_the_force_polytope_markers(both_strategies):
         assert len(stamps) >= 0.5 * 10 * joint_end, (topic, len(stamps), joint_end)
 
 
+def _object_file(tmp_path, name, **gripper):
+    import yaml
+
+    obj = yaml.safe_load((REPO / 'config' / 'object.yaml').read_text())
+    obj['grasp']['type'] = 'parallel_gripper'
+    obj['grasp']['parallel_gripper'].update(gripper)
+    path = tmp_path / f'{name}.yaml'
+    path.write_text(yaml.safe_dump(obj))
+    return path
+
+
+def test_weak_grip_fails_the_run_with_its_grasp(tmp_path):
+    """--object: a 20 N grip (mu 0.5) lets the 12 kg box go at once; the summary says how."""
+    out = tmp_path / 'weak'
+    result = run_experiment(out, '--strategy', 'adaptive', '--duration', '1.0', '--no-markers',
+                            '--object', str(_object_file(tmp_path, 'weak', grip_force=20.0)))
+    summary = json.loads((out / 'summary.json').read_text())['adaptive']
+    assert summary['success'] is False and summary['grasp_type'] == 'parallel_gripper'
+    assert summary['grasp_failure'] in ('slip', 'dropped') and summary['max_grasp_slip_mm'] > 2.0
+    assert summary['grasp_failure_time'] < 0.5
+    assert '[adaptive] FAILED' in result.stdout and 'grasp ' in result.stdout
+
+
+@pytest.mark.parametrize('grip_force, expected', [(None, 'no such file'), (150.0, 'grip_force')])
+def test_bad_object_description_is_one_line_and_exit_2(tmp_path, capsys, grip_force, expected):
+    from capacity_bringup.experiment import parse_args
+
+    path = tmp_path / 'missing.yaml' if grip_force is None else _object_file(tmp_path, 'strong', grip_force=grip_force)
+    with pytest.raises(SystemExit) as exit_:
+        parse_args(['--object', str(path), '--out', str(tmp_path / 'out')])
+    err = capsys.readouterr().err
+    assert exit_.value.code == 2 and expected in err and '--object' in err
+    assert len([line for line in err.splitlines() if 'error' in line]) == 1, err
+
+
 def test_help_documents_the_options():
     result = subprocess.run(['ros2', 'run', 'capacity_bringup', 'run_experiment', '--help'],
                             capture_output=True, text=True, timeout=60)
     assert result.returncode == 0
-    for option in ('--scenario', '--strategy', '--mass', '--true-mass', '--ideal', '--chain-latency', '--out'):
+    for option in ('--scenario', '--strategy', '--mass', '--true-mass', '--ideal', '--chain-latency', '--out',
+                   '--object'):
         assert option in result.stdout
