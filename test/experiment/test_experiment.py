@@ -260,7 +260,7 @@ def _object_file(tmp_path, name, **gripper):
 def test_weak_grip_fails_the_run_with_its_grasp(tmp_path):
     """--object: a 20 N grip (mu 0.5) lets the 12 kg box go at once; the summary says how."""
     out = tmp_path / 'weak'
-    result = run_experiment(out, '--strategy', 'adaptive', '--duration', '1.0', '--no-markers',
+    result = run_experiment(out, '--strategy', 'adaptive', '--duration', '0.5', '--no-markers',
                             '--object', str(_object_file(tmp_path, 'weak', grip_force=20.0)))
     summary = json.loads((out / 'summary.json').read_text())['adaptive']
     assert summary['success'] is False and summary['grasp_type'] == 'parallel_gripper'
