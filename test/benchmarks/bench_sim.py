@@ -123,7 +123,17 @@ def bench_before_after(rev, repeat, object_path=None):
                              capture_output=True).stdout
     subprocess.run(['tar', '-x', '-C', str(old)], input=archive, check=True)
     pkg = old / 'src' / 'dual_arm_sim'
-    env_old = {**os.environ, 'PYTHONPATH': f'{pkg}{os.pathsep}{os.environ.get("PYTHONPATH", "")}'}
+    # the old package reads today's config/ (same object and grasps) without the sim.yaml keys it predates
+    import shutil
+
+    import yaml
+    shutil.copytree(REPO / 'config', old / 'config')
+    sim_yaml = yaml.safe_load((REPO / 'config' / 'sim.yaml').read_text())
+    for key in ('gripper', 'grasp_monitor'):
+        sim_yaml.pop(key, None)
+    (old / 'config' / 'sim.yaml').write_text(yaml.safe_dump(sim_yaml))
+    env_old = {**os.environ, 'PYTHONPATH': f'{pkg}{os.pathsep}{os.environ.get("PYTHONPATH", "")}',
+               'CAPACITY_ROOT': str(old)}
     before, after = [], []
     new_args = [] if object_path is None else ['--object', str(object_path)]
     for _ in range(repeat):
