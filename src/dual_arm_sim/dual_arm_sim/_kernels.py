@@ -412,111 +412,141 @@ def actuate_all(tau_cmd, pending, tau_app, active, primed, max_step, tau_max, qv
 # grasp_monitor: failure codes, ordered by severity (a grasp's latched failure only gets worse)
 GRASP_OK, GRASP_SLIP, GRASP_OVERLOAD, GRASP_DROPPED = 0, 1, 2, 3
 # layout of the float parameter vector of grasp_monitor
-G_SLIP_MM, G_SLIP_DEG, G_DROP_MM, G_DROP_STEPS, G_OVERLOAD = range(5)
-N_GRASP_PARAMS = 5
+G_SLIP_MM, G_SLIP_DEG, G_DROP_MM, G_DROP_STEPS, G_OVERLOAD, G_NEQ = range(6)
+N_GRASP_PARAMS = 6
+# layout of grasp_monitor's per-arm float rows: outputs, then the grasp frames it reads
+GS_WRENCH = 0            # 6: the hand's wrench on the object (TCP frame, about the TCP)
+GS_RATIO, GS_SLIP_MM, GS_SLIP_DEG = 6, 7, 8
+GS_INTERVAL_MAX = 9      # 3: max ratio, slip mm, slip deg since the caller last restarted them
+GS_RUN_MAX = 12          # 3: the same over the run
+GS_GRASP_POS = 15        # 3: the TCP (handle centre) in the object frame
+GS_GRASP_ROT = 18        # 9: obj_R_handle, row-major
+GS_REF_POS = 27          # 3: the handle in the TCP frame when the grasp closed
+GS_REF_ROT = 30          # 9: tcp_R_handle then, row-major
+N_GS = 39
+# layout of grasp_monitor's per-arm int rows
+GI_CONTACTS, GI_NO_CONTACT, GI_FAILURE, GI_TCP = range(4)
+N_GI = 4
 # efc_type of MuJoCo's constraint rows (mjtConstraint)
 _EFC_EQUALITY = 0
 _EFC_CONTACT_FIRST = 5          # frictionless, pyramidal, elliptic: 5, 6, 7
 
 
 @njit(cache=True)
-def grasp_monitor(efc_type, efc_id, efc_force, efc_J, nv, con_geom, eq_arm, geom_arm, xpos, xmat, obj, odof,
-                  tcp_ids, grasp_pos, grasp_rot, ref_pos, ref_rot, A, b, params, monitoring,
-                  wrench, ratio, slip_mm, slip_deg, n_contacts, no_contact_steps, interval_max, run_max,
-                  failure):
+def grasp_monitor(efc_type, efc_id, efc_force, efc_J, con_geom, xpos, xmat, nv, obj, odof, owner, A, b, params,
+                  monitoring, fs, ints):
     """Per arm: the wrench its hand applies on the object, its grasp wrench ratio, the handle's slip.
 
     The hand's wrench is the object free joint's part of ``J_efc^T f_efc`` over the constraint rows
-    of that hand's grasp: its weld (``eq_arm[eq] == arm``) or its pads' contacts (``geom_arm`` of
-    either geom of the contact ``== arm``). The free joint's generalised force is the force (world)
-    at the centre of mass and the moment (body frame) about it; it is returned as the wrench on the
-    object in the TCP frame, the moment about the TCP: ``wrench[a] = (F, m)``, N and Nm.
-    ``ratio[a] = max_k A_k w / b_k`` (A, b: the grasp wrench set, TCP frame; <= 1 inside).
-    Slip: the handle frame (object pose x grasp pose) in the TCP frame, against the reference
-    ``ref_pos`` / ``ref_rot`` of the closed grasp: ``slip_mm`` (position, mm), ``slip_deg`` (rotation
-    angle, deg). ``n_contacts[a]``: the pads' contact points (rows of contacts counted once).
-    ``monitoring``: update the maxima and the latched ``failure`` (GRASP_* codes; a worse one
-    replaces a milder one): slip beyond ``params[G_SLIP_MM]`` mm or ``params[G_SLIP_DEG]`` deg ->
-    GRASP_SLIP; ``ratio > 1`` with ``params[G_OVERLOAD]`` != 0 (the fixture) -> GRASP_OVERLOAD; slip
-    beyond ``params[G_DROP_MM]`` or ``params[G_DROP_STEPS]`` steps without a pad contact (the gripper)
-    -> GRASP_DROPPED. ``interval_max`` / ``run_max`` (n, 3): max ratio, slip mm, slip deg since
-    the caller last cleared them / over the run.
+    of that hand's grasp: its weld (``owner[eq] == arm`` for an equality row) or its pads' contacts
+    (``owner[neq + geom] == arm`` for either geom of the contact, ``neq = params[G_NEQ]``). The
+    free joint's generalised force is the force (world) at the centre of mass and the moment (body
+    frame) about it; it is stored as the wrench on the object in the TCP frame, the moment about the
+    TCP (N, Nm). ``ratio = max_k A_k w / b_k`` (A, b: the grasp wrench set, TCP frame; <= 1 inside).
+    Slip: the handle frame (object pose x grasp pose) in the TCP frame against the reference of the
+    closed grasp (mm; rotation angle, deg). ``ints[a, GI_CONTACTS]``: the pads' contact points.
+    ``monitoring``: update the maxima and the latched failure (GRASP_* codes; a worse one replaces a
+    milder one): slip beyond ``params[G_SLIP_MM]`` mm or ``params[G_SLIP_DEG]`` deg -> GRASP_SLIP;
+    ``ratio > 1`` with ``params[G_OVERLOAD]`` != 0 (the fixture) -> GRASP_OVERLOAD; slip beyond
+    ``params[G_DROP_MM]`` or ``params[G_DROP_STEPS]`` steps without a pad contact -> GRASP_DROPPED.
+    Layouts: ``fs`` (n, N_GS) GS_*, ``ints`` (n, N_GI) GI_*. Returns True when a failure got worse.
     """
-    na = tcp_ids.shape[0]
+    na = fs.shape[0]
+    neq = int(params[G_NEQ])
     g = np.zeros((na, 6))
     for a in range(na):
-        n_contacts[a] = 0
+        ints[a, GI_CONTACTS] = 0
     nefc = efc_type.shape[0]
     for r in range(nefc):
         t = efc_type[r]
         a = -1
         first = False
         if t == _EFC_EQUALITY:
-            a = eq_arm[efc_id[r]]
+            a = owner[efc_id[r]]
         elif t >= _EFC_CONTACT_FIRST and con_geom.shape[0] > 0:
             c = efc_id[r]
-            a = geom_arm[con_geom[c, 0]]
+            a = owner[neq + con_geom[c, 0]]
             if a < 0:
-                a = geom_arm[con_geom[c, 1]]
+                a = owner[neq + con_geom[c, 1]]
             first = r == 0 or efc_id[r - 1] != c or efc_type[r - 1] < _EFC_CONTACT_FIRST
         if a < 0:
             continue
         if first:
-            n_contacts[a] += 1
+            ints[a, GI_CONTACTS] += 1
         f = efc_force[r]
         base = r * nv + odof
         for k in range(6):
             g[a, k] += efc_J[base + k] * f
-    po = xpos[obj]
-    Ro = xmat[obj].reshape(3, 3)
+    Ro = xmat[obj]
+    po0, po1, po2 = xpos[obj, 0], xpos[obj, 1], xpos[obj, 2]
+    worse = False
     for a in range(na):
-        tcp = tcp_ids[a]
-        pt = xpos[tcp]
-        Rt = xmat[tcp].reshape(3, 3)
-        F = g[a, :3]
-        M = Ro @ g[a, 3:]                           # about the centre of mass, world
-        d = po - pt
-        m = M + np.array([d[1] * F[2] - d[2] * F[1], d[2] * F[0] - d[0] * F[2], d[0] * F[1] - d[1] * F[0]])
-        Ft = Rt.T @ F
-        mt = Rt.T @ m
-        for k in range(3):
-            wrench[a, k] = Ft[k]
-            wrench[a, 3 + k] = mt[k]
+        row = fs[a]
+        tcp = ints[a, GI_TCP]
+        Rt = xmat[tcp]
+        F0, F1, F2 = g[a, 0], g[a, 1], g[a, 2]
+        # moment about the COM in world axes (the body-frame torque rotated), then about the TCP
+        M0 = Ro[0] * g[a, 3] + Ro[1] * g[a, 4] + Ro[2] * g[a, 5]
+        M1 = Ro[3] * g[a, 3] + Ro[4] * g[a, 4] + Ro[5] * g[a, 5]
+        M2 = Ro[6] * g[a, 3] + Ro[7] * g[a, 4] + Ro[8] * g[a, 5]
+        d0, d1, d2 = po0 - xpos[tcp, 0], po1 - xpos[tcp, 1], po2 - xpos[tcp, 2]
+        M0 += d1 * F2 - d2 * F1
+        M1 += d2 * F0 - d0 * F2
+        M2 += d0 * F1 - d1 * F0
+        for i in range(3):       # TCP frame: Rt^T v
+            row[GS_WRENCH + i] = Rt[i] * F0 + Rt[3 + i] * F1 + Rt[6 + i] * F2
+            row[GS_WRENCH + 3 + i] = Rt[i] * M0 + Rt[3 + i] * M1 + Rt[6 + i] * M2
         worst = -np.inf
         for i in range(A.shape[0]):
             s = 0.0
             for k in range(6):
-                s += A[i, k] * wrench[a, k]
+                s += A[i, k] * row[GS_WRENCH + k]
             s /= b[i]
             if s > worst:
                 worst = s
-        ratio[a] = worst
-        ph = po + Ro @ grasp_pos[a]
-        Rh = Ro @ grasp_rot[a]
-        prel = Rt.T @ (ph - pt)
-        Rrel = Rt.T @ Rh
-        dp = prel - ref_pos[a]
-        slip_mm[a] = 1e3 * math.sqrt(dp[0] * dp[0] + dp[1] * dp[1] + dp[2] * dp[2])
-        Rd = ref_rot[a].T @ Rrel
-        c = 0.5 * (Rd[0, 0] + Rd[1, 1] + Rd[2, 2] - 1.0)
-        slip_deg[a] = math.degrees(math.acos(min(1.0, max(-1.0, c))))
+        row[GS_RATIO] = worst
+        # the handle: p_h = p_o + Ro gp, R_h = Ro Rg; in the TCP frame: Rt^T (p_h - p_t), Rt^T R_h
+        gp = row[GS_GRASP_POS:GS_GRASP_POS + 3]
+        h0 = po0 + Ro[0] * gp[0] + Ro[1] * gp[1] + Ro[2] * gp[2] - xpos[tcp, 0]
+        h1 = po1 + Ro[3] * gp[0] + Ro[4] * gp[1] + Ro[5] * gp[2] - xpos[tcp, 1]
+        h2 = po2 + Ro[6] * gp[0] + Ro[7] * gp[1] + Ro[8] * gp[2] - xpos[tcp, 2]
+        slip2 = 0.0
+        for i in range(3):
+            v = Rt[i] * h0 + Rt[3 + i] * h1 + Rt[6 + i] * h2 - row[GS_REF_POS + i]
+            slip2 += v * v
+        row[GS_SLIP_MM] = 1e3 * math.sqrt(slip2)
+        # trace(Rref^T Rrel), Rrel = Rt^T Ro Rg: sum_ij Rref_ij Rrel_ij
+        tr = 0.0
+        for i in range(3):
+            for j in range(3):
+                roj = 0.0            # (Ro Rg)_{kj} summed against Rt_{ki}
+                for k in range(3):
+                    org = Ro[3 * k] * row[GS_GRASP_ROT + j] + Ro[3 * k + 1] * row[GS_GRASP_ROT + 3 + j] + \
+                        Ro[3 * k + 2] * row[GS_GRASP_ROT + 6 + j]
+                    roj += Rt[3 * k + i] * org
+                tr += row[GS_REF_ROT + 3 * i + j] * roj
+        row[GS_SLIP_DEG] = math.degrees(math.acos(min(1.0, max(-1.0, 0.5 * (tr - 1.0)))))
         if not monitoring:
             continue
-        for k, v in ((0, worst), (1, slip_mm[a]), (2, slip_deg[a])):
-            if v > interval_max[a, k]:
-                interval_max[a, k] = v
-            if v > run_max[a, k]:
-                run_max[a, k] = v
-        if n_contacts[a] == 0 and params[G_DROP_STEPS] > 0:
-            no_contact_steps[a] += 1
+        for k in range(3):
+            v = row[GS_RATIO + k]
+            if v > row[GS_INTERVAL_MAX + k]:
+                row[GS_INTERVAL_MAX + k] = v
+            if v > row[GS_RUN_MAX + k]:
+                row[GS_RUN_MAX + k] = v
+        if ints[a, GI_CONTACTS] == 0 and params[G_DROP_STEPS] > 0:
+            ints[a, GI_NO_CONTACT] += 1
         else:
-            no_contact_steps[a] = 0
+            ints[a, GI_NO_CONTACT] = 0
         code = GRASP_OK
-        if slip_mm[a] > params[G_SLIP_MM] or slip_deg[a] > params[G_SLIP_DEG]:
+        if row[GS_SLIP_MM] > params[G_SLIP_MM] or row[GS_SLIP_DEG] > params[G_SLIP_DEG]:
             code = GRASP_SLIP
         if params[G_OVERLOAD] != 0.0 and worst > 1.0:
             code = GRASP_OVERLOAD
-        if slip_mm[a] > params[G_DROP_MM] or (params[G_DROP_STEPS] > 0 and no_contact_steps[a] >= params[G_DROP_STEPS]):
+        if row[GS_SLIP_MM] > params[G_DROP_MM] or \
+                (params[G_DROP_STEPS] > 0 and ints[a, GI_NO_CONTACT] >= params[G_DROP_STEPS]):
             code = GRASP_DROPPED
-        if code > failure[a]:
-            failure[a] = code
+        if code > ints[a, GI_FAILURE]:
+            ints[a, GI_FAILURE] = code
+            worse = True
+    return worse

@@ -105,19 +105,14 @@ class GraspMonitor:
         self.grasp_type = built.spec.grasp_type
         arms = [built.arms[n] for n in self.arm_names]
         na = len(arms)
-        self._eq_arm = np.full(max(1, m.neq), -1, dtype=np.int64)
-        self._geom_arm = np.full(max(1, m.ngeom), -1, dtype=np.int64)
+        # owner: equality id -> arm, then geom id -> arm (the pads), -1: none
+        self._owner = np.full(m.neq + m.ngeom, -1, dtype=np.int64)
         for k, a in enumerate(arms):
             if a.weld_eq >= 0:
-                self._eq_arm[a.weld_eq] = k
-            self._geom_arm[a.pad_geoms] = k
+                self._owner[a.weld_eq] = k
+            self._owner[m.neq + a.pad_geoms] = k
         self._gripper = self.grasp_type == PARALLEL_GRIPPER
         self._no_geoms = np.zeros((0, 2), dtype=np.int32)
-        self._tcp = np.array([a.tcp_body for a in arms], dtype=np.int64)
-        self._gpos = np.array([a.grasp_position for a in arms])
-        self._grot = np.array([quat_to_mat(a.grasp_quat) for a in arms])
-        self._ref_pos = np.zeros((na, 3))
-        self._ref_rot = np.tile(np.eye(3), (na, 1, 1))
         if wrench_set is None:
             self.A, self.b = np.zeros((1, 6)), np.ones(1)
         else:
@@ -130,42 +125,49 @@ class GraspMonitor:
         self._params[K.G_DROP_MM] = spec.drop_slip_mm
         self._params[K.G_DROP_STEPS] = round(spec.drop_time / dt) if self._gripper else 0.0
         self._params[K.G_OVERLOAD] = 1.0 if (self.grasp_type == FIXTURE and wrench_set is not None) else 0.0
-        self.wrench = np.zeros((na, 6))
-        self.ratio = np.zeros(na)
-        self.slip_mm = np.zeros(na)
-        self.slip_deg = np.zeros(na)
-        self.contacts = np.zeros(na, dtype=np.int64)
-        self._no_contact = np.zeros(na, dtype=np.int64)
-        self.interval_max = np.zeros((na, 3))
-        self.run_max = np.zeros((na, 3))
-        self.failure = np.zeros(na, dtype=np.int64)
+        self._params[K.G_NEQ] = m.neq
+        # the kernel's state: per-arm float rows (K.GS_*) and int rows (K.GI_*); the attributes are views
+        self._fs = np.zeros((na, K.N_GS))
+        self._ints = np.zeros((na, K.N_GI), dtype=np.int64)
+        self._ints[:, K.GI_TCP] = [a.tcp_body for a in arms]
+        self._fs[:, K.GS_GRASP_POS:K.GS_GRASP_POS + 3] = [a.grasp_position for a in arms]
+        self._fs[:, K.GS_GRASP_ROT:K.GS_GRASP_ROT + 9] = [quat_to_mat(a.grasp_quat).reshape(-1) for a in arms]
+        self._fs[:, K.GS_REF_ROT:K.GS_REF_ROT + 9] = np.eye(3).reshape(-1)
+        self.wrench = self._fs[:, K.GS_WRENCH:K.GS_WRENCH + 6]
+        self.ratio = self._fs[:, K.GS_RATIO]
+        self.slip_mm = self._fs[:, K.GS_SLIP_MM]
+        self.slip_deg = self._fs[:, K.GS_SLIP_DEG]
+        self.interval_max = self._fs[:, K.GS_INTERVAL_MAX:K.GS_INTERVAL_MAX + 3]
+        self.run_max = self._fs[:, K.GS_RUN_MAX:K.GS_RUN_MAX + 3]
+        self.contacts = self._ints[:, K.GI_CONTACTS]
+        self.failure = self._ints[:, K.GI_FAILURE]
         self.failure_time = np.full(na, np.nan)
         self._last_failure = np.zeros(na, dtype=np.int64)
+        self._obj, self._odof, self._nv = int(built.object_body), int(built.object_dof_adr), int(m.nv)
 
     def set_reference(self, data: mujoco.MjData) -> None:
         """The grasp has closed: slip is measured from the handles' poses in the fingers now."""
-        po, Ro = data.xpos[self.built.object_body], data.xmat[self.built.object_body].reshape(3, 3)
-        for k, tcp in enumerate(self._tcp):
+        po, Ro = data.xpos[self._obj], data.xmat[self._obj].reshape(3, 3)
+        for k in range(len(self.arm_names)):
+            tcp = self._ints[k, K.GI_TCP]
             Rt = data.xmat[tcp].reshape(3, 3)
-            self._ref_pos[k] = Rt.T @ (po + Ro @ self._gpos[k] - data.xpos[tcp])
-            self._ref_rot[k] = Rt.T @ Ro @ self._grot[k]
+            gp = self._fs[k, K.GS_GRASP_POS:K.GS_GRASP_POS + 3]
+            Rg = self._fs[k, K.GS_GRASP_ROT:K.GS_GRASP_ROT + 9].reshape(3, 3)
+            self._fs[k, K.GS_REF_POS:K.GS_REF_POS + 3] = Rt.T @ (po + Ro @ gp - data.xpos[tcp])
+            self._fs[k, K.GS_REF_ROT:K.GS_REF_ROT + 9] = (Rt.T @ Ro @ Rg).reshape(-1)
 
     def update(self, data: mujoco.MjData, monitoring: bool = True) -> bool:
         """Measure after a physics step (``efc_force`` of that step); returns True when a failure
         got worse in it (its time is kept in :attr:`failure_time`)."""
         con = data.contact.geom if (self._gripper and data.ncon) else self._no_geoms
-        K.grasp_monitor(data.efc_type, data.efc_id, data.efc_force, data.efc_J, self.model.nv, con,
-                        self._eq_arm, self._geom_arm, data.xpos, data.xmat, self.built.object_body,
-                        self.built.object_dof_adr, self._tcp, self._gpos, self._grot, self._ref_pos,
-                        self._ref_rot, self.A, self.b, self._params, monitoring, self.wrench, self.ratio,
-                        self.slip_mm, self.slip_deg, self.contacts, self._no_contact, self.interval_max,
-                        self.run_max, self.failure)
-        if monitoring and (self.failure != self._last_failure).any():
-            changed = self.failure != self._last_failure
-            self.failure_time[changed] = data.time
-            self._last_failure[:] = self.failure
-            return True
-        return False
+        if not K.grasp_monitor(data.efc_type, data.efc_id, data.efc_force, data.efc_J, con, data.xpos, data.xmat,
+                               self._nv, self._obj, self._odof, self._owner, self.A, self.b, self._params,
+                               monitoring, self._fs, self._ints):
+            return False
+        changed = self.failure != self._last_failure
+        self.failure_time[changed] = data.time
+        self._last_failure[:] = self.failure
+        return True
 
     def failure_name(self, k: int) -> str:
         return FAILURES[int(self.failure[k])]
