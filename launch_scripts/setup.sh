@@ -85,8 +85,22 @@ if [ $FORCE = 1 ] || [ "$(cat "$build_stamp" 2>/dev/null)" != "$build_hash" ] ||
         colcon build 2>&1 | sed 's/^/[colcon] /'
         exit "${PIPESTATUS[0]}"
     ) || die "colcon build failed (logs: $WS/log/latest_build)"
-    # Compile capacity_core's numba kernels into the workspace cache now (20-30 s, once), so no
-    # test, benchmark or node pays it later. The cache is keyed by the kernel sources.
+    echo "$build_hash" > "$build_stamp"
+    log "built in $((SECONDS - t0)) s"
+fi
+
+# --- 4b. numba warm-up --------------------------------------------------------------------------
+# Compile every kernel signature a run uses (capacity_core's polytope kernels; the simulation's, via its
+# code paths, default and ideal hardware; the capacity map's) into the workspace cache now, so no test,
+# benchmark, node or first run pays it (about 1 min cold, a few seconds warm). The compiled code is keyed
+# on the contents of the kernel sources (capacity_core.kernel_cache); this step reruns when any Python
+# source changed, so an edited kernel is recompiled here rather than in a run.
+warm_stamp=$WS/.warmup.sha256
+warm_hash=$(cd "$ROOT" && find src -name '*.py' -not -path '*/__pycache__/*' -print0 | sort -z | xargs -0 cat |
+    sha256sum | cut -d' ' -f1)
+if [ $FORCE = 1 ] || [ "$(cat "$warm_stamp" 2>/dev/null)" != "$warm_hash" ]; then
+    log "numba warm-up"
+    t0=$SECONDS
     (
         set +u
         # shellcheck disable=SC1091
@@ -94,10 +108,12 @@ if [ $FORCE = 1 ] || [ "$(cat "$build_stamp" 2>/dev/null)" != "$build_hash" ] ||
         # shellcheck disable=SC1091
         source "$WS/install/setup.bash"
         export NUMBA_CACHE_DIR=$WS/build/numba_cache
-        python -c 'import capacity_core; print("[setup] numba kernels ready in %.1f s" % capacity_core.warmup())'
-    ) || die "capacity_core numba warm-up failed"
-    echo "$build_hash" > "$build_stamp"
-    log "built in $((SECONDS - t0)) s"
+        python -c 'import capacity_core; print("[setup] capacity_core kernels ready in %.1f s" % capacity_core.warmup())'
+        python -c 'import dual_arm_sim.warmup as w; print("[setup] simulation kernels ready in %.1f s" % w.warmup())'
+        python -c 'import capacity_bringup.map_cell as m; print("[setup] capacity map kernels ready in %.1f s" % m.warmup())'
+    ) || die "numba warm-up failed"
+    echo "$warm_hash" > "$warm_stamp"
+    log "kernels ready in $((SECONDS - t0)) s"
 fi
 
 # --- 5. the workspace shell -------------------------------------------------------------------

@@ -26,9 +26,15 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from capacity_core.kernel_cache import KernelCache
 
+import dual_arm_sim._kernels as sim_kernels
 from dual_arm_sim._kernels import mat_rotvec
+
+# the cache rule of every kernel module (capacity_core.kernel_cache): keyed on this file and the sim's
+# kernel sources (mat_rotvec is compiled into these kernels)
+KERNEL_CACHE = KernelCache(__file__, sim_kernels)
+njit = KERNEL_CACHE.njit
 
 __all__ = ['map_line_kernel', 'S_TOL', 'S_NULL_TOL', 'S_LIMIT_TOL', 'S_REACH_TOL',
            'S_NULL_REACH_TOL', 'S_MAX_ITER', 'S_SWITCH_ERR', 'S_SWITCH_NULL', 'S_STALL_ITER',

@@ -466,3 +466,19 @@ def map_line(cell: Cell, positions, yaws, q_start=None, *, optimal: bool = False
         for p in np.flatnonzero(out.reachable):
             out.mass[OPTIMAL][p] = _optimal_mass(cell, jac[p], grav[p], rot[p])
     return out
+
+
+def warmup() -> float:
+    """Compile (or load from the cache) the map kernel for the argument types ``capacity_map`` passes, so no map
+    pays it in its first line (the setup calls this). Returns the seconds spent."""
+    import time
+
+    from dual_arm_sim.config import load_config
+
+    t0 = time.perf_counter()
+    cell = cell_from_config(load_config())
+    positions = np.array([[0.5, 0.0, 0.4], [0.55, 0.0, 0.4]])
+    for optimal in (False, True):
+        line = map_line(cell, positions, np.zeros(len(positions)), optimal=optimal)
+        map_line(cell, positions, np.zeros(len(positions)), q_start=line.q[0], optimal=optimal)
+    return time.perf_counter() - t0

@@ -18,8 +18,8 @@ Imported lazily; numba cache as in :mod:`capacity_core._kernels`.
 """
 
 import numpy as np
-from numba import njit
 
+from . import _kernels
 from ._kernels import (
     SINGLE_SIGNATURE,
     STATUS_BUFFER_FULL,
@@ -35,6 +35,12 @@ from ._kernels import (
     _next_combination,
     _origin_feasible,
 )
+from .kernel_cache import KernelCache
+
+# the cache rule of every kernel module (capacity_core.kernel_cache): keyed on this file and _kernels.py
+# (its helpers are compiled into these kernels)
+KERNEL_CACHE = KernelCache(__file__, _kernels)
+njit = KERNEL_CACHE.njit
 
 __all__ = ["sasaki", "chiacchio"]
 

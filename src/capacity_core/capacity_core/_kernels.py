@@ -4,10 +4,9 @@ This module and :mod:`capacity_core._baselines` are the only ones of
 :mod:`capacity_core` that import numba; they are imported lazily, on the first polytope call (or :func:`capacity_core.warmup`),
 so that ``import capacity_core`` and the m = 1 closed form stay light.
 
-All kernels are compiled with ``cache=True``: the machine code is stored in
-numba's cache directory, which defaults to ``__pycache__`` next to this file
-(or a user cache dir when that is read-only) and is overridden by the standard
-``NUMBA_CACHE_DIR`` environment variable.  Every kernel has a single explicit
+All kernels are compiled with ``cache=True`` under the rule of every kernel module
+(:mod:`capacity_core.kernel_cache`): the machine code is stored in a directory keyed on the contents
+of the kernel sources, under ``NUMBA_CACHE_DIR``, so an edited source is never run stale.  Every kernel has a single explicit
 signature, so compilation happens once, at import of this module, and never
 in a hot path.
 
@@ -32,7 +31,13 @@ residual limits, so the polytope is ``{f : lo <= J^T f <= hi}``.
 """
 
 import numpy as np
-from numba import njit, types
+from numba import types
+
+from .kernel_cache import KernelCache
+
+# the cache rule of every kernel module (capacity_core.kernel_cache): keyed on this file's contents
+KERNEL_CACHE = KernelCache(__file__)
+njit = KERNEL_CACHE.njit
 
 __all__ = [
     "STATUS_OK",

@@ -9,21 +9,21 @@ the object in static balance — the couple of an uneven split is shared equally
 (:func:`capacity_core.balancing_moments`), each arm's view of the object's orientation coming from
 its own TCP pose in ArmCapacity; without one the hands apply pure forces.
 
-One split per tick: a split is computed when every arm's capacity of one tick is in — the samples
-with the same header stamp (a lockstep simulation, synchronised drivers); arms whose stamps never
-coincide (independent drivers) form a tick when every arm has sent a capacity newer than the
-previous split's — never on every arrival, never mixing a fresh and a superseded capacity of an
-arm. A tick whose capacities are not all in by its deadline — a missing arm's last capacity older
-than ``capacity_timeout`` — or that holds such a capacity, or one from another clock (stamped more
-than ``clock_lag_tolerance`` ahead of the node's clock), gives the last valid split again, marked
-stale; nothing is ever published as NaN. A capacity older than the arm's newest (delivered out of
-order) is dropped; the node's clock stepping back (a restarted simulation) forgets every capacity.
+One split per tick, assembled by :class:`capacity_core.tick_assembly.TickAssembler` (the node only
+feeds it): a split is computed when every arm's capacity of one tick is in — the samples with the same
+header stamp (a lockstep simulation, synchronised drivers); arms whose stamps never coincide
+(independent drivers) form a tick when every arm has sent a capacity newer than the previous split's.
+A tick whose capacities are not all in by its deadline — a missing arm's last capacity older than
+``capacity_timeout`` — or that holds such a capacity, or one from another clock (stamped more than
+``clock_lag_tolerance`` ahead of the node's clock), gives the last valid split again, marked stale;
+nothing is ever published as NaN. A capacity older than the arm's newest (delivered out of order) is
+dropped; the node's clock stepping back (a restarted simulation) forgets every capacity.
 
 Capacities ahead of the node's clock are fresh (up to ``clock_lag_tolerance``): under
 ``use_sim_time`` the clock is the last /clock message, which rclpy subscribes best effort with a
 depth of 1 and which, on a loaded machine, lags the capacities computed from newer joint states
 (measured: 125 ms, 5 ticks, beside a CPU hog). Judging those capacities stale made the lockstep
-run lose a tick's split, or publish an extra stale one (issue 12).
+run lose a tick's split, or publish an extra stale one.
 
 ``strategy``, ``object_mass``, ``safety_margin``, ``max_share_rate``, ``constant_shares`` and the
 optimal bounds can be changed at run time (``ros2 param set``): checked by the on-set callback (a
@@ -46,6 +46,7 @@ import capacity_core
 from capacity_core.load_sharing import (ADAPTIVE, CONSTANT, HELD, NEEDS_WRENCH_POLYTOPES, OPTIMAL_FALLBACKS,
                                         STRATEGIES, SplitSettings, TickInputs, TickSplit, optimal_split, split_load,
                                         split_tick)
+from capacity_core.tick_assembly import HOLD, OUT_OF_ORDER, SPLIT, TickAssembler
 from capacity_ros.arm_capacity_msg import quaternion_matrix, wrench_polytope_problem
 from capacity_ros.diagnostics import StatusReporter
 from node_runtime.params import ParameterError, choice_problem, declare_parameters, warn_unknown_parameters
@@ -119,7 +120,6 @@ class LoadSharingNode(Node):
         self.timeout = p['capacity_timeout']
         self.timeout_ns = int(round(self.timeout * 1e9))
         self.lag_ns = int(round(p['clock_lag_tolerance'] * 1e9))
-        self.last_now = None      # ns, the node's clock at the last capacity (detects a step back)
         self.lp_failures = 0
         # The grasps: for the balancing hand moments (hand_moments) and for the optimal strategy,
         # which may also be chosen at run time.
@@ -127,10 +127,7 @@ class LoadSharingNode(Node):
         self.grasps = self.object_grasps if p['hand_moments'] else None
         self.settings = self._settings({name: p[name] for name in DYNAMIC})   # capacity_core SplitSettings
 
-        self.latest = {arm: None for arm in self.arms}   # arm -> last accepted ArmCapacity
-        self.new = {arm: {} for arm in self.arms}         # arm -> {stamp ns: ArmCapacity} not yet split
-        self.used = {arm: None for arm in self.arms}      # arm -> stamp ns of its capacity in the last split
-        self.stale_ticks = set()  # stamps a stale split was already published for while waiting
+        self.ticks = TickAssembler(self.arms, self.timeout_ns, self.lag_ns)   # pairs the capacities into ticks
         self.held = None          # HeldSplit
         self.last_publish = None  # node time of the last LoadShare
         self.stale_arms = []
@@ -264,54 +261,19 @@ class LoadSharingNode(Node):
             self.status.report(DiagnosticStatus.WARN, f'rejected capacity of {arm}: tcp_pose has no unit '
                                'quaternion (needed for the hand moments)', force=True)
             return
-        self._detect_clock_step_back()
-        stamp = self._stamp_ns(msg)
-        previous = self.latest[arm]
-        if previous is not None and stamp < self._stamp_ns(previous):
-            if not self._is_stale(previous):
-                # A delayed sample arriving after a newer one: the newer one stays (the split never
-                # goes back to superseded data).
-                self.out_of_order += 1
-                self.status.report(DiagnosticStatus.WARN, f'dropped out-of-order capacity of {arm} (stamped '
-                                   f'{self._stamp_ns(previous) - stamp} ns before the held one)', force=True)
-                return
-            # The newer one is stale (e.g. from another clock, far ahead): start this arm over.
-            self.new[arm].clear()
-            self.used[arm] = None
-        self.latest[arm] = msg
-        if self.used[arm] is not None and stamp <= self.used[arm]:
-            return        # the same sample again (a driver slower than the capacity rate): nothing new
-        new = self.new[arm]
-        new[stamp] = msg
-        for old in [k for k in new if k < stamp - self.timeout_ns]:   # can no longer be part of a fresh split
-            del new[old]
-        self.on_tick_input(stamp)
-
-    def on_tick_input(self, stamp):
-        """Split the tick whose capacities are all in; or, if the arms it waits for are stale, hold."""
-        for new in self.new.values():   # a stale capacity can never be part of a fresh split
-            for k in [k for k, msg in new.items() if self._is_stale(msg)]:
-                del new[k]
-        common = set(self.new[self.arms[0]]).intersection(*(self.new[arm] for arm in self.arms[1:]))
-        if common:                                    # every arm's capacity of one tick (same stamp)
-            tick = min(common)
-            msgs = [self.new[arm][tick] for arm in self.arms]
-        elif all(self.new.values()):                  # arms whose stamps never coincide: each one's newest
-            msgs = [self.new[arm][max(self.new[arm])] for arm in self.arms]
-        else:                                         # waiting for the others: the deadline
-            if self.held is None:                     # nothing to hold yet (the watchdog says why)
-                return
-            waiting = [arm for arm in self.arms if not self.new[arm]]
-            stale = [arm for arm in waiting if self.latest[arm] is None or self._is_stale(self.latest[arm])]
-            if stale and stamp not in self.stale_ticks:
-                self.stale_ticks.add(stamp)
-                self.hold(stale)
-            return
-        for arm, msg in zip(self.arms, msgs):
-            used = self.used[arm] = self._stamp_ns(msg)
-            self.new[arm] = {k: v for k, v in self.new[arm].items() if k > used}
-        self.stale_ticks.clear()
-        self.update(msgs)
+        now = self.get_clock().now().nanoseconds
+        event = self.ticks.offer(arm, self._stamp_ns(msg), msg, now, holding=self.held is not None)
+        if event.clock_step_back_ns:
+            self.get_logger().info(f'clock stepped back by {event.clock_step_back_ns * 1e-9:.3f} s: every arm '
+                                   'starts over')
+        if event.kind == OUT_OF_ORDER:
+            self.out_of_order += 1
+            self.status.report(DiagnosticStatus.WARN, f'dropped out-of-order capacity of {arm} (stamped '
+                               f'{event.behind_ns} ns before the held one)', force=True)
+        elif event.kind == HOLD:
+            self.hold(list(event.stale_arms))
+        elif event.kind == SPLIT:
+            self.update(list(event.samples))
 
     def on_discovery_deadline(self):
         """An arm named in 'arms' whose capacity topic nobody publishes is a configuration error."""
@@ -336,27 +298,11 @@ class LoadSharingNode(Node):
         return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
 
     def _is_stale(self, msg):
-        """Older than ``capacity_timeout``, or from another clock: stamped more than ``clock_lag_tolerance``
-        ahead of the node's clock (such a sample would otherwise count as fresh until the clock got there).
-        One less far ahead is fresh: the node's clock lags (the last /clock received, best effort)."""
-        age_ns = self.get_clock().now().nanoseconds - self._stamp_ns(msg)
-        return age_ns > self.timeout_ns or -age_ns > self.lag_ns
-
-    def _detect_clock_step_back(self):
-        """The node's clock went back (a restarted simulation): forget every arm's capacities (not the held
-        split: it is what a stale split repeats until the new run's first tick is complete)."""
-        now = self.get_clock().now().nanoseconds
-        if self.last_now is not None and now < self.last_now:
-            self.get_logger().info(f'clock stepped back by {(self.last_now - now) * 1e-9:.3f} s: every arm '
-                                   'starts over')
-            for arm in self.arms:
-                self.latest[arm], self.used[arm] = None, None
-                self.new[arm].clear()
-            self.stale_ticks.clear()
-        self.last_now = now
+        """See :meth:`capacity_core.tick_assembly.TickAssembler.is_stale`."""
+        return self.ticks.is_stale(self._stamp_ns(msg), self.get_clock().now().nanoseconds)
 
     def _stale_arms(self):
-        return [arm for arm, msg in self.latest.items() if msg is None or self._is_stale(msg)]
+        return self.ticks.stale_arms(self.get_clock().now().nanoseconds)
 
     def _report_stale(self, stale):
         if stale != self.stale_arms:

@@ -12,9 +12,14 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from capacity_core.kernel_cache import KernelCache
 
+from . import model
 from .model import N_JOINTS
+
+# the cache rule of every kernel module (capacity_core.kernel_cache): keyed on this file and model.py (N_JOINTS)
+KERNEL_CACHE = KernelCache(__file__, model)
+njit = KERNEL_CACHE.njit
 
 __all__ = ['torque_law', 'actuate', 'control_all', 'actuate_all', 'operator_wrench', 'estimate_object', 'ground_truth_object',
            'quat_rotvec', 'mat_rotvec']
@@ -151,9 +156,8 @@ def torque_law(qpos, qvel, xpos, xmat, jacp, jacr, jacs, params, index, w_set, o
     for i in range(6):
         A[i, i] += params[P_REG]
     b = J @ tau0
-    # Cholesky solve A x = b (A symmetric positive definite, 6x6). Not shared with the map's
-    # _map_kernels._chol6: numba's cache=True tracks only a function's own file, so a helper
-    # imported from another module could change without recompiling this kernel.
+    # Cholesky solve A x = b (A symmetric positive definite, 6x6). Not the map's _map_kernels._chol6:
+    # the simulated robot imports nothing of the experiment tooling.
     L = np.zeros((6, 6))
     for i in range(6):
         for k in range(i + 1):
