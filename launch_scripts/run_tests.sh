@@ -1,6 +1,12 @@
 #!/usr/bin/env bash
 # Sets up the workspace on first use (launch_scripts/setup.sh), then runs every test of the suite.
 # Usage: launch_scripts/run_tests.sh [pytest args ...]     e.g. launch_scripts/run_tests.sh -k core -x
+#
+# The whole suite (no arguments, or only --durations=N) runs as CAPACITY_TEST_SHARDS (default 2) pytest
+# processes in parallel, each with its own ROS domain, whole test files balanced between them
+# (test/conftest.py --shard): most tests wait on processes and DDS rather than compute, so two overlap
+# on two cores. Every test runs in exactly one shard; each shard's report is printed when all are done.
+# With other arguments (a selection) it is one pytest process, unless CAPACITY_TEST_SHARDS is set.
 set -euo pipefail
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST   # network rule: DDS never leaves loopback
@@ -10,4 +16,36 @@ set +u
 source "$ROOT/capacity_ws/setup.bash"
 set -u
 cd "$ROOT/test"
-exec python -m pytest "$@"
+shards=${CAPACITY_TEST_SHARDS:-2}
+if [ -z "${CAPACITY_TEST_SHARDS:-}" ]; then
+    for arg in "$@"; do
+        case $arg in
+            --durations=*) ;;
+            *) shards=1 ;;
+        esac
+    done
+fi
+if [ "$shards" -le 1 ]; then
+    exec python -m pytest "$@"
+fi
+logs=$(mktemp -d)
+trap 'rm -rf "$logs"' EXIT
+base=$(( (RANDOM % 60) + 30 ))     # ROS domains base .. base+shards-1, as capacity_testing's 30..99
+start=$SECONDS
+pids=()
+for ((i = 0; i < shards; i++)); do
+    ROS_DOMAIN_ID=$((base + i)) python -m pytest --shard "$i/$shards" "$@" > "$logs/$i.log" 2>&1 &
+    pids+=($!)
+done
+status=0
+for ((i = 0; i < shards; i++)); do
+    code=0
+    wait "${pids[$i]}" || code=$?
+    [ "$code" = 0 ] || status=1
+    echo "================================ shard $i/$shards (exit $code) ================================"
+    cat "$logs/$i.log"
+done
+passed=$( (grep -h -o -E "[0-9]+ passed" "$logs"/*.log || true) | awk '{s += $1} END {print s + 0}')
+failed=$( (grep -h -o -E "[0-9]+ (failed|error)" "$logs"/*.log || true) | awk '{s += $1} END {print s + 0}')
+echo "run_tests.sh: $shards shards, $passed passed, $failed failed or errors in total, $((SECONDS - start)) s wall; exit $status"
+exit $status

@@ -41,3 +41,60 @@ def ros(request):
     probe = RosProbe('test_probe_' + ''.join(c if c.isalnum() else '_' for c in request.node.name)[:40])
     yield probe
     probe.close()
+
+
+# --- shards: run_tests.sh runs the suite as parallel pytest processes, one ROS domain each -------------
+# Whole files go to one shard (their module fixtures run once), balanced by their measured wall time
+# (s, `--durations` of a full run on this 2-core machine; a file not listed counts DEFAULT_FILE_SECONDS).
+FILE_SECONDS = {
+    'experiment/test_experiment.py': 280, 'experiment/test_optimal_experiment.py': 130,
+    'experiment/test_capacity_map.py': 130, 'experiment/test_max_mass.py': 100,
+    'experiment/test_posture_experiment.py': 90, 'experiment/test_map_kernel.py': 55,
+    'experiment/test_ctrl_c.py': 45, 'experiment/test_plot.py': 40, 'experiment/test_map_collisions.py': 25,
+    'experiment/test_bag_pipeline.py': 12, 'reliability/test_random_scenarios.py': 60,
+    'reliability/test_load_sharing_faults.py': 30, 'reliability/test_node_faults.py': 40,
+    'reliability/test_parameters.py': 30, 'reliability/test_bad_input.py': 25,
+    'ros/test_load_sharing_node.py': 60, 'ros/test_optimal_sharing.py': 40, 'ros/test_capacity_node.py': 40,
+    'ros/test_pair_polytope_markers.py': 30, 'ros/test_polytope_markers.py': 25, 'ros/test_posture_node.py': 25,
+    'ros/test_joint_state_input.py': 25, 'sim/test_honest_physics.py': 60, 'sim/test_node.py': 40,
+    'sim/test_render.py': 30, 'sim/test_determinism.py': 30, 'workspace/test_ros2_fallback.py': 40,
+    'workspace/test_workspace.py': 20,
+}
+DEFAULT_FILE_SECONDS = 10
+
+
+def pytest_addoption(parser):
+    parser.addoption('--shard', default=None, metavar='I/N',
+                     help='run the I-th (0-based) of N shards of the collected files (launch_scripts/run_tests.sh '
+                          'runs all N in parallel)')
+
+
+def shard_of_files(files, n):
+    """{file: shard}: greedy, the longest file first onto the least loaded shard (ties: the lower shard)."""
+    load = [0.0] * n
+    shard = {}
+    for f in sorted(files, key=lambda f: (-FILE_SECONDS.get(f, DEFAULT_FILE_SECONDS), f)):
+        k = min(range(n), key=lambda i: (load[i], i))
+        shard[f] = k
+        load[k] += FILE_SECONDS.get(f, DEFAULT_FILE_SECONDS)
+    return shard
+
+
+def pytest_collection_modifyitems(config, items):
+    spec = config.getoption('--shard')
+    if not spec:
+        return
+    try:
+        index, count = (int(v) for v in spec.split('/'))
+        assert 0 <= index < count
+    except (ValueError, AssertionError):
+        raise pytest.UsageError(f'--shard must be I/N with 0 <= I < N, got {spec!r}') from None
+    test_dir = os.path.dirname(__file__)
+
+    def file_of(item):
+        return os.path.relpath(str(item.path), test_dir)
+
+    shard = shard_of_files({file_of(item) for item in items}, count)
+    keep = [item for item in items if shard[file_of(item)] == index]
+    config.hook.pytest_deselected(items=[item for item in items if shard[file_of(item)] != index])
+    items[:] = keep

@@ -40,6 +40,7 @@ def test_second_setup_run_skips_every_step():
     result = run(['bash', str(REPO / 'launch_scripts' / 'setup.sh')])
     assert result.returncode == 0, result.stderr
     assert 'installing' not in result.stdout and 'colcon build' not in result.stdout, result.stdout
+    assert 'numba warm-up' not in result.stdout, result.stdout
     assert 'ready' in result.stdout
 
 
