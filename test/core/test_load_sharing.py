@@ -4,6 +4,8 @@ import numpy as np
 import pytest
 
 from capacity_core import Grasp
+
+from capacity_testing import REPO
 from capacity_core.load_sharing import (ADAPTIVE, CONSTANT, HELD, LAMBDA, LEAST_VIOLATING, OPTIMAL, OPTIMAL_FALLBACKS,
                                         PRIMARY, STRATEGIES, STRATEGY_SPLITS, SplitSettings, TickInputs, TickSplit,
                                         evaluate_shares, limit_share_rate, split_load, split_tick)
@@ -99,13 +101,16 @@ GRASPS = (Grasp(position=np.array([-0.15, 0.0, 0.0]), rotation=np.eye(3)),
 UP = np.tile([0.0, 0.0, 1.0], (2, 1))
 
 
-def _tick(capacities, fz_bound, tilt=0.0, dt=0.025):
-    bound = np.array([200.0, 200.0, fz_bound, 50.0, 50.0, 50.0])
+def _tick(capacities, fz_bound=None, tilt=0.0, dt=0.025):
+    """Each arm's polytope bounds its vertical force by ``fz_bound`` (one number or one per arm; default the
+    capacities): the rules' moment-aware capacities are then these bounds (the box's rows are independent)."""
+    fz = np.broadcast_to(np.asarray(capacities if fz_bound is None else fz_bound, dtype=float), (2,))
+    bounds = [np.array([200.0, 200.0, f, 50.0, 50.0, 50.0]) for f in fz]
     c, s = np.cos(tilt), np.sin(tilt)
     rx = np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
     return TickInputs(capacities=np.asarray(capacities, dtype=float), directions=UP, tcp_rotations=np.array([rx, rx]),
-                      dt=dt, jacobians=(np.eye(6), np.eye(6)), residual_min=(-bound, -bound),
-                      residual_max=(bound, bound))
+                      dt=dt, jacobians=(np.eye(6), np.eye(6)), residual_min=tuple(-b for b in bounds),
+                      residual_max=tuple(bounds))
 
 
 def _settings(strategy, **kw):
@@ -127,7 +132,7 @@ def test_every_strategy_has_one_function_of_one_signature():
 
 def test_rule_split_commands_the_balancing_couple_shared_equally():
     """lambda = 1/3, 2/3: the couple -sum p_i x F_i = (0, 0.15 (f_2 - f_1), 0), half on each hand."""
-    split = split_tick(_tick([50.0, 100.0], 100.0), _settings(ADAPTIVE))
+    split = split_tick(_tick([50.0, 100.0]), _settings(ADAPTIVE))
     f = np.array([1.0, 2.0]) / 3.0 * G
     np.testing.assert_allclose(split.shares, [1 / 3, 2 / 3], rtol=1e-14)
     np.testing.assert_allclose(split.forces, [[0.0, 0.0, f[0]], [0.0, 0.0, f[1]]], rtol=1e-14)
@@ -135,7 +140,7 @@ def test_rule_split_commands_the_balancing_couple_shared_equally():
     np.testing.assert_allclose(split.moments, [[0.0, couple / 2, 0.0]] * 2, rtol=1e-12)
     assert split.moment_residual < 1e-12
     assert split.carriable_mass == pytest.approx(12.0 * 150.0 / G, rel=1e-12)     # F_max / g
-    constant = split_tick(_tick([50.0, 100.0], 100.0), _settings(CONSTANT))
+    constant = split_tick(_tick([50.0, 100.0]), _settings(CONSTANT))
     np.testing.assert_allclose(constant.shares, [0.5, 0.5])
     assert not constant.feasible and 'infeasible: demand 117.7 N' in constant.reason     # 58.9 N > 50 N
     np.testing.assert_allclose(constant.moments, 0.0, atol=1e-12)                        # even split: no couple
@@ -143,7 +148,7 @@ def test_rule_split_commands_the_balancing_couple_shared_equally():
 
 def test_rule_split_is_rate_limited_from_the_previous_one():
     start = split_tick(_tick([100.0, 100.0], 100.0), _settings(ADAPTIVE))
-    step = split_tick(_tick([50.0, 100.0], 100.0, dt=0.025), _settings(ADAPTIVE, max_share_rate=1.0), start)
+    step = split_tick(_tick([50.0, 100.0], dt=0.025), _settings(ADAPTIVE, max_share_rate=1.0), start)
     np.testing.assert_allclose(step.shares, [0.475, 0.525], rtol=1e-12)     # 1/s * 25 ms toward 1/3, 2/3
 
 
@@ -181,7 +186,7 @@ def test_optimal_fallback_chain():
     held_infeasible = split_tick(_tick([40.0, 60.0], 50.0), settings, previous=least)
     assert held_infeasible.source == LEAST_VIOLATING      # an infeasible split is never the one held
 
-    lam = split_tick(_tick([40.0, 60.0], 100.0, tilt=np.radians(60.0)), settings)
+    lam = split_tick(_tick([40.0, 60.0], (80.0, 120.0), tilt=np.radians(60.0)), settings)
     assert lam.source == LAMBDA and not lam.feasible and 'sending the lambda split' in lam.reason
     np.testing.assert_allclose(lam.shares, [0.4, 0.6], rtol=1e-14)
     assert lam.setpoints.sum() == pytest.approx(G, rel=1e-14) and lam.moment_residual < 1e-9
@@ -192,3 +197,92 @@ def test_optimal_fallback_chain():
 def test_optimal_needs_the_grasps():
     with pytest.raises(ValueError, match='grasps'):
         split_tick(_tick([100.0, 100.0], 100.0), SplitSettings(strategy=OPTIMAL, mass=12.0, demand=G))
+
+
+# ----------------------------------------------------------------------- the lambda rule's true margins
+def _panda_tick(robot, data, qs, rotations):
+    """TickInputs as two capacity nodes publish them at joint angles ``qs`` (gravity bias, base axes)."""
+    import pinocchio as pin
+
+    import capacity_core
+
+    J, lo, hi, caps = [], [], [], []
+    for q in qs:
+        J.append(pin.computeFrameJacobian(robot.model, data, q, robot.tip_frame_id, pin.LOCAL_WORLD_ALIGNED))
+        g = capacity_core.gravity_torque(robot, data, q)
+        lo.append(robot.tau_min - g)
+        hi.append(robot.tau_max - g)
+        caps.append(capacity_core.arm_capacity_along(robot, data, q, (0.0, 0.0, 1.0)).max_force)
+    return TickInputs(capacities=np.array(caps), directions=UP, tcp_rotations=np.asarray(rotations), dt=0.025,
+                      jacobians=tuple(J), residual_min=tuple(lo), residual_max=tuple(hi)), J, lo, hi
+
+
+def test_lambda_capacities_are_true_margins_at_the_commanded_moments():
+    """Random Panda configurations holding the default box's grasps: every capacity the lambda rule publishes is
+    the largest vertical force the arm can add to the moment it is commanded (oracle: linprog over that force),
+    the shares are lambda_i = c_i / sum c_j of them, and a split whose published margins c_i - f_i are all
+    positive commands torques within every limit (its 'feasible' says so); one that is not is marked infeasible."""
+    import pinocchio as pin
+    from scipy.optimize import linprog
+
+    import capacity_core
+
+    robot = capacity_core.load_robot('panda')
+    data = robot.model.createData()
+    desc = capacity_core.load_object_description(REPO / 'config' / 'object.yaml')
+    grasps = tuple(desc.grasps[a] for a in ('left_arm', 'right_arm'))
+    rng = np.random.default_rng(11)
+    seen = {True: 0, False: 0}
+    for _ in range(60):
+        qs = [pin.randomConfiguration(robot.model) for _ in range(2)]
+        rotations = [_tcp_rotation(robot, data, q) for q in qs]
+        tick, J, lo, hi = _panda_tick(robot, data, qs, rotations)
+        mass = float(rng.uniform(4.0, 14.0))
+        settings = SplitSettings(strategy=ADAPTIVE, mass=mass, demand=mass * 9.81, grasps=grasps,
+                                 object_grasps=grasps, grasp_set=capacity_core.grasp_wrench_set(desc.grasp))
+        split = split_tick(tick, settings)
+        for i in range(2):
+            A = J[i].T
+            res = linprog([-1.0], A_ub=np.vstack([A[:, 2:3], -A[:, 2:3]]),
+                          b_ub=np.concatenate([hi[i] - A[:, 3:] @ split.moments[i], A[:, 3:] @ split.moments[i] - lo[i]]),
+                          bounds=[(None, None)], method='highs')
+            if res.status == 0:
+                assert split.capacities[i] == pytest.approx(-res.fun, abs=1e-6)
+        usable = np.maximum(split.capacities, 0.0)
+        if usable.sum() > 0:
+            np.testing.assert_allclose(split.shares, usable / usable.sum(), atol=1e-9)
+        margins_positive = bool(np.all(split.capacities - split.setpoints > 1e-9))
+        tau = [J[i].T @ np.concatenate([split.forces[i], split.moments[i]]) - lo[i] + robot.tau_min for i in range(2)]
+        within = all(np.all(t <= robot.tau_max + 1e-9) and np.all(t >= robot.tau_min - 1e-9) for t in tau)
+        if margins_positive:
+            assert within, (qs, split.capacities, split.setpoints)
+        assert split.feasible == (within and margins_positive and max(split.grasp_ratios) <= 1.0)
+        seen[split.feasible] += 1
+    assert seen[True] >= 5 and seen[False] >= 5, seen
+
+
+def _tcp_rotation(robot, data, q):
+    import pinocchio as pin
+
+    pin.framesForwardKinematics(robot.model, data, q)
+    return data.oMf[robot.tip_frame_id].rotation.copy()
+
+
+def test_rule_splits_respect_the_grasp_wrench_set():
+    """A weak parallel grip (20 N, mu 0.5: 20 N of pull-out per hand): the 12 kg lambda split is marked
+    infeasible for the grasp, with each hand's ratio the set's gauge of its TCP-frame wrench."""
+    import dataclasses
+
+    import capacity_core
+
+    desc = capacity_core.load_object_description(REPO / 'config' / 'object.yaml')
+    weak = capacity_core.grasp_wrench_set(dataclasses.replace(desc.grasp, type='parallel_gripper', grip_force=20.0))
+    split = split_tick(_tick([200.0, 200.0]), _settings(ADAPTIVE, grasp_set=weak))
+    assert not split.feasible and 'grasp wrench ratios' in split.reason
+    for i in range(2):
+        w_tcp = np.concatenate([split.forces[i], split.moments[i]])      # base_R_tcp = I in _tick
+        assert split.grasp_ratios[i] == pytest.approx(float(weak.ratio(w_tcp)))
+        assert split.grasp_ratios[i] > 1.0
+    assert split.carriable_mass == pytest.approx(12.0 / max(split.grasp_ratios), rel=1e-9)
+    held = split_tick(_tick([200.0, 200.0]), _settings(ADAPTIVE, grasp_set=capacity_core.grasp_wrench_set(desc.grasp)))
+    assert held.feasible and max(held.grasp_ratios) < 1.0

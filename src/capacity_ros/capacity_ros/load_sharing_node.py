@@ -61,6 +61,8 @@ UNBOUNDED = (0.0, math.inf)
 PARAMETERS = {
     'arms': (['left_arm', 'right_arm'], 'Arm namespaces; capacities are read from /<arm>/capacity'),
     'object_mass': (12.0, 'kg, mass of the carried object', {'range': (0.001, 1000.0), 'dynamic': True}),
+    'object_mass_rate': (1.0, 'kg/s, a changed object_mass is reached at most this fast, in the capacities\' time: '
+                              'the demand ramps, and the node logs the ramp (0: at once)', {'range': (0.0, 1000.0)}),
     'gravity': (9.81, 'm/s^2, gravitational acceleration', {'range': (0.01, 100.0)}),
     'strategy': (ADAPTIVE, 'adaptive: shares proportional to capacity (the paper); constant: constant_shares; '
                              'optimal: the wrench distribution over the arms\' residual wrench polytopes that '
@@ -79,12 +81,14 @@ PARAMETERS = {
                        {'range': (0.0, 1000.0), 'dynamic': True}),
     'arm_discovery_timeout': (15.0, 's (wall), exit with an error if an arm has no capacity publisher by then (0: never)',
                               {'range': (0.0, 3600.0)}),
-    'object_description': ('', 'Path of the object description YAML (grasps relative to the centre of mass, '
-                               'config/object.yaml); empty: the hands apply pure forces'),
-    'hand_side_force_max': (40.0, 'N, optimal: largest horizontal force a hand may apply (a gripper holds only so '
-                                  'much; .inf: unbounded)', {'range': UNBOUNDED, 'dynamic': True}),
-    'hand_moment_max': (10.0, 'Nm, optimal: largest hand moment about each axis (.inf: unbounded)',
-                        {'range': UNBOUNDED, 'dynamic': True}),
+    'object_description': ('', 'Path of the object description YAML (grasps relative to the centre of mass and '
+                               'how the hands hold the object, config/object.yaml): every split respects its grasp '
+                               'wrench set; empty: the hands apply pure forces and any wrench counts as held'),
+    'hand_side_force_max': (float('inf'), 'N, optimal: an extra bound on the horizontal force of a hand, on top of '
+                                          "the object description's grasp wrench set (.inf: the set alone)",
+                            {'range': UNBOUNDED, 'dynamic': True}),
+    'hand_moment_max': (float('inf'), 'Nm, optimal: an extra bound on a hand moment about each axis, on top of the '
+                                      'grasp wrench set (.inf: the set alone)', {'range': UNBOUNDED, 'dynamic': True}),
     'internal_force_max': (float('inf'), 'N, optimal: largest squeeze/pull between two hands along their axis',
                            {'range': UNBOUNDED, 'dynamic': True}),
     'internal_moment_max': (float('inf'), 'Nm, optimal: largest twist between two hands about their axis',
@@ -123,9 +127,11 @@ class LoadSharingNode(Node):
         self.lp_failures = 0
         # The grasps: for the balancing hand moments (hand_moments) and for the optimal strategy,
         # which may also be chosen at run time.
-        self.object_grasps = self._load_grasps(p['object_description'], warn=p['hand_moments'])
+        self.object_grasps, self.grasp_set = self._load_grasps(p['object_description'], warn=p['hand_moments'])
         self.grasps = self.object_grasps if p['hand_moments'] else None
         self.settings = self._settings({name: p[name] for name in DYNAMIC})   # capacity_core SplitSettings
+        self.mass_rate = p['object_mass_rate']
+        self.mass_now = self.settings.mass   # kg, the mass split now (ramping toward settings.mass)
 
         self.ticks = TickAssembler(self.arms, self.timeout_ns, self.lag_ns)   # pairs the capacities into ticks
         self.held = None          # HeldSplit
@@ -160,7 +166,7 @@ class LoadSharingNode(Node):
         n = len(self.object_grasps)
         optimal_split([eye] * n, [-100.0 * np.ones(6)] * n, [100.0 * np.ones(6)] * n,
                       np.array([g.rotation for g in self.object_grasps]), np.tile([0.0, 0.0, 1.0], (n, 1)),
-                      self.object_grasps, 1.0)
+                      self.object_grasps, 1.0, grasp_set=self.grasp_set)
         self.get_logger().info(f'{self.settings.strategy} split of {self.settings.demand:.2f} N between {self.arms}, '
                                f"{'balancing hand moments' if self.grasps else 'pure forces'}")
 
@@ -190,7 +196,7 @@ class LoadSharingNode(Node):
         return SplitSettings(strategy=strategy, mass=values['object_mass'], demand=demand,
                              margin=values['safety_margin'], max_share_rate=values['max_share_rate'],
                              constant_shares=shares, grasps=self.grasps, object_grasps=self.object_grasps,
-                             bounds=bounds)
+                             grasp_set=self.grasp_set, bounds=bounds)
 
     def _dynamic_values(self, changes=()):
         values = {name: self.get_parameter(name).value for name in DYNAMIC}
@@ -214,15 +220,19 @@ class LoadSharingNode(Node):
         if not changed:
             return
         self.settings = self._settings(self._dynamic_values())
+        ramp = ''
+        if 'object_mass' in changed and self.mass_rate > 0.0 and self.mass_now != self.settings.mass:
+            ramp = (f' (the mass ramps from {self.mass_now:.3f} kg at {self.mass_rate:g} kg/s: '
+                    f'{abs(self.settings.mass - self.mass_now) / self.mass_rate:.2f} s)')
         self.get_logger().info(f"parameters {', '.join(changed)} set: {self.settings.strategy} split of "
-                               f'{self.settings.demand:.2f} N from the next tick')
+                               f'{self.settings.demand:.2f} N from the next tick{ramp}')
 
     def _load_grasps(self, path, warn):
         if not path:
             if warn:
                 self.get_logger().warning("no 'object_description': the hands apply pure forces; the couple of "
                                           'an uneven split is not commanded')
-            return None
+            return None, None
         try:
             desc = capacity_core.load_object_description(path)
         except capacity_core.ObjectDescriptionError as err:
@@ -231,7 +241,7 @@ class LoadSharingNode(Node):
         if missing:
             raise ParameterError(f"parameter 'object_description': no grasp for arms {missing} in '{path}' "
                                  f'(it has {sorted(desc.grasps)})')
-        return [desc.grasps[arm] for arm in self.arms]
+        return [desc.grasps[arm] for arm in self.arms], capacity_core.grasp_wrench_set(desc.grasp)
 
     # --------------------------------------------------------------------------- callbacks
     def on_capacity(self, arm, msg):
@@ -239,6 +249,8 @@ class LoadSharingNode(Node):
         o, t = msg.tcp_pose.orientation, msg.tcp_pose.position
         pose = (o.x, o.y, o.z, o.w, t.x, t.y, t.z)
         optimal = self.settings.strategy in NEEDS_WRENCH_POLYTOPES
+        # the polytope: the optimal LP's input, and the rules' capacities at the hand moments they command
+        needs_polytope = optimal or self.grasps is not None
         if not all(np.isfinite(values)) or abs(np.linalg.norm(values[2:]) - 1.0) > 1e-6 \
                 or not all(np.isfinite(pose)):
             self.rejected += 1
@@ -250,7 +262,7 @@ class LoadSharingNode(Node):
             self.status.report(DiagnosticStatus.WARN, f"rejected capacity on /{arm}/capacity: it is arm '{msg.arm}'",
                                force=True)
             return
-        if optimal:
+        if needs_polytope:
             problem = wrench_polytope_problem(msg)
             if problem:
                 self.rejected += 1
@@ -328,7 +340,7 @@ class LoadSharingNode(Node):
         previous = None if self.held is None else self.held.split
         # the rate limit runs in the capacities' time (their stamps), so a lockstep run is reproducible
         dt = 0.0 if self.held is None else (_ns(stamp) - _ns(self.held.stamp)) * 1e-9
-        split = split_tick(self._tick_inputs(msgs, dt), self.settings, previous)
+        split = split_tick(self._tick_inputs(msgs, dt), self._ramped_settings(dt), previous)
         held = HeldSplit(split=split, stamp=stamp, frames=tuple(m.header.frame_id for m in msgs))
         if split.source != HELD:          # holding: the last feasible split stays the one to hold
             self.held = held
@@ -341,12 +353,26 @@ class LoadSharingNode(Node):
         else:
             self.status.report(DiagnosticStatus.OK, f'sharing load ({self.settings.strategy})')
 
+    def _ramped_settings(self, dt):
+        """The settings with the mass moved toward object_mass by at most object_mass_rate * dt (a step of the
+        demand on a held load would jerk the arms)."""
+        target = self.settings.mass
+        if self.mass_now == target:
+            return self.settings
+        step = self.mass_rate * max(dt, 0.0) if self.mass_rate > 0.0 else math.inf
+        start = self.mass_now
+        self.mass_now = target if abs(target - start) <= step else start + math.copysign(step, target - start)
+        if self.mass_now == target:
+            self.get_logger().info(f'object mass ramp done: {target:.3f} kg')
+        return dataclasses.replace(self.settings, mass=self.mass_now, demand=self.mass_now * self.gravity)
+
     def _tick_inputs(self, msgs, dt):
-        """capacity_core's inputs of one tick from every arm's ArmCapacity (polytopes only if needed)."""
+        """capacity_core's inputs of one tick from every arm's ArmCapacity; the residual wrench polytopes when the
+        strategy needs them or the rules command balancing moments (their capacities at those moments)."""
         tick = TickInputs(capacities=np.array([m.max_force for m in msgs]),
                           directions=np.array([(m.direction.x, m.direction.y, m.direction.z) for m in msgs]),
                           tcp_rotations=np.array([_rotation(m.tcp_pose.orientation) for m in msgs]), dt=dt)
-        if self.settings.strategy not in NEEDS_WRENCH_POLYTOPES:
+        if self.settings.strategy not in NEEDS_WRENCH_POLYTOPES and self.grasps is None:
             return tick
         return dataclasses.replace(
             tick, jacobians=tuple(np.reshape(m.wrench_jacobian, (6, len(m.residual_min))) for m in msgs),
@@ -363,13 +389,14 @@ class LoadSharingNode(Node):
         share.shares = [float(v) for v in split.shares]
         share.capacities = [float(v) for v in split.capacities]
         share.setpoints = [float(v) for v in split.setpoints]
-        share.demand = float(self.settings.demand)
+        share.demand = float(self.mass_now * self.gravity)      # the ramped demand the split was made for
         share.total_capacity = float(np.maximum(split.capacities, 0.0).sum())
         share.feasible = split.feasible
         share.stale = stale
         share.moment_residual = split.moment_residual
         share.carriable_mass = float(split.carriable_mass)
         share.torque_margins = [float(v) for v in split.margins]
+        share.grasp_ratios = [float(v) for v in split.grasp_ratios]
         share.solve_time = float(split.solve_time)
         for arm, frame, force, moment in zip(self.arms, held.frames, split.forces, split.moments):
             wrench = WrenchStamped()
