@@ -6,11 +6,9 @@
 # Usage: launch_scripts/run_experiment.sh [--scenario FILE] [--strategy adaptive|constant|both]
 #                                         [--mass KG] [--out DIR] [--duration S]   (--help for all)
 set -euo pipefail
-ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
-export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST   # network rule: DDS never leaves loopback
-"$ROOT/launch_scripts/setup.sh"
-set +u
-# shellcheck disable=SC1091
-source "$ROOT/capacity_ws/setup.bash"
-set -u
+# The set-up and the workspace environment; Ctrl-C during them: a clean stop (exit 0). Then the
+# orchestrator stops its processes itself.
+SETUP_OUTPUT=/dev/stdout
+# shellcheck source=node_group.sh
+source "$(dirname "${BASH_SOURCE[0]}")/node_group.sh"
 exec ros2 run capacity_bringup run_experiment "$@"

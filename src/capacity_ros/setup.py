@@ -16,11 +16,11 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'capacity_node = capacity_ros.capacity_node:main',
-            'load_sharing_node = capacity_ros.load_sharing_node:main',
-            'polytope_markers = capacity_ros.polytope_markers:main',
-            'pair_polytope_markers = capacity_ros.pair_polytope_markers:main',
-            'posture_node = capacity_ros.posture_node:main',
+            'capacity_node = capacity_ros.executables:capacity_node',
+            'load_sharing_node = capacity_ros.executables:load_sharing_node',
+            'polytope_markers = capacity_ros.executables:polytope_markers',
+            'pair_polytope_markers = capacity_ros.executables:pair_polytope_markers',
+            'posture_node = capacity_ros.executables:posture_node',
         ],
     },
 )

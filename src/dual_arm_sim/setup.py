@@ -16,7 +16,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'dual_panda_sim = dual_arm_sim.dual_panda_sim:main',
+            'dual_panda_sim = dual_arm_sim.executables:dual_panda_sim',
         ],
     },
 )

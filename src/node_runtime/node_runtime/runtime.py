@@ -15,10 +15,11 @@ import rclpy
 import rclpy.signals
 import rclpy.utilities
 from rclpy.executors import ExternalShutdownException
+from rclpy.signals import SignalHandlerOptions
 
 from node_runtime._rclpy_private import RCLError
 from node_runtime.params import ParameterError
-from node_runtime.signals import interrupt_on_sigterm  # noqa: F401  (re-exported)
+from node_runtime.signals import StopSignals, ignore_while_exiting, interrupt_on_sigterm  # noqa: F401  (re-exported)
 
 __all__ = ['run_node', 'ros_args_error', 'interrupt_on_sigterm', 'EXIT_INTERRUPTED', 'EXIT_BAD_INPUT']
 
@@ -78,13 +79,18 @@ def run_node(make_node, name, args=None, spin=rclpy.spin, cleanup=None):
     # before the process dies, so a node's log says where it was (cheap: a signal handler only).
     if not faulthandler.is_enabled():
         faulthandler.enable()
+    # Ctrl-C / SIGTERM while ROS starts and the node is built only sets stop.requested: rclpy's handlers
+    # (which shut the context down, and then chain to StopSignals') are installed once the node is
+    # built, so construction finishes on a valid context (its log lines reach /rosout) and the node is
+    # then stopped and destroyed in order.
+    stop = StopSignals()
     # rcl logs its own '[ERROR] [rcl]: Failed to parse global arguments' before raising: quiet it
     # during init, so that bad arguments give the one line below (logging is configured, with any
     # --log-level of the arguments, by the init itself).
     quiet = rclpy.logging.get_logger_level('rcl')
     rclpy.logging.set_logger_level('rcl', rclpy.logging.LoggingSeverity.FATAL)
     try:
-        rclpy.init(args=args)
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
         if rclpy.logging.get_logger_level('rcl') == rclpy.logging.LoggingSeverity.FATAL:
             rclpy.logging.set_logger_level('rcl', quiet)
     except RCLError as err:
@@ -93,13 +99,15 @@ def run_node(make_node, name, args=None, spin=rclpy.spin, cleanup=None):
             raise
         rclpy.logging.get_logger(name).fatal(line)
         sys.exit(EXIT_BAD_INPUT)
-    except KeyboardInterrupt:
-        sys.exit(EXIT_INTERRUPTED)
     node = None
     code = 0
     try:
         node = make_node()
-        code = spin(node) or 0
+        if not stop.requested:
+            rclpy.signals.install_signal_handlers(SignalHandlerOptions.ALL)
+            stop.phase = 'running'
+            if not stop.requested:   # not in the instant before the phase changed
+                code = spin(node) or 0
     except ParameterError as err:
         rclpy.logging.get_logger(name).fatal(str(err))
         code = EXIT_BAD_INPUT
@@ -111,27 +119,26 @@ def run_node(make_node, name, args=None, spin=rclpy.spin, cleanup=None):
         # Ctrl-C / SIGTERM shut the context down while a callback was publishing: a clean stop.
         code = EXIT_INTERRUPTED
     finally:
-        try:
-            if node is not None:
-                if rclpy.ok():
-                    if cleanup is not None:
-                        try:
-                            cleanup(node)
-                        except RCLError:
-                            if rclpy.ok():
-                                raise
-                            # Ctrl-C / SIGTERM arrived during the cleanup: its ROS work is moot now.
-                    node.destroy_node()
-                else:
-                    # Stopped by Ctrl-C / SIGTERM: the context is gone, so is the node's /rosout
-                    # (its logger would print 'Failed to publish log message to rosout'): destroy
-                    # the node first, then let cleanup do its non-ROS work (close a bag, log).
-                    node.destroy_node()
-                    if cleanup is not None:
+        stop.phase = 'stopping'
+        if node is not None:
+            if rclpy.ok():
+                if cleanup is not None:
+                    try:
                         cleanup(node)
-        except KeyboardInterrupt:   # a second Ctrl-C while cleaning up: stop now, quietly
-            pass
+                    except RCLError:
+                        if rclpy.ok():
+                            raise
+                        # Ctrl-C / SIGTERM arrived during the cleanup: its ROS work is moot now.
+                node.destroy_node()
+            else:
+                # Stopped by Ctrl-C / SIGTERM: the context is gone, so is the node's /rosout
+                # (its logger would print 'Failed to publish log message to rosout'): destroy
+                # the node first, then let cleanup do its non-ROS work (close a bag, log).
+                node.destroy_node()
+                if cleanup is not None:
+                    cleanup(node)
         _shut_down_ros()
+        ignore_while_exiting()
     if code:
         sys.exit(code)
 
@@ -142,9 +149,6 @@ def _shut_down_ros():
     participant and its threads). ``rclpy.try_shutdown()`` alone leaves the last two to the
     interpreter's finalisation and C++ static destructors, where their order is not ours."""
     context = rclpy.utilities.get_default_context()
-    try:
-        rclpy.try_shutdown()
-        rclpy.signals.uninstall_signal_handlers()
-        context.destroy()
-    except KeyboardInterrupt:   # Ctrl-C once rclpy's handlers are gone: we are stopping anyway
-        pass
+    rclpy.try_shutdown()
+    rclpy.signals.uninstall_signal_handlers()   # back to StopSignals, still 'stopping'
+    context.destroy()

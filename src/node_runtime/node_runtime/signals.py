@@ -1,7 +1,101 @@
-"""Signal handling for entry points that are not nodes (no rclpy import: command-line tools load fast)."""
-import signal
+"""Signal handling of the suite's entry points, without importing rclpy (command-line tools load fast).
 
-__all__ = ['interrupt_on_sigterm']
+Ctrl-C (SIGINT) and SIGTERM are a clean stop, exit code 0, no traceback, at any moment of a process's
+life. Three phases:
+
+- start-up (interpreter, imports: numpy, pinocchio, rclpy and MuJoCo take ~1 s): nothing needs cleaning
+  up, so :func:`exit_on_interrupt` ends the process at once. The executables install it first thing
+  (:func:`run_main`, their console_scripts target), and the fallback ``ros2 run`` blocks both signals
+  across its ``exec`` of such an executable, so that one arriving before that line is held, then acted
+  on (not turned into a KeyboardInterrupt traceback, nor lost);
+- ROS set-up and running: :class:`StopSignals` (``node_runtime.runtime.run_node``);
+- non-node tools: :func:`interrupt_on_sigterm`.
+"""
+import importlib
+import os
+import signal
+import sys
+
+__all__ = ['STOP_SIGNALS', 'StopSignals', 'exit_on_interrupt', 'ignore_while_exiting', 'interrupt_on_sigterm',
+           'run_main', 'run_tool']
+
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+def _exit_now(signum, frame):
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except Exception:   # a flush interrupted by this very signal: what is lost was not written yet
+            pass
+    os._exit(0)
+
+
+def _install(handler):
+    """``handler`` for SIGTERM, and for SIGINT unless it is ignored (a background job of a shell without
+    job control, as rclpy's own handlers leave it); then unblock both (held by the fallback ``ros2 run``
+    across its exec), so that one sent earlier is acted on now."""
+    signal.signal(signal.SIGTERM, handler)
+    if signal.getsignal(signal.SIGINT) is not signal.SIG_IGN:
+        signal.signal(signal.SIGINT, handler)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
+
+
+def exit_on_interrupt():
+    """Until the entry point takes over: Ctrl-C / SIGTERM end the process at once, exit code 0."""
+    _install(_exit_now)
+
+
+def ignore_while_exiting():
+    """Ignore SIGINT / SIGTERM for the rest of the process, once it is stopping: the interpreter's
+    finalisation resets every Python handler to the default (a Ctrl-C then would end it as killed by
+    SIGINT) but leaves an ignored signal ignored."""
+    for sig in STOP_SIGNALS:
+        signal.signal(sig, signal.SIG_IGN)
+
+
+def run_main(module_name):
+    """The console_scripts target of an executable that handles the signals itself (a node's
+    ``run_node``, an orchestrator): :func:`exit_on_interrupt`, then import ``module_name`` (the heavy
+    imports) and return its ``main()``."""
+    exit_on_interrupt()
+    return importlib.import_module(module_name).main()
+
+
+def run_tool(module_name):
+    """Like :func:`run_main` for a command-line tool without handlers of its own: Python's defaults
+    (Ctrl-C raises KeyboardInterrupt, SIGTERM terminates) once its module is imported."""
+    exit_on_interrupt()
+    main = importlib.import_module(module_name).main
+    if signal.getsignal(signal.SIGINT) is _exit_now:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    return main()
+
+
+class StopSignals:
+    """SIGINT / SIGTERM for a process that runs ROS: installed before ``rclpy.init`` (whose own handlers,
+    which shut the context down, then chain to this one, so it must not be replaced afterwards), it acts
+    by phase:
+
+    - ``'starting'`` (init, building the node): the signal is remembered (:attr:`requested`); rclpy has
+      shut the context down, and the caller stops once construction returns or fails. No exception is
+      thrown into half-built objects (an executor interrupted in its ``__init__`` later fails in
+      ``__del__``);
+    - ``'running'``: KeyboardInterrupt, as Python's default handler (rclpy's spin expects it);
+    - ``'stopping'``: remembered only (a second Ctrl-C does not interrupt the cleanup).
+    """
+
+    def __init__(self):
+        self.phase = 'starting'
+        self.requested = None
+        _install(self._on_signal)
+
+    def _on_signal(self, signum, frame):
+        if self.requested is None:
+            self.requested = signal.Signals(signum).name
+            if self.phase == 'running':
+                raise KeyboardInterrupt(self.requested)
 
 
 def interrupt_on_sigterm():
@@ -11,5 +105,6 @@ def interrupt_on_sigterm():
         raise KeyboardInterrupt(signal.Signals(signum).name)
 
     signal.signal(signal.SIGTERM, _raise)
-    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:   # started in the background by a shell
+    if signal.getsignal(signal.SIGINT) in (signal.SIG_IGN, _exit_now):   # a shell's background job; start-up
         signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)

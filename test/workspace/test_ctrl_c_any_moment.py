@@ -1,0 +1,125 @@
+"""Ctrl-C at any moment of any entry point is a clean stop: exit 0, no traceback, no rosout error, nothing
+left running. Each entry point is started as a shell starts it (a process group of its own, signals at
+their defaults) and SIGINT goes to the whole group, as a terminal's Ctrl-C does, at 0.1 s (the
+interpreter starting), 0.5 s (the imports) and 2 s (ROS starting or running); the three runs of one
+entry point go side by side."""
+import os
+import signal
+import subprocess
+import time
+import uuid
+from pathlib import Path
+
+import pytest
+
+from capacity_testing import REPO
+
+pytestmark = pytest.mark.slow
+
+DELAYS_S = (0.1, 0.5, 2.0)
+STOP_TIMEOUT_S = 40.0
+SCRIPTS = REPO / 'launch_scripts'
+
+ENTRY_POINTS = {
+    'run_sim.sh': [SCRIPTS / 'run_sim.sh', '--ros-args', '-p', 'duration:=0'],
+    'run_capacity_nodes.sh': [SCRIPTS / 'run_capacity_nodes.sh'],
+    'run_experiment.sh': [SCRIPTS / 'run_experiment.sh', '--strategy', 'adaptive', '--out', '{tmp}/out'],
+    'run_experiment': ['ros2', 'run', 'capacity_bringup', 'run_experiment', '--strategy', 'adaptive',
+                       '--out', '{tmp}/out'],
+    'dual_panda_sim': ['ros2', 'run', 'dual_arm_sim', 'dual_panda_sim', '--ros-args', '-p', 'duration:=0'],
+    'capacity_node': ['ros2', 'run', 'capacity_ros', 'capacity_node', '--ros-args', '-r', '__ns:=/left_arm'],
+    'load_sharing_node': ['ros2', 'run', 'capacity_ros', 'load_sharing_node'],
+    'polytope_markers': ['ros2', 'run', 'capacity_ros', 'polytope_markers'],
+    'pair_polytope_markers': ['ros2', 'run', 'capacity_ros', 'pair_polytope_markers', '--ros-args', '-p',
+                              f'object_description:={REPO / "config" / "object.yaml"}'],
+    'posture_node': ['ros2', 'run', 'capacity_ros', 'posture_node', '--ros-args', '-r', '__ns:=/left_arm'],
+    'bag_recorder': ['ros2', 'run', 'capacity_bringup', 'bag_recorder', '--ros-args', '-p', 'output:={tmp}/bag'],
+}
+
+SIGNS_OF_AN_UNCLEAN_STOP = ('Traceback', 'Exception ignored', 'Failed to publish log message to rosout',
+                            'Failed to fini', 'KeyboardInterrupt')
+
+
+def processes_with(marker):
+    """Pids of the live processes whose environment holds ``marker`` (inherited by every child)."""
+    pids = []
+    for entry in Path('/proc').iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            env = (entry / 'environ').read_bytes().split(b'\0')
+            state = (entry / 'stat').read_text().rsplit(')', 1)[1].split()[0]
+        except OSError:
+            continue
+        if marker in env and state != 'Z':
+            pids.append(int(entry.name))
+    return pids
+
+
+def start(cmd, tmp, delay):
+    """``cmd`` in a session of its own with its output in a file; SIGINT to its group ``delay`` s later."""
+    tag = uuid.uuid4().hex
+    log = open(tmp / f'out-{delay}.log', 'w+')
+    env = {**os.environ, 'PYTHONUNBUFFERED': '1', 'CAPACITY_CTRL_C_TEST': tag}
+    proc = subprocess.Popen([str(c).replace('{tmp}', str(tmp)) for c in cmd], stdout=log, stderr=subprocess.STDOUT,
+                            cwd=REPO, env=env, start_new_session=True)
+    proc.log, proc.marker, proc.sigint_at = log, f'CAPACITY_CTRL_C_TEST={tag}'.encode(), time.monotonic() + delay
+    return proc
+
+
+@pytest.mark.parametrize('entry_point', sorted(ENTRY_POINTS))
+def test_ctrl_c_at_any_moment_stops_cleanly(entry_point, tmp_path):
+    runs = {}
+    for delay in DELAYS_S:
+        (tmp_path / str(delay)).mkdir()
+        runs[delay] = start(ENTRY_POINTS[entry_point], tmp_path / str(delay), delay)
+    try:
+        for delay in DELAYS_S:             # in order of their delays
+            proc = runs[delay]
+            time.sleep(max(0.0, proc.sigint_at - time.monotonic()))
+            if proc.poll() is None:
+                os.killpg(proc.pid, signal.SIGINT)
+        deadline = time.monotonic() + STOP_TIMEOUT_S
+        codes = {}
+        for delay, proc in runs.items():
+            try:
+                codes[delay] = proc.wait(max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                codes[delay] = 'still running'
+        left = {delay: processes_with(proc.marker) for delay, proc in runs.items()}
+    finally:
+        for proc in runs.values():
+            for pid in processes_with(proc.marker):
+                os.kill(pid, signal.SIGKILL)
+    for delay, proc in runs.items():
+        proc.log.seek(0)
+        text = proc.log.read()
+        where = f'{entry_point}, SIGINT at {delay} s (exit {codes[delay]}):\n{text[-3000:]}'
+        assert codes[delay] == 0, where
+        assert not [s for s in SIGNS_OF_AN_UNCLEAN_STOP if s in text], where
+        assert left[delay] == [], f'{where}\nprocesses left running: {left[delay]}'
+
+
+@pytest.mark.parametrize('package', ['capacity_ros', 'dual_arm_sim', 'capacity_bringup'])
+def test_every_executable_of_a_node_runtime_package_starts_with_exit_on_interrupt(package, monkeypatch):
+    """What the fallback `ros2 run` relies on when it holds SIGINT / SIGTERM across its exec of them:
+    each console_script goes through node_runtime.signals.run_main / run_tool, to its module's main()."""
+    import importlib
+    import re
+    from importlib.metadata import distribution
+
+    import node_runtime.signals
+
+    manifest = (REPO / 'src' / package / 'package.xml').read_text()
+    assert re.search(r'<exec_depend>node_runtime</exec_depend>', manifest)
+    started = []
+    monkeypatch.setattr(node_runtime.signals, 'exit_on_interrupt', lambda: started.append('exit_on_interrupt'))
+    monkeypatch.setattr(importlib, 'import_module', lambda name: started.append(name) or
+                        type('module', (), {'main': staticmethod(lambda: started.append('main'))}))
+    scripts = [e for e in distribution(package.replace('_', '-')).entry_points if e.group == 'console_scripts']
+    assert len(scripts) >= 1
+    for script in scripts:
+        started.clear()
+        script.load()()
+        assert started[0] == 'exit_on_interrupt' and started[-1] == 'main', (script, started)
+        assert started[1].startswith(package + '.'), (script, started)
