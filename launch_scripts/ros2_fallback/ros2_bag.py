@@ -1,4 +1,4 @@
-"""``ros2 bag info`` (read with rosbags) and ``ros2 bag play`` (the project's replay executable)."""
+"""``ros2 bag info`` (read with rosbags) and ``ros2 bag play [--loop]`` (the project's replay executable)."""
 import os
 import time
 from pathlib import Path
@@ -102,6 +102,8 @@ def cmd_bag_play(args):
         ros_args += ['-p', f'rate:={args.rate}']
     if args.delay is not None:
         ros_args += ['-p', f'start_delay:={args.delay}']
+    if args.loop:
+        ros_args += ['-p', 'loop:=true']
     argv = [os.path.abspath(args.bag_path)] + (['--ros-args'] + ros_args if ros_args else [])
     return args.run(args.replay_package, args.replay_executable, argv)
 
@@ -120,5 +122,7 @@ def add_parser(verbs):
                       help='Rate at which to play back messages; valid range > 0.0 (default: 1.0)')
     play.add_argument('-d', '--delay', type=float, default=None,
                       help='Sleep duration before play, in seconds (default: 1.0)')
+    play.add_argument('-l', '--loop', action='store_true', help='enables loop playback when playing a bagfile: '
+                      'it starts back at the beginning on reaching the end and plays indefinitely.')
     play.set_defaults(func=cmd_bag_play, replay_package='capacity_bringup', replay_executable='replay')
     return bag

@@ -1,5 +1,7 @@
 """Shared helpers of the fallback ``ros2`` CLI: the graph node, message types, errors."""
 import importlib
+import os
+import signal
 import sys
 import time
 
@@ -26,10 +28,34 @@ def interrupts():
     return (KeyboardInterrupt, ExternalShutdownException)
 
 
+def ros_environment():
+    """``os.environ`` with the ROS wheels' library path, as ros_wheels_bootstrapper's .pth sets it by
+    re-executing Python; None when it is set already, or there is no bootstrapper (a ROS 2 install)."""
+    try:
+        from ros_wheels_bootstrapper import get_ros_paths
+    except ImportError:
+        return None
+    wanted = get_ros_paths()
+    if set(wanted.split(os.pathsep)) <= set(os.environ.get('LD_LIBRARY_PATH', '').split(os.pathsep)):
+        return None
+    return {**os.environ, 'LD_LIBRARY_PATH': wanted, '_ROS_WHEELS_BOOTSTRAP_COMPLETE': '1'}
+
+
+def ensure_ros_libraries():
+    """Re-execute this command with the ROS libraries' path if it is not set (the dynamic loader reads it
+    at process start only): what a verb calls before it imports rclpy. Signals are held across the exec."""
+    env = ros_environment()
+    if env is not None:
+        sys.stdout.flush()
+        signal.pthread_sigmask(signal.SIG_BLOCK, (signal.SIGINT, signal.SIGTERM))
+        os.execve(sys.executable, sys.orig_argv, env)
+
+
 class Graph:
     """A private, hidden rclpy node (no parameter services, no rosout) used to look at the ROS graph."""
 
     def __init__(self, name):
+        ensure_ros_libraries()
         import rclpy
         from rclpy.node import Node
 
@@ -144,10 +170,29 @@ def message_class(type_name):
     return interface_class(type_name, ('msg',))
 
 
-def to_plain(msg, truncate=128):
-    """Message -> nested dict/list of plain values, like rosidl_runtime_py.message_to_ordereddict."""
+def _abbreviated_array(value, slot):
+    """What ``--no-arr`` prints for an array field, as rosidl_runtime_py does."""
+    from ros2_interface import type_string
+    import rosidl_parser.definition as d
+
+    element = type_string(slot.value_type)
+    if isinstance(slot, d.AbstractSequence):
+        return f'<sequence type: {element}, length: {len(value)}>'
+    return f'<array type: {element}[{len(value)}]>'
+
+
+def to_plain(msg, truncate=128, no_arr=False):
+    """Message -> nested dict/list of plain values, like rosidl_runtime_py.message_to_ordereddict
+    (``no_arr``: array fields abbreviated to their type and length)."""
     if hasattr(msg, 'get_fields_and_field_types'):
-        return {field: to_plain(getattr(msg, field), truncate) for field in msg.get_fields_and_field_types()}
+        out = {}
+        for field, slot in zip(msg.get_fields_and_field_types(), type(msg).SLOT_TYPES):
+            value = getattr(msg, field)
+            if no_arr and hasattr(slot, 'value_type') and not isinstance(value, str):
+                out[field] = _abbreviated_array(value, slot)
+            else:
+                out[field] = to_plain(value, truncate, no_arr)
+        return out
     if isinstance(msg, (list, tuple)) or type(msg).__name__ in ('ndarray', 'array'):
         items = [to_plain(v, truncate) for v in list(msg)]
         if truncate and len(items) > truncate:
@@ -160,10 +205,11 @@ def to_plain(msg, truncate=128):
     return msg
 
 
-def to_yaml(msg):
+def to_yaml(msg, no_arr=False):
     import yaml
 
-    return yaml.dump(to_plain(msg), default_flow_style=False, sort_keys=False, allow_unicode=True, width=10**6)
+    return yaml.dump(to_plain(msg, no_arr=no_arr), default_flow_style=False, sort_keys=False, allow_unicode=True,
+                     width=10**6)
 
 
 def qos_for_topic(graph, topic):

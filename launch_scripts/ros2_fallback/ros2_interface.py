@@ -98,6 +98,73 @@ def definition_lines(cls, indent=0):
     return lines
 
 
+_PRIMITIVES = {'bool', 'byte', 'char', 'float32', 'float64', 'int8', 'uint8', 'int16', 'uint16', 'int32',
+               'uint32', 'int64', 'uint64', 'string', 'wstring'}
+
+
+def _interface_file(package, kind, name):
+    """The installed .msg / .srv text, or None (no ament index entry or file: a ROS without sources)."""
+    try:
+        from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+
+        with open(f'{get_package_share_directory(package)}/{kind}/{name}.{kind}') as f:
+            return f.read()
+    except (ImportError, LookupError, OSError, PackageNotFoundError):
+        return None
+
+
+def _strip_comment(line):
+    """The line without its comment (a '#' inside a quoted default value is kept)."""
+    quote = None
+    for i, c in enumerate(line):
+        if quote:
+            quote = None if c == quote else quote
+        elif c in '\'"':
+            quote = c
+        elif c == '#':
+            return line[:i].rstrip()
+    return line.rstrip()
+
+
+def _nested_type(field_type, package):
+    """(package, Name) of a field's message type, or None for a primitive."""
+    base = re.sub(r'\[.*\]$', '', field_type).split('<=')[0]
+    if base in _PRIMITIVES:
+        return None
+    if '/' in base:
+        pkg, name = base.split('/', 1)
+        return pkg, name.split('/')[-1]
+    return ('std_msgs', 'Header') if base == 'Header' else (package, base)
+
+
+def text_lines(text, package, indent=0, comments=True, nested_comments=False):
+    """The lines of an interface file as the real ``ros2 interface show`` prints them: the file as it
+    is (comments carry the units), each field of a message type followed by that type's definition one
+    tab deeper (without comments, unless ``nested_comments``); None if a nested type's file is missing."""
+    lines = []
+    for raw in text.splitlines():
+        code = _strip_comment(raw)
+        if comments:
+            line = raw.rstrip()
+        elif code.strip():
+            line = code
+        else:
+            continue
+        lines.append('\t' * indent + line)
+        words = code.split()
+        if len(words) >= 2 and '=' not in words[1] and not words[0].startswith('-'):
+            nested = _nested_type(words[0], package)
+            if nested is not None:
+                inner = _interface_file(nested[0], 'msg', nested[1])
+                if inner is None:
+                    return None
+                inner_lines = text_lines(inner, nested[0], indent + 1, nested_comments, nested_comments)
+                if inner_lines is None:
+                    return None
+                lines += inner_lines
+    return lines
+
+
 def cmd_interface_show(args):
     type_name = args.type
     parts = type_name.split('/')
@@ -108,10 +175,15 @@ def cmd_interface_show(args):
         cls = interface_class(type_name, (kind,))
     except CliError:
         raise CliError(f"Could not find the interface '{type_name}'") from None
-    if kind == 'srv':
-        lines = definition_lines(cls.Request) + ['---'] + definition_lines(cls.Response)
-    else:
-        lines = definition_lines(cls)
+    text = _interface_file(parts[0], kind, parts[-1])
+    lines = None
+    if text is not None:
+        lines = text_lines(text, parts[0], comments=not args.no_comments, nested_comments=args.all_comments)
+    if lines is None:    # no interface files installed: the fields from the generated classes
+        if kind == 'srv':
+            lines = definition_lines(cls.Request) + ['---'] + definition_lines(cls.Response)
+        else:
+            lines = definition_lines(cls)
     print('\n'.join(lines))
     return 0
 

@@ -1,4 +1,4 @@
-"""``ros2 param list/get/set/describe/dump`` through the standard rcl_interfaces parameter services."""
+"""``ros2 param list/get/set/describe/dump/load`` through the standard rcl_interfaces parameter services."""
 import contextlib
 import re
 
@@ -28,13 +28,19 @@ def plain_value(pvalue):
 def parameter_value(string_value):
     """The command line's value -> ParameterValue, YAML-parsed like ros2param.api.get_parameter_value."""
     import yaml
-    from rcl_interfaces.msg import ParameterType, ParameterValue
 
-    value = ParameterValue()
     try:
         parsed = yaml.safe_load(string_value)
     except yaml.YAMLError:
         parsed = string_value
+    return python_parameter_value(parsed, string_value)
+
+
+def python_parameter_value(parsed, as_string=None):
+    """A YAML-parsed value -> ParameterValue (anything else: the string ``as_string`` or ``str(parsed)``)."""
+    from rcl_interfaces.msg import ParameterType, ParameterValue
+
+    value = ParameterValue()
     if isinstance(parsed, bool):
         value.type, value.bool_value = ParameterType.PARAMETER_BOOL, parsed
     elif isinstance(parsed, int):
@@ -50,7 +56,8 @@ def parameter_value(string_value):
     elif isinstance(parsed, list) and all(isinstance(v, str) for v in parsed):
         value.type, value.string_array_value = ParameterType.PARAMETER_STRING_ARRAY, parsed
     else:
-        value.type, value.string_value = ParameterType.PARAMETER_STRING, string_value
+        value.type = ParameterType.PARAMETER_STRING
+        value.string_value = as_string if as_string is not None else str(parsed)
     return value
 
 
@@ -80,11 +87,15 @@ class _Params:
         return list(self._call('describe_parameters', DescribeParameters, request).descriptors)
 
     def set(self, name, value):
+        return self.set_all([(name, value)])[0]
+
+    def set_all(self, names_and_values):
+        """One SetParameters call; its results, one per parameter (each set or refused on its own)."""
         from rcl_interfaces.msg import Parameter
         from rcl_interfaces.srv import SetParameters
 
-        request = SetParameters.Request(parameters=[Parameter(name=name, value=value)])
-        return self._call('set_parameters', SetParameters, request).results[0]
+        request = SetParameters.Request(parameters=[Parameter(name=n, value=v) for n, v in names_and_values])
+        return list(self._call('set_parameters', SetParameters, request).results)
 
 
 @contextlib.contextmanager
@@ -203,6 +214,49 @@ def cmd_param_dump(args):
     return 0
 
 
+def _flatten(tree, prefix=''):
+    """{'a': {'b': 1}} -> [('a.b', 1)], as parameter files nest dotted names."""
+    out = []
+    for key, value in tree.items():
+        name = f'{prefix}{key}'
+        if isinstance(value, dict):
+            out += _flatten(value, name + '.')
+        else:
+            out.append((name, value))
+    return out
+
+
+def cmd_param_load(args):
+    import yaml
+
+    try:
+        with open(args.parameter_file) as f:
+            document = yaml.safe_load(f)
+    except OSError as err:
+        raise CliError(f"Parameter file '{args.parameter_file}': {err.strerror}") from None
+    except yaml.YAMLError as err:
+        raise CliError(f"Parameter file '{args.parameter_file}' is not valid YAML: {' '.join(str(err).split())}") from None
+    if not isinstance(document, dict):
+        raise CliError(f"Parameter file '{args.parameter_file}' is not a ROS 2 parameters file")
+    node_name = normalize_name(args.node_name)
+    keys = [k for k in ('/**',) if args.use_wildcard and k in document]
+    keys += [k for k in (node_name, node_name[1:]) if k in document]
+    if not keys:
+        raise CliError(f'Param file does not contain parameters for {node_name}, only for nodes: '
+                       f"{', '.join(str(k) for k in document)}")
+    with _node_parameters(args, '_ros2cli_param_load') as params:
+        for key in keys:
+            section = document[key]
+            if not isinstance(section, dict) or not isinstance(section.get('ros__parameters'), dict):
+                raise CliError(f"Invalid structure of parameter file for node {key}: expected "
+                               f"'{key}: ros__parameters: {{name: value, ...}}'")
+            names_and_values = [(n, python_parameter_value(v)) for n, v in _flatten(section['ros__parameters'])]
+            for (name, _), result in zip(names_and_values, params.set_all(names_and_values)):
+                line = f"Set parameter {name} {'successful' if result.successful else 'failed'}"
+                print(line + (f': {result.reason}' if result.reason else ''))
+    return 0
+
+
 def add_parser(verbs):
     param = verbs.add_parser('param', help='Various param related sub-commands')
     sub = param.add_subparsers(dest='param_verb', metavar='Commands')
@@ -230,6 +284,13 @@ def add_parser(verbs):
     describe.add_argument('node_name', help='Name of the ROS node')
     describe.add_argument('parameter_names', nargs='+', help='Names of the parameters')
     describe.set_defaults(func=cmd_param_describe)
+
+    load = sub.add_parser('load', help='Load parameter file for a node')
+    load.add_argument('node_name', help='Name of the ROS node')
+    load.add_argument('parameter_file', help='Parameter file')
+    load.add_argument('--no-use-wildcard', dest='use_wildcard', action='store_false',
+                      help="Do not load parameters in the '/**' namespace into the node")
+    load.set_defaults(func=cmd_param_load)
 
     dump = sub.add_parser('dump', help='Show all of the parameters of a node in a YAML file format')
     dump.add_argument('node_name', help='Name of the ROS node')

@@ -3,7 +3,7 @@ import contextlib
 import time
 
 from ros2_common import (DISCOVERY_WAIT_S, CliError, Graph, interrupts, message_class, normalize_name,
-                         qos_for_topic, resolve_type, to_yaml)
+                         qos_for_topic, resolve_type, to_plain, to_yaml)
 
 
 @contextlib.contextmanager
@@ -29,10 +29,17 @@ def cmd_topic_echo(args):
         if type_name is None:
             raise CliError(f'Could not determine the type for the passed topic {args.topic}')
         msg_class = message_class(type_name)
+        fields = args.field.split('.') if args.field else []
+        _check_field(msg_class, fields, args.field)
         received = []
 
         def on_message(msg):
-            print(to_yaml(msg), end='')
+            for field in fields:
+                msg = getattr(msg, field)
+            if hasattr(msg, 'get_fields_and_field_types'):
+                print(to_yaml(msg, no_arr=args.no_arr), end='')
+            else:    # a field of a primitive type, as the real tool prints it
+                print(to_plain(msg) if isinstance(msg, (list, tuple)) or hasattr(msg, 'tolist') else msg)
             print('---', flush=True)
             received.append(1)
 
@@ -41,6 +48,19 @@ def cmd_topic_echo(args):
         if not done and args.timeout is not None and graph.rclpy.ok():
             raise CliError(f'No message received on {args.topic} within {args.timeout} s')
     return 0
+
+
+def _check_field(msg_class, fields, given):
+    """CliError unless ``fields`` (``--field a.b``) name a chain of fields of ``msg_class``."""
+    cls = msg_class
+    for field in fields:
+        if cls is None or field not in cls.get_fields_and_field_types():
+            raise CliError(f"Invalid field value '{given}'")
+        slot = dict(zip(cls.get_fields_and_field_types(), cls.SLOT_TYPES))[field]
+        cls = None
+        if hasattr(slot, 'namespaces') and not hasattr(slot, 'value_type'):
+            from ros2_interface import slot_class
+            cls = slot_class(slot)
 
 
 def cmd_topic_hz(args):
@@ -144,7 +164,11 @@ def cmd_topic_pub(args):
         wait_subs = 1 if args.once else 0
 
     with Graph(args.node_name or '_ros2cli_topic_pub') as graph, _stop_quietly():
-        msg = fill_message(msg_class, values, now=lambda: graph.node.get_clock().now().to_msg())
+        def stamped():
+            return fill_message(msg_class, values, now=lambda: graph.node.get_clock().now().to_msg())
+
+        msg = stamped()    # bad values fail here, before anything is published
+        restamp = _mentions_now(values)   # like the real tool: `now` / `auto` stamps are taken per message
         publisher = graph.node.create_publisher(msg_class, args.topic, _pub_qos(args))
         print('publisher: beginning loop', flush=True)
         if wait_subs:
@@ -160,6 +184,8 @@ def cmd_topic_pub(args):
                 time.sleep(delay)
                 continue
             count += 1
+            if restamp:
+                msg = stamped()
             if args.print and count % args.print == 0:
                 print(f'publishing #{count}: {msg!r}\n', flush=True)
             publisher.publish(msg)
@@ -172,6 +198,15 @@ def cmd_topic_pub(args):
         if args.keep_alive > 0.0:
             time.sleep(args.keep_alive)
     return 0
+
+
+def _mentions_now(values):
+    """True if the YAML values hold ``now`` or ``auto`` anywhere (a Time or Header to stamp)."""
+    if isinstance(values, dict):
+        return any(_mentions_now(v) for v in values.values())
+    if isinstance(values, list):
+        return any(_mentions_now(v) for v in values)
+    return values in ('now', 'auto')
 
 
 def add_parser(verbs):
@@ -187,6 +222,11 @@ def add_parser(verbs):
     echo.add_argument('type', nargs='?', default=None)
     echo.add_argument('--once', action='store_true', help='Print the first message received and then exit')
     echo.add_argument('--timeout', type=float, default=None, help='Give up after this many seconds')
+    echo.add_argument('--no-arr', action='store_true', help="Don't print array fields of messages")
+    echo.add_argument('--field', default=None,
+                      help="Echo a selected field of a message. Use '.' to select sub-fields. For example, to echo "
+                           "the position field of a nav_msgs/msg/Odometry message: 'ros2 topic echo /odom --field "
+                           "pose.pose.position'")
     echo.set_defaults(func=cmd_topic_echo)
 
     hz = sub.add_parser('hz', help='Print the average receiving rate to screen')

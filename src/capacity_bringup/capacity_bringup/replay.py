@@ -1,6 +1,6 @@
 """replay: republishes a recorded bag on its original topics, with its /clock, like `ros2 bag play`.
 
-    ros2 run capacity_bringup replay <bag> [--ros-args -p rate:=2.0]
+    ros2 run capacity_bringup replay <bag> [--ros-args -p rate:=2.0 -p loop:=true]
 
 Messages go out in recorded order, paced by their recorded (sim) timestamps scaled by ``rate``
 (0: as fast as possible). Subscribers running with ``use_sim_time`` follow the recorded /clock.
@@ -22,6 +22,7 @@ from capacity_bringup.bag import TRANSIENT_LOCAL_TOPICS, message_class
 PARAMETERS = {
     'rate': (1.0, 'Playback speed relative to the recorded timestamps; 0: as fast as possible'),
     'start_delay': (1.0, 's (wall) to wait before the first message, so subscribers can match'),
+    'loop': (False, 'Play the bag again from its start when it ends, until Ctrl-C (its /clock jumps back)'),
 }
 
 
@@ -33,7 +34,7 @@ class Replay(Node):
         p = declare_parameters(self, PARAMETERS, read_only=True)
         if p['rate'] < 0.0:
             raise ParameterError(f"parameter 'rate' must be >= 0, got {p['rate']}")
-        self.rate, self.start_delay = p['rate'], p['start_delay']
+        self.rate, self.start_delay, self.loop = p['rate'], p['start_delay'], p['loop']
         self.count = 0
         self.finished = False
         try:
@@ -55,9 +56,19 @@ class Replay(Node):
     def play(self):
         """Publish every message; returns the number published (stops early on shutdown)."""
         self._sleep(self.start_delay)
-        first_stamp = wall_start = None
         self.count = 0       # kept current: a Ctrl-C (KeyboardInterrupt) may end the loop anywhere
         self.finished = False
+        while self._play_once() and self.loop and self.context.ok():
+            pass
+        if self.context.ok():
+            self.get_logger().info(f'replayed {self.count} messages')
+            self._sleep(0.5)   # let reliable writers deliver the tail before the publishers go away
+            self.finished = self.context.ok()
+        return self.count
+
+    def _play_once(self):
+        """Publish the bag's messages once, at their recorded pace; False if none was published."""
+        first_stamp = wall_start = None
         for connection, stamp, data in self.reader.messages():
             if not self.context.ok():
                 break
@@ -69,11 +80,7 @@ class Replay(Node):
                 break
             self.publishers_by_id[connection.id].publish(data)
             self.count += 1
-        if self.context.ok():
-            self.get_logger().info(f'replayed {self.count} messages')
-            self._sleep(0.5)   # let reliable writers deliver the tail before the publishers go away
-            self.finished = self.context.ok()
-        return self.count
+        return first_stamp is not None
 
     def _sleep(self, seconds):
         """Sleep in short slices, so that Ctrl-C / SIGTERM (which shut the context down) stop it."""

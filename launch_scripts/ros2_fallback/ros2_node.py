@@ -1,0 +1,64 @@
+"""``ros2 node list`` and ``ros2 node info``."""
+from ros2_common import DISCOVERY_WAIT_S, CliError, Graph, normalize_name
+
+_ACTION_MARK = '/_action/'
+
+
+def add_spin_time(parser):
+    parser.add_argument('--spin-time', type=float, default=DISCOVERY_WAIT_S,
+                        help=f'Spin time in seconds to wait for discovery (default: {DISCOVERY_WAIT_S})')
+
+
+def cmd_node_list(args):
+    with Graph('_ros2cli_node_list') as graph:
+        graph.spin_for(args.spin_time)
+        names = sorted(graph.node_names(include_hidden=args.all))
+        if args.count_nodes:
+            print(len(names))
+        else:
+            for full in names:
+                print(full)
+    return 0
+
+
+def _section(title, names_and_types):
+    print(f'  {title}:')
+    for name, types in sorted(names_and_types):
+        if _ACTION_MARK not in name:
+            print(f"    {name}: {', '.join(types)}")
+
+
+def cmd_node_info(args):
+    full = normalize_name(args.node_name)
+    namespace, _, name = full.rpartition('/')
+    namespace = namespace or '/'
+    with Graph('_ros2cli_node_info') as graph:
+        if not graph.wait_for(lambda: full in graph.node_names(include_hidden=True), args.spin_time * 2):
+            raise CliError(f'Unable to find node \'{full}\'')
+        graph.spin_for(min(0.3, args.spin_time))   # the node's endpoints arrive just after the node
+        node = graph.node
+        print(full)
+        _section('Subscribers', node.get_subscriber_names_and_types_by_node(name, namespace))
+        _section('Publishers', node.get_publisher_names_and_types_by_node(name, namespace))
+        _section('Service Servers', node.get_service_names_and_types_by_node(name, namespace))
+        _section('Service Clients', node.get_client_names_and_types_by_node(name, namespace))
+        print('  Action Servers:')
+        print('  Action Clients:')
+    return 0
+
+
+def add_parser(verbs):
+    node = verbs.add_parser('node', help='Various node related sub-commands')
+    sub = node.add_subparsers(dest='node_verb', metavar='Commands')
+
+    lst = sub.add_parser('list', help='Output a list of available nodes')
+    lst.add_argument('-a', '--all', action='store_true', help='Display all nodes even hidden ones')
+    lst.add_argument('-c', '--count-nodes', action='store_true', help='Only display the number of nodes discovered')
+    add_spin_time(lst)
+    lst.set_defaults(func=cmd_node_list)
+
+    info = sub.add_parser('info', help='Output information about a node')
+    info.add_argument('node_name', help='Node name to request information')
+    add_spin_time(info)
+    info.set_defaults(func=cmd_node_info)
+    return node
