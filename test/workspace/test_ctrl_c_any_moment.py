@@ -77,7 +77,8 @@ def test_ctrl_c_at_any_moment_stops_cleanly(entry_point, tmp_path):
         for delay in DELAYS_S:             # in order of their delays
             proc = runs[delay]
             time.sleep(max(0.0, proc.sigint_at - time.monotonic()))
-            if proc.poll() is None:
+            proc.ran_until_sigint = proc.poll() is None    # else it ended by itself: nothing tested
+            if proc.ran_until_sigint:
                 os.killpg(proc.pid, signal.SIGINT)
         deadline = time.monotonic() + STOP_TIMEOUT_S
         codes = {}
@@ -95,6 +96,7 @@ def test_ctrl_c_at_any_moment_stops_cleanly(entry_point, tmp_path):
         proc.log.seek(0)
         text = proc.log.read()
         where = f'{entry_point}, SIGINT at {delay} s (exit {codes[delay]}):\n{text[-3000:]}'
+        assert proc.ran_until_sigint, where
         assert codes[delay] == 0, where
         assert not [s for s in SIGNS_OF_AN_UNCLEAN_STOP if s in text], where
         assert left[delay] == [], f'{where}\nprocesses left running: {left[delay]}'

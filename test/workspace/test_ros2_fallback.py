@@ -9,6 +9,7 @@ import shutil
 import signal
 import subprocess
 import tempfile
+from pathlib import Path
 
 import pytest
 import yaml
@@ -168,25 +169,122 @@ def test_topic_info_counts_and_endpoints(ros):
 
 
 # --------------------------------------------------------------------------------- interface
-def test_interface_show_lists_the_nested_fields():
-    result = ros2('interface', 'show', 'geometry_msgs/msg/WrenchStamped')
+def _installed_interface(package, kind, name):
+    from ament_index_python.packages import get_package_share_directory
+
+    return (Path(get_package_share_directory(package)) / kind / f'{name}.{kind}').read_text().splitlines()
+
+
+def test_interface_show_prints_the_file_with_its_comments_and_nested_fields():
+    """As the real tool: the interface file as installed (comments carry the units), each field of a
+    message type followed by that type's fields one tab deeper, without their comments."""
+    result = ros2('interface', 'show', 'capacity_msgs/msg/ArmCapacity')
     assert result.returncode == 0, result.stderr
+    lines = result.stdout.splitlines()
+    assert [line for line in lines if not line.startswith('\t')] == _installed_interface(
+        'capacity_msgs', 'msg', 'ArmCapacity')
+    assert any(line.startswith('float64 max_force') and '# N,' in line for line in lines)
+    nested = [line for line in lines if line.startswith('\t')]
+    assert nested and not [line for line in nested if '#' in line]
+
     vector = ['\t\tfloat64 x', '\t\tfloat64 y', '\t\tfloat64 z']
-    assert result.stdout.splitlines() == [
-        'std_msgs/Header header', '\tbuiltin_interfaces/Time stamp', '\t\tint32 sec', '\t\tuint32 nanosec',
-        '\tstring frame_id',
-        'geometry_msgs/Wrench wrench', '\tgeometry_msgs/Vector3 force', *vector, '\tgeometry_msgs/Vector3 torque',
-        *vector]
+    wrench = ros2('interface', 'show', 'geometry_msgs/msg/WrenchStamped', '--no-comments').stdout.splitlines()
+    assert wrench == ['std_msgs/Header header', '\tbuiltin_interfaces/Time stamp', '\t\tint32 sec',
+                      '\t\tuint32 nanosec', '\tstring frame_id', 'Wrench wrench', '\tVector3  force', *vector,
+                      '\tVector3  torque', *vector]
+    all_comments = ros2('interface', 'show', 'geometry_msgs/msg/PoseStamped', '--all-comments').stdout
+    point_comment = next(line for line in _installed_interface('geometry_msgs', 'msg', 'Point') if '#' in line)
+    assert '\t\t' + point_comment in all_comments.splitlines()
     # constants, arrays of messages, services
     status = ros2('interface', 'show', 'diagnostic_msgs/msg/DiagnosticStatus').stdout.splitlines()
-    assert status[:2] == ['byte OK=0', 'byte WARN=1'] and 'diagnostic_msgs/KeyValue[] values' in status
-    joint_state = ros2('interface', 'show', 'sensor_msgs/JointState').stdout.splitlines()
-    assert 'float64[] position' in joint_state and 'string[] name' in joint_state
-    service = ros2('interface', 'show', 'rcl_interfaces/srv/GetParameters').stdout.splitlines()
-    assert service[:3] == ['string[] names', '---', 'rcl_interfaces/ParameterValue[] values']
+    assert 'byte OK=0' in status and 'KeyValue[] values' in status
+    service = ros2('interface', 'show', 'rcl_interfaces/srv/GetParameters', '--no-comments').stdout.splitlines()
+    assert service[:2] == ['string[] names', '---'] and service[2] == 'ParameterValue[] values'
 
     assert_one_line_error(ros2('interface', 'show', 'geometry_msgs/msg/NoSuchThing'),
                           "Could not find the interface 'geometry_msgs/msg/NoSuchThing'")
+
+
+def test_topic_pub_restamps_now_for_every_message(ros, processes):
+    """`header: auto` / `stamp: now` is the time of each message, not of the first (a faked driver)."""
+    from sensor_msgs.msg import JointState
+
+    topic = f'/{UNIQUE}/joint_states_stamped'
+    received = ros.collect(JointState, topic)
+    pub = processes.start(FALLBACK, 'topic', 'pub', '-r', '20', '-t', '6', '-w', '1', topic, 'sensor_msgs/msg/JointState',
+                          '{header: auto, name: [j1], position: [0.5]}', name='pub')
+    assert ros.spin_until(lambda: len(received) == 6 and pub.poll() is not None, 30.0), processes.output(pub)
+    stamps = [m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in received]
+    gaps = [b - a for a, b in zip(stamps, stamps[1:])]
+    assert min(gaps) > 0.02 and max(gaps) < 0.5, gaps      # 20 Hz, each stamped when published
+    assert [list(m.position) for m in received] == [[0.5]] * 6
+
+
+def test_topic_echo_no_arr_and_field(ros, processes):
+    from sensor_msgs.msg import JointState
+
+    topic = f'/{UNIQUE}/joint_states_echo'
+    publisher = ros.node.create_publisher(JointState, topic, 10)
+    msg = JointState(name=['a', 'b', 'c'], position=[1.0, 2.0, 3.0])
+    msg.header.frame_id = 'base'
+    ros.node.create_timer(0.05, lambda: publisher.publish(msg))
+    no_arr = processes.start(FALLBACK, 'topic', 'echo', '--once', '--no-arr', topic, name='no_arr')
+    field = processes.start(FALLBACK, 'topic', 'echo', '--once', '--field', 'header.frame_id', topic, name='field')
+    nested = processes.start(FALLBACK, 'topic', 'echo', '--once', '--field', 'header', topic, name='nested')
+    bad = ros2('topic', 'echo', '--once', '--field', 'header.nope', topic, 'sensor_msgs/msg/JointState')
+    assert ros.spin_until(lambda: all(p.poll() is not None for p in (no_arr, field, nested)), 30.0), processes.dump()
+    assert yaml.safe_load(processes.output(no_arr).split('---')[0]) == {
+        'header': {'stamp': {'sec': 0, 'nanosec': 0}, 'frame_id': 'base'},
+        'name': '<sequence type: string, length: 3>', 'position': '<sequence type: float64, length: 3>',
+        'velocity': '<sequence type: float64, length: 0>', 'effort': '<sequence type: float64, length: 0>'}
+    assert processes.output(field) == 'base\n---\n'
+    assert yaml.safe_load(processes.output(nested).split('---')[0]) == {
+        'stamp': {'sec': 0, 'nanosec': 0}, 'frame_id': 'base'}
+    assert_one_line_error(bad, "Invalid field value 'header.nope'")
+
+
+def test_node_info_and_services_of_a_real_node(ros, param_node):
+    name = param_node[1:]
+    info = ros2('node', 'info', param_node)
+    assert info.returncode == 0, info.stderr
+    lines = info.stdout.splitlines()
+    sections = ['  Subscribers:', '  Publishers:', '  Service Servers:', '  Service Clients:', '  Action Servers:',
+                '  Action Clients:']
+    assert lines[0] == param_node and [line for line in lines if not line.startswith('    ')][1:] == sections
+    servers = lines[lines.index('  Service Servers:') + 1:lines.index('  Service Clients:')]
+    publishers = lines[lines.index('  Publishers:') + 1:lines.index('  Service Servers:')]
+    # the oracle: the graph as the probe's rclpy node sees it
+    assert ros.spin_until(lambda: ros.node.get_service_names_and_types_by_node(name, '/'), 10.0)
+    expected = sorted(f"    {n}: {', '.join(t)}" for n, t in ros.node.get_service_names_and_types_by_node(name, '/'))
+    assert servers == expected and f'    {param_node}/set_parameters: rcl_interfaces/srv/SetParameters' in servers
+    assert '    /load_share: capacity_msgs/msg/LoadShare' in publishers
+    assert_one_line_error(ros2('node', 'info', '/no_such_node', '--spin-time', '0.5'), "Unable to find node '/no_such_node'")
+
+    listed = ros2('service', 'list', '-t')
+    assert f'{param_node}/get_parameters [rcl_interfaces/srv/GetParameters]' in listed.stdout.splitlines()
+    assert '_ros2cli_' not in listed.stdout
+    call = ros2('service', 'call', f'{param_node}/get_parameters', 'rcl_interfaces/srv/GetParameters',
+                '{names: [strategy]}')
+    assert call.returncode == 0, call.stderr
+    assert "requester: making request: rcl_interfaces.srv.GetParameters_Request(names=['strategy'])" in call.stdout
+    assert "response:\nrcl_interfaces.srv.GetParameters_Response(values=[rcl_interfaces.msg.ParameterValue(type=4" \
+        in call.stdout and "string_value='adaptive'" in call.stdout
+
+
+def test_param_load_sets_each_parameter_and_reports_it(param_node, tmp_path):
+    params = tmp_path / 'params.yaml'
+    params.write_text(yaml.safe_dump({'/**': {'ros__parameters': {'safety_margin': 0.05}},
+                                      param_node: {'ros__parameters': {'object_mass': 11.5, 'arms': ['x', 'y'],
+                                                                       'no_such_parameter': 1}}}, sort_keys=False))
+    result = ros2('param', 'load', param_node, params)
+    assert result.returncode == 0, result.stderr
+    lines = result.stdout.splitlines()
+    assert lines[:2] == ['Set parameter safety_margin successful', 'Set parameter object_mass successful']
+    assert lines[2].startswith('Set parameter arms failed') and lines[3].startswith('Set parameter no_such_parameter failed')
+    assert ros2('param', 'get', param_node, 'object_mass').stdout.strip() == 'Double value is: 11.5'
+    assert ros2('param', 'get', param_node, 'safety_margin').stdout.strip() == 'Double value is: 0.05'
+    assert ros2('param', 'set', param_node, 'object_mass', '12.0').returncode == 0
+    assert_one_line_error(ros2('param', 'load', param_node, tmp_path / 'missing.yaml'), 'missing.yaml')
 
 
 # --------------------------------------------------------------------------------------- bag
@@ -244,6 +342,19 @@ def test_bag_play_replays_through_dual_arm_sim_replay(ros, processes, tmp_path):
     assert play.returncode == 0, processes.output(play)
     assert [m.data for m in received] == [f'message {i}' for i in range(5)]
     assert 'replayed 8 messages' in processes.output(play)
+
+
+def test_bag_play_loop_starts_again_until_ctrl_c(ros, processes, tmp_path):
+    from std_msgs.msg import String
+
+    bag = tmp_path / 'bag'
+    topics = _write_bag(bag)
+    received = ros.collect(String, topics[0][0])
+    play = processes.start(FALLBACK, 'bag', 'play', bag, '--loop', '-r', '8', '-d', '2.0', name='play')
+    assert ros.spin_until(lambda: len(received) >= 12 or play.poll() is not None, 40.0), processes.output(play)
+    assert play.poll() is None, processes.output(play)
+    assert [m.data for m in received[:12]] == [f'message {i % 5}' for i in range(12)]
+    assert processes.stop(play) == 0, processes.output(play)
 
 
 # --------------------------------------------------------------------------- verbs and Ctrl-C
