@@ -20,13 +20,16 @@ if [ $# -gt 0 ]; then
     sim_args=("$@")
 fi
 read -r -a chain_args <<< "${CHAIN_ARGS:-}"
+# The capacity nodes tick on the joint states' stamps (stamp_grid: one per 25 ms of sim time, from the
+# sample of that time; the sim's 200 Hz samples fall on it), not on a timer of the /clock, whose messages
+# a loaded machine delivers in bunches (20, 30, 35 ms apart).
 
 STOP_FIRST_ALONE=1   # the sim first (it stops publishing), then the chain
 start_node ros2 run dual_arm_sim dual_panda_sim --ros-args "${sim_args[@]}"
 if [ "${NO_CHAIN:-0}" != 1 ]; then
     for arm in ${ARMS:-left_arm right_arm}; do
         start_node ros2 run capacity_ros capacity_node --ros-args -r __ns:=/"$arm" \
-            --params-file "$ROOT/config/capacity.yaml" -p use_sim_time:=true "${chain_args[@]}"
+            --params-file "$ROOT/config/capacity.yaml" -p use_sim_time:=true -p trigger:=stamp_grid "${chain_args[@]}"
     done
     # the object description the sim uses (config/sim.yaml's object): grasps for the hand moments
     start_node ros2 run capacity_ros load_sharing_node --ros-args --params-file "$ROOT/config/load_sharing.yaml" \

@@ -28,10 +28,12 @@ from capacity_ros.robot_params import robot_from_parameters
 from node_runtime.runtime import run_node
 from node_runtime.spin import spin_lean
 
-JOINT_STATE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+# 250 ms of the sim's 200 Hz samples: a node stalled that long (a loaded machine) still takes the sample of
+# each stamp_grid tick, instead of finding it overwritten.
+JOINT_STATE_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
 CAPACITY_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 
-TRIGGERS = ('timer', 'joint_state')
+TRIGGERS = ('timer', 'joint_state', 'stamp_grid')
 
 # Every parameter is read-only: the node reads them once, at start-up (`ros2 param set` refuses them).
 PARAMETERS = {
@@ -44,7 +46,9 @@ PARAMETERS = {
     'direction': ([0.0, 0.0, 1.0], 'Unit direction of the force, in the base frame (default: up)'),
     'trigger': ('timer', 'timer: exactly one ArmCapacity per tick at rate_hz, from the latest sample (the paper: '
                          '40 Hz); joint_state: one per accepted sample, computed on arrival (the driver\'s rate; '
-                         'what a lockstep simulation that publishes one sample per period uses)',
+                         'what a lockstep simulation that publishes one sample per period uses); stamp_grid: one '
+                         'per 1/rate_hz of the samples\' stamps, from the first sample at or after each multiple, '
+                         'computed on arrival (stamps as even as the samples\', however they are delivered)',
                 {'choices': TRIGGERS}),
     'rate_hz': (40.0, 'Hz, timer: rate of ArmCapacity (node clock: sim time under use_sim_time)',
                 {'range': (0.1, 10000.0)}),
@@ -92,10 +96,15 @@ class CapacityNode(Node):
                                    clock_lag_tolerance=p['clock_lag_tolerance'])
         self.capacity_pub = self.create_publisher(ArmCapacity, 'capacity', CAPACITY_QOS)
         self.create_subscription(JointState, 'joint_states', self.on_joint_state, JOINT_STATE_QOS)
-        self.on_sample = self.on_tick if p['trigger'] == 'joint_state' else None
-        if self.on_sample is None:
+        self.on_sample = {'timer': None, 'joint_state': self.on_tick, 'stamp_grid': self.on_grid_sample}[p['trigger']]
+        self.grid_period_ns = int(round(1e9 / p['rate_hz']))
+        self.grid_index = None     # stamp_grid: the period of the last published sample
+        if p['trigger'] == 'timer':
             self.create_timer(1.0 / p['rate_hz'], self.on_tick)
-        trigger = f"{p['rate_hz']:g} Hz" if self.on_sample is None else 'on every joint state'
+        elif p['trigger'] == 'stamp_grid':   # no sample, no capacity: say so at the same rate
+            self.create_timer(1.0 / p['rate_hz'], self.report_input_problem)
+        trigger = {'timer': f"{p['rate_hz']:g} Hz", 'joint_state': 'on every joint state',
+                   'stamp_grid': f"{p['rate_hz']:g} Hz of joint-state stamps"}[p['trigger']]
         self.get_logger().info(
             f"{self.arm}: {self.robot.name} tip '{self.robot.tip_frame}', direction {self.direction.tolist()}, "
             f"{trigger}, limits [{', '.join(f'{v:g}' for v in self.robot.tau_max)}] Nm")
@@ -106,10 +115,21 @@ class CapacityNode(Node):
         if self.input.accept(msg) and self.on_sample is not None:
             self.on_sample()   # trigger joint_state; with the timer, the next tick uses it
 
-    def on_tick(self):
+    def on_grid_sample(self):
+        index = self.input.stamp.nanoseconds // self.grid_period_ns
+        if self.grid_index is None or index != self.grid_index:   # a new period (or the clock went back)
+            self.grid_index = index
+            self.on_tick()
+
+    def report_input_problem(self):
+        """True (and a WARN diagnostic) if the latest sample is missing or stale."""
         problem = self.input.problem(self.timeout)
         if problem:
             self.status.report(DiagnosticStatus.WARN, problem)
+        return bool(problem)
+
+    def on_tick(self):
+        if self.report_input_problem():
             return
         t0 = time.perf_counter()
         cap = self.compute_capacity()

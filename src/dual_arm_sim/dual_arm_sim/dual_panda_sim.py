@@ -96,8 +96,9 @@ PARAMETERS = {
                               'robots); 0 = as fast as possible (the 40 Hz capacity chain may '
                               'then fall behind and go stale: use lockstep for experiments)',
                          {'range': (0.0, 1000.0)}),
-    'joint_state_rate': (100.0, 'Hz of sim time, free run: joint_states and /clock (must divide '
-                                '1000 Hz). Lockstep publishes them at the chunk boundaries only',
+    'joint_state_rate': (200.0, 'Hz of sim time, free run: joint_states and /clock (must divide '
+                                '1000 Hz; a multiple of the capacity nodes\' 40 Hz, so that their ticks fall '
+                                'on samples, 25 ms apart). Lockstep publishes them at the chunk boundaries only',
                          {'range': (0.001, 1000.0)}),
     'telemetry_rate': (40.0, 'Hz of sim time for commanded_torque, tracking_error and the '
                               'object poses (must divide 1000 Hz and, in lockstep, the chunk)',
