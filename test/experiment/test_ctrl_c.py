@@ -95,7 +95,8 @@ def test_ctrl_c_on_run_experiment_exits_0_without_traceback(interrupted_run):
     assert 'Traceback' not in r['text'], r['text']
     assert 'interrupted (SIGINT)' in r['text'], r['text']
     for name, text in r['logs'].items():
-        assert 'Traceback' not in text, f'{name}:\n{text}'
+        for sign in ('Traceback', 'Failed to publish log message to rosout', 'Exception ignored', 'Failed to fini'):
+            assert sign not in text, f'{name}:\n{text}'
 
 
 def test_ctrl_c_on_run_experiment_stops_every_child(interrupted_run):
@@ -168,4 +169,6 @@ def test_run_sim_script_ctrl_c_stops_every_node(tmp_path):
             os.killpg(proc.pid, signal.SIGKILL)
     text = output(proc)
     assert code == 0 and 'Traceback' not in text, text
+    for sign in ('Failed to publish log message to rosout', 'Exception ignored', 'Failed to fini'):
+        assert sign not in text, text
     wait_for(lambda: processes_with(proc.marker) == [], 10, 'every node to exit')
