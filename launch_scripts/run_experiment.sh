@@ -6,9 +6,11 @@
 # Usage: launch_scripts/run_experiment.sh [--scenario FILE] [--strategy adaptive|constant|both]
 #                                         [--mass KG] [--out DIR] [--duration S]   (--help for all)
 set -euo pipefail
-# The set-up and the workspace environment; Ctrl-C during them: a clean stop (exit 0). Then the
-# orchestrator stops its processes itself.
+# The set-up and the workspace environment, then the orchestrator as the one member of a node group:
+# a Ctrl-C at any moment reaches this script, which passes it on (the orchestrator then stops its own
+# processes) and exits 0; otherwise the script exits with the orchestrator's code.
 SETUP_OUTPUT=/dev/stdout
 # shellcheck source=node_group.sh
 source "$(dirname "${BASH_SOURCE[0]}")/node_group.sh"
-exec ros2 run capacity_bringup run_experiment "$@"
+start_node ros2 run capacity_bringup run_experiment "$@"
+wait_group
