@@ -72,15 +72,30 @@ controller:
   dn: [4.0, 4.0, 4.0, 4.0, 1.0, 1.0, 1.0]
   null_torque_max: 8.0
 
-# The simulated person guiding the object (dual_arm_sim.operator.OperatorGains): a PD toward the
-# scenario's target, saturated at what a person applies with one hand without effort. Stiff enough
-# (30 N at 12 mm) to drag the arms through their joint friction.
+# The simulated operator guiding the object (dual_arm_sim.operator), saturated at what a person applies
+# with one hand without effort (force_max, torque_max). model: ideal - a 1 kHz PD on the true state at the
+# centre of mass, stiff enough (30 N at 12 mm) to drag the arms through their joint friction (the comparison
+# case); person - a person holding a handle of the box: soft intrinsic impedance now, a voluntary correction
+# of what they saw a reaction time ago (sources and assumptions: dual_arm_sim.operator.PersonGains).
 operator:
-  kp: 2500.0
+  model: ideal
+  kp: 2500.0          # ideal PD
   dp: 250.0
   kr: 600.0
   dr: 30.0
   force_max: 30.0     # N
   torque_max: 2.0     # Nm
+  person:
+    intrinsic_stiffness: 300.0       # N/m  (relaxed arm 200-800 N/m, Mussa-Ivaldi 1985, Tee/Burdet 2004)
+    intrinsic_damping: 30.0          # N s/m
+    intrinsic_rot_stiffness: 5.0     # Nm/rad (assumption)
+    intrinsic_rot_damping: 0.5       # Nm s/rad (assumption)
+    voluntary_stiffness: 600.0       # N/m on the delayed error (assumption)
+    voluntary_damping: 60.0          # N s/m
+    voluntary_rot_stiffness: 10.0    # Nm/rad
+    voluntary_rot_damping: 1.0       # Nm s/rad
+    delay: 0.18                      # s, reaction time (150-250 ms); a multiple of the time step
+    bandwidth: 2.0                   # Hz, voluntary correction (1-2 Hz)
+    handle: [0.10, 0.0, 0.0]         # m, object frame: the middle of the box's +x face, facing the pair
 
 scenario: config/scenarios/fig3_four_poses.yaml

@@ -96,7 +96,13 @@ def test_the_arms_carry_the_weight_and_the_couple_from_the_bags(both_strategies)
         rot = np.array([_rotation(caps[arm][stamp].tcp_pose.orientation) for arm in ARMS])
         residual = capacity_core.moment_balance_residual(forces, moments, rot, [grasps[a] for a in ARMS])
         assert np.linalg.norm(residual) < 1e-6, (stamp, residual)
-        assert list(share.capacities) == [caps[arm][stamp].max_force for arm in ARMS]
+        # the lambda rule on the capacities it publishes: those at the moments it commands, less its torque
+        # reserve (true margins: test_load_sharing checks them against an LP), near the capacity nodes'
+        # gravity-only ones
+        c = np.array(share.capacities)
+        np.testing.assert_allclose(share.shares, c / c.sum(), rtol=1e-9)
+        node = np.array([caps[arm][stamp].max_force for arm in ARMS])
+        assert np.all(np.abs(c - node) < 0.15 * node), (stamp, c, node)
         checked += 1
     assert checked >= 40
 
@@ -281,10 +287,24 @@ def test_bad_object_description_is_one_line_and_exit_2(tmp_path, capsys, grip_fo
     assert len([line for line in err.splitlines() if 'error' in line]) == 1, err
 
 
+@pytest.mark.parametrize('text, expected', [(None, 'No such file'), ('max_position_error: -1\n', 'max_position_error')])
+def test_bad_verdict_file_is_one_line_and_exit_2(tmp_path, capsys, text, expected):
+    from capacity_bringup.experiment import parse_args
+
+    path = tmp_path / 'verdict.yaml'
+    if text is not None:
+        path.write_text(text)
+    with pytest.raises(SystemExit) as exit_:
+        parse_args(['--verdict', str(path), '--out', str(tmp_path / 'out')])
+    err = capsys.readouterr().err
+    assert exit_.value.code == 2 and expected in err and '--verdict' in err
+    assert len([line for line in err.splitlines() if 'error' in line]) == 1, err
+
+
 def test_help_documents_the_options():
     result = subprocess.run(['ros2', 'run', 'capacity_bringup', 'run_experiment', '--help'],
                             capture_output=True, text=True, timeout=60)
     assert result.returncode == 0
     for option in ('--scenario', '--strategy', '--mass', '--true-mass', '--ideal', '--chain-latency', '--out',
-                   '--object'):
+                   '--object', '--verdict'):
         assert option in result.stdout

@@ -146,7 +146,7 @@ def test_unusable_hardware_or_object_description_exits_2_naming_it(results, case
     assert code == 2, f'{case}: exit {code}\n{text[-2000:]}'
     assert f"'{BAD_CONFIGS[case][2]}'" in text and 'Traceback' not in text, text[-2000:]
     words = {'sim_friction_negative': 'friction_viscous', 'sim_delay_not_multiple': 'actuation_delay',
-             'sim_grasp_outside': 'outside the object', 'ls_grasp_outside': 'outside the object',
+             'sim_grasp_outside': 'does not stand on the object', 'ls_grasp_outside': 'does not stand on the object',
              'ls_grasp_missing_arm': 'right_arm', 'ls_description_missing': 'No such file'}[case]
     assert words in text, text[-2000:]
 
@@ -238,7 +238,7 @@ def test_capacity_node_parameters_are_read_only_at_run_time(ros, processes):
     assert ros.spin_until(future.done, 10.0)
     rate, trigger = future.result().descriptors
     assert rate.read_only and [(r.from_value, r.to_value) for r in rate.floating_point_range] == [(0.1, 10000.0)]
-    assert trigger.read_only and trigger.additional_constraints == 'one of: timer, joint_state'
+    assert trigger.read_only and trigger.additional_constraints == 'one of: timer, joint_state, stamp_grid'
 
 
 @pytest.mark.parametrize('package, executable, service, args, name, value', [

@@ -215,7 +215,8 @@ def test_demand_beyond_reach_holds_the_last_feasible_split(ros, processes):
 
     from test_load_sharing_node import _set_parameters
 
-    shares, diagnostics, pubs = _optimal_node(ros, processes)
+    # object_mass_rate 0: the new mass at once (its ramp is test_load_sharing_node's)
+    shares, diagnostics, pubs = _optimal_node(ros, processes, '-p', 'object_mass_rate:=0.0')
     setpoints = ros.collect(WrenchStamped, '/left_arm/force_setpoint')
     ros.node.create_timer(0.025, lambda: [pubs[a].publish(_capacity_msg(ros.node, a)) for a in ARMS])
     assert ros.spin_until(lambda: [s for s in shares if not s.stale and s.feasible], 10.0), processes.dump()

@@ -86,14 +86,14 @@ def test_trajectory_equals_the_python_code_it_replaced(config, default_scenario,
         # the C library's tanh in the reference: bit-identical
         np.testing.assert_array_equal(fast.q[name], exact.q[name])
         np.testing.assert_array_equal(fast.effort[name], exact.effort[name])
-        # the old code (numpy's tanh, 1 ulp apart): joint angles within 1e-12 rad; the torques within
-        # 2e-10 Nm: the friction compensation's slope at rest, 0.8 * 1.28 Nm / 0.02 rad/s = 51 Nm s/rad,
-        # turns the ~1e-12 rad/s velocity differences into ~1e-10 Nm (measured over 20 s: 1.0e-10 Nm)
-        np.testing.assert_allclose(fast.q[name], old.q[name], rtol=0, atol=1e-12)
-        np.testing.assert_allclose(fast.effort[name], old.effort[name], rtol=0, atol=2e-10)
-        assert not np.array_equal(fast.effort[name], old.effort[name])   # numpy's tanh does differ
+        # the old code (numpy's tanh, 1 ulp apart from the C library's where they differ at all: that depends on
+        # the machine's SIMD path and even on the arrays' alignment, so it is not reproducible run to run): the
+        # friction compensation's slope at rest, 0.8 * 1.28 Nm / 0.02 rad/s = 51 Nm s/rad, amplifies those ulps;
+        # measured over 4 s on two machines: up to 8.5e-12 rad and 1e-10 Nm. Bounds 100x the first machine's.
+        np.testing.assert_allclose(fast.q[name], old.q[name], rtol=0, atol=1e-10)
+        np.testing.assert_allclose(fast.effort[name], old.effort[name], rtol=0, atol=2e-8)
     np.testing.assert_array_equal(fast.object_position, exact.object_position)
-    np.testing.assert_allclose(fast.object_position, old.object_position, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(fast.object_position, old.object_position, rtol=0, atol=1e-10)
 
 
 @pytest.mark.parametrize('ideal', [False, True])
@@ -114,7 +114,8 @@ def test_one_control_cycle_for_every_arm_equals_one_call_per_arm(config, default
     K.control_all(d.qpos, d.qvel, d.xpos, d.xmat, sim._jacp_all, sim._jacr_all, sim._jacs_all, sim._params_all,
                   sim._index_all, sim._w_world, sim._active, sim._est_mode, sim._est_tcp, sim._est_dof,
                   sim._est_gpos, sim._est_grot, sim.built.object_body, sim.built.object_dof_adr, sim._obj_est,
-                  sim._cyc_tau, sim._cyc_err, sim._cyc_flags, sim._cyc_ratio)
+                  sim._cyc_tau, sim._cyc_err, sim._cyc_flags, sim._cyc_ratio, sim._pair, sim._pair_state,
+                  sim._w_total)
     np.testing.assert_array_equal(sim._obj_est, est)
     for k, name in enumerate(sim.arm_names):
         tau, err, ratio = per_arm[name]

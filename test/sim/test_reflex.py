@@ -86,3 +86,27 @@ def test_braked_start_holds_until_released(config, constant):
     assert sim.release_time == pytest.approx(0.2)
     sim.step(500)
     assert not sim.events and sim.scenario_time == pytest.approx(0.5)
+
+
+@pytest.mark.parametrize('arm_name', ['left_arm', 'right_arm'])
+def test_the_supervisor_stops_the_other_arm_in_the_same_step(config, robot, constant, arm_name):
+    """Either arm's reflex, whatever its place in the step's loop, leaves the other arm no motor torque from
+    that very step (with the second arm in the loop tripping, the first one's torques were applied one more
+    step, about 1 Nm, before this was fixed)."""
+    sim = DualArmSimulation(config, hold_scenario(duration=3.0))
+    assert config.hardware.supervisor
+    for name, f in constant(sim).items():
+        sim.set_force_setpoint(name, f)
+    sim.step(500)
+    assert not sim.events
+    other = next(n for n in sim.arm_names if n != arm_name)
+    other_ids = sim.built.arms[other].actuator_ids
+    assert np.abs(sim.data.ctrl[other_ids]).max() > 0.1          # the other arm's motors are working
+    q = sim.state().arms[arm_name].position
+    cap = capacity_core.arm_capacity_along(robot, robot.model.createData(), q, (0.0, 0.0, 1.0))
+    sim.set_force_setpoint(arm_name, np.array([0.0, 0.0, 1.2 * cap.max_force]))
+    events = sim.step(1)
+    assert [e.arm for e in events] == [arm_name, other] and events[1].reason == 'supervisor'
+    assert np.all(sim.data.ctrl[other_ids] == 0.0)                # applied in the step of the trip: nothing
+    assert np.all(sim.data.ctrl[sim.built.arms[arm_name].actuator_ids] == 0.0)
+    assert np.all(sim.state().arms[other].effort == 0.0)

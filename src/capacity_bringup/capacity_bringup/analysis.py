@@ -2,13 +2,14 @@
 
 Times are sim time in s, taken from the message header stamps (the /clock the nodes ran on).
 """
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from capacity_bringup.bag import read_bag
 
-__all__ = ['RunSeries', 'load_run', 'summarize']
+__all__ = ['RunSeries', 'Verdict', 'load_run', 'summarize']
 
 
 def _stamp(msg):
@@ -132,11 +133,49 @@ def _z_axis(q):
     return np.stack((2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)), axis=1)
 
 
-# What a person watching counts as carried: the object on the operator's target, level, after start-up.
-SETTLE_TIME = 0.5          # s after the first split: the arms take the load over from the start-up hold
-MAX_POSITION_ERROR = 0.03  # m
-MAX_ORIENTATION_ERROR = np.radians(3.0)
-DROP_HEIGHT = 0.05         # m below the target: the object has come down (onto the operator)
+# What a person watching counts as carried (config/verdict.yaml; these are its defaults).
+@dataclasses.dataclass(frozen=True)
+class Verdict:
+    """The bounds of ``success`` (config/verdict.yaml; SI units, angles in degrees, shares as fractions)."""
+
+    settle_time: float = 0.5                # s after the first split: the arms take the load over
+    max_position_error: float = 0.03        # m
+    max_orientation_error_deg: float = 3.0  # deg
+    drop_height: float = 0.05               # m below the target: the object has come down
+    max_operator_weight_share: float = 0.05  # mean vertical operator force / true weight
+    max_operator_saturation: float = 0.01   # fraction of the time the operator's force is at its cap
+    saturation_level: float = 0.99          # fraction of the cap counted as saturated
+
+    def __post_init__(self):
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v) or v < 0:
+                raise ValueError(f'verdict.{f.name} must be a finite number >= 0, got {v!r}')
+        if not 0.0 < self.saturation_level <= 1.0:
+            raise ValueError(f'verdict.saturation_level must be in (0, 1], got {self.saturation_level}')
+
+    @classmethod
+    def from_yaml(cls, path) -> 'Verdict':
+        """Read a verdict file; unknown keys and bad values raise ``ValueError`` naming them."""
+        import yaml
+        with open(path, encoding='utf-8') as f:
+            raw = yaml.safe_load(f) or {}
+        if not isinstance(raw, dict):
+            raise ValueError(f'{path}: expected a mapping of verdict bounds')
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(raw) - known)
+        if unknown:
+            raise ValueError(f'{path}: unknown verdict keys {unknown} (known: {sorted(known)})')
+        try:
+            return cls(**{k: float(v) if isinstance(v, int) and not isinstance(v, bool) else v
+                          for k, v in raw.items()})
+        except ValueError as err:
+            raise ValueError(f'{path}: {err}') from None
+
+
+VERDICT = Verdict()
+SETTLE_TIME = VERDICT.settle_time   # readers of the default bounds (plot)
+DROP_HEIGHT = VERDICT.drop_height
 # The grasp: the handle's slip in the fingers a carried object may have (the simulation's grasp_monitor bounds,
 # config/sim.yaml; the experiment passes them), and the order of the grasp failures by severity.
 MAX_GRASP_SLIP_MM = 2.0
@@ -172,7 +211,8 @@ def summarize_grasp(run, slip_max_mm=MAX_GRASP_SLIP_MM, slip_max_deg=MAX_GRASP_S
             'grasp_failure': worst, 'grasp_failure_time': first, 'grasp': per_arm}
 
 
-def summarize(run, tau_max, weight=None, slip_max_mm=MAX_GRASP_SLIP_MM, slip_max_deg=MAX_GRASP_SLIP_DEG):
+def summarize(run, tau_max, weight=None, slip_max_mm=MAX_GRASP_SLIP_MM, slip_max_deg=MAX_GRASP_SLIP_DEG,
+              verdict=VERDICT, operator_force_max=None, operator_torque_max=None):
     """The summary of a run.
 
     Parameters
@@ -184,19 +224,28 @@ def summarize(run, tau_max, weight=None, slip_max_mm=MAX_GRASP_SLIP_MM, slip_max
         N, the object's true weight (default: the load-sharing node's demand).
     slip_max_mm, slip_max_deg : float
         the grasp's slip bounds (mm, deg).
+    verdict : Verdict
+        the bounds of ``success`` (config/verdict.yaml).
+    operator_force_max, operator_torque_max : float, optional
+        N and Nm, the operator's caps (sim.yaml ``operator.force_max``); without it the saturation is not
+        measured (NaN) and does not enter ``success``.
 
     Returns
     -------
     dict
-        success: no reflex, every commanded torque within its limit, and — after SETTLE_TIME — the
-        object within MAX_POSITION_ERROR of the operator's target and MAX_ORIENTATION_ERROR of its
-        orientation throughout (what a person watching would count); reflex_events;
+        success: no reflex, every commanded torque within its limit, and — after verdict.settle_time — the
+        object within verdict.max_position_error of the operator's target and max_orientation_error_deg of its
+        orientation throughout (what a person watching would count), the operator's weight share at most
+        max_operator_weight_share and its force saturated at most max_operator_saturation of the time (the
+        arms, not the person, carried); reflex_events;
         peak_torque_ratio (arm -> joint -> max |tau| / tau_max over the commanded torques and the
         torque reflexes' demanded torques); min_capacity_margin (N, smallest capacity minus
         setpoint of any arm over the run's fresh splits); max_object_error (m),
-        max_orientation_error_deg, max_object_tilt_deg (after SETTLE_TIME); object_dropped (the
-        object came DROP_HEIGHT below its target); max_operator_force (N), max_operator_torque
-        (Nm), operator_weight_share (mean vertical operator force / weight, after SETTLE_TIME);
+        max_orientation_error_deg, max_object_tilt_deg (after settle_time); object_dropped (the
+        object came verdict.drop_height below its target); max_operator_force (N), max_operator_torque
+        (Nm), operator_weight_share (mean vertical operator force / weight, after settle_time),
+        operator_force_saturation / operator_torque_saturation (fraction of the samples after settle_time
+        with the force at verdict.saturation_level of its cap; the torque's is reported only);
         max_moment_residual (Nm, of the commanded wrenches); the time (s) during which a 50/50
         split would have been infeasible for at least one arm; bag. The grasp (from /<arm>/grasp_state,
         every 1 ms step's peaks): grasp_type, max_grasp_slip_mm / _deg (the handle's motion in the fingers),
@@ -224,13 +273,13 @@ def summarize(run, tau_max, weight=None, slip_max_mm=MAX_GRASP_SLIP_MM, slip_max
     if run.share_t is not None and len(run.share_t) > 1:
         infeasible = np.any(run.capacities < 0.5 * run.demand, axis=1)[:-1]
         half_infeasible_s = float(np.sum(np.diff(run.share_t)[infeasible]))
-    t0 = (run.share_t[0] if run.share_t is not None and len(run.share_t) else 0.0) + SETTLE_TIME
+    t0 = (run.share_t[0] if run.share_t is not None and len(run.share_t) else 0.0) + verdict.settle_time
     after = run.object_error[0] >= t0
     errors = run.object_error[1][after]
     orient = run.orientation_error[after]
     tilt = run.tilt[after]
-    on_target = bool(len(errors)) and errors.max() <= MAX_POSITION_ERROR and \
-        orient.max() <= MAX_ORIENTATION_ERROR
+    on_target = bool(len(errors)) and errors.max() <= verdict.max_position_error and \
+        np.degrees(orient.max()) <= verdict.max_orientation_error_deg
     weight = run.demand if weight is None else weight
     op_t, op_f, op_m = run.operator
     op_after = op_t >= t0
@@ -242,8 +291,19 @@ def summarize(run, tau_max, weight=None, slip_max_mm=MAX_GRASP_SLIP_MM, slip_max
 
     grasp = summarize_grasp(run, slip_max_mm, slip_max_deg)
     grasp_ok = grasp['grasp_failure'] in (None, 'none')
+    share = float(np.mean(op_f[op_after, 2]) / weight) if op_after.any() else float('nan')
+    saturation = torque_saturation = float('nan')
+    if operator_force_max is not None and op_after.any():
+        level = verdict.saturation_level * operator_force_max
+        saturation = float(np.mean(np.linalg.norm(op_f[op_after], axis=1) >= level))
+    if operator_torque_max is not None and op_after.any():
+        torque_saturation = float(np.mean(np.linalg.norm(op_m[op_after], axis=1)
+                                          >= verdict.saturation_level * operator_torque_max))
+    person_ok = not share > verdict.max_operator_weight_share and \
+        not saturation > verdict.max_operator_saturation
     return {
-        'success': bool(not run.reflexes and within_limits and bool(peak) and on_target and grasp_ok),
+        'success': bool(not run.reflexes and within_limits and bool(peak) and on_target and grasp_ok
+                        and person_ok),
         'strategy': run.strategy,
         'reflex_events': run.reflexes,
         'peak_torque_ratio': peak,
@@ -252,11 +312,13 @@ def summarize(run, tau_max, weight=None, slip_max_mm=MAX_GRASP_SLIP_MM, slip_max
         'max_orientation_error_deg': _max(np.degrees(orient)),
         'max_object_tilt_deg': _max(np.degrees(tilt)),
         'object_dropped': bool(len(run.object_height_error)
-                               and run.object_height_error.min() < -DROP_HEIGHT),
+                               and run.object_height_error.min() < -verdict.drop_height),
         'min_object_height_error': _max(-run.object_height_error, -1.0),
         'max_operator_force': _max(np.linalg.norm(op_f, axis=1)),
         'max_operator_torque': _max(np.linalg.norm(op_m, axis=1)),
-        'operator_weight_share': float(np.mean(op_f[op_after, 2]) / weight) if op_after.any() else float('nan'),
+        'operator_weight_share': share,
+        'operator_force_saturation': saturation,
+        'operator_torque_saturation': torque_saturation,
         'max_moment_residual': _max(residual),
         'half_split_infeasible_time': half_infeasible_s,
         'lambda_range': [float(run.shares[:, 0].min()), float(run.shares[:, 0].max())]

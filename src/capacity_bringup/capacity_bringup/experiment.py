@@ -25,7 +25,7 @@ import sys
 import time
 from pathlib import Path
 
-from capacity_bringup.analysis import load_run, summarize
+from capacity_bringup.analysis import Verdict, load_run, summarize
 from capacity_bringup.plot import plot_run
 from capacity_core.load_sharing import ADAPTIVE, CONSTANT, OPTIMAL, STRATEGIES
 from dual_arm_sim.config import load_config, repo_root
@@ -67,6 +67,11 @@ def parse_args(argv):
                         help='the idealised first version for comparison: ideal robots (no friction, delay, '
                              'rate limit; unlimited brakes; ground-truth state), a 150 N / 25 Nm operator, '
                              'pure hand forces')
+    parser.add_argument('--operator', choices=('ideal', 'person'), default=None,
+                        help="the simulated operator (default: sim.yaml's operator.model): 'ideal' PD on the true "
+                             "state, or 'person' (handle, soft intrinsic impedance, delayed voluntary correction)")
+    parser.add_argument('--operator-delay', type=float, default=None, metavar='S',
+                        help="the person's reaction time, a multiple of 0.001 s (default: sim.yaml's, 0.18 s)")
     parser.add_argument('--chain-latency', type=float, default=0.0, metavar='S',
                         help='s of sim time from a state to the use of the setpoints computed from it (the '
                              'capacity chain\'s latency, a multiple of 1 ms up to the 0.025 s period; the sim '
@@ -85,6 +90,8 @@ def parse_args(argv):
                         help='object description (mass, size, grasp type, grip force, friction, grasps) for the '
                              'simulation and the load-sharing node instead of the one --sim-config names '
                              '(config/object.yaml)')
+    parser.add_argument('--verdict', type=Path, default=root / 'config' / 'verdict.yaml', metavar='FILE',
+                        help='the bounds of success (default config/verdict.yaml)')
     parser.add_argument('--config-dir', type=Path, default=root / 'config',
                         help='folder with capacity.yaml and load_sharing.yaml')
     parser.add_argument('--wall-timeout', type=float, default=None,
@@ -112,6 +119,15 @@ def parse_args(argv):
                      f'--sim-config {args.sim_config}: {err}')
     args.object_description = config.object_path
     args.grasp_monitor = config.grasp_monitor
+    try:
+        config = (config.ideal() if args.ideal else config).with_operator(args.operator, args.operator_delay)
+    except ValueError as err:
+        parser.error(f'--operator-delay {args.operator_delay}: {err}')
+    args.operator_gains = config.operator
+    try:
+        args.verdict_bounds = Verdict.from_yaml(args.verdict)
+    except (ValueError, OSError) as err:
+        parser.error(f'--verdict {args.verdict}: {err}')
     return args
 
 
@@ -344,7 +360,8 @@ def run_strategy(strategy, args, monitor):
                 '-p', 'lockstep_timeout:=10.0', '-p', f'ideal:={args.ideal}', *sim_mass,
                 '-p', f'wait_for_posture_targets:={bool(args.posture)}',
                 '-p', f'lockstep_latency:={args.chain_latency}',
-                '-p', f'object_description:={args.object_description}']
+                '-p', f'object_description:={args.object_description}',
+                '-p', f'operator_model:={args.operator_gains.model}', '-p', f'operator_delay:={args.operator_gains.person.delay}']
     if args.scenario is not None:
         sim_args += ['-p', f'scenario:={args.scenario}']
     if args.duration is not None:
@@ -395,10 +412,14 @@ def run_strategy(strategy, args, monitor):
     series = load_run(bag)
     true_mass = args.true_mass or args.mass or load_config(str(args.sim_config), args.object_description).model.obj.mass
     summary = summarize(series, tau_max=_panda_limits(), weight=true_mass * 9.81,
-                        slip_max_mm=args.grasp_monitor.slip_max_mm, slip_max_deg=args.grasp_monitor.slip_max_deg)
+                        slip_max_mm=args.grasp_monitor.slip_max_mm, slip_max_deg=args.grasp_monitor.slip_max_deg,
+                        verdict=args.verdict_bounds, operator_force_max=args.operator_gains.force_max,
+                        operator_torque_max=args.operator_gains.torque_max)
     summary['true_mass'] = float(true_mass)
     summary['ideal'] = bool(args.ideal)
     summary['chain_latency'] = float(args.chain_latency)
+    summary['operator_model'] = args.operator_gains.model
+    summary['operator_delay'] = float(args.operator_gains.person.delay) if args.operator_gains.model == 'person' else 0.0
     # Lockstep waits that timed out make a run non-reproducible: count the sim's (throttled) warnings.
     sim_log = (run.log_dir / 'dual_panda_sim.log').read_text()
     summary['lockstep_timeouts'] = sim_log.count('lockstep: no setpoints')
@@ -433,9 +454,10 @@ def write_summary(out, summaries):
     lines = ['# Dual-arm experiment summary', '',
              '| strategy | success | reflex events | peak torque ratio (arm: joint) | min capacity margin [N] '
              '| max object error [m] | max orientation error / tilt [deg] | object dropped '
-             '| operator max force [N] / torque [Nm] | operator weight share | 0.5 G infeasible [s] '
+             '| operator max force [N] / torque [Nm] | operator weight share | operator force / torque saturated '
+             '| 0.5 G infeasible [s] '
              '| lambda range | grasp: failure, max slip [mm / deg], max wrench ratio |',
-             '|---|---|---|---|---|---|---|---|---|---|---|---|---|']
+             '|---|---|---|---|---|---|---|---|---|---|---|---|---|---|']
     for name, s in summaries.items():
         peaks = ', '.join(f"{arm}: {max(j.values()):.2f} ({max(j, key=j.get)})"
                           for arm, j in s['peak_torque_ratio'].items())
@@ -446,6 +468,7 @@ def write_summary(out, summaries):
                      f"{s['max_orientation_error_deg']:.2f} / {s['max_object_tilt_deg']:.2f} | "
                      f"{'YES' if s['object_dropped'] else 'no'} | {s['max_operator_force']:.1f} / "
                      f"{s['max_operator_torque']:.2f} | {100 * s['operator_weight_share']:.1f} % | "
+                     f"{100 * s['operator_force_saturation']:.1f} % / {100 * s['operator_torque_saturation']:.1f} % | "
                      f"{s['half_split_infeasible_time']:.2f} | {lam} | {_grasp_text(s)} |")
     lines += ['', 'Bags: ' + ', '.join(f"`{s['bag']}`" for s in summaries.values()), '']
     (out / 'summary.md').write_text('\n'.join(lines))

@@ -21,7 +21,7 @@ from .model import N_JOINTS
 KERNEL_CACHE = KernelCache(__file__, model)
 njit = KERNEL_CACHE.njit
 
-__all__ = ['torque_law', 'actuate', 'control_all', 'actuate_all', 'operator_wrench', 'estimate_object', 'ground_truth_object',
+__all__ = ['torque_law', 'actuate', 'control_all', 'actuate_all', 'operator_wrench', 'person_wrench', 'pair_follow', 'estimate_object', 'ground_truth_object',
            'quat_rotvec', 'mat_rotvec']
 
 # layout of the float parameter vector of torque_law
@@ -229,6 +229,86 @@ def operator_wrench(xpos, xquat, xmat, qvel, obj, odof, target, gains, out):
             out[3 + i] *= tmax / tn
 
 
+# person_wrench's parameters (Operator builds them from PersonGains)
+PP_KI, PP_DI, PP_KRI, PP_DRI = 0, 1, 2, 3        # intrinsic (undelayed) impedance: N/m, N s/m, Nm/rad, Nm s/rad
+PP_KV, PP_DV, PP_KRV, PP_DRV = 4, 5, 6, 7        # voluntary (delayed) correction gains
+PP_ALPHA = 8                                     # first-order low pass per step: dt * 2 pi f_c / (1 + dt * 2 pi f_c)
+PP_FMAX, PP_TMAX = 9, 10                         # N, Nm: caps of what the person applies at the handle
+PP_HANDLE = 11                                   # (3,) the person's grasp point, object frame
+N_PERSON_PARAMS = 14
+PERSON_ERR = 12                                  # per history row: pos err, rot err, vel err, ang vel err (world)
+
+
+@njit(cache=True)
+def person_wrench(xpos, xquat, xmat, qvel, obj, odof, target, params, history, head, delay_steps, voluntary,
+                  out):
+    """A person guiding the object by a handle (see :class:`dual_arm_sim.operator.PersonGains`).
+
+    Force at the handle point (object frame ``params[PP_HANDLE:]``) = the intrinsic impedance toward the
+    intended handle pose (the target carried rigidly) on the present state, plus the voluntary correction:
+    a PD on the error the person saw ``delay_steps`` steps ago, through a first-order low pass
+    (``voluntary`` (6,), the filter's state, updated in place). ``history`` (n, PERSON_ERR) is a ring buffer
+    of the errors, ``head`` the row written this step (the caller advances it). Both parts summed, then
+    capped at ``PP_FMAX`` / ``PP_TMAX``. ``out`` (12,): the person's force and torque at the handle (world),
+    then the equivalent force and torque about the object's centre of mass (for ``xfrc_applied``).
+    """
+    R = xmat[obj].reshape((3, 3))
+    w = R @ qvel[odof + 3:odof + 6]
+    Rt = np.empty((3, 3))
+    tw, tx, ty, tz = target[3], target[4], target[5], target[6]
+    Rt[0, 0] = 1 - 2 * (ty * ty + tz * tz)
+    Rt[0, 1] = 2 * (tx * ty - tz * tw)
+    Rt[0, 2] = 2 * (tx * tz + ty * tw)
+    Rt[1, 0] = 2 * (tx * ty + tz * tw)
+    Rt[1, 1] = 1 - 2 * (tx * tx + tz * tz)
+    Rt[1, 2] = 2 * (ty * tz - tx * tw)
+    Rt[2, 0] = 2 * (tx * tz - ty * tw)
+    Rt[2, 1] = 2 * (ty * tz + tx * tw)
+    Rt[2, 2] = 1 - 2 * (tx * tx + ty * ty)
+    h = params[PP_HANDLE:PP_HANDLE + 3]
+    r = R @ h
+    rt = Rt @ h
+    bw, bx, by, bz = xquat[obj, 0], -xquat[obj, 1], -xquat[obj, 2], -xquat[obj, 3]
+    ew = tw * bw - tx * bx - ty * by - tz * bz
+    ex = tw * bx + tx * bw + ty * bz - tz * by
+    ey = tw * by - tx * bz + ty * bw + tz * bx
+    ez = tw * bz + tx * by - ty * bx + tz * bw
+    rx, ry, rz = quat_rotvec(ew, ex, ey, ez)
+    row = history[head]
+    row[3], row[4], row[5] = rx, ry, rz
+    for i in range(3):
+        j, k = (i + 1) % 3, (i + 2) % 3
+        v_h = qvel[odof + i] + w[j] * r[k] - w[k] * r[j]
+        v_t = target[7 + i] + target[10 + j] * rt[k] - target[10 + k] * rt[j]
+        row[i] = target[i] + rt[i] - xpos[obj, i] - r[i]
+        row[6 + i] = v_t - v_h
+        row[9 + i] = target[10 + i] - w[i]
+    seen = history[(head - delay_steps) % history.shape[0]]
+    alpha = params[PP_ALPHA]
+    f = np.empty(3)
+    t = np.empty(3)
+    fn = 0.0
+    tn = 0.0
+    for i in range(3):
+        voluntary[i] += alpha * (params[PP_KV] * seen[i] + params[PP_DV] * seen[6 + i] - voluntary[i])
+        voluntary[3 + i] += alpha * (params[PP_KRV] * seen[3 + i] + params[PP_DRV] * seen[9 + i] - voluntary[3 + i])
+        f[i] = params[PP_KI] * row[i] + params[PP_DI] * row[6 + i] + voluntary[i]
+        t[i] = params[PP_KRI] * row[3 + i] + params[PP_DRI] * row[9 + i] + voluntary[3 + i]
+        fn += f[i] * f[i]
+        tn += t[i] * t[i]
+    fn = math.sqrt(fn)
+    tn = math.sqrt(tn)
+    fs = params[PP_FMAX] / fn if fn > params[PP_FMAX] else 1.0
+    ts = params[PP_TMAX] / tn if tn > params[PP_TMAX] else 1.0
+    for i in range(3):
+        out[i] = f[i] * fs
+        out[3 + i] = t[i] * ts
+    for i in range(3):
+        j, k = (i + 1) % 3, (i + 2) % 3
+        out[6 + i] = out[i]
+        out[9 + i] = out[3 + i] + r[j] * out[k] - r[k] * out[j]
+
+
 @njit(cache=True)
 def ground_truth_object(xpos, xmat, qvel, obj, odof, out):
     """The simulator's true object state in the :data:`OBJ_EST_SIZE` layout (the ideal switch)."""
@@ -380,9 +460,77 @@ def actuate(tau_cmd, pending, tau_app, primed, max_step, tau_max, qvel, dof_adr,
 EST_FORWARD_KINEMATICS, EST_GROUND_TRUTH = 0, 1
 
 
+# co-manipulation (pair_follow): parameters ...
+PA_ON, PA_DT, PA_K, PA_D, PA_KYAW, PA_DYAW = 0, 1, 2, 3, 4, 5   # on flag; s; box impedance N/m, N s/m, Nm/rad, Nm s/rad
+PA_MASS = 6              # 3: the admittance's virtual mass per world axis (kg)
+PA_DAMP = 9              # 3: its virtual damping per axis (N s/m)
+PA_IYAW, PA_DAYAW = 12, 13   # yaw: virtual inertia (kg m^2), damping (Nm s/rad)
+PA_HANDLE = 14           # 3: where a person holds the object (object frame): their push there turns nothing
+N_PAIR_PARAMS = 17
+# ... and state: the box setpoint the pair holds, moved by the estimated push
+PS_INIT, PS_POS, PS_VEL, PS_YAW, PS_YAWRATE = 0, 1, 4, 7, 8
+PS_PUSH = 9              # 4: the estimated push on the object (force (3), yaw moment), world
+N_PAIR_STATE = 13
+
+
+@njit(cache=True)
+def pair_follow(obj_est, grasp_pos, pair, state, w_pair):
+    """The pair holds the object at a setpoint and follows a push (see :mod:`dual_arm_sim.controller`).
+
+    A box impedance pulls the estimated object (position and yaw) to the setpoint ``state``; the push on the
+    object is estimated as what that impedance resists (the quasi-static balance of the box's wrench: the
+    weight is the split's, so the rest is someone pushing), and an admittance (virtual mass and damping per
+    axis) moves the setpoint with it: the object goes where it is pushed and stays where it is left. The
+    first call starts the setpoint at the estimate. The yaw setpoint follows the person's couple only: the
+    moment the impedance resists minus that of the estimated push force applied at the handle
+    (``pair[PA_HANDLE:]``). ``state[PS_PUSH:]``: that push force and couple. ``w_pair`` (n, 6): each arm's part (force, moment about
+    its TCP, world): the force shared equally, the moments making the net wrench the box impedance's at the
+    centre of mass.
+    """
+    n = w_pair.shape[0]
+    R = obj_est[3:12].reshape((3, 3))
+    yaw = math.atan2(R[1, 0], R[0, 0])
+    if state[PS_INIT] == 0.0:
+        for i in range(3):
+            state[PS_POS + i] = obj_est[i]
+            state[PS_VEL + i] = 0.0
+        state[PS_YAW] = yaw
+        state[PS_YAWRATE] = 0.0
+        state[PS_INIT] = 1.0
+    dt = pair[PA_DT]
+    f = np.empty(3)
+    for i in range(3):
+        f[i] = pair[PA_K] * (state[PS_POS + i] - obj_est[i]) + pair[PA_D] * (state[PS_VEL + i] - obj_est[12 + i])
+    e_yaw = state[PS_YAW] - yaw
+    e_yaw = math.atan2(math.sin(e_yaw), math.cos(e_yaw))
+    t_yaw = pair[PA_KYAW] * e_yaw + pair[PA_DYAW] * (state[PS_YAWRATE] - obj_est[17])
+    # the push the impedance resists moves the setpoint (semi-implicit Euler)
+    for i in range(3):
+        push = -f[i]
+        state[PS_PUSH + i] = push
+        state[PS_VEL + i] += dt * (push - pair[PA_DAMP + i] * state[PS_VEL + i]) / pair[PA_MASS + i]
+        state[PS_POS + i] += dt * state[PS_VEL + i]
+    # the yaw the person means is their couple: the moment of the push about the centre of mass minus that
+    # of its force at the handle (a sideways push at the handle moves the object, it does not turn it)
+    rh = R @ pair[PA_HANDLE:PA_HANDLE + 3]
+    couple = -t_yaw - (rh[0] * state[PS_PUSH + 1] - rh[1] * state[PS_PUSH])
+    state[PS_PUSH + 3] = couple
+    state[PS_YAWRATE] += dt * (couple - pair[PA_DAYAW] * state[PS_YAWRATE]) / pair[PA_IYAW]
+    state[PS_YAW] += dt * state[PS_YAWRATE]
+    for k in range(n):
+        r = R @ grasp_pos[k]
+        for i in range(3):
+            w_pair[k, i] = f[i] / n
+        # m_k = -r_k x f / n (the force acts at the centre of mass), plus the yaw moment's share
+        w_pair[k, 3] = -(r[1] * f[2] - r[2] * f[1]) / n
+        w_pair[k, 4] = -(r[2] * f[0] - r[0] * f[2]) / n
+        w_pair[k, 5] = -(r[0] * f[1] - r[1] * f[0]) / n + t_yaw / n
+
+
 @njit(cache=True)
 def control_all(qpos, qvel, xpos, xmat, jacp, jacr, jacs, params, index, w_set, active, est_mode, est_tcp,
-                est_dof, grasp_pos, grasp_rot, obj, odof, obj_est, tau_out, err_out, flags_out, ratio_out):
+                est_dof, grasp_pos, grasp_rot, obj, odof, obj_est, tau_out, err_out, flags_out, ratio_out,
+                pair, pair_state, w_total):
     """One control cycle of every arm in one call: the object estimate, then :func:`torque_law` of each
     ``active`` arm (the same arithmetic as one call per arm: bit-identical results).
 
@@ -391,16 +539,25 @@ def control_all(qpos, qvel, xpos, xmat, jacp, jacr, jacs, params, index, w_set, 
     (n, 6), ``flags_out`` (n, N_FLAGS), ``ratio_out`` (n,) (max |tau| / tau_max). ``est_mode``:
     EST_FORWARD_KINEMATICS (:func:`estimate_object` from ``est_tcp``, ``est_dof``, ``grasp_pos``,
     ``grasp_rot``) or EST_GROUND_TRUTH (:func:`ground_truth_object` of body ``obj``, dof ``odof``);
-    ``obj_est`` receives it. Inactive arms' outputs are left as they were.
+    ``obj_est`` receives it. Inactive arms' outputs are left as they were. With ``pair[PA_ON]`` the pair's
+    co-manipulation (:func:`pair_follow`, state ``pair_state``) adds its wrench to the setpoints: ``w_total``
+    (n, 6) receives what each arm's law applies.
     """
     if est_mode == EST_GROUND_TRUTH:
         ground_truth_object(xpos, xmat, qvel, obj, odof, obj_est)
     else:
         estimate_object(xpos, xmat, qvel, est_tcp, est_dof, jacp, jacr, grasp_pos, grasp_rot, obj_est)
+    if pair[PA_ON] != 0.0:
+        pair_follow(obj_est, grasp_pos, pair, pair_state, w_total)
+        for k in range(w_total.shape[0]):
+            for i in range(6):
+                w_total[k, i] += w_set[k, i]
+    else:
+        w_total[:, :] = w_set
     for k in range(active.shape[0]):
         if active[k]:
             ratio_out[k] = torque_law(qpos, qvel, xpos, xmat, jacp[k], jacr[k], jacs[k], params[k], index[k],
-                                      w_set[k], obj_est, tau_out[k], err_out[k], flags_out[k])
+                                      w_total[k], obj_est, tau_out[k], err_out[k], flags_out[k])
 
 
 @njit(cache=True)

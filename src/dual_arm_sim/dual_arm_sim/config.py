@@ -22,11 +22,11 @@ import yaml
 
 import capacity_core
 
-from .controller import ControllerGains
+from .controller import ControllerGains, FollowGains
 from .grasp import GraspMonitorSpec
 from .hardware import HardwareSpec
 from .model import N_JOINTS, ArmSpec, GripperContact, ModelSpec, ObjectSpec
-from .operator import OperatorGains
+from .operator import OperatorGains, PersonGains
 
 __all__ = ['ConfigError', 'SimConfig', 'load_config', 'config_from_dict', 'repo_root',
            'default_config_path']
@@ -77,11 +77,30 @@ class SimConfig:
             raise ConfigError(str(err)) from None
         return dataclasses.replace(self, model=dataclasses.replace(self.model, grasp=grasp))
 
+    def with_operator(self, model: Optional[str] = None, delay: Optional[float] = None) -> 'SimConfig':
+        """This configuration with another operator model and / or person's delay (None: unchanged);
+        ``ConfigError`` for an unknown model or a delay that is not a multiple of the time step."""
+        op = self.operator
+        if model is not None:
+            op = dataclasses.replace(op, model=model)
+        if delay is not None:
+            op = dataclasses.replace(op, person=dataclasses.replace(op.person, delay=float(delay)))
+        try:
+            op.validate(self.model.timestep)
+        except ValueError as err:
+            raise ConfigError(str(err)) from None
+        return dataclasses.replace(self, operator=op)
+
+    def with_follow(self, enabled: bool) -> 'SimConfig':
+        """This configuration with the pair's co-manipulation (controller.follow) on or off."""
+        follow = dataclasses.replace(self.controller.follow, enabled=bool(enabled))
+        return dataclasses.replace(self, controller=dataclasses.replace(self.controller, follow=follow))
+
     def ideal(self) -> 'SimConfig':
         """The idealised comparison: ideal hardware and an operator strong enough to hold the
         object's couple (150 N / 25 Nm, the first version's defaults)."""
         return dataclasses.replace(self, hardware=HardwareSpec.ideal(),
-                                   operator=dataclasses.replace(self.operator, force_max=150.0,
+                                   operator=dataclasses.replace(self.operator, model='ideal', force_max=150.0,
                                                                 torque_max=25.0))
 
 
@@ -130,6 +149,42 @@ def _resolve(path: str, base_dir: str) -> str:
         return path
     cand = [os.path.join(base_dir, path), os.path.join(repo_root(), path)]
     return next((c for c in cand if os.path.isfile(c)), cand[0])
+
+
+def _controller(raw: Optional[dict]) -> ControllerGains:
+    if raw is not None and not isinstance(raw, dict):
+        raise ConfigError(f'controller: expected a mapping, got {raw!r}')
+    raw = dict(raw or {})
+    follow = raw.pop('follow', None)
+    if follow is not None and not isinstance(follow, dict):
+        raise ConfigError(f'controller.follow: expected a mapping, got {follow!r}')
+    follow = dict(follow or {})
+    enabled = follow.pop('enabled', False)
+    if not isinstance(enabled, bool):
+        raise ConfigError(f'controller.follow.enabled must be true or false, got {enabled!r}')
+    try:
+        gains = FollowGains(enabled=enabled, **_fields(FollowGains, follow, 'controller.follow'))
+        gains.validate()
+        return ControllerGains(follow=gains, **_fields(ControllerGains, raw, 'controller'))
+    except (TypeError, ValueError) as err:
+        raise ConfigError(str(err)) from None
+
+
+def _operator(raw: Optional[dict], dt: float) -> OperatorGains:
+    if raw is not None and not isinstance(raw, dict):
+        raise ConfigError(f'operator: expected a mapping, got {raw!r}')
+    raw = dict(raw or {})
+    model = raw.pop('model', 'ideal')
+    person = raw.pop('person', None)
+    if person is not None and not isinstance(person, dict):
+        raise ConfigError(f'operator.person: expected a mapping, got {person!r}')
+    try:
+        gains = OperatorGains(model=str(model), person=PersonGains(**_fields(PersonGains, person, 'operator.person')),
+                              **_fields(OperatorGains, raw, 'operator'))
+        gains.validate(dt)
+    except (TypeError, ValueError) as err:
+        raise ConfigError(str(err)) from None
+    return gains
 
 
 def _hardware(raw: Optional[dict]) -> HardwareSpec:
@@ -213,10 +268,8 @@ def config_from_dict(raw: dict, base_dir: str = '.', object_path: Optional[str] 
     except ValueError as err:
         raise ConfigError(str(err)) from None
     return SimConfig(model=model,
-                     controller=ControllerGains(**_fields(ControllerGains, raw.get('controller'),
-                                                          'controller')),
-                     operator=OperatorGains(**_fields(OperatorGains, raw.get('operator'),
-                                                      'operator')),
+                     controller=_controller(raw.get('controller')),
+                     operator=_operator(raw.get('operator'), model.timestep),
                      q_posture=posture, scenario_path=scenario, hardware=hardware,
                      object_path=obj_path, grasp_monitor=monitor)
 

@@ -36,8 +36,61 @@ from . import _kernels as K
 from .kinematics import gravity_torque, quat_to_mat
 from .model import N_JOINTS, ArmIndex
 
-__all__ = ['ControllerGains', 'ArmController', 'ControllerOutput', 'ReferenceController',
-           'ground_truth_estimate']
+__all__ = ['ControllerGains', 'FollowGains', 'ArmController', 'ControllerOutput', 'ReferenceController',
+           'ground_truth_estimate', 'pair_parameters']
+
+
+@dataclasses.dataclass(frozen=True)
+class FollowGains:
+    """Co-manipulation: the pair holds the object where it is and follows a push (SI units).
+
+    A box impedance (``stiffness``, ``damping``; ``yaw_stiffness``, ``yaw_damping``) pulls the estimated object
+    to a setpoint; what it resists is taken as the push (the split carries the weight), and an admittance
+    (virtual ``mass`` and ``admittance_damping`` per world axis x, y, z; ``yaw_inertia``,
+    ``yaw_admittance_damping``) moves the setpoint with it: a steady push F moves the object at
+    F / admittance_damping. Off (``enabled: false``), position and yaw are the operator's alone.
+    """
+
+    enabled: bool = False
+    stiffness: float = 1500.0                 # N/m
+    damping: float = 150.0                    # N s/m
+    yaw_stiffness: float = 40.0               # Nm/rad
+    yaw_damping: float = 8.0                  # Nm s/rad
+    mass: Sequence[float] = (10.0, 10.0, 10.0)               # kg, virtual, per world axis
+    admittance_damping: Sequence[float] = (40.0, 40.0, 60.0)  # N s/m
+    yaw_inertia: float = 0.3                  # kg m^2
+    yaw_admittance_damping: float = 1.5       # Nm s/rad
+    handle: Sequence[float] = (0.10, 0.0, 0.0)   # m, object frame: where the person holds (their couple turns it)
+
+    def validate(self) -> None:
+        """``ValueError`` naming the first bad field."""
+        for f in dataclasses.fields(self):
+            if f.name == 'enabled':
+                continue
+            v = np.asarray(getattr(self, f.name), dtype=float).reshape(-1)
+            if f.name == 'handle':
+                if v.shape != (3,) or not np.all(np.isfinite(v)):
+                    raise ValueError(f'controller.follow.handle must be 3 finite numbers (m), got {v.tolist()}')
+                continue
+            if f.name in ('mass', 'admittance_damping') and v.shape != (3,):
+                raise ValueError(f'controller.follow.{f.name} must be 3 numbers (x, y, z), got {v.tolist()}')
+            if not np.all(np.isfinite(v)) or np.any(v < 0.0):
+                raise ValueError(f'controller.follow.{f.name} must be finite and >= 0, got {v.tolist()}')
+        if np.any(np.asarray(self.mass) <= 0.0) or self.yaw_inertia <= 0.0:
+            raise ValueError('controller.follow.mass and yaw_inertia must be > 0 (the admittance divides by them)')
+
+
+def pair_parameters(follow: FollowGains, dt: float) -> np.ndarray:
+    """The parameter vector of :func:`dual_arm_sim._kernels.pair_follow`."""
+    p = np.zeros(K.N_PAIR_PARAMS)
+    p[K.PA_ON] = 1.0 if follow.enabled else 0.0
+    p[K.PA_DT], p[K.PA_K], p[K.PA_D] = dt, follow.stiffness, follow.damping
+    p[K.PA_KYAW], p[K.PA_DYAW] = follow.yaw_stiffness, follow.yaw_damping
+    p[K.PA_MASS:K.PA_MASS + 3] = follow.mass
+    p[K.PA_DAMP:K.PA_DAMP + 3] = follow.admittance_damping
+    p[K.PA_IYAW], p[K.PA_DAYAW] = follow.yaw_inertia, follow.yaw_admittance_damping
+    p[K.PA_HANDLE:K.PA_HANDLE + 3] = follow.handle
+    return p
 
 
 @dataclasses.dataclass(frozen=True)
@@ -54,6 +107,7 @@ class ControllerGains:
     damping_pinv: float = 1e-9     # Tikhonov term of J^+ (J J^T + d I)^-1
     k_level: float = 200.0    # Nm/rad, the pair keeps the object level (split between the arms)
     d_level: float = 20.0     # Nm s/rad
+    follow: FollowGains = FollowGains()   # co-manipulation: hold the object, follow a push
 
 
 @dataclasses.dataclass

@@ -96,6 +96,11 @@ PARAMETERS = {
     'ideal': (False, 'true: the idealised robots of the first version (no friction, delay or torque-rate '
                      'limit, brakes of unlimited torque, ground-truth object state, no position/velocity '
                      'reflex or supervisor, operator 150 N / 25 Nm) for comparison'),
+    'operator_model': ('', "the simulated operator: 'ideal' (a 1 kHz PD on the true state at the centre of mass) "
+                           "or 'person' (a handle, soft intrinsic impedance, delayed voluntary correction); "
+                           "empty: sim.yaml's operator.model", {'choices': ('', 'ideal', 'person')}),
+    'operator_delay': (-1.0, "s, the person's reaction time (a multiple of 1 ms); negative: sim.yaml's "
+                             "operator.person.delay", {'range': (-1.0, 2.0)}),
     'lockstep': (False, 'true: deterministic lockstep, waits at every chunk boundary for '
                         'setpoints stamped >= it; false: free run'),
     'real_time_factor': (1.0, 'free run only: target sim time / wall time (1 = like the real '
@@ -192,6 +197,14 @@ class DualPandaSim(Node):
 
     SERVE_PERIOD = 0.05   # s wall: the executor serves the rest (parameter services ...) this often
 
+    @staticmethod
+    def _operator_text(op) -> str:
+        caps = f'≤ {op.force_max:g} N, ≤ {op.torque_max:g} Nm'
+        if op.model == 'person':
+            return (f'operator: a person at the handle {list(op.person.handle)} m, '
+                    f'{op.person.delay * 1e3:g} ms reaction, {caps}')
+        return f'operator: ideal PD, {caps}'
+
     def __init__(self, **kwargs):
         super().__init__('dual_panda_sim', **kwargs)
         p = declare_parameters(self, PARAMETERS, read_only=True)
@@ -203,6 +216,8 @@ class DualPandaSim(Node):
                 config = config.with_mass(p['object_mass'])
             if p['ideal']:
                 config = config.ideal()
+            config = config.with_operator(p['operator_model'] or None,
+                                          p['operator_delay'] if p['operator_delay'] >= 0.0 else None)
         except (ValueError, OSError) as err:   # ConfigError, YAML and file errors
             raise ParameterError(f"parameter 'sim_config': {err}") from err
         try:
@@ -232,8 +247,7 @@ class DualPandaSim(Node):
         self.get_logger().info(
             f"scenario '{scenario.name}' ({scenario.duration:g} s), object {config.model.obj.mass:g}"
             f" kg held by {self._grasp_text(config)}, {'lockstep' if p['lockstep'] else 'free run'}, joint_state_rate {p['joint_state_rate']:g} Hz, "
-            f"{'IDEAL hardware' if p['ideal'] else 'realistic hardware'} (operator ≤ "
-            f"{config.operator.force_max:g} N, ≤ {config.operator.torque_max:g} Nm)"
+            f"{'IDEAL hardware' if p['ideal'] else 'realistic hardware'} ({self._operator_text(config.operator)})"
             + (f", chain latency {p['lockstep_latency'] * 1e3:g} ms" if settings.latency_steps else '')
             + (', waiting for posture targets' if settings.wait_for_posture_targets else ''))
 

@@ -38,7 +38,7 @@ import numpy as np
 from . import _kernels as K
 from .actuation import actuate as _actuate
 from .config import SimConfig, load_config
-from .controller import ArmController, ground_truth_estimate
+from .controller import ArmController, ground_truth_estimate, pair_parameters
 from .grasp import GraspMonitor, GraspReading, close_grippers, wrench_set_of
 from .kinematics import place_object_and_arms, quat_to_mat
 from .model import JOINT_NAMES, N_JOINTS, BuiltModel, build_model
@@ -76,9 +76,11 @@ class SimState:
     object_quat: np.ndarray       # (w, x, y, z)
     target_position: np.ndarray
     target_quat: np.ndarray
-    operator_force: np.ndarray    # N, world frame, at the object's centre of mass
+    operator_force: np.ndarray    # N, world frame (ideal operator: at the centre of mass; person: at the handle)
     operator_torque: np.ndarray   # Nm
     object_estimate: np.ndarray   # (OBJ_EST_SIZE,) what the controllers believe (see _kernels)
+    pair_setpoint: np.ndarray = None   # (4,) co-manipulation: the box setpoint the pair holds (x, y, z m, yaw rad)
+    estimated_push: np.ndarray = None  # (4,) co-manipulation: the push it estimates (force N (3), yaw moment Nm)
     grasps: Dict[str, GraspReading] = dataclasses.field(default_factory=dict)   # per arm, see grasp.py
 
 
@@ -206,6 +208,10 @@ class DualArmSimulation:
         self._est_dof = np.array([a.dof_adr for a in arms], dtype=np.int64)
         self._est_gpos = np.array([a.grasp_position for a in arms])
         self._est_grot = np.array([quat_to_mat(a.grasp_quat) for a in arms])
+        # co-manipulation: the pair's box setpoint, moved by the push it estimates (controller.FollowGains)
+        self._pair = pair_parameters(self.config.controller.follow, self.model.opt.timestep)
+        self._pair_state = np.zeros(K.N_PAIR_STATE)
+        self._w_total = np.zeros((na, 6))
         self.release_step: Optional[int] = None
         self.release_time: Optional[float] = None
         self.grasp = GraspMonitor(self.built, self.arm_names, self.config.grasp_monitor,
@@ -372,7 +378,7 @@ class DualArmSimulation:
                               self._params_all, self._index_all, self._w_world, active, self._est_mode,
                               self._est_tcp, self._est_dof, self._est_gpos, self._est_grot,
                               self.built.object_body, self.built.object_dof_adr, self._obj_est, cyc_tau,
-                              cyc_err, cyc_flags, cyc_ratio)
+                              cyc_err, cyc_flags, cyc_ratio, self._pair, self._pair_state, self._w_total)
             for k, arm, ctrl, reflex, tau_cmd, tau_app, err in loop:
                 if reflex.tripped or not running:  # stopped: brakes hold, motors off
                     active[k] = False
@@ -462,7 +468,7 @@ class DualArmSimulation:
     def _compute_outputs_only(self) -> None:
         """Fill the outputs of state() at t = 0 (the torques the first cycle will apply)."""
         d = self.data
-        self.operator.apply(d, self.scenario_time)
+        self.operator.apply(d, self.scenario_time, advance=False)
         if not self.released:
             return
         est = self._estimate()
@@ -496,6 +502,9 @@ class DualArmSimulation:
                         operator_force=np.array(self.operator.force, dtype=float),
                         operator_torque=np.array(self.operator.torque, dtype=float),
                         object_estimate=self._obj_est.copy(),
+                        pair_setpoint=np.concatenate((self._pair_state[K.PS_POS:K.PS_POS + 3],
+                                                      self._pair_state[K.PS_YAW:K.PS_YAW + 1])),
+                        estimated_push=self._pair_state[K.PS_PUSH:K.PS_PUSH + 4].copy(),
                         grasps={n: self.grasp.reading(k) for k, n in enumerate(self.arm_names)})
 
     def object_tilt(self) -> float:

@@ -26,7 +26,8 @@ def warmup() -> float:
     log.setLevel(logging.CRITICAL)   # the warm-up's own reflex is no news
     try:
         base = load_config()
-        for config in (base, base.ideal()):
+        # the default, --ideal's, and the person with the pair following them (person_wrench, pair_follow)
+        for config in (base, base.ideal(), base.with_operator('person').with_follow(True)):
             sim = DualArmSimulation(config, load_scenario(config.scenario_path), start_braked=True)
             weight = config.model.obj.mass * 9.81
             arms = list(sim.arm_names)

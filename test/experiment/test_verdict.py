@@ -1,0 +1,85 @@
+"""The verdict counts who carried: success needs the operator's weight share and force saturation within
+config/verdict.yaml's bounds, computed from the operator wrench series; bad verdict files are one error."""
+import numpy as np
+import pytest
+
+from capacity_bringup.analysis import RunSeries, Verdict, summarize
+from capacity_testing import REPO
+
+JOINTS = [f'panda_joint{i}' for i in range(1, 8)]
+LIMITS = dict(zip(JOINTS, [87.0] * 4 + [12.0] * 3))
+WEIGHT = 12.0 * 9.81
+
+
+def _run(op_force_z, op_force_x=None, torque=0.5):
+    """A 10 s 'run' at 100 Hz, held on target, torques at half their limits, the operator's wrench given."""
+    t = np.arange(0, 1000) * 0.01
+    run = RunSeries(bag='', arms=['left_arm'], strategy='adaptive', demand=WEIGHT)
+    run.share_t = t[::4]
+    k = len(run.share_t)
+    run.capacities, run.setpoints = np.full((k, 1), 150.0), np.full((k, 1), WEIGHT)
+    run.shares, run.stale, run.moment_residual = np.ones((k, 1)), np.zeros(k, bool), np.zeros(k)
+    run.commanded['left_arm'] = (t, np.tile(0.5 * np.array(list(LIMITS.values())), (len(t), 1)), JOINTS)
+    run.object_error = (t, np.full(len(t), 0.005))
+    run.object_height_error = np.zeros(len(t))
+    run.orientation_error = run.tilt = np.full(len(t), np.radians(0.5))
+    force = np.zeros((len(t), 3))
+    force[:, 2] = op_force_z
+    if op_force_x is not None:
+        force[:, 0] = op_force_x
+    run.operator = (t, force, np.tile([0.0, 0.0, torque], (len(t), 1)))
+    return run
+
+
+def test_a_run_the_arms_carry_succeeds():
+    s = summarize(_run(0.01 * WEIGHT), LIMITS, weight=WEIGHT, operator_force_max=30.0, operator_torque_max=2.0)
+    assert s['success'] is True
+    assert s['operator_weight_share'] == pytest.approx(0.01)
+    assert s['operator_force_saturation'] == 0.0 and s['operator_torque_saturation'] == 0.0
+
+
+def test_a_person_carrying_six_percent_fails():
+    share = 0.06
+    s = summarize(_run(share * WEIGHT), LIMITS, weight=WEIGHT, operator_force_max=30.0)
+    assert s['operator_weight_share'] == pytest.approx(share)
+    assert s['success'] is False
+    # the same run under a looser, declared bound passes: the bound is the verdict file's, not a constant
+    loose = Verdict(max_operator_weight_share=0.07)
+    assert summarize(_run(share * WEIGHT), LIMITS, weight=WEIGHT, verdict=loose, operator_force_max=30.0)['success']
+
+
+def test_a_saturated_operator_fails():
+    t = np.arange(0, 1000) * 0.01
+    push = np.where((t > 5.0) & (t < 5.2), 30.0, 2.0)   # at its 30 N cap for 0.2 s of the 9.5 s after settling
+    s = summarize(_run(0.0, op_force_x=push), LIMITS, weight=WEIGHT, operator_force_max=30.0, operator_torque_max=2.0)
+    after = t >= 0.5
+    expected = np.mean(push[after] >= 0.99 * 30.0)
+    assert s['operator_force_saturation'] == pytest.approx(expected) and expected > 0.01
+    assert s['success'] is False
+    # below the saturation level (29 N of a 30 N cap) the same push does not count
+    s = summarize(_run(0.0, op_force_x=np.minimum(push, 29.0)), LIMITS, weight=WEIGHT, operator_force_max=30.0)
+    assert s['operator_force_saturation'] == 0.0 and s['success'] is True
+
+
+def test_the_torque_saturation_is_reported():
+    s = summarize(_run(0.0, torque=2.0), LIMITS, weight=WEIGHT, operator_force_max=30.0, operator_torque_max=2.0)
+    assert s['operator_torque_saturation'] == 1.0
+    assert s['success'] is True      # the issue's rule gates on the force only; the torque's is published
+
+
+def test_the_shipped_verdict_file_is_the_default():
+    assert Verdict.from_yaml(REPO / 'config' / 'verdict.yaml') == Verdict()
+
+
+@pytest.mark.parametrize('text, names', [
+    ('max_operator_share: 0.05\n', 'max_operator_share'),
+    ('max_position_error: -0.01\n', 'max_position_error'),
+    ('saturation_level: 1.5\n', 'saturation_level'),
+    ('settle_time: .nan\n', 'settle_time'),
+    ('- 1\n- 2\n', 'mapping'),
+])
+def test_bad_verdict_files(tmp_path, text, names):
+    path = tmp_path / 'verdict.yaml'
+    path.write_text(text)
+    with pytest.raises(ValueError, match=names):
+        Verdict.from_yaml(path)
