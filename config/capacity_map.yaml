@@ -1,5 +1,5 @@
 # capacity_map: where the dual-arm pair of config/sim.yaml can carry M kg, and where its bases should
-# stand. Read by capacity_bringup.capacity_map (`ros2 run capacity_bringup capacity_map --help`);
+# stand. Read by capacity_maps.capacity_map (`ros2 run capacity_maps capacity_map --help`);
 # every value can be overridden on the command line. Units: m, rad, kg.
 #
 # A grid axis is {min, max, step} (both ends included when on the step) or {values: [...]}.
@@ -20,7 +20,7 @@ strategies: [constant, adaptive, optimal]   # constant (0.5), adaptive (the lamb
 # poses (fewer, larger tasks: less Dask overhead; enough of them to keep every worker busy).
 block_poses: 4000
 
-# Collisions between the two arms at their settled configurations (capacity_bringup.map_collisions:
+# Collisions between the two arms at their settled configurations (capacity_maps.map_collisions:
 # every collision geometry of the URDF's arm against every one of the other arm, bases included;
 # no floor: the sim has none). Poses where they touch are kept in the map (collision_free = false)
 # but left out of the carriable region, the paths and the placement volumes.

@@ -110,7 +110,7 @@ if [ $FORCE = 1 ] || [ "$(cat "$warm_stamp" 2>/dev/null)" != "$warm_hash" ]; the
         export NUMBA_CACHE_DIR=$WS/build/numba_cache
         python -c 'import capacity_core; print("[setup] capacity_core kernels ready in %.1f s" % capacity_core.warmup())'
         python -c 'import dual_arm_sim.warmup as w; print("[setup] simulation kernels ready in %.1f s" % w.warmup())'
-        python -c 'import capacity_bringup.map_cell as m; print("[setup] capacity map kernels ready in %.1f s" % m.warmup())'
+        python -c 'import capacity_maps.map_cell as m; print("[setup] capacity map kernels ready in %.1f s" % m.warmup())'
     ) || die "numba warm-up failed"
     echo "$warm_hash" > "$warm_stamp"
     log "kernels ready in $((SECONDS - t0)) s"

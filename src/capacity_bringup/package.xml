@@ -3,13 +3,14 @@
 <package format="3">
   <name>capacity_bringup</name>
   <version>0.1.0</version>
-  <description>The dual-arm experiment: orchestration, bag recording/replay, analysis, plots, video, capacity checks and maps</description>
+  <description>The dual-arm experiment: orchestration, bag recording/replay, analysis, plots, video, capacity checks</description>
   <maintainer email="dev@capacity.example">Capacity team</maintainer>
   <license>Apache-2.0</license>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>capacity_core</exec_depend>
   <exec_depend>capacity_msgs</exec_depend>
   <exec_depend>capacity_ros</exec_depend>
+  <exec_depend>capacity_maps</exec_depend>
   <exec_depend>dual_arm_sim</exec_depend>
   <exec_depend>node_runtime</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>

@@ -13,7 +13,7 @@ setup(
     install_requires=['setuptools', 'numpy', 'mujoco', 'pyyaml', 'matplotlib'],
     zip_safe=True,
     description='The dual-arm experiment: orchestration, bag recording/replay, analysis, plots, video, '
-                'capacity checks and maps',
+                'capacity checks',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
@@ -25,7 +25,6 @@ setup(
             'plot_polytopes = capacity_bringup.executables:plot_polytopes',
             'render_run = capacity_bringup.executables:render_run',
             'max_mass = capacity_bringup.executables:max_mass',
-            'capacity_map = capacity_bringup.executables:capacity_map',
         ],
     },
 )

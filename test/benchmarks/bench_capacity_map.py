@@ -25,8 +25,8 @@ import tempfile
 import time
 
 
-from capacity_bringup import capacity_map as cm
-from capacity_bringup.map_cell import cell_from_config, map_line
+from capacity_maps import capacity_map as cm
+from capacity_maps.map_cell import cell_from_config, map_line
 from dual_arm_sim.config import load_config, repo_root
 
 GRIDS = {   # overrides of config/capacity_map.yaml's grid
@@ -129,7 +129,7 @@ def main():
         axes = GRIDS[args.grid]
         for workers in (1, 2):
             with tempfile.TemporaryDirectory() as out:
-                cmd = ['ros2', 'run', 'capacity_bringup', 'capacity_map', '--no-plots',
+                cmd = ['ros2', 'run', 'capacity_maps', 'capacity_map', '--no-plots',
                        '--no-progress', '--workers', str(workers), '--out', out]
                 for s in strategies:
                     cmd += ['--strategy', s]

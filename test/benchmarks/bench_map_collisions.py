@@ -1,4 +1,4 @@
-"""Collision check of the capacity map (capacity_bringup.map_collisions): poses per second.
+"""Collision check of the capacity map (capacity_maps.map_collisions): poses per second.
 
     source capacity_ws/setup.bash
     python test/benchmarks/bench_map_collisions.py [--repeat 3] [--no-command]
@@ -24,9 +24,9 @@ import time
 
 import numpy as np
 
-from capacity_bringup import capacity_map as cm
-from capacity_bringup.map_cell import cell_from_config, map_line
-from capacity_bringup.map_collisions import collision_free, load_arm_geometry
+from capacity_maps import capacity_map as cm
+from capacity_maps.map_cell import cell_from_config, map_line
+from capacity_maps.map_collisions import collision_free, load_arm_geometry
 from dual_arm_sim.config import load_config, repo_root
 
 
@@ -34,7 +34,7 @@ def _command(extra, repeat=1):
     best = None
     for _ in range(repeat):
         with tempfile.TemporaryDirectory() as out:
-            cmd = ['ros2', 'run', 'capacity_bringup', 'capacity_map', '--no-progress',
+            cmd = ['ros2', 'run', 'capacity_maps', 'capacity_map', '--no-progress',
                    '--out', out] + extra
             t0 = time.perf_counter()
             res = subprocess.run(cmd, capture_output=True, text=True, cwd=repo_root())

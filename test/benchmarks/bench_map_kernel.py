@@ -1,4 +1,4 @@
-"""Object poses per second of the capacity-map kernel (capacity_bringup.map_cell.map_line).
+"""Object poses per second of the capacity-map kernel (capacity_maps.map_cell.map_line).
 
 Usage::
 
@@ -22,7 +22,7 @@ import time
 
 import numpy as np
 
-from capacity_bringup.map_cell import cell_from_config, map_line, map_line_reference
+from capacity_maps.map_cell import cell_from_config, map_line, map_line_reference
 from dual_arm_sim.config import load_config
 
 

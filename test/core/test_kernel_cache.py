@@ -61,7 +61,7 @@ def _project_imports(path):
 def test_there_are_kernel_modules_and_each_follows_the_rule():
     files = _kernel_module_files()
     assert {_module_name(p) for p in files} >= {'capacity_core._kernels', 'capacity_core._baselines',
-                                                'dual_arm_sim._kernels', 'capacity_bringup._map_kernels'}
+                                                'dual_arm_sim._kernels', 'capacity_maps._map_kernels'}
     for path in files:
         tree = ast.parse(path.read_text())
         for node in ast.walk(tree):   # njit only from the module's KERNEL_CACHE
@@ -107,7 +107,7 @@ def test_a_changed_constant_in_a_callee_of_another_file_is_seen(tmp_path):
     shutil.copytree(sim, tmp_path / 'simk', ignore=shutil.ignore_patterns('__pycache__'))
     (tmp_path / 'mapk').mkdir()
     (tmp_path / 'mapk' / '__init__.py').write_text('')
-    source = (SRC / 'capacity_bringup' / 'capacity_bringup' / '_map_kernels.py').read_text()
+    source = (SRC / 'capacity_maps' / 'capacity_maps' / '_map_kernels.py').read_text()
     assert 'dual_arm_sim._kernels' in source
     (tmp_path / 'mapk' / '_map_kernels.py').write_text(source.replace('dual_arm_sim._kernels', 'simk._kernels') + PROBE)
     env = {**os.environ, 'NUMBA_CACHE_DIR': str(tmp_path / 'cache'),

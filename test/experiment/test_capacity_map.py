@@ -8,10 +8,10 @@ import pytest
 
 from capacity_testing import REPO
 
-from capacity_bringup import capacity_map as cm
-from capacity_bringup.map_cell import cell_from_config, map_line_reference
-from capacity_bringup.map_paths import MapRegion, draw_paths, write_paths
-from capacity_bringup.placement import placement_study, voxel_volume
+from capacity_maps import capacity_map as cm
+from capacity_maps.map_cell import cell_from_config, map_line_reference
+from capacity_maps.map_paths import MapRegion, draw_paths, write_paths
+from capacity_maps.placement import placement_study, voxel_volume
 from dual_arm_sim.config import load_config
 from dual_arm_sim.scenario import load_scenario
 
@@ -179,7 +179,7 @@ def test_paths_command_writes_scenarios_and_figure(cmap, capsys, tmp_path):
 
 
 def test_placement_volume_matches_a_direct_count(cell):
-    from capacity_bringup.map_collisions import collision_free, load_arm_geometry
+    from capacity_maps.map_collisions import collision_free, load_arm_geometry
     geom = load_arm_geometry()
     grid = cm.MapGrid(x=[0.35, 0.45, 0.55], y=[-0.1, 0.0, 0.1], z=[0.15, 0.3], yaw=[0.0])
     seps, yaws, mass = [0.8, 1.1], [0.0, 0.3], 13.0
@@ -210,7 +210,7 @@ def test_placement_volume_matches_a_direct_count(cell):
 
 def test_reach_bound_is_a_bound_and_the_far_grid_check_keeps_reachable_grids(cell, cmap):
     import mujoco
-    from capacity_bringup.map_cell import _model_spec
+    from capacity_maps.map_cell import _model_spec
     from dual_arm_sim.model import build_model
 
     # TCP distance from the shoulder over random configurations (MuJoCo FK of the reference model)
@@ -291,7 +291,7 @@ def test_command_writes_map_and_figures(cell, tmp_path):
     """The installed command end to end, on a LocalCluster of 2 worker processes (the cell and
     the results cross process boundaries, as on a remote cluster)."""
     out = tmp_path / 'out'
-    res = subprocess.run(['ros2', 'run', 'capacity_bringup', 'capacity_map', '--x', '0.35:0.55:0.1',
+    res = subprocess.run(['ros2', 'run', 'capacity_maps', 'capacity_map', '--x', '0.35:0.55:0.1',
                           '--y', '-0.1:0.1:0.1', '--z', '0.15,0.3', '--yaw', '-0.1',
                           '--workers', '2', '--processes',
                           '--strategy', 'adaptive', '--strategy', 'constant', '--mass', '12',
@@ -306,7 +306,7 @@ def test_command_writes_map_and_figures(cell, tmp_path):
     pngs = sorted(p.name for p in out.glob('*.png'))
     assert pngs == ['isosurface.png', 'slice_z0.150_yaw-0.10.png', 'slice_z0.300_yaw-0.10.png']
     assert all((out / p).read_bytes()[:4] == b'\x89PNG' for p in pngs)
-    bad = subprocess.run(['ros2', 'run', 'capacity_bringup', 'capacity_map', '--mass', '0',
+    bad = subprocess.run(['ros2', 'run', 'capacity_maps', 'capacity_map', '--mass', '0',
                           '--out', str(tmp_path / 'bad')], capture_output=True, text=True,
                          timeout=60, cwd=REPO)
     assert bad.returncode == 2 and bad.stderr.count('\n') == 1 and 'Traceback' not in bad.stderr

@@ -1,4 +1,4 @@
-"""capacity_bringup.map_collisions: the arm-against-arm check of the capacity map against its oracles.
+"""capacity_maps.map_collisions: the arm-against-arm check of the capacity map against its oracles.
 
 - pinocchio's own collision pipeline (its forward kinematics, geometry placements, the URDF's BVH
   meshes, ``computeCollisions`` / ``computeDistances`` over every pair between the two arms) on
@@ -18,11 +18,11 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from capacity_bringup import capacity_map as cm
-from capacity_bringup import map_collisions as mc
-from capacity_bringup.map_cell import _model_spec, cell_from_config, map_line
-from capacity_bringup.map_paths import MapRegion
-from capacity_bringup.placement import carried_volume, placement_study, voxel_volume
+from capacity_maps import capacity_map as cm
+from capacity_maps import map_collisions as mc
+from capacity_maps.map_cell import _model_spec, cell_from_config, map_line
+from capacity_maps.map_paths import MapRegion
+from capacity_maps.placement import carried_volume, placement_study, voxel_volume
 from dual_arm_sim.config import load_config
 from dual_arm_sim.model import build_model
 from dual_arm_sim.scenario import load_scenario

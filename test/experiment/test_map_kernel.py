@@ -1,4 +1,4 @@
-"""capacity_bringup.map_cell: the compiled capacity-map kernel against its oracles.
+"""capacity_maps.map_cell: the compiled capacity-map kernel against its oracles.
 
 - the slow reference (MuJoCo IK of dual_arm_sim, pinocchio capacities of capacity_core) on seeded
   random grid lines, reachable and not: reachability, q, capacities, masses;
@@ -18,7 +18,7 @@ from capacity_testing import REPO
 from scipy.optimize import linprog
 
 import capacity_core
-from capacity_bringup.map_cell import (REACH_TOL, Cell, cell_from_config, map_line,
+from capacity_maps.map_cell import (REACH_TOL, Cell, cell_from_config, map_line,
                                        map_line_reference)
 from dual_arm_sim.config import load_config
 from dual_arm_sim.hardware import HardwareSpec

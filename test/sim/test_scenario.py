@@ -32,7 +32,7 @@ def test_carriable_masses_per_pose_match_the_map_kernel(config, default_scenario
     """capacity_check's per-pose masses (the node's law, capacity_core.split_tick) against the capacity map's compiled
     kernel at the same object poses (its own IK, capacities, shares and wrench bounds); optimal against the map's LP,
     and every mass at most what the grasp set alone allows (2 hands x 200 N / g for the fixture)."""
-    from capacity_bringup.map_cell import cell_from_config, map_line
+    from capacity_maps.map_cell import cell_from_config, map_line
 
     cell = cell_from_config(config)
     targets = default_scenario.sample(np.array([p.time for p in predicted.poses]))

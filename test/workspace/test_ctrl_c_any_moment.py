@@ -102,7 +102,7 @@ def test_ctrl_c_at_any_moment_stops_cleanly(entry_point, tmp_path):
         assert left[delay] == [], f'{where}\nprocesses left running: {left[delay]}'
 
 
-@pytest.mark.parametrize('package', ['capacity_ros', 'dual_arm_sim', 'capacity_bringup'])
+@pytest.mark.parametrize('package', ['capacity_ros', 'dual_arm_sim', 'capacity_maps', 'capacity_bringup'])
 def test_every_executable_of_a_node_runtime_package_starts_with_exit_on_interrupt(package, monkeypatch):
     """What the fallback `ros2 run` relies on when it holds SIGINT / SIGTERM across its exec of them:
     each console_script goes through node_runtime.signals.run_main / run_tool, to its module's main()."""

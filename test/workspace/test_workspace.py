@@ -27,7 +27,7 @@ def test_colcon_build_from_clean_copy_of_src(tmp_path):
     env['AMENT_PREFIX_PATH'] = str(VENV)
     build = run(['colcon', 'build'], cwd=tmp_path / 'capacity_ws', env=env, timeout=300)
     assert build.returncode == 0, build.stdout + build.stderr
-    for pkg in ('capacity_core', 'capacity_msgs', 'node_runtime', 'capacity_ros', 'dual_arm_sim', 'capacity_bringup'):
+    for pkg in ('capacity_core', 'capacity_msgs', 'node_runtime', 'capacity_ros', 'dual_arm_sim', 'capacity_maps', 'capacity_bringup'):
         assert (tmp_path / 'capacity_ws' / 'install' / pkg).is_dir(), pkg
     check = run(['bash', '-c', f'source {tmp_path}/capacity_ws/install/setup.bash && python -c "'
                  'from capacity_msgs.msg import ArmCapacity, LoadShare, ReflexEvent; '

@@ -99,7 +99,7 @@ def pose_carriable(robot, pin_data, qs, directions, grasps, grasp_set, mass, gra
     """kg per strategy at one pose: the ``carriable_mass`` the load-sharing node's law (``capacity_core``
     ``split_tick``) reports for the arms at joint angles ``qs`` (gravity residual), with the object's grasps and
     grasp wrench set — the largest mass this kind of split carries within every torque limit and the grasp.
-    ``law``: the node's settings (``capacity_bringup.map_cell.law_settings``; default those of
+    ``law``: the node's settings (``capacity_maps.map_cell.law_settings``; default those of
     ``config/load_sharing.yaml``)."""
     import pinocchio as pin
 
@@ -117,7 +117,7 @@ def pose_carriable(robot, pin_data, qs, directions, grasps, grasp_set, mass, gra
         caps.append(capacity_core.arm_capacity_along(robot, pin_data, q, tuple(d)).max_force)
     tick = TickInputs(capacities=np.array(caps), directions=np.asarray(directions, dtype=float),
                       tcp_rotations=np.array(rot), jacobians=tuple(J), residual_min=tuple(lo), residual_max=tuple(hi))
-    from capacity_bringup.map_cell import law_settings
+    from capacity_maps.map_cell import law_settings
 
     law = law_settings() if law is None else law
     bounds = {k: law[k] for k in ('hand_force_bound', 'hand_moment_bound')}

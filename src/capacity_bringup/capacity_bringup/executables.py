@@ -34,6 +34,3 @@ def render_run():
 def max_mass():
     return run_tool('capacity_bringup.max_mass')
 
-
-def capacity_map():
-    return run_tool('capacity_bringup.capacity_map')

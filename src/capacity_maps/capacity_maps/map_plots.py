@@ -1,4 +1,4 @@
-"""Figures of a capacity map (:mod:`capacity_bringup.capacity_map`), headless (Agg).
+"""Figures of a capacity map (:mod:`capacity_maps.capacity_map`), headless (Agg).
 
 * :func:`plot_slice`: heat maps of the carriable mass per strategy over (x, y) at one height and
   yaw, grey where the pose is unreachable, red crosses where the arms would touch (both left out

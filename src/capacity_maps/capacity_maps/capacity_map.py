@@ -1,15 +1,15 @@
 """Capacity maps: where the dual-arm pair can carry M kg, over a grid of object poses, on Dask.
 
-For the cell of a sim config (:func:`capacity_bringup.map_cell.cell_from_config`) and a grid of
+For the cell of a sim config (:func:`capacity_maps.map_cell.cell_from_config`) and a grid of
 level object poses (x, y, z of the centre of mass, world frame, and yaw), every pose is mapped by
-:func:`capacity_bringup.map_cell.map_line`: both arms' settled configurations (the posture-
+:func:`capacity_maps.map_cell.map_line`: both arms' settled configurations (the posture-
 regularised IK of ``capacity_check``, warm-started from the neighbouring pose; an IK that fails or
 ends on a joint limit marks the pose unreachable), each arm's vertical capacity f_max, the λ-rule
 shares and the pair's carriable mass per strategy. The grid is walked in lines along x, in snake
 order through y, z and yaw (every pose a neighbour of the one before); a run of whole lines is
 one Dask task, so the map does not depend on how many workers computed it. In the same task, the
 arms are checked for collisions with each other at the settled configurations
-(:mod:`capacity_bringup.map_collisions`, the robot's collision meshes; ``--no-collisions`` skips
+(:mod:`capacity_maps.map_collisions`, the robot's collision meshes; ``--no-collisions`` skips
 it): ``collision_free`` in the map, and the carriable region, the paths and the placement volumes
 count only poses that are reachable *and* collision-free.
 
@@ -396,7 +396,7 @@ def compute_maps(cells: Sequence, grid: MapGrid, strategies: Sequence[str] = STR
             'arm against arm at the settled configurations: every geometry of pinocchio\'s '
             f'collision model of {os.path.basename(geom.urdf_path)} ({geom.n_geoms} per arm, '
             'meshes as their convex hulls, solid) against every one of the other arm; bounding-'
-            'sphere broad phase, coal GJK exact phase (capacity_bringup.map_collisions); no '
+            'sphere broad phase, coal GJK exact phase (capacity_maps.map_collisions); no '
             'floor (the sim has none), not the carried box')
         attrs['collision_margin'] = float(collision_margin)
         attrs['collision_margin_units'] = 'm'
@@ -416,7 +416,7 @@ def compute_map(cell, grid: MapGrid, strategies: Sequence[str] = STRATEGIES, *, 
 
     Parameters
     ----------
-    cell : :class:`capacity_bringup.map_cell.Cell`
+    cell : :class:`capacity_maps.map_cell.Cell`
     grid : the object poses
     strategies : subset of :data:`STRATEGIES`; 'optimal' (or ``optimal=True``) adds the
         wrench-optimal distribution (an LP per pose, slower)
@@ -424,10 +424,10 @@ def compute_map(cell, grid: MapGrid, strategies: Sequence[str] = STRATEGIES, *, 
         process, block after block (the same blocks, the same values)
     progress : show a progress bar (stderr)
     block_poses : most poses per Dask task (whole lines along x)
-    line_fn : the line kernel (default :func:`capacity_bringup.map_cell.map_line`)
+    line_fn : the line kernel (default :func:`capacity_maps.map_cell.map_line`)
     attrs : extra global attributes (str / numbers)
     collisions : True: check the arms for collisions with each other
-        (:mod:`capacity_bringup.map_collisions`, the URDF's collision model); an
+        (:mod:`capacity_maps.map_collisions`, the URDF's collision model); an
         ``ArmGeometry``: with that geometry; False / None: not checked (no ``collision_free``)
     collision_margin : m, shapes closer than this count as touching
 
@@ -538,7 +538,7 @@ def _to_dataset(cell, grid: MapGrid, strategies, blocks, parts, elapsed, attrs):
     base_pos = np.asarray(cell.base_pos, float)
     base_yaw = np.asarray(cell.base_yaw, float)
     ds_attrs = {
-        'title': 'dual-arm capacity map (capacity_bringup.capacity_map)',
+        'title': 'dual-arm capacity map (capacity_maps.capacity_map)',
         'strategies': ' '.join(strategies),
         'base_position': base_pos.reshape(-1),          # (arm, 3) flattened, m, world frame
         'base_position_units': 'm',
@@ -734,7 +734,7 @@ def _strategies(args, default) -> Tuple[str, ...]:
 
 def _load_cell(config_path: Optional[str]):
     from dual_arm_sim.config import load_config, default_config_path
-    from .capacity_check import _one_line
+    from capacity_bringup.capacity_check import _one_line
     from .map_cell import cell_from_config
     path = config_path or default_config_path()
     try:

@@ -1,8 +1,8 @@
 """Compiled (numba) kernels of the capacity map: arm kinematics, the settled IK, capacities.
 
 Only this module imports numba (``cache=True``, ``nogil=True``: two threads run two lines at
-once). The maths is that of :mod:`capacity_bringup.map_cell` (documented there, mirrored by
-:func:`capacity_bringup.map_cell.map_line_reference`).
+once). The maths is that of :mod:`capacity_maps.map_cell` (documented there, mirrored by
+:func:`capacity_maps.map_cell.map_line_reference`).
 
 Kinematics: a chain of revolute-z joints, ``T_j = T_{j-1} X_j Rz(q_j)`` with the joint placements
 ``X_j`` of the URDF (pinocchio's ``jointPlacements``), the TCP at ``T_7 X_tip``. World-frame
@@ -609,7 +609,7 @@ def map_line_kernel(base_p, base_R, grasp_pos, grasp_rot, q_post, kn, q_min, q_m
                     q_out, err_out, reach_out, null_out, iter_out, fmax_out, lam_out,
                     mass_out, massv_out, want_wrench, jac_out, g_out, rot_out, grasp_A, grasp_b, mass,
                     reserve):
-    """One line of object poses, in order (see :func:`capacity_bringup.map_cell.map_line`).
+    """One line of object poses, in order (see :func:`capacity_maps.map_cell.map_line`).
 
     Outputs (preallocated, N poses, A arms): ``q_out`` (N, A, 7), ``err_out`` (N,), ``reach_out``
     (N,) uint8, ``null_out`` / ``iter_out`` / ``fmax_out`` / ``lam_out`` (N, A), ``mass_out`` /

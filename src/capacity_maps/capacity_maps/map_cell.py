@@ -361,7 +361,7 @@ def map_line_reference(cell: Cell, positions, yaws, q_start=None, *, optimal: bo
     from dual_arm_sim.kinematics import grasp_target, quat_to_mat, solve_arm_ik, tcp_jacobian
     from dual_arm_sim.model import build_model, yaw_quat
 
-    from .capacity_check import arm_capacity
+    from capacity_bringup.capacity_check import arm_capacity
 
     pos, yaw, q0 = _check_line(cell, positions, yaws, q_start)
     n, a = pos.shape[0], cell.n_arms

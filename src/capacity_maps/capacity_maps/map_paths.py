@@ -108,7 +108,7 @@ def draw_path(region: MapRegion, seed: int, n_poses: int = 3, hold: float = 1.0,
     ``seed``; a MapError when ``max_draws`` candidate poses do not give one."""
     from dual_arm_sim.scenario import scenario_from_dict
 
-    from .random_scenarios import RandomScenario, _scenario_dict
+    from capacity_bringup.random_scenarios import RandomScenario, _scenario_dict
 
     if n_poses < 1:
         raise MapError(f'paths poses {n_poses}: must be >= 1')
@@ -137,7 +137,7 @@ def draw_path(region: MapRegion, seed: int, n_poses: int = 3, hold: float = 1.0,
     raw['name'] = f'map_{region.strategy}_{region.mass:g}kg_{seed:03d}'
     raw['description'] = (f'seeded random operator path (seed {seed}) inside the region where the '
                           f'{region.strategy} strategy carries {region.mass:g} kg with '
-                          f'{region.margin:g} kg to spare (capacity_bringup.map_paths)')
+                          f'{region.margin:g} kg to spare (capacity_maps.map_paths)')
     scenario = scenario_from_dict(raw, f'map path seed {seed}')
     rs = RandomScenario(seed=seed, scenario=scenario, raw=raw, poses=tuple(pose_pairs), draws=draws)
     return MapPath(seed=seed, poses=arr, draws=draws, scenario=rs)

@@ -6,7 +6,7 @@ their distance to the separation d; each base is then turned by the base yaw ψ 
 (ψ > 0 toes in). For every placement the capacity map of a fixed world-frame grid is computed (one
 Dask job for all placements); a grid position (x, y, z) counts when the strategy carries M at
 every yaw of the grid at a pose that is reachable and where the arms do not touch each other
-(:mod:`capacity_bringup.map_collisions`; ``--no-collisions`` counts every reachable pose), and
+(:mod:`capacity_maps.map_collisions`; ``--no-collisions`` counts every reachable pose), and
 stands for one voxel dx dy dz of the (uniform) grid. The volume is the count times the voxel; the
 volume the study would give without the collision check is kept beside it
 (``volume_<strategy>_ignoring_collisions``).
@@ -142,7 +142,7 @@ def placement_study(cell, grid: MapGrid, separations, base_yaws, strategies, mas
                            {'units': 'rad', 'long_name': 'each base turned toward the other (+ toes in)'}),
               'arm': ('arm', np.array(cell.arms, dtype=str)),
               'xyz': ('xyz', np.array(['x', 'y', 'z']))}
-    pl_attrs = {'title': 'base placement study (capacity_bringup.placement)', 'mass': float(mass),
+    pl_attrs = {'title': 'base placement study (capacity_maps.placement)', 'mass': float(mass),
                 'mass_units': 'kg', 'strategies': ' '.join(strategies),
                 'grid': grid.describe(), 'voxel_volume': voxel, 'voxel_volume_units': 'm3',
                 'compute_seconds': float(maps[0].attrs['compute_seconds']),
