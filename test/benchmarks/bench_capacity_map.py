@@ -25,7 +25,8 @@ import tempfile
 import time
 
 
-from capacity_maps import capacity_map as cm
+from capacity_maps import engine
+from capacity_maps import grid as map_grid
 from capacity_maps.map_cell import cell_from_config, map_line
 from dual_arm_sim.config import load_config, repo_root
 
@@ -79,9 +80,9 @@ def main():
     args = p.parse_args()
 
     cell = cell_from_config(load_config())
-    mcfg = cm.load_map_config()
-    overrides = {k: cm.parse_axis(v, k) for k, v in GRIDS[args.grid].items()}
-    grid = cm.grid_from_config(mcfg['grid'], 'grid', overrides)
+    mcfg = map_grid.load_map_config()
+    overrides = {k: map_grid.parse_axis(v, k) for k, v in GRIDS[args.grid].items()}
+    grid = map_grid.grid_from_config(mcfg['grid'], 'grid', overrides)
     block = int(mcfg.get('block_poses', 4000))
     blocks = [grid.poses(b) for b in grid.blocks(block)]
     n = grid.size
@@ -99,24 +100,24 @@ def main():
                                    for pos, yaw in blocks], args.repeat)
     ref = n / wall
     print(_row('map_line, 1 thread, no Dask', n, wall, cpu), flush=True)
-    wall, cpu, _ = _timed(lambda: cm.compute_map(cell, grid, strategies, progress=False,
+    wall, cpu, _ = _timed(lambda: engine.compute_map(cell, grid, strategies, progress=False,
                                                  block_poses=block), args.repeat)
     print(_row('compute_map, no Dask', n, wall, cpu, ref), flush=True)
-    wall, cpu, _ = _timed(lambda: cm.compute_map(cell, grid, strategies, progress=False,
+    wall, cpu, _ = _timed(lambda: engine.compute_map(cell, grid, strategies, progress=False,
                                                  block_poses=block, collisions=False), args.repeat)
     print(_row('compute_map, no Dask, collisions not checked', n, wall, cpu, ref), flush=True)
 
     speed = {}
-    warm = cm.MapGrid([0.4, 0.5], [0.0], [0.2], [0.0])
+    warm = map_grid.MapGrid([0.4, 0.5], [0.0], [0.2], [0.0])
     for processes in (False, True):
         kind = 'processes' if processes else 'threads'
         for workers in (1, 2):
             t0 = time.perf_counter()
-            with cm.open_client(workers, processes=processes) as client:
+            with engine.open_client(workers, processes=processes) as client:
                 start = time.perf_counter() - t0
-                cm.compute_map(cell, warm, strategies, client=client, progress=False)
+                engine.compute_map(cell, warm, strategies, client=client, progress=False)
                 c0 = _cluster_cpu(client) if processes else 0.0
-                wall, cpu, _ = _timed(lambda: cm.compute_map(cell, grid, strategies, client=client,
+                wall, cpu, _ = _timed(lambda: engine.compute_map(cell, grid, strategies, client=client,
                                                              progress=False, block_poses=block),
                                       args.repeat)
                 if processes:       # the work runs in the worker processes: count their CPU

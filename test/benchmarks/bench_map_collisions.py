@@ -24,7 +24,7 @@ import time
 
 import numpy as np
 
-from capacity_maps import capacity_map as cm
+from capacity_maps import grid as map_grid
 from capacity_maps.map_cell import cell_from_config, map_line
 from capacity_maps.map_collisions import collision_free, load_arm_geometry
 from dual_arm_sim.config import load_config, repo_root
@@ -52,8 +52,8 @@ def main():
     args = p.parse_args()
 
     cell = cell_from_config(load_config())
-    mcfg = cm.load_map_config()
-    grid = cm.grid_from_config(mcfg['grid'], 'grid')
+    mcfg = map_grid.load_map_config()
+    grid = map_grid.grid_from_config(mcfg['grid'], 'grid')
     blocks = [grid.poses(b) for b in grid.blocks(int(mcfg.get('block_poses', 4000)))]
     t0 = time.perf_counter()
     geom = load_arm_geometry()

@@ -8,7 +8,8 @@ import pytest
 
 from capacity_testing import REPO
 
-from capacity_maps import capacity_map as cm
+from capacity_maps import cli, engine, map_io
+from capacity_maps import grid as map_grid
 from capacity_maps.map_cell import cell_from_config, map_line_reference
 from capacity_maps.map_paths import MapRegion, draw_paths, write_paths
 from capacity_maps.placement import placement_study, voxel_volume
@@ -30,14 +31,14 @@ def cell():
 @pytest.fixture(scope='module')
 def grid():
     # 4 x 5 x 2 x 2 = 80 poses; includes unreachable ones (far x at the sides)
-    return cm.MapGrid(x=[0.3, 0.4, 0.5, 0.6], y=[-0.2, -0.1, 0.0, 0.1, 0.2], z=[0.12, 0.3],
+    return map_grid.MapGrid(x=[0.3, 0.4, 0.5, 0.6], y=[-0.2, -0.1, 0.0, 0.1, 0.2], z=[0.12, 0.3],
                       yaw=[-0.2, 0.2])
 
 
 @pytest.fixture(scope='module')
 def cmap(cell, grid):
     # small blocks: several tasks per (z, yaw) plane, each warm-started on its own
-    return cm.compute_map(cell, grid, STRATEGIES, block_poses=8, progress=False)
+    return engine.compute_map(cell, grid, STRATEGIES, block_poses=8, progress=False)
 
 
 def test_grid_walk_covers_every_pose_once_as_neighbours(grid):
@@ -78,8 +79,8 @@ def test_map_equals_reference_at_sampled_points(cell, grid, cmap):
 
 
 def test_netcdf_round_trip_with_units(cmap, tmp_path):
-    path = cm.write_map(cmap, str(tmp_path / 'map.nc'))
-    back = cm.load_map(path)
+    path = map_io.write_map(cmap, str(tmp_path / 'map.nc'))
+    back = map_io.load_map(path)
     assert set(back.data_vars) == set(cmap.data_vars)
     for name in cmap.data_vars:
         np.testing.assert_array_equal(back[name].values, cmap[name].values)   # NaN == NaN here
@@ -89,8 +90,8 @@ def test_netcdf_round_trip_with_units(cmap, tmp_path):
     units = {'f_max': 'N', 'q': 'rad', 'ik_error': 'm', 'mass_optimal': 'kg',
              'mass_vertical_adaptive': 'kg', 'share_adaptive': '1'}
     assert {n: back[n].attrs['units'] for n in units} == units
-    assert {c: back[c].attrs['units'] for c in cm.AXES} == {'x': 'm', 'y': 'm', 'z': 'm', 'yaw': 'rad'}
-    for c in cm.AXES:
+    assert {c: back[c].attrs['units'] for c in map_grid.AXES} == {'x': 'm', 'y': 'm', 'z': 'm', 'yaw': 'rad'}
+    for c in map_grid.AXES:
         np.testing.assert_array_equal(back[c].values, cmap[c].values)
     np.testing.assert_array_equal(back.attrs['base_position'], [0.0, 0.5, 0.0, 0.0, -0.5, 0.0])
     assert 'xarray' in back.attrs['versions']
@@ -111,11 +112,11 @@ def _listening_addresses():
 def test_one_and_two_workers_give_identical_maps(cell, grid, cmap):
     maps = {}
     for workers in (1, 2):
-        with cm.open_client(workers) as client:             # the command's default: threads
+        with engine.open_client(workers) as client:             # the command's default: threads
             assert len(client.scheduler_info()['workers']) == workers
             addrs = _listening_addresses()
             assert addrs and addrs <= {'127.0.0.1'}, addrs     # network rule: loopback only
-            maps[workers] = cm.compute_map(cell, grid, STRATEGIES, client=client, block_poses=8,
+            maps[workers] = engine.compute_map(cell, grid, STRATEGIES, client=client, block_poses=8,
                                            progress=False)
     for name in cmap.data_vars:
         np.testing.assert_array_equal(maps[1][name].values, maps[2][name].values, err_msg=name)
@@ -127,8 +128,8 @@ def test_segment_check_catches_a_corner_the_waypoints_miss():
     c = np.arange(5.0)
     mass = np.full((5, 5, 1, 1), 20.0)
     mass[2, 2] = 5.0                                   # one grid pose that cannot carry 12 kg
-    ds = xr.Dataset({'mass_adaptive': (cm.AXES, mass),
-                     'reachable': (cm.AXES, np.ones(mass.shape, bool))},
+    ds = xr.Dataset({'mass_adaptive': (map_grid.AXES, mass),
+                     'reachable': (map_grid.AXES, np.ones(mass.shape, bool))},
                     coords={'x': c, 'y': c, 'z': [0.2], 'yaw': [0.0]})
     region = MapRegion(ds, 'adaptive', 12.0, 1.0)
     a, b = np.array([0.9, 2.5, 0.2, 0.0]), np.array([1.2, 3.5, 0.2, 0.0])
@@ -163,8 +164,8 @@ def test_paths_stay_inside_the_region_and_load(cell, cmap, tmp_path):
 
 
 def test_paths_command_writes_scenarios_and_figure(cmap, capsys, tmp_path):
-    mapfile = cm.write_map(cmap, str(tmp_path / 'map.nc'))
-    rc = cm.main(['--paths', '2', '--mass', '12', '--margin', '0.5', '--strategy', 'constant',
+    mapfile = map_io.write_map(cmap, str(tmp_path / 'map.nc'))
+    rc = cli.main(['--paths', '2', '--mass', '12', '--margin', '0.5', '--strategy', 'constant',
                   '--map', mapfile, '--seed', '4', '--out', str(tmp_path / 'out')])
     assert rc == 0, capsys.readouterr().err
     files = sorted((tmp_path / 'out' / 'paths').glob('*.yaml'))
@@ -181,7 +182,7 @@ def test_paths_command_writes_scenarios_and_figure(cmap, capsys, tmp_path):
 def test_placement_volume_matches_a_direct_count(cell):
     from capacity_maps.map_collisions import collision_free, load_arm_geometry
     geom = load_arm_geometry()
-    grid = cm.MapGrid(x=[0.35, 0.45, 0.55], y=[-0.1, 0.0, 0.1], z=[0.15, 0.3], yaw=[0.0])
+    grid = map_grid.MapGrid(x=[0.35, 0.45, 0.55], y=[-0.1, 0.0, 0.1], z=[0.15, 0.3], yaw=[0.0])
     seps, yaws, mass = [0.8, 1.1], [0.0, 0.3], 13.0
     pl = placement_study(cell, grid, seps, yaws, ('constant', 'adaptive'), mass, progress=False)
     voxel = 0.1 * 0.1 * 0.15
@@ -210,12 +211,12 @@ def test_placement_volume_matches_a_direct_count(cell):
 
 def test_reach_bound_is_a_bound_and_the_far_grid_check_keeps_reachable_grids(cell, cmap):
     import mujoco
-    from capacity_maps.map_cell import _model_spec
+    from capacity_maps.map_cell import model_spec
     from dual_arm_sim.model import build_model
 
     # TCP distance from the shoulder over random configurations (MuJoCo FK of the reference model)
     q = np.random.default_rng(5).uniform(cell.q_min, cell.q_max, size=(500, 7))
-    built = build_model(_model_spec(cell))
+    built = build_model(model_spec(cell))
     data = mujoco.MjData(built.model)
     arm = built.arms[cell.arms[0]]
     far = 0.0
@@ -224,14 +225,14 @@ def test_reach_bound_is_a_bound_and_the_far_grid_check_keeps_reachable_grids(cel
         mujoco.mj_kinematics(built.model, data)
         shoulder = cell.base_pos[0] + cell.joint_pos[0]
         far = max(far, float(np.linalg.norm(data.xpos[arm.tcp_body] - shoulder)))
-    assert 0.8 < far <= cm.reach_bound(cell)
-    cm.check_reach(cell, cm.MapGrid.from_dataset(cmap))          # reachable grid: no error
-    with pytest.raises(cm.MapError, match='reach'):
-        cm.check_reach(cell, cm.MapGrid([1.3], [0.0], [0.2], [0.0]))
+    assert 0.8 < far <= map_grid.reach_bound(cell)
+    map_grid.check_reach(cell, map_grid.MapGrid.from_dataset(cmap))          # reachable grid: no error
+    with pytest.raises(map_grid.MapError, match='reach'):
+        map_grid.check_reach(cell, map_grid.MapGrid([1.3], [0.0], [0.2], [0.0]))
 
 
 def _run_main(capsys, *argv):
-    rc = cm.main(list(argv))
+    rc = cli.main(list(argv))
     err = capsys.readouterr().err
     return rc, err
 
@@ -277,11 +278,11 @@ def test_scheduler_address_runs_on_an_existing_cluster(cell, capsys, tmp_path):
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=False, host='127.0.0.1',
                       protocol='tcp', dashboard_address=None,
                       scheduler_kwargs={'dashboard_address': '127.0.0.1:0'}) as cluster:
-        rc = cm.main(['--scheduler', cluster.scheduler_address, '--x', '0.4,0.5', '--y', '0',
+        rc = cli.main(['--scheduler', cluster.scheduler_address, '--x', '0.4,0.5', '--y', '0',
                       '--z', '0.2', '--yaw', '0', '--strategy', 'adaptive', '--no-plots',
                       '--no-progress', '--out', str(tmp_path)])
         assert rc == 0, capsys.readouterr().err
-    ds = cm.load_map(str(tmp_path / 'capacity_map.nc'))
+    ds = map_io.load_map(str(tmp_path / 'capacity_map.nc'))
     assert ds.attrs['dask_workers'] == 2 and ds.attrs['dask_scheduler'] == cluster.scheduler_address
     ref = map_line_reference(cell, [[0.4, 0.0, 0.2], [0.5, 0.0, 0.2]], [0.0, 0.0])
     np.testing.assert_allclose(ds['mass_adaptive'].values.ravel(), ref.mass['adaptive'], atol=M_ATOL)
@@ -298,9 +299,9 @@ def test_command_writes_map_and_figures(cell, tmp_path):
                           '--out', str(out), '--no-progress'],
                          capture_output=True, text=True, timeout=180, cwd=REPO)
     assert res.returncode == 0, res.stdout + res.stderr
-    ds = cm.load_map(str(out / 'capacity_map.nc'))
+    ds = map_io.load_map(str(out / 'capacity_map.nc'))
     assert ds.attrs['dask_workers'] == 2 and ds.attrs['strategies'] == 'constant adaptive'
-    here = cm.compute_map(cell, cm.MapGrid.from_dataset(ds), ('constant', 'adaptive'), progress=False)
+    here = engine.compute_map(cell, map_grid.MapGrid.from_dataset(ds), ('constant', 'adaptive'), progress=False)
     for name in here.data_vars:
         np.testing.assert_array_equal(ds[name].values, here[name].values, err_msg=name)
     pngs = sorted(p.name for p in out.glob('*.png'))

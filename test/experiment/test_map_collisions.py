@@ -18,9 +18,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from capacity_maps import capacity_map as cm
+from capacity_maps import cli, engine, map_io
+from capacity_maps import grid as map_grid
 from capacity_maps import map_collisions as mc
-from capacity_maps.map_cell import _model_spec, cell_from_config, map_line
+from capacity_maps.map_cell import cell_from_config, map_line, model_spec
 from capacity_maps.map_paths import MapRegion
 from capacity_maps.placement import carried_volume, placement_study, voxel_volume
 from dual_arm_sim.config import load_config
@@ -240,7 +241,7 @@ def _mujoco_arm_contacts(built, cell, q):
 def test_same_verdict_as_mujoco_contacts(geom, close_cell, random_q, pin_oracle):
     """The sim's model has collision geoms for both arms (contacts between arms enabled):
     MuJoCo's contacts between them agree with the check away from grazing poses."""
-    built = build_model(_model_spec(close_cell))
+    built = build_model(model_spec(close_cell))
     q = random_q[:120]
     seen, depth = _mujoco_arm_contacts(built, close_cell, q)
     mine, _ = mc.arms_collide(geom, close_cell.base_pos, close_cell.base_rot, q)
@@ -257,12 +258,12 @@ def test_same_verdict_as_mujoco_contacts(geom, close_cell, random_q, pin_oracle)
 
 
 def test_map_and_placement_exclude_colliding_poses(geom, cell):
-    grid = cm.MapGrid(x=[0.2, 0.3, 0.4, 0.5], y=[-0.2, 0.0, 0.2], z=[0.15, 0.3],
+    grid = map_grid.MapGrid(x=[0.2, 0.3, 0.4, 0.5], y=[-0.2, 0.0, 0.2], z=[0.15, 0.3],
                       yaw=[-0.4, 0.0, 0.4])
     sep = 0.25                      # bases 0.25 m apart: the arms touch at part of the grid
     close = cell.with_bases([[0.0, sep / 2, 0.0], [0.0, -sep / 2, 0.0]], [0.0, 0.0])
-    ds = cm.compute_map(close, grid, ('constant', 'adaptive'), progress=False, collisions=geom)
-    bare = cm.compute_map(close, grid, ('constant', 'adaptive'), progress=False, collisions=False)
+    ds = engine.compute_map(close, grid, ('constant', 'adaptive'), progress=False, collisions=geom)
+    bare = engine.compute_map(close, grid, ('constant', 'adaptive'), progress=False, collisions=False)
     assert 'collision_free' not in bare
     assert ds['collision_free'].dtype == bool and ds['collision_free'].attrs['units'] == '1'
     reach, free = ds['reachable'].values, ds['collision_free'].values
@@ -277,41 +278,41 @@ def test_map_and_placement_exclude_colliding_poses(geom, cell):
     truth, _ = mc.arms_collide(geom, close.base_pos, close.base_rot, q, broad=False)
     np.testing.assert_array_equal(free[reach], ~truth)
     for s in ('constant', 'adaptive'):
-        region = cm.carriable_region(ds, s, 12.0)
-        loose = cm.carriable_region(bare, s, 12.0)
+        region = map_grid.carriable_region(ds, s, 12.0)
+        loose = map_grid.carriable_region(bare, s, 12.0)
         assert not (region & hit).any()
         assert np.array_equal(region, loose & free)
         assert (loose & hit).any() or s == 'constant'      # some colliding pose would carry 12 kg
         nodes = MapRegion(ds, s, 12.0).nodes
         assert not nodes[tuple(idx[~free[reach]].T)].any()
     # the placement study at that one placement: the volume counts collision-free poses only
-    pl = placement_study(cell, cm.MapGrid(grid.x, grid.y, grid.z, [0.0]), [sep], [0.0],
+    pl = placement_study(cell, map_grid.MapGrid(grid.x, grid.y, grid.z, [0.0]), [sep], [0.0],
                          ('adaptive',), 12.0, progress=False, collisions=geom)
     ds0 = ds.sel(yaw=[0.0])
     m = np.nan_to_num(ds0['mass_adaptive'].values, nan=-1.0) >= 12.0
-    voxel = voxel_volume(cm.MapGrid(grid.x, grid.y, grid.z, [0.0]))
+    voxel = voxel_volume(map_grid.MapGrid(grid.x, grid.y, grid.z, [0.0]))
     want = float((m & ds0['collision_free'].values).sum()) * voxel
     loose = float((m & ds0['reachable'].values).sum()) * voxel
     assert float(pl['volume_adaptive'][0, 0]) == pytest.approx(want, abs=1e-12)
     assert float(pl['volume_adaptive_ignoring_collisions'][0, 0]) == pytest.approx(loose, abs=1e-12)
     assert want < loose
-    assert carried_volume(ds0, 'adaptive', 12.0, cm.MapGrid.from_dataset(ds0)) == \
+    assert carried_volume(ds0, 'adaptive', 12.0, map_grid.MapGrid.from_dataset(ds0)) == \
         pytest.approx(want, abs=1e-12)
 
 
 def test_no_collisions_flag_and_config(capsys, tmp_path):
     argv = ['--serial', '--no-progress', '--no-plots', '--x', '0.4,0.5', '--y', '0', '--z', '0.2',
             '--yaw', '0', '--strategy', 'adaptive']
-    assert cm.main(argv + ['--out', str(tmp_path / 'a')]) == 0
+    assert cli.main(argv + ['--out', str(tmp_path / 'a')]) == 0
     out = capsys.readouterr().out
     assert '2 of them collision-free' in out and 'reachable collision-free poses' in out
-    assert cm.main(argv + ['--no-collisions', '--out', str(tmp_path / 'b')]) == 0
+    assert cli.main(argv + ['--no-collisions', '--out', str(tmp_path / 'b')]) == 0
     assert 'collisions not checked' in capsys.readouterr().out
-    assert 'collision_free' in cm.load_map(str(tmp_path / 'a' / 'capacity_map.nc'))
-    assert 'collision_free' not in cm.load_map(str(tmp_path / 'b' / 'capacity_map.nc'))
+    assert 'collision_free' in map_io.load_map(str(tmp_path / 'a' / 'capacity_map.nc'))
+    assert 'collision_free' not in map_io.load_map(str(tmp_path / 'b' / 'capacity_map.nc'))
     bad = tmp_path / 'map.yaml'
-    with open(cm.load_map_config()['_path'], encoding='utf-8') as f:
+    with open(map_grid.load_map_config()['_path'], encoding='utf-8') as f:
         bad.write_text(f.read().replace('margin: 0.0 ', 'margin: -1 '))
-    rc = cm.main(argv + ['--map-config', str(bad), '--out', str(tmp_path / 'c')])
+    rc = cli.main(argv + ['--map-config', str(bad), '--out', str(tmp_path / 'c')])
     err = capsys.readouterr().err
     assert rc == 2 and 'collisions.margin' in err and err.count('\n') == 1, err

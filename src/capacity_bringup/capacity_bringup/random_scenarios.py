@@ -33,7 +33,7 @@ from .capacity_check import ScenarioCapacity, scenario_capacities
 from dual_arm_sim.config import SimConfig, load_config
 from dual_arm_sim.kinematics import place_object_and_arms
 from dual_arm_sim.model import build_model, rpy_to_quat
-from dual_arm_sim.scenario import Scenario, scenario_from_dict
+from dual_arm_sim.scenario import Scenario, hold_and_move, scenario_from_dict, write_scenario
 
 __all__ = ['WORKSPACE', 'RandomScenario', 'PathClass', 'random_scenario', 'random_scenarios',
            'classify', 'pose_reachable', 'format_table']
@@ -67,11 +67,8 @@ class RandomScenario:
         return yaml.safe_dump(self.raw, sort_keys=False)
 
     def write(self, path: str) -> str:
-        with open(path, 'w', encoding='utf-8') as f:
-            f.write(f'# Random operator path, seed {self.seed} '
-                    '(capacity_bringup.random_scenarios; regenerate, do not edit)\n')
-            f.write(self.to_yaml())
-        return path
+        return write_scenario(self.raw, path, f'Random operator path, seed {self.seed} '
+                              '(capacity_bringup.random_scenarios; regenerate, do not edit)')
 
 
 @dataclasses.dataclass(frozen=True)
@@ -142,22 +139,8 @@ def _draw_pose(rng: np.random.Generator, workspace=WORKSPACE):
 
 
 def _scenario_dict(seed: int, poses, hold: float, move: float, first_hold: float) -> dict:
-    names = [f'p{k}' for k in range(len(poses))]
-    waypoints, t = [{'t': 0.0, 'pose': names[0]}], first_hold
-    waypoints.append({'t': round(t, 3), 'pose': names[0]})
-    for name in names[1:]:
-        t += move
-        waypoints.append({'t': round(t, 3), 'pose': name})
-        t += hold
-        waypoints.append({'t': round(t, 3), 'pose': name})
-    return {
-        'name': f'random_{seed:03d}',
-        'description': f'seeded random operator path (seed {seed}) through the shared workspace',
-        'duration': round(t, 3),
-        'poses': {n: {'position': [float(v) for v in p], 'rpy': [float(v) for v in r]}
-                  for n, (p, r) in zip(names, poses)},
-        'waypoints': waypoints,
-    }
+    return hold_and_move(poses, hold, move, first_hold, name=f'random_{seed:03d}',
+                         description=f'seeded random operator path (seed {seed}) through the shared workspace')
 
 
 def random_scenario(seed: int, config: Optional[SimConfig] = None, n_poses: int = 3,

@@ -4,4 +4,4 @@ from node_runtime.signals import run_tool
 
 
 def capacity_map():
-    return run_tool('capacity_maps.capacity_map')
+    return run_tool('capacity_maps.cli')

@@ -32,14 +32,24 @@ the GIL); :func:`map_line_reference` is the slow oracle built from the project's
 from __future__ import annotations
 
 import dataclasses
+import os
+import time
 from typing import Dict, Optional, Tuple
 
+import capacity_core
+import mujoco
 import numpy as np
-from capacity_core.load_sharing import ADAPTIVE, OPTIMAL
+import pinocchio as pin
+import yaml
+from capacity_core.load_sharing import (ADAPTIVE, OPTIMAL, SplitSettings, TickInputs, carriable_mass, optimal_split,
+                                        split_load, split_tick)
+from dual_arm_sim.config import load_config, repo_root
+from dual_arm_sim.kinematics import grasp_target, quat_to_mat, solve_arm_ik, tcp_jacobian
+from dual_arm_sim.model import ArmSpec, ModelSpec, ObjectSpec, build_model, yaw_quat
 
-from .capacity_map import STRATEGIES, VERTICAL_STRATEGIES
+from .grid import STRATEGIES, VERTICAL_STRATEGIES
 
-__all__ = ['Cell', 'LineResult', 'cell_from_config', 'map_line', 'map_line_reference',
+__all__ = ['Cell', 'LineResult', 'cell_from_config', 'law_settings', 'model_spec', 'map_line', 'map_line_reference',
            'STRATEGIES', 'REACH_TOL', 'DEFAULT_SETTINGS']
 
 REACH_TOL = 1e-5
@@ -92,7 +102,6 @@ class Cell:
         """The grasp wrench set as ``capacity_core.GraspWrenchSet`` (None when the cell has none)."""
         if self.grasp_b.size == 0:
             return None
-        import capacity_core
         return capacity_core.GraspWrenchSet(self.grasp_type, self.grasp_A, self.grasp_b, np.zeros((0, 6)))
 
     @property
@@ -122,7 +131,6 @@ class Cell:
     @property
     def grasps(self):
         """The grasps as ``capacity_core.Grasp`` (what balancing_moments / optimal_split take)."""
-        import capacity_core
         return [capacity_core.Grasp(position=self.grasp_pos[i], rotation=self.grasp_rot[i])
                 for i in range(self.n_arms)]
 
@@ -132,12 +140,7 @@ def law_settings(path: Optional[str] = None) -> Dict[str, Optional[float]]:
     ``hand_moment_bound`` (from ``hand_side_force_max``, ``hand_moment_max``; None when unbounded),
     ``torque_reserve`` (Nm) and ``grasp_margin``, from ``path`` (default ``config/load_sharing.yaml``) where set there, else the
     node's defaults."""
-    import os
-
-    import yaml
-
-    from capacity_ros.load_sharing_node import PARAMETERS
-    from dual_arm_sim.config import repo_root
+    from capacity_ros.load_sharing_node import PARAMETERS   # the node's defaults (imports rclpy: only here)
 
     names = {'hand_side_force_max': 'hand_force_bound', 'hand_moment_max': 'hand_moment_bound',
              'torque_reserve': 'torque_reserve', 'grasp_margin': 'grasp_margin'}
@@ -161,7 +164,6 @@ def cell_from_config(config, load_sharing_path: Optional[str] = None) -> Cell:
     URDF MuJoCo is built from), the grasp wrench set from the object description, the law's extra hand
     bounds and torque reserve from ``load_sharing_path`` (:func:`law_settings`).
     """
-    import capacity_core
 
     robot = capacity_core.load_robot('panda')
     model = robot.model
@@ -261,7 +263,6 @@ def _empty_result(n: int, a: int, optimal: bool) -> LineResult:
 def _optimal_mass(cell: Cell, jac_base, g, tcp_rot_base) -> float:
     """kg: the load-sharing node's wrench-optimal LP at one pose (``optimal_split(...).max_scale``
     times M), from each arm's (6, 7) base-frame Jacobian, gravity torque and base_R_tcp."""
-    from capacity_core.load_sharing import optimal_split
 
     a = cell.n_arms
     r = cell.torque_reserve
@@ -298,8 +299,6 @@ def _mass_of_wrenches(jac, g, w_unit, tau_min, tau_max, tcp_rot=None, grasp_set=
 def _strategy_masses(cell: Cell, f_max, jac_base, g, tcp_rot_base, optimal: bool):
     """The masses of every strategy at one reachable pose (Python; the reference's and the
     optimal path's). Returns (lambda, {strategy: kg}, {strategy: kg vertical})."""
-    import capacity_core
-    from capacity_core.load_sharing import SplitSettings, TickInputs, carriable_mass, split_load, split_tick
 
     weight = cell.mass * cell.gravity
     grasps = cell.grasps
@@ -327,9 +326,8 @@ def _strategy_masses(cell: Cell, f_max, jac_base, g, tcp_rot_base, optimal: bool
 # --------------------------------------------------------------------------- reference
 
 
-def _model_spec(cell: Cell):
-    from dual_arm_sim.model import ArmSpec, ModelSpec, ObjectSpec
-
+def model_spec(cell: Cell) -> ModelSpec:
+    """The ``dual_arm_sim`` model description of ``cell`` (what the reference builds its MuJoCo model from)."""
     arms = tuple(ArmSpec(name=n, prefix=cell.prefixes[i],
                          base_position=tuple(float(v) for v in cell.base_pos[i]),
                          base_yaw=float(cell.base_yaw[i]),
@@ -348,25 +346,17 @@ def map_line_reference(cell: Cell, positions, yaws, q_start=None, *, optimal: bo
     MuJoCo model of ``dual_arm_sim.model.build_model`` and its IK
     (:func:`dual_arm_sim.kinematics.solve_arm_ik` on each arm's grasp target, pose tolerance
     ``tol``, posture-step tolerance ``ik_null_tol``, ``max_iter`` iterations), pinocchio
-    capacities (:func:`capacity_bringup.capacity_check.arm_capacity`), and
+    capacities (``capacity_core.arm_capacity_along``), and
     ``capacity_core.balancing_moments`` / ``split_load`` / ``carriable_mass`` /
     ``optimal_split`` for the masses. A pose is reachable when every arm's final pose error is
     <= :data:`REACH_TOL`, its posture residual <= ``null_tol`` and every joint is more than
     ``limit_tol`` rad inside its limits.
     """
-    import mujoco
-    import pinocchio as pin
-
-    import capacity_core
-    from dual_arm_sim.kinematics import grasp_target, quat_to_mat, solve_arm_ik, tcp_jacobian
-    from dual_arm_sim.model import build_model, yaw_quat
-
-    from capacity_bringup.capacity_check import arm_capacity
 
     pos, yaw, q0 = _check_line(cell, positions, yaws, q_start)
     n, a = pos.shape[0], cell.n_arms
     out = _empty_result(n, a, optimal)
-    built = build_model(_model_spec(cell))
+    built = build_model(model_spec(cell))
     data = mujoco.MjData(built.model)
     robot = capacity_core.load_robot('panda')
     pin_data = robot.model.createData()
@@ -404,7 +394,7 @@ def map_line_reference(cell: Cell, positions, yaws, q_start=None, *, optimal: bo
         jac, g, rot = np.zeros((a, 6, 7)), np.zeros((a, 7)), np.zeros((a, 3, 3))
         for i in range(a):
             # the base frame is upright: world +z is +z of every base
-            out.f_max[p, i] = arm_capacity(robot, pin_data, q[i], (0.0, 0.0, 1.0))[0]
+            out.f_max[p, i] = capacity_core.arm_capacity_along(robot, pin_data, q[i], (0.0, 0.0, 1.0)).max_force
             jac[i] = pin.computeFrameJacobian(robot.model, pin_data, q[i], robot.tip_frame_id,
                                               pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
             pin.framesForwardKinematics(robot.model, pin_data, q[i])
@@ -431,7 +421,7 @@ path can wander for longer before it converges)."""
 
 
 def _settings(kwargs) -> np.ndarray:
-    from . import _map_kernels as K
+    from . import _map_kernels as K     # numba: loaded when a map is computed, not on import
 
     unknown = set(kwargs) - set(DEFAULT_SETTINGS)
     if unknown:
@@ -471,7 +461,7 @@ def map_line(cell: Cell, positions, yaws, q_start=None, *, optimal: bool = False
         posture residual <= ``null_reach_tol`` and every joint more than ``limit_tol`` inside
         its limits. The numba kernels release the GIL: threads run lines in parallel.
     """
-    from . import _map_kernels as K
+    from . import _map_kernels as K     # numba: loaded when a map is computed, not on import
 
     pos, yaw, q0 = _check_line(cell, positions, yaws, q_start)
     settings = _settings(kwargs)
@@ -506,9 +496,6 @@ def map_line(cell: Cell, positions, yaws, q_start=None, *, optimal: bool = False
 def warmup() -> float:
     """Compile (or load from the cache) the map kernel for the argument types ``capacity_map`` passes, so no map
     pays it in its first line (the setup calls this). Returns the seconds spent."""
-    import time
-
-    from dual_arm_sim.config import load_config
 
     t0 = time.perf_counter()
     cell = cell_from_config(load_config())

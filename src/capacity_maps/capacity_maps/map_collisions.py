@@ -39,7 +39,10 @@ import dataclasses
 import os
 from typing import Optional, Tuple
 
+import coal
 import numpy as np
+import pinocchio as pin
+from dual_arm_sim.model import panda_urdf_path
 
 __all__ = ['ArmGeometry', 'load_arm_geometry', 'enclosing_sphere', 'joint_frames',
            'geometry_placements', 'broad_phase', 'arms_collide', 'collision_free']
@@ -87,7 +90,6 @@ def enclosing_sphere(points, iterations: int = 400) -> Tuple[np.ndarray, float]:
 
 
 def _vertices(shape) -> np.ndarray:
-    import coal
     if isinstance(shape, coal.Box):
         h = np.asarray(shape.halfSide, float)
         return np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * h
@@ -100,11 +102,7 @@ def load_arm_geometry(urdf_path: Optional[str] = None) -> ArmGeometry:
     """The Panda's collision geometry from pinocchio's collision model of ``urdf_path`` (default
     :func:`dual_arm_sim.model.panda_urdf_path`): joints other than ``panda_joint1..7`` locked at 0
     (``pinocchio.buildReducedModel``), meshes as their convex hulls."""
-    import coal
-    import pinocchio as pin
-
     if urdf_path is None:
-        from dual_arm_sim.model import panda_urdf_path
         urdf_path = panda_urdf_path()
     # package://example-robot-data/... resolves against the folder holding example-robot-data
     pkg = os.path.normpath(os.path.join(os.path.dirname(urdf_path), *(['..'] * 4)))
@@ -229,8 +227,6 @@ def arms_collide(geom: ArmGeometry, base_pos, base_rot, q, check=None, margin: f
     collide : (N,) bool
     exact : int, the number of exact (coal) pair checks made
     """
-    import coal
-
     q, base_pos, base_rot, check = _check_inputs(geom, base_pos, base_rot, q, check)
     n, a = q.shape[:2]
     collide = np.zeros(n, bool)

@@ -12,8 +12,8 @@ crossings are computed exactly, not sampled), so the check covers the whole path
 waypoints. The margin is what the true mass between grid poses may lose against the interpolation,
 plus what the moving pair needs beyond statics.
 
-The paths are written as scenario YAML files (the writer of
-:mod:`capacity_bringup.random_scenarios`), for ``run_experiment --scenario FILE``.
+The paths are written as scenario YAML files (``dual_arm_sim.scenario.hold_and_move``,
+the format of every scenario), for ``run_experiment --scenario FILE``.
 """
 
 from __future__ import annotations
@@ -24,16 +24,18 @@ from typing import List, Sequence, Tuple
 
 import numpy as np
 
-from .capacity_map import AXES, MapError, carriable_region
+from dual_arm_sim.scenario import Scenario, hold_and_move, scenario_from_dict, write_scenario
 
-__all__ = ['MapRegion', 'MapPath', 'draw_path', 'draw_paths', 'write_paths', 'run_paths']
+from .grid import AXES, MapError, carriable_region
+
+__all__ = ['MapRegion', 'MapPath', 'draw_path', 'draw_paths', 'write_paths']
 
 _ON_NODE = 1e-9      # a coordinate this close to a grid value lies on its plane
 
 
 class MapRegion:
     """Where ``strategy`` carries ``mass + margin`` kg on the map ``ds``, on its interpolation
-    (grid poses: :func:`capacity_map.carriable_region`, reachable and collision-free)."""
+    (grid poses: :func:`capacity_maps.grid.carriable_region`, reachable and collision-free)."""
 
     def __init__(self, ds, strategy: str, mass: float, margin: float = 0.0):
         if not margin >= 0.0:
@@ -94,22 +96,25 @@ class MapRegion:
 
 @dataclasses.dataclass(frozen=True)
 class MapPath:
-    """One drawn path: its seed, the poses (k, 4) = (x, y, z, yaw), draws used, the scenario."""
+    """One drawn path: its seed, the poses (k, 4) = (x, y, z, yaw), draws used, the scenario and the
+    YAML mapping it was built from."""
 
     seed: int
     poses: np.ndarray
     draws: int
-    scenario: object            # capacity_bringup.random_scenarios.RandomScenario
+    scenario: Scenario
+    raw: dict
+
+    def write(self, path: str) -> str:
+        """The scenario YAML file ``path``."""
+        return write_scenario(self.raw, path, f'Operator path inside a capacity-map region, seed {self.seed} '
+                              '(capacity_maps.map_paths; regenerate, do not edit)')
 
 
 def draw_path(region: MapRegion, seed: int, n_poses: int = 3, hold: float = 1.0, move: float = 3.5,
               first_hold: float = 0.6, max_draws: int = 2000) -> MapPath:
     """A path of ``n_poses`` poses inside ``region`` (every segment checked), deterministic in
     ``seed``; a MapError when ``max_draws`` candidate poses do not give one."""
-    from dual_arm_sim.scenario import scenario_from_dict
-
-    from capacity_bringup.random_scenarios import RandomScenario, _scenario_dict
-
     if n_poses < 1:
         raise MapError(f'paths poses {n_poses}: must be >= 1')
     if region.empty:
@@ -133,14 +138,12 @@ def draw_path(region: MapRegion, seed: int, n_poses: int = 3, hold: float = 1.0,
         poses.append(p)
     arr = np.array(poses)
     pose_pairs = [(p[:3].copy(), np.array([0.0, 0.0, p[3]])) for p in arr]
-    raw = _scenario_dict(seed, pose_pairs, hold, move, first_hold)
-    raw['name'] = f'map_{region.strategy}_{region.mass:g}kg_{seed:03d}'
-    raw['description'] = (f'seeded random operator path (seed {seed}) inside the region where the '
-                          f'{region.strategy} strategy carries {region.mass:g} kg with '
-                          f'{region.margin:g} kg to spare (capacity_maps.map_paths)')
+    raw = hold_and_move(pose_pairs, hold, move, first_hold, name=f'map_{region.strategy}_{region.mass:g}kg_{seed:03d}',
+                        description=f'seeded random operator path (seed {seed}) inside the region where the '
+                                    f'{region.strategy} strategy carries {region.mass:g} kg with '
+                                    f'{region.margin:g} kg to spare (capacity_maps.map_paths)')
     scenario = scenario_from_dict(raw, f'map path seed {seed}')
-    rs = RandomScenario(seed=seed, scenario=scenario, raw=raw, poses=tuple(pose_pairs), draws=draws)
-    return MapPath(seed=seed, poses=arr, draws=draws, scenario=rs)
+    return MapPath(seed=seed, poses=arr, draws=draws, scenario=scenario, raw=raw)
 
 
 def draw_paths(region: MapRegion, count: int, base_seed: int = 0, **kw) -> List[MapPath]:
@@ -151,44 +154,4 @@ def draw_paths(region: MapRegion, count: int, base_seed: int = 0, **kw) -> List[
 def write_paths(paths: Sequence[MapPath], out_dir: str) -> List[str]:
     """The scenario YAML files ``<out_dir>/<name>.yaml``."""
     os.makedirs(out_dir, exist_ok=True)
-    return [p.scenario.write(os.path.join(out_dir, p.scenario.raw['name'] + '.yaml'))
-            for p in paths]
-
-
-def _path_options(args, mcfg) -> Tuple[str, float, dict, int]:
-    cfg = dict(mcfg.get('paths') or {})
-    unknown = set(cfg) - {'strategy', 'margin', 'poses', 'hold', 'move', 'first_hold', 'seed',
-                          'max_draws'}
-    if unknown:
-        raise MapError(f'map config {mcfg["_path"]}: paths: unknown key(s) {sorted(unknown)}')
-    strategy = (args.strategy or [cfg.get('strategy', 'adaptive')])[0]
-    if strategy == 'all':
-        raise MapError('--paths: give one --strategy (the region the paths stay in), not all')
-    margin = float(args.margin if args.margin is not None else cfg.get('margin', 1.0))
-    if not margin >= 0.0:
-        raise MapError(f'--margin {margin}: must be >= 0 kg')
-    kw = {'n_poses': int(cfg.get('poses', 3)), 'hold': float(cfg.get('hold', 1.0)),
-          'move': float(cfg.get('move', 3.5)), 'first_hold': float(cfg.get('first_hold', 0.6)),
-          'max_draws': int(cfg.get('max_draws', 2000))}
-    seed = int(args.seed if args.seed is not None else cfg.get('seed', 0))
-    return strategy, margin, kw, seed
-
-
-def run_paths(args, mcfg, ds, mass: float, out: str) -> int:
-    """``capacity_map --paths N``: draw, write, print one line per path."""
-    strategy, margin, kw, seed = _path_options(args, mcfg)
-    region = MapRegion(ds, strategy, mass, margin)
-    paths = draw_paths(region, args.paths, seed, **kw)
-    files = write_paths(paths, os.path.join(out, 'paths'))
-    free = ('collision-free, ' if 'collision_free' in ds else 'collisions not checked, ')
-    print(f'{len(files)} paths inside the region where {strategy} carries {mass:g} + {margin:g} kg '
-          f'({free}{int(region.nodes.sum())} of {region.nodes.size} grid poses):')
-    for p, f in zip(paths, files):
-        poses = ' '.join(f'({q[0]:.3f},{q[1]:+.3f},{q[2]:.3f},{q[3]:+.2f})' for q in p.poses)
-        print(f'  {f}  seed {p.seed}, {p.draws} draws: {poses}')
-    if not args.no_plots:
-        from .map_plots import plot_paths
-        fig = plot_paths(ds, strategy, mass + margin, [p.poses for p in paths],
-                         os.path.join(out, 'paths', 'paths.png'))
-        print(f'figure: {fig}')
-    return 0
+    return [p.write(os.path.join(out_dir, p.raw['name'] + '.yaml')) for p in paths]

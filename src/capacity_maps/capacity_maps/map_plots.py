@@ -1,4 +1,4 @@
-"""Figures of a capacity map (:mod:`capacity_maps.capacity_map`), headless (Agg).
+"""Figures of a capacity map (:mod:`capacity_maps.cli`), headless (Agg).
 
 * :func:`plot_slice`: heat maps of the carriable mass per strategy over (x, y) at one height and
   yaw, grey where the pose is unreachable, red crosses where the arms would touch (both left out
@@ -17,6 +17,9 @@ from typing import List, Mapping, Optional, Sequence
 
 import numpy as np
 from matplotlib.figure import Figure
+
+from .grid import usable_poses
+from .placement import placement_strategies
 
 __all__ = ['mass_strategies', 'nearest', 'plot_slice', 'plot_isosurface', 'plot_placement',
            'plot_paths', 'plot_map', 'region_mesh']
@@ -38,7 +41,6 @@ def nearest(values: np.ndarray, v: float) -> int:
 
 def _masses(ds, strategy: str) -> np.ndarray:
     """``mass_<strategy>`` (kg), NaN where the pose is unreachable or the arms collide."""
-    from .capacity_map import usable_poses
     return np.where(usable_poses(ds), ds[f'mass_{strategy}'].values, np.nan)
 
 
@@ -159,7 +161,6 @@ def plot_placement(pl, path: str) -> str:
     """The placement study (a Dataset with ``volume_<strategy>`` over (separation, base_yaw), m^3):
     one heat map per strategy and one of the reachable (collision-free, when checked) volume, the
     best placement starred (the first of equal ones in (separation, base_yaw) order)."""
-    from .placement import placement_strategies
     strategies = placement_strategies(pl) + (['collision_free'] if 'volume_collision_free' in pl
                                              else ['reachable'])
     sep, yaw = pl.separation.values, pl.base_yaw.values

@@ -22,10 +22,10 @@ import os
 from typing import Sequence, Tuple
 
 import numpy as np
+import xarray as xr
 
-from .capacity_map import (AXES, MapError, MapGrid, STRATEGIES, axis_from_yaml, check_strategies,
-                           collision_options, compute_maps, grid_from_config, open_client,
-                           parse_axis, usable_poses)
+from .engine import compute_maps
+from .grid import STRATEGIES, MapError, MapGrid, check_strategies, usable_poses
 
 __all__ = ['placement_bases', 'placement_cells', 'voxel_volume', 'carried_volume',
            'placement_study', 'placement_strategies', 'best_placement', 'format_placement',
@@ -78,7 +78,7 @@ def voxel_volume(grid: MapGrid) -> float:
 def carried_volume(ds, strategy: str, mass: float, grid: MapGrid,
                    collisions: bool = True) -> float:
     """m^3: grid positions where ``strategy`` carries ``mass`` at every yaw, times the voxel;
-    only at reachable, collision-free poses (:func:`capacity_map.usable_poses`) unless
+    only at reachable, collision-free poses (:func:`capacity_maps.grid.usable_poses`) unless
     ``collisions`` is False (then at every reachable pose)."""
     m = np.nan_to_num(ds[f'mass_{strategy}'].values, nan=-np.inf)
     use = usable_poses(ds) if collisions else ds['reachable'].values.astype(bool)
@@ -91,10 +91,9 @@ def placement_study(cell, grid: MapGrid, separations, base_yaws, strategies, mas
                     line_fn=None, collisions=True, collision_margin: float = 0.0):
     """The study as an ``xarray.Dataset`` over (separation, base_yaw): ``volume_<strategy>`` and
     ``volume_reachable`` (m^3), the bases of every placement; with ``collisions`` (see
-    :func:`capacity_map.compute_map`) ``volume_<strategy>`` counts collision-free poses only,
+    :func:`capacity_maps.engine.compute_map`) ``volume_<strategy>`` counts collision-free poses only,
     and ``volume_<strategy>_ignoring_collisions`` and ``volume_collision_free`` (reachable and
     collision-free at every yaw) are added."""
-    import xarray as xr
 
     strategies = check_strategies(list(strategies))
     separations = np.asarray(separations, float)
@@ -205,54 +204,3 @@ def format_placement(pl) -> str:
             parts = ', '.join(f'{n[7:]} {vol(n, i[0], j[0])}' for n in names)
             lines.append(f'sim layout ({sim:.3f} m, base yaw 0): {parts}')
     return '\n'.join(lines)
-
-
-def _axis(args_value, raw, name, where):
-    if args_value is not None:
-        return parse_axis(args_value, name)
-    if raw is None:
-        raise MapError(f'{where}.{name}: missing')
-    return axis_from_yaml(raw, f'{where}.{name}')
-
-
-def run_placement(args, mcfg, cell, mass, out, attrs, block_poses, progress) -> int:
-    """``capacity_map --placement``: compute, write placement.nc and placement.png, print the best."""
-    from .capacity_map import _grid_overrides
-    from .map_plots import plot_placement
-
-    cfg = mcfg.get('placement') or {}
-    where = f'map config {mcfg["_path"]}: placement'
-    unknown = set(cfg) - {'separation', 'base_yaw', 'strategies', 'grid'}
-    if unknown:
-        raise MapError(f'{where}: unknown key(s) {sorted(unknown)}')
-    seps = _axis(args.separation, cfg.get('separation'), 'separation', where)
-    yaws = _axis(args.base_yaw, cfg.get('base_yaw'), 'base_yaw', where)
-    if np.any(seps <= 0):
-        raise MapError(f'--separation: every separation must be > 0 m, got {seps.min():g}')
-    grid = grid_from_config(cfg.get('grid'), f'{where}.grid', _grid_overrides(args, AXES))
-    voxel_volume(grid)                                  # fail early on a grid without a volume
-    if args.strategy:
-        strategies = STRATEGIES if 'all' in args.strategy else check_strategies(args.strategy)
-    else:
-        strategies = check_strategies(cfg.get('strategies', ['constant', 'adaptive']),
-                                      f'{where}.strategies')
-    check, margin = collision_options(mcfg, args.no_collisions)
-    kw = dict(progress=progress, block_poses=block_poses, attrs=attrs, collisions=check,
-              collision_margin=margin)
-    if args.serial:
-        pl = placement_study(cell, grid, seps, yaws, strategies, mass, **kw)
-    else:
-        with open_client(args.workers, args.scheduler, processes=args.processes) as client:
-            pl = placement_study(cell, grid, seps, yaws, strategies, mass, client=client, **kw)
-    if not float(pl['volume_reachable'].max()) > 0.0:
-        raise MapError(f'placement grid ({grid.describe()}) lies outside the arms\' reach at every '
-                       'placement')
-    os.makedirs(out, exist_ok=True)
-    path = os.path.join(out, 'placement.nc')
-    pl.to_netcdf(path, engine='h5netcdf')
-    print(f'placement: {path} ({pl.separation.size * pl.base_yaw.size} placements x {grid.size} '
-          f'poses, {pl.attrs["compute_seconds"]:.1f} s)')
-    print(format_placement(pl))
-    if not args.no_plots:
-        print(f'figure: {plot_placement(pl, os.path.join(out, "placement.png"))}')
-    return 0

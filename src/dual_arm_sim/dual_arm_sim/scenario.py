@@ -30,7 +30,7 @@ import yaml
 from .model import rpy_to_quat
 
 __all__ = ['ScenarioError', 'Pose', 'Scenario', 'load_scenario', 'scenario_from_dict',
-           'min_jerk']
+           'hold_and_move', 'write_scenario', 'min_jerk']
 
 
 class ScenarioError(ValueError):
@@ -201,3 +201,34 @@ def load_scenario(path: str) -> Scenario:
     with open(path, 'r', encoding='utf-8') as f:
         raw = yaml.safe_load(f)
     return scenario_from_dict(raw, source=path)
+
+
+def hold_and_move(poses, hold: float, move: float, first_hold: float, name: str, description: str) -> dict:
+    """The scenario mapping (the YAML format, for :func:`scenario_from_dict`) of a path through ``poses``
+    ((position m, rpy rad) pairs, named ``p0``, ``p1``, ...): the first pose held ``first_hold`` s, then each
+    next one reached in ``move`` s (minimum jerk) and held ``hold`` s; times rounded to 1 ms."""
+    names = [f'p{k}' for k in range(len(poses))]
+    waypoints, t = [{'t': 0.0, 'pose': names[0]}], first_hold
+    waypoints.append({'t': round(t, 3), 'pose': names[0]})
+    for pose in names[1:]:
+        t += move
+        waypoints.append({'t': round(t, 3), 'pose': pose})
+        t += hold
+        waypoints.append({'t': round(t, 3), 'pose': pose})
+    return {
+        'name': name,
+        'description': description,
+        'duration': round(t, 3),
+        'poses': {n: {'position': [float(v) for v in p], 'rpy': [float(v) for v in r]}
+                  for n, (p, r) in zip(names, poses)},
+        'waypoints': waypoints,
+    }
+
+
+def write_scenario(raw: dict, path: str, header: str = '') -> str:
+    """Write the scenario mapping ``raw`` as a YAML file (``header``: a first comment line); returns ``path``."""
+    with open(path, 'w', encoding='utf-8') as f:
+        if header:
+            f.write(f'# {header}\n')
+        f.write(yaml.safe_dump(raw, sort_keys=False))
+    return path
