@@ -61,7 +61,8 @@ def _project_imports(path):
 def test_there_are_kernel_modules_and_each_follows_the_rule():
     files = _kernel_module_files()
     assert {_module_name(p) for p in files} >= {'capacity_core._kernels', 'capacity_core._baselines',
-                                                'dual_arm_sim._kernels', 'capacity_maps._map_kernels'}
+                                                'dual_arm_sim._kernels', 'dual_arm_sim.rotations',
+                                                'capacity_maps._map_kernels'}
     for path in files:
         tree = ast.parse(path.read_text())
         for node in ast.walk(tree):   # njit only from the module's KERNEL_CACHE
@@ -108,8 +109,8 @@ def test_a_changed_constant_in_a_callee_of_another_file_is_seen(tmp_path):
     (tmp_path / 'mapk').mkdir()
     (tmp_path / 'mapk' / '__init__.py').write_text('')
     source = (SRC / 'capacity_maps' / 'capacity_maps' / '_map_kernels.py').read_text()
-    assert 'dual_arm_sim._kernels' in source
-    (tmp_path / 'mapk' / '_map_kernels.py').write_text(source.replace('dual_arm_sim._kernels', 'simk._kernels') + PROBE)
+    assert 'dual_arm_sim.rotations' in source
+    (tmp_path / 'mapk' / '_map_kernels.py').write_text(source.replace('dual_arm_sim.rotations', 'simk.rotations') + PROBE)
     env = {**os.environ, 'NUMBA_CACHE_DIR': str(tmp_path / 'cache'),
            'PYTHONPATH': os.pathsep.join([str(tmp_path), os.environ.get('PYTHONPATH', '')])}
 
@@ -123,7 +124,7 @@ def test_a_changed_constant_in_a_callee_of_another_file_is_seen(tmp_path):
     assert first == pytest.approx(0.4, abs=1e-12) and hits == '[]', (first, hits, misses)
     again, hits, _ = run()
     assert again == first and hits != '[]', 'the unchanged kernel was not loaded from the cache'
-    kernels = tmp_path / 'simk' / '_kernels.py'
+    kernels = tmp_path / 'simk' / 'rotations.py'
     text = kernels.read_text()
     assert text.count('k = 2.0 * math.atan2(s, w) / s') == 1
     kernels.write_text(text.replace('k = 2.0 * math.atan2(s, w) / s', 'k = 3.0 * math.atan2(s, w) / s'))

@@ -28,12 +28,12 @@ import math
 import numpy as np
 from capacity_core.kernel_cache import KernelCache
 
-import dual_arm_sim._kernels as sim_kernels
-from dual_arm_sim._kernels import mat_rotvec
+import dual_arm_sim.rotations as rotations
+from dual_arm_sim.rotations import mat_rotvec
 
 # the cache rule of every kernel module (capacity_core.kernel_cache): keyed on this file and the sim's
-# kernel sources (mat_rotvec is compiled into these kernels)
-KERNEL_CACHE = KernelCache(__file__, sim_kernels)
+# rotation kernels (mat_rotvec is compiled into these kernels)
+KERNEL_CACHE = KernelCache(__file__, rotations)
 njit = KERNEL_CACHE.njit
 
 __all__ = ['map_line_kernel', 'S_TOL', 'S_NULL_TOL', 'S_LIMIT_TOL', 'S_REACH_TOL',

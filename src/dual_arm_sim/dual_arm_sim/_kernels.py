@@ -1,6 +1,6 @@
 """Compiled (numba) inner loops of the 1 kHz step: the arm torque law, its actuation and the operator's wrench.
 
-Only this module imports numba. The kernels read MuJoCo's arrays in place (``qpos``, ``qvel``,
+Only this module and :mod:`dual_arm_sim.rotations` (its rotation helpers) use numba. The kernels read MuJoCo's arrays in place (``qpos``, ``qvel``,
 ``xpos``, ``xmat``, ``xquat`` and the Jacobians MuJoCo just filled) and write preallocated
 outputs, so one control cycle costs a few microseconds instead of tens in numpy calls.
 Their maths is documented (and mirrored in plain numpy by the tests) in
@@ -14,15 +14,16 @@ import math
 import numpy as np
 from capacity_core.kernel_cache import KernelCache
 
-from . import model
+from . import model, rotations
 from .model import N_JOINTS
+from .rotations import mat_quat, mat_rotvec, quat_rotvec
 
-# the cache rule of every kernel module (capacity_core.kernel_cache): keyed on this file and model.py (N_JOINTS)
-KERNEL_CACHE = KernelCache(__file__, model)
+# the cache rule of every kernel module (capacity_core.kernel_cache): keyed on this file, model.py (N_JOINTS)
+# and rotations.py (its compiled rotation helpers)
+KERNEL_CACHE = KernelCache(__file__, model, rotations)
 njit = KERNEL_CACHE.njit
 
-__all__ = ['torque_law', 'actuate', 'control_all', 'actuate_all', 'operator_wrench', 'estimate_object', 'ground_truth_object',
-           'quat_rotvec', 'mat_rotvec']
+__all__ = ['torque_law', 'actuate', 'control_all', 'actuate_all', 'operator_wrench', 'estimate_object', 'ground_truth_object']
 
 # layout of the float parameter vector of torque_law
 P_KP, P_DP, P_KR, P_DR, P_NULLMAX, P_REG, P_MSUB = range(7)
@@ -50,25 +51,6 @@ N_INDEX = 15
 # layout of an object estimate: position (3), rotation row-major (9), COM velocity (3), angular
 # velocity (3), all world frame
 OBJ_EST_SIZE = 18
-
-
-@njit(cache=True)
-def quat_rotvec(w, x, y, z):
-    """Rotation vector (axis * angle, shortest way) of the unit quaternion (w, x, y, z)."""
-    if w < 0.0:
-        w, x, y, z = -w, -x, -y, -z
-    s = math.sqrt(x * x + y * y + z * z)
-    if s < 1e-15:
-        return 2.0 * x, 2.0 * y, 2.0 * z
-    k = 2.0 * math.atan2(s, w) / s
-    return k * x, k * y, k * z
-
-
-@njit(cache=True)
-def mat_rotvec(r):
-    """Rotation vector of a 3×3 rotation matrix (via its quaternion, Shepperd's method)."""
-    w, x, y, z = _mat_quat(r)
-    return quat_rotvec(w, x, y, z)
 
 
 @njit(cache=True)
@@ -276,7 +258,7 @@ def estimate_object(xpos, xmat, qvel, tcp_ids, dof_adr, jacps, jacrs, grasp_pos,
         for i in range(3):
             pos[i] += xpos[tcp, i] - r[i]
             omg[i] += w[i]
-        qw, qx, qy, qz = _mat_quat(Ro)
+        qw, qx, qy, qz = mat_quat(Ro)
         if a > 0 and qw * qsum[0] + qx * qsum[1] + qy * qsum[2] + qz * qsum[3] < 0.0:
             qw, qx, qy, qz = -qw, -qx, -qy, -qz        # same hemisphere before averaging
         qsum[0] += qw
@@ -292,23 +274,6 @@ def estimate_object(xpos, xmat, qvel, tcp_ids, dof_adr, jacps, jacrs, grasp_pos,
     for i in range(3):
         for j in range(3):
             out[3 + 3 * i + j] = R[i, j]
-
-
-@njit(cache=True)
-def _mat_quat(r):
-    """Unit quaternion (w, x, y, z) of a rotation matrix (Shepperd's method)."""
-    tr = r[0, 0] + r[1, 1] + r[2, 2]
-    if tr > 0.0:
-        s = math.sqrt(tr + 1.0) * 2.0
-        return 0.25 * s, (r[2, 1] - r[1, 2]) / s, (r[0, 2] - r[2, 0]) / s, (r[1, 0] - r[0, 1]) / s
-    if r[0, 0] > r[1, 1] and r[0, 0] > r[2, 2]:
-        s = math.sqrt(1.0 + r[0, 0] - r[1, 1] - r[2, 2]) * 2.0
-        return (r[2, 1] - r[1, 2]) / s, 0.25 * s, (r[0, 1] + r[1, 0]) / s, (r[0, 2] + r[2, 0]) / s
-    if r[1, 1] > r[2, 2]:
-        s = math.sqrt(1.0 + r[1, 1] - r[0, 0] - r[2, 2]) * 2.0
-        return (r[0, 2] - r[2, 0]) / s, (r[0, 1] + r[1, 0]) / s, 0.25 * s, (r[1, 2] + r[2, 1]) / s
-    s = math.sqrt(1.0 + r[2, 2] - r[0, 0] - r[1, 1]) * 2.0
-    return (r[1, 0] - r[0, 1]) / s, (r[0, 2] + r[2, 0]) / s, (r[1, 2] + r[2, 1]) / s, 0.25 * s
 
 
 @njit(cache=True)
