@@ -7,6 +7,8 @@
   <maintainer email="dev@capacity.example">Capacity team</maintainer>
   <license>Apache-2.0</license>
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
   <export>
     <build_type>ament_python</build_type>
   </export>

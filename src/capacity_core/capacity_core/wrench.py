@@ -525,10 +525,18 @@ _LOCAL = threading.local()
 DIRECT_OPTIONS = {"output_flag": False, "presolve": "off", "solver": "simplex", "simplex_strategy": 4}
 
 
+#: The scipy the "direct" method was written for: it uses scipy's private vendored HiGHS bindings
+#: (``scipy.optimize._highspy._core``: ``_Highs``, ``HighsLp``, ``MatrixFormat``, ``HighsStatus``,
+#: ``HighsModelStatus``), which scipy may move or change in any release. ``test/core/test_highs_private.py``
+#: asserts that the installed scipy is this one (and ``launch_scripts/requirements.txt`` pins it) and
+#: exercises each entity, so a scipy upgrade fails there, loudly: re-check them, then bump this with the pin.
+PINNED_SCIPY = "1.17.1"
+
+
 def _highs_core():
     if "core" not in _HIGHS:
         try:
-            from scipy.optimize._highspy import _core  # private, pinned scipy
+            from scipy.optimize._highspy import _core  # private, pinned scipy (PINNED_SCIPY)
 
             _HIGHS["core"] = _core
         except ImportError:  # pragma: no cover - other scipy layouts

@@ -65,10 +65,9 @@ from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from node_runtime._rclpy_private import LeanWaitSet, take_all
 from node_runtime.params import ParameterError, declare_parameters, warn_unknown_parameters
 from node_runtime.runtime import run_node
-from node_runtime.spin import serve_ready
+from node_runtime.spin import InputWait, serve_ready
 
 from . import conversions as conv
 from .config import load_config
@@ -137,34 +136,6 @@ PARAMETERS = {
                                         'false: posture targets are applied when they arrive'),
 }
 
-
-
-class _InputWait:
-    """Waits for and takes the messages of the input subscriptions only, without the executor.
-
-    The sim's hot path is the lockstep wait for the next inputs: rclpy's Python executor rebuilds a
-    wait set of every entity of the node (publishers' event handlers, parameter services, ...) for
-    each message, ~0.3-0.5 ms of CPU per message on this machine, which the capacity chain beside it
-    needs. This waits on the input subscriptions alone (node_runtime's one module of rclpy private
-    API, as the lean spinner does) and runs their callbacks as the executor would; the executor still
-    serves everything else (DualPandaSim.serve).
-    """
-
-    def __init__(self, node: Node, subscriptions):
-        self.subs = list(subscriptions)
-        self.wait_set = LeanWaitSet(node.context)
-
-    def take(self) -> int:
-        """Run the callback of every message that has arrived; returns how many."""
-        return sum(take_all(sub) for sub in self.subs)
-
-    def wait(self, timeout: float) -> int:
-        """Take what has arrived; if nothing, wait up to ``timeout`` s for a message and take it."""
-        n = self.take()
-        if n or timeout <= 0.0:
-            return n
-        self.wait_set.wait(self.subs, [], int(timeout * 1e9))
-        return self.take()
 
 
 def _check_parameters(p) -> None:
@@ -263,7 +234,7 @@ class DualPandaSim(Node):
         self.rejected = 0
         self.posture_targets_applied = 0
         self._executor = None                     # set by spin(): physics and callbacks share it
-        self._inputs = _InputWait(self, self._setpoint_subs + self._posture_subs)
+        self._inputs = InputWait(self, self._setpoint_subs + self._posture_subs)
         warn_unknown_parameters(self)
 
     @staticmethod

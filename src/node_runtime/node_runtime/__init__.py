@@ -4,7 +4,8 @@
   arguments or parameters).
 - :mod:`node_runtime.signals`: ``interrupt_on_sigterm`` for command-line tools (no rclpy import).
 - :mod:`node_runtime.params`: parameters declared with descriptions, ranges, choices and ``read_only``.
-- :mod:`node_runtime.spin`: the lean spinner.
+- :mod:`node_runtime.spin`: the lean spinner, and `InputWait` (a wait on a few subscriptions only, for the simulation's
+  lockstep inputs).
 - :mod:`node_runtime._rclpy_private`: the one module that uses rclpy's private API (pinned to rclpy 7.1.6
   by ``test/ros/test_rclpy_private.py``).
 """

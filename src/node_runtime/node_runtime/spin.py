@@ -24,7 +24,7 @@ from rclpy.executors import (ExternalShutdownException, ShutdownException, Singl
 
 from node_runtime._rclpy_private import LeanWaitSet, call_timer_if_ready, take_all
 
-__all__ = ['spin_lean', 'serve_ready']
+__all__ = ['spin_lean', 'serve_ready', 'InputWait']
 
 
 def spin_lean(node, until=None, serve_period=0.05):
@@ -75,3 +75,31 @@ def serve_ready(executor, context, max_callbacks=16):
         if not context.ok():
             return False
     return True
+
+
+class InputWait:
+    """Waits for and takes the messages of a few subscriptions only, without the executor.
+
+    For a node whose hot path is waiting for its next inputs (the simulation's lockstep wait for the
+    setpoints): rclpy's Python executor rebuilds a wait set of every entity of the node (publishers'
+    event handlers, parameter services, ...) for each message, ~0.3-0.5 ms of CPU per message on the
+    2-core target. This waits on ``subscriptions`` alone and runs their callbacks as the executor would
+    (the lean spinner's wait and take, :mod:`node_runtime._rclpy_private`); an executor must still serve
+    everything else of the node (:func:`serve_ready`).
+    """
+
+    def __init__(self, node, subscriptions):
+        self.subs = list(subscriptions)
+        self.wait_set = LeanWaitSet(node.context)
+
+    def take(self) -> int:
+        """Run the callback of every message that has arrived; returns how many."""
+        return sum(take_all(sub) for sub in self.subs)
+
+    def wait(self, timeout: float) -> int:
+        """Take what has arrived; if nothing, wait up to ``timeout`` s for a message and take it."""
+        n = self.take()
+        if n or timeout <= 0.0:
+            return n
+        self.wait_set.wait(self.subs, [], int(timeout * 1e9))
+        return self.take()
