@@ -7,15 +7,17 @@
   <maintainer email="dev@capacity.example">Capacity team</maintainer>
   <license>Apache-2.0</license>
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
   <exec_depend>capacity_core</exec_depend>
   <exec_depend>capacity_msgs</exec_depend>
   <exec_depend>capacity_ros</exec_depend>
   <exec_depend>capacity_maps</exec_depend>
   <exec_depend>dual_arm_sim</exec_depend>
   <exec_depend>node_runtime</exec_depend>
-  <exec_depend>sensor_msgs</exec_depend>
-  <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>visualization_msgs</exec_depend>
   <export>
     <build_type>ament_python</build_type>

@@ -7,6 +7,7 @@
   <maintainer email="dev@capacity.example">Capacity team</maintainer>
   <license>Apache-2.0</license>
   <exec_depend>capacity_core</exec_depend>
+  <exec_depend>capacity_ros</exec_depend>
   <exec_depend>dual_arm_sim</exec_depend>
   <exec_depend>node_runtime</exec_depend>
   <export>

@@ -10,7 +10,7 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
     ],
-    install_requires=['setuptools'],
+    install_requires=['setuptools', 'numpy', 'scipy', 'pin'],
     zip_safe=True,
     description='ROS 2 nodes: per-arm force capacity at 40 Hz and dual-arm load sharing',
     license='Apache-2.0',
