@@ -33,7 +33,7 @@ from typing import List, Optional, Sequence, Tuple
 
 import numpy as np
 import yaml
-from dual_arm_sim.config import default_config_path, load_config, repo_root
+from dual_arm_sim.config import ConfigError, default_config_path, load_config, repo_root
 from node_runtime.signals import interrupt_on_sigterm
 
 from .engine import compute_map, open_client
@@ -355,7 +355,7 @@ def main(argv: Optional[List[str]] = None) -> int:
             return int(err.code or 0)
         try:
             return run(args)
-        except MapError as err:
+        except (MapError, ConfigError) as err:      # ConfigError: no configuration found
             print(f'capacity_map: error: {" ".join(str(err).split())}', file=sys.stderr)
             return 2
     except KeyboardInterrupt:

@@ -28,7 +28,7 @@ from .hardware import HardwareSpec
 from .model import N_JOINTS, ArmSpec, GripperContact, ModelSpec, ObjectSpec
 from .operator import OperatorGains
 
-__all__ = ['ConfigError', 'SimConfig', 'load_config', 'config_from_dict', 'repo_root',
+__all__ = ['ConfigError', 'SimConfig', 'load_config', 'config_from_dict', 'repo_root', 'find_repo_root',
            'default_config_path']
 
 READY = (0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785)
@@ -91,16 +91,31 @@ def _plain(value):
 
 
 def repo_root() -> str:
-    """The repository root: ``$CAPACITY_ROOT`` if set, else found from this file's location."""
-    env = os.environ.get('CAPACITY_ROOT')
-    if env and os.path.isdir(os.path.join(env, 'config')):
-        return env
-    here = os.path.dirname(os.path.realpath(__file__))
+    """The repository root, whose ``config/`` holds ``sim.yaml`` and the other configuration files.
+
+    ``$CAPACITY_ROOT`` when set (``capacity_ws/setup.bash`` sets it), else the checkout this package is
+    installed from (the workspace's symlink install resolves to the repository's ``src/``); never the working
+    directory. A :class:`ConfigError` naming how to point at the configuration otherwise.
+    """
+    return find_repo_root(os.environ.get('CAPACITY_ROOT'), os.path.realpath(__file__))
+
+
+def find_repo_root(explicit: Optional[str], start: str) -> str:
+    """:func:`repo_root` of an explicit root ``explicit`` (None: none) or, without one, of the checkout holding
+    the file ``start``."""
+    if explicit:
+        if not os.path.isdir(os.path.join(explicit, 'config')):
+            raise ConfigError(f'CAPACITY_ROOT={explicit}: no config/ folder there; set CAPACITY_ROOT to the '
+                              'repository root (the folder holding config/sim.yaml) or unset it')
+        return explicit
+    here = os.path.dirname(start)
     for _ in range(6):
         if os.path.isfile(os.path.join(here, 'config', 'sim.yaml')):
             return here
         here = os.path.dirname(here)
-    return os.getcwd()
+    raise ConfigError(f'cannot find the configuration: {start} is not inside a checkout holding config/sim.yaml; '
+                      'set CAPACITY_ROOT to the repository root (source capacity_ws/setup.bash does) or give '
+                      'the files explicitly (--config)')
 
 
 def default_config_path() -> str:
@@ -128,8 +143,11 @@ _ARM_KEYS = {'prefix', 'base_position', 'base_yaw', 'q_posture'}
 def _resolve(path: str, base_dir: str) -> str:
     if os.path.isabs(path):
         return path
-    cand = [os.path.join(base_dir, path), os.path.join(repo_root(), path)]
-    return next((c for c in cand if os.path.isfile(c)), cand[0])
+    near = os.path.join(base_dir, path)           # relative to the file, else to the repository root
+    if os.path.isfile(near):
+        return near
+    far = os.path.join(repo_root(), path)
+    return far if os.path.isfile(far) else near
 
 
 def _hardware(raw: Optional[dict]) -> HardwareSpec:
