@@ -20,6 +20,8 @@ from typing import Dict, List, Optional, Tuple
 import mujoco
 import numpy as np
 
+from capacity_maps.grid import one_line
+from capacity_maps.map_cell import law_settings
 from dual_arm_sim.config import SimConfig, load_config
 from dual_arm_sim.kinematics import place_object_and_arms
 from dual_arm_sim.model import JOINT_NAMES, build_model
@@ -117,8 +119,6 @@ def pose_carriable(robot, pin_data, qs, directions, grasps, grasp_set, mass, gra
         caps.append(capacity_core.arm_capacity_along(robot, pin_data, q, tuple(d)).max_force)
     tick = TickInputs(capacities=np.array(caps), directions=np.asarray(directions, dtype=float),
                       tcp_rotations=np.array(rot), jacobians=tuple(J), residual_min=tuple(lo), residual_max=tuple(hi))
-    from capacity_maps.map_cell import law_settings
-
     law = law_settings() if law is None else law
     bounds = {k: law[k] for k in ('hand_force_bound', 'hand_moment_bound')}
     out = {}
@@ -236,24 +236,15 @@ def load_inputs(scenario_path: Optional[str] = None, config_path: Optional[str] 
         if mass is not None:
             config = config.with_mass(mass)
     except (ValueError, OSError, yaml.YAMLError) as err:
-        raise ValueError(f'sim config {config_path or "config/sim.yaml"}: {_one_line(err)}') from err
+        raise ValueError(f'sim config {config_path or "config/sim.yaml"}: {one_line(err)}') from err
     path = scenario_path or config.scenario_path
     try:
         scenario = load_scenario(path)
     except ScenarioError as err:        # its message starts with the file name
-        raise ValueError(_one_line(err)) from err
+        raise ValueError(one_line(err)) from err
     except (ValueError, OSError, yaml.YAMLError) as err:
-        raise ValueError(f'scenario {path}: {_one_line(err)}') from err
+        raise ValueError(f'scenario {path}: {one_line(err)}') from err
     return config, scenario
-
-
-def _one_line(err) -> str:
-    if isinstance(err, FileNotFoundError):
-        return 'no such file'
-    if isinstance(err, IsADirectoryError):
-        return 'is a directory, not a file'
-    text = ' '.join(str(err).split())
-    return f'malformed YAML ({text})' if type(err).__module__.startswith('yaml') else text
 
 
 def main(argv: Optional[List[str]] = None) -> int:
@@ -271,7 +262,7 @@ def main(argv: Optional[List[str]] = None) -> int:
             config, scenario = load_inputs(args.scenario, args.config, args.mass)
             result = scenario_capacities(config, scenario)
         except ValueError as err:      # also an unreachable pose
-            print(f'capacity_check: error: {_one_line(err)}', file=sys.stderr)
+            print(f'capacity_check: error: {one_line(err)}', file=sys.stderr)
             return 2
         print(format_capacity_table(result))
     except KeyboardInterrupt:
