@@ -18,7 +18,6 @@ the posture target's pull and joint 1's limits.
 
 from __future__ import annotations
 
-import os
 from typing import Sequence, Tuple
 
 import numpy as np
