@@ -2,24 +2,22 @@
 # Every parameter is described by `capacity_ros/capacity_node.py` (PARAMETERS); unset ones keep their
 # defaults (torque limits: the URDF's 87,87,87,87,12,12,12 Nm). All are read-only at run time; a name the
 # node does not have is named in a warning at start-up.
-/left_arm/capacity_node:
+# Keys: `/**` (every node given this file, in any namespace) and `/**/<arm>/<node>` (that arm in any
+# cell: /left_arm/... and /cell_b/left_arm/... alike), so the file still applies under -r __ns:=/cell_b.
+/**:
   ros__parameters:
     robot: panda
     tip_frame: panda_hand_tcp
-    base_frame: left_panda_link0     # the simulation's prefixed base body; a real driver's base frame
     direction: [0.0, 0.0, 1.0]       # up: the arm lifts the load
     rate_hz: 40.0                    # the paper's capacity update rate
     include_gravity: true            # residual capacity: the arm first holds itself
     include_dynamics: false          # slow motions: M qdd + C qd is small and velocity-noise sensitive
     joint_state_timeout: 0.1
 
-/right_arm/capacity_node:
+/**/left_arm/capacity_node:
   ros__parameters:
-    robot: panda
-    tip_frame: panda_hand_tcp
+    base_frame: left_panda_link0     # the simulation's prefixed base body; a real driver's base frame
+
+/**/right_arm/capacity_node:
+  ros__parameters:
     base_frame: right_panda_link0
-    direction: [0.0, 0.0, 1.0]
-    rate_hz: 40.0
-    include_gravity: true
-    include_dynamics: false
-    joint_state_timeout: 0.1

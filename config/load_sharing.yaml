@@ -3,7 +3,9 @@
 # (ros2 param set /load_sharing_node object_mass 12.5: what the arms are told to carry; a mass below the true one
 # leaves the rest to the operator, and the arms lift and can drop it when it is far off — the change is ramped at
 # object_mass_rate); the others are read-only.
-load_sharing_node:
+# Key `/**`: the node reads it in any namespace (run_sim.sh's root one, or a cell's: -r __ns:=/cell_b, whose
+# arms are then /cell_b/left_arm ...); `arms` are relative to the node's namespace.
+/**:
   ros__parameters:
     arms: [left_arm, right_arm]
     object_mass: 12.0        # kg, the paper's load

@@ -3,22 +3,21 @@
 # Publishes /<arm>/force_polytope (visualization_msgs/MarkerArray: polytope mesh, force ellipsoid,
 # vertical capacity arrow), drawn at the TCP. Every parameter is described by
 # `capacity_ros/polytope_markers.py` (PARAMETERS); unset ones keep their defaults (torque limits: the URDF's).
-/left_arm/polytope_markers:
+# Keys: `/**` (every node given this file, in any namespace) and `/**/<arm>/<node>` (that arm in any
+# cell: /left_arm/... and /cell_b/left_arm/... alike), so the file still applies under -r __ns:=/cell_b.
+/**:
   ros__parameters:
     robot: panda
     tip_frame: panda_hand_tcp
-    base_frame: left_panda_link0     # as in capacity.yaml: the markers' frame_id
     rate_hz: 10.0                    # display rate, off the 40 Hz capacity path
     scale: 0.002                     # m/N: 100 N is drawn 0.2 m long
     include_gravity: true            # residual polytope: the arm first holds itself
     method: vertex_search            # the paper's algorithm
 
-/right_arm/polytope_markers:
+/**/left_arm/polytope_markers:
   ros__parameters:
-    robot: panda
-    tip_frame: panda_hand_tcp
+    base_frame: left_panda_link0     # as in capacity.yaml: the markers' frame_id
+
+/**/right_arm/polytope_markers:
+  ros__parameters:
     base_frame: right_panda_link0
-    rate_hz: 10.0
-    scale: 0.002
-    include_gravity: true
-    method: vertex_search

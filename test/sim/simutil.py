@@ -61,7 +61,9 @@ class SetpointLaw:
         self._settings = SplitSettings
         # the node's law settings from its parameters file (the experiment's)
         import yaml
-        params = yaml.safe_load((REPO / 'config' / 'load_sharing.yaml').read_text())['load_sharing_node']['ros__parameters']
+        from node_runtime.params import params_file_section
+        params = params_file_section(yaml.safe_load((REPO / 'config' / 'load_sharing.yaml').read_text()),
+                                     '/load_sharing_node')
         self.torque_reserve = float(params.get('torque_reserve', 0.0))
         self.grasp_margin = float(params.get('grasp_margin', 0.0))
         self.bounds = {'hand_force_bound': params.get('hand_side_force_max'),

@@ -37,14 +37,21 @@ PER_ARM_MARKER_TOPICS = (('force_polytope', 'visualization_msgs/msg/MarkerArray'
 SHARED_MARKER_TOPICS = (('/pair/force_polytope', 'visualization_msgs/msg/MarkerArray'),)
 
 
-def experiment_topics(arms, markers=False):
+#: Global by convention whatever the cell's namespace: the others are relative to it.
+GLOBAL_TOPICS = ('/clock', '/diagnostics')
+
+
+def experiment_topics(arms, markers=False, namespace='/'):
     """[(topic, type)] of every topic recorded in a run of the given arms; ``markers``: also the force
-    polytope markers (``/<arm>/force_polytope``, ``/pair/force_polytope``), for Foxglove / RViz."""
+    polytope markers (``/<arm>/force_polytope``, ``/pair/force_polytope``), for Foxglove / RViz.
+    ``namespace``: the cell's (e.g. ``/cell_b``): every topic but :data:`GLOBAL_TOPICS` lives in it,
+    as the nodes' relative names resolve there (the default ``/``: the root namespace's names)."""
+    prefix = '/' + namespace.strip('/') if namespace.strip('/') else ''
     per_arm = PER_ARM_TOPICS + (PER_ARM_MARKER_TOPICS if markers else ())
     topics = list(SHARED_TOPICS) + (list(SHARED_MARKER_TOPICS) if markers else [])
     for arm in arms:
         topics += [(f'/{arm}/{name}', msg_type) for name, msg_type in per_arm]
-    return topics
+    return [(topic if topic in GLOBAL_TOPICS else prefix + topic, msg_type) for topic, msg_type in topics]
 
 
 def message_class(msg_type):

@@ -3,7 +3,8 @@
 ros2 bag is not installable from PyPI, so the experiment records with this node. Subscriptions are
 raw (the CDR bytes go straight into the bag) and reliable with a deep history, so nothing is lost
 while the simulation runs faster than real time. Timestamps are the node clock: sim time under
-``use_sim_time``. The bag is closed (metadata written) on shutdown, Ctrl-C or SIGTERM (exit 0)::
+``use_sim_time``. Started in a cell's namespace (``-r __ns:=/cell_b``) it records that cell's topics
+(``/cell_b/load_share`` ...), ``/clock`` and ``/diagnostics``. The bag is closed (metadata written) on shutdown, Ctrl-C or SIGTERM (exit 0)::
 
     ros2 run capacity_bringup bag_recorder --ros-args -p output:=results/run1 -p use_sim_time:=true
 """
@@ -33,7 +34,8 @@ class BagRecorder(Node):
         p = declare_parameters(self, PARAMETERS, read_only=True)
         if not p['output']:
             raise ParameterError("parameter 'output' (bag directory) is required")
-        topics = experiment_topics(p['arms'], markers=p['record_markers'])
+        # the cell of the recorder's namespace (/clock and /diagnostics are global): the nodes' relative names
+        topics = experiment_topics(p['arms'], markers=p['record_markers'], namespace=self.get_namespace())
         try:
             self.bag = BagWriter(p['output'], topics)
         except Exception as err:   # rosbags raises its own errors (e.g. the path exists)

@@ -414,8 +414,9 @@ def posture_per_boundary(posture_yaml, arm):
     import yaml
 
     from capacity_ros.posture_node import PARAMETERS
+    from node_runtime.params import params_file_section
     with open(posture_yaml) as f:
-        params = (yaml.safe_load(f) or {}).get(f'/{arm}/posture_node', {}).get('ros__parameters', {})
+        params = params_file_section(yaml.safe_load(f), f'/{arm}/posture_node')
     value = {k: float(params.get(k, PARAMETERS[k][0])) for k in ('rate_hz', 'gain', 'max_step')}
     scale = value['rate_hz'] * LOCKSTEP_PERIOD
     return ['-p', f"gain:={value['gain'] * scale!r}", '-p', f"max_step:={value['max_step'] * scale!r}"]
@@ -533,7 +534,9 @@ def preflight(args, strategies):
             problems = []
     if 'constant' in strategies and not any(p.startswith('[constant]') for p in problems):
         try:
-            ls = yaml.safe_load((args.config_dir / 'load_sharing.yaml').read_text())['load_sharing_node']['ros__parameters']
+            from node_runtime.params import params_file_section
+            ls = params_file_section(yaml.safe_load((args.config_dir / 'load_sharing.yaml').read_text()),
+                                     '/load_sharing_node')
             arms, shares = ls.get('arms', list(ARMS)), ls.get('constant_shares', [0.5, 0.5])
         except (OSError, yaml.YAMLError, KeyError, TypeError):
             arms, shares = list(ARMS), [0.5, 0.5]

@@ -146,7 +146,8 @@ def law_settings(path: Optional[str] = None) -> Dict[str, Optional[float]]:
     if os.path.isfile(path):
         with open(path, 'r', encoding='utf-8') as f:
             raw = yaml.safe_load(f) or {}
-        params = (raw.get('load_sharing_node') or {}).get('ros__parameters') or {}
+        from node_runtime.params import params_file_section
+        params = params_file_section(raw, '/load_sharing_node')
         values.update({k: float(params[k]) for k in values if k in params})
     out = {names[k]: (None if not np.isfinite(v) else float(v)) for k, v in values.items()}
     out['torque_reserve'] = out['torque_reserve'] or 0.0

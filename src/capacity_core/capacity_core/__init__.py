@@ -80,6 +80,8 @@ from .robots import (
     example_robot_data_dir,
     load_robot,
     load_robot_from_urdf,
+    load_arm,
+    arm_chain_joints,
     random_configuration,
 )
 
@@ -128,6 +130,8 @@ __all__ = [
     "RobotModel",
     "load_robot",
     "load_robot_from_urdf",
+    "load_arm",
+    "arm_chain_joints",
     "example_robot_data_dir",
     "random_configuration",
     "task_jacobian",

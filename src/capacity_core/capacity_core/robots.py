@@ -21,9 +21,11 @@ directory is searched, in order, in
 4. ``/opt/openrobots``.
 """
 
+import contextlib
 import math
 import os
 import sys
+import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -37,12 +39,21 @@ __all__ = [
     "ROBOT_NAMES",
     "load_robot",
     "load_robot_from_urdf",
+    "load_arm",
+    "arm_chain_joints",
     "build_planar_4r",
     "example_robot_data_dir",
     "random_configuration",
 ]
 
 ROBOT_NAMES = ("panda", "ur5", "planar4r")
+
+#: Robots users ask for that example-robot-data does not ship: name -> what to do instead.
+MISSING_ROBOTS = {
+    "fr3": "example-robot-data has no Franka Research 3 model: give its URDF instead "
+           "(-p robot_description:=\"$(xacro fr3.urdf.xacro)\" as robot_state_publisher takes it, "
+           "the /robot_description topic, or urdf_path)",
+}
 
 _ERD_REL = Path("share") / "example-robot-data" / "robots"
 
@@ -166,6 +177,79 @@ def example_robot_data_dir():
     )
 
 
+@contextlib.contextmanager
+def _native_stderr_captured():
+    """Collect what native code (urdfdom's console_bridge) writes on fd 2 meanwhile: yields a list that
+    receives it, so a parse error is one line of ours rather than urdfdom's multi-line dump."""
+    captured = []
+    try:
+        sys.stderr.flush()
+        saved = os.dup(2)
+    except (OSError, ValueError):   # no usable fd 2: nothing to capture
+        yield captured
+        return
+    with tempfile.TemporaryFile(mode="w+b") as tmp:
+        os.dup2(tmp.fileno(), 2)
+        try:
+            yield captured
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            tmp.seek(0)
+            captured.append(tmp.read().decode(errors="replace"))
+
+
+def _parse_urdf(urdf_path=None, urdf_xml=None):
+    """(full pinocchio model, label) of a URDF file or XML string; RobotModelError if unusable."""
+    if urdf_xml is not None:
+        label = "robot_description"
+        if not str(urdf_xml).strip():
+            raise RobotModelError("the URDF (robot_description) is empty")
+        with _native_stderr_captured() as native:
+            try:
+                model = pin.buildModelFromXML(str(urdf_xml))
+                error = None
+            except Exception as exc:  # pinocchio raises RuntimeError/ValueError
+                error = exc
+        if error is not None:
+            detail = " ".join(" ".join(native).split()[:12])
+            raise RobotModelError(f"cannot parse the URDF ({label}): {' '.join(str(error).split())}"
+                                  + (f" [{detail}]" if detail else "")) from error
+        return model, label
+    path = Path(urdf_path)
+    if not path.is_file():
+        raise RobotModelError(f"URDF file not found: {path}")
+    with _native_stderr_captured() as native:
+        try:
+            model = pin.buildModelFromUrdf(str(path))
+            error = None
+        except Exception as exc:  # pinocchio raises RuntimeError/ValueError
+            error = exc
+    if error is not None:
+        detail = " ".join(" ".join(native).split()[:12])
+        raise RobotModelError(f"cannot parse URDF {path}: {' '.join(str(error).split())}"
+                              + (f" [{detail}]" if detail else "")) from error
+    return model, path.name
+
+
+def _lock(full, locked_joints, locked_positions, label, default_position=0.0):
+    """The model with ``locked_joints`` fixed (mass kept) at ``locked_positions`` (default ``default_position``)."""
+    locked_positions = dict(locked_positions or {})
+    unknown = [j for j in locked_joints if not full.existJointName(j)]
+    unknown += [j for j in locked_positions if j not in locked_joints]
+    if unknown:
+        raise RobotModelError(f"locked joint(s) not in {label}: {', '.join(unknown)}")
+    if not locked_joints:
+        return full
+    q_ref = pin.neutral(full)
+    ids = []
+    for j in locked_joints:
+        jid = full.getJointId(j)
+        ids.append(jid)
+        q_ref[full.joints[jid].idx_q] = float(locked_positions.get(j, default_position))
+    return pin.buildReducedModel(full, ids, q_ref)
+
+
 def load_robot_from_urdf(
     urdf_path,
     tip_frame,
@@ -198,29 +282,104 @@ def load_robot_from_urdf(
         Missing file, unknown tip frame or locked joint, or a joint that is not
         single-DoF (continuous joints have nq = 2 and are not supported).
     """
-    path = Path(urdf_path)
-    if not path.is_file():
-        raise RobotModelError(f"URDF file not found: {path}")
-    try:
-        full = pin.buildModelFromUrdf(str(path))
-    except Exception as exc:  # pinocchio raises RuntimeError/ValueError
-        raise RobotModelError(f"cannot parse URDF {path}: {exc}") from exc
-    locked_positions = dict(locked_positions or {})
+    full, label = _parse_urdf(urdf_path=urdf_path)
+    model = _lock(full, tuple(locked_joints), locked_positions, label)
+    return _make_robot(model, tip_frame, name or Path(urdf_path).stem, str(urdf_path), tuple(locked_joints),
+                       task_axes)
+
+
+def arm_chain_joints(model, tip_frame, joint_prefix=""):
+    """The movable joints from the model's root to ``tip_frame`` whose names start with ``joint_prefix``.
+
+    Parameters
+    ----------
+    model : pinocchio.Model
+        The full model (nothing locked).
+    tip_frame : str
+    joint_prefix : str
+        e.g. ``"left_fr3_"`` (franka_ros2's arm prefix) to pick one arm of a two-arm description.
+
+    Returns
+    -------
+    tuple of str
+        In the model's (root to tip) order.
+
+    Raises
+    ------
+    RobotModelError
+        Unknown tip frame (the message lists the candidates with the prefix), or no joint of
+        the chain starts with the prefix.
+    """
+    if not model.existFrame(tip_frame):
+        near = [f.name for f in model.frames if f.name.startswith(joint_prefix) and f.name.endswith("tcp")]
+        hint = f" (frames ending in 'tcp': {', '.join(near)})" if near else ""
+        raise RobotModelError(f"tip frame {tip_frame!r} not found in the URDF{hint}")
+    parent = model.frames[model.getFrameId(tip_frame)].parentJoint
+    chain = [model.names[j] for j in model.supports[parent] if j > 0]
+    joints = tuple(j for j in chain if j.startswith(joint_prefix))
+    if not joints:
+        movable = [n for n in model.names[1:]]
+        raise RobotModelError(
+            f"joint prefix {joint_prefix!r} matches no joint between the root and {tip_frame!r} "
+            f"(the URDF's joints: {', '.join(movable[:8])}{' ...' if len(movable) > 8 else ''})")
+    return joints
+
+
+def load_arm(urdf_xml=None, urdf_path=None, tip_frame="", joint_prefix="", locked_joints=(),
+             locked_position=0.0, name=None, task_axes=(0, 1, 2)):
+    """One arm of any URDF (a ``robot_description`` string or a file): the arm's joints are the chain
+    from the root to the tip frame, every other movable joint is locked.
+
+    What the arm's joint states must carry are exactly :attr:`RobotModel.joint_names`: the movable
+    joints on the kinematic chain from the URDF's root link to ``tip_frame`` whose names start with
+    ``joint_prefix``, minus ``locked_joints``. Every other movable joint of the URDF — the gripper's
+    fingers (franka_ros2 publishes them on the gripper's own joint states), the other arm of a
+    two-arm description, a chain joint listed in ``locked_joints`` — is fixed at ``locked_position``
+    (m or rad; default 0: the Panda/FR3 fingers closed) with its mass kept; names of locked joints
+    in a joint state are ignored.
+
+    Parameters
+    ----------
+    urdf_xml : str, optional
+        The URDF itself (what robot_state_publisher's ``robot_description`` holds); it wins over
+        ``urdf_path``.
+    urdf_path : str or path-like, optional
+    tip_frame : str
+        The task point; empty: ``<joint_prefix>hand_tcp`` if the URDF has it (the Franka convention).
+    joint_prefix : str
+        Prefix of the arm's joint names (``"fr3_"``, ``"left_fr3_"``); empty: every joint of the chain.
+    locked_joints : sequence of str
+        Chain joints to lock as well (a joint the states do not carry).
+    locked_position : float
+        Where every locked joint is fixed.
+    name : str, optional
+        Default: the URDF's robot name.
+
+    Raises
+    ------
+    RobotModelError
+        Unparsable URDF, unknown tip frame, a prefix that matches no joint, an unknown locked joint.
+    """
+    if urdf_xml is None and urdf_path is None:
+        raise RobotModelError("no URDF given (urdf_xml or urdf_path)")
+    full, label = _parse_urdf(urdf_path=None if urdf_xml is not None else urdf_path, urdf_xml=urdf_xml)
+    if not tip_frame:
+        tip_frame = f"{joint_prefix}hand_tcp"
+        if not full.existFrame(tip_frame):
+            raise RobotModelError(f"no tip frame given and the URDF has no {tip_frame!r}: name one")
+    if not math.isfinite(float(locked_position)):
+        raise RobotModelError(f"locked position must be finite, got {locked_position}")
     unknown = [j for j in locked_joints if not full.existJointName(j)]
-    unknown += [j for j in locked_positions if j not in locked_joints]
     if unknown:
-        raise RobotModelError(f"locked joint(s) not in {path.name}: {', '.join(unknown)}")
-    if locked_joints:
-        q_ref = pin.neutral(full)
-        ids = []
-        for j in locked_joints:
-            jid = full.getJointId(j)
-            ids.append(jid)
-            q_ref[full.joints[jid].idx_q] = float(locked_positions.get(j, 0.0))
-        model = pin.buildReducedModel(full, ids, q_ref)
-    else:
-        model = full
-    return _make_robot(model, tip_frame, name or path.stem, str(path), tuple(locked_joints), task_axes)
+        raise RobotModelError(f"locked joint(s) not in the URDF ({label}): {', '.join(unknown)}")
+    arm = [j for j in arm_chain_joints(full, tip_frame, joint_prefix) if j not in set(locked_joints)]
+    if not arm:
+        raise RobotModelError(f"every joint of the chain to {tip_frame!r} is locked")
+    locked = tuple(n for n in full.names[1:] if n not in arm)
+    model = _lock(full, locked, None, label, default_position=float(locked_position))
+    robot_name = name or full.name or (Path(urdf_path).stem if urdf_path else "robot")
+    return _make_robot(model, tip_frame, robot_name, None if urdf_xml is not None else str(urdf_path), locked,
+                       task_axes)
 
 
 def _make_robot(model, tip_frame, name, urdf_path, locked_joints, task_axes):
@@ -324,7 +483,10 @@ def load_robot(name, tip_frame=None):
     if key == "ur5":
         path = example_robot_data_dir() / "ur_description" / "urdf" / "ur5_robot.urdf"
         return load_robot_from_urdf(path, tip_frame or "tool0", name="ur5")
-    raise RobotModelError(f"unknown robot {name!r}; expected one of {', '.join(ROBOT_NAMES)}")
+    if key in MISSING_ROBOTS:
+        raise RobotModelError(f"robot {name!r}: {MISSING_ROBOTS[key]}")
+    raise RobotModelError(f"unknown robot {name!r}; expected one of {', '.join(ROBOT_NAMES)} (any other arm: "
+                          "its URDF as robot_description or urdf_path)")
 
 
 def random_configuration(robot, rng):

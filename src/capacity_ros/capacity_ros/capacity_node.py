@@ -24,7 +24,7 @@ import capacity_core
 from capacity_ros.diagnostics import StatusReporter
 from capacity_ros.joint_state_input import ArmStateInput
 from node_runtime.params import ParameterError, declare_parameters, warn_unknown_parameters
-from capacity_ros.robot_params import robot_from_parameters
+from capacity_ros.robot_params import base_frame_of, robot_from_parameters, robot_parameters
 from node_runtime.runtime import run_node
 from node_runtime.spin import spin_lean
 
@@ -37,12 +37,10 @@ TRIGGERS = ('timer', 'joint_state', 'stamp_grid')
 
 # Every parameter is read-only: the node reads them once, at start-up (`ros2 param set` refuses them).
 PARAMETERS = {
-    'arm': ('', 'Arm name written into ArmCapacity.arm; empty: the node namespace without "/"'),
-    'robot': ('panda', 'Robot model from example-robot-data: panda, ur5 or planar4r (ignored if urdf_path is set)'),
-    'urdf_path': ('', 'URDF of a custom robot; empty: use `robot`'),
-    'tip_frame': ('', 'Frame where the force is applied; empty: the robot default (Panda: panda_hand_tcp)'),
-    'locked_joints': (None, 'Joints of urdf_path locked at 0 (e.g. fingers); unset: none'),
-    'base_frame': ('panda_link0', 'frame_id of ArmCapacity: the arm base frame the direction is expressed in'),
+    'arm': ('', 'Arm name written into ArmCapacity.arm; empty: the last token of the node namespace (/cell_b/left_arm: left_arm)'),
+    **robot_parameters(),
+    'base_frame': ('', 'frame_id of ArmCapacity: the arm base frame the direction is expressed in (the URDF root '
+                       'link the kinematics is computed in); empty: that root link\'s name (Panda: panda_link0)'),
     'direction': ([0.0, 0.0, 1.0], 'Unit direction of the force, in the base frame (default: up)'),
     'trigger': ('timer', 'timer: exactly one ArmCapacity per tick at rate_hz, from the latest sample (the paper: '
                          '40 Hz); joint_state: one per accepted sample, computed on arrival (the driver\'s rate; '
@@ -73,8 +71,8 @@ class CapacityNode(Node):
     def __init__(self, **kwargs):
         super().__init__('capacity_node', **kwargs)
         p = declare_parameters(self, PARAMETERS, read_only=True)
-        self.arm = p['arm'] or self.get_namespace().strip('/') or 'arm'
-        self.robot = robot_from_parameters(p)
+        self.arm = p['arm'] or self.get_namespace().rstrip('/').rsplit('/', 1)[-1] or 'arm'
+        self.robot, source = robot_from_parameters(self, p)
         self.data = self.robot.create_data()
         self.direction = np.asarray(p['direction'], dtype=float)
         if self.direction.shape != (3,) or not abs(np.linalg.norm(self.direction) - 1.0) <= 1e-6:  # NaN too
@@ -84,7 +82,7 @@ class CapacityNode(Node):
         self.nominal_wrench = np.asarray(p['nominal_wrench'], dtype=float)
         if self.nominal_wrench.shape != (3,) or not np.all(np.isfinite(self.nominal_wrench)):
             raise ParameterError(f"parameter 'nominal_wrench' must be 3 finite numbers, got {p['nominal_wrench']}")
-        self.base_frame = p['base_frame']
+        self.base_frame = base_frame_of(self.robot, p['base_frame'])
         self.wrench_polytope = p['wrench_polytope']
         self.timeout = p['joint_state_timeout']
 
@@ -106,7 +104,9 @@ class CapacityNode(Node):
         trigger = {'timer': f"{p['rate_hz']:g} Hz", 'joint_state': 'on every joint state',
                    'stamp_grid': f"{p['rate_hz']:g} Hz of joint-state stamps"}[p['trigger']]
         self.get_logger().info(
-            f"{self.arm}: {self.robot.name} tip '{self.robot.tip_frame}', direction {self.direction.tolist()}, "
+            f"{self.arm}: {self.robot.name} ({source}), joints {', '.join(self.robot.joint_names)}"
+            f"{' (locked: ' + ', '.join(self.robot.locked_joints) + ')' if self.robot.locked_joints else ''}, "
+            f"tip '{self.robot.tip_frame}' in '{self.base_frame}', direction {self.direction.tolist()}, "
             f"{trigger}, limits [{', '.join(f'{v:g}' for v in self.robot.tau_max)}] Nm")
         warn_unknown_parameters(self)
 

@@ -1,13 +1,17 @@
 """load_sharing_node: splits a carried load's weight between arms from their force capacities.
 
-Subscribes ``/<arm>/capacity`` (capacity_msgs/ArmCapacity) for every arm and publishes, once per
-capacity tick, ``/load_share`` (capacity_msgs/LoadShare) and each arm's ``/<arm>/force_setpoint``
+Subscribes ``<arm>/capacity`` (capacity_msgs/ArmCapacity) for every arm and publishes, once per
+capacity tick, ``load_share`` (capacity_msgs/LoadShare) and each arm's ``<arm>/force_setpoint``
 (geometry_msgs/WrenchStamped in the arm's base frame: ``force`` = the force the hand applies on
 the object, along the capacity's direction; ``torque`` = the moment the hand applies on the object
 about its TCP). With an ``object_description`` (the grasps, ``config/object.yaml``) the moments put
 the object in static balance — the couple of an uneven split is shared equally between the hands
 (:func:`capacity_core.balancing_moments`), each arm's view of the object's orientation coming from
 its own TCP pose in ArmCapacity; without one the hands apply pure forces.
+
+Every topic is relative (``/diagnostics`` aside): in the root namespace ``/left_arm/capacity``,
+``/load_share``, ``/left_arm/force_setpoint``; started with ``-r __ns:=/cell_b`` the node serves the cell
+``/cell_b/left_arm/capacity`` ... ``/cell_b/load_share``, so two cells share one ROS domain.
 
 One split per tick, assembled by :class:`capacity_core.tick_assembly.TickAssembler` (the node only
 feeds it): a split is computed when every arm's capacity of one tick is in — the samples with the same
@@ -59,7 +63,8 @@ UNBOUNDED = (0.0, math.inf)
 
 # 'dynamic': applied at run time through the on-set callback; every other parameter is read-only.
 PARAMETERS = {
-    'arms': (['left_arm', 'right_arm'], 'Arm namespaces; capacities are read from /<arm>/capacity'),
+    'arms': (['left_arm', 'right_arm'], "Arm namespaces, relative to the node's: capacities are read from "
+                                        '<arm>/capacity, setpoints go to <arm>/force_setpoint'),
     'object_mass': (12.0, 'kg, mass of the carried object', {'range': (0.001, 1000.0), 'dynamic': True}),
     'object_mass_rate': (1.0, 'kg/s, a changed object_mass is reached at most this fast, in the capacities\' time: '
                               'the demand ramps, and the node logs the ramp (0: at once)', {'range': (0.0, 1000.0)}),
@@ -148,11 +153,11 @@ class LoadSharingNode(Node):
         self.out_of_order = 0
         self.splits = 0
         self.status = StatusReporter(self, 'load_sharing_node', hardware_id=','.join(self.arms))
-        self.share_pub = self.create_publisher(LoadShare, '/load_share', 10)
-        self.setpoint_pubs = {arm: self.create_publisher(WrenchStamped, f'/{arm}/force_setpoint', SETPOINT_QOS)
+        self.share_pub = self.create_publisher(LoadShare, 'load_share', 10)
+        self.setpoint_pubs = {arm: self.create_publisher(WrenchStamped, f'{arm}/force_setpoint', SETPOINT_QOS)
                               for arm in self.arms}
         for arm in self.arms:
-            self.create_subscription(ArmCapacity, f'/{arm}/capacity',
+            self.create_subscription(ArmCapacity, f'{arm}/capacity',
                                      lambda msg, arm=arm: self.on_capacity(arm, msg), CAPACITY_QOS)
         # Detects capacities that stop arriving (no callback would fire otherwise).
         self.create_timer(self.timeout, self.on_watchdog)
@@ -267,7 +272,7 @@ class LoadSharingNode(Node):
             return
         if msg.arm and msg.arm != arm:
             self.rejected += 1
-            self.status.report(DiagnosticStatus.WARN, f"rejected capacity on /{arm}/capacity: it is arm '{msg.arm}'",
+            self.status.report(DiagnosticStatus.WARN, f"rejected capacity on {self.resolve_topic_name(f'{arm}/capacity')}: it is arm '{msg.arm}'",
                                force=True)
             return
         if needs_polytope:
@@ -298,10 +303,11 @@ class LoadSharingNode(Node):
     def on_discovery_deadline(self):
         """An arm named in 'arms' whose capacity topic nobody publishes is a configuration error."""
         self.discovery_timer.cancel()
-        missing = [arm for arm in self.arms if self.count_publishers(f'/{arm}/capacity') == 0]
+        topics = {arm: self.resolve_topic_name(f'{arm}/capacity') for arm in self.arms}
+        missing = [arm for arm in self.arms if self.count_publishers(topics[arm]) == 0]
         if missing:
             self.discovery_error = ParameterError(
-                f"parameter 'arms': no publisher on {[f'/{a}/capacity' for a in missing]} "
+                f"parameter 'arms': no publisher on {[topics[a] for a in missing]} "
                 f"(arms {self.arms}; is a capacity node running in each arm's namespace?)")
 
     def on_watchdog(self):

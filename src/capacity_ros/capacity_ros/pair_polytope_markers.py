@@ -1,6 +1,6 @@
 """pair_polytope_markers: the pair's force polytope (Minkowski sum of both arms' residual force polytopes) at the object.
 
-Subscribes ``/<arm>/capacity`` (capacity_msgs/ArmCapacity, from each arm's capacity_node: the residual
+Subscribes ``<arm>/capacity`` (relative names: in a cell's namespace, its arms) (capacity_msgs/ArmCapacity, from each arm's capacity_node: the residual
 wrench polytope ``wrench_jacobian``, ``residual_min/max`` and ``tcp_pose``) and publishes
 ``/pair/force_polytope`` (visualization_msgs/MarkerArray) at ``rate_hz`` (default 10 Hz), from each
 arm's latest capacity, only when one arrived since the last tick. Its own node, off the 40 Hz
@@ -51,7 +51,7 @@ from node_runtime.spin import spin_lean
 
 CAPACITY_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 MARKER_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-TOPIC = '/pair/force_polytope'
+TOPIC = 'pair/force_polytope'   # relative: /pair/force_polytope in the root namespace
 
 NS_POLYTOPE = 'pair_force_polytope'
 NS_CAPACITY = 'pair_vertical_capacity'
@@ -60,7 +60,7 @@ CAPACITY_RGB = (0.85, 0.1, 0.45)
 
 # Every parameter is read-only (read once at start-up).
 PARAMETERS = {
-    'arms': (['left_arm', 'right_arm'], 'The two arms: their capacities come on /<arm>/capacity'),
+    'arms': (['left_arm', 'right_arm'], "The two arms: their capacities come on <arm>/capacity (relative to the node's namespace)"),
     'object_description': ('', 'Path of the object description YAML (config/object.yaml): each arm\'s grasp, '
                                'to see the object\'s frame from its TCP pose'),
     'display_arm': ('', 'Arm whose base frame and view of the object the markers use; empty: the first arm'),
@@ -159,11 +159,11 @@ class PairPolytopeMarkersNode(Node):
         self.status = StatusReporter(self, 'pair_polytope_markers', hardware_id='+'.join(self.arms))
         self.marker_pub = self.create_publisher(MarkerArray, TOPIC, MARKER_QOS)
         for arm in self.arms:
-            self.create_subscription(ArmCapacity, f'/{arm}/capacity',
+            self.create_subscription(ArmCapacity, f'{arm}/capacity',
                                      lambda msg, arm=arm: self.on_capacity(arm, msg), CAPACITY_QOS)
         self.create_timer(1.0 / p['rate_hz'], self.on_tick)
         self.get_logger().info(
-            f"{' + '.join(self.arms)} -> {TOPIC} at the object ('{desc.name}'), drawn in {self.display_arm}'s base "
+            f"{' + '.join(self.arms)} -> {self.marker_pub.topic_name} at the object ('{desc.name}'), drawn in {self.display_arm}'s base "
             f"frame, {p['rate_hz']:g} Hz, scale {self.scale:g} m/N")
         warn_unknown_parameters(self)
 
@@ -175,7 +175,7 @@ class PairPolytopeMarkersNode(Node):
             polytope = arm_force_polytope(msg, self.grasps[arm])
         except ValueError as err:
             self.rejected += 1
-            text = f'rejected capacity on /{arm}/capacity: {err}'
+            text = f"rejected capacity on {self.resolve_topic_name(f'{arm}/capacity')}: {err}"
             self.get_logger().warning(text, throttle_duration_sec=1.0)
             self.status.report(DiagnosticStatus.WARN, text, force=True)
             return

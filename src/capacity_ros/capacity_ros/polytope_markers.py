@@ -46,7 +46,7 @@ import capacity_core
 from capacity_ros.diagnostics import StatusReporter
 from capacity_ros.joint_state_input import ArmStateInput
 from node_runtime.params import ParameterError, declare_parameters, warn_unknown_parameters
-from capacity_ros.robot_params import robot_from_parameters
+from capacity_ros.robot_params import base_frame_of, robot_from_parameters, robot_parameters
 from node_runtime.runtime import run_node
 from node_runtime.spin import spin_lean
 
@@ -59,14 +59,11 @@ NS_CAPACITY = 'vertical_capacity'
 UP = (0.0, 0.0, 1.0)
 
 PARAMETERS = {
-    'arm': ('', 'Arm name used in logs and diagnostics; empty: the node namespace without "/"'),
-    'robot': ('panda', 'Robot model from example-robot-data: panda or ur5 (a 3-D task space; '
-                       'ignored if urdf_path is set)'),
-    'urdf_path': ('', 'URDF of a custom robot; empty: use `robot`'),
-    'tip_frame': ('', 'Frame where the force is applied and the markers are drawn; empty: the robot default '
-                      '(Panda: panda_hand_tcp)'),
-    'locked_joints': (None, 'Joints of urdf_path locked at 0 (e.g. fingers); unset: none'),
-    'base_frame': ('panda_link0', 'frame_id of the markers: the arm base frame (the model root)'),
+    'arm': ('', 'Arm name used in logs and diagnostics; empty: the last token of the node namespace (/cell_b/left_arm: left_arm)'),
+    **robot_parameters(builtin='panda or ur5 (a 3-D task space)',
+                       tip='Frame where the force is applied and the markers are drawn'),
+    'base_frame': ('', 'frame_id of the markers: the arm base frame (the URDF root link the kinematics is computed '
+                       'in); empty: that root link\'s name (Panda: panda_link0)'),
     'rate_hz': (10.0, 'Hz, at most one MarkerArray per tick, only when a new joint state arrived (node clock)'),
     'scale': (0.002, 'm/N, length a force of 1 N is drawn with (0.002: 100 N -> 0.2 m)'),
     'method': ('vertex_search', 'Vertex search of capacity_core: vertex_search (the paper), sasaki or chiacchio'),
@@ -162,10 +159,10 @@ class PolytopeMarkersNode(Node):
     def __init__(self, **kwargs):
         super().__init__('polytope_markers', **kwargs)
         p = declare_parameters(self, PARAMETERS, read_only=True)
-        self.arm = p['arm'] or self.get_namespace().strip('/') or 'arm'
-        self.robot = robot_from_parameters(p)
+        self.arm = p['arm'] or self.get_namespace().rstrip('/').rsplit('/', 1)[-1] or 'arm'
+        self.robot, source = robot_from_parameters(self, p)
         if self.robot.m != 3:
-            raise ParameterError(f"parameter 'robot': polytope_markers needs a 3-D task space, "
+            raise ParameterError(f"parameter '{source}': polytope_markers needs a 3-D task space, "
                                  f"'{self.robot.name}' has {self.robot.m}")
         self.data = self.robot.create_data()
         if not 0.0 < p['rate_hz'] < math.inf:
@@ -177,13 +174,11 @@ class PolytopeMarkersNode(Node):
         if p['method'] not in capacity_core.METHODS:
             raise ParameterError(f"parameter 'method' must be one of {', '.join(capacity_core.METHODS)}, "
                                  f"got '{p['method']}'")
-        if not p['base_frame']:
-            raise ParameterError("parameter 'base_frame' must not be empty")
         self.method = p['method']
         self.scale = p['scale']
         self.alpha = p['alpha']
         self.include_gravity = p['include_gravity']
-        self.base_frame = p['base_frame']
+        self.base_frame = base_frame_of(self.robot, p['base_frame'])
         capacity_core.warmup((self.method,))   # numba kernels loaded now, not in the first tick
         from scipy.spatial import ConvexHull  # noqa: F401  (qhull import off the first tick too)
 
@@ -196,7 +191,7 @@ class PolytopeMarkersNode(Node):
         self.create_subscription(JointState, 'joint_states', self.on_joint_state, JOINT_STATE_QOS)
         self.create_timer(1.0 / p['rate_hz'], self.on_tick)
         self.get_logger().info(
-            f"{self.arm}: {self.robot.name} tip '{self.robot.tip_frame}' in '{self.base_frame}', "
+            f"{self.arm}: {self.robot.name} ({source}), joints {', '.join(self.robot.joint_names)}, tip '{self.robot.tip_frame}' in '{self.base_frame}', "
             f"{p['rate_hz']:g} Hz, scale {self.scale:g} m/N, gravity {'on' if self.include_gravity else 'off'}")
         warn_unknown_parameters(self)
 

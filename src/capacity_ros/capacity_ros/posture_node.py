@@ -45,7 +45,7 @@ import capacity_core
 from capacity_ros.diagnostics import StatusReporter
 from capacity_ros.joint_state_input import ArmStateInput
 from node_runtime.params import ParameterError, declare_parameters, warn_unknown_parameters
-from capacity_ros.robot_params import robot_from_parameters
+from capacity_ros.robot_params import robot_from_parameters, robot_parameters
 from node_runtime.runtime import run_node
 from node_runtime.spin import spin_lean
 
@@ -57,12 +57,8 @@ TRIGGERS = ('timer', 'joint_state')
 
 # Every parameter is read-only: the node reads them once, at start-up.
 PARAMETERS = {
-    'arm': ('', 'Arm name for logs and diagnostics; empty: the node namespace without "/"'),
-    'robot': ('panda', 'Robot model from example-robot-data (ignored if urdf_path is set); needs one '
-                       'redundant joint (7 joints, 6-D tip)'),
-    'urdf_path': ('', 'URDF of a custom robot; empty: use `robot`'),
-    'tip_frame': ('', 'Frame that must not move; empty: the robot default (Panda: panda_hand_tcp)'),
-    'locked_joints': (None, 'Joints of urdf_path locked at 0 (e.g. fingers); unset: none'),
+    'arm': ('', 'Arm name for logs and diagnostics; empty: the last token of the node namespace (/cell_b/left_arm: left_arm)'),
+    **robot_parameters(builtin='panda (needs one redundant joint: 7 joints, 6-D tip)', tip='Frame that must not move'),
     'direction': ([0.0, 0.0, 1.0], 'Unit direction (base frame) of the capacity to raise (default: up)'),
     'trigger': ('timer', 'timer: one posture_target per tick at rate_hz from the latest sample; '
                          'joint_state: one per accepted sample', {'choices': TRIGGERS}),
@@ -243,8 +239,8 @@ class PostureNode(Node):
     def __init__(self, **kwargs):
         super().__init__('posture_node', **kwargs)
         p = declare_parameters(self, PARAMETERS, read_only=True)
-        self.arm = p['arm'] or self.get_namespace().strip('/') or 'arm'
-        robot = robot_from_parameters(p)
+        self.arm = p['arm'] or self.get_namespace().rstrip('/').rsplit('/', 1)[-1] or 'arm'
+        robot, source = robot_from_parameters(self, p)
         direction = np.asarray(p['direction'], dtype=float)
         if direction.shape != (3,) or not abs(np.linalg.norm(direction) - 1.0) <= 1e-6:   # NaN too
             raise ParameterError(f"parameter 'direction' must be a unit 3-vector, got {p['direction']}")
@@ -257,8 +253,7 @@ class PostureNode(Node):
                 limit_margin=p['limit_margin'], limit_weight=p['limit_weight'], limit_guard=p['limit_guard'],
                 line_search=p['line_search'], tcp_correction=p['tcp_correction'], max_lead=p['max_lead'])
         except ValueError as err:
-            name = 'urdf_path' if p['urdf_path'] else 'robot'
-            raise ParameterError(f"parameter '{name}': {err}") from err
+            raise ParameterError(f"parameter '{source}': {err}") from err
         self.robot = robot
         self.timeout = p['joint_state_timeout']
         self.published = 0

@@ -26,6 +26,10 @@ Subscribes
     throttled log line), ``/<arm>/posture_target`` (sensor_msgs/JointState, positions by joint
     name: the controller's null-space posture target, applied on arrival; bad ones rejected).
 
+Every topic but ``/clock`` is relative to the node's namespace (``/<arm>/...`` and ``/object/...`` in the
+root namespace, ``/cell_b/<arm>/...`` with ``-r __ns:=/cell_b``); ``/clock`` is global by convention,
+so two simulations in one ROS domain would fight over it: one simulated cell per domain.
+
 Start-up: the arms start with their brakes on (motors off, like a Panda before its controller
 starts). The simulation waits (``startup_timeout``) until every arm's joint_states has a
 subscriber and every force_setpoint a publisher (and, with ``wait_for_posture_targets``, every
@@ -241,20 +245,20 @@ class DualPandaSim(Node):
         self.js_pub, self.cmd_pub, self.err_pub, self.reflex_pub, self.grasp_pub = {}, {}, {}, {}, {}
         self._setpoint_subs, self._posture_subs = [], []
         for arm in self.arms:
-            self.js_pub[arm] = self.create_publisher(JointState, f'/{arm}/joint_states', STATE_QOS)
-            self.cmd_pub[arm] = self.create_publisher(JointState, f'/{arm}/commanded_torque', STATE_QOS)
-            self.err_pub[arm] = self.create_publisher(Vector3Stamped, f'/{arm}/tracking_error', STATE_QOS)
-            self.reflex_pub[arm] = self.create_publisher(ReflexEventMsg, f'/{arm}/reflex', REFLEX_QOS)
-            self.grasp_pub[arm] = self.create_publisher(GraspStateMsg, f'/{arm}/grasp_state', STATE_QOS)
+            self.js_pub[arm] = self.create_publisher(JointState, f'{arm}/joint_states', STATE_QOS)
+            self.cmd_pub[arm] = self.create_publisher(JointState, f'{arm}/commanded_torque', STATE_QOS)
+            self.err_pub[arm] = self.create_publisher(Vector3Stamped, f'{arm}/tracking_error', STATE_QOS)
+            self.reflex_pub[arm] = self.create_publisher(ReflexEventMsg, f'{arm}/reflex', REFLEX_QOS)
+            self.grasp_pub[arm] = self.create_publisher(GraspStateMsg, f'{arm}/grasp_state', STATE_QOS)
             self._setpoint_subs.append(self.create_subscription(
-                WrenchStamped, f'/{arm}/force_setpoint', lambda msg, a=arm: self.on_setpoint(a, msg),
+                WrenchStamped, f'{arm}/force_setpoint', lambda msg, a=arm: self.on_setpoint(a, msg),
                 SETPOINT_QOS))
             self._posture_subs.append(self.create_subscription(
-                JointState, f'/{arm}/posture_target', lambda msg, a=arm: self.on_posture_target(a, msg),
+                JointState, f'{arm}/posture_target', lambda msg, a=arm: self.on_posture_target(a, msg),
                 SETPOINT_QOS))
-        self.operator_pub = self.create_publisher(WrenchStamped, '/object/operator_wrench', STATE_QOS)
-        self.pose_pub = self.create_publisher(PoseStamped, '/object/pose', STATE_QOS)
-        self.target_pub = self.create_publisher(PoseStamped, '/object/target_pose', STATE_QOS)
+        self.operator_pub = self.create_publisher(WrenchStamped, 'object/operator_wrench', STATE_QOS)
+        self.pose_pub = self.create_publisher(PoseStamped, 'object/pose', STATE_QOS)
+        self.target_pub = self.create_publisher(PoseStamped, 'object/target_pose', STATE_QOS)
 
         self.runner = Runner(self.sim, self, settings, self.arms, self.get_logger(), clock=time.monotonic)
         self._stop = False
@@ -317,12 +321,12 @@ class DualPandaSim(Node):
 
     def missing_peers(self) -> List[str]:
         # Matched readers (not just graph entries), so the first samples reach every one.
-        missing = [f'/{a}/joint_states subscribers' for a in self.arms
+        missing = [f'{self.js_pub[a].topic_name} subscribers' for a in self.arms
                    if self.js_pub[a].get_subscription_count() < self.p['min_state_subscribers']]
-        missing += [f'/{a}/force_setpoint publisher' for a, sub in zip(self.arms, self._setpoint_subs)
+        missing += [f'{sub.topic_name} publisher' for a, sub in zip(self.arms, self._setpoint_subs)
                     if sub.get_publisher_count() == 0]
         if self.runner.settings.wait_for_posture_targets:
-            missing += [f'/{a}/posture_target publisher' for a, sub in zip(self.arms, self._posture_subs)
+            missing += [f'{sub.topic_name} publisher' for a, sub in zip(self.arms, self._posture_subs)
                         if sub.get_publisher_count() == 0]
         if self.clock_pub.get_subscription_count() < self.p['min_clock_subscribers']:
             missing.append('/clock subscribers')

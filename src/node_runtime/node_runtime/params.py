@@ -24,6 +24,7 @@ shares summing to 1, ...) stay checks in the node that raise :class:`ParameterEr
 parameter.
 """
 import math
+import re
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
@@ -31,7 +32,8 @@ from rclpy.parameter import Parameter
 
 from node_runtime._rclpy_private import parameter_overrides
 
-__all__ = ['ParameterError', 'choice_problem', 'declare_parameters', 'describe_range', 'warn_unknown_parameters']
+__all__ = ['ParameterError', 'choice_problem', 'declare_parameters', 'describe_range', 'params_file_section',
+           'warn_unknown_parameters']
 
 _KEYS = {'range', 'choices', 'dynamic'}
 
@@ -135,3 +137,28 @@ def warn_unknown_parameters(node):
                                   + ', '.join(unknown))
     return unknown
 
+
+
+def _key_pattern(key):
+    """rcl's node-name matching of a parameters-file key: ``/**`` any number of namespace tokens (none
+    too), ``*`` one token; a key without a leading ``/`` is in the root namespace."""
+    key = '/' + str(key).lstrip('/')
+    out = ''
+    for token in key.strip('/').split('/'):
+        if token == '**':
+            out += r'(/[^/]+)*'
+        else:
+            out += '/' + re.escape(token).replace(r'\*', '[^/]+')
+    return re.compile(out + '$')
+
+
+def params_file_section(document, node):
+    """The ``ros__parameters`` a ROS 2 parameters file (the parsed YAML ``document``) gives the node of
+    fully qualified name ``node`` (``/cell_b/left_arm/capacity_node``): every matching section
+    (``/**``, ``/**/left_arm/capacity_node``, the exact name ...) merged in file order, later ones
+    winning, as rcl applies them. For tools that read our params files without starting the node."""
+    merged = {}
+    for key, section in (document or {}).items():
+        if _key_pattern(key).match(node) and isinstance(section, dict):
+            merged.update(section.get('ros__parameters') or {})
+    return merged

@@ -16,7 +16,7 @@ import os
 import signal
 import sys
 
-__all__ = ['STOP_SIGNALS', 'StopSignals', 'exit_on_interrupt', 'ignore_while_exiting', 'interrupt_on_sigterm',
+__all__ = ['STOP_SIGNALS', 'StopSignals', 'exit_on_interrupt', 'ignore_while_exiting', 'interrupt_on_sigterm', 'stop_requested',
            'run_main', 'run_tool']
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
@@ -87,15 +87,26 @@ class StopSignals:
     """
 
     def __init__(self):
+        global _ACTIVE
         self.phase = 'starting'
         self.requested = None
         _install(self._on_signal)
+        _ACTIVE = self
 
     def _on_signal(self, signum, frame):
         if self.requested is None:
             self.requested = signal.Signals(signum).name
             if self.phase == 'running':
                 raise KeyboardInterrupt(self.requested)
+
+
+_ACTIVE = None   # the StopSignals of this process (run_node's), if any
+
+
+def stop_requested():
+    """The name of the SIGINT / SIGTERM received while the node is being built (None if none): what a
+    constructor that waits (for a robot_description on its topic) polls to give up at once."""
+    return _ACTIVE.requested if _ACTIVE is not None else None
 
 
 def interrupt_on_sigterm():
