@@ -3,14 +3,21 @@
 # with real robot drivers only adds their /<arm>/joint_states. Ctrl-C stops all of them cleanly.
 # Usage: launch_scripts/run_capacity_nodes.sh [--ros-args ...]     (passed to every node)
 #   e.g. launch_scripts/run_capacity_nodes.sh --ros-args -p use_sim_time:=true
-# Environment: ARMS (default "left_arm right_arm", must match config/load_sharing.yaml's arms).
+# Environment: ARMS (default "left_arm right_arm", must match config/load_sharing.yaml's arms),
+#   CELL (default none: the root namespace): the cell's namespace, e.g. CELL=cell_b starts
+#   /cell_b/left_arm/capacity_node ... and /cell_b/load_sharing_node on /cell_b/<arm>/joint_states: two
+#   cells share one ROS domain (the README's "Two cells").
 set -euo pipefail
 # shellcheck source=node_group.sh
 source "$(dirname "${BASH_SOURCE[0]}")/node_group.sh"
+cell=${CELL:+/${CELL#/}}
+cell_ns=()
+[ -z "$cell" ] || cell_ns=(-r "__ns:=$cell")
 
 for arm in ${ARMS:-left_arm right_arm}; do
-    start_node ros2 run capacity_ros capacity_node --ros-args -r __ns:=/"$arm" \
+    start_node ros2 run capacity_ros capacity_node --ros-args -r __ns:="$cell/$arm" \
         --params-file "$ROOT/config/capacity.yaml" "$@"
 done
-start_node ros2 run capacity_ros load_sharing_node --ros-args --params-file "$ROOT/config/load_sharing.yaml" "$@"
+start_node ros2 run capacity_ros load_sharing_node --ros-args "${cell_ns[@]}" \
+    --params-file "$ROOT/config/load_sharing.yaml" "$@"
 wait_group   # one node ended (or failed at start-up): stop the others

@@ -6,7 +6,9 @@
 #   e.g. launch_scripts/run_sim.sh --ros-args -p duration:=5.0            (exits after 5 s of sim time)
 #        launch_scripts/run_sim.sh --ros-args -p real_time_factor:=0.5 -p scenario:=config/scenarios/far_reach.yaml
 # Environment: CHAIN_ARGS (extra --ros-args for the capacity/load-sharing nodes, e.g.
-#   CHAIN_ARGS="-p strategy:=constant"), NO_CHAIN=1 (the sim alone: bring your own nodes).
+#   CHAIN_ARGS="-p strategy:=constant"), NO_CHAIN=1 (the sim alone: bring your own nodes), CELL (the cell's
+#   namespace, e.g. CELL=cell_b: /cell_b/left_arm/joint_states ...; /clock stays global, so one simulated
+#   cell per ROS domain).
 # The sim runs until its duration (default: the scenario's; -p duration:=0: until Ctrl-C) and then
 # stops the others. Topics: see the README's Interface table.
 set -euo pipefail
@@ -20,15 +22,18 @@ if [ $# -gt 0 ]; then
     sim_args=("$@")
 fi
 read -r -a chain_args <<< "${CHAIN_ARGS:-}"
+cell=${CELL:+/${CELL#/}}
+cell_ns=()
+[ -z "$cell" ] || cell_ns=(-r "__ns:=$cell")
 # The capacity nodes tick on the joint states' stamps (stamp_grid: one per 25 ms of sim time, from the
 # sample of that time; the sim's 200 Hz samples fall on it), not on a timer of the /clock, whose messages
 # a loaded machine delivers in bunches (20, 30, 35 ms apart).
 
 STOP_FIRST_ALONE=1   # the sim first (it stops publishing), then the chain
-start_node ros2 run dual_arm_sim dual_panda_sim --ros-args "${sim_args[@]}"
+start_node ros2 run dual_arm_sim dual_panda_sim --ros-args "${cell_ns[@]}" "${sim_args[@]}"
 if [ "${NO_CHAIN:-0}" != 1 ]; then
     for arm in ${ARMS:-left_arm right_arm}; do
-        start_node ros2 run capacity_ros capacity_node --ros-args -r __ns:=/"$arm" \
+        start_node ros2 run capacity_ros capacity_node --ros-args -r __ns:="$cell/$arm" \
             --params-file "$ROOT/config/capacity.yaml" -p use_sim_time:=true -p trigger:=stamp_grid "${chain_args[@]}"
     done
     # the object description the sim uses (config/sim.yaml's object): grasps for the hand moments

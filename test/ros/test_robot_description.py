@@ -100,8 +100,8 @@ def test_polytope_markers_and_posture_node_from_robot_description(ros, processes
 @pytest.mark.parametrize('executable', ['capacity_node', 'polytope_markers', 'posture_node'])
 @pytest.mark.parametrize('case, text', [
     ('unparsable', "parameter 'robot_description': cannot parse the URDF"),
-    ('unknown_tip', "tip frame 'no_such_tcp' not found"),
-    ('prefix_matches_nothing', "joint prefix 'right_fr3_' matches no joint"),
+    ('unknown_tip', "parameter 'tip_frame' (robot_description): tip frame 'no_such_tcp' not found"),
+    ('prefix_matches_nothing', "parameter 'joint_prefix' (robot_description): joint prefix 'right_fr3_' matches no joint"),
     ('fr3_builtin', "robot 'fr3': example-robot-data has no Franka Research 3 model"),
 ])
 def test_bad_robot_input_is_one_line_and_exit_2(fr3_urdf, executable, case, text):

@@ -135,7 +135,17 @@ def _load(node, p):
     except ParameterError:
         raise
     except (ValueError, OSError) as err:
-        raise ParameterError(f"parameter '{name}': {err}") from err
+        raise ParameterError(f"parameter {_culprit(str(err), name)}: {err}") from err
+
+
+_CULPRITS = (('tip frame', 'tip_frame'), ('joint prefix', 'joint_prefix'), ('locked joint', 'locked_joints'),
+             ('locked position', 'locked_position'))
+
+
+def _culprit(text, source):
+    """The parameter an error of the model is about ('tip_frame' ...), with the source it came from."""
+    what = next((param for phrase, param in _CULPRITS if phrase in text), source)
+    return f"'{what}'" if what == source else f"'{what}' ({source})"
 
 
 def _limits(robot, p):
