@@ -37,7 +37,7 @@ if [ "${NO_CHAIN:-0}" != 1 ]; then
             --params-file "$ROOT/config/capacity.yaml" -p use_sim_time:=true -p trigger:=stamp_grid "${chain_args[@]}"
     done
     # the object description the sim uses (config/sim.yaml's object): grasps for the hand moments
-    start_node ros2 run capacity_ros load_sharing_node --ros-args --params-file "$ROOT/config/load_sharing.yaml" \
+    start_node ros2 run capacity_ros load_sharing_node --ros-args "${cell_ns[@]}" --params-file "$ROOT/config/load_sharing.yaml" \
         -p use_sim_time:=true -p object_description:="$ROOT/config/object.yaml" "${chain_args[@]}"
 fi
 wait_group   # the sim finished (or a node failed at start-up): stop the others
