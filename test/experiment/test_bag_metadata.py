@@ -41,3 +41,13 @@ def test_markers_option_records_the_polytope_markers_and_they_read_back(tmp_path
     writer.close()
     got = read_bag(tmp_path / 'bag', ['/pair/force_polytope'])['/pair/force_polytope']
     assert [t for t, _ in got] == [123] and got[0][1] == sent
+
+
+def test_a_cells_recorder_records_its_namespace_and_the_global_topics():
+    """bag_recorder in /cell_b records the cell's topics (the nodes' relative names resolved there) and the
+    global /clock and /diagnostics; in the root namespace the names are the experiment's own."""
+    root = dict(experiment_topics(['left_arm', 'right_arm'], markers=True))
+    cell = dict(experiment_topics(['left_arm', 'right_arm'], markers=True, namespace='/cell_b'))
+    assert {'/load_share', '/left_arm/capacity', '/object/pose', '/pair/force_polytope', '/clock'} <= set(root)
+    assert set(cell) == {t if t in ('/clock', '/diagnostics') else '/cell_b' + t for t in root}
+    assert cell['/cell_b/left_arm/force_setpoint'] == root['/left_arm/force_setpoint']

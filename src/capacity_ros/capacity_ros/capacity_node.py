@@ -9,6 +9,14 @@ sample, whatever the arrival order of samples and /clock; ``trigger`` joint_stat
 that sample). Run one per arm, in the arm's namespace::
 
     ros2 run capacity_ros capacity_node --ros-args -r __ns:=/left_arm --params-file config/capacity.yaml
+
+The arm's model (:mod:`capacity_ros.robot_params`, shared by the per-arm nodes): ``robot_description`` (the
+URDF string) > ``urdf_path`` > ``robot_description_topic`` > the built-in ``robot``; with a URDF the arm's
+joints are the chain to ``tip_frame`` whose names start with ``joint_prefix``, the others (fingers) locked
+at ``locked_position``::
+
+    ros2 run capacity_ros capacity_node --ros-args -r __ns:=/left_arm \\
+        -p robot_description:="$(cat left_fr3.urdf)" -p joint_prefix:=left_fr3_
 """
 import time
 

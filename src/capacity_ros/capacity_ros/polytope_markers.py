@@ -28,6 +28,14 @@ the TCP position (default 0.002 m/N: 100 N is drawn 0.2 m long). Namespaces (id 
 A marker that cannot be drawn (polytope empty because gravity alone exceeds the limits, ellipsoid
 unbounded at a singularity, capacity unbounded or infeasible) is sent as a DELETE of its namespace/id
 in the same MarkerArray, so no stale shape remains on screen.
+
+The arm's model (:mod:`capacity_ros.robot_params`, shared by the per-arm nodes): ``robot_description`` (the
+URDF string) > ``urdf_path`` > ``robot_description_topic`` > the built-in ``robot``; with a URDF the arm's
+joints are the chain to ``tip_frame`` whose names start with ``joint_prefix``, the others (fingers) locked
+at ``locked_position``::
+
+    ros2 run capacity_ros polytope_markers --ros-args -r __ns:=/left_arm \\
+        -p robot_description:="$(cat left_fr3.urdf)" -p joint_prefix:=left_fr3_
 """
 import dataclasses
 import math

@@ -29,6 +29,14 @@ Each update (:class:`PostureOptimizer`), at the sample's joint angles q:
 
 A bad joint state (NaN, missing/unknown joints) or a stale one publishes nothing (a warning, the
 diagnostics say why); the controller then holds the last target.
+
+The arm's model (:mod:`capacity_ros.robot_params`, shared by the per-arm nodes): ``robot_description`` (the
+URDF string) > ``urdf_path`` > ``robot_description_topic`` > the built-in ``robot``; with a URDF the arm's
+joints are the chain to ``tip_frame`` whose names start with ``joint_prefix``, the others (fingers) locked
+at ``locked_position``::
+
+    ros2 run capacity_ros posture_node --ros-args -r __ns:=/left_arm \\
+        -p robot_description:="$(cat left_fr3.urdf)" -p joint_prefix:=left_fr3_
 """
 import dataclasses
 import math
