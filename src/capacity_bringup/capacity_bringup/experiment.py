@@ -72,6 +72,9 @@ def parse_args(argv):
                              "state, or 'person' (handle, soft intrinsic impedance, delayed voluntary correction)")
     parser.add_argument('--operator-delay', type=float, default=None, metavar='S',
                         help="the person's reaction time, a multiple of 0.001 s (default: sim.yaml's, 0.18 s)")
+    parser.add_argument('--follow', action=argparse.BooleanOptionalAction, default=None,
+                        help="the pair's co-manipulation (hold the box, follow a push; sim.yaml controller.follow); "
+                             "default: on with --operator person, else sim.yaml's")
     parser.add_argument('--chain-latency', type=float, default=0.0, metavar='S',
                         help='s of sim time from a state to the use of the setpoints computed from it (the '
                              'capacity chain\'s latency, a multiple of 1 ms up to the 0.025 s period; the sim '
@@ -121,9 +124,13 @@ def parse_args(argv):
     args.grasp_monitor = config.grasp_monitor
     try:
         config = (config.ideal() if args.ideal else config).with_operator(args.operator, args.operator_delay)
+        follow = args.follow if args.follow is not None else (True if config.operator.model == 'person' else None)
+        if follow is not None:
+            config = config.with_follow(follow)
     except ValueError as err:
         parser.error(f'--operator-delay {args.operator_delay}: {err}')
     args.operator_gains = config.operator
+    args.follow = config.controller.follow.enabled
     try:
         args.verdict_bounds = Verdict.from_yaml(args.verdict)
     except (ValueError, OSError) as err:
@@ -361,7 +368,8 @@ def run_strategy(strategy, args, monitor):
                 '-p', f'wait_for_posture_targets:={bool(args.posture)}',
                 '-p', f'lockstep_latency:={args.chain_latency}',
                 '-p', f'object_description:={args.object_description}',
-                '-p', f'operator_model:={args.operator_gains.model}', '-p', f'operator_delay:={args.operator_gains.person.delay}']
+                '-p', f'operator_model:={args.operator_gains.model}', '-p', f'operator_delay:={args.operator_gains.person.delay}',
+                '-p', f"follow:={'enabled' if args.follow else 'disabled'}"]
     if args.scenario is not None:
         sim_args += ['-p', f'scenario:={args.scenario}']
     if args.duration is not None:
@@ -419,6 +427,7 @@ def run_strategy(strategy, args, monitor):
     summary['ideal'] = bool(args.ideal)
     summary['chain_latency'] = float(args.chain_latency)
     summary['operator_model'] = args.operator_gains.model
+    summary['pair_follows'] = bool(args.follow)
     summary['operator_delay'] = float(args.operator_gains.person.delay) if args.operator_gains.model == 'person' else 0.0
     # Lockstep waits that timed out make a run non-reproducible: count the sim's (throttled) warnings.
     sim_log = (run.log_dir / 'dual_panda_sim.log').read_text()

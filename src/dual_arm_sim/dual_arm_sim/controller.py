@@ -52,14 +52,14 @@ class FollowGains:
     """
 
     enabled: bool = False
-    stiffness: float = 1500.0                 # N/m
-    damping: float = 150.0                    # N s/m
-    yaw_stiffness: float = 40.0               # Nm/rad
-    yaw_damping: float = 8.0                  # Nm s/rad
-    mass: Sequence[float] = (10.0, 10.0, 10.0)               # kg, virtual, per world axis
-    admittance_damping: Sequence[float] = (40.0, 40.0, 60.0)  # N s/m
-    yaw_inertia: float = 0.3                  # kg m^2
-    yaw_admittance_damping: float = 1.5       # Nm s/rad
+    stiffness: float = 4000.0                 # N/m
+    damping: float = 300.0                    # N s/m
+    yaw_stiffness: float = 200.0              # Nm/rad
+    yaw_damping: float = 20.0                 # Nm s/rad
+    mass: Sequence[float] = (6.0, 6.0, 6.0)                   # kg, virtual, per world axis
+    admittance_damping: Sequence[float] = (20.0, 20.0, 30.0)  # N s/m
+    yaw_inertia: float = 1.0                  # kg m^2
+    yaw_admittance_damping: float = 10.0      # Nm s/rad
     handle: Sequence[float] = (0.10, 0.0, 0.0)   # m, object frame: where the person holds (their couple turns it)
 
     def validate(self) -> None:

@@ -104,6 +104,8 @@ PARAMETERS = {
                            "empty: sim.yaml's operator.model", {'choices': ('', 'ideal', 'person')}),
     'operator_delay': (-1.0, "s, the person's reaction time (a multiple of 1 ms); negative: sim.yaml's "
                              "operator.person.delay", {'range': (-1.0, 2.0)}),
+    'follow': ('', "the pair's co-manipulation (sim.yaml controller.follow: hold the box, follow a push): "
+                   "'enabled', 'disabled', or empty: sim.yaml's", {'choices': ('', 'enabled', 'disabled')}),
     'lockstep': (False, 'true: deterministic lockstep, waits at every chunk boundary for '
                         'setpoints stamped >= it; false: free run'),
     'real_time_factor': (1.0, 'free run only: target sim time / wall time (1 = like the real '
@@ -193,6 +195,8 @@ class DualPandaSim(Node):
                 config = config.ideal()
             config = config.with_operator(p['operator_model'] or None,
                                           p['operator_delay'] if p['operator_delay'] >= 0.0 else None)
+            if p['follow']:
+                config = config.with_follow(p['follow'] == 'enabled')
         except (ValueError, OSError) as err:   # ConfigError, YAML and file errors
             raise ParameterError(f"parameter 'sim_config': {err}") from err
         try:
@@ -222,7 +226,8 @@ class DualPandaSim(Node):
         self.get_logger().info(
             f"scenario '{scenario.name}' ({scenario.duration:g} s), object {config.model.obj.mass:g}"
             f" kg held by {self._grasp_text(config)}, {'lockstep' if p['lockstep'] else 'free run'}, joint_state_rate {p['joint_state_rate']:g} Hz, "
-            f"{'IDEAL hardware' if p['ideal'] else 'realistic hardware'} ({self._operator_text(config.operator)})"
+            f"{'IDEAL hardware' if p['ideal'] else 'realistic hardware'} ({self._operator_text(config.operator)}; "
+            f"the pair {'follows a push' if config.controller.follow.enabled else 'leaves position and yaw to the operator'})"
             + (f", chain latency {p['lockstep_latency'] * 1e3:g} ms" if settings.latency_steps else '')
             + (', waiting for posture targets' if settings.wait_for_posture_targets else ''))
 
