@@ -57,7 +57,7 @@ FILE_SECONDS = {
     'ros/test_load_sharing_node.py': 60, 'ros/test_optimal_sharing.py': 40, 'ros/test_capacity_node.py': 40,
     'ros/test_pair_polytope_markers.py': 30, 'ros/test_polytope_markers.py': 25, 'ros/test_posture_node.py': 25,
     'ros/test_joint_state_input.py': 25, 'ros/test_robot_description.py': 60, 'ros/test_two_cells.py': 35, 'sim/test_honest_physics.py': 60, 'sim/test_node.py': 40,
-    'sim/test_render.py': 30, 'sim/test_determinism.py': 30, 'workspace/test_ros2_fallback.py': 40,
+    'sim/test_render.py': 30, 'sim/test_person.py': 60, 'sim/test_determinism.py': 30, 'workspace/test_ros2_fallback.py': 40,
     'workspace/test_workspace.py': 20,
 }
 DEFAULT_FILE_SECONDS = 10
