@@ -301,10 +301,22 @@ def test_bad_verdict_file_is_one_line_and_exit_2(tmp_path, capsys, text, expecte
     assert len([line for line in err.splitlines() if 'error' in line]) == 1, err
 
 
+@pytest.mark.parametrize('args, expected', [(['--operator', 'person', '--operator-delay', '0.1805'], 'multiple of the time step'),
+                                            (['--operator', 'robot'], 'invalid choice')])
+def test_bad_operator_is_one_line_and_exit_2(tmp_path, capsys, args, expected):
+    from capacity_bringup.experiment import parse_args
+
+    with pytest.raises(SystemExit) as exit_:
+        parse_args(args + ['--out', str(tmp_path / 'out')])
+    err = capsys.readouterr().err
+    assert exit_.value.code == 2 and expected in err and '--operator' in err
+    assert len([line for line in err.splitlines() if 'error' in line]) == 1, err
+
+
 def test_help_documents_the_options():
     result = subprocess.run(['ros2', 'run', 'capacity_bringup', 'run_experiment', '--help'],
                             capture_output=True, text=True, timeout=60)
     assert result.returncode == 0
     for option in ('--scenario', '--strategy', '--mass', '--true-mass', '--ideal', '--chain-latency', '--out',
-                   '--object', '--verdict'):
+                   '--object', '--verdict', '--operator', '--operator-delay', '--follow'):
         assert option in result.stdout
