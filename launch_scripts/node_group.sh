@@ -10,11 +10,19 @@
 # script alone, which stops the members, in order. With STOP_FIRST_ALONE=1 the first member is
 # stopped, and waited for, before the others (the sim stops publishing before the chain that
 # consumes it goes).
+# If this script itself is killed (SIGKILL, or SIGABRT from a supervisor that gave up waiting), its members
+# are not left running in their own process groups: each gets SIGTERM when the script dies (the kernel's
+# parent-death signal, set by setpriv before it execs the member; kept across the member's own execs).
 group_pids=()
+if setpriv --help 2>/dev/null | grep -q -- --pdeathsig; then
+    member_prefix=(setpriv --pdeathsig TERM)
+else
+    member_prefix=()
+fi
 
 start_node() {
     set -m
-    "$@" &
+    "${member_prefix[@]}" "$@" &
     group_pids+=($!)
     set +m
 }

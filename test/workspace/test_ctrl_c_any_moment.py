@@ -125,3 +125,27 @@ def test_every_executable_of_a_node_runtime_package_starts_with_exit_on_interrup
         script.load()()
         assert started[0] == 'exit_on_interrupt' and started[-1] == 'main', (script, started)
         assert started[1].startswith(package + '.'), (script, started)
+
+
+@pytest.mark.parametrize('script', ['run_capacity_nodes.sh', 'run_sim.sh'])
+def test_a_killed_launch_script_takes_its_nodes_with_it(script, tmp_path):
+    """SIGKILL (or a supervisor's SIGABRT) of the script alone, not its members' process groups: the members get
+    their parent-death signal (SIGTERM) and stop, instead of running on as orphans (they did before)."""
+    proc = start(ENTRY_POINTS[script], tmp_path, 0.0)
+    try:
+        members = lambda: [p for p in processes_with(proc.marker) if p != proc.pid]  # noqa: E731
+        deadline = time.monotonic() + 60.0
+        while time.monotonic() < deadline and len(members()) < 2:
+            time.sleep(0.2)
+        assert len(members()) >= 2, 'the nodes did not start'
+        time.sleep(2.0)                      # past their start-up
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(10.0)
+        deadline = time.monotonic() + 20.0
+        while time.monotonic() < deadline and members():
+            time.sleep(0.2)
+        left = members()
+    finally:
+        for pid in processes_with(proc.marker):
+            os.kill(pid, signal.SIGKILL)
+    assert left == [], f'{script}: members left running after the script was killed: {left}'
