@@ -2,6 +2,7 @@
 the Python stack of every thread on stderr before the process dies (what a user sends in a bug report)."""
 import os
 import re
+import select
 import signal
 import subprocess
 import time
@@ -13,15 +14,19 @@ def test_a_segfaulting_node_prints_its_python_stack():
     proc = subprocess.Popen(['ros2', 'run', 'capacity_ros', 'capacity_node', '--ros-args', '-r', '__ns:=/left_arm',
                              '--params-file', str(REPO / 'config' / 'capacity.yaml')],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    started = "tip 'panda_hand_tcp'"       # in its start-up line: it spins now
     try:
         deadline = time.monotonic() + 60.0
         seen = ''
-        while 'panda tip' not in seen and time.monotonic() < deadline:   # its start-up line: it spins now
-            line = proc.stdout.readline()
-            if not line:
-                break
-            seen += line
-        assert 'panda tip' in seen, seen
+        while started not in seen and time.monotonic() < deadline and proc.poll() is None:
+            # never block past the deadline on a silent node: read what is there, if anything
+            ready, _, _ = select.select([proc.stdout], [], [], 0.1)
+            if ready:
+                line = proc.stdout.readline()
+                if not line:
+                    break
+                seen += line
+        assert started in seen, seen
         os.killpg(proc.pid, signal.SIGSEGV)
         out, _ = proc.communicate(timeout=30.0)
     finally:
