@@ -33,19 +33,28 @@ trap 'rm -rf "$logs"' EXIT
 base=$(( (RANDOM % 60) + 30 ))     # ROS domains base .. base+shards-1, as capacity_testing's 30..99
 start=$SECONDS
 pids=()
+# A shard that hangs (a test waiting forever) is stopped after CAPACITY_SHARD_TIMEOUT s (default 45 min) with
+# SIGINT, so pytest prints where it was, then SIGKILL 60 s later: the run fails in bounded time, not at CI's limit.
+shard_timeout=${CAPACITY_SHARD_TIMEOUT:-2700}
 for ((i = 0; i < shards; i++)); do
-    ROS_DOMAIN_ID=$((base + i)) python -m pytest --shard "$i/$shards" "$@" > "$logs/$i.log" 2>&1 &
+    ROS_DOMAIN_ID=$((base + i)) timeout --signal=INT --kill-after=60 "$shard_timeout" \
+        python -m pytest --shard "$i/$shards" "$@" > "$logs/$i.log" 2>&1 &
     pids+=($!)
 done
 status=0
 for ((i = 0; i < shards; i++)); do
     code=0
     wait "${pids[$i]}" || code=$?
-    [ "$code" = 0 ] || status=1
+    # 5: no test collected in this shard (a small selection split in shards); an empty run fails below
+    [ "$code" = 0 ] || [ "$code" = 5 ] || status=1
+    if [ "$code" = 124 ]; then
+        echo "run_tests.sh: shard $i/$shards stopped after $shard_timeout s: a test hung (where: the end of its log below)"
+    fi
     echo "================================ shard $i/$shards (exit $code) ================================"
     cat "$logs/$i.log"
 done
 passed=$( (grep -h -o -E "[0-9]+ passed" "$logs"/*.log || true) | awk '{s += $1} END {print s + 0}')
 failed=$( (grep -h -o -E "[0-9]+ (failed|error)" "$logs"/*.log || true) | awk '{s += $1} END {print s + 0}')
+[ "$passed" -gt 0 ] || status=1
 echo "run_tests.sh: $shards shards, $passed passed, $failed failed or errors in total, $((SECONDS - start)) s wall; exit $status"
 exit $status
