@@ -66,6 +66,20 @@ def test_a_sideways_push_at_the_handle_is_a_moment_about_the_centre_of_mass_and_
     np.testing.assert_allclose(data.xfrc_applied[1][3:], [0.0, 0.0, 0.10 * 30.0], atol=1e-9)   # r x F
 
 
+def _edited_sim_yaml(tmp_path, edit):
+    """A copy of config/sim.yaml changed by ``edit(mapping)``, its object and scenario paths absolute."""
+    import yaml
+
+    from capacity_testing import REPO
+    sim_yaml = yaml.safe_load((REPO / 'config' / 'sim.yaml').read_text())
+    edit(sim_yaml)
+    sim_yaml['object'] = str(REPO / 'config' / 'object.yaml')
+    sim_yaml['scenario'] = str(REPO / 'config' / 'scenarios' / 'fig3_four_poses.yaml')
+    path = tmp_path / 'sim.yaml'
+    path.write_text(yaml.safe_dump(sim_yaml))
+    return str(path)
+
+
 @pytest.mark.parametrize('raw, words', [
     ({'model': 'robot'}, 'operator.model'),
     ({'model': 'person', 'person': {'delay': 0.1805}}, 'operator.person.delay'),
@@ -73,18 +87,12 @@ def test_a_sideways_push_at_the_handle_is_a_moment_about_the_centre_of_mass_and_
     ({'model': 'person', 'person': {'reaction': 0.2}}, 'reaction'),
 ])
 def test_bad_operator_settings_name_the_key(tmp_path, raw, words):
-    import yaml
+    def edit(sim_yaml):
+        sim_yaml['operator'].update({k: v for k, v in raw.items() if k != 'person'})
+        sim_yaml['operator']['person'].update(raw.get('person', {}))
 
-    from capacity_testing import REPO
-    sim_yaml = yaml.safe_load((REPO / 'config' / 'sim.yaml').read_text())
-    sim_yaml['operator'].update({k: v for k, v in raw.items() if k != 'person'})
-    sim_yaml['operator']['person'].update(raw.get('person', {}))
-    sim_yaml['object'] = str(REPO / 'config' / 'object.yaml')
-    sim_yaml['scenario'] = str(REPO / 'config' / 'scenarios' / 'fig3_four_poses.yaml')
-    path = tmp_path / 'sim.yaml'
-    path.write_text(yaml.safe_dump(sim_yaml))
     with pytest.raises(ConfigError, match=words):
-        load_config(str(path))
+        load_config(_edited_sim_yaml(tmp_path, edit))
 
 
 @pytest.mark.parametrize('raw, words', [
@@ -93,17 +101,8 @@ def test_bad_operator_settings_name_the_key(tmp_path, raw, words):
     ({'admittance_damping': [1.0, 2.0]}, 'admittance_damping'),
 ])
 def test_bad_follow_settings_name_the_key(tmp_path, raw, words):
-    import yaml
-
-    from capacity_testing import REPO
-    sim_yaml = yaml.safe_load((REPO / 'config' / 'sim.yaml').read_text())
-    sim_yaml['controller']['follow'].update(raw)
-    sim_yaml['object'] = str(REPO / 'config' / 'object.yaml')
-    sim_yaml['scenario'] = str(REPO / 'config' / 'scenarios' / 'fig3_four_poses.yaml')
-    path = tmp_path / 'sim.yaml'
-    path.write_text(yaml.safe_dump(sim_yaml))
     with pytest.raises(ConfigError, match=words):
-        load_config(str(path))
+        load_config(_edited_sim_yaml(tmp_path, lambda sim_yaml: sim_yaml['controller']['follow'].update(raw)))
 
 
 def _carry(config, scenario, robot, seconds):

@@ -202,34 +202,26 @@ def _native_stderr_captured():
 def _parse_urdf(urdf_path=None, urdf_xml=None):
     """(full pinocchio model, label) of a URDF file or XML string; RobotModelError if unusable."""
     if urdf_xml is not None:
-        label = "robot_description"
         if not str(urdf_xml).strip():
             raise RobotModelError("the URDF (robot_description) is empty")
-        with _native_stderr_captured() as native:
-            try:
-                model = pin.buildModelFromXML(str(urdf_xml))
-                error = None
-            except Exception as exc:  # pinocchio raises RuntimeError/ValueError
-                error = exc
-        if error is not None:
-            detail = " ".join(" ".join(native).split()[:12])
-            raise RobotModelError(f"cannot parse the URDF ({label}): {' '.join(str(error).split())}"
-                                  + (f" [{detail}]" if detail else "")) from error
-        return model, label
-    path = Path(urdf_path)
-    if not path.is_file():
-        raise RobotModelError(f"URDF file not found: {path}")
+        build, source, label, what = pin.buildModelFromXML, str(urdf_xml), "robot_description", \
+            "the URDF (robot_description)"
+    else:
+        path = Path(urdf_path)
+        if not path.is_file():
+            raise RobotModelError(f"URDF file not found: {path}")
+        build, source, label, what = pin.buildModelFromUrdf, str(path), path.name, f"URDF {path}"
     with _native_stderr_captured() as native:
         try:
-            model = pin.buildModelFromUrdf(str(path))
+            model = build(source)
             error = None
         except Exception as exc:  # pinocchio raises RuntimeError/ValueError
             error = exc
     if error is not None:
         detail = " ".join(" ".join(native).split()[:12])
-        raise RobotModelError(f"cannot parse URDF {path}: {' '.join(str(error).split())}"
+        raise RobotModelError(f"cannot parse {what}: {' '.join(str(error).split())}"
                               + (f" [{detail}]" if detail else "")) from error
-    return model, path.name
+    return model, label
 
 
 def _lock(full, locked_joints, locked_positions, label, default_position=0.0):

@@ -177,6 +177,19 @@ def torque_law(qpos, qvel, xpos, xmat, jacp, jacr, jacs, params, index, w_set, o
 
 
 @njit(cache=True)
+def _rotvec_to_target(target, xquat, obj):
+    """Rotation vector (world) from body ``obj``'s orientation to the target's (``target[3:7]``, w x y z):
+    that of q_target * conj(q)."""
+    aw, ax, ay, az = target[3], target[4], target[5], target[6]
+    bw, bx, by, bz = xquat[obj, 0], -xquat[obj, 1], -xquat[obj, 2], -xquat[obj, 3]
+    ew = aw * bw - ax * bx - ay * by - az * bz
+    ex = aw * bx + ax * bw + ay * bz - az * by
+    ey = aw * by - ax * bz + ay * bw + az * bx
+    ez = aw * bz + ax * by - ay * bx + az * bw
+    return quat_rotvec(ew, ex, ey, ez)
+
+
+@njit(cache=True)
 def operator_wrench(xpos, xquat, xmat, qvel, obj, odof, target, gains, out):
     """The operator's PD wrench on the object (see :mod:`dual_arm_sim.operator`).
 
@@ -186,14 +199,7 @@ def operator_wrench(xpos, xquat, xmat, qvel, obj, odof, target, gains, out):
     kp, dp, kr, dr, fmax, tmax = gains[0], gains[1], gains[2], gains[3], gains[4], gains[5]
     R = xmat[obj].reshape((3, 3))
     w = R @ qvel[odof + 3:odof + 6]
-    # q_err = q_target * conj(q)
-    aw, ax, ay, az = target[3], target[4], target[5], target[6]
-    bw, bx, by, bz = xquat[obj, 0], -xquat[obj, 1], -xquat[obj, 2], -xquat[obj, 3]
-    ew = aw * bw - ax * bx - ay * by - az * bz
-    ex = aw * bx + ax * bw + ay * bz - az * by
-    ey = aw * by - ax * bz + ay * bw + az * bx
-    ez = aw * bz + ax * by - ay * bx + az * bw
-    rx, ry, rz = quat_rotvec(ew, ex, ey, ez)
+    rx, ry, rz = _rotvec_to_target(target, xquat, obj)
     rv = (rx, ry, rz)
     fn = 0.0
     tn = 0.0
@@ -237,26 +243,11 @@ def person_wrench(xpos, xquat, xmat, qvel, obj, odof, target, params, history, h
     """
     R = xmat[obj].reshape((3, 3))
     w = R @ qvel[odof + 3:odof + 6]
-    Rt = np.empty((3, 3))
-    tw, tx, ty, tz = target[3], target[4], target[5], target[6]
-    Rt[0, 0] = 1 - 2 * (ty * ty + tz * tz)
-    Rt[0, 1] = 2 * (tx * ty - tz * tw)
-    Rt[0, 2] = 2 * (tx * tz + ty * tw)
-    Rt[1, 0] = 2 * (tx * ty + tz * tw)
-    Rt[1, 1] = 1 - 2 * (tx * tx + tz * tz)
-    Rt[1, 2] = 2 * (ty * tz - tx * tw)
-    Rt[2, 0] = 2 * (tx * tz - ty * tw)
-    Rt[2, 1] = 2 * (ty * tz + tx * tw)
-    Rt[2, 2] = 1 - 2 * (tx * tx + ty * ty)
+    Rt = _quat_mat(target[3], target[4], target[5], target[6])
     h = params[PP_HANDLE:PP_HANDLE + 3]
     r = R @ h
     rt = Rt @ h
-    bw, bx, by, bz = xquat[obj, 0], -xquat[obj, 1], -xquat[obj, 2], -xquat[obj, 3]
-    ew = tw * bw - tx * bx - ty * by - tz * bz
-    ex = tw * bx + tx * bw + ty * bz - tz * by
-    ey = tw * by - tx * bz + ty * bw + tz * bx
-    ez = tw * bz + tx * by - ty * bx + tz * bw
-    rx, ry, rz = quat_rotvec(ew, ex, ey, ez)
+    rx, ry, rz = _rotvec_to_target(target, xquat, obj)
     row = history[head]
     row[3], row[4], row[5] = rx, ry, rz
     for i in range(3):
