@@ -1,7 +1,7 @@
 """Start-up parameter validation of every node: a bad value exits non-zero at once, naming the
 parameter. Adds to test/ros (unknown robot, missing frame, tau_min > tau_max, bad direction,
 object_mass 0, bad strategy/shares/arms, an arm without a capacity publisher): non-finite values,
-the sim node's parameters, empty lists. All processes start in parallel (a few s in all)."""
+the sim node's parameters, empty lists. Four processes at a time, each with its own deadline."""
 import signal
 import subprocess
 import time
@@ -111,23 +111,49 @@ def results(tmp_path_factory):
                        'scenario')
     for name in BAD_CONFIGS:
         cases[name] = _bad_config_case(tmp, name)
-    procs = {name: subprocess.Popen(['ros2', 'run', pkg, exe, '--ros-args', *args], stdout=subprocess.PIPE,
-                                    stderr=subprocess.STDOUT, text=True, cwd=REPO)
-             for name, (pkg, exe, args, _) in cases.items()}
+    return _run_all(cases, tmp)
+
+
+# At most this many start at once: ~60 nodes started together on 2 cores (beside another shard)
+# once left one still in rclpy's Node() after the old 90 s overall deadline (exit -6).
+CONCURRENT = 4
+DEADLINE = 60.0   # s, per process from its own start
+
+
+def _executable(pkg, exe):
+    """What `ros2 run pkg exe` execs (the test is about the node's validation, not the CLI)."""
+    path = REPO / 'capacity_ws' / 'install' / pkg / 'lib' / pkg / exe
+    assert path.is_file(), f'{path} missing: is the workspace built?'
+    return str(path)
+
+
+def _run_all(cases, tmp):
+    pending = list(cases.items())
+    running = {}   # name -> (proc, log file, started)
     out = {}
-    deadline = time.monotonic() + 90
-    for name, proc in procs.items():
-        try:
-            text, _ = proc.communicate(timeout=max(1.0, deadline - time.monotonic()))
-        except subprocess.TimeoutExpired:
-            # Hung: SIGABRT first, so the node's faulthandler writes where it hangs into its output.
-            proc.send_signal(signal.SIGABRT)
-            try:
-                text, _ = proc.communicate(timeout=10)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                text, _ = proc.communicate()
-        out[name] = (proc.returncode, text)
+    while pending or running:
+        while pending and len(running) < CONCURRENT:
+            name, (pkg, exe, args, _) = pending.pop(0)
+            log = open(tmp / f'{name}.log', 'w+')
+            proc = subprocess.Popen([_executable(pkg, exe), '--ros-args', *args], stdout=log,
+                                    stderr=subprocess.STDOUT, text=True, cwd=REPO)
+            running[name] = (proc, log, time.monotonic())
+        time.sleep(0.05)
+        for name, (proc, log, started) in list(running.items()):
+            if proc.poll() is None and time.monotonic() - started < DEADLINE:
+                continue
+            if proc.poll() is None:
+                # Hung: SIGABRT first, so the node's faulthandler writes where it hangs into its output.
+                proc.send_signal(signal.SIGABRT)
+                try:
+                    proc.wait(timeout=10)
+                except subprocess.TimeoutExpired:
+                    proc.kill()
+                    proc.wait()
+            log.seek(0)
+            out[name] = (proc.returncode, log.read())
+            log.close()
+            del running[name]
     return out
 
 
