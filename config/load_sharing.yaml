@@ -10,6 +10,15 @@
     arms: [left_arm, right_arm]
     object_mass: 12.0        # kg, the paper's load
     object_mass_rate: 1.0    # kg/s: a changed object_mass is reached at most this fast
+    # mass_source: estimate (the node's default) - it weighs the object through the arms' joint torque sensors (the
+    # joint states' efforts) while the pair holds it still, before its first split, and publishes
+    # /object/mass_estimate; given - it splits object_mass. The simulated experiment says `given` here until its
+    # default runs are re-measured with the braked weighing (which moves the brake release from 0.025 to 0.35 s);
+    # run_experiment --estimate-mass weighs (the sim holds its brakes meanwhile).
+    mass_source: given
+    mass_estimate_duration: 0.25   # s of capacity stamps averaged
+    mass_estimate_max_std: 0.5     # kg: a less certain estimate is not taken (the window slides on)
+    mass_estimate_stillness: 0.05  # kg: the window's samples scatter by at most this (the brakes settle in ~0.1 s)
     gravity: 9.81            # m/s^2, as in the simulation
     strategy: adaptive       # adaptive (lambda_i = f_i,max / sum f_j,max) or constant
     constant_shares: [0.5, 0.5]

@@ -11,6 +11,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/LoadShare.msg"
   "msg/GraspState.msg"
   "msg/ReflexEvent.msg"
+  "msg/MassEstimate.msg"
   DEPENDENCIES std_msgs geometry_msgs
 )
 

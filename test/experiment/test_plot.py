@@ -85,10 +85,12 @@ def write_bag(path, strategy='optimal', reflex=True, load_share=True):
         put('/object/operator_wrench', op)
         for i, arm in enumerate(ARMS):
             on = not (reflex and t >= REFLEX_T)
-            js = JointState(name=JOINTS, position=[0.0] * 7, velocity=[0.0] * 7,
-                            effort=[(10.0 + i) if on else 0.0] * 7)
+            js = JointState(name=JOINTS, position=[0.0] * 7, velocity=[0.0] * 7, effort=[20.0 + i] * 7)
             js.header.stamp = stamp
-            put(f'/{arm}/joint_states', js)
+            put(f'/{arm}/joint_states', js)     # torque sensors: non-zero under the brakes too
+            cmd = JointState(name=JOINTS, effort=[(10.0 + i) if on else 0.0] * 7)
+            cmd.header.stamp = stamp
+            put(f'/{arm}/commanded_torque', cmd)
         if reflex and k == int(REFLEX_T * RATE):
             for arm, joint, demanded, limit, reason in (
                     ('left_arm', 'panda_joint2', -93.5, -87.0, 'torque_limit'),

@@ -41,6 +41,7 @@ class RunSeries:
     wrenches: dict = field(default_factory=dict)          # arm -> (t, (k, 6) commanded force, moment)
     moment_residual: np.ndarray = None                    # (k,) Nm per LoadShare
     grasp: dict = field(default_factory=dict)             # arm -> GraspSeries (/<arm>/grasp_state)
+    mass_estimate: tuple = None                           # (mass kg, std kg) the pair weighed, or None
     duration: float = 0.0
 
 
@@ -115,6 +116,9 @@ def load_run(bag_path):
     run.operator = (np.array([_stamp(m) for m in ops]),
                     np.array([[m.wrench.force.x, m.wrench.force.y, m.wrench.force.z] for m in ops]).reshape(-1, 3),
                     np.array([[m.wrench.torque.x, m.wrench.torque.y, m.wrench.torque.z] for m in ops]).reshape(-1, 3))
+    weighed = [m for _, m in data.get('/object/mass_estimate', [])]
+    if weighed:
+        run.mass_estimate = (float(weighed[-1].mass), float(weighed[-1].mass_std))
     clock = data.get('/clock', [])
     if clock:
         last = clock[-1][1].clock
@@ -324,6 +328,8 @@ def summarize(run, tau_max, weight=None, slip_max_mm=MAX_GRASP_SLIP_MM, slip_max
         'lambda_range': [float(run.shares[:, 0].min()), float(run.shares[:, 0].max())]
         if run.shares is not None else [],
         **grasp,
+        'mass_estimate': None if run.mass_estimate is None else run.mass_estimate[0],
+        'mass_estimate_std': None if run.mass_estimate is None else run.mass_estimate[1],
         'duration': run.duration,
         'bag': run.bag,
     }

@@ -28,9 +28,10 @@ SHARED_TOPICS = (
     ('/object/pose', 'geometry_msgs/msg/PoseStamped'),
     ('/object/target_pose', 'geometry_msgs/msg/PoseStamped'),
     ('/object/operator_wrench', 'geometry_msgs/msg/WrenchStamped'),
+    ('/object/mass_estimate', 'capacity_msgs/msg/MassEstimate'),
     ('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray'),
 )
-TRANSIENT_LOCAL_TOPICS = ('reflex',)
+TRANSIENT_LOCAL_TOPICS = ('reflex', 'mass_estimate')
 # The markers (visualization_msgs/MarkerArray), recorded with ``markers=True``: per arm from
 # `polytope_markers` (in the arm's namespace), the pair's from `pair_polytope_markers`.
 PER_ARM_MARKER_TOPICS = (('force_polytope', 'visualization_msgs/msg/MarkerArray'),)

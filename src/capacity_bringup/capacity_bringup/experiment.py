@@ -18,6 +18,7 @@ finalises the bag (metadata.yaml) and exits 0; bad input: one line on stderr, ex
 import argparse
 import contextlib
 import json
+import math
 import os
 import signal
 import subprocess
@@ -63,6 +64,10 @@ def parse_args(argv):
     parser.add_argument('--true-mass', type=float, default=None,
                         help='the simulated object\'s true mass in kg when it differs from the one the '
                              'load-sharing node assumes (--mass): a model mismatch')
+    parser.add_argument('--estimate-mass', action='store_true',
+                        help="the load-sharing node weighs the object (mass_source: estimate) through the arms' "
+                             'joint torque sensors while the arms stand on their brakes at the start (the sim holds '
+                             'them mass_estimate_duration + 0.25 s), instead of being told the mass (--mass)')
     parser.add_argument('--ideal', action='store_true',
                         help='the idealised first version for comparison: ideal robots (no friction, delay, '
                              'rate limit; unlimited brakes; ground-truth state), a 150 N / 25 Nm operator, '
@@ -320,6 +325,10 @@ def run_strategy(strategy, args, monitor):
     cfg = args.config_dir
     sim_time = ['-p', 'use_sim_time:=true']
     mass = [] if args.mass is None else ['-p', f'object_mass:={args.mass}']
+    hold = []
+    if args.estimate_mass:
+        mass = ['-p', 'mass_source:=estimate']
+        hold = ['-p', f'start_hold:={start_hold(cfg / "load_sharing.yaml")}']
     true_mass = args.true_mass if args.true_mass is not None else args.mass
     sim_mass = [] if true_mass is None else ['-p', f'object_mass:={true_mass}']
     moments = ['-p', f'object_description:={args.object_description}', '-p', f'hand_moments:={not args.ideal}']
@@ -369,7 +378,7 @@ def run_strategy(strategy, args, monitor):
                 '-p', f'lockstep_latency:={args.chain_latency}',
                 '-p', f'object_description:={args.object_description}',
                 '-p', f'operator_model:={args.operator_gains.model}', '-p', f'operator_delay:={args.operator_gains.person.delay}',
-                '-p', f"follow:={'enabled' if args.follow else 'disabled'}"]
+                '-p', f"follow:={'enabled' if args.follow else 'disabled'}", *hold]
     if args.scenario is not None:
         sim_args += ['-p', f'scenario:={args.scenario}']
     if args.duration is not None:
@@ -424,6 +433,7 @@ def run_strategy(strategy, args, monitor):
                         verdict=args.verdict_bounds, operator_force_max=args.operator_gains.force_max,
                         operator_torque_max=args.operator_gains.torque_max)
     summary['true_mass'] = float(true_mass)
+    summary['mass_source'] = 'estimate' if args.estimate_mass else 'given'
     summary['ideal'] = bool(args.ideal)
     summary['chain_latency'] = float(args.chain_latency)
     summary['operator_model'] = args.operator_gains.model
@@ -435,6 +445,18 @@ def run_strategy(strategy, args, monitor):
     summary['unclean_stops'] = {n: int(c) for n, c in unclean.items()}
     figure = plot_run(series, out / f'{strategy}.png')
     return summary, figure
+
+
+def start_hold(load_sharing_yaml):
+    """s the simulated arms stay braked while the load-sharing node weighs the object: its
+    mass_estimate_duration (default 0.25 s) + 0.25 s (the brakes settle in ~0.1 s), on the lockstep grid."""
+    import yaml
+
+    from node_runtime.params import params_file_section
+
+    section = params_file_section(yaml.safe_load(Path(load_sharing_yaml).read_text()), '/load_sharing_node')
+    duration = float(section.get('mass_estimate_duration', 0.25))
+    return math.ceil((duration + 0.25) / LOCKSTEP_PERIOD - 1e-9) * LOCKSTEP_PERIOD
 
 
 def posture_per_boundary(posture_yaml, arm):

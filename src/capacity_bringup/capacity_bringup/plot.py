@@ -6,7 +6,7 @@ Three panels over sim time:
 
 * top: the vertical hand forces the load-sharing node commands (setpoints f_1, f_2), the operator's
   vertical force on the object (``/object/operator_wrench``), and, after a reflex, what the arm really
-  applies: its motors are off (``/<arm>/joint_states`` effort 0), so the setpoint is drawn dotted
+  applies: its motors are off (``/<arm>/commanded_torque`` effort 0), so the setpoint is drawn dotted
   and the arm's force at 0 N;
 * middle: the capacities f_i,max and F_max = sum f_i,max, 0.5 G and G; red where a 50/50 split is
   infeasible for an arm (the arm's curve and a band), hatched where G > F_max (the pair cannot carry);
@@ -129,7 +129,8 @@ def _reflex_line(r):
 
 
 def _extras(run):
-    """What the figure needs beyond the RunSeries, read from its bag: joint efforts, carriable
+    """What the figure needs beyond the RunSeries, read from its bag: the commanded joint torques (0: motors
+    off; the joint states' effort is the torque sensors', non-zero under the brakes), carriable
     mass, the target's poses. Missing topics (or bag) give empty series."""
     out = {'effort': {}, 'carriable': (np.zeros(0), np.zeros(0)), 'target': None}
     bag = Path(run.bag)
@@ -137,10 +138,10 @@ def _extras(run):
         return out
     from capacity_bringup.bag import read_bag
 
-    topics = [f'/{a}/joint_states' for a in run.arms] + ['/load_share', '/object/target_pose']
+    topics = [f'/{a}/commanded_torque' for a in run.arms] + ['/load_share', '/object/target_pose']
     data = read_bag(bag, topics)
     for arm in run.arms:
-        js = [m for _, m in data.get(f'/{arm}/joint_states', []) if len(m.effort)]
+        js = [m for _, m in data.get(f'/{arm}/commanded_torque', []) if len(m.effort)]
         if js:
             out['effort'][arm] = (np.array([_stamp(m) for m in js]),
                                   np.array([np.abs(m.effort).max() for m in js]))
@@ -231,7 +232,7 @@ def _draw(axes, run, extras, column_title=None, ylabels=True):
                 if off.any():
                     ax.plot(te[off], np.zeros(off.sum()), color=COLORS[i], lw=3.5, alpha=0.55,
                             solid_capstyle='butt', gid='motors-off',
-                            label=f'$f_{i + 1}$ applied: motors off ({arm} joint effort 0)')
+                            label=f'$f_{i + 1}$ applied: motors off ({arm} commanded torque 0)')
     op_t, op_f, _ = run.operator
     if len(op_t):
         ax.plot(op_t, op_f[:, 2], color=OPERATOR_COLOR, lw=1.2, label='operator $F_z$ on the object')

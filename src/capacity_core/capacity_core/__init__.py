@@ -53,6 +53,7 @@ from .grasp import (
     object_description_from_dict,
     rpy_matrix,
 )
+from .load_estimate import LoadEstimate, LoadSample, LoadWeighing, estimate_load, measured_hand_wrench
 from .geometry import PolytopeFaces, extreme_points, minkowski_sum, polytope_faces
 from .kinematics import (
     coriolis_matrix,
@@ -157,6 +158,12 @@ __all__ = [
     "grasp_wrench_set",
     "moment_balance_residual",
     "MOMENT_ALLOCATIONS",
+    # the load weighed by the arms' torque sensors
+    "measured_hand_wrench",
+    "LoadSample",
+    "LoadEstimate",
+    "estimate_load",
+    "LoadWeighing",
     # errors
     "CapacityError",
     "InputShapeError",

@@ -12,3 +12,8 @@ geometry_msgs/Pose tcp_pose       # pose of the tip frame (the grasp) in header.
 float64[] wrench_jacobian         # 6 x n, row-major: the tip frame Jacobian, linear rows first (empty if not published)
 float64[] residual_min            # Nm, n: tau_min - tau_bias
 float64[] residual_max            # Nm, n: tau_max - tau_bias
+# The wrench the hand applies on the object as the joint torque sensors see it at the same joint state (static:
+# J^T w = tau_J - g(q), least squares over the n joints; tau_J = the joint state's effort), header.frame_id axes,
+# moment about the tip. Empty when the joint state carries no efforts. Valid while the arm is (nearly) still.
+float64[] measured_wrench             # 6: force N, moment Nm
+float64[] measured_wrench_covariance  # 36, row-major (N^2, N Nm, Nm^2): from the node's torque_sensor_std

@@ -68,6 +68,12 @@ PARAMETERS = {
     'clock_lag_tolerance': (1.0, "s, a joint state stamped up to this much ahead of the node's clock is used (under "
                                  'use_sim_time /clock is received best effort and lags on a loaded machine); '
                                  'further ahead it is from another clock', {'range': (0.0, 60.0)}),
+    'measured_wrench': (True, 'Also publish the hand wrench the joint torque sensors see (joint_states effort = the '
+                              'link-side torques tau_J, as franka_ros2 publishes them; static: J^T w = tau_J - g(q)) '
+                              'in ArmCapacity, for the load estimate; nothing when the joint states carry no efforts'),
+    'torque_sensor_std': (0.5, 'Nm, one standard deviation of each joint torque measurement (an assumption: offsets '
+                               'of a few tenths of a Nm after warm-up), the measured wrench\'s covariance',
+                          {'range': (0.0, 100.0)}),
     'wrench_polytope': (True, 'Also publish the residual wrench polytope (H-rep: the 6 x n tip Jacobian and the '
                               'residual torque bounds) in ArmCapacity, for the optimal load sharing'),
 }
@@ -98,8 +104,10 @@ class CapacityNode(Node):
         self.last_compute_time = 0.0
 
         self.status = StatusReporter(self, f'capacity_node: {self.arm}', hardware_id=self.arm)
+        self.measured_wrench = p['measured_wrench']
+        self.torque_sensor_std = p['torque_sensor_std']
         self.input = ArmStateInput(self, self.robot, self.status, velocities=self.include_dynamics,
-                                   clock_lag_tolerance=p['clock_lag_tolerance'])
+                                   clock_lag_tolerance=p['clock_lag_tolerance'], efforts=self.measured_wrench)
         self.capacity_pub = self.create_publisher(ArmCapacity, 'capacity', CAPACITY_QOS)
         self.create_subscription(JointState, 'joint_states', self.on_joint_state, JOINT_STATE_QOS)
         self.on_sample = {'timer': None, 'joint_state': self.on_tick, 'stamp_grid': self.on_grid_sample}[p['trigger']]
@@ -156,6 +164,8 @@ class CapacityNode(Node):
         msg.limiting_joint = self.robot.joint_names[cap.limiting_joint_max] if cap.limiting_joint_max >= 0 else ''
         if self.wrench_polytope:
             self._fill_wrench_polytope(msg)
+        if self.measured_wrench and self.input.tau is not None:
+            self._fill_measured_wrench(msg)
         self._fill_tcp_pose(msg.tcp_pose)
         self.last_compute_time = msg.compute_time = time.perf_counter() - t0
         self.capacity_pub.publish(msg)
@@ -181,6 +191,15 @@ class CapacityNode(Node):
         msg.wrench_jacobian = J6.ravel().tolist()
         msg.residual_min = (self.robot.tau_min - bias).tolist()
         msg.residual_max = (self.robot.tau_max - bias).tolist()
+
+    def _fill_measured_wrench(self, msg):
+        """The hand wrench the torque sensors see (capacity_core.measured_hand_wrench), base axes."""
+        model, data, q = self.robot.model, self.data, self.input.q
+        J6 = pin.computeFrameJacobian(model, data, q, self.robot.tip_frame_id, pin.LOCAL_WORLD_ALIGNED)
+        g = capacity_core.gravity_torque(self.robot, data, q)
+        w, cov = capacity_core.measured_hand_wrench(J6, self.input.tau, g, self.torque_sensor_std)
+        msg.measured_wrench = w.tolist()
+        msg.measured_wrench_covariance = cov.ravel().tolist()
 
     def _fill_tcp_pose(self, pose):
         """The tip frame's pose in the base frame, from the forward kinematics compute_capacity ran."""

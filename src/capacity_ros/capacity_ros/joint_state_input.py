@@ -27,6 +27,9 @@ class ArmStateInput:
     velocities : bool
         Also map ``velocity`` (rad/s) into :attr:`dq` (then a sample without valid velocities is
         refused) and differentiate it into :attr:`ddq` (rad/s², between consecutive samples).
+    efforts : bool
+        Also map ``effort`` (Nm, the joint torque sensors) into :attr:`tau`; a sample without usable
+        efforts is still taken (``tau`` None, a throttled warning if they are present but bad).
     clock_lag_tolerance : float
         s, a sample stamped up to this far ahead of the node's clock is usable. Under ``use_sim_time``
         the node's clock is the last /clock message, which rclpy subscribes best effort with depth 1:
@@ -36,8 +39,8 @@ class ArmStateInput:
 
     Attributes
     ----------
-    q, dq, ddq : ndarray, shape (n,), or None
-        Latest accepted positions (rad), velocities, accelerations (None until known).
+    q, dq, ddq, tau : ndarray, shape (n,), or None
+        Latest accepted positions (rad), velocities, accelerations, efforts (None until known).
     stamp : rclpy.time.Time or None
         Header stamp of the latest accepted sample, on the node's clock type.
     accepted, rejected : int
@@ -45,13 +48,14 @@ class ArmStateInput:
         /diagnostics: what shows that a sample was handled when nothing else is published for it).
     """
 
-    def __init__(self, node, robot, status, velocities=False, clock_lag_tolerance=1.0):
+    def __init__(self, node, robot, status, velocities=False, clock_lag_tolerance=1.0, efforts=False):
         self.node = node
         self.robot = robot
         self.status = status
         self.velocities = velocities
+        self.efforts = efforts
         self.clock_lag_tolerance = float(clock_lag_tolerance)
-        self.q = self.dq = self.ddq = None
+        self.q = self.dq = self.ddq = self.tau = None
         self.stamp = None
         self.accepted = self.rejected = 0
         self._fresh = False
@@ -77,9 +81,20 @@ class ArmStateInput:
             dt = (stamp - self.stamp).nanoseconds * 1e-9
             self.ddq = (dq - self.dq) / dt if dt > 0.0 else self.ddq
         self.q, self.dq, self.stamp = q, dq, stamp
+        self.tau = self._efforts(msg) if self.efforts else None
         self._fresh = True
         self.accepted += 1
         return True
+
+    def _efforts(self, msg):
+        if not len(msg.effort):
+            return None
+        try:
+            return capacity_core.joint_positions_from_names(self.robot, msg.name, msg.effort)
+        except ValueError as err:
+            self.node.get_logger().warning(f'joint state efforts unusable (no measured wrench): {err}',
+                                           throttle_duration_sec=5.0)
+            return None
 
     def age(self):
         """s, the node clock's now minus the latest sample's stamp (None before the first sample)."""
@@ -96,7 +111,7 @@ class ArmStateInput:
         stepped_back = self._last_now is not None and now < self._last_now
         self._last_now = now
         if stepped_back and self.stamp is not None:
-            self.q = self.dq = self.ddq = None
+            self.q = self.dq = self.ddq = self.tau = None
             self.stamp = None
             self._fresh = False
             return 'the clock stepped back (a restarted simulation?): the joint state before it is dropped'

@@ -29,7 +29,14 @@ depth of 1 and which, on a loaded machine, lags the capacities computed from new
 (measured: 125 ms, 5 ticks, beside a CPU hog). Judging those capacities stale made the lockstep
 run lose a tick's split, or publish an extra stale one.
 
-``strategy``, ``object_mass``, ``safety_margin``, ``max_share_rate``, ``constant_shares`` and the
+The load, weighed (``mass_source: estimate``, the default): the node first weighs the object from the arms'
+joint torque sensors while the pair holds it still — every ArmCapacity's ``measured_wrench`` (the capacity
+node's, from the joint states' efforts) over ``mass_estimate_duration`` s of capacity stamps, summed in the
+object frame (:class:`capacity_core.LoadWeighing`) — and publishes no split until then (a simulated pair
+stays on its brakes meanwhile). It then publishes ``object/mass_estimate`` (capacity_msgs/MassEstimate,
+transient local) and splits that mass. ``mass_source: given``: ``object_mass`` is split from the first tick.
+
+``strategy``, ``object_mass``, ``mass_source`` (to ``given``), ``safety_margin``, ``max_share_rate``, ``constant_shares`` and the
 optimal bounds can be changed at run time (``ros2 param set``): checked by the on-set callback (a
 bad value is refused with its reason), used from the next split on. The others are read-only.
 """
@@ -37,14 +44,14 @@ import dataclasses
 import math
 
 import numpy as np
-from capacity_msgs.msg import ArmCapacity, LoadShare
+from capacity_msgs.msg import ArmCapacity, LoadShare, MassEstimate
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import WrenchStamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 import capacity_core
 from capacity_core.load_sharing import (ADAPTIVE, CONSTANT, HELD, NEEDS_WRENCH_POLYTOPES, OPTIMAL_FALLBACKS,
@@ -59,13 +66,28 @@ from node_runtime.spin import spin_lean
 
 CAPACITY_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 SETPOINT_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+ESTIMATE_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+ESTIMATE, GIVEN = 'estimate', 'given'
+MASS_SOURCES = (ESTIMATE, GIVEN)
+MASS_RANGE = (0.001, 1000.0)
 UNBOUNDED = (0.0, math.inf)
 
 # 'dynamic': applied at run time through the on-set callback; every other parameter is read-only.
 PARAMETERS = {
     'arms': (['left_arm', 'right_arm'], "Arm namespaces, relative to the node's: capacities are read from "
                                         '<arm>/capacity, setpoints go to <arm>/force_setpoint'),
-    'object_mass': (12.0, 'kg, mass of the carried object', {'range': (0.001, 1000.0), 'dynamic': True}),
+    'object_mass': (12.0, 'kg, mass of the carried object', {'range': MASS_RANGE, 'dynamic': True}),
+    'mass_source': (ESTIMATE, "estimate: the arms weigh the object through their joint torque sensors while the pair "
+                              'holds it still, before the first split (object/mass_estimate); given: object_mass. (One '
+                              "parameter per type: rcl drops a -p override whose type differs from the params file's)",
+                    {'choices': MASS_SOURCES, 'dynamic': True}),
+    'mass_estimate_duration': (0.25, 's of capacity stamps the estimate averages (the simulation holds the object '
+                                     'on its brakes longer: sim.yaml start_hold)', {'range': (0.0, 60.0)}),
+    'mass_estimate_max_std': (0.5, 'kg, an estimate less certain than this is not taken (a diagnostic; the window '
+                                   'slides on)', {'range': (0.0, 1000.0)}),
+    'mass_estimate_stillness': (0.05, 'kg, the object counts as still when its window\'s samples scatter by at most '
+                                      'this (one standard deviation); until then the window slides on',
+                                {'range': (0.0, 1000.0)}),
     'object_mass_rate': (1.0, 'kg/s, a changed object_mass is reached at most this fast, in the capacities\' time: '
                               'the demand ramps, and the node logs the ramp (0: at once)', {'range': (0.0, 1000.0)}),
     'gravity': (9.81, 'm/s^2, gravitational acceleration', {'range': (0.01, 100.0)}),
@@ -141,9 +163,15 @@ class LoadSharingNode(Node):
         # which may also be chosen at run time.
         self.object_grasps, self.grasp_set = self._load_grasps(p['object_description'], warn=p['hand_moments'])
         self.grasps = self.object_grasps if p['hand_moments'] else None
+        self.estimated_mass = None           # kg, once weighed (object_mass: estimate)
+        self.estimate_duration = p['mass_estimate_duration']
+        self.estimate_max_std = p['mass_estimate_max_std']
+        self.estimate_stillness = p['mass_estimate_stillness']
         self.settings = self._settings({name: p[name] for name in DYNAMIC})   # capacity_core SplitSettings
         self.mass_rate = p['object_mass_rate']
-        self.mass_now = self.settings.mass   # kg, the mass split now (ramping toward settings.mass)
+        self.weighing = self._new_weighing() if p['mass_source'] == ESTIMATE else None
+        self.mass_now = None if self.weighing else self.settings.mass   # kg, the mass split now (ramping to settings.mass)
+        self.estimate_pub = self.create_publisher(MassEstimate, 'object/mass_estimate', ESTIMATE_QOS)
 
         self.ticks = TickAssembler(self.arms, self.timeout_ns, self.lag_ns)   # pairs the capacities into ticks
         self.held = None          # HeldSplit
@@ -179,7 +207,8 @@ class LoadSharingNode(Node):
         optimal_split([eye] * n, [-100.0 * np.ones(6)] * n, [100.0 * np.ones(6)] * n,
                       np.array([g.rotation for g in self.object_grasps]), np.tile([0.0, 0.0, 1.0], (n, 1)),
                       self.object_grasps, 1.0, grasp_set=self.grasp_set)
-        self.get_logger().info(f'{self.settings.strategy} split of {self.settings.demand:.2f} N between {self.arms}, '
+        load = 'the weighed load' if self.weighing is not None else f'{self.settings.demand:.2f} N'
+        self.get_logger().info(f'{self.settings.strategy} split of {load} between {self.arms}, '
                                f"{'balancing hand moments' if self.grasps else 'pure forces'}")
 
     # --------------------------------------------------------------------------- parameters
@@ -199,17 +228,23 @@ class LoadSharingNode(Node):
                     not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in shares):
                 raise ParameterError(f"parameter 'constant_shares' must be a list of numbers, got {shares!r}")
             shares = np.asarray(list(shares), dtype=float)
-        demand = values['object_mass'] * self.gravity
+        mass = self.estimated_mass if values['mass_source'] == ESTIMATE else values['object_mass']   # None: not weighed
+        demand = math.nan if mass is None else mass * self.gravity
         try:   # the shares (one per arm, sum 1) whatever the strategy now: it may become 'constant' later
-            split_load(np.ones(len(self.arms)), demand, CONSTANT, shares, values['safety_margin'])
+            split_load(np.ones(len(self.arms)), 1.0 if mass is None else demand, CONSTANT, shares,
+                       values['safety_margin'])
         except ValueError as err:
             raise ParameterError(f"parameters 'constant_shares' / 'safety_margin': {err}") from err
         bounds = {key: None if math.isinf(values[name]) else values[name] for name, key in BOUNDS}
-        return SplitSettings(strategy=strategy, mass=values['object_mass'], demand=demand,
+        return SplitSettings(strategy=strategy, mass=math.nan if mass is None else mass, demand=demand,
                              margin=values['safety_margin'], max_share_rate=values['max_share_rate'],
                              constant_shares=shares, grasps=self.grasps, object_grasps=self.object_grasps,
                              grasp_set=self.grasp_set, bounds=bounds, grasp_margin=values['grasp_margin'],
                              torque_reserve=values['torque_reserve'])
+
+    def _new_weighing(self):
+        return capacity_core.LoadWeighing(self.estimate_duration, self.gravity, self.object_grasps,
+                                          max_std=self.estimate_max_std, max_scatter=self.estimate_stillness)
 
     def _dynamic_values(self, changes=()):
         values = {name: self.get_parameter(name).value for name in DYNAMIC}
@@ -223,16 +258,27 @@ class LoadSharingNode(Node):
         if not any(param.name in DYNAMIC for param in params):
             return SetParametersResult(successful=True)
         try:
-            self._settings(self._dynamic_values(params))
+            values = self._dynamic_values(params)
+            self._settings(values)
         except ParameterError as err:
             return SetParametersResult(successful=False, reason=str(err))
+        if any(param.name == 'mass_source' for param in params) and values['mass_source'] == ESTIMATE \
+                and self.estimated_mass is None and self.weighing is None and self.held is not None:
+            return SetParametersResult(successful=False, reason="mass_source 'estimate' weighs the object at start-up, "
+                                       'while the pair holds it still; at run time set object_mass (mass_source given)')
         return SetParametersResult(successful=True)
 
     def on_parameters_set(self, params):
         changed = [param.name for param in params if param.name in DYNAMIC]
         if not changed:
             return
-        self.settings = self._settings(self._dynamic_values())
+        values = self._dynamic_values()
+        if values['mass_source'] == GIVEN and self.weighing is not None:
+            self.get_logger().info('mass_source given: weighing stopped, object_mass is split')
+            self.weighing = None
+        self.settings = self._settings(values)
+        if self.mass_now is None and self.weighing is None:
+            self.mass_now = self.settings.mass        # nothing split yet: no ramp from nothing
         ramp = ''
         if 'object_mass' in changed and self.mass_rate > 0.0 and self.mass_now != self.settings.mass:
             ramp = (f' (the mass ramps from {self.mass_now:.3f} kg at {self.mass_rate:g} kg/s: '
@@ -313,7 +359,9 @@ class LoadSharingNode(Node):
     def on_watchdog(self):
         """Capacities that stopped arriving: hold (stale) once nothing was published for a timeout."""
         stale = self._stale_arms()
-        if self.held is None:   # no split yet: say why on /diagnostics (else the node is silent)
+        if self.held is None and self.weighing is not None and stale == []:
+            pass                # weighing: _weigh reports the progress
+        elif self.held is None:   # no split yet: say why on /diagnostics (else the node is silent)
             self.status.report(DiagnosticStatus.WARN, f'no split yet: waiting for fresh capacities from {stale}')
         elif stale and (self.get_clock().now() - self.last_publish).nanoseconds >= self.timeout_ns:
             self.hold(stale)
@@ -349,8 +397,10 @@ class LoadSharingNode(Node):
             self.hold(stale)
             return
         self._report_stale([])
-        self.splits += 1
         stamp = min((m.header.stamp for m in msgs), key=lambda s: (s.sec, s.nanosec))
+        if self.weighing is not None and not self._weigh(msgs, stamp):
+            return                        # no split before the object is weighed
+        self.splits += 1
         previous = None if self.held is None else self.held.split
         # the rate limit runs in the capacities' time (their stamps), so a lockstep run is reproducible
         dt = 0.0 if self.held is None else (_ns(stamp) - _ns(self.held.stamp)) * 1e-9
@@ -366,6 +416,63 @@ class LoadSharingNode(Node):
             self.status.report(DiagnosticStatus.WARN, split.reason)
         else:
             self.status.report(DiagnosticStatus.OK, f'sharing load ({self.settings.strategy})')
+
+    def _weigh(self, msgs, stamp):
+        """Add one tick to the weighing; True once the mass is known (then published and split from)."""
+        est = self.weighing.estimate
+        if est is None:
+            missing = [arm for arm, m in zip(self.arms, msgs)
+                       if len(m.measured_wrench) != 6 or len(m.measured_wrench_covariance) != 36]
+            if missing:
+                self.status.report(DiagnosticStatus.WARN, f"cannot weigh the object: no measured_wrench from {missing} "
+                                   "(joint states without efforts, or capacity_node measured_wrench:=false?); give "
+                                   "object_mass a number", force=True)
+                return False
+            sample = capacity_core.LoadSample(
+                wrenches=np.array([m.measured_wrench for m in msgs], dtype=float),
+                covariances=np.array([np.reshape(m.measured_wrench_covariance, (6, 6)) for m in msgs], dtype=float),
+                tcp_rotations=np.array([_rotation(m.tcp_pose.orientation) for m in msgs]))
+            try:
+                est = self.weighing.add(_ns(stamp), sample)
+            except ValueError as err:
+                self.status.report(DiagnosticStatus.WARN, f'cannot weigh the object: {err}', force=True)
+                self.weighing = self._new_weighing()
+                return False
+            last = self.weighing.last
+            if est is None:
+                why = '' if last is None else (f'; not taken: {last.mass:.3f} +- {last.mass_std:.3f} kg, samples '
+                                               f'scattered by {last.scatter:.3f} kg (mass_estimate_max_std '
+                                               f'{self.estimate_max_std:g}, mass_estimate_stillness '
+                                               f'{self.estimate_stillness:g} kg)')
+                self.status.report(DiagnosticStatus.OK, f'weighing the object: {len(self.weighing.samples)} ticks over '
+                                   f'{self.weighing.span:.3f} s of {self.estimate_duration:g} s{why}')
+                return False
+            lo, hi = MASS_RANGE
+            if not lo <= est.mass <= hi:
+                self.status.report(DiagnosticStatus.ERROR, f'object mass estimate {est.mass:.3f} kg refused (outside '
+                                   f'[{lo:g}, {hi:g}] kg): weighing again', force=True)
+                self.weighing = self._new_weighing()
+                return False
+            self._publish_estimate(est, stamp)
+        self.weighing = None
+        self.estimated_mass = est.mass
+        self.settings = self._settings(self._dynamic_values())
+        self.mass_now = self.settings.mass
+        return True
+
+    def _publish_estimate(self, est, stamp):
+        msg = MassEstimate()
+        msg.header.stamp = stamp
+        msg.header.frame_id = 'object'
+        msg.mass, msg.mass_std = float(est.mass), float(est.mass_std)
+        msg.com_offset.x, msg.com_offset.y, msg.com_offset.z = (float(v) for v in est.com_offset)
+        msg.com_offset_std = float(est.com_offset_std)
+        msg.samples = int(est.samples)
+        msg.duration = float(self.weighing.span)
+        self.estimate_pub.publish(msg)
+        self.get_logger().info(f'object weighed: {est.mass:.3f} +- {est.mass_std:.3f} kg, centre of mass offset '
+                               f'{np.round(est.com_offset * 1000.0, 1).tolist()} mm (object frame) from {est.samples} '
+                               f'ticks over {self.weighing.span:.3f} s; splitting it')
 
     def _ramped_settings(self, dt):
         """The settings with the mass moved toward object_mass by at most object_mass_rate * dt (a step of the
@@ -425,6 +532,7 @@ class LoadSharingNode(Node):
 
     def diagnostic_values(self):
         values = {'strategy': self.settings.strategy, 'demand_N': f'{self.settings.demand:.3f}',
+                  'object_mass_kg': 'weighing' if self.weighing is not None else f'{self.settings.mass:.3f}',
                   'stale_arms': ','.join(self.stale_arms), 'rejected_capacities': self.rejected,
                   'out_of_order_capacities': self.out_of_order, 'splits': self.splits}
         values['lp_failures'] = self.lp_failures

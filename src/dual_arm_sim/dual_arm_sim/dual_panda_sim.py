@@ -10,8 +10,10 @@ the sim waits or between chunks, and an executor serves the rest of the node (pa
 
 Publishes (sim time, ``world`` frame unless noted)
     ``/clock`` (rosgraph_msgs/Clock), ``/<arm>/joint_states`` (sensor_msgs/JointState,
-    ``panda_joint1..7``; effort = applied motor torque), ``/<arm>/commanded_torque``
-    (sensor_msgs/JointState, effort = the torque law's output before any limiting),
+    ``panda_joint1..7``; effort = the link-side joint torque sensors, a Panda's ``tau_J`` as franka_ros2
+    publishes it: under the brakes they measure what the brakes hold, see :mod:`dual_arm_sim.torque_sensor`),
+    ``/<arm>/commanded_torque`` (sensor_msgs/JointState, effort = the torque law's output before any
+    limiting; 0 while braked or stopped),
     ``/<arm>/tracking_error`` (geometry_msgs/Vector3Stamped, grasp point minus TCP, m),
     ``/object/pose`` and ``/object/target_pose`` (geometry_msgs/PoseStamped),
     ``/object/operator_wrench`` (geometry_msgs/WrenchStamped: what the simulated person applies
@@ -34,7 +36,8 @@ Start-up: the arms start with their brakes on (motors off, like a Panda before i
 starts). The simulation waits (``startup_timeout``) until every arm's joint_states has a
 subscriber and every force_setpoint a publisher (and, with ``wait_for_posture_targets``, every
 posture_target a publisher), then runs; the brakes release and the torque loops start as soon as
-setpoints for every arm have arrived. The scenario clock starts at that moment, and the run lasts
+setpoints for every arm have arrived (not before ``start_hold``: the load-sharing node's ``object_mass:
+estimate`` weighs the object meanwhile through the joint torque sensors). The scenario clock starts at that moment, and the run lasts
 ``duration`` s of sim time after it; then the node exits with code 0.
 
 Modes
@@ -135,6 +138,10 @@ PARAMETERS = {
     'min_clock_subscribers': (0, 'Matched /clock subscribers needed before the sim starts (the '
                                  'experiment sets 4: two capacity nodes, load sharing, recorder)',
                               {'range': (0, 1000)}),
+    'start_hold': (0.0, 's of sim time the arms stay on their brakes before a setpoint may release them (the '
+                        "load-sharing node's object_mass: estimate weighs the object meanwhile, through the "
+                        'joint torque sensors: longer than its mass_estimate_duration); lockstep: rounded up to '
+                        'a chunk boundary', {'range': (0.0, 60.0)}),
     'startup_timeout': (30.0, 's wall to wait for subscribers/publishers and the first '
                               'setpoints before starting anyway (with a warning)', {'range': (0.001, 3600.0)}),
     'duration': (-1.0, 's of sim time to run after the brakes release; < 0: the scenario\'s '
@@ -221,7 +228,8 @@ class DualPandaSim(Node):
             real_time_factor=p['real_time_factor'],
             wait_for_posture_targets=p['wait_for_posture_targets'] and p['lockstep'],
             serve_period=self.SERVE_PERIOD,
-            latency_steps=int(round(p['lockstep_latency'] / dt)) if p['lockstep'] else 0)
+            latency_steps=int(round(p['lockstep_latency'] / dt)) if p['lockstep'] else 0,
+            hold_steps=int(round(p['start_hold'] / dt)))
         self.frame = p['world_frame']
         self.get_logger().info(
             f"scenario '{scenario.name}' ({scenario.duration:g} s), object {config.model.obj.mass:g}"
@@ -339,7 +347,7 @@ class DualPandaSim(Node):
         if joints:
             for arm in self.arms:
                 a = st.arms[arm]
-                self.js_pub[arm].publish(conv.joint_state_msg(stamp, a.position, a.velocity, a.effort))
+                self.js_pub[arm].publish(conv.joint_state_msg(stamp, a.position, a.velocity, a.measured_torque))
             if not self._first_states_acked:
                 self._first_states_acked = True
                 timeout = Duration(seconds=self.p['startup_timeout'])

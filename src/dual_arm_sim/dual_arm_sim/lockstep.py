@@ -11,7 +11,8 @@ Lockstep (deterministic): the simulation advances in chunks of ``chunk`` steps. 
 1. publishes the state of ``t``: joint states, then ``/clock(t)``, then the telemetry
    (:meth:`Transport.publish_state`);
 2. stops if the run's end is reached (``duration_steps`` after the brake release, or shutdown);
-3. braked at ``t = 0``: waits for nothing (:attr:`Boundary.BRAKED_START`). Braked later: waits up to
+3. braked at ``t = 0`` and during the start hold (``hold_steps``: the arms stand on their brakes while the
+   pair weighs the object through its torque sensors): waits for nothing (:attr:`Boundary.BRAKED_START`). Braked later: waits up to
    ``startup_timeout`` (after the first miss: ``lockstep_timeout``) for every arm's inputs stamped
    ``>= t``; when they are in, applies them and releases the brakes (:attr:`Boundary.RELEASED`), else
    stays braked (:attr:`Boundary.STILL_BRAKED`, a warning the first time). Released: waits up to
@@ -128,6 +129,7 @@ class RunSettings:
     clock_republish_period: float = 0.5   # s wall
     serve_period: float = 0.05            # s wall between Transport.serve calls
     latency_steps: int = 0                # lockstep, released: steps between a boundary and its inputs' use
+    hold_steps: int = 0                   # steps the arms stay braked whatever arrives (the pair weighs the object)
 
     def __post_init__(self):
         for name in ('dt_ns', 'chunk', 'telemetry_every', 'joint_state_every'):
@@ -139,6 +141,8 @@ class RunSettings:
         if not 0 <= self.latency_steps <= self.chunk:
             raise ValueError(f'RunSettings.latency_steps must be within [0, chunk = {self.chunk}], '
                              f'got {self.latency_steps}')
+        if not self.hold_steps >= 0:
+            raise ValueError(f'RunSettings.hold_steps must be >= 0, got {self.hold_steps}')
         if self.duration_steps is not None and not self.duration_steps > 0:
             raise ValueError(f'RunSettings.duration_steps must be > 0 or None, got {self.duration_steps}')
         for name in ('lockstep_timeout', 'startup_timeout', 'clock_republish_period', 'serve_period'):
@@ -327,7 +331,7 @@ class Runner:
                     throttle_duration_sec=1.0)
             self.apply()
             return Boundary.APPLIED if got is WaitResult.COMPLETE else Boundary.TIMED_OUT
-        if step == 0:
+        if step == 0 or step < s.hold_steps:
             return Boundary.BRAKED_START
         got = self.wait_inputs(t_ns, s.lockstep_timeout if self._warned_start else s.startup_timeout)
         if got is WaitResult.COMPLETE:
@@ -393,7 +397,7 @@ class Runner:
                         f'no force setpoints for every arm after {s.startup_timeout:g} s (latest stamps '
                         f'{self.setpoints.stamps()}): the arms stay braked. Is the load-sharing node running, '
                         'and are it and the capacity nodes started with -p use_sim_time:=true?')
-                if self.setpoints.complete():
+                if step >= s.hold_steps and self.setpoints.complete():
                     self.apply()
                     self.release()
                     self.log.info(f'setpoints received; brakes released at {step * dt:.3f} s')

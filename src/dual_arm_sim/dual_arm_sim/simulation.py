@@ -45,6 +45,7 @@ from .model import JOINT_NAMES, N_JOINTS, BuiltModel, build_model
 from .operator import Operator
 from .reflex import SUPERVISOR, Reflex, ReflexEvent
 from .scenario import Scenario, load_scenario
+from .torque_sensor import link_torque
 
 __all__ = ['ArmState', 'SimState', 'Trajectory', 'DualArmSimulation', 'JOINT_NAMES']
 
@@ -59,6 +60,7 @@ class ArmState:
     position: np.ndarray          # rad
     velocity: np.ndarray          # rad/s
     effort: np.ndarray            # Nm, torque applied by the motors (0 once stopped)
+    measured_torque: np.ndarray   # Nm, the link-side joint torque sensors (a Panda's tau_J, torque_sensor.py)
     commanded: np.ndarray         # Nm, the controller's torque before delay, rate limit, reflex
     tracking_error: np.ndarray    # m, estimated grasp point minus TCP position (world frame)
     tcp_position: np.ndarray      # m, world frame
@@ -489,6 +491,7 @@ class DualArmSimulation:
             arms[name] = ArmState(
                 name=name, position=d.qpos[arm.qpos_adr].copy(),
                 velocity=d.qvel[arm.dof_adr].copy(), effort=self._tau_applied[name].copy(),
+                measured_torque=link_torque(self.model, d, arm.dof_adr, arm.brake_eqs),
                 commanded=self._tau_cmd[name].copy(), tracking_error=self._err[name].copy(),
                 tcp_position=d.xpos[arm.tcp_body].copy(),
                 tcp_rotation=d.xmat[arm.tcp_body].reshape(3, 3).copy(),
