@@ -1,0 +1,57 @@
+"""The load weighed by the arms (mass_source: estimate), end to end: the sim's torque sensors, the capacity nodes'
+measured wrenches, the load-sharing node's weighing on the brakes, then the split of what it weighed.
+
+The case of issue 19: the node is told 10 kg (--mass 10) and the box weighs 12 kg. Told, the arms carry 10 kg
+and the operator the rest (17 % of the weight, measured); weighed, the arms carry it. Oracle: the simulated
+box's true mass and, in the bag, the operator's force during the hold (what the arms cannot see).
+"""
+import json
+
+import numpy as np
+import pytest
+
+from test_experiment import bag_messages, run_experiment
+
+pytestmark = pytest.mark.slow
+TRUE_MASS = 12.0
+
+
+@pytest.fixture(scope='module')
+def weighed(tmp_path_factory):
+    out = tmp_path_factory.mktemp('weighed') / 'run'
+    result = run_experiment(out, '--strategy', 'adaptive', '--no-markers', '--duration', '3',
+                            '--mass', '10', '--true-mass', str(TRUE_MASS), '--estimate-mass')
+    return out, json.loads((out / 'summary.json').read_text())['adaptive'], result
+
+
+def test_the_pair_weighs_the_box_on_its_brakes_and_splits_what_it_weighed(weighed):
+    out, summary, _ = weighed
+    [est] = bag_messages(out / 'adaptive', '/object/mass_estimate')
+    # the operator's vertical force during the hold is the part of the weight the arms do not carry
+    ops = [m for m in bag_messages(out / 'adaptive', '/object/operator_wrench')
+           if m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 <= est.header.stamp.sec + est.header.stamp.nanosec * 1e-9]
+    carried = TRUE_MASS - np.mean([m.wrench.force.z for m in ops[-5:]]) / 9.81
+    assert abs(est.mass - carried) <= 3.0 * est.mass_std and est.mass_std < 0.5, (est.mass, est.mass_std, carried)
+    assert abs(est.mass - TRUE_MASS) < 0.5 and est.samples >= 10 and est.header.frame_id == 'object'
+    shares = bag_messages(out / 'adaptive', '/load_share')
+    first = shares[0].header.stamp.sec + shares[0].header.stamp.nanosec * 1e-9
+    assert first >= est.duration                                   # no split before the weighing
+    assert all(s.demand == pytest.approx(est.mass * 9.81, rel=1e-12) for s in shares)   # never the told 10 kg
+    assert summary['mass_source'] == 'estimate' and summary['mass_estimate'] == pytest.approx(est.mass)
+
+
+def test_weighed_the_arms_carry_it_and_the_run_passes(weighed):
+    _, summary, result = weighed
+    assert summary['success'] is True, result.stdout
+    assert summary['operator_weight_share'] < 0.05 and not summary['reflex_events']
+
+
+def test_told_the_wrong_mass_the_operator_carries_the_rest_and_the_run_fails(tmp_path):
+    """The same run without the weighing: the arms carry the told 10 kg, the operator the rest (> 5 %: fails)."""
+    out = tmp_path / 'told'
+    run_experiment(out, '--strategy', 'adaptive', '--no-markers', '--duration', '3',
+                   '--mass', '10', '--true-mass', str(TRUE_MASS))
+    summary = json.loads((out / 'summary.json').read_text())['adaptive']
+    assert summary['mass_source'] == 'given' and summary['mass_estimate'] is None
+    assert summary['operator_weight_share'] > 0.10 and summary['success'] is False
+    assert not bag_messages(out / 'adaptive', '/object/mass_estimate')
