@@ -114,4 +114,15 @@ operator:
     bandwidth: 2.0                   # Hz, voluntary correction (1-2 Hz)
     handle: [0.10, 0.0, 0.0]         # m, object frame: the middle of the box's +x face, facing the pair
 
+# Plant != model (dual_arm_sim.plant_mismatch): the simulated links and torque sensors differ from the URDF the
+# nodes use - each link's mass and each coordinate of its centre of mass within +-link_mass / +-link_com
+# (fractions), each joint torque sensor offset within +-torque_sensor_offset Nm, drawn from seed. Off by default
+# (the tables are measured without); run_experiment --plant-mismatch turns it on. Assumed magnitudes.
+plant_mismatch:
+  enabled: false
+  seed: 7
+  link_mass: 0.05
+  link_com: 0.05
+  torque_sensor_offset: 0.5
+
 scenario: config/scenarios/fig3_four_poses.yaml

@@ -80,6 +80,10 @@ def parse_args(argv):
     parser.add_argument('--follow', action=argparse.BooleanOptionalAction, default=None,
                         help="the pair's co-manipulation (hold the box, follow a push; sim.yaml controller.follow); "
                              "default: on with --operator person, else sim.yaml's")
+    parser.add_argument('--plant-mismatch', type=int, default=None, nargs='?', const=-1, metavar='SEED',
+                        help="the simulated links and torque sensors differ from the URDF the nodes use (sim.yaml "
+                             "plant_mismatch: masses and centres of mass +-5 %%, sensor offsets +-0.5 Nm), drawn from "
+                             "SEED (default: sim.yaml's seed)")
     parser.add_argument('--chain-latency', type=float, default=0.0, metavar='S',
                         help='s of sim time from a state to the use of the setpoints computed from it (the '
                              'capacity chain\'s latency, a multiple of 1 ms up to the 0.025 s period; the sim '
@@ -105,6 +109,8 @@ def parse_args(argv):
     parser.add_argument('--wall-timeout', type=float, default=None,
                         help='give up a run after this many s (wall); default 600, none with --duration 0')
     args = parser.parse_args(argv)
+    if args.plant_mismatch is not None and args.plant_mismatch < -1:
+        parser.error(f'--plant-mismatch SEED must be >= 0, got {args.plant_mismatch}')
     for name in ('mass', 'true_mass'):
         value = getattr(args, name)
         if value is not None and not (value > 0.0 and value < float('inf')):
@@ -379,6 +385,8 @@ def run_strategy(strategy, args, monitor):
                 '-p', f'object_description:={args.object_description}',
                 '-p', f'operator_model:={args.operator_gains.model}', '-p', f'operator_delay:={args.operator_gains.person.delay}',
                 '-p', f"follow:={'enabled' if args.follow else 'disabled'}", *hold]
+    if args.plant_mismatch is not None:
+        sim_args += ['-p', 'plant_mismatch:=enabled', '-p', f'plant_mismatch_seed:={args.plant_mismatch}']
     if args.scenario is not None:
         sim_args += ['-p', f'scenario:={args.scenario}']
     if args.duration is not None:
@@ -438,6 +446,7 @@ def run_strategy(strategy, args, monitor):
     summary['chain_latency'] = float(args.chain_latency)
     summary['operator_model'] = args.operator_gains.model
     summary['pair_follows'] = bool(args.follow)
+    summary['plant_mismatch'] = args.plant_mismatch is not None
     summary['operator_delay'] = float(args.operator_gains.person.delay) if args.operator_gains.model == 'person' else 0.0
     # Lockstep waits that timed out make a run non-reproducible: count the sim's (throttled) warnings.
     sim_log = (run.log_dir / 'dual_panda_sim.log').read_text()

@@ -6,7 +6,8 @@ shared with the load-sharing node: ``config/object.yaml``), ``gripper`` (:class:
 fields: MuJoCo settings of the parallel gripper), ``grasp_monitor`` (:class:`GraspMonitorSpec`
 fields: when a grasp has failed), ``arms`` (per arm: prefix, base_position, base_yaw,
 q_posture), ``controller`` (:class:`ControllerGains` fields), ``operator``
-(:class:`OperatorGains` fields), ``hardware`` (:class:`HardwareSpec` fields), ``scenario`` (path).
+(:class:`OperatorGains` fields), ``hardware`` (:class:`HardwareSpec` fields), ``plant_mismatch``
+(:class:`PlantMismatch` fields: the plant differs from the URDF), ``scenario`` (path).
 Paths are relative to the repository root or to the file. Missing keys take the dataclass
 defaults; unknown keys are an error naming the key.
 """
@@ -27,6 +28,7 @@ from .grasp import GraspMonitorSpec
 from .hardware import HardwareSpec
 from .model import N_JOINTS, ArmSpec, GripperContact, ModelSpec, ObjectSpec
 from .operator import OperatorGains, PersonGains
+from .plant_mismatch import PlantMismatch
 
 __all__ = ['ConfigError', 'SimConfig', 'load_config', 'config_from_dict', 'repo_root', 'find_repo_root',
            'default_config_path']
@@ -50,6 +52,7 @@ class SimConfig:
     hardware: HardwareSpec = HardwareSpec()
     object_path: str = ''
     grasp_monitor: GraspMonitorSpec = GraspMonitorSpec()
+    plant_mismatch: PlantMismatch = PlantMismatch()
 
     def with_mass(self, mass: float) -> 'SimConfig':
         """Same configuration with another (true) object mass (kg)."""
@@ -95,6 +98,16 @@ class SimConfig:
         """This configuration with the pair's co-manipulation (controller.follow) on or off."""
         follow = dataclasses.replace(self.controller.follow, enabled=bool(enabled))
         return dataclasses.replace(self, controller=dataclasses.replace(self.controller, follow=follow))
+
+    def with_plant_mismatch(self, enabled: bool, seed: Optional[int] = None) -> 'SimConfig':
+        """This configuration with the plant mismatch on or off (and another seed)."""
+        changes = {'enabled': bool(enabled)} if seed is None else {'enabled': bool(enabled), 'seed': int(seed)}
+        mismatch = dataclasses.replace(self.plant_mismatch, **changes)
+        try:
+            mismatch.validate()
+        except ValueError as err:
+            raise ConfigError(str(err)) from None
+        return dataclasses.replace(self, plant_mismatch=mismatch)
 
     def ideal(self) -> 'SimConfig':
         """The idealised comparison: ideal hardware and an operator strong enough to hold the
@@ -155,7 +168,7 @@ def _fields(cls, raw: Optional[dict], where: str) -> dict:
 
 
 _TOP_KEYS = {'timestep', 'armature', 'weld_solref', 'brake_solref', 'object', 'arms',
-             'controller', 'operator', 'hardware', 'scenario', 'gripper', 'grasp_monitor'}
+             'controller', 'operator', 'hardware', 'scenario', 'gripper', 'grasp_monitor', 'plant_mismatch'}
 _ARM_KEYS = {'prefix', 'base_position', 'base_yaw', 'q_posture'}
 
 
@@ -225,6 +238,23 @@ def _hardware(raw: Optional[dict]) -> HardwareSpec:
     return HardwareSpec(**raw)
 
 
+def _plant_mismatch(raw: Optional[dict]) -> PlantMismatch:
+    raw = dict(raw or {})
+    names = {f.name for f in dataclasses.fields(PlantMismatch)}
+    unknown = set(raw) - names
+    if unknown:
+        raise ConfigError(f'plant_mismatch: unknown key(s) {sorted(unknown)}; known: {sorted(names)}')
+    for k in ('link_mass', 'link_com', 'torque_sensor_offset'):
+        if isinstance(raw.get(k), int) and not isinstance(raw.get(k), bool):
+            raw[k] = float(raw[k])
+    mismatch = PlantMismatch(**raw)
+    try:
+        mismatch.validate()
+    except ValueError as err:
+        raise ConfigError(str(err)) from None
+    return mismatch
+
+
 def config_from_dict(raw: dict, base_dir: str = '.', object_path: Optional[str] = None) -> SimConfig:
     """Build a :class:`SimConfig` from the YAML mapping (``base_dir`` resolves the scenario);
     ``object_path``: another object description than the one the mapping names."""
@@ -285,7 +315,7 @@ def config_from_dict(raw: dict, base_dir: str = '.', object_path: Optional[str] 
         hardware.validate(model.timestep)
     except ValueError as err:
         raise ConfigError(str(err)) from None
-    return SimConfig(model=model,
+    return SimConfig(model=model, plant_mismatch=_plant_mismatch(raw.get('plant_mismatch')),
                      controller=_controller(raw.get('controller')),
                      operator=_operator(raw.get('operator'), model.timestep),
                      q_posture=posture, scenario_path=scenario, hardware=hardware,

@@ -109,6 +109,10 @@ PARAMETERS = {
                              "operator.person.delay", {'range': (-1.0, 2.0)}),
     'follow': ('', "the pair's co-manipulation (sim.yaml controller.follow: hold the box, follow a push): "
                    "'enabled', 'disabled', or empty: sim.yaml's", {'choices': ('', 'enabled', 'disabled')}),
+    'plant_mismatch': ('', "the simulated links and torque sensors differ from the URDF (sim.yaml plant_mismatch, "
+                           "dual_arm_sim.plant_mismatch): 'enabled', 'disabled', or empty: sim.yaml's",
+                       {'choices': ('', 'enabled', 'disabled')}),
+    'plant_mismatch_seed': (-1, "seed of the plant mismatch's draw; negative: sim.yaml's", {'range': (-1, 2**31 - 1)}),
     'lockstep': (False, 'true: deterministic lockstep, waits at every chunk boundary for '
                         'setpoints stamped >= it; false: free run'),
     'real_time_factor': (1.0, 'free run only: target sim time / wall time (1 = like the real '
@@ -204,6 +208,10 @@ class DualPandaSim(Node):
                                           p['operator_delay'] if p['operator_delay'] >= 0.0 else None)
             if p['follow']:
                 config = config.with_follow(p['follow'] == 'enabled')
+            if p['plant_mismatch'] or p['plant_mismatch_seed'] >= 0:
+                enabled = p['plant_mismatch'] == 'enabled' if p['plant_mismatch'] else config.plant_mismatch.enabled
+                config = config.with_plant_mismatch(enabled, p['plant_mismatch_seed'] if p['plant_mismatch_seed'] >= 0
+                                                    else None)
         except (ValueError, OSError) as err:   # ConfigError, YAML and file errors
             raise ParameterError(f"parameter 'sim_config': {err}") from err
         try:
@@ -235,7 +243,7 @@ class DualPandaSim(Node):
             f"scenario '{scenario.name}' ({scenario.duration:g} s), object {config.model.obj.mass:g}"
             f" kg held by {self._grasp_text(config)}, {'lockstep' if p['lockstep'] else 'free run'}, joint_state_rate {p['joint_state_rate']:g} Hz, "
             f"{'IDEAL hardware' if p['ideal'] else 'realistic hardware'} ({self._operator_text(config.operator)}; "
-            f"the pair {'follows a push' if config.controller.follow.enabled else 'leaves position and yaw to the operator'})"
+            f"the pair {'follows a push' if config.controller.follow.enabled else 'leaves position and yaw to the operator'}){'; PLANT MISMATCH seed ' + str(config.plant_mismatch.seed) if config.plant_mismatch.enabled else ''}"
             + (f", chain latency {p['lockstep_latency'] * 1e3:g} ms" if settings.latency_steps else '')
             + (', waiting for posture targets' if settings.wait_for_posture_targets else ''))
 

@@ -45,6 +45,7 @@ from .model import JOINT_NAMES, N_JOINTS, BuiltModel, build_model
 from .operator import Operator
 from .reflex import SUPERVISOR, Reflex, ReflexEvent
 from .scenario import Scenario, load_scenario
+from .plant_mismatch import apply_mismatch, draw_mismatch
 from .torque_sensor import link_torque
 
 __all__ = ['ArmState', 'SimState', 'Trajectory', 'DualArmSimulation', 'JOINT_NAMES']
@@ -136,6 +137,13 @@ class DualArmSimulation:
         self.model = self.built.model
         self.data = mujoco.MjData(self.model)
         self.arm_names = tuple(self.built.arms)
+        # plant != model: the links and torque sensors of the simulated arms differ from the URDF's
+        self.mismatch = None
+        self._sensor_offset = {n: np.zeros(N_JOINTS) for n in self.arm_names}
+        if self.config.plant_mismatch.enabled:
+            self.mismatch = draw_mismatch(self.config.plant_mismatch, self.model, self.built.arms)
+            apply_mismatch(self.model, self.data, self.mismatch)
+            self._sensor_offset = dict(self.mismatch.sensor_offset)
         self.mass = float(self.config.model.obj.mass)
         self.weight = self.mass * float(-self.model.opt.gravity[2])
         self.initial_q = self._initial_state()
@@ -491,7 +499,7 @@ class DualArmSimulation:
             arms[name] = ArmState(
                 name=name, position=d.qpos[arm.qpos_adr].copy(),
                 velocity=d.qvel[arm.dof_adr].copy(), effort=self._tau_applied[name].copy(),
-                measured_torque=link_torque(self.model, d, arm.dof_adr, arm.brake_eqs),
+                measured_torque=link_torque(self.model, d, arm.dof_adr, arm.brake_eqs) + self._sensor_offset[name],
                 commanded=self._tau_cmd[name].copy(), tracking_error=self._err[name].copy(),
                 tcp_position=d.xpos[arm.tcp_body].copy(),
                 tcp_rotation=d.xmat[arm.tcp_body].reshape(3, 3).copy(),
