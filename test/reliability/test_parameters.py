@@ -30,6 +30,7 @@ CASES = {
     'cap_rate_string': ('capacity_ros', 'capacity_node', ['-p', 'rate_hz:=fast'], 'rate_hz'),
     'cap_timeout_nan': ('capacity_ros', 'capacity_node', ['-p', 'joint_state_timeout:=.nan'], 'joint_state_timeout'),
     'cap_trigger_bad': ('capacity_ros', 'capacity_node', ['-p', 'trigger:=sometimes'], 'trigger'),
+    'cap_sensor_std_negative': ('capacity_ros', 'capacity_node', ['-p', 'torque_sensor_std:=-0.5'], 'torque_sensor_std'),
     # load_sharing_node
     'ls_mass_negative': ('capacity_ros', 'load_sharing_node', ['-p', 'object_mass:=-12.0'], 'object_mass'),
     'ls_mass_inf': ('capacity_ros', 'load_sharing_node', ['-p', 'object_mass:=.inf'], 'object_mass'),
@@ -47,6 +48,9 @@ CASES = {
     'ls_bound_negative': ('capacity_ros', 'load_sharing_node', ['-p', 'internal_force_max:=-1.0'], 'internal_force_max'),
     'ls_shares_strings': ('capacity_ros', 'load_sharing_node', ['-p', "constant_shares:=['a','b']"], 'constant_shares'),
     'ls_arms_empty': ('capacity_ros', 'load_sharing_node', ['-p', 'arms:=[]'], 'arms'),
+    'ls_mass_source_bad': ('capacity_ros', 'load_sharing_node', ['-p', 'mass_source:=guess'], 'mass_source'),
+    'ls_estimate_duration_nan': ('capacity_ros', 'load_sharing_node', ['-p', 'mass_estimate_duration:=.nan'],
+                                 'mass_estimate_duration'),
     'ls_arms_one_unpublished': ('capacity_ros', 'load_sharing_node',
                                 ['-p', "arms:=['left_arm','right_arm','third_arm']", '-p', 'arm_discovery_timeout:=2.0'],
                                 'arms'),
@@ -63,6 +67,8 @@ CASES = {
     'sim_latency_not_ms': ('dual_arm_sim', 'dual_panda_sim', ['-p', 'lockstep_latency:=0.0015'], 'lockstep_latency'),
     'sim_lockstep_timeout': ('dual_arm_sim', 'dual_panda_sim', ['-p', 'lockstep_timeout:=0.0'], 'lockstep_timeout'),
     'sim_scenario_missing': ('dual_arm_sim', 'dual_panda_sim', ['-p', 'scenario:=/nonexistent/s.yaml'], 'scenario'),
+    'sim_start_hold_negative': ('dual_arm_sim', 'dual_panda_sim', ['-p', 'start_hold:=-0.5'], 'start_hold'),
+    'sim_plant_mismatch_bad': ('dual_arm_sim', 'dual_panda_sim', ['-p', 'plant_mismatch:=sometimes'], 'plant_mismatch'),
     'sim_config_missing': ('dual_arm_sim', 'dual_panda_sim', ['-p', 'sim_config:=/nonexistent/sim.yaml'], 'sim_config'),
 }
 # Files that exist but cannot be run: exit non-zero (checked), but as a traceback of a
@@ -117,7 +123,7 @@ def results(tmp_path_factory):
 # At most this many start at once: ~60 nodes started together on 2 cores (beside another shard)
 # once left one still in rclpy's Node() after the old 90 s overall deadline (exit -6).
 CONCURRENT = 4
-DEADLINE = 60.0   # s, per process from its own start
+DEADLINE = 120.0  # s, per process from its own start (a few s each when the machine is not overloaded)
 
 
 def _executable(pkg, exe):

@@ -434,25 +434,28 @@ def run_strategy(strategy, args, monitor):
     for n, c in unclean.items():
         print(f'warning: [{strategy}] {n} did not stop cleanly after the run (exit {c}; its log has the '
               f'Python stack: {run.log_dir / (n + ".log")})', file=sys.stderr, flush=True)
-    series = load_run(bag)
-    true_mass = args.true_mass or args.mass or load_config(str(args.sim_config), args.object_description).model.obj.mass
-    summary = summarize(series, tau_max=_panda_limits(), weight=true_mass * 9.81,
-                        slip_max_mm=args.grasp_monitor.slip_max_mm, slip_max_deg=args.grasp_monitor.slip_max_deg,
-                        verdict=args.verdict_bounds, operator_force_max=args.operator_gains.force_max,
-                        operator_torque_max=args.operator_gains.torque_max)
-    summary['true_mass'] = float(true_mass)
-    summary['mass_source'] = 'estimate' if args.estimate_mass else 'given'
-    summary['ideal'] = bool(args.ideal)
-    summary['chain_latency'] = float(args.chain_latency)
-    summary['operator_model'] = args.operator_gains.model
-    summary['pair_follows'] = bool(args.follow)
-    summary['plant_mismatch'] = args.plant_mismatch is not None
-    summary['operator_delay'] = float(args.operator_gains.person.delay) if args.operator_gains.model == 'person' else 0.0
-    # Lockstep waits that timed out make a run non-reproducible: count the sim's (throttled) warnings.
-    sim_log = (run.log_dir / 'dual_panda_sim.log').read_text()
-    summary['lockstep_timeouts'] = sim_log.count('lockstep: no setpoints')
-    summary['unclean_stops'] = {n: int(c) for n, c in unclean.items()}
-    figure = plot_run(series, out / f'{strategy}.png')
+    # A Ctrl-C while the bag is read and summarised takes effect after it (a few s), then stops as at any other
+    # moment: raised inside rclpy's deserialisation (a pybind call) it came out as a TypeError traceback.
+    with INTERRUPTS.deferred():
+        series = load_run(bag)
+        true_mass = args.true_mass or args.mass or load_config(str(args.sim_config), args.object_description).model.obj.mass
+        summary = summarize(series, tau_max=_panda_limits(), weight=true_mass * 9.81,
+                            slip_max_mm=args.grasp_monitor.slip_max_mm, slip_max_deg=args.grasp_monitor.slip_max_deg,
+                            verdict=args.verdict_bounds, operator_force_max=args.operator_gains.force_max,
+                            operator_torque_max=args.operator_gains.torque_max)
+        summary['true_mass'] = float(true_mass)
+        summary['mass_source'] = 'estimate' if args.estimate_mass else 'given'
+        summary['ideal'] = bool(args.ideal)
+        summary['chain_latency'] = float(args.chain_latency)
+        summary['operator_model'] = args.operator_gains.model
+        summary['pair_follows'] = bool(args.follow)
+        summary['plant_mismatch'] = args.plant_mismatch is not None
+        summary['operator_delay'] = float(args.operator_gains.person.delay) if args.operator_gains.model == 'person' else 0.0
+        # Lockstep waits that timed out make a run non-reproducible: count the sim's (throttled) warnings.
+        sim_log = (run.log_dir / 'dual_panda_sim.log').read_text()
+        summary['lockstep_timeouts'] = sim_log.count('lockstep: no setpoints')
+        summary['unclean_stops'] = {n: int(c) for n, c in unclean.items()}
+        figure = plot_run(series, out / f'{strategy}.png')
     return summary, figure
 
 
