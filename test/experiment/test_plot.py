@@ -181,18 +181,35 @@ def test_pose_markers_where_the_target_stops(figure):
     assert names == ['pose 1', 'pose 2', 'pose 3', 'pose 4']
 
 
-def test_capacity_panel_bands_and_legend_outside(figure):
+def test_capacity_panel_bands_and_legend_outside(figure, tmp_path):
     _, middle, _ = _panels(figure)
     labels = _legend_texts(middle)
     for expected in ('$F_{max} = \\sum_i f_{i,max}$', '0.5 G', 'G = M g', '0.5 G infeasible for an arm',
-                     'G > $F_{max}$: the pair cannot carry'):
+                     'after the pair stopped: arms on their brakes'):
         assert expected in labels, labels
-    pair = _by_gid(middle.patches, 'pair-infeasible')
-    assert len(pair) == 1
-    box = pair[0].get_bbox()          # axvspan: a Rectangle in data x, axes y
-    assert (box.x0, box.x1) == (pytest.approx(3.2), pytest.approx(3.6))
-    half = _by_gid(middle.patches, 'half-infeasible')
-    assert len(half) == 2      # left arm at the start, both arms in [3.2, 3.6)
+    # the pair stopped at 2.0 s: the capacities after it are grey and no band says the stopped pair could not
+    # carry (the synthetic F_max < G in [3.2, 3.6) is after the stop); only the left arm's start is banded
+    assert not _by_gid(middle.patches, 'pair-infeasible')
+    [half] = _by_gid(middle.patches, 'half-infeasible')
+    assert half.get_bbox().x1 == pytest.approx(1.2)
+    grey = _by_gid(middle.lines, 'stopped-capacity')
+    assert len(grey) == 3 and all(line.get_xdata()[0] <= REFLEX_T + 1e-9 for line in grey)
+    # without the reflex the same capacities are bands, both of them
+    import matplotlib.pyplot as plt
+
+    from capacity_bringup.plot import make_figure
+
+    running = make_figure(write_bag(tmp_path / 'running', reflex=False))
+    try:
+        _, mid, _ = _panels(running)
+        [pair] = _by_gid(mid.patches, 'pair-infeasible')
+        box = pair.get_bbox()          # axvspan: a Rectangle in data x, axes y
+        assert (box.x0, box.x1) == (pytest.approx(3.2), pytest.approx(3.6))
+        assert len(_by_gid(mid.patches, 'half-infeasible')) == 2      # left arm at the start, both in [3.2, 3.6)
+        assert 'G > $F_{max}$: the pair cannot carry' in _legend_texts(mid)
+        assert not _by_gid(mid.lines, 'stopped-capacity')
+    finally:
+        plt.close(running)
     # every legend sits right of every panel: nothing (F_max included) is covered
     renderer = figure.canvas.get_renderer()
     right = max(ax.get_window_extent(renderer).x1 for ax in _panels(figure))

@@ -274,8 +274,11 @@ def summarize(run, tau_max, weight=None, slip_max_mm=MAX_GRASP_SLIP_MM, slip_max
     margin = float(np.min(run.capacities[fresh] - run.setpoints[fresh])) \
         if fresh is not None and fresh.any() else float('nan')
     half_infeasible_s = 0.0
+    stop_time = min((r['time'] for r in run.reflexes), default=None)   # the pair stops at its first reflex
     if run.share_t is not None and len(run.share_t) > 1:
-        infeasible = np.any(run.capacities < 0.5 * run.demand, axis=1)[:-1]
+        # only while the pair runs: after the stop the capacities are those of arms sagging on their brakes
+        live = run.share_t[:-1] < (np.inf if stop_time is None else stop_time)
+        infeasible = np.any(run.capacities < 0.5 * run.demand, axis=1)[:-1] & live
         half_infeasible_s = float(np.sum(np.diff(run.share_t)[infeasible]))
     t0 = (run.share_t[0] if run.share_t is not None and len(run.share_t) else 0.0) + verdict.settle_time
     after = run.object_error[0] >= t0
@@ -325,6 +328,7 @@ def summarize(run, tau_max, weight=None, slip_max_mm=MAX_GRASP_SLIP_MM, slip_max
         'operator_torque_saturation': torque_saturation,
         'max_moment_residual': _max(residual),
         'half_split_infeasible_time': half_infeasible_s,
+        'stop_time': stop_time,
         'lambda_range': [float(run.shares[:, 0].min()), float(run.shares[:, 0].max())]
         if run.shares is not None else [],
         **grasp,

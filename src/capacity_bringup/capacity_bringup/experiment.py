@@ -493,6 +493,18 @@ def _panda_limits():
     return dict(zip(robot.joint_names, robot.tau_max.tolist()))
 
 
+def _peak_text(arm, ratios, events):
+    """An arm's peak torque ratio (and joint); an arm stopped before it was ever commanded says so."""
+    if max(ratios.values(), default=0.0) > 0.0:
+        return f'{arm}: {max(ratios.values()):.2f} ({max(ratios, key=ratios.get)})'
+    stops = [e for e in events if e['arm'] == arm]
+    if stops:
+        first = min(stops, key=lambda e: e['time'])
+        who = 'the supervisor' if first.get('reason') == 'supervisor' else 'its reflex'
+        return f"{arm}: stopped by {who} at {first['time']:.3f} s before any torque"
+    return f'{arm}: no torque commanded'
+
+
 def write_summary(out, summaries):
     (out / 'summary.json').write_text(json.dumps(summaries, indent=2, default=float) + '\n')
     lines = ['# Dual-arm experiment summary', '',
@@ -503,8 +515,7 @@ def write_summary(out, summaries):
              '| lambda range | grasp: failure, max slip [mm / deg], max wrench ratio |',
              '|---|---|---|---|---|---|---|---|---|---|---|---|---|---|']
     for name, s in summaries.items():
-        peaks = ', '.join(f"{arm}: {max(j.values()):.2f} ({max(j, key=j.get)})"
-                          for arm, j in s['peak_torque_ratio'].items())
+        peaks = ', '.join(_peak_text(arm, j, s['reflex_events']) for arm, j in s['peak_torque_ratio'].items())
         events = '; '.join(_event_text(e) for e in s['reflex_events']) or 'none'
         lam = '–'.join(f'{v:.2f}' for v in s['lambda_range'])
         lines.append(f"| {name} | {'yes' if s['success'] else 'NO'} | {events} | {peaks} | "

@@ -196,10 +196,14 @@ def _draw(axes, run, extras, column_title=None, ylabels=True):
     half = 0.5 * demand
     total = run.capacities.sum(axis=1)
     span = max(float(t[-1] - t[0]), 1e-9)
+    # After the pair stops (the first reflex; the supervisor stops the other arm), the capacities are those of
+    # arms sagging on their brakes: drawn grey, and no band says the stopped pair could not carry.
+    t_pair = min((r['time'] for r in run.reflexes), default=np.inf)
+    live = t <= t_pair
 
     # Bands and vertical markers, on every panel.
-    half_spans = _spans(t, np.any(run.capacities < half, axis=1))
-    pair_spans = _spans(t, total < demand)
+    half_spans = _spans(t, np.any(run.capacities < half, axis=1) & live)
+    pair_spans = _spans(t, (total < demand) & live)
     poses = pose_markers(*extras['target']) if extras['target'] is not None else []
     groups = reflex_groups(run.reflexes, REFLEX_MERGE_FRACTION * span)
     for ax in axes:
@@ -245,13 +249,18 @@ def _draw(axes, run, extras, column_title=None, ylabels=True):
     # Middle: capacities.
     ax = axes[1]
     for i, arm in enumerate(run.arms):
-        ax.plot(t, run.capacities[:, i], color=COLORS[i], lw=1.4, label=f'$f_{{{i + 1},max}}$ ({arm})')
+        ax.plot(t[live], run.capacities[live, i], color=COLORS[i], lw=1.4, label=f'$f_{{{i + 1},max}}$ ({arm})')
     for cap in run.capacities.T:
-        low = np.where(cap < half, cap, np.nan)
+        low = np.where((cap < half) & live, cap, np.nan)
         if np.isfinite(low).any():
             ax.plot(t, low, color='red', lw=3.0, alpha=0.8, solid_capstyle='butt',
                     label='$f_{i,max}$ < 0.5 G: 50/50 split infeasible')
-    ax.plot(t, total, color='k', lw=2, label='$F_{max} = \\sum_i f_{i,max}$')
+    ax.plot(t[live], total[live], color='k', lw=2, label='$F_{max} = \\sum_i f_{i,max}$')
+    if not live.all():
+        stopped = ~live | (t == t[live][-1] if live.any() else ~live)
+        for k, cap in enumerate([*run.capacities.T, total]):
+            ax.plot(t[stopped], cap[stopped], color='0.65', lw=1.0, gid='stopped-capacity',
+                    label=None if k else 'after the pair stopped: arms on their brakes')
     ax.axhline(half, color='k', ls='--', lw=1, label='0.5 G')
     ax.axhline(demand, color='0.4', ls='-.', lw=1, label='G = M g')
     ax.set_ylim(bottom=0.0)
