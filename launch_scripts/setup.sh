@@ -82,7 +82,10 @@ if [ $FORCE = 1 ] || [ "$(cat "$build_stamp" 2>/dev/null)" != "$build_hash" ] ||
         source "$VENV/bin/activate"
         export AMENT_PREFIX_PATH=$VENV
         cd "$WS"
-        colcon build 2>&1 | sed 's/^/[colcon] /'
+        skip=()
+        # tf2_msgs: built from src/ only where the system lacks it (the PyPI ROS wheels do)
+        if "$PY" -c 'import tf2_msgs.msg' 2>/dev/null; then skip=(--packages-skip tf2_msgs); fi
+        colcon build "${skip[@]}" 2>&1 | sed 's/^/[colcon] /'
         exit "${PIPESTATUS[0]}"
     ) || die "colcon build failed (logs: $WS/log/latest_build)"
     echo "$build_hash" > "$build_stamp"

@@ -30,8 +30,10 @@ SHARED_TOPICS = (
     ('/object/operator_wrench', 'geometry_msgs/msg/WrenchStamped'),
     ('/object/mass_estimate', 'capacity_msgs/msg/MassEstimate'),
     ('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray'),
+    ('/tf', 'tf2_msgs/msg/TFMessage'),
+    ('/tf_static', 'tf2_msgs/msg/TFMessage'),
 )
-TRANSIENT_LOCAL_TOPICS = ('reflex', 'mass_estimate')
+TRANSIENT_LOCAL_TOPICS = ('reflex', 'mass_estimate', 'tf_static')
 # The markers (visualization_msgs/MarkerArray), recorded with ``markers=True``: per arm from
 # `polytope_markers` (in the arm's namespace), the pair's from `pair_polytope_markers`.
 PER_ARM_MARKER_TOPICS = (('force_polytope', 'visualization_msgs/msg/MarkerArray'),)
@@ -39,7 +41,7 @@ SHARED_MARKER_TOPICS = (('/pair/force_polytope', 'visualization_msgs/msg/MarkerA
 
 
 #: Global by convention whatever the cell's namespace: the others are relative to it.
-GLOBAL_TOPICS = ('/clock', '/diagnostics')
+GLOBAL_TOPICS = ('/clock', '/diagnostics', '/tf', '/tf_static')
 
 
 def experiment_topics(arms, markers=False, namespace='/'):

@@ -175,3 +175,21 @@ def grasp_state_from_msg(msg: GraspStateMsg) -> Tuple[int, GraspReading]:
         wrench=np.array([f.x, f.y, f.z, m.x, m.y, m.z]), ratio=msg.ratio, slip_mm=msg.slip_mm,
         slip_deg=msg.slip_deg, contacts=int(msg.contacts), max_ratio=msg.max_ratio,
         max_slip_mm=msg.max_slip_mm, max_slip_deg=msg.max_slip_deg, failure=msg.failure)
+
+
+def tf_message(stamp: TimeMsg, edges) -> 'TFMessage':
+    """tf2_msgs/TFMessage of ``edges`` ((parent, child, position (3,), quaternion w, x, y, z), see tf_tree)."""
+    from geometry_msgs.msg import TransformStamped
+    from tf2_msgs.msg import TFMessage
+
+    msg = TFMessage()
+    for parent, child, p, q in edges:
+        tf = TransformStamped()
+        tf.header.stamp = stamp
+        tf.header.frame_id = parent
+        tf.child_frame_id = child
+        t, r = tf.transform.translation, tf.transform.rotation
+        t.x, t.y, t.z = float(p[0]), float(p[1]), float(p[2])
+        r.w, r.x, r.y, r.z = float(q[0]), float(q[1]), float(q[2]), float(q[3])
+        msg.transforms.append(tf)
+    return msg

@@ -71,6 +71,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from tf2_msgs.msg import TFMessage
 
 from node_runtime.params import ParameterError, declare_parameters, warn_unknown_parameters
 from node_runtime.runtime import run_node
@@ -81,10 +82,13 @@ from .config import load_config
 from .lockstep import Runner, RunSettings, is_whole_ms
 from .scenario import load_scenario
 from .simulation import DualArmSimulation
+from .tf_tree import TfTree
 
 STATE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 CLOCK_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 SETPOINT_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+TF_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+TF_STATIC_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 REFLEX_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
@@ -265,6 +269,12 @@ class DualPandaSim(Node):
         self.operator_pub = self.create_publisher(WrenchStamped, 'object/operator_wrench', STATE_QOS)
         self.pose_pub = self.create_publisher(PoseStamped, 'object/pose', STATE_QOS)
         self.target_pub = self.create_publisher(PoseStamped, 'object/target_pose', STATE_QOS)
+        # TF (global names by convention, like /clock): the bases once, latched; the links and the box with
+        # the telemetry. Frames are the MuJoCo bodies, i.e. the URDF's links with each arm's prefix.
+        self.tf_tree = TfTree(self.sim.model, root=self.frame)
+        self.tf_pub = self.create_publisher(TFMessage, '/tf', TF_QOS)
+        self.tf_static_pub = self.create_publisher(TFMessage, '/tf_static', TF_STATIC_QOS)
+        self.tf_static_pub.publish(conv.tf_message(conv.stamp_msg(0), self.tf_tree.static_edges(self.sim.data)))
 
         self.runner = Runner(self.sim, self, settings, self.arms, self.get_logger(), clock=time.monotonic)
         self._stop = False
@@ -374,6 +384,7 @@ class DualPandaSim(Node):
             self.err_pub[arm].publish(conv.vector_msg(stamp, self.frame, a.tracking_error))
         self.operator_pub.publish(conv.wrench_msg(stamp, self.frame, st.operator_force, st.operator_torque))
         self.pose_pub.publish(conv.pose_msg(stamp, self.frame, st.object_position, st.object_quat))
+        self.tf_pub.publish(conv.tf_message(stamp, self.tf_tree.moving_edges(self.sim.data)))
         self.target_pub.publish(conv.pose_msg(stamp, self.frame, st.target_position, st.target_quat))
         grasp_type = self.sim.built.spec.grasp_type
         for arm, reading in self.sim.take_grasp_interval().items():
