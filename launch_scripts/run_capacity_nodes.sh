@@ -4,6 +4,7 @@
 # Usage: launch_scripts/run_capacity_nodes.sh [--ros-args ...]     (passed to every node)
 #   e.g. launch_scripts/run_capacity_nodes.sh --ros-args -p use_sim_time:=true
 # Environment: ARMS (default "left_arm right_arm", must match config/load_sharing.yaml's arms),
+#   OBJECT (default config/object.yaml: the carried object and how the hands hold it),
 #   CELL (default none: the root namespace): the cell's namespace, e.g. CELL=cell_b starts
 #   /cell_b/left_arm/capacity_node ... and /cell_b/load_sharing_node on /cell_b/<arm>/joint_states: two
 #   cells share one ROS domain (the README's "Two cells").
@@ -18,6 +19,8 @@ for arm in ${ARMS:-left_arm right_arm}; do
     start_node ros2 run capacity_ros capacity_node --ros-args -r __ns:="$cell/$arm" \
         --params-file "$ROOT/config/capacity.yaml" "$@"
 done
+# The object description (the grasps: balancing hand moments, the grasp wrench set) the simulation was verified
+# with; OBJECT=path/to/yours.yaml for your own object and grasps (a later -p object_description:=... also wins).
 start_node ros2 run capacity_ros load_sharing_node --ros-args "${cell_ns[@]}" \
-    --params-file "$ROOT/config/load_sharing.yaml" "$@"
+    --params-file "$ROOT/config/load_sharing.yaml" -p "object_description:=${OBJECT:-$ROOT/config/object.yaml}" "$@"
 wait_group   # one node ended (or failed at start-up): stop the others
