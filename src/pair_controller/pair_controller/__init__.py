@@ -1,0 +1,23 @@
+"""The torque controller of a pair of torque-controlled arms carrying one object: robot-side user code.
+
+Per 1 ms cycle it takes what the robots give (joint angles and velocities of every arm), the latest wrench
+setpoints and posture targets, and returns the joint torques to command; its model of each arm comes from the
+URDF (pinocchio, flattened once), its arithmetic runs in one compiled call. It imports neither ROS nor a
+simulator: the simulation (``dual_arm_sim``) calls it as a libfranka control callback would. Contract:
+``README.md`` of this package.
+"""
+
+from ._kernels import F_POSITION, F_VELOCITY, N_FLAGS, N_JOINTS, NO_JOINT, OBJ_EST_SIZE
+from .arm_model import ArmModel, flatten_chain, panda_model
+from .controller import ArmSetup, PairController, follow_parameters
+from .gains import ControllerGains, FollowGains, gains_from_dict, load_gains
+
+__all__ = ['PairController', 'ArmSetup', 'ArmModel', 'ControllerGains', 'FollowGains', 'gains_from_dict',
+           'load_gains', 'flatten_chain', 'panda_model', 'follow_parameters', 'warmup', 'F_POSITION', 'F_VELOCITY',
+           'N_FLAGS', 'N_JOINTS', 'NO_JOINT', 'OBJ_EST_SIZE']
+
+
+def warmup() -> float:
+    """Compile (or load from the cache) every kernel signature a control loop uses; returns the seconds spent."""
+    from .warmup import warmup as _warmup
+    return _warmup()

@@ -1,0 +1,134 @@
+"""The controller's gains (``config/controller.yaml``, section ``controller:``) and their checks.
+
+Every bad value is a ``ValueError`` naming its key (``controller.kp``, ``controller.follow.mass`` ...).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Optional, Sequence
+
+import numpy as np
+
+__all__ = ['ControllerGains', 'FollowGains', 'gains_from_dict', 'load_gains']
+
+N_JOINTS = 7
+
+
+@dataclasses.dataclass(frozen=True)
+class FollowGains:
+    """Co-manipulation: the pair holds the object where it is and follows a push (SI units).
+
+    A box impedance (``stiffness``, ``damping``; ``yaw_stiffness``, ``yaw_damping``) pulls the estimated object
+    to a setpoint; what it resists is taken as the push (the split carries the weight), and an admittance
+    (virtual ``mass`` and ``admittance_damping`` per world axis x, y, z; ``yaw_inertia``,
+    ``yaw_admittance_damping``) moves the setpoint with it: a steady push F moves the object at
+    F / admittance_damping. Off (``enabled: false``), position and yaw are the operator's alone.
+    """
+
+    enabled: bool = False
+    stiffness: float = 4000.0                 # N/m
+    damping: float = 300.0                    # N s/m
+    yaw_stiffness: float = 200.0              # Nm/rad
+    yaw_damping: float = 20.0                 # Nm s/rad
+    mass: Sequence[float] = (6.0, 6.0, 6.0)                   # kg, virtual, per world axis
+    admittance_damping: Sequence[float] = (20.0, 20.0, 30.0)  # N s/m
+    yaw_inertia: float = 1.0                  # kg m^2
+    yaw_admittance_damping: float = 10.0      # Nm s/rad
+    handle: Sequence[float] = (0.10, 0.0, 0.0)   # m, object frame: where the person holds (their couple turns it)
+
+    def validate(self) -> None:
+        """``ValueError`` naming the first bad field."""
+        for f in dataclasses.fields(self):
+            if f.name == 'enabled':
+                continue
+            v = np.asarray(getattr(self, f.name), dtype=float).reshape(-1)
+            if f.name == 'handle':
+                if v.shape != (3,) or not np.all(np.isfinite(v)):
+                    raise ValueError(f'controller.follow.handle must be 3 finite numbers (m), got {v.tolist()}')
+                continue
+            if f.name in ('mass', 'admittance_damping') and v.shape != (3,):
+                raise ValueError(f'controller.follow.{f.name} must be 3 numbers (x, y, z), got {v.tolist()}')
+            if not np.all(np.isfinite(v)) or np.any(v < 0.0):
+                raise ValueError(f'controller.follow.{f.name} must be finite and >= 0, got {v.tolist()}')
+        if np.any(np.asarray(self.mass) <= 0.0) or self.yaw_inertia <= 0.0:
+            raise ValueError('controller.follow.mass and yaw_inertia must be > 0 (the admittance divides by them)')
+
+
+@dataclasses.dataclass(frozen=True)
+class ControllerGains:
+    """Gains of the torque law of each arm (SI units)."""
+
+    kp: float = 1000.0        # N/m, TCP position stiffness w.r.t. the grasp point
+    dp: float = 30.0          # N s/m
+    kr: float = 30.0          # Nm/rad, TCP orientation stiffness w.r.t. the grasp frame
+    dr: float = 1.0           # Nm s/rad
+    kn: Sequence[float] = (4.0, 4.0, 4.0, 4.0, 1.0, 1.0, 1.0)   # Nm/rad null-space posture
+    dn: Sequence[float] = (2.0, 2.0, 2.0, 2.0, 0.3, 0.3, 0.3)   # Nm s/rad null-space damping
+    null_torque_max: float = 3.0   # Nm, norm bound of the posture torque before projection
+    damping_pinv: float = 1e-9     # Tikhonov term of J^+ (J J^T + d I)^-1
+    k_level: float = 200.0    # Nm/rad, the pair keeps the object level (split between the arms)
+    d_level: float = 20.0     # Nm s/rad
+    follow: FollowGains = FollowGains()   # co-manipulation: hold the object, follow a push
+
+    def validate(self) -> None:
+        """``ValueError`` naming the first bad field (the follow gains included)."""
+        for f in dataclasses.fields(self):
+            if f.name == 'follow':
+                continue
+            v = np.asarray(getattr(self, f.name), dtype=float).reshape(-1)
+            if f.name in ('kn', 'dn') and v.shape != (N_JOINTS,):
+                raise ValueError(f'controller.{f.name} must be {N_JOINTS} numbers (one per joint), got {v.tolist()}')
+            if not np.all(np.isfinite(v)) or np.any(v < 0.0):
+                raise ValueError(f'controller.{f.name} must be finite and >= 0, got {v.tolist()}')
+        self.follow.validate()
+
+
+def _numbers(raw: dict, where: str, names) -> dict:
+    unknown = set(raw) - set(names)
+    if unknown:
+        raise ValueError(f'{where}: unknown key(s) {sorted(unknown)}; known: {sorted(names)}')
+    out = {}
+    for k, v in raw.items():
+        try:
+            out[k] = tuple(float(x) for x in v) if isinstance(v, (list, tuple)) else float(v)
+        except (TypeError, ValueError):
+            raise ValueError(f'{where}.{k} must be a number or a list of numbers, got {v!r}') from None
+    return out
+
+
+def gains_from_dict(raw: Optional[dict], where: str = 'controller') -> ControllerGains:
+    """:class:`ControllerGains` from the mapping of the ``controller:`` section (missing keys: the defaults);
+    ``ValueError`` naming the key of a bad or unknown value."""
+    if raw is not None and not isinstance(raw, dict):
+        raise ValueError(f'{where}: expected a mapping, got {raw!r}')
+    raw = dict(raw or {})
+    follow = raw.pop('follow', None)
+    if follow is not None and not isinstance(follow, dict):
+        raise ValueError(f'{where}.follow: expected a mapping, got {follow!r}')
+    follow = dict(follow or {})
+    enabled = follow.pop('enabled', False)
+    if not isinstance(enabled, bool):
+        raise ValueError(f'{where}.follow.enabled must be true or false, got {enabled!r}')
+    names = [f.name for f in dataclasses.fields(FollowGains) if f.name != 'enabled']
+    fgains = FollowGains(enabled=enabled, **_numbers(follow, f'{where}.follow', names))
+    names = [f.name for f in dataclasses.fields(ControllerGains) if f.name != 'follow']
+    gains = ControllerGains(follow=fgains, **_numbers(raw, where, names))
+    gains.validate()
+    return gains
+
+
+def load_gains(path: str) -> ControllerGains:
+    """The gains of a controller file (``config/controller.yaml``: a top-level ``controller:`` mapping);
+    ``ValueError`` naming the file and the key of a bad value."""
+    import yaml
+
+    with open(path, 'r', encoding='utf-8') as f:
+        raw = yaml.safe_load(f)
+    if not isinstance(raw, dict) or set(raw) - {'controller'}:
+        raise ValueError(f'{path}: expected one top-level key controller:, got '
+                         f'{sorted(raw) if isinstance(raw, dict) else raw!r}')
+    try:
+        return gains_from_dict(raw.get('controller'))
+    except ValueError as err:
+        raise ValueError(f'{path}: {err}') from None
