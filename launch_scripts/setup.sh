@@ -90,7 +90,7 @@ if [ $FORCE = 1 ] || [ "$(cat "$build_stamp" 2>/dev/null)" != "$build_hash" ] ||
 fi
 
 # --- 4b. numba warm-up --------------------------------------------------------------------------
-# Compile every kernel signature a run uses (capacity_core's polytope kernels; the simulation's, via its
+# Compile every kernel signature a run uses (capacity_core's polytope kernels; the pair controller's; the simulation's, via its
 # code paths, default and ideal hardware; the capacity map's) into the workspace cache now, so no test,
 # benchmark, node or first run pays it (about 1 min cold, a few seconds warm). The compiled code is keyed
 # on the contents of the kernel sources (capacity_core.kernel_cache); this step reruns when any Python
@@ -109,6 +109,7 @@ if [ $FORCE = 1 ] || [ "$(cat "$warm_stamp" 2>/dev/null)" != "$warm_hash" ]; the
         source "$WS/install/setup.bash"
         export NUMBA_CACHE_DIR=$WS/build/numba_cache
         python -c 'import capacity_core; print("[setup] capacity_core kernels ready in %.1f s" % capacity_core.warmup())'
+        python -c 'import pair_controller as c; print("[setup] pair controller kernels ready in %.1f s" % c.warmup())'
         python -c 'import dual_arm_sim.warmup as w; print("[setup] simulation kernels ready in %.1f s" % w.warmup())'
         python -c 'import capacity_maps.map_cell as m; print("[setup] capacity map kernels ready in %.1f s" % m.warmup())'
     ) || die "numba warm-up failed"

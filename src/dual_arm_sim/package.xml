@@ -9,6 +9,7 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>capacity_core</exec_depend>
+  <exec_depend>pair_controller</exec_depend>
   <exec_depend>node_runtime</exec_depend>
   <exec_depend>capacity_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>

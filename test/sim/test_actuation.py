@@ -94,31 +94,3 @@ def test_trajectory_equals_the_python_code_it_replaced(config, default_scenario,
         np.testing.assert_allclose(fast.effort[name], old.effort[name], rtol=0, atol=2e-8)
     np.testing.assert_array_equal(fast.object_position, exact.object_position)
     np.testing.assert_allclose(fast.object_position, old.object_position, rtol=0, atol=1e-10)
-
-
-@pytest.mark.parametrize('ideal', [False, True])
-def test_one_control_cycle_for_every_arm_equals_one_call_per_arm(config, default_scenario, robot, ideal):
-    """_kernels.control_all (the step's path) against ArmController.compute per arm, bit for bit."""
-    from dual_arm_sim import _kernels as K
-    cfg = config.ideal() if ideal else config
-    law = SetpointLaw(robot, 'adaptive')
-    sim = DualArmSimulation(cfg, default_scenario)
-    for name, f in law(sim).items():
-        sim.set_force_setpoint(name, f)
-    sim.step(700)                                    # a state with motion in it
-    est = sim._estimate().copy()                     # (Jacobians of this state, then the estimate)
-    per_arm = {n: (c.compute(sim.data, sim._setpoint_world[n], est, jacobians_ready=True).tau.copy(),
-                   c.out.tracking_error.copy(), c.max_ratio) for n, c in sim.controllers.items()}
-    sim._active[:] = True
-    d = sim.data
-    K.control_all(d.qpos, d.qvel, d.xpos, d.xmat, sim._jacp_all, sim._jacr_all, sim._jacs_all, sim._params_all,
-                  sim._index_all, sim._w_world, sim._active, sim._est_mode, sim._est_tcp, sim._est_dof,
-                  sim._est_gpos, sim._est_grot, sim.built.object_body, sim.built.object_dof_adr, sim._obj_est,
-                  sim._cyc_tau, sim._cyc_err, sim._cyc_flags, sim._cyc_ratio, sim._pair, sim._pair_state,
-                  sim._w_total)
-    np.testing.assert_array_equal(sim._obj_est, est)
-    for k, name in enumerate(sim.arm_names):
-        tau, err, ratio = per_arm[name]
-        np.testing.assert_array_equal(sim._cyc_tau[k], tau)
-        np.testing.assert_array_equal(sim._cyc_err[k, :3], err)
-        assert sim._cyc_ratio[k] == ratio and 0.1 < ratio < 1.0

@@ -172,7 +172,9 @@ def test_estimate_is_the_mean_of_each_arms_forward_kinematics(config):
             d.qpos[arm.qpos_adr] += rng.normal(0.0, 0.01, 7)
             d.qvel[arm.dof_adr] = rng.normal(0.0, 0.2, 7)
         mujoco.mj_forward(sim.model, d)
-        est = sim._estimate().copy()
+        sim._measure()                                   # the joint states, then a preview cycle
+        sim.controller.control(sim._q_meas, sim._dq_meas, advance=False)
+        est = sim.controller.object_estimate.copy()
         positions, velocities = [], []
         for name, arm in sim.built.arms.items():
             jacp, jacr = np.zeros((3, sim.model.nv)), np.zeros((3, sim.model.nv))

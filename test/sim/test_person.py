@@ -102,7 +102,16 @@ def test_bad_operator_settings_name_the_key(tmp_path, raw, words):
 ])
 def test_bad_follow_settings_name_the_key(tmp_path, raw, words):
     with pytest.raises(ConfigError, match=words):
-        load_config(_edited_sim_yaml(tmp_path, lambda sim_yaml: sim_yaml['controller']['follow'].update(raw)))
+        load_config(_edited_sim_yaml(tmp_path, lambda sim_yaml: _inline_controller(sim_yaml)['follow'].update(raw)))
+
+
+def _inline_controller(sim_yaml):
+    """sim.yaml's controller: as an inline mapping (config/controller.yaml's section), returned for editing."""
+    import yaml
+
+    from capacity_testing import REPO
+    sim_yaml['controller'] = yaml.safe_load((REPO / 'config' / 'controller.yaml').read_text())['controller']
+    return sim_yaml['controller']
 
 
 def _carry(config, scenario, robot, seconds):

@@ -1,10 +1,12 @@
-"""Compiled (numba) inner loops of the 1 kHz step: the arm torque law, its actuation and the operator's wrench.
+"""Compiled (numba) inner loops of the robot's 1 kHz step: its sensors, its actuation, the operator's wrench and
+the grasp monitor.
 
-Only this module and :mod:`dual_arm_sim.rotations` (its rotation helpers) use numba. The kernels read MuJoCo's arrays in place (``qpos``, ``qvel``,
-``xpos``, ``xmat``, ``xquat`` and the Jacobians MuJoCo just filled) and write preallocated
-outputs, so one control cycle costs a few microseconds instead of tens in numpy calls.
-Their maths is documented (and mirrored in plain numpy by the tests) in
-:mod:`dual_arm_sim.controller` and :mod:`dual_arm_sim.operator`.
+Only this module and :mod:`dual_arm_sim.rotations` (its rotation helpers) use numba here. The kernels read MuJoCo's
+arrays in place (``qpos``, ``qvel``, ``xpos``, ``xmat``, ``xquat``, the constraint forces) and write preallocated
+outputs, so one step costs a few microseconds instead of tens in numpy calls. The torque law is not the robot's:
+it is the pair's controller (``pair_controller``), called by the simulation as a control callback. The maths of
+these kernels is documented (and mirrored in plain numpy by the tests) in :mod:`dual_arm_sim.actuation`,
+:mod:`dual_arm_sim.operator` and :mod:`dual_arm_sim.grasp`.
 """
 
 from __future__ import annotations
@@ -14,166 +16,33 @@ import math
 import numpy as np
 from capacity_core.kernel_cache import KernelCache
 
-from . import model, rotations
-from .model import N_JOINTS
-from .rotations import mat_quat, mat_rotvec, quat_rotvec
+from . import rotations
+from .rotations import quat_rotvec
 
-# the cache rule of every kernel module (capacity_core.kernel_cache): keyed on this file, model.py (N_JOINTS)
-# and rotations.py (its compiled rotation helpers)
-KERNEL_CACHE = KernelCache(__file__, model, rotations)
+# the cache rule of every kernel module (capacity_core.kernel_cache): keyed on this file and rotations.py (its
+# compiled rotation helpers)
+KERNEL_CACHE = KernelCache(__file__, rotations)
 njit = KERNEL_CACHE.njit
 
-__all__ = ['torque_law', 'actuate', 'control_all', 'actuate_all', 'operator_wrench', 'person_wrench', 'pair_follow',
-           'estimate_object', 'ground_truth_object']
+__all__ = ['sense', 'actuate', 'actuate_all', 'operator_wrench', 'person_wrench', 'ground_truth_object',
+           'grasp_monitor']
 
-# layout of the float parameter vector of torque_law
-P_KP, P_DP, P_KR, P_DR, P_NULLMAX, P_REG, P_MSUB = range(7)
-P_GRASP_POS = 7          # 3 entries
-P_GRASP_ROT = 10         # 9 entries, row-major
-P_KN = 19                # 7 entries
-P_DN = 26                # 7 entries
-P_QPOST = 33             # 7 entries
-P_TAUMAX = 40            # 7 entries
-P_GRAVITY = 47           # 3 entries
-P_QMIN = 50              # 7 entries: position limits that trip the reflex (-inf: none)
-P_QMAX = 57              # 7 entries (inf: none)
-P_VMAX = 64              # 7 entries: velocity limits that trip the reflex (inf: none)
-P_KLEVEL, P_DLEVEL = 71, 72   # this arm's part of the pair's levelling stiffness / damping
-N_PARAMS = 73
-# layout of the int flags output of torque_law: each entry is a joint index (0..N_JOINTS-1), never a
-# count or a status: the first joint past its position limit (F_POSITION), past its velocity limit
-# (F_VELOCITY); NO_JOINT: none. The kernels return no status codes (torque_law returns max |tau|/tau_max).
-F_POSITION, F_VELOCITY = 0, 1
-N_FLAGS = 2
-NO_JOINT = -1
-# layout of the int index vector: qpos adr (7), dof adr (7), tcp body
-I_QADR, I_DADR, I_TCP = 0, 7, 14
-N_INDEX = 15
-# layout of an object estimate: position (3), rotation row-major (9), COM velocity (3), angular
-# velocity (3), all world frame
+# layout of an object state: position (3), rotation row-major (9), COM velocity (3), angular velocity (3), all
+# world frame (the layout of pair_controller's object estimate, OBJ_EST_SIZE)
 OBJ_EST_SIZE = 18
 
 
 @njit(cache=True)
-def torque_law(qpos, qvel, xpos, xmat, jacp, jacr, jacs, params, index, w_set, obj_est,
-               tau_out, err_out, flags_out):
-    """One arm's commanded torque (see :mod:`dual_arm_sim.controller`); returns max |tau|/tau_max.
-
-    ``jacp``/``jacr``: 3×nv TCP Jacobian, ``jacs``: 3×nv link1-subtree COM Jacobian (MuJoCo's,
-    filled this cycle). ``w_set`` (6,): the wrench setpoint (force, moment about the TCP; world
-    axes). ``obj_est`` (18,): the controller's estimate of the object (see :data:`OBJ_EST_SIZE`).
-    ``err_out`` (6,) receives the position and orientation errors, ``flags_out`` (N_FLAGS,) the
-    first joint beyond its position / velocity limit (NO_JOINT if none).
-    """
-    n = N_JOINTS
-    J = np.empty((6, n))
-    q = np.empty(n)
-    qd = np.empty(n)
-    g = np.empty(n)
-    gx, gy, gz = params[P_GRAVITY], params[P_GRAVITY + 1], params[P_GRAVITY + 2]
-    msub = params[P_MSUB]
-    for j in range(n):
-        qa = index[I_QADR + j]
-        da = index[I_DADR + j]
-        q[j] = qpos[qa]
-        qd[j] = qvel[da]
-        for i in range(3):
-            J[i, j] = jacp[i, da]
-            J[3 + i, j] = jacr[i, da]
-        g[j] = -msub * (gx * jacs[0, da] + gy * jacs[1, da] + gz * jacs[2, da])
-    flags_out[F_POSITION] = NO_JOINT
-    flags_out[F_VELOCITY] = NO_JOINT
-    for j in range(n - 1, -1, -1):
-        if q[j] <= params[P_QMIN + j] or q[j] >= params[P_QMAX + j]:
-            flags_out[F_POSITION] = j
-        if abs(qd[j]) > params[P_VMAX + j]:
-            flags_out[F_VELOCITY] = j
-
-    tcp = index[I_TCP]
-    R = obj_est[3:12].copy().reshape((3, 3))
-    Rh = xmat[tcp].reshape((3, 3))
-    gp = params[P_GRASP_POS:P_GRASP_POS + 3]
-    Rg = params[P_GRASP_ROT:P_GRASP_ROT + 9].reshape((3, 3))
-    r = R @ gp
-    w_obj = obj_est[15:18]
-    e_p = np.empty(3)
-    ed_p = np.empty(3)
-    for i in range(3):
-        e_p[i] = obj_est[i] + r[i] - xpos[tcp, i]
-    v_g0 = obj_est[12] + w_obj[1] * r[2] - w_obj[2] * r[1]
-    v_g1 = obj_est[13] + w_obj[2] * r[0] - w_obj[0] * r[2]
-    v_g2 = obj_est[14] + w_obj[0] * r[1] - w_obj[1] * r[0]
-    twist = J @ qd
-    ed_p[0] = v_g0 - twist[0]
-    ed_p[1] = v_g1 - twist[1]
-    ed_p[2] = v_g2 - twist[2]
-    Rrel = (R @ Rg) @ Rh.T
-    ex, ey, ez = mat_rotvec(Rrel)
-
-    kp, dp, kr, dr = params[P_KP], params[P_DP], params[P_KR], params[P_DR]
-    wrench = np.empty(6)
-    for i in range(3):
-        wrench[i] = w_set[i] + kp * e_p[i] + dp * ed_p[i]
-    wrench[3] = w_set[3] + kr * ex + dr * (w_obj[0] - twist[3])
-    wrench[4] = w_set[4] + kr * ey + dr * (w_obj[1] - twist[4])
-    wrench[5] = w_set[5] + kr * ez + dr * (w_obj[2] - twist[5])
-    # levelling: rotate the object's z axis back to vertical (z_obj x e_z = (z_y, -z_x, 0)),
-    # damp its tilting rate; yaw is left to the operator
-    kl, dl = params[P_KLEVEL], params[P_DLEVEL]
-    wrench[3] += kl * R[1, 2] - dl * w_obj[0]
-    wrench[4] += -kl * R[0, 2] - dl * w_obj[1]
-    tau = g + J.T @ wrench
-
-    # null-space posture, norm-bounded, projected with N = I - J^T (J J^T + reg I)^-1 J
-    tau0 = np.empty(n)
-    nrm = 0.0
-    for j in range(n):
-        tau0[j] = params[P_KN + j] * (params[P_QPOST + j] - q[j]) - params[P_DN + j] * qd[j]
-        nrm += tau0[j] * tau0[j]
-    nrm = math.sqrt(nrm)
-    if nrm > params[P_NULLMAX]:
-        sc = params[P_NULLMAX] / nrm
-        for j in range(n):
-            tau0[j] *= sc
-    A = J @ J.T
-    for i in range(6):
-        A[i, i] += params[P_REG]
-    b = J @ tau0
-    # Cholesky solve A x = b (A symmetric positive definite, 6x6). Not the map's _map_kernels._chol6:
-    # the simulated robot imports nothing of the experiment tooling.
-    L = np.zeros((6, 6))
-    for i in range(6):
-        for k in range(i + 1):
-            s = A[i, k]
-            for m in range(k):
-                s -= L[i, m] * L[k, m]
-            if i == k:
-                L[i, i] = math.sqrt(s)
-            else:
-                L[i, k] = s / L[k, k]
-    y = np.empty(6)
-    for i in range(6):
-        s = b[i]
-        for m in range(i):
-            s -= L[i, m] * y[m]
-        y[i] = s / L[i, i]
-    x = np.empty(6)
-    for i in range(5, -1, -1):
-        s = y[i]
-        for m in range(i + 1, 6):
-            s -= L[m, i] * x[m]
-        x[i] = s / L[i, i]
-    tau += tau0 - J.T @ x
-
-    worst = 0.0
-    for j in range(n):
-        tau_out[j] = tau[j]
-        ratio = abs(tau[j]) / params[P_TAUMAX + j]
-        if not ratio <= worst:          # NaN propagates as a trip
-            worst = ratio
-    err_out[0], err_out[1], err_out[2] = e_p[0], e_p[1], e_p[2]
-    err_out[3], err_out[4], err_out[5] = ex, ey, ez
-    return worst
+def sense(qpos, qvel, xpos, xmat, qpos_adr, dof_adr, truth_on, obj, odof, q_out, dq_out, truth_out):
+    """What the robots measure this step, for their controller: per arm (rows of ``qpos_adr`` / ``dof_adr``, (n,
+    7)) the joint angles ``q_out`` and velocities ``dq_out`` (n, 7); with ``truth_on`` (the ideal hardware's
+    ground-truth 'sensor') also the object's true state (:func:`ground_truth_object`) into ``truth_out``."""
+    for k in range(qpos_adr.shape[0]):
+        for j in range(qpos_adr.shape[1]):
+            q_out[k, j] = qpos[qpos_adr[k, j]]
+            dq_out[k, j] = qvel[dof_adr[k, j]]
+    if truth_on:
+        ground_truth_object(xpos, xmat, qvel, obj, odof, truth_out)
 
 
 @njit(cache=True)
@@ -298,57 +167,6 @@ def ground_truth_object(xpos, xmat, qvel, obj, odof, out):
 
 
 @njit(cache=True)
-def estimate_object(xpos, xmat, qvel, tcp_ids, dof_adr, jacps, jacrs, grasp_pos, grasp_rot, out):
-    """The object's pose and twist as a controller knows them: from every arm's joint encoders.
-
-    Each arm's forward kinematics (its TCP pose ``xpos``/``xmat`` and twist ``J(q) qd``) and its
-    rigid grasp (``grasp_pos`` (k, 3), ``grasp_rot`` (k, 3, 3): TCP pose in the object frame) give
-    one estimate of the object; ``out`` (OBJ_EST_SIZE,) receives their mean (rotations averaged
-    as quaternions, then normalised). No simulator ground truth enters: the grasp compliance is
-    invisible to it, as to a real robot.
-    """
-    k = tcp_ids.shape[0]
-    pos = np.zeros(3)
-    vel = np.zeros(3)
-    omg = np.zeros(3)
-    qsum = np.zeros(4)
-    for a in range(k):
-        tcp = tcp_ids[a]
-        Rh = xmat[tcp].reshape((3, 3))
-        Ro = Rh @ grasp_rot[a].T                       # object rotation from this arm
-        r = Ro @ grasp_pos[a]                          # COM -> grasp, world
-        v = np.zeros(3)
-        w = np.zeros(3)
-        for i in range(3):
-            for j in range(N_JOINTS):
-                v[i] += jacps[a, i, dof_adr[a, j]] * qvel[dof_adr[a, j]]
-                w[i] += jacrs[a, i, dof_adr[a, j]] * qvel[dof_adr[a, j]]
-        # v_com = v_tcp + w x (p_com - p_tcp) = v_tcp - w x r
-        vel[0] += v[0] - (w[1] * r[2] - w[2] * r[1])
-        vel[1] += v[1] - (w[2] * r[0] - w[0] * r[2])
-        vel[2] += v[2] - (w[0] * r[1] - w[1] * r[0])
-        for i in range(3):
-            pos[i] += xpos[tcp, i] - r[i]
-            omg[i] += w[i]
-        qw, qx, qy, qz = mat_quat(Ro)
-        if a > 0 and qw * qsum[0] + qx * qsum[1] + qy * qsum[2] + qz * qsum[3] < 0.0:
-            qw, qx, qy, qz = -qw, -qx, -qy, -qz        # same hemisphere before averaging
-        qsum[0] += qw
-        qsum[1] += qx
-        qsum[2] += qy
-        qsum[3] += qz
-    n = math.sqrt(qsum[0] ** 2 + qsum[1] ** 2 + qsum[2] ** 2 + qsum[3] ** 2)
-    R = _quat_mat(qsum[0] / n, qsum[1] / n, qsum[2] / n, qsum[3] / n)
-    for i in range(3):
-        out[i] = pos[i] / k
-        out[12 + i] = vel[i] / k
-        out[15 + i] = omg[i] / k
-    for i in range(3):
-        for j in range(3):
-            out[3 + 3 * i + j] = R[i, j]
-
-
-@njit(cache=True)
 def _quat_mat(w, x, y, z):
     R = np.empty((3, 3))
     R[0, 0] = 1 - 2 * (y * y + z * z)
@@ -411,110 +229,6 @@ def actuate(tau_cmd, pending, tau_app, primed, max_step, tau_max, qvel, dof_adr,
             if u > lim:
                 u = lim
         ctrl[actuator_ids[j]] = u
-
-
-# state estimates of control_all (HardwareSpec.state_estimate)
-EST_FORWARD_KINEMATICS, EST_GROUND_TRUTH = 0, 1
-
-
-# co-manipulation (pair_follow): parameters ...
-PA_ON, PA_DT, PA_K, PA_D, PA_KYAW, PA_DYAW = 0, 1, 2, 3, 4, 5   # on flag; s; box impedance N/m, N s/m, Nm/rad, Nm s/rad
-PA_MASS = 6              # 3: the admittance's virtual mass per world axis (kg)
-PA_DAMP = 9              # 3: its virtual damping per axis (N s/m)
-PA_IYAW, PA_DAYAW = 12, 13   # yaw: virtual inertia (kg m^2), damping (Nm s/rad)
-PA_HANDLE = 14           # 3: where a person holds the object (object frame): their push there turns nothing
-N_PAIR_PARAMS = 17
-# ... and state: the box setpoint the pair holds, moved by the estimated push
-PS_INIT, PS_POS, PS_VEL, PS_YAW, PS_YAWRATE = 0, 1, 4, 7, 8
-PS_PUSH = 9              # 4: the estimated push on the object (force (3), yaw moment), world
-N_PAIR_STATE = 13
-
-
-@njit(cache=True)
-def pair_follow(obj_est, grasp_pos, pair, state, w_pair):
-    """The pair holds the object at a setpoint and follows a push (see :mod:`dual_arm_sim.controller`).
-
-    A box impedance pulls the estimated object (position and yaw) to the setpoint ``state``; the push on the
-    object is estimated as what that impedance resists (the quasi-static balance of the box's wrench: the
-    weight is the split's, so the rest is someone pushing), and an admittance (virtual mass and damping per
-    axis) moves the setpoint with it: the object goes where it is pushed and stays where it is left. The
-    first call starts the setpoint at the estimate. The yaw setpoint follows the person's couple only: the
-    moment the impedance resists minus that of the estimated push force applied at the handle
-    (``pair[PA_HANDLE:]``). ``state[PS_PUSH:]``: that push force and couple. ``w_pair`` (n, 6): each arm's part (force, moment about
-    its TCP, world): the force shared equally, the moments making the net wrench the box impedance's at the
-    centre of mass.
-    """
-    n = w_pair.shape[0]
-    R = obj_est[3:12].reshape((3, 3))
-    yaw = math.atan2(R[1, 0], R[0, 0])
-    if state[PS_INIT] == 0.0:
-        for i in range(3):
-            state[PS_POS + i] = obj_est[i]
-            state[PS_VEL + i] = 0.0
-        state[PS_YAW] = yaw
-        state[PS_YAWRATE] = 0.0
-        state[PS_INIT] = 1.0
-    dt = pair[PA_DT]
-    f = np.empty(3)
-    for i in range(3):
-        f[i] = pair[PA_K] * (state[PS_POS + i] - obj_est[i]) + pair[PA_D] * (state[PS_VEL + i] - obj_est[12 + i])
-    e_yaw = state[PS_YAW] - yaw
-    e_yaw = math.atan2(math.sin(e_yaw), math.cos(e_yaw))
-    t_yaw = pair[PA_KYAW] * e_yaw + pair[PA_DYAW] * (state[PS_YAWRATE] - obj_est[17])
-    # the push the impedance resists moves the setpoint (semi-implicit Euler)
-    for i in range(3):
-        push = -f[i]
-        state[PS_PUSH + i] = push
-        state[PS_VEL + i] += dt * (push - pair[PA_DAMP + i] * state[PS_VEL + i]) / pair[PA_MASS + i]
-        state[PS_POS + i] += dt * state[PS_VEL + i]
-    # the yaw the person means is their couple: the moment of the push about the centre of mass minus that
-    # of its force at the handle (a sideways push at the handle moves the object, it does not turn it)
-    rh = R @ pair[PA_HANDLE:PA_HANDLE + 3]
-    couple = -t_yaw - (rh[0] * state[PS_PUSH + 1] - rh[1] * state[PS_PUSH])
-    state[PS_PUSH + 3] = couple
-    state[PS_YAWRATE] += dt * (couple - pair[PA_DAYAW] * state[PS_YAWRATE]) / pair[PA_IYAW]
-    state[PS_YAW] += dt * state[PS_YAWRATE]
-    for k in range(n):
-        r = R @ grasp_pos[k]
-        for i in range(3):
-            w_pair[k, i] = f[i] / n
-        # m_k = -r_k x f / n (the force acts at the centre of mass), plus the yaw moment's share
-        w_pair[k, 3] = -(r[1] * f[2] - r[2] * f[1]) / n
-        w_pair[k, 4] = -(r[2] * f[0] - r[0] * f[2]) / n
-        w_pair[k, 5] = -(r[0] * f[1] - r[1] * f[0]) / n + t_yaw / n
-
-
-@njit(cache=True)
-def control_all(qpos, qvel, xpos, xmat, jacp, jacr, jacs, params, index, w_set, active, est_mode, est_tcp,
-                est_dof, grasp_pos, grasp_rot, obj, odof, obj_est, tau_out, err_out, flags_out, ratio_out,
-                pair, pair_state, w_total):
-    """One control cycle of every arm in one call: the object estimate, then :func:`torque_law` of each
-    ``active`` arm (the same arithmetic as one call per arm: bit-identical results).
-
-    Per-arm arrays are stacked on a first axis of length n_arms: ``jacp``/``jacr``/``jacs`` (n, 3, nv),
-    ``params`` (n, N_PARAMS), ``index`` (n, N_INDEX), ``w_set`` (n, 6), ``tau_out`` (n, 7), ``err_out``
-    (n, 6), ``flags_out`` (n, N_FLAGS), ``ratio_out`` (n,) (max |tau| / tau_max). ``est_mode``:
-    EST_FORWARD_KINEMATICS (:func:`estimate_object` from ``est_tcp``, ``est_dof``, ``grasp_pos``,
-    ``grasp_rot``) or EST_GROUND_TRUTH (:func:`ground_truth_object` of body ``obj``, dof ``odof``);
-    ``obj_est`` receives it. Inactive arms' outputs are left as they were. With ``pair[PA_ON]`` the pair's
-    co-manipulation (:func:`pair_follow`, state ``pair_state``) adds its wrench to the setpoints: ``w_total``
-    (n, 6) receives what each arm's law applies.
-    """
-    if est_mode == EST_GROUND_TRUTH:
-        ground_truth_object(xpos, xmat, qvel, obj, odof, obj_est)
-    else:
-        estimate_object(xpos, xmat, qvel, est_tcp, est_dof, jacp, jacr, grasp_pos, grasp_rot, obj_est)
-    if pair[PA_ON] != 0.0:
-        pair_follow(obj_est, grasp_pos, pair, pair_state, w_total)
-        for k in range(w_total.shape[0]):
-            for i in range(6):
-                w_total[k, i] += w_set[k, i]
-    else:
-        w_total[:, :] = w_set
-    for k in range(active.shape[0]):
-        if active[k]:
-            ratio_out[k] = torque_law(qpos, qvel, xpos, xmat, jacp[k], jacr[k], jacs[k], params[k], index[k],
-                                      w_total[k], obj_est, tau_out[k], err_out[k], flags_out[k])
 
 
 @njit(cache=True)

@@ -5,7 +5,9 @@ The file's top-level keys: ``timestep``, ``armature``, ``weld_solref``, ``brake_
 shared with the load-sharing node: ``config/object.yaml``), ``gripper`` (:class:`GripperContact`
 fields: MuJoCo settings of the parallel gripper), ``grasp_monitor`` (:class:`GraspMonitorSpec`
 fields: when a grasp has failed), ``arms`` (per arm: prefix, base_position, base_yaw,
-q_posture), ``controller`` (:class:`ControllerGains` fields), ``operator``
+q_posture), ``controller`` (the path of the pair controller's gains, ``config/controller.yaml``, whose
+``controller:`` section holds :class:`pair_controller.ControllerGains` fields; an inline mapping of those fields
+is read as well), ``operator``
 (:class:`OperatorGains` fields), ``hardware`` (:class:`HardwareSpec` fields), ``plant_mismatch``
 (:class:`PlantMismatch` fields: the plant differs from the URDF), ``scenario`` (path).
 Paths are relative to the repository root or to the file. Missing keys take the dataclass
@@ -23,7 +25,8 @@ import yaml
 
 import capacity_core
 
-from .controller import ControllerGains, FollowGains
+from pair_controller import ControllerGains, gains_from_dict, load_gains
+
 from .grasp import GraspMonitorSpec
 from .hardware import HardwareSpec
 from .model import N_JOINTS, ArmSpec, GripperContact, ModelSpec, ObjectSpec
@@ -182,21 +185,18 @@ def _resolve(path: str, base_dir: str) -> str:
     return far if os.path.isfile(far) else near
 
 
-def _controller(raw: Optional[dict]) -> ControllerGains:
-    if raw is not None and not isinstance(raw, dict):
-        raise ConfigError(f'controller: expected a mapping, got {raw!r}')
-    raw = dict(raw or {})
-    follow = raw.pop('follow', None)
-    if follow is not None and not isinstance(follow, dict):
-        raise ConfigError(f'controller.follow: expected a mapping, got {follow!r}')
-    follow = dict(follow or {})
-    enabled = follow.pop('enabled', False)
-    if not isinstance(enabled, bool):
-        raise ConfigError(f'controller.follow.enabled must be true or false, got {enabled!r}')
+def _controller(raw, base_dir: str) -> ControllerGains:
+    """The pair controller's gains: ``controller:`` names their file (``config/controller.yaml``, relative to
+    sim.yaml or to the repository root) or, inline, is their mapping; missing: the defaults of that file."""
+    if raw is None:
+        raw = 'config/controller.yaml'
     try:
-        gains = FollowGains(enabled=enabled, **_fields(FollowGains, follow, 'controller.follow'))
-        gains.validate()
-        return ControllerGains(follow=gains, **_fields(ControllerGains, raw, 'controller'))
+        if isinstance(raw, str):
+            path = _resolve(raw, base_dir)
+            if not os.path.isfile(path):
+                raise ConfigError(f'controller: the controller file {raw!r} does not exist (looked for {path})')
+            return load_gains(path)
+        return gains_from_dict(raw)
     except (TypeError, ValueError) as err:
         raise ConfigError(str(err)) from None
 
@@ -316,7 +316,7 @@ def config_from_dict(raw: dict, base_dir: str = '.', object_path: Optional[str] 
     except ValueError as err:
         raise ConfigError(str(err)) from None
     return SimConfig(model=model, plant_mismatch=_plant_mismatch(raw.get('plant_mismatch')),
-                     controller=_controller(raw.get('controller')),
+                     controller=_controller(raw.get('controller'), base_dir),
                      operator=_operator(raw.get('operator'), model.timestep),
                      q_posture=posture, scenario_path=scenario, hardware=hardware,
                      object_path=obj_path, grasp_monitor=monitor)

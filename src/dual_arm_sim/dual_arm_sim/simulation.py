@@ -2,11 +2,12 @@
 
 Per 1 ms step::
 
-    mj_step1                       positions, velocities, Jacobians of the current state
-    object estimate                from every arm's joint states (forward kinematics, rigid grasps);
-                                   the simulator's truth only with the ideal hardware
+    mj_step1                       positions, velocities of the current state
+    the pair's controller          called as a libfranka control callback: every arm's joint angles and
+                                   velocities in (and, with the ideal hardware only, the object's true
+                                   state), every arm's commanded torque out (pair_controller: its own model
+                                   of the arms, the object estimate from their forward kinematics, the law)
     for each arm:                  the robot's own 1 kHz loop
-        tau_cmd = controller(state, estimate, latest wrench setpoint)
         reflex: |tau_cmd| > tau_max, a joint at its position limit or above its velocity limit
                 ->  brakes on, motors off, ReflexEvent; the supervisor stops the other arm too
         motor torque = tau_cmd delayed by hardware.actuation_delay, its change limited to
@@ -38,7 +39,7 @@ import numpy as np
 from . import _kernels as K
 from .actuation import actuate as _actuate
 from .config import SimConfig, load_config
-from .controller import ArmController, ground_truth_estimate, pair_parameters
+from .controller import F_POSITION, F_VELOCITY, NO_JOINT, OBJ_EST_SIZE, TorqueController, make_controller
 from .grasp import GraspMonitor, GraspReading, close_grippers, wrench_set_of
 from .kinematics import place_object_and_arms, quat_to_mat
 from .model import JOINT_NAMES, N_JOINTS, BuiltModel, build_model
@@ -81,7 +82,7 @@ class SimState:
     target_quat: np.ndarray
     operator_force: np.ndarray    # N, world frame (ideal operator: at the centre of mass; person: at the handle)
     operator_torque: np.ndarray   # Nm
-    object_estimate: np.ndarray   # (OBJ_EST_SIZE,) what the controllers believe (see _kernels)
+    object_estimate: np.ndarray   # (OBJ_EST_SIZE,) what the controller believes (pair_controller)
     pair_setpoint: np.ndarray = None   # (4,) co-manipulation: the box setpoint the pair holds (x, y, z m, yaw rad)
     estimated_push: np.ndarray = None  # (4,) co-manipulation: the push it estimates (force N (3), yaw moment Nm)
     grasps: Dict[str, GraspReading] = dataclasses.field(default_factory=dict)   # per arm, see grasp.py
@@ -122,11 +123,15 @@ class DualArmSimulation:
         Command -> motor torque of one arm per cycle (default the compiled
         :func:`dual_arm_sim._kernels.actuate`; :func:`dual_arm_sim.actuation.actuate_reference` is the
         same in numpy, for tests and benchmarks).
+    controller : TorqueController, optional
+        The pair's torque controller the robots run (default :func:`dual_arm_sim.controller.make_controller` of
+        the configuration: ``pair_controller.PairController``); called once per step with the measured joint
+        states, as a libfranka control callback.
     """
 
     def __init__(self, config: Optional[SimConfig] = None, scenario: Optional[Scenario] = None,
                  initial_setpoints: Optional[Mapping[str, np.ndarray]] = None,
-                 start_braked: bool = False, actuation=None):
+                 start_braked: bool = False, actuation=None, controller: Optional[TorqueController] = None):
         self.config = config or load_config()
         self._actuate = _actuate if actuation is None else actuation
         self.scenario = scenario or load_scenario(self.config.scenario_path)
@@ -148,12 +153,12 @@ class DualArmSimulation:
         self.weight = self.mass * float(-self.model.opt.gravity[2])
         self.initial_q = self._initial_state()
         vmax = np.asarray(hw.velocity_limit, dtype=float)
-        self.controllers = {
-            n: ArmController(self.model, a, self.config.controller, self.config.q_posture[n],
-                             self.built.object_body, self.built.object_dof_adr,
-                             position_limits=hw.position_limit_reflex, velocity_limit=vmax,
-                             n_arms=len(self.built.arms))
-            for n, a in self.built.arms.items()}
+        # the pair's controller: user code the robots call, not part of them (pair_controller)
+        self.controller: TorqueController = (make_controller(self.config, gravity=self.model.opt.gravity)
+                                             if controller is None else controller)
+        if tuple(self.controller.arm_names) != self.arm_names:
+            raise ValueError(f'the controller runs the arms {list(self.controller.arm_names)}, the simulation has '
+                             f'{list(self.arm_names)} (same names, same order)')
         self.reflexes = {n: Reflex(self.model, a, hw.brake_torque, hw.friction_coulomb)
                          for n, a in self.built.arms.items()}
         self._vmax = vmax
@@ -164,9 +169,8 @@ class DualArmSimulation:
         self._ready = False                   # set_force_setpoint: recompute state() at t = 0
         # Per-arm state in arrays stacked over the arms (the compiled control cycle takes them in one
         # call); the per-arm dicts hold views of row k.
-        na, nv = len(self.arm_names), self.model.nv
+        na = len(self.arm_names)
         self._delay = hw.delay_steps(self.model.opt.timestep)
-        self._w_world = np.zeros((na, 6))     # wrench setpoints, world axes
         self._tau_cmd_all = np.zeros((na, N_JOINTS))
         self._tau_app_all = np.zeros((na, N_JOINTS))
         self._err_all = np.zeros((na, 3))
@@ -174,30 +178,18 @@ class DualArmSimulation:
         # most rate * dt per cycle. Both start at the first command after the start-up hold: a Panda
         # whose brakes open already holds its own weight.
         self._pending_all = np.zeros((na, self._delay + 1, N_JOINTS))
-        # the control cycle's scratch outputs, the arms' Jacobians and controller parameters
-        self._cyc_tau = np.zeros((na, N_JOINTS))
-        self._cyc_err = np.zeros((na, 6))
-        self._cyc_flags = np.full((na, K.N_FLAGS), K.NO_JOINT, dtype=np.int64)
-        self._cyc_ratio = np.zeros(na)
+        # what the robots measure each step, for the controller (joint states; the truth only if ideal)
         self._active = np.zeros(na, dtype=np.bool_)
-        self._jacp_all = np.zeros((na, 3, nv))
-        self._jacr_all = np.zeros((na, 3, nv))
-        self._jacs_all = np.zeros((na, 3, nv))
-        self._params_all = np.zeros((na, K.N_PARAMS))
-        self._index_all = np.zeros((na, K.N_INDEX), dtype=np.int64)
-        for k, ctrl in enumerate(self.controllers.values()):
-            self._params_all[k] = ctrl._params
-            self._index_all[k] = ctrl._index
-            # the controller keeps working on views of the stacked rows (set_posture writes its params)
-            ctrl._params, ctrl.jacp, ctrl.jacr, ctrl._jacs = (self._params_all[k], self._jacp_all[k],
-                                                              self._jacr_all[k], self._jacs_all[k])
-        self._setpoint_base = {n: np.zeros(6) for n in self.arm_names}
-        self._setpoint_world = {n: self._w_world[k] for k, n in enumerate(self.arm_names)}
+        self._q_meas = np.zeros((na, N_JOINTS))
+        self._dq_meas = np.zeros((na, N_JOINTS))
+        self._truth = np.zeros(OBJ_EST_SIZE)
+        self._truth_on = hw.state_estimate == 'ground_truth'
         self._tau_cmd = {n: self._tau_cmd_all[k] for k, n in enumerate(self.arm_names)}
         self._tau_applied = {n: self._tau_app_all[k] for k, n in enumerate(self.arm_names)}
         self._err = {n: self._err_all[k] for k, n in enumerate(self.arm_names)}
         self._pending = {n: self._pending_all[k] for k, n in enumerate(self.arm_names)}
         arms = [self.built.arms[n] for n in self.arm_names]
+        self._qadr_all = np.array([a.qpos_adr for a in arms], dtype=np.int64)
         self._tau_max_all = np.array([a.tau_max for a in arms])
         self._dof_all = np.array([a.dof_adr for a in arms])
         self._act_all = np.array([a.actuator_ids for a in arms])
@@ -210,18 +202,6 @@ class DualArmSimulation:
         self._fc_viscous = hw.friction_compensation * np.asarray(hw.friction_viscous, dtype=float)
         self._fc_speed = float(hw.friction_compensation_speed)
         self._fc_on = bool(np.any(self._fc_coulomb) or np.any(self._fc_viscous))
-        # the controllers' object estimate, from every arm's forward kinematics (or the truth)
-        self._obj_est = np.zeros(K.OBJ_EST_SIZE)
-        self._est_mode = (K.EST_GROUND_TRUTH if hw.state_estimate == 'ground_truth'
-                          else K.EST_FORWARD_KINEMATICS)
-        self._est_tcp = np.array([a.tcp_body for a in arms], dtype=np.int64)
-        self._est_dof = np.array([a.dof_adr for a in arms], dtype=np.int64)
-        self._est_gpos = np.array([a.grasp_position for a in arms])
-        self._est_grot = np.array([quat_to_mat(a.grasp_quat) for a in arms])
-        # co-manipulation: the pair's box setpoint, moved by the push it estimates (controller.FollowGains)
-        self._pair = pair_parameters(self.config.controller.follow, self.model.opt.timestep)
-        self._pair_state = np.zeros(K.N_PAIR_STATE)
-        self._w_total = np.zeros((na, 6))
         self.release_step: Optional[int] = None
         self.release_time: Optional[float] = None
         self.grasp = GraspMonitor(self.built, self.arm_names, self.config.grasp_monitor,
@@ -283,16 +263,7 @@ class DualArmSimulation:
         """
         if arm not in self.built.arms:
             raise KeyError(f'unknown arm {arm!r}; arms are {list(self.arm_names)}')
-        w = np.asarray(wrench_base, dtype=float).reshape(-1)
-        if w.shape not in ((3,), (6,)) or not np.all(np.isfinite(w)):
-            raise ValueError(f'setpoint for {arm} must be 3 (force) or 6 (force, moment) finite '
-                             f'numbers, got {wrench_base!r}')
-        if w.shape == (3,):
-            w = np.concatenate((w, np.zeros(3)))
-        rot = self.built.arms[arm].base_rotation
-        self._setpoint_base[arm][:] = w
-        self._setpoint_world[arm][:3] = rot @ w[:3]
-        self._setpoint_world[arm][3:] = rot @ w[3:]
+        self.controller.set_wrench_setpoint(arm, wrench_base)    # checked there: ValueError as documented
         if self.steps == 0 and self._ready:   # keep state() at t = 0 consistent
             self._compute_outputs_only()
 
@@ -306,28 +277,15 @@ class DualArmSimulation:
         """
         if arm not in self.built.arms:
             raise KeyError(f'unknown arm {arm!r}; arms are {list(self.arm_names)}')
-        try:
-            q = np.array(q, dtype=float).reshape(-1)
-        except (TypeError, ValueError) as err:
-            raise ValueError(f'posture target for {arm} must be 7 numbers, got {q!r}') from err
-        if q.shape != (N_JOINTS,):
-            raise ValueError(f'posture target for {arm} must be {N_JOINTS} joint angles, got {q.size}')
-        a = self.built.arms[arm]
-        for j in range(N_JOINTS):
-            if not np.isfinite(q[j]):
-                raise ValueError(f'posture target for {arm}: {JOINT_NAMES[j]} is not finite ({q[j]})')
-            if not a.q_min[j] <= q[j] <= a.q_max[j]:
-                raise ValueError(f'posture target for {arm}: {JOINT_NAMES[j]} = {q[j]:.4f} rad is '
-                                 f'outside its limits [{a.q_min[j]:.4f}, {a.q_max[j]:.4f}]')
-        self.controllers[arm].set_posture(q)
+        self.controller.set_posture(arm, q)     # checked there against the joint limits: ValueError naming the joint
 
     def posture_target(self, arm: str) -> np.ndarray:
         """The current null-space posture target of ``arm`` (rad), shape (7,)."""
-        return self.controllers[arm].q_posture.copy()
+        return self.controller.posture(arm)
 
     def force_setpoint(self, arm: str) -> np.ndarray:
         """The wrench setpoint of ``arm`` (base frame: force N, moment Nm), shape (6,)."""
-        return self._setpoint_base[arm].copy()
+        return self.controller.wrench_setpoint(arm)
 
     # ------------------------------------------------------------------ stepping
     @property
@@ -361,9 +319,10 @@ class DualArmSimulation:
         """Advance ``n`` steps of 1 ms; returns the reflex events that happened in them."""
         m, d = self.model, self.data
         new = []
-        loop = [(k, self.built.arms[name], ctrl, self.reflexes[name], self._tau_cmd[name], self._tau_applied[name],
-                 self._err[name]) for k, (name, ctrl) in enumerate(self.controllers.items())]
-        ctrls = list(self.controllers.values())
+        loop = [(k, self.built.arms[name], self.reflexes[name], self._tau_cmd[name], self._tau_applied[name],
+                 self._err[name]) for k, name in enumerate(self.arm_names)]
+        ctrl = self.controller
+        control = ctrl.control
         ctrl_arr = d.ctrl
         operator = self.operator
         running = self.released
@@ -371,25 +330,24 @@ class DualArmSimulation:
         max_step = float(self._max_step)
         fc_on, fc_c, fc_d, fc_v = self._fc_on, self._fc_coulomb, self._fc_viscous, self._fc_speed
         qpos, qvel, xpos, xmat = d.qpos, d.qvel, d.xpos, d.xmat
-        active, cyc_tau, cyc_err, cyc_flags, cyc_ratio = (self._active, self._cyc_tau, self._cyc_err,
-                                                          self._cyc_flags, self._cyc_ratio)
+        active = self._active
+        # the controller's outputs (overwritten by every cycle)
+        cyc_tau, cyc_err, cyc_flags, cyc_ratio = ctrl.tau, ctrl.tracking_error, ctrl.flags, ctrl.max_ratio
+        q_meas, dq_meas, qadr, dadr, truth, truth_on = (self._q_meas, self._dq_meas, self._qadr_all, self._dof_all,
+                                                        self._truth, self._truth_on)
+        obj, odof = self.built.object_body, self.built.object_dof_adr
         compiled = self._actuate is _actuate
         grasp = self.grasp
         for _ in range(int(n)):
             mujoco.mj_step1(m, d)
             t = d.time
             if running:
-                for k, (_, _, _, reflex, _, _, _) in enumerate(loop):
+                for k, (_, _, reflex, _, _, _) in enumerate(loop):
                     active[k] = not reflex.tripped
-                for ctrl in ctrls:
-                    ctrl.update_jacobians(d)
-                # the object estimate and every running arm's torque law, in one compiled call
-                K.control_all(qpos, qvel, xpos, xmat, self._jacp_all, self._jacr_all, self._jacs_all,
-                              self._params_all, self._index_all, self._w_world, active, self._est_mode,
-                              self._est_tcp, self._est_dof, self._est_gpos, self._est_grot,
-                              self.built.object_body, self.built.object_dof_adr, self._obj_est, cyc_tau,
-                              cyc_err, cyc_flags, cyc_ratio, self._pair, self._pair_state, self._w_total)
-            for k, arm, ctrl, reflex, tau_cmd, tau_app, err in loop:
+                # the robots' measurements, then the pair's control callback: joint states in, torques out
+                K.sense(qpos, qvel, xpos, xmat, qadr, dadr, truth_on, obj, odof, q_meas, dq_meas, truth)
+                control(q_meas, dq_meas, None, active, truth if truth_on else None)
+            for k, arm, reflex, tau_cmd, tau_app, err in loop:
                 if reflex.tripped or not running:  # stopped: brakes hold, motors off
                     active[k] = False
                     tau_cmd[:] = 0.0
@@ -398,13 +356,13 @@ class DualArmSimulation:
                     continue
                 tau = cyc_tau[k]
                 tau_cmd[:] = tau
-                err[:] = cyc_err[k, :3]
+                err[:] = cyc_err[k]
                 flags = cyc_flags[k]
                 event = None       # the state's limits first (they explain a torque that follows)
-                if flags[K.F_POSITION] != K.NO_JOINT:
-                    event = reflex.check_position(d, int(flags[K.F_POSITION]), t)
-                elif flags[K.F_VELOCITY] != K.NO_JOINT:
-                    j = int(flags[K.F_VELOCITY])
+                if flags[F_POSITION] != NO_JOINT:
+                    event = reflex.check_position(d, int(flags[F_POSITION]), t)
+                elif flags[F_VELOCITY] != NO_JOINT:
+                    j = int(flags[F_VELOCITY])
                     event = reflex.check_velocity(d, j, float(self._vmax[j]), t)
                 elif not cyc_ratio[k] <= 1.0:        # above a limit, or NaN
                     event = reflex.check(d, tau, t)
@@ -463,31 +421,28 @@ class DualArmSimulation:
                        ev.arm, ev.time, ev.joint or '-', ev.demanded, ev.limit)
         return events
 
-    def _estimate(self) -> np.ndarray:
-        """Jacobians of every arm, then the object estimate the controllers use this cycle."""
-        d = self.data
-        for ctrl in self.controllers.values():
-            ctrl.update_jacobians(d)          # into the stacked rows (views)
-        if self._est_mode == K.EST_GROUND_TRUTH:
-            return ground_truth_estimate(d, self.built.object_body, self.built.object_dof_adr,
-                                         self._obj_est)
-        K.estimate_object(d.xpos, d.xmat, d.qvel, self._est_tcp, self._est_dof, self._jacp_all,
-                          self._jacr_all, self._est_gpos, self._est_grot, self._obj_est)
-        return self._obj_est
+    def _measure(self) -> None:
+        """The robots' measurements of the current state (joint states; the object's truth if ideal)."""
+        d, b = self.data, self.built
+        K.sense(d.qpos, d.qvel, d.xpos, d.xmat, self._qadr_all, self._dof_all, self._truth_on, b.object_body,
+                b.object_dof_adr, self._q_meas, self._dq_meas, self._truth)
 
     def _compute_outputs_only(self) -> None:
-        """Fill the outputs of state() at t = 0 (the torques the first cycle will apply)."""
+        """Fill the outputs of state() at t = 0 (the torques the first cycle will apply): a preview of the
+        controller's cycle that leaves its state (the co-manipulation's setpoint) untouched."""
         d = self.data
         self.operator.apply(d, self.scenario_time, advance=False)
         if not self.released:
             return
-        est = self._estimate()
-        for name, ctrl in self.controllers.items():
-            out = ctrl.compute(d, self._setpoint_world[name], est, jacobians_ready=True)
-            self._tau_cmd[name][:] = out.tau
-            self._err[name][:] = out.tracking_error
+        self._measure()
+        ctrl = self.controller
+        ctrl.control(self._q_meas, self._dq_meas, None, None, self._truth if self._truth_on else None,
+                     advance=False)
+        for k, name in enumerate(self.arm_names):
+            self._tau_cmd[name][:] = ctrl.tau[k]
+            self._err[name][:] = ctrl.tracking_error[k]
             arm = self.built.arms[name]
-            np.clip(out.tau, -arm.tau_max, arm.tau_max, out=self._tau_applied[name])
+            np.clip(ctrl.tau[k], -arm.tau_max, arm.tau_max, out=self._tau_applied[name])
 
     # ------------------------------------------------------------------ outputs
     def state(self) -> SimState:
@@ -512,10 +467,9 @@ class DualArmSimulation:
                         target_quat=np.array(self.operator.target_quat, dtype=float),
                         operator_force=np.array(self.operator.force, dtype=float),
                         operator_torque=np.array(self.operator.torque, dtype=float),
-                        object_estimate=self._obj_est.copy(),
-                        pair_setpoint=np.concatenate((self._pair_state[K.PS_POS:K.PS_POS + 3],
-                                                      self._pair_state[K.PS_YAW:K.PS_YAW + 1])),
-                        estimated_push=self._pair_state[K.PS_PUSH:K.PS_PUSH + 4].copy(),
+                        object_estimate=np.array(self.controller.object_estimate, dtype=float),
+                        pair_setpoint=np.array(self.controller.pair_setpoint, dtype=float),
+                        estimated_push=np.array(self.controller.estimated_push, dtype=float),
                         grasps={n: self.grasp.reading(k) for k, n in enumerate(self.arm_names)})
 
     def object_tilt(self) -> float:
