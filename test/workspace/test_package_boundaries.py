@@ -31,6 +31,7 @@ RUNTIME_ONLY = {
     'capacity_maps': {'h5netcdf': "xarray's engine='h5netcdf' of the map files",
                       'h5py': 'the HDF5 files under h5netcdf',
                       'numba': 'the map kernel (_map_kernels) is numba code, compiled through capacity_core.kernel_cache'},
+    'pair_controller': {'numba': 'the control cycle (_kernels) is numba code, compiled through capacity_core.kernel_cache'},
     'dual_arm_sim': {'numba': 'the 1 kHz kernels (_kernels, rotations) are numba code, compiled through '
                               'capacity_core.kernel_cache'},
     'capacity_bringup': {'imageio-ffmpeg': 'the ffmpeg binary imageio writes the mp4 videos with',
