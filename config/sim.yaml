@@ -61,7 +61,7 @@ hardware:
 
 # The pair's torque controller (pair_controller: robot-side user code the simulated robots call at 1 kHz, as a
 # libfranka control callback): its gains, in their own file.
-controller: controller.yaml
+controller: config/controller.yaml   # relative to this file or to the repository root
 
 # The simulated operator guiding the object (dual_arm_sim.operator), saturated at what a person applies
 # with one hand without effort (force_max, torque_max). model: ideal - a 1 kHz PD on the true state at the

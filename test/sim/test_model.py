@@ -7,7 +7,7 @@ import pinocchio as pin
 import pytest
 
 import capacity_core
-from dual_arm_sim.kinematics import gravity_torque, quat_to_mat, tcp_jacobian
+from dual_arm_sim.kinematics import gravity_torque, tcp_jacobian
 from dual_arm_sim.model import JOINT_NAMES, build_model, urdf_effort_limits
 
 TOL = 1e-9

@@ -245,7 +245,8 @@ def _edited_controller_yaml(tmp_path, edit):
     sim_yaml = yaml.safe_load((REPO / 'config' / 'sim.yaml').read_text())
     sim_yaml['object'] = str(REPO / 'config' / 'object.yaml')
     sim_yaml['scenario'] = str(REPO / 'config' / 'scenarios' / 'fig3_four_poses.yaml')
-    assert sim_yaml['controller'] == 'controller.yaml'
+    assert sim_yaml['controller'] == 'config/controller.yaml'
+    sim_yaml['controller'] = str(tmp_path / 'controller.yaml')
     (tmp_path / 'sim.yaml').write_text(yaml.safe_dump(sim_yaml))
     return str(tmp_path / 'sim.yaml')
 
@@ -308,7 +309,7 @@ def test_the_simulation_calls_the_controller_as_a_control_callback(config, defau
         for name, f in law(sim).items():
             sim.set_force_setpoint(name, f)
         sims.append((sim, sim.run(0.3, record_rate=1000.0, setpoint_fn=law)))
-    (plain, a), (rec, b) = sims
+    (_, a), (rec, b) = sims
     for name in a.q:
         np.testing.assert_array_equal(a.q[name], b.q[name])
         np.testing.assert_array_equal(a.commanded[name], b.commanded[name])
@@ -318,9 +319,7 @@ def test_the_simulation_calls_the_controller_as_a_control_callback(config, defau
     assert all(c[3] == ideal for c in calls)
     q, dq, active, _, _, tau = steps[-1]
     for k, name in enumerate(rec.arm_names):
-        arm = rec.built.arms[name]
         assert active[k]
         np.testing.assert_array_equal(tau[k], rec.state().arms[name].commanded)
-    # the state the last cycle saw: the one before the last physics step
-    np.testing.assert_array_equal(q.shape, (2, 7))
+    assert q.shape == dq.shape == (2, 7)
     assert 0.1 < rec.controller.max_ratio.max() < 1.0

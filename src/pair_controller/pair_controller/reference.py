@@ -7,7 +7,7 @@ chain the kernels use, and the law, the object estimate and the co-manipulation 
 
 from __future__ import annotations
 
-from typing import Optional, Sequence
+from typing import Sequence
 
 import numpy as np
 import pinocchio as pin
