@@ -14,7 +14,6 @@ Dependency direction: ``dual_arm_sim`` imports ``pair_controller``'s public API 
 
 from __future__ import annotations
 
-import functools
 from typing import Optional, Protocol, Sequence, Union
 
 import mujoco
@@ -64,11 +63,6 @@ class TorqueController(Protocol):
     def estimated_push(self) -> np.ndarray: ...
 
 
-@functools.lru_cache(maxsize=8)
-def _arm_model(urdf_path: str):
-    return panda_model(urdf_path)
-
-
 def arm_setups(config) -> tuple:
     """The controller's view of the cell of a :class:`dual_arm_sim.config.SimConfig`: per arm its base pose
     (``sim.yaml`` ``arms:``), its grasp (the object description) and its posture target."""
@@ -83,7 +77,7 @@ def arm_setups(config) -> tuple:
 def make_controller(config, gravity=(0.0, 0.0, -9.81)) -> PairController:
     """The pair's controller for a :class:`dual_arm_sim.config.SimConfig` (its model: the plant's URDF)."""
     hw = config.hardware
-    return PairController(arm_setups(config), config.controller, model=_arm_model(config.model.urdf_path or ''),
+    return PairController(arm_setups(config), config.controller, model=panda_model(config.model.urdf_path or ''),
                           dt=config.model.timestep, gravity=tuple(float(g) for g in gravity),
                           position_limits=hw.position_limit_reflex,
                           velocity_limit=np.asarray(hw.velocity_limit, dtype=float))

@@ -4,7 +4,9 @@ numba compiles a kernel for the argument types of its first call; the setup call
 that no run pays that at t = 0 (a fresh clone's first run stalled ~10 s in its first steps). It drives
 the simulation through the paths a run takes — braked start, setpoints and posture targets, the
 brake release, the state a node publishes, a reflex that stops the pair — with the default hardware
-and with ``--ideal``'s, so whatever the kernels' signatures become, the warm-up follows them.
+and with ``--ideal``'s, so whatever the kernels' signatures become, the warm-up follows them. The pair's
+controller (``pair_controller``, which the simulation calls every step) is compiled on the way, with the
+argument types the simulation gives it.
 """
 import logging
 import time

@@ -8,6 +8,7 @@ reduced model merges their inertia into the last link). Nothing of it is read fr
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import numpy as np
 import pinocchio as pin
@@ -100,10 +101,11 @@ def flatten_chain(model: pin.Model, tip_frame_id: int):
     return chain, mass
 
 
+@functools.lru_cache(maxsize=8)
 def panda_model(urdf_path: str = '') -> ArmModel:
     """The Panda of example-robot-data (``capacity_core.load_robot('panda')``: the URDF the simulation and the
     nodes read, fingers locked closed with their mass kept, TCP ``panda_hand_tcp``), or of another URDF file of
-    the same arm (``urdf_path``)."""
+    the same arm (``urdf_path``). Loaded once per path (the model is immutable)."""
     if urdf_path:
         robot = capacity_core.load_robot_from_urdf(urdf_path, 'panda_hand_tcp',
                                                    locked_joints=('panda_finger_joint1', 'panda_finger_joint2'),
