@@ -323,3 +323,21 @@ def test_the_simulation_calls_the_controller_as_a_control_callback(config, defau
         np.testing.assert_array_equal(tau[k], rec.state().arms[name].commanded)
     assert q.shape == dq.shape == (2, 7)
     assert 0.1 < rec.controller.max_ratio.max() < 1.0
+
+
+def test_with_plant_mismatch_the_controller_keeps_the_urdfs_model(config, robot):
+    """plant_mismatch changes the simulated links only: the controller's gravity stays pinocchio's (the URDF's)
+    and differs from the mismatched plant's by up to about 5 % of the links' load."""
+    sim = DualArmSimulation(config.with_plant_mismatch(True))
+    m, d = sim.model, sim.data
+    q = np.array([sim.initial_q[n] for n in sim.arm_names])
+    sim.controller.kinematics(q)
+    jacs = np.zeros((3, m.nv))
+    pdata = robot.model.createData()
+    for k, name in enumerate(sim.arm_names):
+        arm = sim.built.arms[name]
+        g_urdf = pin.computeGeneralizedGravity(robot.model, pdata, q[k])
+        np.testing.assert_allclose(sim.controller.gravity[k], g_urdf, atol=TOL, rtol=0)
+        g_plant = gravity_torque(m, d, arm, jacs)
+        diff = np.abs(g_plant - g_urdf).max()
+        assert 1e-3 < diff < 0.1 * np.abs(g_urdf).max(), (name, diff)
