@@ -36,6 +36,7 @@ def test_lockstep_node_publishes_and_trips_reflex(processes, ros, tmp_path):
         'waypoints': [{'t': 0.0, 'pose': 'p'}, {'t': 0.5, 'pose': 'p'}]}))
     clocks = ros.collect(Clock, '/clock')
     js = {a: ros.collect(JointState, f'/{a}/joint_states') for a in ('left_arm', 'right_arm')}
+    commanded = ros.collect(JointState, '/right_arm/commanded_torque')
     reflex_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
     reflexes = ros.collect(ReflexEvent, '/right_arm/reflex', reflex_qos)
@@ -80,8 +81,10 @@ def test_lockstep_node_publishes_and_trips_reflex(processes, ros, tmp_path):
     ev = reflexes[0]
     assert ev.arm == 'right_arm' and abs(ev.demanded) > abs(ev.limit) > 0
     assert 0.25 <= _ns(ev.header.stamp) * 1e-9 <= 0.30
-    right_after = [m for m in js['right_arm'] if _ns(m.header.stamp) > _ns(ev.header.stamp)]
-    assert right_after and all(e == 0.0 for m in right_after for e in m.effort)   # motors off
+    # motors off: the commanded torque is 0 from the trip on (joint_states effort is the link-side torque
+    # sensors, tau_J: with the brakes holding the arm it is not 0)
+    right_after = [m for m in commanded if _ns(m.header.stamp) > _ns(ev.header.stamp)]
+    assert right_after and all(e == 0.0 for m in right_after for e in m.effort)
     # the grippers (object_description's) hold the box until the reflex: 40 Hz grasp states in the TCP frame
     for arm, msgs in grasps.items():
         assert len(msgs) >= 20 and msgs[-1].grasp_type == 'parallel_gripper'
