@@ -98,3 +98,62 @@ def test_the_tcp_and_the_object_in_tf_are_the_robots(bag):
         T = _pose(trees[_stamp(pose.header)], 'object', 'world')
         p = pose.pose.position
         np.testing.assert_allclose(T[:3, 3], (p.x, p.y, p.z), atol=1e-9)
+
+
+def test_each_arms_robot_description_is_drawn_on_the_tf(bag):
+    """/<arm>/robot_description: the arm's URDF with its links named as its TF frames; loaded as a robot model it
+    puts the TCP where the TF does."""
+    import pinocchio as pin
+
+    import capacity_core
+
+    _, trees = _tree(bag)
+    caps = {arm: bag_messages(bag, f'/{arm}/capacity') for arm in ARMS}
+    for arm in ARMS:
+        [description] = bag_messages(bag, f'/{arm}/robot_description')
+        prefix = caps[arm][0].header.frame_id[:-len('panda_link0')]
+        robot = capacity_core.load_arm(urdf_xml=description.data, tip_frame=prefix + 'panda_hand_tcp')
+        links = {f.name for f in robot.model.frames if f.type == pin.FrameType.BODY}
+        tree = trees[max(trees)]
+        frames = {f for f in tree if f.startswith(prefix)}
+        assert frames and frames <= links, frames - links
+        states = {s.header.stamp.sec * 10**9 + s.header.stamp.nanosec: s for s in bag_messages(bag, f'/{arm}/joint_states')}
+        stamp = max(t for t in trees if t in states)
+        q = capacity_core.joint_positions_from_names(robot, states[stamp].name, states[stamp].position)
+        data = robot.create_data()
+        pin.framesForwardKinematics(robot.model, data, q)
+        T = _pose(trees[stamp], prefix + 'panda_hand_tcp', prefix + 'panda_link0')
+        np.testing.assert_allclose(data.oMf[robot.tip_frame_id].translation, T[:3, 3], atol=1e-9)
+
+
+def test_the_shipped_rviz_and_foxglove_views_name_what_the_bag_has(bag):
+    """config/viz: every topic the RViz config and the Foxglove layout display is recorded in a run's bag (with
+    messages), every plotted field exists, and their fixed frame is the TF tree's root. (Neither tool installs from
+    PyPI here: this checks the files against the data, not the tools' rendering.)"""
+    import json
+
+    import yaml
+
+    from capacity_bringup.bag import read_bag
+    from capacity_testing import CONFIG
+
+    data = read_bag(bag)
+    rviz = yaml.safe_load((CONFIG / 'viz' / 'capacity.rviz').read_text())['Visualization Manager']
+    topics = [d['Topic']['Value'] for d in rviz['Displays'] if 'Topic' in d]
+    topics += [d['Description Topic']['Value'] for d in rviz['Displays'] if 'Description Topic' in d]
+    layout = json.loads((CONFIG / 'viz' / 'capacity.foxglove.json').read_text())
+    panels = layout['configById']
+    topics += list(panels['3D!cell']['topics'])
+    plotted = [p['value'] for cfg in panels.values() for p in cfg.get('paths', [])]
+    for topic in topics:
+        assert data.get(topic), topic
+    for path in plotted:
+        topic, field = path.split('.', 1)
+        msg = data[topic][-1][1]
+        for part in field.replace('[', '.[').split('.'):
+            msg = msg[int(part[1:-1])] if part.startswith('[') else getattr(msg, part)
+        assert isinstance(msg, float), path
+    _, trees = _tree(bag)
+    tree = trees[max(trees)]
+    roots = {parent for parent, _ in tree.values() if parent not in tree}
+    assert roots == {rviz['Global Options']['Fixed Frame']} == {panels['3D!cell']['followTf']}

@@ -21,6 +21,7 @@ PER_ARM_TOPICS = (
     ('tracking_error', 'geometry_msgs/msg/Vector3Stamped'),
     ('reflex', 'capacity_msgs/msg/ReflexEvent'),
     ('grasp_state', 'capacity_msgs/msg/GraspState'),
+    ('robot_description', 'std_msgs/msg/String'),
 )
 SHARED_TOPICS = (
     ('/clock', 'rosgraph_msgs/msg/Clock'),
@@ -33,7 +34,7 @@ SHARED_TOPICS = (
     ('/tf', 'tf2_msgs/msg/TFMessage'),
     ('/tf_static', 'tf2_msgs/msg/TFMessage'),
 )
-TRANSIENT_LOCAL_TOPICS = ('reflex', 'mass_estimate', 'tf_static')
+TRANSIENT_LOCAL_TOPICS = ('reflex', 'mass_estimate', 'tf_static', 'robot_description')
 # The markers (visualization_msgs/MarkerArray), recorded with ``markers=True``: per arm from
 # `polytope_markers` (in the arm's namespace), the pair's from `pair_polytope_markers`.
 PER_ARM_MARKER_TOPICS = (('force_polytope', 'visualization_msgs/msg/MarkerArray'),)

@@ -71,6 +71,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 from tf2_msgs.msg import TFMessage
 
 from node_runtime.params import ParameterError, declare_parameters, warn_unknown_parameters
@@ -81,6 +82,8 @@ from . import conversions as conv
 from .config import load_config
 from .lockstep import Runner, RunSettings, is_whole_ms
 from .scenario import load_scenario
+from .description import prefixed_urdf
+from .model import panda_urdf_path
 from .simulation import DualArmSimulation
 from .tf_tree import TfTree
 
@@ -275,6 +278,12 @@ class DualPandaSim(Node):
         self.tf_pub = self.create_publisher(TFMessage, '/tf', TF_QOS)
         self.tf_static_pub = self.create_publisher(TFMessage, '/tf_static', TF_STATIC_QOS)
         self.tf_static_pub.publish(conv.tf_message(conv.stamp_msg(0), self.tf_tree.static_edges(self.sim.data)))
+        # each arm's URDF with its links named as the TF frames (RViz RobotModel, Foxglove), latched
+        urdf = self.sim.built.spec.urdf_path or panda_urdf_path()
+        self.description_pubs = {arm: self.create_publisher(String, f'{arm}/robot_description', TF_STATIC_QOS)
+                                 for arm in self.arms}
+        for arm, pub in self.description_pubs.items():
+            pub.publish(String(data=prefixed_urdf(urdf, self.sim.built.arms[arm].prefix)))
 
         self.runner = Runner(self.sim, self, settings, self.arms, self.get_logger(), clock=time.monotonic)
         self._stop = False
