@@ -20,6 +20,15 @@ os.environ.setdefault('ROS_DOMAIN_ID', str(random.Random(os.getpid()).randint(30
 os.environ['PYTHONUNBUFFERED'] = '1'
 
 
+def spare_domain(k):
+    """A ROS domain id of this session's own besides ROS_DOMAIN_ID, for a second ROS graph run at the
+    same time as the session's (e.g. two experiments side by side): 100 above it. Sessions and
+    run_tests.sh's shards pick theirs in 30..99, so 130..199 is never another session's own domain."""
+    domain = int(os.environ['ROS_DOMAIN_ID']) + 100 * k
+    assert k == 1 and domain <= 232, (k, domain)    # Fast DDS's port formula: domains 0..232
+    return domain
+
+
 class Processes:
     """Starts commands in their own process group; stops them and reports their output on teardown."""
 

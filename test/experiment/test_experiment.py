@@ -13,11 +13,37 @@ LIMITS = np.array([87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0])
 
 
 def run_experiment(out, *args, timeout=300):
-    result = subprocess.run(['ros2', 'run', 'capacity_bringup', 'run_experiment', '--out', str(out), *args],
-                            capture_output=True, text=True, timeout=timeout, cwd=REPO)
-    logs = '\n'.join(f'--- {p}\n{p.read_text()[-3000:]}' for p in sorted(out.glob('logs/*/*.log')))
-    assert result.returncode == 0, result.stdout + result.stderr + logs
-    return result
+    return run_experiments([out], *args, timeout=timeout)[0]
+
+
+def run_experiments(outs, *args, timeout=300):
+    """run_experiment once per folder of ``outs``, all at the same time, each in a ROS domain of its own
+    (the first in the session's, the others in capacity_testing.spare_domain's)."""
+    import os
+    import time
+
+    from capacity_testing import spare_domain
+
+    procs = []
+    for k, out in enumerate(outs):
+        env = {**os.environ, **({'ROS_DOMAIN_ID': str(spare_domain(k))} if k else {})}
+        procs.append(subprocess.Popen(['ros2', 'run', 'capacity_bringup', 'run_experiment', '--out', str(out), *args],
+                                      stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO, env=env,
+                                      start_new_session=True))
+    deadline = time.monotonic() + timeout
+    results = []
+    try:
+        for proc in procs:
+            stdout, stderr = proc.communicate(timeout=max(1.0, deadline - time.monotonic()))
+            results.append(subprocess.CompletedProcess(proc.args, proc.returncode, stdout, stderr))
+    finally:
+        from capacity_bringup.experiment import stop_process_groups
+
+        stop_process_groups({str(k): p for k, p in enumerate(procs) if p.poll() is None})
+    for out, result in zip(outs, results):
+        logs = '\n'.join(f'--- {p}\n{p.read_text()[-3000:]}' for p in sorted(out.glob('logs/*/*.log')))
+        assert result.returncode == 0, result.stdout + result.stderr + logs
+    return results
 
 
 def bag_messages(bag, topic):
@@ -181,6 +207,8 @@ def test_lockstep_runs_reproduce_exactly(tmp_path, latency):
     """Two lockstep runs beside a CPU-heavy process give the same messages: every field of the joint
     states, capacities, splits and setpoints, except the measured compute / solve times; also with a
     chain latency (the sim steps on while the chain computes: the overlap must not let timing in).
+    The two runs go side by side (each in its own ROS domain): each one's nodes compete for the 2 cores
+    with the hog and with the other run's, more load than one run beside the hog had.
 
     Beside the hog the nodes' sim clocks lag the data (rclpy receives /clock best effort, depth 1): a
     capacity ahead of the load-sharing node's clock once counted as stale, losing that tick's split or
@@ -191,9 +219,8 @@ def test_lockstep_runs_reproduce_exactly(tmp_path, latency):
 
     hog = subprocess.Popen([sys.executable, '-c', 'while True: pass'], start_new_session=True)
     try:
-        for k in (1, 2):
-            run_experiment(tmp_path / f'run{k}', '--strategy', 'adaptive', '--duration', '1.5',
-                           '--chain-latency', str(latency))
+        run_experiments([tmp_path / f'run{k}' for k in (1, 2)], '--strategy', 'adaptive', '--duration', '1.5',
+                        '--chain-latency', str(latency))
     finally:
         os.killpg(hog.pid, signal.SIGKILL)
         hog.wait()

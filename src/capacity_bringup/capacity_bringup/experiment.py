@@ -292,10 +292,16 @@ class Monitor:
     def _on_share(self, msg):
         self.share = msg
 
-    def spin(self, seconds):
+    def spin(self, seconds, until=None):
+        """Spin for ``seconds``, or less once ``until()`` is true (checked every 0.1 s)."""
         deadline = time.monotonic() + seconds
+        check = time.monotonic() + 0.1
         while time.monotonic() < deadline:
             self.rclpy.spin_once(self.node, timeout_sec=0.02)
+            if until is not None and time.monotonic() >= check:
+                if until():
+                    return
+                check = time.monotonic() + 0.1
 
     def ready(self):
         """Every node of the chain is up and subscribed: joint states, capacities, setpoints."""
@@ -380,7 +386,9 @@ def run_strategy(strategy, args, monitor):
     period = 0.5 if tty else 5.0    # one line per 5 s in logs, a live line on a terminal
     while sim.poll() is None:
         try:
-            monitor.spin(period)
+            # the progress line every period; the loop ends as soon as the simulation has (not up to a
+            # period later: 2.5 s on average per run in a log)
+            monitor.spin(period, until=lambda: sim.poll() is not None)
         except KeyboardInterrupt:
             if args.duration != 0:
                 raise
