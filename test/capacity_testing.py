@@ -29,6 +29,40 @@ def spare_domain(k):
     return domain
 
 
+def run_experiments(outs, *args, timeout=300):
+    """`ros2 run capacity_bringup run_experiment --out OUT *args` once per OUT of ``outs``, all at the same
+    time, each in a ROS domain of its own (the first in the session's, the others in spare_domain's);
+    an OUT may be a pair (OUT, extra args of that run). Asserts every run exits 0 (with its nodes' logs);
+    returns their CompletedProcess."""
+    procs, files = [], []
+    outs = [out if isinstance(out, tuple) else (out, ()) for out in outs]
+    for k, (out, extra) in enumerate(outs):
+        env = {**os.environ, **({'ROS_DOMAIN_ID': str(spare_domain(k))} if k else {})}
+        files.append((tempfile.TemporaryFile('w+'), tempfile.TemporaryFile('w+')))   # no pipe to fill
+        procs.append(subprocess.Popen(['ros2', 'run', 'capacity_bringup', 'run_experiment', '--out', str(out), *args,
+                                       *map(str, extra)], stdout=files[-1][0], stderr=files[-1][1], text=True,
+                                      cwd=REPO, env=env, start_new_session=True))
+    deadline = time.monotonic() + timeout
+    results = []
+    try:
+        for proc, (stdout, stderr) in zip(procs, files):
+            proc.wait(timeout=max(1.0, deadline - time.monotonic()))
+            stdout.seek(0)
+            stderr.seek(0)
+            results.append(subprocess.CompletedProcess(proc.args, proc.returncode, stdout.read(), stderr.read()))
+    finally:
+        from capacity_bringup.experiment import stop_process_groups
+
+        stop_process_groups({str(k): p for k, p in enumerate(procs) if p.poll() is None})
+        for pair in files:
+            for f in pair:
+                f.close()
+    for (out, _), result in zip(outs, results):
+        logs = '\n'.join(f'--- {p}\n{p.read_text()[-3000:]}' for p in sorted(out.glob('logs/*/*.log')))
+        assert result.returncode == 0, result.stdout + result.stderr + logs
+    return results
+
+
 class Processes:
     """Starts commands in their own process group; stops them and reports their output on teardown."""
 

@@ -5,7 +5,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from capacity_testing import REPO
+from capacity_testing import REPO, run_experiments
 
 pytestmark = pytest.mark.slow
 ARMS = ('left_arm', 'right_arm')
@@ -14,36 +14,6 @@ LIMITS = np.array([87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0])
 
 def run_experiment(out, *args, timeout=300):
     return run_experiments([out], *args, timeout=timeout)[0]
-
-
-def run_experiments(outs, *args, timeout=300):
-    """run_experiment once per folder of ``outs``, all at the same time, each in a ROS domain of its own
-    (the first in the session's, the others in capacity_testing.spare_domain's)."""
-    import os
-    import time
-
-    from capacity_testing import spare_domain
-
-    procs = []
-    for k, out in enumerate(outs):
-        env = {**os.environ, **({'ROS_DOMAIN_ID': str(spare_domain(k))} if k else {})}
-        procs.append(subprocess.Popen(['ros2', 'run', 'capacity_bringup', 'run_experiment', '--out', str(out), *args],
-                                      stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO, env=env,
-                                      start_new_session=True))
-    deadline = time.monotonic() + timeout
-    results = []
-    try:
-        for proc in procs:
-            stdout, stderr = proc.communicate(timeout=max(1.0, deadline - time.monotonic()))
-            results.append(subprocess.CompletedProcess(proc.args, proc.returncode, stdout, stderr))
-    finally:
-        from capacity_bringup.experiment import stop_process_groups
-
-        stop_process_groups({str(k): p for k, p in enumerate(procs) if p.poll() is None})
-    for out, result in zip(outs, results):
-        logs = '\n'.join(f'--- {p}\n{p.read_text()[-3000:]}' for p in sorted(out.glob('logs/*/*.log')))
-        assert result.returncode == 0, result.stdout + result.stderr + logs
-    return results
 
 
 def bag_messages(bag, topic):

@@ -7,12 +7,11 @@ The grasp is a fixture rated 20 Nm about its axes (an object file written here):
 its own 10 Nm bound about TCP x, the arms' impedance and levelling overshoot it to 15.01 Nm), which
 the verdict counts as a failure (README, "Grasps")."""
 import json
-import subprocess
 
 import numpy as np
 import pytest
 
-from capacity_testing import REPO
+from capacity_testing import REPO, run_experiments
 
 pytestmark = pytest.mark.slow
 
@@ -32,16 +31,11 @@ def _fixture_20nm(folder):
 def far_reach(tmp_path_factory):
     out = tmp_path_factory.mktemp('far_reach')
     grasp = ['--object', _fixture_20nm(out)]
-    # --force: the experiment predicts (rightly) that the lambda rule cannot carry it; run it to see the reflex
-    result = subprocess.run(['ros2', 'run', 'capacity_bringup', 'run_experiment', '--out', str(out), '--strategy',
-                             'adaptive', '--force', '--scenario', str(REPO / 'config' / 'scenarios' / 'far_reach.yaml'),
-                             *grasp],
-                            capture_output=True, text=True, timeout=400, cwd=REPO)
-    assert result.returncode == 0, result.stdout + result.stderr
-    result = subprocess.run(['ros2', 'run', 'capacity_bringup', 'run_experiment', '--out', str(out / 'o'), '--strategy',
-                             'optimal', '--scenario', str(REPO / 'config' / 'scenarios' / 'far_reach.yaml'), *grasp],
-                            capture_output=True, text=True, timeout=400, cwd=REPO)
-    assert result.returncode == 0, result.stdout + result.stderr
+    # --force: the experiment predicts (rightly) that the lambda rule cannot carry it; run it to see the reflex.
+    # The two runs go side by side, each in its own ROS domain (capacity_testing.run_experiments).
+    scenario = ['--scenario', str(REPO / 'config' / 'scenarios' / 'far_reach.yaml'), *grasp]
+    run_experiments([(out, ('--strategy', 'adaptive', '--force')), (out / 'o', ('--strategy', 'optimal'))],
+                    *scenario, timeout=400)
     return {**json.loads((out / 'summary.json').read_text()), **json.loads((out / 'o' / 'summary.json').read_text())}, out
 
 

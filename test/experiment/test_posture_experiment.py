@@ -1,23 +1,18 @@
 """`run_experiment --posture` in lockstep: the posture nodes act (the weak arm's capacity rises at a
 held pose) and two runs give the same trajectory, because the sim waits for every arm's posture target
 at each boundary (wait_for_posture_targets) as it does for the setpoints."""
-import subprocess
-
 import pytest
 
-from capacity_testing import REPO
+from capacity_testing import run_experiments
 
 pytestmark = pytest.mark.slow
 ARMS = ('left_arm', 'right_arm')
 
 
-def run_posture_experiment(out):
-    result = subprocess.run(['ros2', 'run', 'capacity_bringup', 'run_experiment', '--out', str(out),
-                             '--strategy', 'adaptive', '--posture', '--duration', '2.0'],
-                            capture_output=True, text=True, timeout=300, cwd=REPO)
-    logs = '\n'.join(f'--- {p}\n{p.read_text()[-3000:]}' for p in sorted(out.glob('logs/*/*.log')))
-    assert result.returncode == 0, result.stdout + result.stderr + logs
-    return out / 'adaptive'
+def run_posture_experiments(outs):
+    """The runs go side by side, each in its own ROS domain (capacity_testing.run_experiments)."""
+    run_experiments(outs, '--strategy', 'adaptive', '--posture', '--duration', '2.0')
+    return [out / 'adaptive' for out in outs]
 
 
 def messages(bag, topic):
@@ -27,7 +22,7 @@ def messages(bag, topic):
 
 
 def test_posture_runs_raise_the_weak_arm_and_reproduce(tmp_path):
-    bags = [run_posture_experiment(tmp_path / f'run{k}') for k in (1, 2)]
+    bags = run_posture_experiments([tmp_path / f'run{k}' for k in (1, 2)])
     # At pose 1 the left arm is the weak one (50 N < G/2 at the fixed posture); its posture node
     # moves the elbow in the null space up the capacity gradient while the object is held.
     caps = [m.max_force for m in messages(bags[0], '/left_arm/capacity')]
