@@ -63,6 +63,48 @@ def run_experiments(outs, *args, timeout=300):
     return results
 
 
+class CleanBuild:
+    """`colcon build` of a copy of nothing but src/ and the colcon defaults, in a folder of its own
+    (test_workspace's clean-build test). conftest starts it in the background when that test is
+    collected, at ``nice 19`` (it takes the cores only when the other tests leave them idle; make's
+    ``-l`` load limit of colcon's defaults still applies), so the test then mostly waits for its end."""
+
+    NODEID = 'workspace/test_workspace.py::test_colcon_build_from_clean_copy_of_src'
+
+    def __init__(self, timeout=900):
+        self.root = Path(tempfile.mkdtemp(prefix='capacity-clean-build-'))
+        shutil.copytree(REPO / 'src', self.root / 'src', ignore=shutil.ignore_patterns('__pycache__', '*.pyc'))
+        (self.root / 'capacity_ws').mkdir()
+        shutil.copy(REPO / 'capacity_ws' / 'colcon_defaults.yaml', self.root / 'capacity_ws')
+        venv = REPO / 'capacity_ws' / '.venv'
+        self.env = {k: v for k, v in os.environ.items() if k not in ('AMENT_PREFIX_PATH', 'PYTHONPATH', 'COLCON_PREFIX_PATH')}
+        self.env['AMENT_PREFIX_PATH'] = str(venv)
+        self.log = tempfile.TemporaryFile('w+')
+        self.started = time.monotonic()
+        self.deadline = self.started + timeout
+        self.proc = subprocess.Popen(['nice', '-n', '19', 'colcon', 'build'], cwd=self.root / 'capacity_ws', env=self.env,
+                                     stdout=self.log, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+
+    def wait(self):
+        """(exit code, output) of the build, waiting for it (at most until the deadline: then -9)."""
+        try:
+            self.proc.wait(max(1.0, self.deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            from capacity_bringup.experiment import stop_process_group
+
+            stop_process_group(self.proc)
+        self.log.seek(0)
+        return self.proc.returncode, self.log.read()
+
+    def close(self):
+        if self.proc.poll() is None:
+            from capacity_bringup.experiment import stop_process_group
+
+            stop_process_group(self.proc)
+        self.log.close()
+        shutil.rmtree(self.root, ignore_errors=True)
+
+
 class Processes:
     """Starts commands in their own process group; stops them and reports their output on teardown."""
 

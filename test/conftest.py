@@ -6,7 +6,7 @@ import tempfile
 
 import pytest
 
-from capacity_testing import Processes, RosProbe
+from capacity_testing import CleanBuild, Processes, RosProbe
 
 
 def pytest_report_header(config):
@@ -81,6 +81,20 @@ def shard_of_files(files, n):
 
 
 def pytest_collection_modifyitems(config, items):
+    _shard(config, items)
+    # The clean-build test's colcon build starts now, in the background (CleanBuild): the test waits for it.
+    if any(item.nodeid == CleanBuild.NODEID for item in items):
+        config.capacity_clean_build = CleanBuild()
+
+
+@pytest.fixture(scope='session')
+def clean_build(request):
+    build = getattr(request.config, 'capacity_clean_build', None) or CleanBuild()
+    yield build
+    build.close()
+
+
+def _shard(config, items):
     spec = config.getoption('--shard')
     if not spec:
         return

@@ -18,20 +18,18 @@ def run(cmd, timeout=120, cwd=REPO, **kwargs):
 
 
 @pytest.mark.slow
-def test_colcon_build_from_clean_copy_of_src(tmp_path):
-    """The packages build from nothing but src/ and the colcon defaults, and the messages import."""
-    shutil.copytree(REPO / 'src', tmp_path / 'src', ignore=shutil.ignore_patterns('__pycache__', '*.pyc'))
-    (tmp_path / 'capacity_ws').mkdir()
-    shutil.copy(REPO / 'capacity_ws' / 'colcon_defaults.yaml', tmp_path / 'capacity_ws')
-    env = {k: v for k, v in os.environ.items() if k not in ('AMENT_PREFIX_PATH', 'PYTHONPATH', 'COLCON_PREFIX_PATH')}
-    env['AMENT_PREFIX_PATH'] = str(VENV)
-    build = run(['colcon', 'build'], cwd=tmp_path / 'capacity_ws', env=env, timeout=300)
-    assert build.returncode == 0, build.stdout + build.stderr
+def test_colcon_build_from_clean_copy_of_src(clean_build):
+    """The packages build from nothing but src/ and the colcon defaults, and the messages import.
+    The build (capacity_testing.CleanBuild: a copy of src/ and colcon_defaults.yaml, `colcon build`) starts
+    in the background when the session collects this test; here its end is awaited and checked."""
+    code, output = clean_build.wait()
+    assert code == 0, output
+    tmp_path = clean_build.root
     for pkg in ('capacity_core', 'capacity_msgs', 'node_runtime', 'capacity_ros', 'dual_arm_sim', 'capacity_maps', 'capacity_bringup'):
         assert (tmp_path / 'capacity_ws' / 'install' / pkg).is_dir(), pkg
     check = run(['bash', '-c', f'source {tmp_path}/capacity_ws/install/setup.bash && python -c "'
                  'from capacity_msgs.msg import ArmCapacity, LoadShare, ReflexEvent; '
-                 'import capacity_msgs; print(capacity_msgs.__file__)"'], env=env)
+                 'import capacity_msgs; print(capacity_msgs.__file__)"'], env=clean_build.env)
     assert check.returncode == 0, check.stderr
     assert str(tmp_path) in check.stdout
 
