@@ -12,10 +12,6 @@ ARMS = ('left_arm', 'right_arm')
 LIMITS = np.array([87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0])
 
 
-def run_experiment(out, *args, timeout=300):
-    return run_experiments([out], *args, timeout=timeout)[0]
-
-
 def bag_messages(bag, topic):
     from capacity_bringup.bag import read_bag
 
@@ -23,11 +19,22 @@ def bag_messages(bag, topic):
 
 
 @pytest.fixture(scope='module')
-def both_strategies(tmp_path_factory):
+def runs(tmp_path_factory):
+    """The module's experiments, side by side (each in its own ROS domain): both strategies 2.5 s at
+    pose 1 (the left arm holds less than half the weight there: 50 N < 58.9 N), and the weak grip's
+    adaptive run of test_weak_grip_fails_the_run_with_its_grasp."""
     out = tmp_path_factory.mktemp('experiment')
-    # 2.5 s of sim time at pose 1: the left arm holds less than half the weight (50 N < 58.9 N).
-    result = run_experiment(out, '--duration', '2.5')
-    return out, result
+    weak = tmp_path_factory.mktemp('weak_grip')
+    both, weak_result = run_experiments(
+        [(out, ('--duration', '2.5')),
+         (weak / 'weak', ('--strategy', 'adaptive', '--duration', '0.5', '--no-markers',
+                          '--object', _object_file(weak, 'weak', grip_force=20.0)))])
+    return {'both': (out, both), 'weak': (weak / 'weak', weak_result)}
+
+
+@pytest.fixture(scope='module')
+def both_strategies(runs):
+    return runs['both']
 
 
 def test_adaptive_succeeds_and_constant_trips_the_reflex_from_the_bags(both_strategies):
@@ -260,11 +267,10 @@ def _object_file(tmp_path, name, **gripper):
     return path
 
 
-def test_weak_grip_fails_the_run_with_its_grasp(tmp_path):
-    """--object: a 20 N grip (mu 0.5) lets the 12 kg box go at once; the summary says how."""
-    out = tmp_path / 'weak'
-    result = run_experiment(out, '--strategy', 'adaptive', '--duration', '0.5', '--no-markers',
-                            '--object', str(_object_file(tmp_path, 'weak', grip_force=20.0)))
+def test_weak_grip_fails_the_run_with_its_grasp(runs):
+    """--object: a 20 N grip (mu 0.5) lets the 12 kg box go at once; the summary says how (the run: the
+    module's `runs` fixture, beside the both-strategies run)."""
+    out, result = runs['weak']
     summary = json.loads((out / 'summary.json').read_text())['adaptive']
     assert summary['success'] is False and summary['grasp_type'] == 'parallel_gripper'
     assert summary['grasp_failure'] in ('slip', 'dropped') and summary['max_grasp_slip_mm'] > 2.0
