@@ -82,7 +82,10 @@ class CleanBuild:
         self.log = tempfile.TemporaryFile('w+')
         self.started = time.monotonic()
         self.deadline = self.started + timeout
-        self.proc = subprocess.Popen(['nice', '-n', '19', 'colcon', 'build'], cwd=self.root / 'capacity_ws', env=self.env,
+        # a pytest killed without its session's end (SIGTERM, SIGKILL) leaves no build running: the shell
+        # gets SIGTERM when pytest dies (--pdeathsig) and kills its process group, the build's every process
+        wrapper = 'trap "kill -KILL 0" TERM; nice -n 19 colcon build & wait $!'
+        self.proc = subprocess.Popen(['setpriv', '--pdeathsig', 'TERM', 'bash', '-c', wrapper], cwd=self.root / 'capacity_ws', env=self.env,
                                      stdout=self.log, stderr=subprocess.STDOUT, text=True, start_new_session=True)
 
     def wait(self):
@@ -140,7 +143,11 @@ class Processes:
         return stop_process_group(proc, timeout)
 
     def stop_all(self):
-        return {proc.name: self.stop(proc) for proc in self.procs}
+        """Stop every process like Ctrl-C, all at once (their shutdowns overlap); {name: exit code}."""
+        from capacity_bringup.experiment import stop_process_groups
+
+        codes = stop_process_groups({k: proc for k, proc in enumerate(self.procs)})
+        return {proc.name: codes[k] for k, proc in enumerate(self.procs)}
 
     def dump(self):
         return '\n'.join(f'===== {p.name} (rc={p.poll()}) =====\n{self.output(p)[-4000:]}' for p in self.procs)

@@ -80,21 +80,27 @@ def shard_of_files(files, n):
     return shard
 
 
-def pytest_collection_modifyitems(config, items):
-    _shard(config, items)
-    # The clean-build test's colcon build starts now, in the background (CleanBuild): the test waits for it.
-    if any(item.nodeid == CleanBuild.NODEID for item in items):
-        config.capacity_clean_build = CleanBuild()
+def pytest_collection_finish(session):
+    """The clean-build test's colcon build starts once the selection is final, in the background
+    (capacity_testing.CleanBuild): the test waits for it."""
+    if not session.config.option.collectonly and any(item.nodeid == CleanBuild.NODEID for item in session.items):
+        session.config.capacity_clean_build = CleanBuild()
+
+
+def pytest_sessionfinish(session):
+    build = getattr(session.config, 'capacity_clean_build', None)
+    if build is not None:
+        build.close()
 
 
 @pytest.fixture(scope='session')
 def clean_build(request):
-    build = getattr(request.config, 'capacity_clean_build', None) or CleanBuild()
-    yield build
-    build.close()
+    if getattr(request.config, 'capacity_clean_build', None) is None:
+        request.config.capacity_clean_build = CleanBuild()
+    return request.config.capacity_clean_build
 
 
-def _shard(config, items):
+def pytest_collection_modifyitems(config, items):
     spec = config.getoption('--shard')
     if not spec:
         return

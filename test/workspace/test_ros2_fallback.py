@@ -32,6 +32,25 @@ def ros2(*args, timeout=60):
                           cwd=REPO, env=env)
 
 
+def ros2_concurrently(*calls, timeout=60):
+    """Run fallback CLI calls (each a tuple of arguments) at the same time, for calls that do not depend
+    on each other (their start-ups and discovery waits overlap); their CompletedProcess, in order."""
+    env = {**os.environ, 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
+    procs = [subprocess.Popen([str(FALLBACK), *map(str, args)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                              text=True, cwd=REPO, env=env) for args in calls]
+    results = []
+    try:
+        for proc in procs:
+            stdout, stderr = proc.communicate(timeout=timeout)
+            results.append(subprocess.CompletedProcess(proc.args, proc.returncode, stdout, stderr))
+    finally:
+        for proc in procs:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+    return results
+
+
 def assert_one_line_error(result, text, code=None):
     assert result.returncode != 0, result.stdout + result.stderr
     if code is not None:
@@ -66,7 +85,12 @@ def param_node():
 
 
 def test_param_list_get_describe_on_a_real_node(param_node):
-    listed = ros2('param', 'list', param_node)
+    # read-only calls, independent of each other: side by side (ros2_concurrently)
+    listed, mass, strategy, arms, hidden, described = ros2_concurrently(
+        ('param', 'list', param_node), ('param', 'get', param_node, 'object_mass'),
+        ('param', 'get', param_node, 'strategy'), ('param', 'get', param_node, 'arms'),
+        ('param', 'get', param_node.lstrip('/'), 'object_mass', '--hide-type'),
+        ('param', 'describe', param_node, 'object_mass'))
     assert listed.returncode == 0, listed.stderr
     names = [line.strip() for line in listed.stdout.splitlines()]
     for name in ('arms', 'object_mass', 'strategy', 'safety_margin', 'use_sim_time'):
@@ -74,17 +98,17 @@ def test_param_list_get_describe_on_a_real_node(param_node):
     assert all(line.startswith('  ') for line in listed.stdout.splitlines())   # the real tool's indent
     assert names == sorted(names)
 
-    assert ros2('param', 'get', param_node, 'object_mass').stdout == 'Double value is: 12.0\n'
-    assert ros2('param', 'get', param_node, 'strategy').stdout == 'String value is: adaptive\n'
-    assert ros2('param', 'get', param_node, 'arms').stdout == "String values are: ['left_arm', 'right_arm']\n"
-    assert ros2('param', 'get', param_node.lstrip('/'), 'object_mass', '--hide-type').stdout == '12.0\n'
+    assert mass.stdout == 'Double value is: 12.0\n'
+    assert strategy.stdout == 'String value is: adaptive\n'
+    assert arms.stdout == "String values are: ['left_arm', 'right_arm']\n"
+    assert hidden.stdout == '12.0\n'
 
-    described = ros2('param', 'describe', param_node, 'object_mass')
     assert described.returncode == 0, described.stderr
     assert described.stdout.splitlines() == [
         'Parameter name: object_mass', '  Type: double', '  Description: kg, mass of the carried object',
         '  Constraints:', '    Min value: 0.001', '    Max value: 1000.0']
 
+    # alone: with the calls above gone, every node listed is one that stays to answer
     every_node = ros2('param', 'list')   # no node: every node, each under its name
     assert f'{param_node}:' in every_node.stdout.splitlines(), every_node.stdout
 
@@ -100,19 +124,23 @@ def test_param_set_then_get_reads_it_back(param_node):
     assert result.returncode == 0, result.stderr
     assert ros2('param', 'get', param_node, 'constant_shares').stdout == 'Double values are: [0.3, 0.7]\n'
 
-    # the node rejects the wrong type and read-only parameters: the reason, on one line, non-zero
-    assert_one_line_error(ros2('param', 'set', param_node, 'object_mass', 'heavy'),
-                          'Setting parameter failed: Wrong parameter type')
-    assert_one_line_error(ros2('param', 'set', param_node, 'arms', '5'),
-                          'Setting parameter failed: Trying to set a read-only parameter: arms')
-    assert_one_line_error(ros2('param', 'set', param_node, 'no_such_param', '1'),
-                          f"Setting parameter failed: node {param_node} has no parameter 'no_such_param'")
+    # the node rejects the wrong type and read-only parameters: the reason, on one line, non-zero (refused
+    # sets change nothing: side by side)
+    wrong_type, read_only, unknown = ros2_concurrently(('param', 'set', param_node, 'object_mass', 'heavy'),
+                                                       ('param', 'set', param_node, 'arms', '5'),
+                                                       ('param', 'set', param_node, 'no_such_param', '1'))
+    assert_one_line_error(wrong_type, 'Setting parameter failed: Wrong parameter type')
+    assert_one_line_error(read_only, 'Setting parameter failed: Trying to set a read-only parameter: arms')
+    assert_one_line_error(unknown, f"Setting parameter failed: node {param_node} has no parameter 'no_such_param'")
 
 
 def test_param_bad_input_fails_clearly(param_node):
-    assert_one_line_error(ros2('param', 'get', f'/{UNIQUE}_no_such_node', 'x'), 'Node not found')
-    assert_one_line_error(ros2('param', 'get', param_node, 'no_such_param'), "no parameter 'no_such_param'")
-    assert_one_line_error(ros2('param', 'describe', param_node, 'no_such_param'), "no parameter 'no_such_param'")
+    no_node, no_param, no_description = ros2_concurrently(
+        ('param', 'get', f'/{UNIQUE}_no_such_node', 'x'), ('param', 'get', param_node, 'no_such_param'),
+        ('param', 'describe', param_node, 'no_such_param'))
+    assert_one_line_error(no_node, 'Node not found')
+    assert_one_line_error(no_param, "no parameter 'no_such_param'")
+    assert_one_line_error(no_description, "no parameter 'no_such_param'")
 
 
 # ------------------------------------------------------------------------------------- topic
