@@ -292,12 +292,22 @@ def test_command_writes_map_and_figures(cell, tmp_path):
     """The installed command end to end, on a LocalCluster of 2 worker processes (the cell and
     the results cross process boundaries, as on a remote cluster)."""
     out = tmp_path / 'out'
-    res = subprocess.run(['ros2', 'run', 'capacity_maps', 'capacity_map', '--x', '0.35:0.55:0.1',
-                          '--y', '-0.1:0.1:0.1', '--z', '0.15,0.3', '--yaw', '-0.1',
-                          '--workers', '2', '--processes',
-                          '--strategy', 'adaptive', '--strategy', 'constant', '--mass', '12',
-                          '--out', str(out), '--no-progress'],
-                         capture_output=True, text=True, timeout=180, cwd=REPO)
+    # the bad invocation (one line, exit 2) goes beside the real one: its start-up overlaps the map's
+    bad = subprocess.Popen(['ros2', 'run', 'capacity_maps', 'capacity_map', '--mass', '0',
+                            '--out', str(tmp_path / 'bad')], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                           text=True, cwd=REPO)
+    try:
+        res = subprocess.run(['ros2', 'run', 'capacity_maps', 'capacity_map', '--x', '0.35:0.55:0.1',
+                              '--y', '-0.1:0.1:0.1', '--z', '0.15,0.3', '--yaw', '-0.1',
+                              '--workers', '2', '--processes',
+                              '--strategy', 'adaptive', '--strategy', 'constant', '--mass', '12',
+                              '--out', str(out), '--no-progress'],
+                             capture_output=True, text=True, timeout=180, cwd=REPO)
+        bad_stderr = bad.communicate(timeout=60)[1]
+    finally:
+        if bad.poll() is None:
+            bad.kill()
+            bad.wait()
     assert res.returncode == 0, res.stdout + res.stderr
     ds = map_io.load_map(str(out / 'capacity_map.nc'))
     assert ds.attrs['dask_workers'] == 2 and ds.attrs['strategies'] == 'constant adaptive'
@@ -307,10 +317,7 @@ def test_command_writes_map_and_figures(cell, tmp_path):
     pngs = sorted(p.name for p in out.glob('*.png'))
     assert pngs == ['isosurface.png', 'slice_z0.150_yaw-0.10.png', 'slice_z0.300_yaw-0.10.png']
     assert all((out / p).read_bytes()[:4] == b'\x89PNG' for p in pngs)
-    bad = subprocess.run(['ros2', 'run', 'capacity_maps', 'capacity_map', '--mass', '0',
-                          '--out', str(tmp_path / 'bad')], capture_output=True, text=True,
-                         timeout=60, cwd=REPO)
-    assert bad.returncode == 2 and bad.stderr.count('\n') == 1 and 'Traceback' not in bad.stderr
+    assert bad.returncode == 2 and bad_stderr.count('\n') == 1 and 'Traceback' not in bad_stderr
 
 
 @pytest.mark.slow
