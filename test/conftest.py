@@ -46,10 +46,12 @@ def ros(request):
 # --- shards: run_tests.sh runs the suite as parallel pytest processes, one ROS domain each -------------
 # Whole files go to one shard (their module fixtures run once), balanced by their measured wall time
 # (s, `--durations` of a full run on this 2-core machine; a file not listed counts DEFAULT_FILE_SECONDS).
+# test_experiment, test_optimal_experiment, test_posture_experiment, test_ros2_fallback, test_workspace:
+# CI's of 2026-12-21 scaled by the before/after ratios measured here (suite-speed branch commits).
 FILE_SECONDS = {
-    'experiment/test_experiment.py': 280, 'experiment/test_optimal_experiment.py': 130,
+    'experiment/test_experiment.py': 340, 'experiment/test_optimal_experiment.py': 100,
     'experiment/test_capacity_map.py': 130, 'experiment/test_max_mass.py': 100,
-    'experiment/test_posture_experiment.py': 90, 'experiment/test_map_kernel.py': 55,
+    'experiment/test_posture_experiment.py': 60, 'experiment/test_map_kernel.py': 55,
     'experiment/test_ctrl_c.py': 45, 'experiment/test_plot.py': 40, 'experiment/test_map_collisions.py': 25,
     'experiment/test_bag_pipeline.py': 12, 'reliability/test_random_scenarios.py': 60,
     'reliability/test_load_sharing_faults.py': 30, 'reliability/test_node_faults.py': 40,
@@ -57,8 +59,8 @@ FILE_SECONDS = {
     'ros/test_load_sharing_node.py': 60, 'ros/test_optimal_sharing.py': 40, 'ros/test_capacity_node.py': 40,
     'ros/test_pair_polytope_markers.py': 30, 'ros/test_polytope_markers.py': 25, 'ros/test_posture_node.py': 25,
     'ros/test_joint_state_input.py': 25, 'ros/test_robot_description.py': 60, 'ros/test_two_cells.py': 35, 'sim/test_honest_physics.py': 60, 'sim/test_node.py': 40,
-    'sim/test_render.py': 30, 'sim/test_person.py': 60, 'sim/test_determinism.py': 30, 'workspace/test_ros2_fallback.py': 40,
-    'workspace/test_workspace.py': 20,
+    'sim/test_render.py': 30, 'sim/test_person.py': 60, 'sim/test_determinism.py': 30, 'workspace/test_ros2_fallback.py': 70,
+    'workspace/test_workspace.py': 40,
 }
 DEFAULT_FILE_SECONDS = 10
 
