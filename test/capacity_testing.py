@@ -67,7 +67,9 @@ class CleanBuild:
     """`colcon build` of a copy of nothing but src/ and the colcon defaults, in a folder of its own
     (test_workspace's clean-build test). conftest starts it in the background when that test is
     collected, at ``nice 19`` (it takes the cores only when the other tests leave them idle; make's
-    ``-l`` load limit of colcon's defaults still applies), so the test then mostly waits for its end."""
+    ``-l`` load limit of colcon's defaults still applies), so the test then mostly waits for its end.
+    Measured here (load 2): ros/test_load_sharing_node.py + workspace/test_workspace.py in one session
+    167 s with the build in the test, 101 s with it in the background (the ROS tests no slower)."""
 
     NODEID = 'workspace/test_workspace.py::test_colcon_build_from_clean_copy_of_src'
 
