@@ -20,6 +20,96 @@ os.environ.setdefault('ROS_DOMAIN_ID', str(random.Random(os.getpid()).randint(30
 os.environ['PYTHONUNBUFFERED'] = '1'
 
 
+def spare_domain(k):
+    """A ROS domain id of this session's own besides ROS_DOMAIN_ID, for a second ROS graph run at the
+    same time as the session's (e.g. two experiments side by side): 100 above it. Sessions and
+    run_tests.sh's shards pick theirs in 30..99, so 130..199 is never another session's own domain."""
+    domain = int(os.environ['ROS_DOMAIN_ID']) + 100 * k
+    assert k == 1 and domain <= 232, (k, domain)    # Fast DDS's port formula: domains 0..232
+    return domain
+
+
+def run_experiments(outs, *args, timeout=300):
+    """`ros2 run capacity_bringup run_experiment --out OUT *args` once per OUT of ``outs``, all at the same
+    time, each in a ROS domain of its own (the first in the session's, the others in spare_domain's);
+    an OUT may be a pair (OUT, extra args of that run). Asserts every run exits 0 (with its nodes' logs);
+    returns their CompletedProcess."""
+    procs, files = [], []
+    outs = [out if isinstance(out, tuple) else (out, ()) for out in outs]
+    for k, (out, extra) in enumerate(outs):
+        env = {**os.environ, **({'ROS_DOMAIN_ID': str(spare_domain(k))} if k else {})}
+        files.append((tempfile.TemporaryFile('w+'), tempfile.TemporaryFile('w+')))   # no pipe to fill
+        procs.append(subprocess.Popen(['ros2', 'run', 'capacity_bringup', 'run_experiment', '--out', str(out), *args,
+                                       *map(str, extra)], stdout=files[-1][0], stderr=files[-1][1], text=True,
+                                      cwd=REPO, env=env, start_new_session=True))
+    deadline = time.monotonic() + timeout
+    results = []
+    try:
+        for proc, (stdout, stderr) in zip(procs, files):
+            proc.wait(timeout=max(1.0, deadline - time.monotonic()))
+            stdout.seek(0)
+            stderr.seek(0)
+            results.append(subprocess.CompletedProcess(proc.args, proc.returncode, stdout.read(), stderr.read()))
+    finally:
+        from capacity_bringup.experiment import stop_process_groups
+
+        stop_process_groups({str(k): p for k, p in enumerate(procs) if p.poll() is None})
+        for pair in files:
+            for f in pair:
+                f.close()
+    for (out, _), result in zip(outs, results):
+        logs = '\n'.join(f'--- {p}\n{p.read_text()[-3000:]}' for p in sorted(out.glob('logs/*/*.log')))
+        assert result.returncode == 0, result.stdout + result.stderr + logs
+    return results
+
+
+class CleanBuild:
+    """`colcon build` of a copy of nothing but src/ and the colcon defaults, in a folder of its own
+    (test_workspace's clean-build test). conftest starts it in the background when that test is
+    collected, at ``nice 19`` (it takes the cores only when the other tests leave them idle; make's
+    ``-l`` load limit of colcon's defaults still applies), so the test then mostly waits for its end.
+    Measured here (load 2): ros/test_load_sharing_node.py + workspace/test_workspace.py in one session
+    167 s with the build in the test, 101 s with it in the background (the ROS tests no slower)."""
+
+    NODEID = 'workspace/test_workspace.py::test_colcon_build_from_clean_copy_of_src'
+
+    def __init__(self, timeout=900):
+        self.root = Path(tempfile.mkdtemp(prefix='capacity-clean-build-'))
+        shutil.copytree(REPO / 'src', self.root / 'src', ignore=shutil.ignore_patterns('__pycache__', '*.pyc'))
+        (self.root / 'capacity_ws').mkdir()
+        shutil.copy(REPO / 'capacity_ws' / 'colcon_defaults.yaml', self.root / 'capacity_ws')
+        venv = REPO / 'capacity_ws' / '.venv'
+        self.env = {k: v for k, v in os.environ.items() if k not in ('AMENT_PREFIX_PATH', 'PYTHONPATH', 'COLCON_PREFIX_PATH')}
+        self.env['AMENT_PREFIX_PATH'] = str(venv)
+        self.log = tempfile.TemporaryFile('w+')
+        self.started = time.monotonic()
+        self.deadline = self.started + timeout
+        # a pytest killed without its session's end (SIGTERM, SIGKILL) leaves no build running: the shell
+        # gets SIGTERM when pytest dies (--pdeathsig) and kills its process group, the build's every process
+        wrapper = 'trap "kill -KILL 0" TERM; nice -n 19 colcon build & wait $!'
+        self.proc = subprocess.Popen(['setpriv', '--pdeathsig', 'TERM', 'bash', '-c', wrapper], cwd=self.root / 'capacity_ws', env=self.env,
+                                     stdout=self.log, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+
+    def wait(self):
+        """(exit code, output) of the build, waiting for it (at most until the deadline: then -9)."""
+        try:
+            self.proc.wait(max(1.0, self.deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            from capacity_bringup.experiment import stop_process_group
+
+            stop_process_group(self.proc)
+        self.log.seek(0)
+        return self.proc.returncode, self.log.read()
+
+    def close(self):
+        if self.proc.poll() is None:
+            from capacity_bringup.experiment import stop_process_group
+
+            stop_process_group(self.proc)
+        self.log.close()
+        shutil.rmtree(self.root, ignore_errors=True)
+
+
 class Processes:
     """Starts commands in their own process group; stops them and reports their output on teardown."""
 
@@ -55,7 +145,11 @@ class Processes:
         return stop_process_group(proc, timeout)
 
     def stop_all(self):
-        return {proc.name: self.stop(proc) for proc in self.procs}
+        """Stop every process like Ctrl-C, all at once (their shutdowns overlap); {name: exit code}."""
+        from capacity_bringup.experiment import stop_process_groups
+
+        codes = stop_process_groups({k: proc for k, proc in enumerate(self.procs)})
+        return {proc.name: codes[k] for k, proc in enumerate(self.procs)}
 
     def dump(self):
         return '\n'.join(f'===== {p.name} (rc={p.poll()}) =====\n{self.output(p)[-4000:]}' for p in self.procs)

@@ -5,19 +5,11 @@ import subprocess
 import numpy as np
 import pytest
 
-from capacity_testing import REPO
+from capacity_testing import REPO, run_experiments
 
 pytestmark = pytest.mark.slow
 ARMS = ('left_arm', 'right_arm')
 LIMITS = np.array([87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0])
-
-
-def run_experiment(out, *args, timeout=300):
-    result = subprocess.run(['ros2', 'run', 'capacity_bringup', 'run_experiment', '--out', str(out), *args],
-                            capture_output=True, text=True, timeout=timeout, cwd=REPO)
-    logs = '\n'.join(f'--- {p}\n{p.read_text()[-3000:]}' for p in sorted(out.glob('logs/*/*.log')))
-    assert result.returncode == 0, result.stdout + result.stderr + logs
-    return result
 
 
 def bag_messages(bag, topic):
@@ -27,11 +19,22 @@ def bag_messages(bag, topic):
 
 
 @pytest.fixture(scope='module')
-def both_strategies(tmp_path_factory):
+def runs(tmp_path_factory):
+    """The module's experiments, side by side (each in its own ROS domain): both strategies 2.5 s at
+    pose 1 (the left arm holds less than half the weight there: 50 N < 58.9 N), and the weak grip's
+    adaptive run of test_weak_grip_fails_the_run_with_its_grasp."""
     out = tmp_path_factory.mktemp('experiment')
-    # 2.5 s of sim time at pose 1: the left arm holds less than half the weight (50 N < 58.9 N).
-    result = run_experiment(out, '--duration', '2.5')
-    return out, result
+    weak = tmp_path_factory.mktemp('weak_grip')
+    both, weak_result = run_experiments(
+        [(out, ('--duration', '2.5')),
+         (weak / 'weak', ('--strategy', 'adaptive', '--duration', '0.5', '--no-markers',
+                          '--object', _object_file(weak, 'weak', grip_force=20.0)))])
+    return {'both': (out, both), 'weak': (weak / 'weak', weak_result)}
+
+
+@pytest.fixture(scope='module')
+def both_strategies(runs):
+    return runs['both']
 
 
 def test_adaptive_succeeds_and_constant_trips_the_reflex_from_the_bags(both_strategies):
@@ -181,6 +184,8 @@ def test_lockstep_runs_reproduce_exactly(tmp_path, latency):
     """Two lockstep runs beside a CPU-heavy process give the same messages: every field of the joint
     states, capacities, splits and setpoints, except the measured compute / solve times; also with a
     chain latency (the sim steps on while the chain computes: the overlap must not let timing in).
+    The two runs go side by side (each in its own ROS domain): each one's nodes compete for the 2 cores
+    with the hog and with the other run's, more load than one run beside the hog had.
 
     Beside the hog the nodes' sim clocks lag the data (rclpy receives /clock best effort, depth 1): a
     capacity ahead of the load-sharing node's clock once counted as stale, losing that tick's split or
@@ -191,9 +196,8 @@ def test_lockstep_runs_reproduce_exactly(tmp_path, latency):
 
     hog = subprocess.Popen([sys.executable, '-c', 'while True: pass'], start_new_session=True)
     try:
-        for k in (1, 2):
-            run_experiment(tmp_path / f'run{k}', '--strategy', 'adaptive', '--duration', '1.5',
-                           '--chain-latency', str(latency))
+        run_experiments([tmp_path / f'run{k}' for k in (1, 2)], '--strategy', 'adaptive', '--duration', '1.5',
+                        '--chain-latency', str(latency))
     finally:
         os.killpg(hog.pid, signal.SIGKILL)
         hog.wait()
@@ -263,11 +267,10 @@ def _object_file(tmp_path, name, **gripper):
     return path
 
 
-def test_weak_grip_fails_the_run_with_its_grasp(tmp_path):
-    """--object: a 20 N grip (mu 0.5) lets the 12 kg box go at once; the summary says how."""
-    out = tmp_path / 'weak'
-    result = run_experiment(out, '--strategy', 'adaptive', '--duration', '0.5', '--no-markers',
-                            '--object', str(_object_file(tmp_path, 'weak', grip_force=20.0)))
+def test_weak_grip_fails_the_run_with_its_grasp(runs):
+    """--object: a 20 N grip (mu 0.5) lets the 12 kg box go at once; the summary says how (the run: the
+    module's `runs` fixture, beside the both-strategies run)."""
+    out, result = runs['weak']
     summary = json.loads((out / 'summary.json').read_text())['adaptive']
     assert summary['success'] is False and summary['grasp_type'] == 'parallel_gripper'
     assert summary['grasp_failure'] in ('slip', 'dropped') and summary['max_grasp_slip_mm'] > 2.0
