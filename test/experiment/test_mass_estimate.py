@@ -10,18 +10,26 @@ import json
 import numpy as np
 import pytest
 
-from test_experiment import bag_messages, run_experiment
+from capacity_testing import run_experiments
+from test_experiment import bag_messages
 
 pytestmark = pytest.mark.slow
 TRUE_MASS = 12.0
 
 
 @pytest.fixture(scope='module')
-def weighed(tmp_path_factory):
-    out = tmp_path_factory.mktemp('weighed') / 'run'
-    result = run_experiment(out, '--strategy', 'adaptive', '--no-markers', '--duration', '3',
-                            '--mass', '10', '--true-mass', str(TRUE_MASS), '--estimate-mass')
-    return out, json.loads((out / 'summary.json').read_text())['adaptive'], result
+def runs(tmp_path_factory):
+    """The same 3 s run told 10 kg of a 12 kg box, weighed and not, side by side (own ROS domains)."""
+    root = tmp_path_factory.mktemp('weighing')
+    results = run_experiments([(root / 'weighed', ('--estimate-mass',)), root / 'told'], '--strategy', 'adaptive',
+                              '--no-markers', '--duration', '3', '--mass', '10', '--true-mass', str(TRUE_MASS))
+    return {name: (root / name, json.loads((root / name / 'summary.json').read_text())['adaptive'], result)
+            for name, result in zip(('weighed', 'told'), results)}
+
+
+@pytest.fixture(scope='module')
+def weighed(runs):
+    return runs['weighed']
 
 
 def test_the_pair_weighs_the_box_on_its_brakes_and_splits_what_it_weighed(weighed):
@@ -46,12 +54,9 @@ def test_weighed_the_arms_carry_it_and_the_run_passes(weighed):
     assert summary['operator_weight_share'] < 0.05 and not summary['reflex_events']
 
 
-def test_told_the_wrong_mass_the_operator_carries_the_rest_and_the_run_fails(tmp_path):
+def test_told_the_wrong_mass_the_operator_carries_the_rest_and_the_run_fails(runs):
     """The same run without the weighing: the arms carry the told 10 kg, the operator the rest (> 5 %: fails)."""
-    out = tmp_path / 'told'
-    run_experiment(out, '--strategy', 'adaptive', '--no-markers', '--duration', '3',
-                   '--mass', '10', '--true-mass', str(TRUE_MASS))
-    summary = json.loads((out / 'summary.json').read_text())['adaptive']
+    out, summary, _ = runs['told']
     assert summary['mass_source'] == 'given' and summary['mass_estimate'] is None
     assert summary['operator_weight_share'] > 0.10 and summary['success'] is False
     assert not bag_messages(out / 'adaptive', '/object/mass_estimate')

@@ -7,7 +7,8 @@ against /object/pose.
 import numpy as np
 import pytest
 
-from test_experiment import bag_messages, run_experiment
+from capacity_testing import run_experiments
+from test_experiment import bag_messages
 
 pytestmark = pytest.mark.slow
 ARMS = ('left_arm', 'right_arm')
@@ -27,7 +28,7 @@ def _stamp(h):
 @pytest.fixture(scope='module')
 def bag(tmp_path_factory):
     out = tmp_path_factory.mktemp('tf') / 'run'
-    run_experiment(out, '--strategy', 'adaptive', '--duration', '0.5', '--markers')
+    run_experiments([out], '--strategy', 'adaptive', '--duration', '0.5', '--markers')
     return out / 'adaptive'
 
 
