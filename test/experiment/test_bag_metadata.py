@@ -1,5 +1,6 @@
 """Bags are Jazzy bags: metadata names the distribution and every topic's offered QoS, so a real
-`ros2 bag play` re-offers /<arm>/reflex as transient local (latched) and the rest as volatile."""
+`ros2 bag play` re-offers the latched topics (/<arm>/reflex, /<arm>/robot_description, /object/mass_estimate,
+/tf_static) as transient local and the rest as volatile."""
 import yaml
 
 from capacity_bringup.bag import BagWriter, experiment_topics
@@ -15,7 +16,8 @@ def test_metadata_records_distro_and_offered_qos(tmp_path):
     assert len(qos) == len(experiment_topics(['left_arm', 'right_arm']))
     for topic, profiles in qos.items():
         assert len(profiles) == 1 and profiles[0]['reliability'] == 'reliable' and profiles[0]['depth'] == 10
-        expected = 'transient_local' if topic.endswith('/reflex') else 'volatile'
+        latched = topic.endswith(('/reflex', '/robot_description')) or topic in ('/object/mass_estimate', '/tf_static')
+        expected = 'transient_local' if latched else 'volatile'
         assert profiles[0]['durability'] == expected, topic
 
 
@@ -45,9 +47,10 @@ def test_markers_option_records_the_polytope_markers_and_they_read_back(tmp_path
 
 def test_a_cells_recorder_records_its_namespace_and_the_global_topics():
     """bag_recorder in /cell_b records the cell's topics (the nodes' relative names resolved there) and the
-    global /clock and /diagnostics; in the root namespace the names are the experiment's own."""
+    global /clock, /diagnostics, /tf and /tf_static; in the root namespace the names are the experiment's own."""
     root = dict(experiment_topics(['left_arm', 'right_arm'], markers=True))
     cell = dict(experiment_topics(['left_arm', 'right_arm'], markers=True, namespace='/cell_b'))
     assert {'/load_share', '/left_arm/capacity', '/object/pose', '/pair/force_polytope', '/clock'} <= set(root)
-    assert set(cell) == {t if t in ('/clock', '/diagnostics') else '/cell_b' + t for t in root}
+    assert {'/tf', '/tf_static', '/left_arm/robot_description', '/object/mass_estimate'} <= set(root)
+    assert set(cell) == {t if t in ('/clock', '/diagnostics', '/tf', '/tf_static') else '/cell_b' + t for t in root}
     assert cell['/cell_b/left_arm/force_setpoint'] == root['/left_arm/force_setpoint']
