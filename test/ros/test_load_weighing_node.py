@@ -73,13 +73,16 @@ def test_without_measured_wrenches_it_says_why_and_splits_nothing(ros, processes
     pubs, shares, estimates, diagnostics = _start(ros, processes)
     _stream(ros, pubs, with_wrench=False)
     assert ros.spin_until(lambda: diagnostics_matching(diagnostics, 'cannot weigh the object'), 10.0), processes.dump()
+    # a told mass while it weighs: taken (the node keeps running and weighing), split only with mass_source given
+    assert _set_parameters(ros, '/load_sharing_node', object_mass=7.0) == {'object_mass': (True, '')}
     ros.spin_for(0.5)
     assert not shares and not estimates
+    assert all(proc.poll() is None for proc in processes.procs), processes.dump()   # the node still runs
     [status] = diagnostics_matching(diagnostics, 'cannot weigh the object')[-1:]
     assert "['left_arm', 'right_arm']" in status.message and 'object_mass' in status.message
     # the operator decides: mass_source given, the told mass is split from the next tick
     assert _set_parameters(ros, '/load_sharing_node', mass_source='given') == {'mass_source': (True, '')}
-    assert ros.spin_until(lambda: shares and shares[-1].demand == pytest.approx(5.0 * 9.81), 10.0)
+    assert ros.spin_until(lambda: shares and shares[-1].demand == pytest.approx(7.0 * 9.81), 10.0)
     assert not estimates
     # splitting now: weighing needs the object still at start-up, so estimate is refused with its reason
     [(ok, reason)] = _set_parameters(ros, '/load_sharing_node', mass_source='estimate').values()

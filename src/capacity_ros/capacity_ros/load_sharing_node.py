@@ -279,12 +279,16 @@ class LoadSharingNode(Node):
         self.settings = self._settings(values)
         if self.mass_now is None and self.weighing is None:
             self.mass_now = self.settings.mass        # nothing split yet: no ramp from nothing
-        ramp = ''
-        if 'object_mass' in changed and self.mass_rate > 0.0 and self.mass_now != self.settings.mass:
-            ramp = (f' (the mass ramps from {self.mass_now:.3f} kg at {self.mass_rate:g} kg/s: '
-                    f'{abs(self.settings.mass - self.mass_now) / self.mass_rate:.2f} s)')
+        note = ''
+        if 'object_mass' in changed and values['mass_source'] == ESTIMATE:
+            note = " (object_mass is split only with mass_source given)"
+        mass_changed = {'object_mass', 'mass_source'} & set(changed)
+        if mass_changed and self.mass_rate > 0.0 and self.mass_now is not None and self.mass_now != self.settings.mass:
+            note += (f' (the mass ramps from {self.mass_now:.3f} kg at {self.mass_rate:g} kg/s: '
+                     f'{abs(self.settings.mass - self.mass_now) / self.mass_rate:.2f} s)')
+        load = 'the weighed load' if self.weighing is not None else f'{self.settings.demand:.2f} N'
         self.get_logger().info(f"parameters {', '.join(changed)} set: {self.settings.strategy} split of "
-                               f'{self.settings.demand:.2f} N from the next tick{ramp}')
+                               f'{load} from the next tick{note}')
 
     def _load_grasps(self, path, warn):
         if not path:
