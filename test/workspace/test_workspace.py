@@ -95,7 +95,8 @@ def test_topic_echo_once_prints_arm_capacity(ros, processes):
                        'compute_time': 1.5e-5,
                        'tcp_pose': {'position': {'x': 0.5, 'y': 0.0, 'z': 0.0},
                                     'orientation': {'x': 1.0, 'y': 0.0, 'z': 0.0, 'w': 1.0}},
-                       'wrench_jacobian': [], 'residual_min': [], 'residual_max': []}
+                       'wrench_jacobian': [], 'residual_min': [], 'residual_max': [],
+                       'measured_wrench': [], 'measured_wrench_covariance': []}
 
 
 def test_topic_list_and_node_list_see_the_graph(ros):
