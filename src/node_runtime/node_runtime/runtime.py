@@ -118,6 +118,12 @@ def run_node(make_node, name, args=None, spin=rclpy.spin, cleanup=None):
             raise
         # Ctrl-C / SIGTERM shut the context down while a callback was publishing: a clean stop.
         code = EXIT_INTERRUPTED
+    except (RuntimeError, TypeError):
+        if not stop.requested:
+            raise
+        # the stop signal's KeyboardInterrupt raised inside a pybind11 call (rclpy converting a taken message's
+        # arguments) comes out as pybind's RuntimeError / TypeError: still the clean stop it was (seen in CI)
+        code = EXIT_INTERRUPTED
     finally:
         stop.phase = 'stopping'
         if node is not None:
