@@ -121,3 +121,22 @@ def pytest_collection_modifyitems(config, items):
     keep = [item for item in items if shard[file_of(item)] == index]
     config.hook.pytest_deselected(items=[item for item in items if shard[file_of(item)] != index])
     items[:] = keep
+
+
+# --- where the time goes: seconds per test file (setup + call + teardown), printed at the end -----------
+_FILE_TIMES = {}
+
+
+def pytest_runtest_logreport(report):
+    path = report.nodeid.split('::', 1)[0]
+    _FILE_TIMES[path] = _FILE_TIMES.get(path, 0.0) + report.duration
+
+
+def pytest_terminal_summary(terminalreporter):
+    if not _FILE_TIMES:
+        return
+    ranked = sorted(_FILE_TIMES.items(), key=lambda kv: -kv[1])
+    terminalreporter.write_sep('=', f'seconds per test file (setup + call + teardown), {len(ranked)} files, '
+                                    f'{sum(_FILE_TIMES.values()):.0f} s in all')
+    for path, seconds in ranked[:40]:
+        terminalreporter.write_line(f'{seconds:8.1f}  {path}')

@@ -65,7 +65,6 @@ from capacity_msgs.msg import GraspState as GraspStateMsg
 from capacity_msgs.msg import ReflexEvent as ReflexEventMsg
 from geometry_msgs.msg import PoseStamped, Vector3Stamped, WrenchStamped
 from rclpy.duration import Duration
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
@@ -76,7 +75,7 @@ from tf2_msgs.msg import TFMessage
 
 from node_runtime.params import ParameterError, declare_parameters, warn_unknown_parameters
 from node_runtime.runtime import run_node
-from node_runtime.spin import InputWait, serve_ready
+from node_runtime.spin import InputWait, new_executor, serve_ready
 
 from . import conversions as conv
 from .config import load_config
@@ -416,8 +415,7 @@ class DualPandaSim(Node):
         thread would only contend for the GIL, and hand-offs between the two cost more than the
         callbacks themselves.
         """
-        self._executor = SingleThreadedExecutor(context=self.context)
-        self._executor.add_node(self)
+        self._executor = new_executor(self)
         try:
             code = self._run_guarded()
         finally:

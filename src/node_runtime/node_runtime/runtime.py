@@ -18,6 +18,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.signals import SignalHandlerOptions
 
 from node_runtime._rclpy_private import RCLError
+from node_runtime.spin import spin as spin_default
 from node_runtime.params import ParameterError
 from node_runtime.signals import StopSignals, ignore_while_exiting, interrupt_on_sigterm  # noqa: F401  (re-exported)
 
@@ -59,7 +60,7 @@ def ros_args_error(err):
     return None
 
 
-def run_node(make_node, name, args=None, spin=rclpy.spin, cleanup=None):
+def run_node(make_node, name, args=None, spin=None, cleanup=None):
     """Init rclpy, build the node, spin it until Ctrl-C, shut down cleanly; exit 2 on a ParameterError
     or unusable ``--ros-args`` (e.g. a missing or malformed ``--params-file``), one line naming it.
 
@@ -69,7 +70,7 @@ def run_node(make_node, name, args=None, spin=rclpy.spin, cleanup=None):
     name : str
         Logger name for start-up errors.
     spin : callable (node) -> None
-        How to run the node (default ``rclpy.spin``); may raise ParameterError later (e.g. a
+        How to run the node (default :func:`node_runtime.spin.spin`, ``rclpy.spin`` on its own executor); may raise ParameterError later (e.g. a
         configuration problem found after discovery). A returned int is the exit code.
     cleanup : callable (node) -> None, optional
         Called before the node is destroyed (e.g. to close a bag); after Ctrl-C / SIGTERM, when
@@ -83,6 +84,8 @@ def run_node(make_node, name, args=None, spin=rclpy.spin, cleanup=None):
     # (which shut the context down, and then chain to StopSignals') are installed once the node is
     # built, so construction finishes on a valid context (its log lines reach /rosout) and the node is
     # then stopped and destroyed in order.
+    if spin is None:
+        spin = spin_default
     stop = StopSignals()
     # rcl logs its own '[ERROR] [rcl]: Failed to parse global arguments' before raising: quiet it
     # during init, so that bad arguments give the one line below (logging is configured, with any

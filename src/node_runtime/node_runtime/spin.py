@@ -23,8 +23,29 @@ from rclpy.executors import (ExternalShutdownException, ShutdownException, Singl
                              TimeoutException)
 
 from node_runtime._rclpy_private import LeanWaitSet, call_timer_if_ready, take_all
+from node_runtime.signals import signals_held
 
-__all__ = ['spin_lean', 'serve_ready', 'InputWait']
+__all__ = ['spin', 'spin_lean', 'serve_ready', 'new_executor', 'InputWait']
+
+
+def new_executor(node):
+    """A SingleThreadedExecutor serving ``node``, built whole even if a stop signal arrives meanwhile
+    (:func:`node_runtime.signals.signals_held`; the KeyboardInterrupt comes after)."""
+    with signals_held():
+        executor = SingleThreadedExecutor(context=node.context)
+        executor.add_node(node)
+    return executor
+
+
+def spin(node):
+    """``rclpy.spin(node)`` on an executor of its own built by :func:`new_executor`, shut down after."""
+    executor = new_executor(node)
+    try:
+        while node.context.ok():
+            executor.spin_once()
+    finally:
+        executor.remove_node(node)
+        executor.shutdown(timeout_sec=0.0)
 
 
 def spin_lean(node, until=None, serve_period=0.05):
@@ -33,8 +54,7 @@ def spin_lean(node, until=None, serve_period=0.05):
     Callbacks must be plain functions (no coroutines), as in this package's nodes.
     """
     context = node.context
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
+    executor = new_executor(node)
     wait_set = LeanWaitSet(context)
     next_serve = 0.0
     try:
