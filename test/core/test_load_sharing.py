@@ -323,3 +323,48 @@ def test_torque_reserve_leaves_room_on_every_joint():
                 tau = J[i].T @ np.concatenate([split.forces[i], split.moments[i]]) + (robot.tau_max - hi[i])
                 assert np.all(tau <= robot.tau_max - 2.0 + 1e-6) and np.all(tau >= robot.tau_min + 2.0 - 1e-6)
     assert feasible >= 10
+
+
+@pytest.mark.parametrize('n_arms', [2, 3])
+def test_moment_aware_shares_are_a_fixed_point_of_the_lp_capacities(n_arms):
+    """The adaptive law's compiled kernel (one implementation, the node's and the maps'): on random joint rows
+    ``lo <= a f + P s <= hi``, each returned capacity is the LP's largest f at the returned shares (scipy
+    linprog, independent), and the shares are lambda_i = c_i / sum c_j of the capacities at themselves (a fixed
+    point, to 1e-9: the bisection stops within 1e-14 of one, the damped iteration moves < 1e-14). With three
+    arms the iteration may cycle: then the capacities are still the LP's at the shares it returns."""
+    from scipy.optimize import linprog
+
+    from capacity_core.load_sharing import _ArmRows, moment_aware_shares
+
+    rng = np.random.default_rng(3 + n_arms)
+    checked = 0
+    for _ in range(40):
+        rows = _ArmRows(a=np.ascontiguousarray(rng.normal(size=(n_arms, 7)) * 0.5),
+                        P=np.ascontiguousarray(rng.normal(size=(n_arms, 7, n_arms)) * rng.uniform(0.5, 30.0)),
+                        lo=np.ascontiguousarray(-30.0 - 20.0 * rng.random((n_arms, 7))),
+                        hi=np.ascontiguousarray(30.0 + 20.0 * rng.random((n_arms, 7))))
+        shares, caps, residual = moment_aware_shares(rows)
+        assert shares.sum() == pytest.approx(1.0, abs=1e-12)
+        assert residual == 0.0 or n_arms > 2
+
+        def lp_capacity(i, s):
+            off = rows.P[i] @ s
+            res = linprog([-1.0], A_ub=np.vstack([rows.a[i][:, None], -rows.a[i][:, None]]),
+                          b_ub=np.concatenate([rows.hi[i] - off, off - rows.lo[i]]), bounds=[(None, None)],
+                          method='highs')
+            return -res.fun if res.status == 0 else (-np.inf if res.status == 2 else np.inf)
+
+        oracle = np.array([lp_capacity(i, shares) for i in range(n_arms)])
+        if np.maximum(caps, 0.0).sum() <= 1e-6:
+            # at the law's root no arm can lift (every capacity <= 0): equal shares, the split is infeasible
+            if residual == 0.0:
+                np.testing.assert_array_equal(shares, np.full(n_arms, 1.0 / n_arms))
+            continue
+        usable = np.maximum(oracle, 0.0)
+        finite = np.isfinite(oracle)
+        np.testing.assert_allclose(caps[finite], oracle[finite], rtol=1e-7, atol=1e-6)
+        assert np.all(np.isneginf(caps[~finite]) == np.isneginf(oracle[~finite]))
+        if residual == 0.0:
+            np.testing.assert_allclose(shares, usable / usable.sum(), atol=1e-9)
+            checked += 1
+    assert checked >= 20, checked

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from capacity_bringup.bag import read_bag
+from capacity_bringup.bag import bag_topics, read_bag
 
 __all__ = ['RunSeries', 'Verdict', 'load_run', 'summarize']
 
@@ -60,12 +60,23 @@ class GraspSeries:
     failure: list
 
 
+# what a run's analysis reads of its bag; the rest (/tf, markers, joint states, diagnostics: two thirds of the
+# messages) is not deserialised (rclpy builds a Python object per field: seconds of the orchestrator's CPU)
+_GLOBAL_TOPICS = ('/load_share', '/object/pose', '/object/target_pose', '/object/operator_wrench',
+                  '/object/mass_estimate', '/clock')
+_ARM_TOPICS = ('capacity', 'commanded_torque', 'reflex', 'force_setpoint', 'grasp_state')
+
+
+def _analysed(topic):
+    return topic in _GLOBAL_TOPICS or (topic.count('/') == 2 and topic.rsplit('/', 1)[1] in _ARM_TOPICS)
+
+
 def load_run(bag_path):
     """Read a bag of a dual-arm run into a :class:`RunSeries`."""
-    data = read_bag(bag_path)
+    data = read_bag(bag_path, topics={t for t in bag_topics(bag_path) if _analysed(t)})
     shares = [m for _, m in data.get('/load_share', [])]
     arms = list(shares[0].arms) if shares else sorted(
-        {t.split('/')[1] for t in data if t.endswith('/joint_states')})
+        {t.split('/')[1] for t in data if t.endswith('/capacity')})
     run = RunSeries(bag=str(bag_path), arms=arms)
     if shares:
         run.strategy, run.demand = shares[0].strategy, shares[0].demand

@@ -10,7 +10,7 @@ from pathlib import Path
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore, get_types_from_msg
 
-__all__ = ['experiment_topics', 'message_class', 'BagWriter', 'read_bag', 'read_messages']
+__all__ = ['experiment_topics', 'message_class', 'BagWriter', 'bag_topics', 'read_bag', 'read_messages']
 
 # Topics of a run, per arm and shared. QoS durability that differs from volatile is noted.
 PER_ARM_TOPICS = (
@@ -124,6 +124,12 @@ def read_messages(path, topics=None):
         classes = {c.id: message_class(c.msgtype) for c in connections}
         for connection, timestamp, data in reader.messages(connections=connections):
             yield connection.topic, timestamp, deserialize_message(data, classes[connection.id])
+
+
+def bag_topics(path):
+    """The topics recorded in a bag."""
+    with Reader(Path(path)) as reader:
+        return {c.topic for c in reader.connections}
 
 
 def read_bag(path, topics=None):

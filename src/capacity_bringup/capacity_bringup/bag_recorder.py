@@ -13,6 +13,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from node_runtime.params import ParameterError, declare_parameters, warn_unknown_parameters
 from node_runtime.runtime import run_node
+from node_runtime.spin import spin_lean
 from capacity_bringup.bag import TRANSIENT_LOCAL_TOPICS, BagWriter, experiment_topics, message_class
 
 RECORD_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
@@ -60,7 +61,9 @@ class BagRecorder(Node):
 
 
 def main(args=None):
-    run_node(BagRecorder, 'bag_recorder', args, cleanup=BagRecorder.close)
+    # the lean spinner: rclpy's executor rebuilt a wait set of all 25 subscriptions (and their event handlers)
+    # for every message, ~1 ms of CPU each: 18 s of a 20 s run's ~15k messages (cProfile, CAPACITY_PROFILE_DIR)
+    run_node(BagRecorder, 'bag_recorder', args, spin=spin_lean, cleanup=BagRecorder.close)
 
 
 if __name__ == '__main__':

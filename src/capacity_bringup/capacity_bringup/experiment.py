@@ -260,6 +260,19 @@ class Run:
     def stop(self, name, timeout=10.0):
         return stop_process_group(self.procs[name], timeout)
 
+    def cpu_seconds(self):
+        """{name: CPU s (user + system) so far} of each running process (Linux /proc; the fallback ``ros2 run``
+        execs the node, so the pid is the node's): where a run's CPU goes, for the speed report."""
+        tick = os.sysconf('SC_CLK_TCK')
+        used = {}
+        for name, proc in self.procs.items():
+            try:
+                fields = Path(f'/proc/{proc.pid}/stat').read_text().rsplit(')', 1)[1].split()
+            except (OSError, IndexError):
+                continue
+            used[name] = round((int(fields[11]) + int(fields[12])) / tick, 2)
+        return used
+
     def stop_all(self, timeout=10.0):
         """Stop the simulation first, then the capacity chain, the bag recorder last (it records
         until then and closes the bag)."""
@@ -291,11 +304,17 @@ class Monitor:
         self.sim_time = 0.0
         self.share = None
         self.reflexes = []
-        self.node.create_subscription(Clock, '/clock', self._on_clock, 10)
-        self.node.create_subscription(LoadShare, '/load_share', self._on_share, 10)
+        subs = [self.node.create_subscription(Clock, '/clock', self._on_clock, 10),
+                self.node.create_subscription(LoadShare, '/load_share', self._on_share, 10)]
         latched = QoSProfile(depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL)
         for arm in ARMS:
-            self.node.create_subscription(ReflexEvent, f'/{arm}/reflex', self.reflexes.append, latched)
+            subs.append(self.node.create_subscription(ReflexEvent, f'/{arm}/reflex', self.reflexes.append, latched))
+        # the lean wait on these four (node_runtime.spin), the executor only for the rest every 0.25 s: a
+        # spin_once per message rebuilt the executor's wait set each time (~1/3 of the orchestrator's CPU)
+        from node_runtime.spin import InputWait, new_executor
+        self._inputs = InputWait(self.node, subs)
+        self._executor = new_executor(self.node)
+        self._next_serve = 0.0
 
     def _on_clock(self, msg):
         self.sim_time = msg.clock.sec + msg.clock.nanosec * 1e-9
@@ -305,10 +324,15 @@ class Monitor:
 
     def spin(self, seconds, until=None):
         """Spin for ``seconds``, or less once ``until()`` is true (checked every 0.1 s)."""
+        from node_runtime.spin import serve_ready
+
         deadline = time.monotonic() + seconds
         check = time.monotonic() + 0.1
-        while time.monotonic() < deadline:
-            self.rclpy.spin_once(self.node, timeout_sec=0.02)
+        while (now := time.monotonic()) < deadline:
+            if now >= self._next_serve:
+                self._next_serve = now + 0.25
+                serve_ready(self._executor, self.node.context)
+            self._inputs.wait(min(0.05, deadline - now))
             if until is not None and time.monotonic() >= check:
                 if until():
                     return
@@ -324,6 +348,8 @@ class Monitor:
         self.sim_time, self.share, self.reflexes[:] = 0.0, None, []
 
     def close(self):
+        with contextlib.suppress(Exception):
+            self._executor.shutdown(timeout_sec=0.0)
         with contextlib.suppress(Exception):
             self.node.destroy_node()
         self.rclpy.try_shutdown()
@@ -429,6 +455,7 @@ def run_strategy(strategy, args, monitor):
     timed_out = sim.poll() is None
     monitor.spin(1.0)   # the recorder drains the last messages
     failed_during_run = set(run.failed())   # exited non-zero before being told to stop
+    cpu = run.cpu_seconds()
     codes = run.stop_all()
     if timed_out:
         raise RuntimeError(f'[{strategy}] the simulation did not finish within {args.wall_timeout} s '
@@ -463,6 +490,7 @@ def run_strategy(strategy, args, monitor):
         sim_log = (run.log_dir / 'dual_panda_sim.log').read_text()
         summary['lockstep_timeouts'] = sim_log.count('lockstep: no setpoints')
         summary['unclean_stops'] = {n: int(c) for n, c in unclean.items()}
+        summary['cpu_seconds'] = cpu    # per node, at the end of the run (before the stop)
         figure = plot_run(series, out / f'{strategy}.png')
     return summary, figure
 

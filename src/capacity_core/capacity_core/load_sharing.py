@@ -423,29 +423,18 @@ def grasp_ratios(forces, moments, tcp_rotations, grasp_set):
 
 @dataclass(frozen=True)
 class _ArmRows:
-    """One arm's joint rows along its lifting direction with the balancing moments of the shares ``s``:
-    ``lo <= a f + P s <= hi`` (n rows; ``P`` (n, N): joint torques per unit share of every arm)."""
+    """Every arm's joint rows along its lifting direction with the balancing moments of the shares ``s``:
+    ``lo[i] <= a[i] f + P[i] @ s <= hi[i]`` (arm ``i``: n rows; ``P[i]`` (n, N): joint torques per unit share
+    of every arm). The arrays of :mod:`capacity_core._sharing_kernels` (C-contiguous float64)."""
 
-    a: np.ndarray
-    P: np.ndarray
-    lo: np.ndarray
-    hi: np.ndarray
-
-    def capacity(self, shares):
-        """N: the largest force along the lifting direction with the moment of ``shares`` (-inf: that moment
-        alone breaks a limit no force can relieve)."""
-        off = self.P @ shares
-        up, dn = self.hi - off, self.lo - off
-        pos, neg = self.a > 1e-12, self.a < -1e-12
-        zero = ~(pos | neg)
-        if np.any(dn[zero] > 0.0) or np.any(up[zero] < 0.0):
-            return -math.inf
-        bounds = np.concatenate([up[pos] / self.a[pos], dn[neg] / self.a[neg]])
-        return float(bounds.min()) if bounds.size else math.inf
+    a: np.ndarray    # (N, n)
+    P: np.ndarray    # (N, n, N)
+    lo: np.ndarray   # (N, n)
+    hi: np.ndarray   # (N, n)
 
 
 def _arm_rows(tick, grasps, demand):
-    """Every arm's :class:`_ArmRows` (the moments are linear in the forces, so in the shares)."""
+    """Every arm's rows (:class:`_ArmRows`; the moments are linear in the forces, so in the shares)."""
     from .grasp import balancing_moments
 
     n_arms = len(grasps)
@@ -454,53 +443,36 @@ def _arm_rows(tick, grasps, demand):
         forces = np.zeros((n_arms, 3))
         forces[k] = demand * tick.directions[k]
         unit[:, k] = balancing_moments(forces, tick.tcp_rotations, grasps)
-    rows = []
-    for i in range(n_arms):
-        J = np.asarray(tick.jacobians[i], dtype=float)
-        rows.append(_ArmRows(a=J[:3].T @ tick.directions[i], P=J[3:].T @ unit[i].T,
-                             lo=np.asarray(tick.residual_min[i], dtype=float),
-                             hi=np.asarray(tick.residual_max[i], dtype=float)))
-    return rows
+    J = [np.asarray(tick.jacobians[i], dtype=float) for i in range(n_arms)]
+    return _ArmRows(a=np.ascontiguousarray([J[i][:3].T @ tick.directions[i] for i in range(n_arms)]),
+                    P=np.ascontiguousarray([J[i][3:].T @ unit[i].T for i in range(n_arms)]),
+                    lo=np.ascontiguousarray(tick.residual_min, dtype=float),
+                    hi=np.ascontiguousarray(tick.residual_max, dtype=float))
 
 
 def _capacities(rows, shares):
-    return np.array([r.capacity(shares) for r in rows])
+    """N, per arm: its capacity at the moments of ``shares`` (-inf: that moment alone breaks a limit)."""
+    from ._sharing_kernels import arm_capacity
 
-
-def _proportional(caps):
-    usable = np.maximum(caps, 0.0)
-    total = float(usable.sum())
-    return usable / total if total > 0.0 else np.full(caps.size, 1.0 / caps.size)
+    s = np.ascontiguousarray(shares, dtype=float)
+    return np.array([arm_capacity(rows.a, rows.P, rows.lo, rows.hi, i, s) for i in range(rows.a.shape[0])])
 
 
 def moment_aware_shares(rows, tol=1e-14, max_iter=200):
     """The paper's shares ``lambda_i = c_i / sum c_j`` with each capacity ``c_i`` taken at the balancing moment
     the shares themselves command — a fixed point. Two arms: bisection on ``lambda_1`` (``lambda - c_1 / sum c``
     is <= 0 at 0 and >= 0 at 1, so a root exists and bisection finds it to ``tol``); more arms: damped iteration.
-    The shares returned are ``c / sum c`` of the capacities returned (exactly the paper's law for them).
-    Returns (shares, capacities at them)."""
-    n = len(rows)
-    if n == 2:
-        lo, hi = 0.0, 1.0
-        for _ in range(max_iter):
-            if hi - lo <= tol:
-                break
-            lam = 0.5 * (lo + hi)
-            s = np.array([lam, 1.0 - lam])
-            if lam - _proportional(_capacities(rows, s))[0] < 0.0:
-                lo = lam
-            else:
-                hi = lam
-        shares = np.array([0.5 * (lo + hi), 1.0 - 0.5 * (lo + hi)])
-    else:
-        shares = np.full(n, 1.0 / n)
-        for _ in range(max_iter):
-            target = _proportional(_capacities(rows, shares))
-            if np.max(np.abs(target - shares)) < tol:
-                break
-            shares = 0.5 * (shares + target)
-    capacities = _capacities(rows, shares)
-    return _proportional(capacities), capacities
+    The shares returned are ``max(c, 0) / sum max(c, 0)`` of the capacities returned (exactly the paper's law for
+    them); with more than two arms an iteration that does not converge (strong couplings cycle) returns its last
+    shares with the capacities at them (true margins, not the law's shares). The one implementation is the
+    compiled :func:`capacity_core._sharing_kernels.moment_aware_shares` (the capacity maps use it too).
+    Returns (shares, capacities at the commanded moments, fixed-point residual: 0.0 when converged)."""
+    from ._sharing_kernels import moment_aware_shares as kernel
+
+    n = rows.a.shape[0]
+    shares, capacities = np.empty(n), np.empty(n)
+    residual = kernel(rows.a, rows.P, rows.lo, rows.hi, float(tol), int(max_iter), shares, capacities)
+    return shares, capacities, residual
 
 
 def _wrench_scale(rows_J, lo, hi, forces, moments, tcp_rotations, grasp_set, grasp_margin=0.0):
@@ -536,7 +508,7 @@ def _rule_split(rule, tick, settings, previous, infeasible=''):
     if rows is None:
         split = split_load(capacities, settings.demand, rule, settings.constant_shares, settings.margin)
     elif rule == ADAPTIVE:
-        shares, capacities = moment_aware_shares(rows)
+        shares, capacities, _ = moment_aware_shares(rows)
         split = evaluate_shares(shares, np.where(np.isfinite(capacities), capacities, 0.0), settings.demand,
                                 settings.margin)
     else:

@@ -28,12 +28,14 @@ import math
 import numpy as np
 from capacity_core.kernel_cache import KernelCache
 
+import capacity_core._sharing_kernels as sharing_kernels
 import dual_arm_sim.rotations as rotations
+from capacity_core._sharing_kernels import moment_aware_shares
 from dual_arm_sim.rotations import mat_rotvec
 
-# the cache rule of every kernel module (capacity_core.kernel_cache): keyed on this file and the sim's
-# rotation kernels (mat_rotvec is compiled into these kernels)
-KERNEL_CACHE = KernelCache(__file__, rotations)
+# the cache rule of every kernel module (capacity_core.kernel_cache): keyed on this file, the sim's rotation
+# kernels (mat_rotvec is compiled into these kernels) and the adaptive law (moment_aware_shares)
+KERNEL_CACHE = KernelCache(__file__, rotations, sharing_kernels)
 njit = KERNEL_CACHE.njit
 
 __all__ = ['map_line_kernel', 'S_TOL', 'S_NULL_TOL', 'S_LIMIT_TOL', 'S_REACH_TOL',
@@ -449,36 +451,10 @@ def _world_R_obj(Res, grasp_rot, i, Ro):
 
 
 @njit(cache=True, nogil=True)
-def _capacity_at(Js, gs, P, i, shares, tau_min, tau_max):
-    """capacity_core.load_sharing's moment-aware capacity of arm i: max f with
-    tau_min <= g + J_z^T f + P_i shares <= tau_max (-inf: the moment alone breaks a limit)."""
-    na = shares.shape[0]
-    smax = np.inf
-    for j in range(7):
-        off = 0.0
-        for k in range(na):
-            off += P[i, j, k] * shares[k]
-        hi = tau_max[j] - gs[i, j] - off
-        lo = tau_min[j] - gs[i, j] - off
-        a = Js[i, 2, j]
-        if a > 1e-12:
-            up = hi / a
-        elif a < -1e-12:
-            up = lo / a
-        else:
-            if lo > 0.0 or hi < 0.0:
-                return -np.inf
-            continue
-        if up < smax:
-            smax = up
-    return smax
-
-
-@njit(cache=True, nogil=True)
 def _adaptive_shares(Js, gs, Res, grasp_pos, grasp_rot, weight, tau_min, tau_max, lam):
-    """The load-sharing node's adaptive shares (capacity_core.load_sharing.moment_aware_shares): lambda_i =
-    c_i / sum c_j with every capacity taken at the balancing moments the shares command (equal split of the
-    couple), two arms by bisection on lambda_1 to 1e-14; other arm counts: damped iteration. Into ``lam``."""
+    """The load-sharing node's adaptive shares, by the same compiled law (capacity_core._sharing_kernels.
+    moment_aware_shares): lambda_i = c_i / sum c_j with every capacity taken at the balancing moments the shares
+    command (equal split of the couple; its torques per unit share built here), to 1e-14. Into ``lam``."""
     na = lam.shape[0]
     Ro = np.empty((3, 3))
     couple = np.zeros((na, 3))          # object frame, per unit share of arm k: -p_k x (obj_R_world W z) / na
@@ -498,42 +474,15 @@ def _adaptive_shares(Js, gs, Res, grasp_pos, grasp_rot, weight, tau_min, tau_max
             m2 = Ro[2, 0] * couple[k, 0] + Ro[2, 1] * couple[k, 1] + Ro[2, 2] * couple[k, 2]
             for j in range(7):
                 P[i, j, k] = Js[i, 3, j] * m0 + Js[i, 4, j] * m1 + Js[i, 5, j] * m2
-    s = np.full(na, 1.0 / na)
-    c = np.empty(na)
-    if na == 2:
-        lo, hi = 0.0, 1.0
-        for _ in range(200):
-            if hi - lo <= 1e-14:
-                break
-            mid = 0.5 * (lo + hi)
-            s[0], s[1] = mid, 1.0 - mid
-            c0 = max(_capacity_at(Js, gs, P, 0, s, tau_min, tau_max), 0.0)
-            c1 = max(_capacity_at(Js, gs, P, 1, s, tau_min, tau_max), 0.0)
-            share0 = c0 / (c0 + c1) if c0 + c1 > 0.0 else 0.5
-            if mid - share0 < 0.0:
-                lo = mid
-            else:
-                hi = mid
-        s[0], s[1] = 0.5 * (lo + hi), 1.0 - 0.5 * (lo + hi)
-    else:
-        for _ in range(200):
-            total = 0.0
-            for i in range(na):
-                c[i] = max(_capacity_at(Js, gs, P, i, s, tau_min, tau_max), 0.0)
-                total += c[i]
-            worst = 0.0
-            for i in range(na):
-                t = c[i] / total if total > 0.0 else 1.0 / na
-                worst = max(worst, abs(t - s[i]))
-                s[i] = 0.5 * (s[i] + t)
-            if worst < 1e-14:
-                break
-    total = 0.0
+    a = np.empty((na, 7))               # the rows of capacity_core._sharing_kernels
+    lo = np.empty((na, 7))
+    hi = np.empty((na, 7))
     for i in range(na):
-        c[i] = max(_capacity_at(Js, gs, P, i, s, tau_min, tau_max), 0.0)
-        total += c[i]
-    for i in range(na):
-        lam[i] = c[i] / total if total > 0.0 else 1.0 / na
+        for j in range(7):
+            a[i, j] = Js[i, 2, j]
+            lo[i, j] = tau_min[j] - gs[i, j]
+            hi[i, j] = tau_max[j] - gs[i, j]
+    moment_aware_shares(a, P, lo, hi, 1e-14, 200, lam, np.empty(na))
 
 
 @njit(cache=True, nogil=True)

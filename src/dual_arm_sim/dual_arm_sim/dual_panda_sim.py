@@ -189,7 +189,8 @@ class DualPandaSim(Node):
     """The simulation node: ROS on one side of :class:`~dual_arm_sim.lockstep.Runner`, the physics on
     the other; the node itself is the runner's :class:`~dual_arm_sim.lockstep.Transport`."""
 
-    SERVE_PERIOD = 0.05   # s wall: the executor serves the rest (parameter services ...) this often
+    SERVE_PERIOD = 0.25   # s wall: the executor serves the rest (parameter services, QoS events) this often: each
+                          # serve rebuilds its wait set of every entity of the node (~1 ms), 20 times a second was 1 CPU s in 8
 
     @staticmethod
     def _operator_text(op) -> str:

@@ -10,6 +10,7 @@ import faulthandler
 import os
 import re
 import sys
+import time
 
 import rclpy
 import rclpy.signals
@@ -110,7 +111,7 @@ def run_node(make_node, name, args=None, spin=None, cleanup=None):
             rclpy.signals.install_signal_handlers(SignalHandlerOptions.ALL)
             stop.phase = 'running'
             if not stop.requested:   # not in the instant before the phase changed
-                code = spin(node) or 0
+                code = _profiled(spin, name)(node) or 0
     except ParameterError as err:
         rclpy.logging.get_logger(name).fatal(str(err))
         code = EXIT_BAD_INPUT
@@ -150,6 +151,25 @@ def run_node(make_node, name, args=None, spin=None, cleanup=None):
         ignore_while_exiting()
     if code:
         sys.exit(code)
+
+
+def _profiled(spin, name):
+    """``spin`` itself, or, with ``CAPACITY_PROFILE_DIR`` set (a developer's tool: where a node's CPU goes),
+    ``spin`` under cProfile (the thread's CPU time) writing ``<dir>/<name>-<pid>.prof`` when it returns or is interrupted."""
+    directory = os.environ.get('CAPACITY_PROFILE_DIR')
+    if not directory:
+        return spin
+
+    def profiled(node):
+        import cProfile
+
+        profile = cProfile.Profile(time.thread_time)   # CPU of this (the spinning) thread, not wall time
+        try:
+            return profile.runcall(spin, node)
+        finally:
+            os.makedirs(directory, exist_ok=True)
+            profile.dump_stats(os.path.join(directory, f'{name}-{os.getpid()}.prof'))
+    return profiled
 
 
 def _shut_down_ros():

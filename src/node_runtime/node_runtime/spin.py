@@ -19,13 +19,40 @@ The wait, take and timer calls are rclpy private API: they live in :mod:`node_ru
 """
 import time
 
+from rclpy.callback_groups import CallbackGroup
 from rclpy.executors import (ExternalShutdownException, ShutdownException, SingleThreadedExecutor,
                              TimeoutException)
 
 from node_runtime._rclpy_private import LeanWaitSet, call_timer_if_ready, take_all
 from node_runtime.signals import signals_held
 
-__all__ = ['spin', 'spin_lean', 'serve_ready', 'new_executor', 'InputWait']
+__all__ = ['spin', 'spin_lean', 'serve_ready', 'new_executor', 'InputWait', 'take_over']
+
+
+class _Lean(CallbackGroup):
+    """The callback group of the subscriptions and timers this module runs itself: never the executor's. Left
+    in the executor's wait set, every message that arrived made each serve run up to ``max_callbacks`` callbacks
+    through the executor (its full wait set rebuilt each time: ~3 ms with the recorder's 25 subscriptions),
+    which is what the lean path exists to avoid (cProfile of a run: 14 of the recorder's 18 CPU s)."""
+
+    def can_execute(self, entity):
+        return False
+
+    def beginning_execution(self, entity):
+        return False
+
+    def ending_execution(self, entity):
+        pass
+
+
+_LEAN = _Lean()
+
+
+def take_over(entities):
+    """Take ``entities`` (subscriptions, timers) out of every executor's hands: this module runs their callbacks
+    (the executor skips an entity whose callback group says it cannot execute)."""
+    for entity in entities:
+        entity.callback_group = _LEAN
 
 
 def new_executor(node):
@@ -48,7 +75,7 @@ def spin(node):
         executor.shutdown(timeout_sec=0.0)
 
 
-def spin_lean(node, until=None, serve_period=0.05):
+def spin_lean(node, until=None, serve_period=0.25):
     """Spin ``node`` until its context shuts down or ``until()`` is true (checked every wake-up).
 
     Callbacks must be plain functions (no coroutines), as in this package's nodes.
@@ -64,8 +91,10 @@ def spin_lean(node, until=None, serve_period=0.05):
                 next_serve = now + serve_period
                 if not serve_ready(executor, context):
                     return
-            subs = [s for s in node.subscriptions if s.callback_group.can_execute(s)]
+            subs = list(node.subscriptions)  # a node may create more while it runs: taken over here each time
             timers = [t for t in node.timers if not t.is_canceled()]
+            take_over(subs)
+            take_over(timers)
             ready_subs, ready_timers = wait_set.wait(subs, timers, (next_serve - time.monotonic()) * 1e9)
             if not context.ok():
                 return
@@ -110,6 +139,7 @@ class InputWait:
 
     def __init__(self, node, subscriptions):
         self.subs = list(subscriptions)
+        take_over(self.subs)
         self.wait_set = LeanWaitSet(node.context)
 
     def take(self) -> int:
