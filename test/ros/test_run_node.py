@@ -18,7 +18,7 @@ def bad_parameter():
     Node('run_node_probe')
     raise ParameterError("parameter 'x' must be positive, got -1")
 
-def spin_once_and_return(node):
+def spin_once_and_return(node, executor):
     return 0
 
 context = rclpy.utilities.get_default_context()
@@ -49,34 +49,34 @@ def test_run_node_joins_signal_thread_and_destroys_context(case, code):
     assert 'context InvalidHandle' in lines, out.stdout  # destroyed, not left to finalisation
 
 
-HELD = r'''
+STOP_WHILE_THE_EXECUTOR_IS_BUILT = r'''
 import os, signal, time
+import rclpy.executors
 from rclpy.node import Node
 from node_runtime.runtime import run_node
-from node_runtime.signals import signals_held
 
-def spin(node):
-    with signals_held():                    # as node_runtime.spin.new_executor builds an executor
-        os.kill(os.getpid(), signal.{sig})
-        deadline = time.monotonic() + 0.5
-        while time.monotonic() < deadline:  # the Python handler runs between these bytecodes
-            pass
-        print('held block finished', flush=True)
-    print('went on after the stop signal', flush=True)
+build = rclpy.executors.SingleThreadedExecutor.__init__
 
-run_node(lambda: Node('held_probe'), 'held_probe', args=[], spin=spin)
-print('exit 0', flush=True)
+def interrupted_build(self, *args, **kwargs):
+    os.kill(os.getpid(), signal.{sig})   # the stop signal arrives as the executor is being built
+    time.sleep(0.2)                      # rclpy's handler thread (if installed) shuts the context down now
+    build(self, *args, **kwargs)
+
+rclpy.executors.SingleThreadedExecutor.__init__ = interrupted_build
+run_node(lambda: Node('stop_probe'), 'stop_probe', args=[], spin=lambda node, executor: print('spun', flush=True))
+print('stopped', flush=True)
 '''
 
 
 @pytest.mark.parametrize('sig', ['SIGTERM', 'SIGINT'])
-def test_a_stop_signal_inside_signals_held_waits_for_the_block_then_stops(sig):
-    """CI once had SIGTERM reach bag_recorder while rclpy.spin built its executor: the KeyboardInterrupt cut
-    Executor.__init__ short and its __del__ printed a traceback. The block finishes, then the node stops
-    (exit 0), and nothing after the block runs."""
-    out = subprocess.run([sys.executable, '-c', HELD.replace('{sig}', sig)], capture_output=True, text=True,
-                         timeout=60)
+def test_a_stop_signal_while_the_executor_is_built_is_a_clean_stop(sig):
+    """CI once had SIGTERM reach bag_recorder just as its spin built the executor: rclpy's handler shut the context
+    down (or the KeyboardInterrupt struck), the executor's construction failed half-way and its __del__ printed a
+    traceback. run_node builds the executor before rclpy's handlers exist: the signal is remembered, the executor
+    completes, the node is stopped before it spins, exit 0."""
+    out = subprocess.run([sys.executable, '-c', STOP_WHILE_THE_EXECUTOR_IS_BUILT.replace('{sig}', sig)],
+                         capture_output=True, text=True, timeout=60)
     text = out.stdout + out.stderr
     assert out.returncode == 0 and 'Traceback' not in text and 'Exception ignored' not in text, text
     lines = out.stdout.split('\n')
-    assert 'held block finished' in lines and 'went on after the stop signal' not in lines, text
+    assert 'stopped' in lines and 'spun' not in lines, text

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from capacity_bringup.bag import bag_topics, read_bag
+from capacity_bringup.bag import read_bag
 
 __all__ = ['RunSeries', 'Verdict', 'load_run', 'summarize']
 
@@ -42,6 +42,8 @@ class RunSeries:
     moment_residual: np.ndarray = None                    # (k,) Nm per LoadShare
     grasp: dict = field(default_factory=dict)             # arm -> GraspSeries (/<arm>/grasp_state)
     mass_estimate: tuple = None                           # (mass kg, std kg) the pair weighed, or None
+    carriable_mass: np.ndarray = None                     # (k,) kg per LoadShare (what the split could carry)
+    target: tuple = None                                  # (t, (k, 3) m, (k, 4) wxyz) /object/target_pose, or None
     duration: float = 0.0
 
 
@@ -73,7 +75,7 @@ def _analysed(topic):
 
 def load_run(bag_path):
     """Read a bag of a dual-arm run into a :class:`RunSeries`."""
-    data = read_bag(bag_path, topics={t for t in bag_topics(bag_path) if _analysed(t)})
+    data = read_bag(bag_path, topics=_analysed)
     shares = [m for _, m in data.get('/load_share', [])]
     arms = list(shares[0].arms) if shares else sorted(
         {t.split('/')[1] for t in data if t.endswith('/capacity')})
@@ -87,6 +89,7 @@ def load_run(bag_path):
         run.feasible = np.array([m.feasible for m in shares])
         run.stale = np.array([m.stale for m in shares])
         run.moment_residual = np.array([m.moment_residual for m in shares])
+        run.carriable_mass = np.array([m.carriable_mass for m in shares], dtype=float)
     for arm in arms:
         caps = [m for _, m in data.get(f'/{arm}/capacity', [])]
         run.capacity[arm] = (np.array([_stamp(m) for m in caps]), np.array([m.max_force for m in caps]))
@@ -113,6 +116,10 @@ def load_run(bag_path):
     run.reflexes.sort(key=lambda r: (r['time'], r['reason'] == 'supervisor'))
     poses = {_stamp(m): m.pose for _, m in data.get('/object/pose', [])}
     targets = {_stamp(m): m.pose for _, m in data.get('/object/target_pose', [])}
+    if targets:
+        run.target = (np.array(list(targets)),
+                      np.array([[v.position.x, v.position.y, v.position.z] for v in targets.values()]),
+                      np.array([_quat(v.orientation) for v in targets.values()]))
     common = sorted(set(poses) & set(targets))
     p = np.array([[poses[t].position.x, poses[t].position.y, poses[t].position.z] for t in common]).reshape(-1, 3)
     pt = np.array([[targets[t].position.x, targets[t].position.y, targets[t].position.z]

@@ -10,7 +10,7 @@ from pathlib import Path
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore, get_types_from_msg
 
-__all__ = ['experiment_topics', 'message_class', 'BagWriter', 'bag_topics', 'read_bag', 'read_messages']
+__all__ = ['experiment_topics', 'message_class', 'BagWriter', 'read_bag', 'read_messages']
 
 # Topics of a run, per arm and shared. QoS durability that differs from volatile is noted.
 PER_ARM_TOPICS = (
@@ -116,24 +116,20 @@ class BagWriter:
 
 
 def read_messages(path, topics=None):
-    """Yield (topic, timestamp_ns, message) of a bag, in time order; ``topics`` filters."""
+    """Yield (topic, timestamp_ns, message) of a bag, in time order; ``topics`` filters: a collection of topic
+    names or a predicate ``topics(name) -> bool`` (messages of other topics are not deserialised)."""
     from rclpy.serialization import deserialize_message
 
+    keep = (lambda t: True) if topics is None else topics if callable(topics) else set(topics).__contains__
     with Reader(Path(path)) as reader:
-        connections = [c for c in reader.connections if topics is None or c.topic in topics]
+        connections = [c for c in reader.connections if keep(c.topic)]
         classes = {c.id: message_class(c.msgtype) for c in connections}
         for connection, timestamp, data in reader.messages(connections=connections):
             yield connection.topic, timestamp, deserialize_message(data, classes[connection.id])
 
 
-def bag_topics(path):
-    """The topics recorded in a bag."""
-    with Reader(Path(path)) as reader:
-        return {c.topic for c in reader.connections}
-
-
 def read_bag(path, topics=None):
-    """{topic: [(timestamp_ns, message), ...]} of a bag."""
+    """{topic: [(timestamp_ns, message), ...]} of a bag; ``topics`` as :func:`read_messages`'."""
     out = {}
     for topic, timestamp, msg in read_messages(path, topics):
         out.setdefault(topic, []).append((timestamp, msg))

@@ -129,32 +129,16 @@ def _reflex_line(r):
 
 
 def _extras(run):
-    """What the figure needs beyond the RunSeries, read from its bag: the commanded joint torques (0: motors
-    off; the joint states' effort is the torque sensors', non-zero under the brakes), carriable
-    mass, the target's poses. Missing topics (or bag) give empty series."""
-    out = {'effort': {}, 'carriable': (np.zeros(0), np.zeros(0)), 'target': None}
-    bag = Path(run.bag)
-    if not bag.exists():
-        return out
-    from capacity_bringup.bag import read_bag
-
-    topics = [f'/{a}/commanded_torque' for a in run.arms] + ['/load_share', '/object/target_pose']
-    data = read_bag(bag, topics)
+    """What the figure needs beyond the RunSeries' own series: the largest commanded joint torque per sample
+    (0: motors off; the joint states' effort is the torque sensors', non-zero under the brakes), the carriable
+    mass, the target's poses (all read with the run: the bag is not opened again). Missing series are empty."""
+    out = {'effort': {}, 'carriable': (np.zeros(0), np.zeros(0)), 'target': run.target}
     for arm in run.arms:
-        js = [m for _, m in data.get(f'/{arm}/commanded_torque', []) if len(m.effort)]
-        if js:
-            out['effort'][arm] = (np.array([_stamp(m) for m in js]),
-                                  np.array([np.abs(m.effort).max() for m in js]))
-    shares = [m for _, m in data.get('/load_share', [])]
-    if shares:
-        out['carriable'] = (np.array([_stamp(m) for m in shares]),
-                            np.array([m.carriable_mass for m in shares], dtype=float))
-    targets = [m for _, m in data.get('/object/target_pose', [])]
-    if targets:
-        out['target'] = (np.array([_stamp(m) for m in targets]),
-                         np.array([[m.pose.position.x, m.pose.position.y, m.pose.position.z] for m in targets]),
-                         np.array([[m.pose.orientation.w, m.pose.orientation.x, m.pose.orientation.y,
-                                    m.pose.orientation.z] for m in targets]))
+        t, effort, names = run.commanded.get(arm, (np.zeros(0), np.zeros((0, 0)), []))
+        if len(t) and effort.shape[1]:
+            out['effort'][arm] = (t, np.abs(effort).max(axis=1))
+    if run.carriable_mass is not None and run.share_t is not None:
+        out['carriable'] = (run.share_t, run.carriable_mass)
     return out
 
 

@@ -103,7 +103,7 @@ def main(args=None):
         print('usage: ros2 run capacity_bringup replay <bag> [--ros-args -p rate:=R]', file=sys.stderr)
         sys.exit(2)
     # Ctrl-C / SIGTERM: a clean stop, exit 0; a bag that cannot be opened: one line, exit 2.
-    run_node(lambda: Replay(argv[0]), 'replay', args, spin=lambda node: node.play() and 0,
+    run_node(lambda: Replay(argv[0]), 'replay', args, spin=lambda node, executor=None: node.play() and 0,
              cleanup=Replay.close)
 
 

@@ -560,9 +560,9 @@ def _rotation(q):
         return np.eye(3)
 
 
-def spin_until_configuration_error(node):
+def spin_until_configuration_error(node, executor=None):
     """Spin; a configuration problem found after discovery (see on_discovery_deadline) ends the node."""
-    spin_lean(node, until=lambda: node.discovery_error is not None)
+    spin_lean(node, until=lambda: node.discovery_error is not None, executor=executor)
     if node.discovery_error is not None:
         raise node.discovery_error
 

@@ -408,7 +408,7 @@ class DualPandaSim(Node):
                                     'brakes hold (up to their holding torque). The run has failed.')
 
     # ------------------------------------------------------------------ the run
-    def spin(self) -> int:
+    def spin(self, executor=None) -> int:
         """Run the simulation to its end in this thread; returns the exit code (run_node's spin).
 
         Physics and ROS callbacks share one thread: the executor runs while the sim waits (for
@@ -416,12 +416,14 @@ class DualPandaSim(Node):
         thread would only contend for the GIL, and hand-offs between the two cost more than the
         callbacks themselves.
         """
-        self._executor = new_executor(self)
+        own = executor is None
+        self._executor = new_executor(self) if own else executor
         try:
             code = self._run_guarded()
         finally:
-            self._executor.remove_node(self)
-            self._executor.shutdown(timeout_sec=0.0)
+            if own:
+                self._executor.remove_node(self)
+                self._executor.shutdown(timeout_sec=0.0)
         return code
 
     def _run_guarded(self) -> int:

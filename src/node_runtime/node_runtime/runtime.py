@@ -19,7 +19,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.signals import SignalHandlerOptions
 
 from node_runtime._rclpy_private import RCLError
-from node_runtime.spin import spin as spin_default
+from node_runtime.spin import new_executor, spin as spin_default
 from node_runtime.params import ParameterError
 from node_runtime.signals import StopSignals, ignore_while_exiting, interrupt_on_sigterm  # noqa: F401  (re-exported)
 
@@ -70,9 +70,11 @@ def run_node(make_node, name, args=None, spin=None, cleanup=None):
     make_node : callable () -> rclpy.node.Node
     name : str
         Logger name for start-up errors.
-    spin : callable (node) -> None
-        How to run the node (default :func:`node_runtime.spin.spin`, ``rclpy.spin`` on its own executor); may raise ParameterError later (e.g. a
-        configuration problem found after discovery). A returned int is the exit code.
+    spin : callable (node, executor=...) -> None
+        How to run the node (default :func:`node_runtime.spin.spin`, ``rclpy.spin``); may raise ParameterError
+        later (e.g. a configuration problem found after discovery). A returned int is the exit code.
+        ``executor``: a SingleThreadedExecutor serving the node, built before rclpy's signal handlers are
+        installed (so a Ctrl-C cannot cut its construction short) and shut down by ``run_node``.
     cleanup : callable (node) -> None, optional
         Called before the node is destroyed (e.g. to close a bag); after Ctrl-C / SIGTERM, when
         the context is already shut down, after it is destroyed (only non-ROS work then).
@@ -103,15 +105,16 @@ def run_node(make_node, name, args=None, spin=None, cleanup=None):
             raise
         rclpy.logging.get_logger(name).fatal(line)
         sys.exit(EXIT_BAD_INPUT)
-    node = None
+    node = executor = None
     code = 0
     try:
         node = make_node()
+        executor = new_executor(node)
         if not stop.requested:
             rclpy.signals.install_signal_handlers(SignalHandlerOptions.ALL)
             stop.phase = 'running'
             if not stop.requested:   # not in the instant before the phase changed
-                code = _profiled(spin, name)(node) or 0
+                code = _profiled(spin, name)(node, executor=executor) or 0
     except ParameterError as err:
         rclpy.logging.get_logger(name).fatal(str(err))
         code = EXIT_BAD_INPUT
@@ -130,6 +133,9 @@ def run_node(make_node, name, args=None, spin=None, cleanup=None):
         code = EXIT_INTERRUPTED
     finally:
         stop.phase = 'stopping'
+        if executor is not None:
+            executor.remove_node(node)
+            executor.shutdown(timeout_sec=0.0)
         if node is not None:
             if rclpy.ok():
                 if cleanup is not None:
@@ -160,12 +166,12 @@ def _profiled(spin, name):
     if not directory:
         return spin
 
-    def profiled(node):
+    def profiled(node, executor):
         import cProfile
 
         profile = cProfile.Profile(time.thread_time)   # CPU of this (the spinning) thread, not wall time
         try:
-            return profile.runcall(spin, node)
+            return profile.runcall(spin, node, executor=executor)
         finally:
             os.makedirs(directory, exist_ok=True)
             profile.dump_stats(os.path.join(directory, f'{name}-{os.getpid()}.prof'))

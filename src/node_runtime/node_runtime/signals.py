@@ -11,14 +11,13 @@ life. Three phases:
 - ROS set-up and running: :class:`StopSignals` (``node_runtime.runtime.run_node``);
 - non-node tools: :func:`interrupt_on_sigterm`.
 """
-import contextlib
 import importlib
 import os
 import signal
 import sys
 
 __all__ = ['STOP_SIGNALS', 'StopSignals', 'exit_on_interrupt', 'ignore_while_exiting', 'interrupt_on_sigterm', 'stop_requested',
-           'run_main', 'run_tool', 'signals_held']
+           'run_main', 'run_tool']
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
@@ -84,7 +83,6 @@ class StopSignals:
       thrown into half-built objects (an executor interrupted in its ``__init__`` later fails in
       ``__del__``);
     - ``'running'``: KeyboardInterrupt, as Python's default handler (rclpy's spin expects it);
-    - ``'holding'`` (:func:`signals_held`, while running): remembered, raised when the hold ends;
     - ``'stopping'``: remembered only (a second Ctrl-C does not interrupt the cleanup).
     """
 
@@ -109,26 +107,6 @@ def stop_requested():
     """The name of the SIGINT / SIGTERM received while the node is being built (None if none): what a
     constructor that waits (for a robot_description on its topic) polls to give up at once."""
     return _ACTIVE.requested if _ACTIVE is not None else None
-
-
-@contextlib.contextmanager
-def signals_held():
-    """While running, build an object that a KeyboardInterrupt must not cut in half: a stop signal
-    inside is remembered and raised (KeyboardInterrupt) once the block has finished. rclpy's
-    ``Executor.__init__`` is one: interrupted, it leaves an object whose ``__del__`` prints a traceback
-    (seen in CI when SIGTERM reached a node just as its spin built its executor). Outside the running
-    phase (start-up, stopping) signals do not raise anyway, and this does nothing."""
-    stop = _ACTIVE
-    if stop is None or stop.phase != 'running':
-        yield
-        return
-    stop.phase = 'holding'
-    try:
-        yield
-    finally:
-        stop.phase = 'running'
-    if stop.requested is not None:
-        raise KeyboardInterrupt(stop.requested)
 
 
 def interrupt_on_sigterm():

@@ -24,7 +24,6 @@ from rclpy.executors import (ExternalShutdownException, ShutdownException, Singl
                              TimeoutException)
 
 from node_runtime._rclpy_private import LeanWaitSet, call_timer_if_ready, take_all
-from node_runtime.signals import signals_held
 
 __all__ = ['spin', 'spin_lean', 'serve_ready', 'new_executor', 'InputWait', 'take_over']
 
@@ -56,32 +55,36 @@ def take_over(entities):
 
 
 def new_executor(node):
-    """A SingleThreadedExecutor serving ``node``, built whole even if a stop signal arrives meanwhile
-    (:func:`node_runtime.signals.signals_held`; the KeyboardInterrupt comes after)."""
-    with signals_held():
-        executor = SingleThreadedExecutor(context=node.context)
-        executor.add_node(node)
+    """A SingleThreadedExecutor serving ``node`` (``run_node`` builds it before rclpy's signal handlers are
+    installed: a Ctrl-C then shuts the context down from rclpy's thread, and an executor being built on it
+    fails half-way, its ``__del__`` printing a traceback; seen in CI)."""
+    executor = SingleThreadedExecutor(context=node.context)
+    executor.add_node(node)
     return executor
 
 
-def spin(node):
-    """``rclpy.spin(node)`` on an executor of its own built by :func:`new_executor`, shut down after."""
-    executor = new_executor(node)
+def spin(node, executor=None):
+    """``rclpy.spin(node)`` on ``executor`` (default: one of its own, shut down after)."""
+    own = executor is None
+    executor = new_executor(node) if own else executor
     try:
         while node.context.ok():
             executor.spin_once()
     finally:
-        executor.remove_node(node)
-        executor.shutdown(timeout_sec=0.0)
+        if own:
+            executor.remove_node(node)
+            executor.shutdown(timeout_sec=0.0)
 
 
-def spin_lean(node, until=None, serve_period=0.25):
-    """Spin ``node`` until its context shuts down or ``until()`` is true (checked every wake-up).
+def spin_lean(node, until=None, serve_period=0.25, executor=None):
+    """Spin ``node`` until its context shuts down or ``until()`` is true (checked every wake-up); ``executor``
+    serves the rest (default: one of its own, shut down after).
 
     Callbacks must be plain functions (no coroutines), as in this package's nodes.
     """
     context = node.context
-    executor = new_executor(node)
+    own = executor is None
+    executor = new_executor(node) if own else executor
     wait_set = LeanWaitSet(context)
     next_serve = 0.0
     try:
@@ -103,8 +106,9 @@ def spin_lean(node, until=None, serve_period=0.25):
             for t in ready_timers:
                 call_timer_if_ready(t)
     finally:
-        executor.remove_node(node)
-        executor.shutdown(timeout_sec=0.0)
+        if own:
+            executor.remove_node(node)
+            executor.shutdown(timeout_sec=0.0)
 
 
 def serve_ready(executor, context, max_callbacks=16):
