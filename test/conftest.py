@@ -45,23 +45,26 @@ def ros(request):
 
 # --- shards: run_tests.sh runs the suite as parallel pytest processes, one ROS domain each -------------
 # Whole files go to one shard (their module fixtures run once), balanced by their measured wall time
-# (s, `--durations` of a full run on this 2-core machine; a file not listed counts DEFAULT_FILE_SECONDS).
-# test_experiment, test_optimal_experiment, test_posture_experiment, test_ros2_fallback, test_workspace:
-# CI's of 2026-12-21 scaled by the before/after ratios measured here (suite-speed branch commits).
+# (s, the per-file table of a full fresh-clone run on this 2-core machine, 2026-12-21, the machine also loaded by
+# other work: relative weights matter here; a file not listed counts DEFAULT_FILE_SECONDS).
 FILE_SECONDS = {
-    'experiment/test_experiment.py': 340, 'experiment/test_optimal_experiment.py': 100,
-    'experiment/test_capacity_map.py': 130, 'experiment/test_max_mass.py': 100,
-    'experiment/test_posture_experiment.py': 60, 'experiment/test_map_kernel.py': 55,
-    'experiment/test_ctrl_c.py': 45, 'experiment/test_plot.py': 40, 'experiment/test_map_collisions.py': 25,
-    'experiment/test_bag_pipeline.py': 12, 'experiment/test_mass_estimate.py': 45, 'experiment/test_tf.py': 45,
-    'ros/test_load_weighing_node.py': 16, 'reliability/test_random_scenarios.py': 60,
-    'reliability/test_load_sharing_faults.py': 30, 'reliability/test_node_faults.py': 40,
-    'reliability/test_parameters.py': 30, 'reliability/test_bad_input.py': 25,
-    'ros/test_load_sharing_node.py': 60, 'ros/test_optimal_sharing.py': 40, 'ros/test_capacity_node.py': 40,
-    'ros/test_pair_polytope_markers.py': 30, 'ros/test_polytope_markers.py': 25, 'ros/test_posture_node.py': 25,
-    'ros/test_joint_state_input.py': 25, 'ros/test_robot_description.py': 60, 'ros/test_two_cells.py': 35, 'sim/test_honest_physics.py': 60, 'sim/test_node.py': 40,
-    'sim/test_render.py': 30, 'sim/test_person.py': 60, 'sim/test_determinism.py': 30, 'workspace/test_ros2_fallback.py': 70,
-    'workspace/test_workspace.py': 40,
+    'reliability/test_random_scenarios.py': 570, 'experiment/test_experiment.py': 491,
+    'experiment/test_capacity_map.py': 334, 'experiment/test_max_mass.py': 229, 'experiment/test_ctrl_c.py': 177,
+    'experiment/test_posture_experiment.py': 116, 'reliability/test_parameters.py': 94,
+    'experiment/test_optimal_experiment.py': 94, 'workspace/test_ros2_fallback.py': 93,
+    'reliability/test_bad_input.py': 92, 'experiment/test_plot.py': 87, 'ros/test_load_sharing_node.py': 77,
+    'ros/test_capacity_node.py': 70, 'experiment/test_mass_estimate.py': 66, 'sim/test_scenario.py': 46,
+    'sim/test_honest_physics.py': 44, 'sim/test_node.py': 41, 'core/test_kernel_cache.py': 39,
+    'workspace/test_ctrl_c_any_moment.py': 38, 'experiment/test_map_kernel.py': 37,
+    'reliability/test_node_faults.py': 36, 'core/test_plot_polytopes.py': 36, 'experiment/test_tf.py': 33,
+    'experiment/test_bag_pipeline.py': 30, 'ros/test_optimal_sharing.py': 30, 'core/test_polytope.py': 30,
+    'ros/test_pair_polytope_markers.py': 27, 'ros/test_robot_description.py': 26, 'sim/test_actuation.py': 22,
+    'sim/test_pair_controller.py': 22, 'experiment/test_summary_after_stop.py': 21, 'ros/test_posture_node.py': 20,
+    'sim/test_render.py': 18, 'ros/test_polytope_markers.py': 18, 'experiment/test_map_collisions.py': 17,
+    'sim/test_determinism.py': 16, 'sim/test_posture.py': 14, 'sim/test_hold.py': 13, 'sim/test_person.py': 12,
+    'reliability/test_core_fuzz.py': 12, 'ros/test_load_weighing_node.py': 12, 'core/test_wrench.py': 11,
+    'ros/test_free_run_ticks.py': 11, 'reliability/test_load_sharing_faults.py': 10,
+    'workspace/test_workspace.py': 10,
 }
 DEFAULT_FILE_SECONDS = 10
 

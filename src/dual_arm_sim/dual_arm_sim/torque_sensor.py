@@ -47,9 +47,19 @@ def link_torque(model: mujoco.MjModel, data: mujoco.MjData, dof_adr: np.ndarray,
     n = data.nefc
     if n:
         kind, ident = data.efc_type[:n], data.efc_id[:n]
-        drive = ((kind == _EQUALITY) & np.isin(ident, brake_eqs)) | \
-                ((kind == _FRICTION_DOF) & np.isin(ident, dof_adr))
-        if np.any(drive):
-            rows = np.flatnonzero(drive)
-            out += _efc_jacobian(model, data)[np.ix_(rows, dof_adr)].T @ data.efc_force[rows]
+        rows = np.concatenate([_rows_of(kind, ident, _EQUALITY, brake_eqs, model.neq),
+                               _rows_of(kind, ident, _FRICTION_DOF, dof_adr, model.nv)])
+        if rows.size:
+            out += _efc_jacobian(model, data)[rows][:, dof_adr].T @ data.efc_force[rows]
     return out
+
+
+def _rows_of(kind, ident, constraint, ids, size):
+    """The constraint rows of type ``constraint`` whose id is one of ``ids`` (< ``size``), in order (a lookup
+    table, not np.isin: this runs at every state the sim reports)."""
+    of_kind = np.flatnonzero(kind == constraint)
+    if not of_kind.size or not len(ids):
+        return of_kind[:0]
+    wanted = np.zeros(size, dtype=bool)
+    wanted[ids] = True
+    return of_kind[wanted[ident[of_kind]]]
