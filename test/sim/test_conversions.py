@@ -104,3 +104,33 @@ def test_reflex_event_round_trip_stamped_at_its_control_cycle(reason):
         'joint_position_limit': 'panda_joint2 at -93.6000 rad reached its -87.0000 rad position limit',
         'joint_velocity_limit': 'panda_joint2 at -93.600 rad/s exceeds its -87.000 rad/s velocity limit',
         'supervisor': 'the other arm stopped: the supervisor stops the pair'}[reason]
+
+
+def test_the_reused_tf_message_carries_what_a_fresh_one_does():
+    """The sim refills one TFMessage at every boundary (TfTree.moving_transforms, conversions.TfMessageBuffer):
+    frames, stamp and transforms equal a TFMessage built from TfTree.moving_edges, at two different states."""
+    import numpy as np
+
+    from dual_arm_sim import conversions as conv
+    from dual_arm_sim.config import load_config
+    from dual_arm_sim.simulation import DualArmSimulation
+    from dual_arm_sim.tf_tree import TfTree
+
+    sim = DualArmSimulation(load_config())
+    tree = TfTree(sim.model)
+    buf = conv.TfMessageBuffer(tree.moving_frames)
+    for k, duration in enumerate((0.01, 0.3)):
+        sim.release_brakes()
+        sim.run(duration)
+        stamp = conv.stamp_msg(int(duration * 1e9))
+        tree.moving_transforms(sim.data, buf.positions, buf.quats)
+        reused, fresh = buf.fill(stamp), conv.tf_message(stamp, tree.moving_edges(sim.data))
+        assert len(reused.transforms) == len(fresh.transforms) > 10
+        for a, b in zip(reused.transforms, fresh.transforms):
+            assert (a.header.frame_id, a.child_frame_id, a.header.stamp) == (b.header.frame_id, b.child_frame_id,
+                                                                            b.header.stamp)
+            ta, tb = a.transform, b.transform
+            np.testing.assert_allclose([ta.translation.x, ta.translation.y, ta.translation.z, ta.rotation.w,
+                                        ta.rotation.x, ta.rotation.y, ta.rotation.z],
+                                       [tb.translation.x, tb.translation.y, tb.translation.z, tb.rotation.w,
+                                        tb.rotation.x, tb.rotation.y, tb.rotation.z], atol=1e-12)

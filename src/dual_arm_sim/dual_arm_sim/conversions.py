@@ -193,3 +193,33 @@ def tf_message(stamp: TimeMsg, edges) -> 'TFMessage':
         r.w, r.x, r.y, r.z = float(q[0]), float(q[1]), float(q[2]), float(q[3])
         msg.transforms.append(tf)
     return msg
+
+
+class TfMessageBuffer:
+    """One tf2_msgs/TFMessage for a fixed list of (parent, child) frames, refilled in place for each publish
+    (building 15 TransformStamped with their 5 sub-messages at every 25 ms boundary was a third of the sim's
+    publishing CPU). ``fill`` sets the stamp and the transforms; the message is published at once (rclpy
+    serialises on publish), so reusing it is safe."""
+
+    def __init__(self, frames):
+        from geometry_msgs.msg import TransformStamped
+        from tf2_msgs.msg import TFMessage
+
+        self.msg = TFMessage()
+        for parent, child in frames:
+            tf = TransformStamped()
+            tf.header.frame_id = parent
+            tf.child_frame_id = child
+            self.msg.transforms.append(tf)
+        self.positions = np.zeros((len(frames), 3))
+        self.quats = np.zeros((len(frames), 4))
+
+    def fill(self, stamp: TimeMsg) -> 'TFMessage':
+        """The message with ``stamp`` and the transforms in :attr:`positions` / :attr:`quats` (w, x, y, z)."""
+        for tf, p, q in zip(self.msg.transforms, self.positions.tolist(), self.quats.tolist()):
+            tf.header.stamp = stamp
+            t, r = tf.transform.translation, tf.transform.rotation
+            t.x, t.y, t.z = p
+            r.w, r.x, r.y, r.z = q
+        return self.msg
+

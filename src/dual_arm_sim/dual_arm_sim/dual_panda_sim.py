@@ -276,6 +276,7 @@ class DualPandaSim(Node):
         # the telemetry. Frames are the MuJoCo bodies, i.e. the URDF's links with each arm's prefix.
         self.tf_tree = TfTree(self.sim.model, root=self.frame)
         self.tf_pub = self.create_publisher(TFMessage, '/tf', TF_QOS)
+        self._tf_buffer = conv.TfMessageBuffer(self.tf_tree.moving_frames)
         self.tf_static_pub = self.create_publisher(TFMessage, '/tf_static', TF_STATIC_QOS)
         self.tf_static_pub.publish(conv.tf_message(conv.stamp_msg(0), self.tf_tree.static_edges(self.sim.data)))
         # each arm's URDF with its links named as the TF frames (RViz RobotModel, Foxglove), latched
@@ -393,7 +394,9 @@ class DualPandaSim(Node):
             self.err_pub[arm].publish(conv.vector_msg(stamp, self.frame, a.tracking_error))
         self.operator_pub.publish(conv.wrench_msg(stamp, self.frame, st.operator_force, st.operator_torque))
         self.pose_pub.publish(conv.pose_msg(stamp, self.frame, st.object_position, st.object_quat))
-        self.tf_pub.publish(conv.tf_message(stamp, self.tf_tree.moving_edges(self.sim.data)))
+        buf = self._tf_buffer
+        self.tf_tree.moving_transforms(self.sim.data, buf.positions, buf.quats)
+        self.tf_pub.publish(buf.fill(stamp))
         self.target_pub.publish(conv.pose_msg(stamp, self.frame, st.target_position, st.target_quat))
         grasp_type = self.sim.built.spec.grasp_type
         for arm, reading in self.sim.take_grasp_interval().items():

@@ -32,6 +32,8 @@ class TfTree:
             moving[b] = model.body_jntnum[b] > 0        # a joint between the body and its parent
         self.static_bodies = [b for b in range(1, model.nbody) if not moving[b]]
         self.moving_bodies = [b for b in range(1, model.nbody) if moving[b]]
+        self._moving_index = np.array(self.moving_bodies, dtype=int)
+        self._moving_parent = model.body_parentid[self._moving_index].astype(int)
         self._scratch = mujoco.MjData(model)
 
     def _kinematics(self, data: mujoco.MjData) -> mujoco.MjData:
@@ -57,3 +59,21 @@ class TfTree:
         """The edges across a joint (the arms' joints and fingers, the object's free joint) in ``data``."""
         kin = self._kinematics(data)
         return [self._edge(kin, b) for b in self.moving_bodies]
+
+    def moving_transforms(self, data: mujoco.MjData, positions: np.ndarray, quats: np.ndarray) -> None:
+        """The moving edges' transforms into ``positions`` (k, 3) and ``quats`` (k, 4, w x y z), in the order
+        of :attr:`moving_bodies` (what :meth:`moving_edges` gives, without a tuple per edge: the sim publishes
+        them at every boundary)."""
+        kin = self._kinematics(data)
+        b = self._moving_index
+        p = self._moving_parent
+        R_p = kin.xmat[p].reshape(-1, 3, 3)
+        np.einsum('kji,kj->ki', R_p, kin.xpos[b] - kin.xpos[p], out=positions)
+        rel = np.einsum('kji,kjl->kil', R_p, kin.xmat[b].reshape(-1, 3, 3))
+        for k in range(len(b)):
+            mujoco.mju_mat2Quat(quats[k], rel[k].reshape(-1))
+
+    @property
+    def moving_frames(self) -> List[Tuple[str, str]]:
+        """(parent, child) of each moving edge, in :attr:`moving_bodies` order."""
+        return [(self.names[int(self.model.body_parentid[b])], self.names[b]) for b in self.moving_bodies]
