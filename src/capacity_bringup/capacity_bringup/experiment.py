@@ -245,8 +245,11 @@ class Run:
     def start(self, name, package, executable, *ros_args):
         cmd = ['ros2', 'run', package, executable, '--ros-args', *map(str, ros_args)]
         with INTERRUPTS.deferred(), open(self.log_dir / f'{name}.log', 'w') as log:
+            # MUJOCO_GL=disable: no node renders, and `import mujoco` otherwise loads its GLFW context (~0.3-0.7 s
+            # of every sim start); a MUJOCO_GL of the user's is kept
+            env = {**os.environ, 'PYTHONUNBUFFERED': '1', 'MUJOCO_GL': os.environ.get('MUJOCO_GL', 'disable')}
             self.procs[name] = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, start_new_session=True,
-                                                env={**os.environ, 'PYTHONUNBUFFERED': '1'})
+                                                env=env)
         return self.procs[name]
 
     def failed(self):

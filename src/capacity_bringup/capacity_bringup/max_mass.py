@@ -46,8 +46,10 @@ def probe(strategy, mass, args):
     """Run the chain at ``mass``; returns its summary (dict)."""
     out = args.out / 'runs' / f'{strategy}_{mass:.3f}'
     # --force: the probe is the measurement, even where run_experiment predicts the run fails
+    # no marker nodes unless asked for (`-- --markers`): nobody watches a probe, and they are 3 of its 8 processes
+    markers = [] if any(a in ('--markers', '--no-markers') for a in args.extra) else ['--no-markers']
     cmd = ['ros2', 'run', 'capacity_bringup', 'run_experiment', '--strategy', strategy, '--mass', f'{mass}',
-           '--force', '--out', str(out), *args.extra]
+           '--force', '--out', str(out), *markers, *args.extra]
     if args.duration is not None:
         cmd += ['--duration', f'{args.duration}']
     if args.scenario is not None:

@@ -425,7 +425,7 @@ def grasp_ratios(forces, moments, tcp_rotations, grasp_set):
 class _ArmRows:
     """Every arm's joint rows along its lifting direction with the balancing moments of the shares ``s``:
     ``lo[i] <= a[i] f + P[i] @ s <= hi[i]`` (arm ``i``: n rows; ``P[i]`` (n, N): joint torques per unit share
-    of every arm). The arrays of :mod:`capacity_core._sharing_kernels` (C-contiguous float64)."""
+    of every arm). The arrays of :mod:`capacity_core.sharing_kernels` (C-contiguous float64)."""
 
     a: np.ndarray    # (N, n)
     P: np.ndarray    # (N, n, N)
@@ -452,7 +452,7 @@ def _arm_rows(tick, grasps, demand):
 
 def _capacities(rows, shares):
     """N, per arm: its capacity at the moments of ``shares`` (-inf: that moment alone breaks a limit)."""
-    from ._sharing_kernels import arm_capacity
+    from .sharing_kernels import arm_capacity
 
     s = np.ascontiguousarray(shares, dtype=float)
     return np.array([arm_capacity(rows.a, rows.P, rows.lo, rows.hi, i, s) for i in range(rows.a.shape[0])])
@@ -465,9 +465,9 @@ def moment_aware_shares(rows, tol=1e-14, max_iter=200):
     The shares returned are ``max(c, 0) / sum max(c, 0)`` of the capacities returned (exactly the paper's law for
     them); with more than two arms an iteration that does not converge (strong couplings cycle) returns its last
     shares with the capacities at them (true margins, not the law's shares). The one implementation is the
-    compiled :func:`capacity_core._sharing_kernels.moment_aware_shares` (the capacity maps use it too).
+    compiled :func:`capacity_core.sharing_kernels.moment_aware_shares` (the capacity maps use it too).
     Returns (shares, capacities at the commanded moments, fixed-point residual: 0.0 when converged)."""
-    from ._sharing_kernels import moment_aware_shares as kernel
+    from .sharing_kernels import moment_aware_shares as kernel
 
     n = rows.a.shape[0]
     shares, capacities = np.empty(n), np.empty(n)

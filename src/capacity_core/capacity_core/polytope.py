@@ -197,7 +197,7 @@ def warmup(methods=METHODS):
     for m in methods:
         _kernel(m)
     from ._kernels import vertex_search_batch  # noqa: F401
-    from ._sharing_kernels import moment_aware_shares  # noqa: F401  (the adaptive law's kernel)
+    from .sharing_kernels import moment_aware_shares  # noqa: F401  (the adaptive law's kernel)
 
     return time.perf_counter() - t0
 

@@ -28,9 +28,9 @@ import math
 import numpy as np
 from capacity_core.kernel_cache import KernelCache
 
-import capacity_core._sharing_kernels as sharing_kernels
+import capacity_core.sharing_kernels as sharing_kernels
 import dual_arm_sim.rotations as rotations
-from capacity_core._sharing_kernels import moment_aware_shares
+from capacity_core.sharing_kernels import moment_aware_shares
 from dual_arm_sim.rotations import mat_rotvec
 
 # the cache rule of every kernel module (capacity_core.kernel_cache): keyed on this file, the sim's rotation
@@ -452,7 +452,7 @@ def _world_R_obj(Res, grasp_rot, i, Ro):
 
 @njit(cache=True, nogil=True)
 def _adaptive_shares(Js, gs, Res, grasp_pos, grasp_rot, weight, tau_min, tau_max, lam):
-    """The load-sharing node's adaptive shares, by the same compiled law (capacity_core._sharing_kernels.
+    """The load-sharing node's adaptive shares, by the same compiled law (capacity_core.sharing_kernels.
     moment_aware_shares): lambda_i = c_i / sum c_j with every capacity taken at the balancing moments the shares
     command (equal split of the couple; its torques per unit share built here), to 1e-14. Into ``lam``."""
     na = lam.shape[0]
@@ -474,7 +474,7 @@ def _adaptive_shares(Js, gs, Res, grasp_pos, grasp_rot, weight, tau_min, tau_max
             m2 = Ro[2, 0] * couple[k, 0] + Ro[2, 1] * couple[k, 1] + Ro[2, 2] * couple[k, 2]
             for j in range(7):
                 P[i, j, k] = Js[i, 3, j] * m0 + Js[i, 4, j] * m1 + Js[i, 5, j] * m2
-    a = np.empty((na, 7))               # the rows of capacity_core._sharing_kernels
+    a = np.empty((na, 7))               # the rows of capacity_core.sharing_kernels
     lo = np.empty((na, 7))
     hi = np.empty((na, 7))
     for i in range(na):
