@@ -368,3 +368,26 @@ def test_moment_aware_shares_are_a_fixed_point_of_the_lp_capacities(n_arms):
             np.testing.assert_allclose(shares, usable / usable.sum(), atol=1e-9)
             checked += 1
     assert checked >= 20, checked
+
+
+@pytest.mark.parametrize('n_arms', [2, 3])
+def test_the_law_runs_the_same_interpreted_and_compiled(n_arms):
+    """capacity_core.sharing_law is one source with two executions: Python on lists (the node) and numba on
+    arrays (the maps, capacity_core.sharing_kernels): the same shares, capacities and residual, bit for bit."""
+    import capacity_core.sharing_kernels as compiled
+    from capacity_core.load_sharing import _ArmRows, _capacities, moment_aware_shares
+
+    rng = np.random.default_rng(20 + n_arms)
+    for _ in range(30):
+        rows = _ArmRows(a=np.ascontiguousarray(rng.normal(size=(n_arms, 7)) * 0.5),
+                        P=np.ascontiguousarray(rng.normal(size=(n_arms, 7, n_arms)) * rng.uniform(0.5, 30.0)),
+                        lo=np.ascontiguousarray(-30.0 - 20.0 * rng.random((n_arms, 7))),
+                        hi=np.ascontiguousarray(30.0 + 20.0 * rng.random((n_arms, 7))))
+        shares, caps, residual = moment_aware_shares(rows)
+        s, c = np.empty(n_arms), np.empty(n_arms)
+        r = compiled.moment_aware_shares(rows.a, rows.P, rows.lo, rows.hi, 1e-14, 200, s, c)
+        np.testing.assert_array_equal(shares, s)
+        np.testing.assert_array_equal(caps, c)
+        assert residual == r
+        for i in range(n_arms):
+            assert compiled.arm_capacity(rows.a, rows.P, rows.lo, rows.hi, i, s) == _capacities(rows, s)[i]

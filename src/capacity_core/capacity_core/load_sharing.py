@@ -425,12 +425,20 @@ def grasp_ratios(forces, moments, tcp_rotations, grasp_set):
 class _ArmRows:
     """Every arm's joint rows along its lifting direction with the balancing moments of the shares ``s``:
     ``lo[i] <= a[i] f + P[i] @ s <= hi[i]`` (arm ``i``: n rows; ``P[i]`` (n, N): joint torques per unit share
-    of every arm). The arrays of :mod:`capacity_core.sharing_kernels` (C-contiguous float64)."""
+    of every arm). The arrays of :mod:`capacity_core.sharing_law` (C-contiguous float64)."""
 
     a: np.ndarray    # (N, n)
     P: np.ndarray    # (N, n, N)
     lo: np.ndarray   # (N, n)
     hi: np.ndarray   # (N, n)
+
+    def lists(self):
+        """(a, P, lo, hi) as nested lists of floats: what the law runs on in Python (cached)."""
+        cached = self.__dict__.get('_lists')
+        if cached is None:
+            cached = (self.a.tolist(), self.P.tolist(), self.lo.tolist(), self.hi.tolist())
+            object.__setattr__(self, '_lists', cached)
+        return cached
 
 
 def _arm_rows(tick, grasps, demand):
@@ -452,10 +460,11 @@ def _arm_rows(tick, grasps, demand):
 
 def _capacities(rows, shares):
     """N, per arm: its capacity at the moments of ``shares`` (-inf: that moment alone breaks a limit)."""
-    from .sharing_kernels import arm_capacity
+    from .sharing_law import arm_capacity
 
-    s = np.ascontiguousarray(shares, dtype=float)
-    return np.array([arm_capacity(rows.a, rows.P, rows.lo, rows.hi, i, s) for i in range(rows.a.shape[0])])
+    s = [float(v) for v in shares]
+    a, P, lo, hi = rows.lists()
+    return np.array([arm_capacity(a, P, lo, hi, i, s) for i in range(len(a))])
 
 
 def moment_aware_shares(rows, tol=1e-14, max_iter=200):
@@ -464,15 +473,16 @@ def moment_aware_shares(rows, tol=1e-14, max_iter=200):
     is <= 0 at 0 and >= 0 at 1, so a root exists and bisection finds it to ``tol``); more arms: damped iteration.
     The shares returned are ``max(c, 0) / sum max(c, 0)`` of the capacities returned (exactly the paper's law for
     them); with more than two arms an iteration that does not converge (strong couplings cycle) returns its last
-    shares with the capacities at them (true margins, not the law's shares). The one implementation is the
-    compiled :func:`capacity_core.sharing_kernels.moment_aware_shares` (the capacity maps use it too).
-    Returns (shares, capacities at the commanded moments, fixed-point residual: 0.0 when converged)."""
-    from .sharing_kernels import moment_aware_shares as kernel
+    shares with the capacities at them (true margins, not the law's shares). The one implementation is
+    :func:`capacity_core.sharing_law.moment_aware_shares`, run as Python here (no numba import in the node) and
+    compiled by the capacity maps. Returns (shares, capacities at the commanded moments, fixed-point residual:
+    0.0 when converged)."""
+    from .sharing_law import moment_aware_shares as kernel
 
     n = rows.a.shape[0]
-    shares, capacities = np.empty(n), np.empty(n)
-    residual = kernel(rows.a, rows.P, rows.lo, rows.hi, float(tol), int(max_iter), shares, capacities)
-    return shares, capacities, residual
+    shares, capacities = [0.0] * n, [0.0] * n
+    residual = kernel(*rows.lists(), float(tol), int(max_iter), shares, capacities)
+    return np.array(shares), np.array(capacities), float(residual)
 
 
 def _wrench_scale(rows_J, lo, hi, forces, moments, tcp_rotations, grasp_set, grasp_margin=0.0):
