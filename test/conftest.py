@@ -45,28 +45,26 @@ def ros(request):
 
 # --- shards: run_tests.sh runs the suite as parallel pytest processes, one ROS domain each -------------
 # Whole files go to one shard (their module fixtures run once), balanced by their measured wall time
-# (s, the per-file table at the end of a full fresh-clone run on this 2-core machine, 2026-12-21, the last of the
-# session: 921 s wall; a file not listed counts DEFAULT_FILE_SECONDS).
+# (s, the per-file table at the end of a full fresh-clone run on this 2-core machine, 2026-12-21 after the CPU
+# cuts: 852 s wall; a file not listed counts DEFAULT_FILE_SECONDS).
 FILE_SECONDS = {
-    'reliability/test_random_scenarios.py': 249, 'experiment/test_experiment.py': 186,
-    'experiment/test_capacity_map.py': 103, 'reliability/test_bad_input.py': 88, 'experiment/test_max_mass.py': 81,
-    'reliability/test_parameters.py': 72, 'workspace/test_ros2_fallback.py': 67, 'experiment/test_ctrl_c.py': 54,
-    'experiment/test_tf.py': 52, 'ros/test_capacity_node.py': 52, 'experiment/test_posture_experiment.py': 52,
-    'experiment/test_optimal_experiment.py': 52, 'ros/test_load_sharing_node.py': 44,
-    'experiment/test_map_kernel.py': 36, 'workspace/test_ctrl_c_any_moment.py': 33,
-    'ros/test_optimal_sharing.py': 29, 'experiment/test_mass_estimate.py': 28, 'ros/test_robot_description.py': 25,
-    'core/test_kernel_cache.py': 24, 'experiment/test_plot.py': 22, 'sim/test_node.py': 22,
-    'reliability/test_node_faults.py': 20, 'ros/test_pair_polytope_markers.py': 20,
-    'experiment/test_bag_pipeline.py': 19, 'ros/test_polytope_markers.py': 18, 'core/test_plot_polytopes.py': 17,
-    'core/test_polytope.py': 17, 'sim/test_honest_physics.py': 15, 'ros/test_posture_node.py': 15,
-    'sim/test_scenario.py': 14, 'ros/test_load_weighing_node.py': 12, 'experiment/test_map_collisions.py': 12,
-    'workspace/test_workspace.py': 10, 'sim/test_actuation.py': 9, 'sim/test_render.py': 9,
-    'reliability/test_load_sharing_faults.py': 9, 'sim/test_determinism.py': 8, 'sim/test_person.py': 8,
-    'sim/test_pair_controller.py': 7, 'ros/test_free_run_ticks.py': 7, 'sim/test_mujoco_grasp.py': 6,
-    'reliability/test_core_fuzz.py': 6, 'sim/test_hold.py': 5, 'workspace/test_package_boundaries.py': 5,
-    'sim/test_posture.py': 5, 'core/test_load_sharing.py': 4, 'ros/test_two_cells.py': 4, 'core/test_wrench.py': 4,
-    'experiment/test_bag_metadata.py': 4, 'experiment/test_stop_process_groups.py': 4, 'core/test_capacity.py': 4,
-    'core/test_load_estimate.py': 3, 'ros/test_run_node.py': 3,
+    'reliability/test_random_scenarios.py': 199, 'experiment/test_experiment.py': 191,
+    'experiment/test_max_mass.py': 129, 'experiment/test_capacity_map.py': 74, 'reliability/test_bad_input.py': 74,
+    'workspace/test_ros2_fallback.py': 64, 'reliability/test_parameters.py': 58, 'experiment/test_ctrl_c.py': 56,
+    'ros/test_capacity_node.py': 50, 'experiment/test_optimal_experiment.py': 49,
+    'experiment/test_map_kernel.py': 44, 'experiment/test_mass_estimate.py': 40,
+    'experiment/test_posture_experiment.py': 40, 'ros/test_load_sharing_node.py': 40, 'experiment/test_tf.py': 38,
+    'workspace/test_ctrl_c_any_moment.py': 34, 'reliability/test_node_faults.py': 27, 'sim/test_node.py': 22,
+    'ros/test_optimal_sharing.py': 22, 'experiment/test_plot.py': 21, 'ros/test_pair_polytope_markers.py': 20,
+    'ros/test_robot_description.py': 20, 'core/test_kernel_cache.py': 18, 'ros/test_polytope_markers.py': 15,
+    'ros/test_posture_node.py': 15, 'experiment/test_bag_pipeline.py': 13, 'reliability/test_core_fuzz.py': 13,
+    'sim/test_honest_physics.py': 12, 'core/test_plot_polytopes.py': 12, 'sim/test_scenario.py': 12,
+    'reliability/test_load_sharing_faults.py': 11, 'ros/test_load_weighing_node.py': 11,
+    'workspace/test_workspace.py': 9, 'sim/test_render.py': 9, 'experiment/test_map_collisions.py': 9,
+    'sim/test_actuation.py': 9, 'core/test_polytope.py': 8, 'sim/test_determinism.py': 8,
+    'sim/test_pair_controller.py': 7, 'ros/test_free_run_ticks.py': 7, 'sim/test_person.py': 6,
+    'workspace/test_package_boundaries.py': 6, 'sim/test_mujoco_grasp.py': 6, 'sim/test_hold.py': 5,
+    'sim/test_posture.py': 5,
 }
 DEFAULT_FILE_SECONDS = 3
 
