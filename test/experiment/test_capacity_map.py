@@ -103,7 +103,11 @@ def _listening_addresses():
     procs = [proc] + proc.children(recursive=True)
     out = set()
     for p in procs:
-        for c in p.net_connections(kind='inet'):
+        try:
+            connections = p.net_connections(kind='inet')
+        except (psutil.NoSuchProcess, psutil.ZombieProcess):
+            continue   # a child that ended since it was listed (e.g. the clean-copy build's) listens on nothing
+        for c in connections:
             if c.status == psutil.CONN_LISTEN:
                 out.add(c.laddr.ip)
     return out
