@@ -325,6 +325,16 @@ def test_torque_reserve_leaves_room_on_every_joint():
     assert feasible >= 10
 
 
+def _random_rows(rng, n_arms):
+    """Random joint rows of the adaptive law (7 joints per arm), couplings from weak to strong."""
+    from capacity_core.load_sharing import _ArmRows
+
+    return _ArmRows(a=np.ascontiguousarray(rng.normal(size=(n_arms, 7)) * 0.5),
+                    P=np.ascontiguousarray(rng.normal(size=(n_arms, 7, n_arms)) * rng.uniform(0.5, 30.0)),
+                    lo=np.ascontiguousarray(-30.0 - 20.0 * rng.random((n_arms, 7))),
+                    hi=np.ascontiguousarray(30.0 + 20.0 * rng.random((n_arms, 7))))
+
+
 @pytest.mark.parametrize('n_arms', [2, 3])
 def test_moment_aware_shares_are_a_fixed_point_of_the_lp_capacities(n_arms):
     """The adaptive law's compiled kernel (one implementation, the node's and the maps'): on random joint rows
@@ -334,15 +344,12 @@ def test_moment_aware_shares_are_a_fixed_point_of_the_lp_capacities(n_arms):
     arms the iteration may cycle: then the capacities are still the LP's at the shares it returns."""
     from scipy.optimize import linprog
 
-    from capacity_core.load_sharing import _ArmRows, moment_aware_shares
+    from capacity_core.load_sharing import moment_aware_shares
 
     rng = np.random.default_rng(3 + n_arms)
     checked = 0
     for _ in range(40):
-        rows = _ArmRows(a=np.ascontiguousarray(rng.normal(size=(n_arms, 7)) * 0.5),
-                        P=np.ascontiguousarray(rng.normal(size=(n_arms, 7, n_arms)) * rng.uniform(0.5, 30.0)),
-                        lo=np.ascontiguousarray(-30.0 - 20.0 * rng.random((n_arms, 7))),
-                        hi=np.ascontiguousarray(30.0 + 20.0 * rng.random((n_arms, 7))))
+        rows = _random_rows(rng, n_arms)
         shares, caps, residual = moment_aware_shares(rows)
         assert shares.sum() == pytest.approx(1.0, abs=1e-12)
         assert residual == 0.0 or n_arms > 2
@@ -375,14 +382,11 @@ def test_the_law_runs_the_same_interpreted_and_compiled(n_arms):
     """capacity_core.sharing_law is one source with two executions: Python on lists (the node) and numba on
     arrays (the maps, capacity_core.sharing_kernels): the same shares, capacities and residual, bit for bit."""
     import capacity_core.sharing_kernels as compiled
-    from capacity_core.load_sharing import _ArmRows, _capacities, moment_aware_shares
+    from capacity_core.load_sharing import _capacities, moment_aware_shares
 
     rng = np.random.default_rng(20 + n_arms)
     for _ in range(30):
-        rows = _ArmRows(a=np.ascontiguousarray(rng.normal(size=(n_arms, 7)) * 0.5),
-                        P=np.ascontiguousarray(rng.normal(size=(n_arms, 7, n_arms)) * rng.uniform(0.5, 30.0)),
-                        lo=np.ascontiguousarray(-30.0 - 20.0 * rng.random((n_arms, 7))),
-                        hi=np.ascontiguousarray(30.0 + 20.0 * rng.random((n_arms, 7))))
+        rows = _random_rows(rng, n_arms)
         shares, caps, residual = moment_aware_shares(rows)
         s, c = np.empty(n_arms), np.empty(n_arms)
         r = compiled.moment_aware_shares(rows.a, rows.P, rows.lo, rows.hi, 1e-14, 200, s, c)
