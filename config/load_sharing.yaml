@@ -8,6 +8,7 @@
 /**:
   ros__parameters:
     arms: [left_arm, right_arm]
+    autostart: true          # a lifecycle node: configured and activated at start-up (false: `ros2 lifecycle set`)
     object_mass: 12.0        # kg, the paper's load
     object_mass_rate: 1.0    # kg/s: a changed object_mass is reached at most this fast
     # mass_source: estimate (the node's default) - it weighs the object through the arms' joint torque sensors (the

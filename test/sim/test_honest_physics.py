@@ -220,3 +220,59 @@ def test_bad_hardware_settings_name_the_key(key, value, words):
     raw['hardware'][key] = value
     with pytest.raises(ConfigError, match=words):
         config_from_dict(raw, base_dir=str(REPO / 'config'))
+
+
+def _tripped_after(robot, braked):
+    """The adaptive law holding the box at the symmetric pose for 1 s, then a reflex (the left arm's torque limit,
+    the supervisor stopping the right), ``braked`` s on the finite brakes with the law still publishing."""
+    sim = DualArmSimulation(load_config(), hold_scenario(SYMMETRIC_POSE, 6.0))
+    law = SetpointLaw(robot, 'adaptive')
+
+    def apply():
+        for arm, w in law(sim).items():
+            sim.set_force_setpoint(arm, w)
+    for _ in range(40):
+        apply()
+        sim.step(25)
+    sim._stop_pair(sim.reflexes['left_arm'].trip(sim.data, sim.time, 'torque_limit', 'panda_joint2', 0.0, 0.0))
+    for _ in range(int(round(braked / 0.025))):
+        apply()
+        sim.step(25)
+    return sim, apply
+
+
+@pytest.mark.parametrize('braked, resumes', [(0.05, True), (0.3, False)])
+def test_error_recovery_resumes_the_pair_where_the_physics_allows(robot, braked, resumes):
+    """brakes -> hold -> resume. Recovered at once, the pair carries on; after 0.3 s on the finite brakes the box has
+    tilted (3.3 deg) and the levelling then asks the left joint 6 12.2 Nm > 12 Nm at the release: it trips again."""
+    sim, apply = _tripped_after(robot, braked)
+    assert sim.recover(0.1) == ['left_arm', 'right_arm']
+    assert all(sim.state().arms[n].stopped for n in sim.arm_names)        # the hold: brakes on, motors off
+    sim.step(50)
+    assert all(np.all(sim.state().arms[n].effort == 0.0) for n in sim.arm_names)
+    for _ in range(100):                                                   # 2.5 s after the recovery
+        apply()
+        sim.step(25)
+    new = [(e.arm, e.reason) for e in sim.events[2:]]
+    st = sim.state()
+    assert sim.failed and len(sim.recoveries) == 1                         # the run has failed all the same
+    if resumes:
+        assert new == []
+        assert not any(st.arms[n].stopped for n in sim.arm_names)
+        assert all(np.abs(st.arms[n].effort).max() > 1.0 for n in sim.arm_names)   # motors on
+        assert np.linalg.norm(st.object_position - st.target_position) < 0.02
+    else:
+        assert new[0] == ('left_arm', 'torque_limit') and sim.events[2].joint == 'panda_joint6'
+        assert all(st.arms[n].stopped for n in sim.arm_names)
+
+
+def test_error_recovery_is_refused_when_nothing_is_stopped(robot):
+    from dual_arm_sim.simulation import RecoveryError
+
+    braked = DualArmSimulation(load_config(), hold_scenario(SYMMETRIC_POSE, 1.0), start_braked=True)
+    with pytest.raises(RecoveryError, match='start-up brakes'):
+        braked.recover()
+    sim = DualArmSimulation(load_config(), hold_scenario(SYMMETRIC_POSE, 1.0))
+    with pytest.raises(RecoveryError, match='no arm is stopped'):
+        sim.recover()
+    assert sim.recoveries == []

@@ -182,3 +182,64 @@ def test_parameters_are_read_only_and_unknown_ones_warned_about(processes, ros):
     assert ros.spin_until(future.done, 30.0)
     assert [v.bool_value for v in future.result().values][:1] == [False]
     assert future.result().values[1].double_value == 0.0
+
+
+def test_error_recovery_service_rearms_the_stopped_pair(processes, ros, tmp_path):
+    """A reflex (the right arm asked 400 N), then `error_recovery` (std_srvs/Trigger) while the lockstep waits:
+    refused before, accepted after the reflex; the torque loops resume and the pair carries on without a new
+    reflex. The recovered run still reports its reflex."""
+    from std_srvs.srv import Trigger
+
+    scenario = tmp_path / 'hold.yaml'
+    scenario.write_text(yaml.safe_dump({
+        'name': 'hold', 'duration': 1.5, 'poses': {'p': {'position': [0.45, 0.0, 0.30]}},
+        'waypoints': [{'t': 0.0, 'pose': 'p'}, {'t': 1.5, 'pose': 'p'}]}))
+    reflex_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                            durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    reflexes = {a: ros.collect(ReflexEvent, f'/{a}/reflex', reflex_qos) for a in ('left_arm', 'right_arm')}
+    commanded = ros.collect(JointState, '/right_arm/commanded_torque')
+    ros.collect(JointState, '/right_arm/joint_states')   # every arm's joint states need a subscriber to start
+    pubs = {a: ros.node.create_publisher(WrenchStamped, f'/{a}/force_setpoint', 10) for a in ('left_arm', 'right_arm')}
+    client = ros.node.create_client(Trigger, '/error_recovery')
+    state = {'answered': set(), 'waiting': None, 'paused': False, 'calls': []}
+
+    def answer(msg):   # the stand-in chain: 50/50, 400 N on the right arm for one tick at 0.25 s
+        t = _ns(msg.header.stamp)
+        if t in state['answered']:
+            return
+        if state['paused']:
+            state['waiting'] = msg
+            return
+        state['answered'].add(t)
+        for arm, pub in pubs.items():
+            w = WrenchStamped()
+            w.header.stamp = msg.header.stamp
+            w.wrench.force.z = 400.0 if arm == 'right_arm' and t == 250_000_000 else 0.5 * 12.0 * 9.81
+            pub.publish(w)
+
+    ros.node.create_subscription(JointState, '/left_arm/joint_states', answer, 10)
+    sim = processes.ros2_run('dual_arm_sim', 'dual_panda_sim', '-p', 'lockstep:=true', '-p', f'scenario:={scenario}',
+                             '-p', 'lockstep_timeout:=60.0')
+    assert ros.spin_until(client.service_is_ready, 30.0), processes.dump()
+    refused = client.call_async(Trigger.Request())
+    assert ros.spin_until(refused.done, 30.0), processes.dump()
+    assert not refused.result().success and 'nothing to recover' in refused.result().message
+    assert ros.spin_until(lambda: reflexes['right_arm'], 60.0), processes.dump()
+    state['paused'] = True                           # the sim waits at its next boundary while we recover
+    tripped = _ns(reflexes['right_arm'][0].header.stamp)
+    done = client.call_async(Trigger.Request())
+    assert ros.spin_until(done.done, 30.0), processes.dump()
+    assert done.result().success and 'recovered left_arm, right_arm' in done.result().message, done.result().message
+    state['paused'] = False
+    if state['waiting'] is not None:
+        answer(state['waiting'])
+    assert ros.spin_until(lambda: sim.poll() is not None, 90.0), processes.dump()
+    assert sim.returncode == 0, processes.dump()
+    ros.spin_for(0.3)
+    # one reflex and its supervisor stop, nothing after the recovery; the right arm's motors back on 0.1 s later
+    assert [len(reflexes[a]) for a in ('left_arm', 'right_arm')] == [1, 1], reflexes
+    assert reflexes['right_arm'][0].reason == 'torque_limit' and reflexes['left_arm'][0].reason == 'supervisor'
+    after = [m for m in commanded if _ns(m.header.stamp) >= tripped + 200_000_000]
+    assert after and all(max(abs(e) for e in m.effort) > 1.0 for m in after), [m.effort for m in after[:3]]
+    assert _ns(after[-1].header.stamp) >= 1_400_000_000
+    assert 'error recovery at t=' in processes.output(sim)

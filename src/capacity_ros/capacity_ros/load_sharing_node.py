@@ -36,6 +36,10 @@ object frame (:class:`capacity_core.LoadWeighing`) — and publishes no split un
 stays on its brakes meanwhile). It then publishes ``object/mass_estimate`` (capacity_msgs/MassEstimate,
 transient local) and splits that mass. ``mass_source: given``: ``object_mass`` is split from the first tick.
 
+A lifecycle node (``ros2 lifecycle get|set /load_sharing_node ...``): ``autostart`` (default true) configures and
+activates it at start-up; with ``autostart:=false`` it waits unconfigured. Inactive, it splits and publishes
+nothing, and the arms hold the last setpoints they received (:class:`LoadSharingNode`).
+
 ``strategy``, ``object_mass``, ``mass_source`` (to ``given``), ``safety_margin``, ``max_share_rate``, ``constant_shares`` and the
 optimal bounds can be changed at run time (``ros2 param set``): checked by the on-set callback (a
 bad value is refused with its reason), used from the next split on. The others are read-only.
@@ -49,7 +53,7 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import WrenchStamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
+from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
@@ -60,6 +64,7 @@ from capacity_core.load_sharing import (ADAPTIVE, CONSTANT, HELD, NEEDS_WRENCH_P
 from capacity_core.tick_assembly import HOLD, OUT_OF_ORDER, SPLIT, TickAssembler
 from capacity_ros.arm_capacity_msg import quaternion_matrix, wrench_polytope_problem
 from capacity_ros.diagnostics import StatusReporter
+from node_runtime.lifecycle import guard_change_state, logged_transition
 from node_runtime.params import ParameterError, choice_problem, declare_parameters, warn_unknown_parameters
 from node_runtime.runtime import run_node
 from node_runtime.spin import spin_lean
@@ -127,6 +132,9 @@ PARAMETERS = {
                            {'range': UNBOUNDED, 'dynamic': True}),
     'internal_moment_max': (float('inf'), 'Nm, optimal: largest twist between two hands about their axis',
                             {'range': UNBOUNDED, 'dynamic': True}),
+    'autostart': (True, 'Configure and activate at start-up (the experiment, run_capacity_nodes.sh); false: start '
+                        'unconfigured and wait for a lifecycle manager or `ros2 lifecycle set <node> configure` / '
+                        '`activate`'),
     'hand_moments': (True, 'With an object_description: command the hand moments that balance the object '
                            '(false: pure forces, the first version\'s behaviour)'),
 }
@@ -145,11 +153,29 @@ class HeldSplit:
     frames: tuple                 # each arm's base frame (the wrenches' frame_id)
 
 
-class LoadSharingNode(Node):
-    """Computes lambda_i and the force setpoints of all arms, once per capacity tick."""
+class LoadSharingNode(LifecycleNode):
+    """Computes lambda_i and the force setpoints of all arms, once per capacity tick.
+
+    A lifecycle node (``autostart`` true: configured and activated at start-up). The parameters are declared and
+    checked when the node is built, whatever ``autostart`` says (bad ones: exit 2 before anything runs).
+
+    - unconfigured: parameters and ``/diagnostics`` only.
+    - configure -> inactive: the capacity subscriptions, the setpoint, ``load_share`` and mass-estimate publishers
+      and the watchdog exist; capacities that arrive are dropped, nothing is split or published.
+    - activate -> active: splitting, from the first complete tick after the activation (a weighing starts with it
+      if the mass is not known yet).
+    - deactivate -> inactive: no further split. **What the arms receive: nothing new.** Their controllers hold the
+      last setpoints they received (a wrench setpoint is held until the next one: the simulated pair's contract and
+      what a real pair's controller must do), so a held load stays held at the last split, which no longer
+      follows the arms' capacities; ``/diagnostics`` says so every second. On activate the split resumes from the
+      held one (``max_share_rate`` counts the capacities' time since it).
+    - cleanup -> unconfigured: the entities above destroyed, the held split, the ticks and the weighed mass
+      forgotten (a new configure weighs again with ``mass_source: estimate``).
+    """
 
     def __init__(self, **kwargs):
         super().__init__('load_sharing_node', **kwargs)
+        guard_change_state(self)
         p = declare_parameters(self, PARAMETERS, read_only=True)
         self.arms = list(p['arms'] or [])   # rclpy gives None for an empty list ('arms:=[]')
         if not self.arms or len(set(self.arms)) != len(self.arms) or not all(self.arms):
@@ -158,21 +184,43 @@ class LoadSharingNode(Node):
         self.timeout = p['capacity_timeout']
         self.timeout_ns = int(round(self.timeout * 1e9))
         self.lag_ns = int(round(p['clock_lag_tolerance'] * 1e9))
-        self.lp_failures = 0
+        self.discovery_timeout = p['arm_discovery_timeout']
         # The grasps: for the balancing hand moments (hand_moments) and for the optimal strategy,
         # which may also be chosen at run time.
         self.object_grasps, self.grasp_set = self._load_grasps(p['object_description'], warn=p['hand_moments'])
         self.grasps = self.object_grasps if p['hand_moments'] else None
-        self.estimated_mass = None           # kg, once weighed (object_mass: estimate)
         self.estimate_duration = p['mass_estimate_duration']
         self.estimate_max_std = p['mass_estimate_max_std']
         self.estimate_stillness = p['mass_estimate_stillness']
-        self.settings = self._settings({name: p[name] for name in DYNAMIC})   # capacity_core SplitSettings
         self.mass_rate = p['object_mass_rate']
-        self.weighing = self._new_weighing() if p['mass_source'] == ESTIMATE else None
-        self.mass_now = None if self.weighing else self.settings.mass   # kg, the mass split now (ramping to settings.mass)
-        self.estimate_pub = self.create_publisher(MassEstimate, 'object/mass_estimate', ESTIMATE_QOS)
+        self.estimated_mass = None           # kg, once weighed (mass_source: estimate)
+        self.settings = self._settings({name: p[name] for name in DYNAMIC})   # capacity_core SplitSettings
+        self.active = False
+        self.entities = None       # what configure creates (subscriptions, publishers, timers), None unconfigured
+        self.discovery_error = None
+        self._forget_run()
+        self.status = StatusReporter(self, 'load_sharing_node', hardware_id=','.join(self.arms))
+        self.add_on_set_parameters_callback(self.on_set_parameters)
+        self.add_post_set_parameters_callback(self.on_parameters_set)
+        warn_unknown_parameters(self)
+        if self.object_grasps is not None:
+            self._warm_up_lp()
+        if p['autostart']:
+            for transition in (self.trigger_configure, self.trigger_activate):
+                if transition() != TransitionCallbackReturn.SUCCESS:
+                    raise RuntimeError(f'load_sharing_node: autostart: {transition.__name__} failed')
+        else:
+            self.status.report(DiagnosticStatus.OK, 'unconfigured (autostart false): waiting for configure')
+            self.get_logger().info("unconfigured (autostart false): `ros2 lifecycle set "
+                                   f"{self.get_fully_qualified_name()} configure`, then `activate`")
 
+    def _forget_run(self):
+        """The state of a run: forgotten at start-up and cleanup (and the weighing restarted)."""
+        self.estimated_mass = None
+        if self.get_parameter('mass_source').value == ESTIMATE:
+            self.settings = self._settings(self._dynamic_values())
+        self.weighing = self._new_weighing() if self.get_parameter('mass_source').value == ESTIMATE else None
+        self.mass_now = None if self.weighing else self.settings.mass   # kg, the mass split now (ramping to settings.mass)
         self.ticks = TickAssembler(self.arms, self.timeout_ns, self.lag_ns)   # pairs the capacities into ticks
         self.held = None          # HeldSplit
         self.last_publish = None  # node time of the last LoadShare
@@ -180,24 +228,80 @@ class LoadSharingNode(Node):
         self.rejected = 0
         self.out_of_order = 0
         self.splits = 0
-        self.status = StatusReporter(self, 'load_sharing_node', hardware_id=','.join(self.arms))
-        self.share_pub = self.create_publisher(LoadShare, 'load_share', 10)
-        self.setpoint_pubs = {arm: self.create_publisher(WrenchStamped, f'{arm}/force_setpoint', SETPOINT_QOS)
-                              for arm in self.arms}
-        for arm in self.arms:
-            self.create_subscription(ArmCapacity, f'{arm}/capacity',
-                                     lambda msg, arm=arm: self.on_capacity(arm, msg), CAPACITY_QOS)
+        self.lp_failures = 0
+
+    # --------------------------------------------------------------------------- lifecycle
+    @logged_transition
+    def on_configure(self, state):
+        self._forget_run()
+        subs = [self.create_subscription(ArmCapacity, f'{arm}/capacity',
+                                         lambda msg, arm=arm: self.on_capacity(arm, msg), CAPACITY_QOS)
+                for arm in self.arms]
+        self.estimate_pub = self.create_lifecycle_publisher(MassEstimate, 'object/mass_estimate', ESTIMATE_QOS)
+        self.share_pub = self.create_lifecycle_publisher(LoadShare, 'load_share', 10)
+        self.setpoint_pubs = {arm: self.create_lifecycle_publisher(WrenchStamped, f'{arm}/force_setpoint',
+                                                                   SETPOINT_QOS) for arm in self.arms}
         # Detects capacities that stop arriving (no callback would fire otherwise).
-        self.create_timer(self.timeout, self.on_watchdog)
-        self.discovery_error = None
-        if p['arm_discovery_timeout'] > 0.0:
-            self.discovery_timer = self.create_timer(p['arm_discovery_timeout'], self.on_discovery_deadline,
+        timers = [self.create_timer(self.timeout, self.on_watchdog)]
+        if self.discovery_timeout > 0.0:
+            self.discovery_timer = self.create_timer(self.discovery_timeout, self.on_discovery_deadline,
                                                      clock=Clock(clock_type=ClockType.STEADY_TIME))
-        self.add_on_set_parameters_callback(self.on_set_parameters)
-        self.add_post_set_parameters_callback(self.on_parameters_set)
-        warn_unknown_parameters(self)
-        if self.object_grasps is not None:
-            self._warm_up_lp()
+            timers.append(self.discovery_timer)
+        self.entities = (subs, [self.estimate_pub, self.share_pub, *self.setpoint_pubs.values()], timers)
+        self.status.report(DiagnosticStatus.OK, 'inactive (configured): not splitting until activated')
+        self.get_logger().info('configured (inactive): not splitting until activated')
+        return super().on_configure(state)
+
+    @logged_transition
+    def on_activate(self, state):
+        self.ticks = TickAssembler(self.arms, self.timeout_ns, self.lag_ns)   # no tick mixes in older samples
+        self.active = True
+        result = super().on_activate(state)
+        self.status.report(DiagnosticStatus.OK, f'active: splitting ({self.settings.strategy}) from the next tick')
+        self.get_logger().info(f'active: splitting ({self.settings.strategy})')
+        return result
+
+    @logged_transition
+    def on_deactivate(self, state):
+        self.active = False
+        result = super().on_deactivate(state)
+        self.status.report(*self._inactive_status(), force=True)
+        self.get_logger().info('deactivated: ' + self._inactive_status()[1])
+        return result
+
+    @logged_transition
+    def on_cleanup(self, state):
+        self.active = False
+        self._destroy_entities()
+        self._forget_run()
+        self.status.report(DiagnosticStatus.OK, 'unconfigured (cleaned up): waiting for configure')
+        self.get_logger().info('cleaned up (unconfigured): the held split and the weighed mass forgotten')
+        return super().on_cleanup(state)
+
+    @logged_transition
+    def on_shutdown(self, state):
+        self.active = False
+        self._destroy_entities()
+        return super().on_shutdown(state)
+
+    def _destroy_entities(self):
+        if self.entities is None:
+            return
+        subs, pubs, timers = self.entities
+        for sub in subs:
+            self.destroy_subscription(sub)
+        for pub in pubs:
+            self.destroy_lifecycle_publisher(pub)
+        for timer in timers:
+            self.destroy_timer(timer)
+        self.entities = None
+
+    def _inactive_status(self):
+        if self.held is None:
+            return DiagnosticStatus.OK, 'inactive: not splitting (no split published yet)'
+        stamp = _ns(self.held.stamp) * 1e-9
+        return (DiagnosticStatus.WARN, f'inactive: not splitting; the arms hold the last split (of t = {stamp:.3f} s, '
+                f'shares {np.round(self.held.split.shares, 3).tolist()}), which no longer follows their capacities')
 
     def _warm_up_lp(self):
         """Solve one small LP at start-up: the first solve loads HiGHS and builds its solver (~0.3 s), which
@@ -308,6 +412,8 @@ class LoadSharingNode(Node):
 
     # --------------------------------------------------------------------------- callbacks
     def on_capacity(self, arm, msg):
+        if not self.active:
+            return                  # inactive: capacities are dropped (the class docstring)
         values = (msg.max_force, msg.min_force, msg.direction.x, msg.direction.y, msg.direction.z)
         o, t = msg.tcp_pose.orientation, msg.tcp_pose.position
         pose = (o.x, o.y, o.z, o.w, t.x, t.y, t.z)
@@ -362,6 +468,9 @@ class LoadSharingNode(Node):
 
     def on_watchdog(self):
         """Capacities that stopped arriving: hold (stale) once nothing was published for a timeout."""
+        if not self.active:
+            self.status.report(*self._inactive_status())
+            return
         stale = self._stale_arms()
         if self.held is None and self.weighing is not None and stale == []:
             pass                # weighing: _weigh reports the progress

@@ -27,6 +27,11 @@ Subscribes
     and moment about its TCP, arm base frame; held until the next one; NaN/inf rejected with a
     throttled log line), ``/<arm>/posture_target`` (sensor_msgs/JointState, positions by joint
     name: the controller's null-space posture target, applied on arrival; bad ones rejected).
+Services
+    ``error_recovery`` (std_srvs/Trigger; franka_ros2's error recovery): after a reflex, every stopped arm is
+    re-armed, its brakes stay on for ``recovery_hold`` s, then its torque loop resumes on the held setpoints
+    (:meth:`dual_arm_sim.simulation.DualArmSimulation.recover`); refused, with the reason, when no arm is stopped.
+    The run has failed all the same: its reflexes stay published and in the summary.
 
 Every topic but ``/clock`` is relative to the node's namespace (``/<arm>/...`` and ``/object/...`` in the
 root namespace, ``/cell_b/<arm>/...`` with ``-r __ns:=/cell_b``); ``/clock`` is global by convention,
@@ -71,6 +76,7 @@ from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
+from std_srvs.srv import Trigger
 from tf2_msgs.msg import TFMessage
 
 from node_runtime.params import ParameterError, declare_parameters, warn_unknown_parameters
@@ -83,7 +89,7 @@ from .lockstep import Runner, RunSettings, is_whole_ms
 from .scenario import load_scenario
 from .description import prefixed_urdf
 from .model import panda_urdf_path
-from .simulation import DualArmSimulation
+from .simulation import DualArmSimulation, RecoveryError
 from .tf_tree import TfTree
 
 STATE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -157,6 +163,8 @@ PARAMETERS = {
     'duration': (-1.0, 's of sim time to run after the brakes release; < 0: the scenario\'s '
                        'duration; 0: until shut down. Then the node exits with code 0',
                  {'range': (-1.0e9, 1.0e9)}),
+    'recovery_hold': (0.1, 's of sim time an error recovery keeps the brakes on (motors off) before the torque '
+                           'loops resume', {'range': (0.0, 10.0)}),
     'world_frame': ('world', 'frame_id of the object poses and tracking errors'),
     'wait_for_posture_targets': (False, 'lockstep only: also wait at every chunk boundary t for each arm\'s '
                                         '/<arm>/posture_target stamped >= t (posture nodes with '
@@ -286,6 +294,8 @@ class DualPandaSim(Node):
         for arm, pub in self.description_pubs.items():
             pub.publish(String(data=prefixed_urdf(urdf, self.sim.built.arms[arm].prefix)))
 
+        # franka_ros2's error recovery, as a Trigger: after a reflex, brakes -> hold -> resume (DualArmSimulation.recover)
+        self.create_service(Trigger, 'error_recovery', self.on_error_recovery)
         self.runner = Runner(self.sim, self, settings, self.arms, self.get_logger(), clock=time.monotonic)
         self._stop = False
         self._first_states_acked = False
@@ -312,6 +322,20 @@ class DualPandaSim(Node):
             self.get_logger().warning(f'rejected wrench setpoint for {arm}: {err}', throttle_duration_sec=1.0)
             return
         self.runner.setpoints.put(arm, stamp, wrench)
+
+    def on_error_recovery(self, request, response):
+        """Re-arm the stopped arms (the run's verdict keeps its reflexes); refused, with the reason, if none is."""
+        try:
+            arms = self.sim.recover(self.p['recovery_hold'])
+        except RecoveryError as err:
+            response.success, response.message = False, str(err)
+            self.get_logger().warning(f'error recovery refused: {err}')
+            return response
+        response.success = True
+        response.message = (f"recovered {', '.join(arms)} at t={self.sim.time:.3f} s: brakes on for "
+                            f"{self.p['recovery_hold']:g} s, then the torque loops resume on the held setpoints")
+        self.get_logger().warning(response.message)
+        return response
 
     def on_posture_target(self, arm: str, msg: JointState) -> None:
         """A null-space posture target (positions by joint name) for ``arm``'s controller.

@@ -86,6 +86,7 @@ class Reflex:
         self.coulomb = np.asarray(coulomb, dtype=float)
         self.ideal_brakes = bool(np.all(np.isinf(self.brake_torque)))
         self.tripped = False
+        self.holding = False      # recovered, its brakes not yet released (motors off)
         self.event: Optional[ReflexEvent] = None
 
     def check(self, data: mujoco.MjData, tau_cmd: np.ndarray, t: float) -> Optional[ReflexEvent]:
@@ -145,7 +146,19 @@ class Reflex:
             data.eq_active[eq] = 1
 
     def release(self, data: mujoco.MjData) -> None:
-        """End of the start-up hold; refused after a reflex."""
+        """Brakes off: the end of the start-up hold or of a recovery's; refused after a reflex not recovered."""
         if self.tripped:
             raise RuntimeError(f'{self.arm.name} stopped by its reflex; brakes stay on')
         data.eq_active[self.arm.brake_eqs] = 0
+        self.model.dof_frictionloss[self.arm.dof_adr] = self.coulomb   # a trip's friction brake, if any, off
+        self.holding = False
+
+    def recover(self) -> bool:
+        """Error recovery after a trip: the reflex is re-armed; the brakes stay on (as they tripped: finite
+        ones hold up to their torque) and the motors off until :meth:`release`. False if not tripped."""
+        if not self.tripped:
+            return False
+        self.tripped = False
+        self.event = None
+        self.holding = True
+        return True

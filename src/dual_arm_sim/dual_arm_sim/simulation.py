@@ -23,6 +23,8 @@ The grasp is the object description's: a fixture (weld) or a parallel gripper wh
 object's handles by friction only. A gripper's grasp closes before t = 0: the fingers start on the
 handles and the object settles into them for ``gripper.settle_time`` with the arms held.
 
+After a reflex, :meth:`DualArmSimulation.recover` is the robots' error recovery (brakes -> hold -> resume).
+
 Pure Python (no ROS): the ROS node :mod:`dual_arm_sim.dual_panda_sim` wraps it. Deterministic:
 the same configuration, scenario and setpoint sequence give bit-identical trajectories.
 """
@@ -104,6 +106,10 @@ class Trajectory:
     target_quat: np.ndarray
 
 
+class RecoveryError(RuntimeError):
+    """An error recovery that cannot be done now (nothing stopped, or still braked at the start)."""
+
+
 class DualArmSimulation:
     """The simulated robots, object and operator.
 
@@ -165,6 +171,8 @@ class DualArmSimulation:
         self.operator = Operator(self.scenario, self.config.operator, self.built.object_body,
                                  self.built.object_dof_adr, dt=self.model.opt.timestep)
         self.events: List[ReflexEvent] = []
+        self.recoveries: List[tuple] = []     # (time, arms) of each error recovery
+        self._release_at: Optional[int] = None   # step at which a recovery's brakes open
         self.steps = 0                        # physics steps taken
         self._ready = False                   # set_force_setpoint: recompute state() at t = 0
         # Per-arm state in arrays stacked over the arms (the compiled control cycle takes them in one
@@ -312,8 +320,41 @@ class DualArmSimulation:
 
     @property
     def failed(self) -> bool:
-        """True once any arm has tripped its reflex."""
+        """True once any arm has tripped its reflex (a recovery does not undo it: the run has failed)."""
         return bool(self.events)
+
+    def recover(self, hold: float = 0.1) -> List[str]:
+        """Error recovery after a reflex, as franka_ros2's error recovery: every stopped arm's reflex is re-armed,
+        its brakes stay on (as they tripped) for ``hold`` s with its motors off, then they open and its torque loop
+        resumes on the controller's current inputs (the force setpoints held, the posture target), its delay line
+        primed as at the first release (a Panda whose brakes open already holds its own weight). The
+        co-manipulation's setpoint restarts at the object where it stands. Returns the arms recovered;
+        :class:`RecoveryError` says why there is nothing to recover. The reflex events stay (``failed``)."""
+        if not self.released:
+            raise RecoveryError('the arms are still on their start-up brakes: nothing to recover')
+        stopped = [name for name in self.arm_names if self.reflexes[name].tripped]
+        if not stopped:
+            raise RecoveryError('no arm is stopped by a reflex: nothing to recover')
+        if not hold >= 0.0:
+            raise ValueError(f'hold must be >= 0 s, got {hold}')
+        for name in stopped:
+            self.reflexes[name].recover()
+        self._release_at = self.steps + int(round(hold / self.model.opt.timestep))
+        self.recoveries.append((float(self.time), tuple(stopped)))
+        _LOG.warning('error recovery at t=%.3f s: %s re-armed; brakes open in %.3f s', self.time,
+                     ', '.join(stopped), hold)
+        return stopped
+
+    def _end_recovery_hold(self) -> None:
+        """The recovery's hold is over: brakes off, torque loops on (primed with their next command)."""
+        self._release_at = None
+        for reflex in self.reflexes.values():
+            if reflex.holding:
+                reflex.release(self.data)
+        self._actuation_primed = False
+        reset = getattr(self.controller, 'reset', None)
+        if reset is not None:
+            reset()
 
     def step(self, n: int = 1) -> List[ReflexEvent]:
         """Advance ``n`` steps of 1 ms; returns the reflex events that happened in them."""
@@ -339,16 +380,18 @@ class DualArmSimulation:
         compiled = self._actuate is _actuate
         grasp = self.grasp
         for _ in range(int(n)):
+            if self._release_at is not None and self.steps >= self._release_at:
+                self._end_recovery_hold()
             mujoco.mj_step1(m, d)
             t = d.time
             if running:
                 for k, (_, _, reflex, _, _, _) in enumerate(loop):
-                    active[k] = not reflex.tripped
+                    active[k] = not (reflex.tripped or reflex.holding)
                 # the robots' measurements, then the pair's control callback: joint states in, torques out
                 K.sense(qpos, qvel, xpos, xmat, qadr, dadr, truth_on, obj, odof, q_meas, dq_meas, truth)
                 control(q_meas, dq_meas, None, active, truth if truth_on else None)
             for k, arm, reflex, tau_cmd, tau_app, err in loop:
-                if reflex.tripped or not running:  # stopped: brakes hold, motors off
+                if reflex.tripped or reflex.holding or not running:  # stopped: brakes hold, motors off
                     active[k] = False
                     tau_cmd[:] = 0.0
                     tau_app[:] = 0.0
@@ -458,7 +501,7 @@ class DualArmSimulation:
                 commanded=self._tau_cmd[name].copy(), tracking_error=self._err[name].copy(),
                 tcp_position=d.xpos[arm.tcp_body].copy(),
                 tcp_rotation=d.xmat[arm.tcp_body].reshape(3, 3).copy(),
-                stopped=self.reflexes[name].tripped)
+                stopped=self.reflexes[name].tripped or self.reflexes[name].holding)
         adr = b.object_qpos_adr
         return SimState(time=self.time, arms=arms,
                         object_position=d.qpos[adr:adr + 3].copy(),
