@@ -63,6 +63,7 @@ Modes
 from __future__ import annotations
 
 import os
+import sys
 import time
 from typing import List
 
@@ -296,7 +297,7 @@ class DualPandaSim(Node):
 
         # franka_ros2's error recovery, as a Trigger: after a reflex, brakes -> hold -> resume (DualArmSimulation.recover)
         self.create_service(Trigger, 'error_recovery', self.on_error_recovery)
-        self.runner = Runner(self.sim, self, settings, self.arms, self.get_logger(), clock=time.monotonic)
+        self.runner = Runner(self.sim, self, settings, self.arms, _StopSafeLogger(self), clock=time.monotonic)
         self._stop = False
         self._first_states_acked = False
         self.finished = Future()
@@ -473,6 +474,27 @@ class DualPandaSim(Node):
         if self.context.ok():
             for pub in self.publishers:
                 pub.wait_for_all_acked(Duration(seconds=2.0))
+
+
+class _StopSafeLogger:
+    """The node's logger while its context is up; once Ctrl-C / SIGTERM has shut it down (the run's report comes
+    after), the same line on stderr: the node's logger would print 'Failed to publish log message to rosout'."""
+
+    def __init__(self, node):
+        self.node = node
+        self.logger = node.get_logger()
+
+    def _log(self, level, message, kwargs):
+        if self.node.context.ok():
+            getattr(self.logger, level.lower())(message, **kwargs)
+        else:
+            print(f'[{level}] [{time.time():.9f}] [{self.logger.name}]: {message}', file=sys.stderr, flush=True)
+
+    def info(self, message, **kwargs):
+        self._log('INFO', message, kwargs)
+
+    def warning(self, message, **kwargs):
+        self._log('WARN', message, kwargs)
 
 
 def main(args=None):
