@@ -1,14 +1,9 @@
-"""Residual wrench polytopes and wrench-optimal load sharing between N arms (issue 14).
+"""Wrench-optimal load sharing between N arms over their residual wrench polytopes.
 
-Wrench polytope
----------------
-The 6-D analogue of the residual force polytope: the wrench ``w = (F, m)``
-[N, N m] the hand applies **on** the load at its TCP, axes world aligned
-(pinocchio ``LOCAL_WORLD_ALIGNED``, linear rows first), such that
-
-.. math:: \\tau_{min} \\le J_6^T w + \\tau_{bias} \\le \\tau_{max}
-
-i.e. ``A w <= b`` with ``A = [J6^T; -J6^T]``, ``b = [tau_max - tau_bias; tau_bias - tau_min]``.
+The polytopes (``{w : A w <= b}`` of the hand wrench ``w = (F, m)`` [N, N m] on the load at the
+TCP, world axes, linear rows first) and the normalised joint margins are
+:mod:`capacity_core.wrench_polytope`; their names are re-exported here.  The LPs below are built
+as matrices by :mod:`capacity_core.wrench_lp` and solved here.
 
 Load sharing
 ------------
@@ -18,10 +13,10 @@ mass ``c`` (holding a mass M still: ``F_obj = (0, 0, M g)``, ``M_obj = 0``)::
 
     sum_i F_i = F_obj,        sum_i m_i + (p_i - c) x F_i = M_obj        (equilibrium)
 
-The **normalised margin** of joint j is
-``margin_j = min(tau_max_j - tau_j, tau_j - tau_min_j) / (tau_max_j - tau_min_j)``
-with ``tau = J6^T w + tau_bias``: 0.5 at mid-range, 0 at a limit, negative
-beyond it.  :func:`distribute_wrench` maximises the smallest margin ``t`` over
+With the **normalised margin** of joint j (:func:`normalized_margins`:
+``min(tau_max_j - tau_j, tau_j - tau_min_j) / (tau_max_j - tau_min_j)``,
+``tau = J6^T w + tau_bias``; 0.5 at mid-range, 0 at a limit, negative beyond
+it), :func:`distribute_wrench` maximises the smallest margin ``t`` over
 all joints of all arms (an LP), then reports :func:`max_wrench_scale`, the
 largest ``s`` such that ``s (F_obj, M_obj)`` can still be carried (carriable
 mass ``s* M``).
@@ -69,11 +64,12 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-import pinocchio as pin
 
-from ._validation import as_limits, as_matrix, as_vector
+from ._validation import as_vector
 from .exceptions import InputShapeError, LimitsError, NonFiniteInputError
-from .kinematics import residual_bias
+from .wrench_lp import (  # noqa: F401 - _LP: the solvers' input, for their contract test
+    SCALE_CAP, _LP, _grasp_matrix, _grasp_rows, _gripper_rows, _margin_lp, _scale_lp, _torque_rows)
+from .wrench_polytope import WrenchPolytope, arm_wrench_polytope, normalized_margins, residual_wrench_polytope
 
 __all__ = [
     "WrenchPolytope",
@@ -88,172 +84,6 @@ __all__ = [
 ]
 
 WRENCH_METHODS = ("direct", "highs", "highs-ds", "highs-ipm")
-
-#: octagon directions (k pi / 4, k = 0..3) and its apothem / circumradius
-_OCT = np.array([[math.cos(k * math.pi / 4), math.sin(k * math.pi / 4)] for k in range(4)])
-_OCT_APOTHEM = math.cos(math.pi / 8)
-#: object-wrench scale treated as unbounded by :func:`max_wrench_scale`
-SCALE_CAP = 1e6
-
-
-def _readonly(a):
-    a = np.array(a, dtype=np.float64)
-    a.setflags(write=False)
-    return a
-
-
-@dataclass(frozen=True, eq=False)
-class WrenchPolytope:
-    """Residual wrench polytope ``{w : A w <= b}`` of one arm (immutable).
-
-    Attributes
-    ----------
-    A : ndarray, shape (2n, 6)
-        ``[J6^T; -J6^T]``.
-    b : ndarray, shape (2n,)
-        ``[tau_max - tau_bias; tau_bias - tau_min]`` [N m].
-    J6 : ndarray, shape (6, n)
-        TCP frame Jacobian, world-aligned axes, linear rows first.
-    tau_min, tau_max, tau_bias : ndarray, shape (n,)
-        Joint limits and bias torques [N m].
-    residual_min, residual_max : ndarray, shape (n,)
-        ``tau_min - tau_bias`` and ``tau_max - tau_bias`` [N m]: bounds on ``J6^T w``.
-    tcp_position : ndarray, shape (3,), or None
-        TCP position in the world frame [m] (needed by :func:`distribute_wrench`).
-    """
-
-    A: np.ndarray
-    b: np.ndarray
-    J6: np.ndarray
-    tau_min: np.ndarray
-    tau_max: np.ndarray
-    tau_bias: np.ndarray
-    residual_min: np.ndarray
-    residual_max: np.ndarray
-    tcp_position: np.ndarray = None
-
-    @property
-    def n(self):
-        """Number of joints."""
-        return self.J6.shape[1]
-
-    def joint_torques(self, w):
-        """``J6^T w + tau_bias`` [N m], shape (n,), for a wrench w (6,)."""
-        return self.J6.T @ np.asarray(w, dtype=float) + self.tau_bias
-
-    def margins(self, w):
-        """Normalised joint-torque margins (n,) of wrench w (see the module docstring)."""
-        return normalized_margins(self.joint_torques(w), self.tau_min, self.tau_max)
-
-    def contains(self, w, tol=1e-9):
-        """True if ``A w <= b + tol`` (tol in N m)."""
-        return bool(np.all(self.A @ np.asarray(w, dtype=float) <= self.b + tol))
-
-
-def normalized_margins(tau, tau_min, tau_max):
-    """``min(tau_max - tau, tau - tau_min) / (tau_max - tau_min)``, elementwise.
-
-    Parameters
-    ----------
-    tau, tau_min, tau_max : array_like, shape (n,)
-        Joint torques and limits [N m] (``tau_max > tau_min``).
-
-    Returns
-    -------
-    ndarray, shape (n,)
-        Dimensionless: 0.5 at mid-range, 0 at a limit, < 0 beyond it.
-    """
-    tau = np.asarray(tau, dtype=float)
-    lo = np.asarray(tau_min, dtype=float)
-    hi = np.asarray(tau_max, dtype=float)
-    return np.minimum(hi - tau, tau - lo) / (hi - lo)
-
-
-def residual_wrench_polytope(J6, tau_min, tau_max, tau_bias, tcp_position=None):
-    """H-representation of the residual wrench polytope of one arm.
-
-    Parameters
-    ----------
-    J6 : array_like, shape (6, n)
-        Frame Jacobian at the TCP, ``LOCAL_WORLD_ALIGNED``, rows (v, omega).
-    tau_min, tau_max : array_like, shape (n,)
-        Joint torque limits [N m], ``tau_min < tau_max``.
-    tau_bias : array_like, shape (n,)
-        Bias torques [N m] (gravity etc., :func:`~capacity_core.residual_bias`).
-    tcp_position : array_like, shape (3,), optional
-        TCP position in the world [m].
-
-    Returns
-    -------
-    WrenchPolytope
-        ``{w : tau_min <= J6^T w + tau_bias <= tau_max}``, w = (F [N], m [N m]).
-
-    Raises
-    ------
-    InputShapeError, NonFiniteInputError, LimitsError
-        Named argument of the wrong shape, non-finite, or ``tau_min >= tau_max``.
-    """
-    J6 = as_matrix("J6", J6)
-    if J6.shape[0] != 6:
-        raise InputShapeError(f"J6 must have shape (6, n), got {J6.shape}")
-    n = J6.shape[1]
-    lo, hi = as_limits(tau_min, tau_max, n)
-    if np.any(lo == hi):
-        raise LimitsError(f"tau_max must exceed tau_min for every joint (equal at {np.flatnonzero(lo == hi)})")
-    bias = as_vector("tau_bias", tau_bias, n)
-    tcp = None if tcp_position is None else _readonly(as_vector("tcp_position", tcp_position, 3))
-    return WrenchPolytope(
-        A=_readonly(np.vstack([J6.T, -J6.T])),
-        b=_readonly(np.concatenate([hi - bias, bias - lo])),
-        J6=_readonly(J6),
-        tau_min=_readonly(lo),
-        tau_max=_readonly(hi),
-        tau_bias=_readonly(bias),
-        residual_min=_readonly(lo - bias),
-        residual_max=_readonly(hi - bias),
-        tcp_position=tcp,
-    )
-
-
-def arm_wrench_polytope(
-    robot, data, q, dq=None, ddq=None, wrench_nominal=None, base_position=None, base_yaw=0.0
-):
-    """Residual wrench polytope of a robot at q, in the world frame.
-
-    Parameters
-    ----------
-    robot : RobotModel
-    data : pinocchio.Data
-        Scratch space of ``robot`` (``robot.create_data()``).
-    q : array_like, shape (n,)
-        Joint positions [rad]; ``dq``, ``ddq`` [rad/s, rad/s^2] add the dynamics
-        term to the bias as in :func:`~capacity_core.residual_bias`.
-    wrench_nominal : array_like, shape (6,), optional
-        Wrench the hand already applies (world axes) [N, N m]: adds ``J6^T w_nominal``.
-    base_position : array_like, shape (3,), optional
-        Robot base origin in the world [m] (default 0).
-    base_yaw : float
-        Base rotation about the world z axis [rad] (upright bases only, so the
-        model's gravity stays valid).
-
-    Returns
-    -------
-    WrenchPolytope
-        With ``J6`` and ``tcp_position`` of ``robot.tip_frame`` in world axes.
-    """
-    q = as_vector("q", q, robot.model.nq)
-    yaw = float(base_yaw)
-    if not math.isfinite(yaw):
-        raise NonFiniteInputError(f"base_yaw is not finite ({base_yaw})")
-    base = np.zeros(3) if base_position is None else as_vector("base_position", base_position, 3)
-    R = pin.utils.rpyToMatrix(0.0, 0.0, yaw)
-    J6 = pin.computeFrameJacobian(robot.model, data, q, robot.tip_frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
-    J6 = np.vstack([R @ J6[:3], R @ J6[3:]])
-    tcp = base + R @ data.oMf[robot.tip_frame_id].translation
-    bias = residual_bias(robot, data, q, dq=dq, ddq=ddq)
-    if wrench_nominal is not None:
-        bias = bias + J6.T @ as_vector("wrench_nominal", wrench_nominal, 6)
-    return residual_wrench_polytope(J6, robot.tau_min, robot.tau_max, bias, tcp)
 
 
 @dataclass(frozen=True, eq=False)
@@ -403,119 +233,7 @@ def _problem(polytopes, object_wrench, com, *, max_internal_force, max_internal_
                     _grasp_rows(grasp_sets, N))
 
 
-def _grasp_rows(grasp_sets, N):
-    """One-sided rows ``M w <= b`` of every hand's grasp wrench set ((k_i, 6) A_i, (k_i,) b_i > 0)."""
-    if grasp_sets is None:
-        return np.zeros((0, 6 * N)), np.zeros(0)
-    sets = tuple(grasp_sets)
-    if len(sets) != N:
-        raise InputShapeError(f"grasp_sets must have one (A, b) per polytope ({N}), got {len(sets)}")
-    blocks, ub = [], []
-    for i, item in enumerate(sets):
-        try:
-            A, b = item
-        except (TypeError, ValueError) as exc:
-            raise InputShapeError(f"grasp_sets[{i}] must be a pair (A (k, 6), b (k,))") from exc
-        A = np.asarray(A, dtype=float)
-        b = np.asarray(b, dtype=float).reshape(-1)
-        if A.ndim != 2 or A.shape[1] != 6 or b.shape != (A.shape[0],):
-            raise InputShapeError(f"grasp_sets[{i}]: A must be (k, 6) and b (k,), got {A.shape}, {b.shape}")
-        if not (np.isfinite(A).all() and np.isfinite(b).all()):
-            raise NonFiniteInputError(f"grasp_sets[{i}] contains NaN or inf")
-        if np.any(b <= 0):
-            raise LimitsError(f"grasp_sets[{i}]: b must be > 0 (the zero wrench inside the set)")
-        M = np.zeros((A.shape[0], 6 * N))
-        M[:, 6 * i : 6 * i + 6] = A
-        blocks.append(M)
-        ub.append(b)
-    return np.vstack(blocks), np.concatenate(ub)
-
-
-# --------------------------------------------------------------------------- LP rows on w
-
-
-def _skew(r):
-    return np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
-
-
-def _grasp_matrix(polys, com):
-    """G (6, 6N): object wrench at com = G w (w stacked hand wrenches)."""
-    G = np.zeros((6, 6 * len(polys)))
-    for i, p in enumerate(polys):
-        k = 6 * i
-        G[:3, k : k + 3] = np.eye(3)
-        G[3:, k : k + 3] = _skew(p.tcp_position - com)
-        G[3:, k + 3 : k + 6] = np.eye(3)
-    return G
-
-
-def _torque_rows(polys):
-    """Rows ``A_i w_i + r_i t <= b_i`` of all arms: (M_w, r, b); r the joint ranges."""
-    rows = sum(2 * p.n for p in polys)
-    Mw = np.zeros((rows, 6 * len(polys)))
-    rr = np.empty(rows)
-    b = np.empty(rows)
-    k = 0
-    for i, p in enumerate(polys):
-        m = 2 * p.n
-        Mw[k : k + m, 6 * i : 6 * i + 6] = p.A
-        rng = p.tau_max - p.tau_min
-        rr[k : k + m] = np.concatenate([rng, rng])
-        b[k : k + m] = p.b
-        k += m
-    return Mw, rr, b
-
-
-def _gripper_rows(polys, o):
-    """Ranged rows ``-u <= M w <= u`` of the octagon and internal-force bounds."""
-    N = len(polys)
-    blocks, ub = [], []
-    if o["hf"] is not None:
-        for i in range(N):
-            Mi = np.zeros((4, 6 * N))
-            Mi[:, 6 * i : 6 * i + 2] = _OCT
-            blocks.append(Mi)
-            ub.append(np.full(4, o["hf"][i] * _OCT_APOTHEM))
-    for key, off in (("fi", 0), ("mi", 3)):
-        if o[key] is None:
-            continue
-        for i in range(N):
-            for j in range(i + 1, N):
-                e = polys[j].tcp_position - polys[i].tcp_position
-                d = np.linalg.norm(e)
-                if d == 0.0:
-                    raise InputShapeError(f"polytopes[{i}] and [{j}] share a TCP position; no grasp axis")
-                row = np.zeros((1, 6 * N))
-                row[0, 6 * i + off : 6 * i + off + 3] = 0.5 * e / d
-                row[0, 6 * j + off : 6 * j + off + 3] = -0.5 * e / d
-                blocks.append(row)
-                ub.append(np.array([float(o[key])]))
-    if not blocks:
-        return np.zeros((0, 6 * N)), np.zeros(0)
-    return np.vstack(blocks), np.concatenate(ub)
-
-
-def _moment_bounds(N, o):
-    """Upper bounds (6N,) on |w| components: inf except the hand moments."""
-    ub = np.full((N, 6), np.inf)
-    if o["hm"] is not None:
-        ub[:, 3:] = o["hm"]
-    return ub.ravel()
-
-
 # --------------------------------------------------------------------------- solvers
-
-
-@dataclass(frozen=True)
-class _LP:
-    """min c x  s.t.  row_lo <= M x <= row_hi,  col_lo <= x <= col_hi."""
-
-    c: np.ndarray
-    M: np.ndarray
-    row_lo: np.ndarray
-    row_hi: np.ndarray
-    col_lo: np.ndarray
-    col_hi: np.ndarray
 
 
 _HIGHS = {}
@@ -613,46 +331,7 @@ def _solve(lp, method):
     except Exception as exc:  # noqa: BLE001 - never leak a solver exception
         return f"solver_error: {type(exc).__name__}: {exc}", None
 
-
-# --------------------------------------------------------------------------- the two LPs
-
-
-def _margin_lp(problem, regularization):
-    """LP over x = [p (6N), n (6N), t], w = p - n: max t - reg sum(p + n)."""
-    N, w_obj, o = len(problem.polys), problem.w_obj, problem.o
-    (Mw, rr, b), G, (Mg, ug) = problem.torque_rows, problem.grasp, problem.gripper_rows
-    Ms, us = problem.grasp_rows
-    M = np.vstack([
-        np.hstack([Mw, -Mw, rr[:, None]]),
-        np.hstack([G, -G, np.zeros((6, 1))]),
-        np.hstack([Mg, -Mg, np.zeros((len(ug), 1))]),
-        np.hstack([Ms, -Ms, np.zeros((len(us), 1))]),
-    ])
-    row_lo = np.concatenate([np.full(len(b), -np.inf), w_obj, -ug, np.full(len(us), -np.inf)])
-    row_hi = np.concatenate([b, w_obj, ug, us])
-    ub = _moment_bounds(N, o)
-    c = np.concatenate([np.full(12 * N, regularization), [-1.0]])
-    col_lo = np.concatenate([np.zeros(12 * N), [o["margin"]]])
-    col_hi = np.concatenate([ub, ub, [0.5]])
-    return _LP(c, M, row_lo, row_hi, col_lo, col_hi)
-
-
-def _scale_lp(problem):
-    """LP over x = [w (6N), s]: max s with G w = s w_obj and the margin >= min_margin."""
-    N, w_obj, o = len(problem.polys), problem.w_obj, problem.o
-    (Mw, rr, b), G, (Mg, ug) = problem.torque_rows, problem.grasp, problem.gripper_rows
-    Ms, us = problem.grasp_rows
-    M = np.vstack([
-        np.hstack([Mw, np.zeros((len(b), 1))]),
-        np.hstack([G, -w_obj[:, None]]),
-        np.hstack([Mg, np.zeros((len(ug), 1))]),
-        np.hstack([Ms, np.zeros((len(us), 1))]),
-    ])
-    row_lo = np.concatenate([np.full(len(b), -np.inf), np.zeros(6), -ug, np.full(len(us), -np.inf)])
-    row_hi = np.concatenate([b - rr * o["margin"], np.zeros(6), ug, us])
-    ub = _moment_bounds(N, o)
-    c = np.concatenate([np.zeros(6 * N), [-1.0]])
-    return _LP(c, M, row_lo, row_hi, np.concatenate([-ub, [0.0]]), np.concatenate([ub, [SCALE_CAP]]))
+# --------------------------------------------------------------------------- the two public LPs
 
 
 def _scale(problem):
