@@ -184,12 +184,23 @@ def _draw(axes, run, extras, column_title=None, ylabels=True):
     # arms sagging on their brakes: drawn grey, and no band says the stopped pair could not carry.
     t_pair = min((r['time'] for r in run.reflexes), default=np.inf)
     live = t <= t_pair
-
-    # Bands and vertical markers, on every panel.
-    half_spans = _spans(t, np.any(run.capacities < half, axis=1) & live)
-    pair_spans = _spans(t, (total < demand) & live)
     poses = pose_markers(*extras['target']) if extras['target'] is not None else []
-    groups = reflex_groups(run.reflexes, REFLEX_MERGE_FRACTION * span)
+    _draw_bands_and_markers(axes, run, t, half, total, live, poses)
+    _draw_forces(axes[0], run, extras, t, half, column_title, ylabels)
+    _draw_capacities(axes[1], run, t, half, total, live, ylabels)
+    twin = _draw_shares(axes[2], run, extras, ylabels)
+    _draw_labels(axes[0], run, t, span, poses)
+    left = min([t[0]] + [p[0] for p in poses])
+    for ax in axes:
+        ax.grid(alpha=0.3)
+        ax.set_xlim(left, t[-1])
+    return twin
+
+
+def _draw_bands_and_markers(axes, run, t, half, total, live, poses):
+    """Bands (50/50 split, pair infeasible) and vertical markers (poses, reflexes), on every panel."""
+    half_spans = _spans(t, np.any(run.capacities < half, axis=1) & live)
+    pair_spans = _spans(t, (total < run.demand) & live)
     for ax in axes:
         for a, b in half_spans:
             ax.axvspan(a, b, **INFEASIBLE_HALF, gid='half-infeasible')
@@ -201,8 +212,9 @@ def _draw(axes, run, extras, column_title=None, ylabels=True):
             style = SUPERVISOR_STYLE if r.get('reason') == 'supervisor' else REFLEX_STYLE
             ax.axvline(r['time'], **style, gid='reflex-marker')
 
-    # Top: setpoints, what the arms really do after a reflex, the operator.
-    ax = axes[0]
+
+def _draw_forces(ax, run, extras, t, half, column_title, ylabels):
+    """Top panel: setpoints, what the arms really do after a reflex, the operator."""
     for i, arm in enumerate(run.arms):
         stops = [r['time'] for r in run.reflexes if r['arm'] == arm]
         t_stop = min(stops) if stops else np.inf
@@ -230,8 +242,9 @@ def _draw(axes, run, extras, column_title=None, ylabels=True):
     if column_title:
         ax.set_title(column_title, fontsize=10, pad=14)
 
-    # Middle: capacities.
-    ax = axes[1]
+
+def _draw_capacities(ax, run, t, half, total, live, ylabels):
+    """Middle panel: the arms' capacities and their sum (grey once the pair has stopped)."""
     for i, arm in enumerate(run.arms):
         ax.plot(t[live], run.capacities[live, i], color=COLORS[i], lw=1.4, label=f'$f_{{{i + 1},max}}$ ({arm})')
     for cap in run.capacities.T:
@@ -246,13 +259,15 @@ def _draw(axes, run, extras, column_title=None, ylabels=True):
             ax.plot(t[stopped], cap[stopped], color='0.65', lw=1.0, gid='stopped-capacity',
                     label=None if k else 'after the pair stopped: arms on their brakes')
     ax.axhline(half, color='k', ls='--', lw=1, label='0.5 G')
-    ax.axhline(demand, color='0.4', ls='-.', lw=1, label='G = M g')
+    ax.axhline(run.demand, color='0.4', ls='-.', lw=1, label='G = M g')
     ax.set_ylim(bottom=0.0)
     if ylabels:
         ax.set_ylabel('capacity [N]')
 
-    # Bottom: shares, and the optimal strategy's carriable mass.
-    ax = axes[2]
+
+def _draw_shares(ax, run, extras, ylabels):
+    """Bottom panel: shares, and on a twin axis the optimal strategy's carriable mass (the twin, or None)."""
+    t, demand = run.share_t, run.demand
     for i, arm in enumerate(run.arms):
         ax.plot(t, run.shares[:, i], color=COLORS[i], lw=1.4, label=f'$\\lambda_{i + 1}$ ({arm})')
     ax.axhline(0.5, color='k', ls='--', lw=1, label='$\\lambda$ = 0.5')
@@ -270,9 +285,12 @@ def _draw(axes, run, extras, column_title=None, ylabels=True):
         twin.set_ylim(0.0, 1.1 * max(np.nanmax(cm), demand / GRAVITY))
         twin.set_ylabel('carriable mass [kg]', color=MASS_COLOR)
         twin.tick_params(axis='y', colors=MASS_COLOR)
+    return twin
 
-    # Labels: poses above the top panel, reflexes inside it (one label per simultaneous group).
-    top = axes[0]
+
+def _draw_labels(top, run, t, span, poses):
+    """Labels: poses above the top panel, reflexes inside it (one label per simultaneous group)."""
+    groups = reflex_groups(run.reflexes, REFLEX_MERGE_FRACTION * span)
     for t_pose, _, name in poses:
         top.annotate(name, (t_pose, 1.0), xycoords=('data', 'axes fraction'), xytext=(2, 2),
                      textcoords='offset points', fontsize=8, color='0.3', va='bottom', ha='left',
@@ -288,11 +306,6 @@ def _draw(axes, run, extras, column_title=None, ylabels=True):
                      xytext=(-4 if right else 4, 0), textcoords='offset points', fontsize=7.5,
                      color='darkred', va='top', ha='right' if right else 'left', gid='reflex-label',
                      bbox=dict(boxstyle='round,pad=0.25', fc='white', ec='red', alpha=0.85, lw=0.6))
-    left = min([t[0]] + [p[0] for p in poses])
-    for ax in axes:
-        ax.grid(alpha=0.3)
-        ax.set_xlim(left, t[-1])
-    return twin
 
 
 def _has_poses(axes):
