@@ -307,6 +307,22 @@ def build_model(spec: ModelSpec) -> BuiltModel:
     if gripper:
         world.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
         world.option.impratio = float(spec.gripper.impratio)
+    _attach_arms(world, spec, urdf_path, all_bits, gripper)
+    obj = _add_object(world, spec, object_bit, all_bits)
+    _add_grasps(world, obj, spec, gripper)
+
+    model = world.compile()
+    return BuiltModel(model=model, arms=_index_arms(model, spec, urdf_path),
+                      object_body=model.body('object').id,
+                      object_qpos_adr=int(model.jnt_qposadr[model.joint('object_free').id]),
+                      object_dof_adr=int(model.jnt_dofadr[model.joint('object_free').id]),
+                      spec=spec)
+
+
+def _attach_arms(world: mujoco.MjSpec, spec: ModelSpec, urdf_path: str, all_bits: int,
+                 gripper: bool) -> None:
+    """One Panda per arm, attached at its base pose, in its own contact bit (with a gripper: pads on
+    its fingers)."""
     for k, arm in enumerate(spec.arms):
         panda = _panda_spec(urdf_path, spec.armature, spec.friction_coulomb, spec.friction_viscous,
                             keep_fingers=gripper, gripper=spec.gripper)
@@ -321,6 +337,9 @@ def build_model(spec: ModelSpec) -> BuiltModel:
             _add_pads(panda, spec.grasp, spec.gripper)
         frame.attach_body(panda.body('panda_link0'), arm.prefix, '')
 
+
+def _add_object(world: mujoco.MjSpec, spec: ModelSpec, object_bit: int, all_bits: int):
+    """The object: a free box of the configured mass and size, uniform density; returns its body."""
     size = np.asarray(spec.obj.size, dtype=float)
     obj = world.worldbody.add_body()
     obj.name = 'object'
@@ -338,7 +357,11 @@ def build_model(spec: ModelSpec) -> BuiltModel:
                                                    size[0] ** 2 + size[2] ** 2,
                                                    size[0] ** 2 + size[1] ** 2])
     obj.explicitinertial = True
+    return obj
 
+
+def _add_grasps(world: mujoco.MjSpec, obj, spec: ModelSpec, gripper: bool) -> None:
+    """Per arm: no hand/object contact, the grasp (handle and contact pairs, or the weld) and the brakes."""
     for arm in spec.arms:
         for body in _HAND_BODIES:        # the hand sits on the object: no hand/object contact
             exclude = world.add_exclude()
@@ -349,13 +372,6 @@ def build_model(spec: ModelSpec) -> BuiltModel:
         else:
             _add_weld(world, arm, spec.weld_solref)
         _add_brakes(world, arm, spec.brake_solref)
-
-    model = world.compile()
-    return BuiltModel(model=model, arms=_index_arms(model, spec, urdf_path),
-                      object_body=model.body('object').id,
-                      object_qpos_adr=int(model.jnt_qposadr[model.joint('object_free').id]),
-                      object_dof_adr=int(model.jnt_dofadr[model.joint('object_free').id]),
-                      spec=spec)
 
 
 def _add_weld(world: mujoco.MjSpec, arm: ArmSpec, solref) -> None:

@@ -142,6 +142,45 @@ class DualArmSimulation:
         self._actuate = _actuate if actuation is None else actuation
         self.scenario = scenario or load_scenario(self.config.scenario_path)
         hw = self.hardware = self.config.hardware
+        self._build_plant(hw)
+        self.mass = float(self.config.model.obj.mass)
+        self.weight = self.mass * float(-self.model.opt.gravity[2])
+        self.initial_q = self._initial_state()
+        vmax = np.asarray(hw.velocity_limit, dtype=float)
+        self._attach_controller(controller)
+        self.reflexes = {n: Reflex(self.model, a, hw.brake_torque, hw.friction_coulomb)
+                         for n, a in self.built.arms.items()}
+        self._vmax = vmax
+        self.operator = Operator(self.scenario, self.config.operator, self.built.object_body,
+                                 self.built.object_dof_adr, dt=self.model.opt.timestep)
+        self.events: List[ReflexEvent] = []
+        self.recoveries: List[tuple] = []     # (time, arms) of each error recovery
+        self._release_at: Optional[int] = None   # step at which a recovery's brakes open
+        self.steps = 0                        # physics steps taken
+        self._ready = False                   # set_force_setpoint: recompute state() at t = 0
+        self._allocate_arm_state(hw)
+        for name, f in (initial_setpoints or {}).items():
+            self.set_force_setpoint(name, f)
+        self._set_up_actuation(hw)
+        self.release_step: Optional[int] = None
+        self.release_time: Optional[float] = None
+        self.grasp = GraspMonitor(self.built, self.arm_names, self.config.grasp_monitor,
+                                  wrench_set_of(self.config.model.grasp))
+        self.grasp_events: List[tuple] = []   # (time, arm, failure) each time a grasp failure got worse
+        self._close_grasp()
+        if start_braked:
+            for reflex in self.reflexes.values():
+                reflex.hold(self.data)
+        else:
+            self.release_step, self.release_time = 0, 0.0
+        # the first control cycle's outputs, so state() at t = 0 is complete
+        mujoco.mj_forward(self.model, self.data)
+        self._compute_outputs_only()
+        self._ready = True
+
+    # ------------------------------------------------------------------ set-up
+    def _build_plant(self, hw) -> None:
+        """The compiled model with the hardware's joint friction, its data, and the plant mismatch when enabled."""
         self.built: BuiltModel = build_model(dataclasses.replace(
             self.config.model, friction_coulomb=hw.friction_coulomb,
             friction_viscous=hw.friction_viscous))
@@ -155,26 +194,18 @@ class DualArmSimulation:
             self.mismatch = draw_mismatch(self.config.plant_mismatch, self.model, self.built.arms)
             apply_mismatch(self.model, self.data, self.mismatch)
             self._sensor_offset = dict(self.mismatch.sensor_offset)
-        self.mass = float(self.config.model.obj.mass)
-        self.weight = self.mass * float(-self.model.opt.gravity[2])
-        self.initial_q = self._initial_state()
-        vmax = np.asarray(hw.velocity_limit, dtype=float)
+
+    def _attach_controller(self, controller: Optional[TorqueController]) -> None:
+        """The pair's torque controller (the configuration's unless one is given), checked to run our arms."""
         # the pair's controller: user code the robots call, not part of them (pair_controller)
         self.controller: TorqueController = (make_controller(self.config, gravity=self.model.opt.gravity)
                                              if controller is None else controller)
         if tuple(self.controller.arm_names) != self.arm_names:
             raise ValueError(f'the controller runs the arms {list(self.controller.arm_names)}, the simulation has '
                              f'{list(self.arm_names)} (same names, same order)')
-        self.reflexes = {n: Reflex(self.model, a, hw.brake_torque, hw.friction_coulomb)
-                         for n, a in self.built.arms.items()}
-        self._vmax = vmax
-        self.operator = Operator(self.scenario, self.config.operator, self.built.object_body,
-                                 self.built.object_dof_adr, dt=self.model.opt.timestep)
-        self.events: List[ReflexEvent] = []
-        self.recoveries: List[tuple] = []     # (time, arms) of each error recovery
-        self._release_at: Optional[int] = None   # step at which a recovery's brakes open
-        self.steps = 0                        # physics steps taken
-        self._ready = False                   # set_force_setpoint: recompute state() at t = 0
+
+    def _allocate_arm_state(self, hw) -> None:
+        """The per-arm state of the control cycle: commands, delay lines, measurements, model indices."""
         # Per-arm state in arrays stacked over the arms (the compiled control cycle takes them in one
         # call); the per-arm dicts hold views of row k.
         na = len(self.arm_names)
@@ -201,8 +232,9 @@ class DualArmSimulation:
         self._tau_max_all = np.array([a.tau_max for a in arms])
         self._dof_all = np.array([a.dof_adr for a in arms])
         self._act_all = np.array([a.actuator_ids for a in arms])
-        for name, f in (initial_setpoints or {}).items():
-            self.set_force_setpoint(name, f)
+
+    def _set_up_actuation(self, hw) -> None:
+        """Torque rate limit, the actuation's priming flag and the robot's own friction compensation."""
         self._max_step = hw.torque_rate_limit * self.model.opt.timestep
         self._actuation_primed = False
         # the robot's own friction compensation (added to the motor torque, like a Panda's joint loop)
@@ -210,23 +242,7 @@ class DualArmSimulation:
         self._fc_viscous = hw.friction_compensation * np.asarray(hw.friction_viscous, dtype=float)
         self._fc_speed = float(hw.friction_compensation_speed)
         self._fc_on = bool(np.any(self._fc_coulomb) or np.any(self._fc_viscous))
-        self.release_step: Optional[int] = None
-        self.release_time: Optional[float] = None
-        self.grasp = GraspMonitor(self.built, self.arm_names, self.config.grasp_monitor,
-                                  wrench_set_of(self.config.model.grasp))
-        self.grasp_events: List[tuple] = []   # (time, arm, failure) each time a grasp failure got worse
-        self._close_grasp()
-        if start_braked:
-            for reflex in self.reflexes.values():
-                reflex.hold(self.data)
-        else:
-            self.release_step, self.release_time = 0, 0.0
-        # the first control cycle's outputs, so state() at t = 0 is complete
-        mujoco.mj_forward(self.model, self.data)
-        self._compute_outputs_only()
-        self._ready = True
 
-    # ------------------------------------------------------------------ set-up
     def _initial_state(self) -> Dict[str, np.ndarray]:
         pos, quat, _, _ = self.scenario.target(0.0)
         post = self.config.q_posture
