@@ -70,6 +70,7 @@ from typing import List
 from capacity_msgs.msg import GraspState as GraspStateMsg
 from capacity_msgs.msg import ReflexEvent as ReflexEventMsg
 from geometry_msgs.msg import PoseStamped, Vector3Stamped, WrenchStamped
+import rclpy.logging
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -478,15 +479,24 @@ class DualPandaSim(Node):
 
 class _StopSafeLogger:
     """The node's logger while its context is up; once Ctrl-C / SIGTERM has shut it down (the run's report comes
-    after), the same line on stderr: the node's logger would print 'Failed to publish log message to rosout'."""
+    after), the same line on stderr: the node's logger would print 'Failed to publish log message to rosout'.
+
+    rclpy keys a logger's severity and throttle state by the line that calls it, and refuses a second severity
+    or filter there (ValueError): every line of the runner that logs gets a logger object of its own (the
+    node's name), as if it called the node's logger itself."""
 
     def __init__(self, node):
         self.node = node
         self.logger = node.get_logger()
+        self._by_caller = {}
 
     def _log(self, level, message, kwargs):
         if self.node.context.ok():
-            getattr(self.logger, level.lower())(message, **kwargs)
+            caller = sys._getframe(2)           # the runner's line (through info / warning)
+            key = (caller.f_code.co_filename, caller.f_lineno, level)
+            if key not in self._by_caller:
+                self._by_caller[key] = rclpy.logging.get_logger(self.logger.name)
+            getattr(self._by_caller[key], level.lower())(message, **kwargs)
         else:
             print(f'[{level}] [{time.time():.9f}] [{self.logger.name}]: {message}', file=sys.stderr, flush=True)
 
