@@ -161,6 +161,46 @@ def test_lockstep_waits_for_posture_targets_only_when_asked(processes, ros, tmp_
         assert len(ahead) >= len(boundaries) // 2, events
 
 
+def test_lockstep_timeouts_are_counted_in_the_run_statistics_file(processes, ros, tmp_path):
+    """The stand-in chain answers the boundaries up to 25 ms (the brakes release at 25 ms), then none: each of
+    the 9 boundaries from 50 to 250 ms waits lockstep_timeout and goes on with the held setpoints. The run
+    statistics file counts all 9; the warning about them, throttled to one a second, shows fewer."""
+    import json
+
+    scenario = tmp_path / 'hold.yaml'
+    scenario.write_text(yaml.safe_dump({
+        'name': 'hold', 'duration': 0.25, 'poses': {'p': {'position': [0.45, 0.0, 0.30]}},
+        'waypoints': [{'t': 0.0, 'pose': 'p'}, {'t': 0.25, 'pose': 'p'}]}))
+    pubs = {a: ros.node.create_publisher(WrenchStamped, f'/{a}/force_setpoint', 10) for a in ('left_arm', 'right_arm')}
+    answered = set()
+
+    def answer(msg):
+        t = _ns(msg.header.stamp)
+        if t in answered or t > 25_000_000:
+            return
+        answered.add(t)
+        for pub in pubs.values():
+            w = WrenchStamped()
+            w.header.stamp = msg.header.stamp
+            w.wrench.force.z = 0.5 * 12.0 * 9.81
+            pub.publish(w)
+
+    ros.node.create_subscription(JointState, '/left_arm/joint_states', answer, 10)
+    ros.collect(JointState, '/right_arm/joint_states')
+    stats_file = tmp_path / 'run_stats.json'
+    sim = processes.ros2_run('dual_arm_sim', 'dual_panda_sim', '-p', 'lockstep:=true', '-p', f'scenario:={scenario}',
+                             '-p', 'duration:=0.25', '-p', 'lockstep_timeout:=0.02', '-p', f'run_stats_file:={stats_file}')
+    assert ros.spin_until(lambda: sim.poll() is not None, 90.0), processes.dump()
+    assert sim.returncode == 0, processes.dump()
+    stats = json.loads(stats_file.read_text())
+    assert stats['lockstep_timeouts'] == 9 and stats['released'], stats
+    assert stats['sim_time'] == pytest.approx(0.275) and stats['scenario_time'] == pytest.approx(0.25)
+    assert stats['setpoints_applied'] == 2 * 9 and stats['setpoint_age_max_ms'] == pytest.approx(225.0)   # held ones
+    warned = processes.output(sim).count('lockstep: no setpoints')
+    assert 1 <= warned < 9, processes.output(sim)
+    assert not (tmp_path / 'run_stats.json.tmp').exists()
+
+
 def test_parameters_are_read_only_and_unknown_ones_warned_about(processes, ros):
     """Every parameter is read once: `ros2 param set` is refused (read-only); a misspelt one is named."""
     from rclpy.parameter import Parameter

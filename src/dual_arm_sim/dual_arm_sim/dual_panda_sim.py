@@ -56,12 +56,20 @@ Modes
     applies them and steps the next chunk (with ``lockstep_latency`` L > 0: it steps L first, on the held
     inputs while the chain computes, then waits for and applies them: they act from t + L, as a real
     chain's latency makes them). A wait longer than ``lockstep_timeout`` (wall) logs a
-    warning and continues with the inputs held. Same inputs -> the same trajectory, independent of
-    machine load.
+    warning (at most one a second) and continues with the inputs held. Same inputs -> the same
+    trajectory, independent of machine load.
+
+Run statistics: when the node ends (the run's end, Ctrl-C, SIGTERM, a failure) and ``run_stats_file`` is
+set, it writes the run's statistics there as one JSON object (:meth:`dual_arm_sim.lockstep.Runner.statistics`;
+written to a temporary file, then renamed): ``lockstep_timeouts`` (every lockstep wait that timed out,
+whatever the throttled warning shows), ``sim_time`` and ``scenario_time`` (s), ``released``, the wall
+times ``physics_s``, ``publishing_s``, ``waiting_s`` after the brake release, ``setpoints_applied`` (one per
+arm and boundary after the release) and ``setpoint_age_mean_ms`` / ``setpoint_age_max_ms``. The experiment reads its ``lockstep_timeouts`` from there.
 """
 
 from __future__ import annotations
 
+import json
 import os
 import sys
 import time
@@ -151,11 +159,10 @@ PARAMETERS = {
                               'warning; the sim then continues with the held setpoints',
                          {'range': (0.001, 3600.0)}),
     'min_state_subscribers': (1, 'Matched subscribers each arm\'s joint_states needs before the sim '
-                                 'starts (the experiment sets 2: capacity node and bag recorder)',
-                              {'range': (0, 1000)}),
+                                 'starts (the experiment counts them in its table of nodes: capacity node, '
+                                 'bag recorder, posture and marker nodes)', {'range': (0, 1000)}),
     'min_clock_subscribers': (0, 'Matched /clock subscribers needed before the sim starts (the '
-                                 'experiment sets 4: two capacity nodes, load sharing, recorder)',
-                              {'range': (0, 1000)}),
+                                 'experiment counts them in its table of nodes)', {'range': (0, 1000)}),
     'start_hold': (0.0, 's of sim time the arms stay on their brakes before a setpoint may release them (the '
                         "load-sharing node's object_mass: estimate weighs the object meanwhile, through the "
                         'joint torque sensors: longer than its mass_estimate_duration); lockstep: rounded up to '
@@ -168,6 +175,9 @@ PARAMETERS = {
     'recovery_hold': (0.1, 's of sim time an error recovery keeps the brakes on (motors off) before the torque '
                            'loops resume', {'range': (0.0, 10.0)}),
     'world_frame': ('world', 'frame_id of the object poses and tracking errors'),
+    'run_stats_file': ('', 'Path of a JSON file the node writes the run\'s statistics into when it ends '
+                           '(lockstep_timeouts, sim and wall times, setpoint ages: see the module doc); its '
+                           'folder must exist. Empty: none'),
     'wait_for_posture_targets': (False, 'lockstep only: also wait at every chunk boundary t for each arm\'s '
                                         '/<arm>/posture_target stamped >= t (posture nodes with '
                                         'trigger:=joint_state), so runs with posture nodes are reproducible; '
@@ -193,6 +203,9 @@ def _check_parameters(p) -> None:
     for name in ('sim_config', 'scenario', 'object_description'):
         if p[name] and not os.path.isfile(p[name]):
             raise ParameterError(f"parameter '{name}': no such file '{p[name]}'")
+    folder = os.path.dirname(p['run_stats_file']) or '.'
+    if p['run_stats_file'] and not os.path.isdir(folder):
+        raise ParameterError(f"parameter 'run_stats_file': no such folder '{folder}'")
 
 
 class DualPandaSim(Node):
@@ -469,12 +482,27 @@ class DualPandaSim(Node):
         return 0
 
     def shutdown(self) -> None:
+        """run_node's cleanup: the run statistics file first, then the last samples' delivery."""
         self._stop = True
+        self._write_run_stats()
         # Reliable delivery of the last samples (the recorder's tail) before the writers go away;
         # after Ctrl-C the context is already shut down and nothing more can be sent.
         if self.context.ok():
             for pub in self.publishers:
                 pub.wait_for_all_acked(Duration(seconds=2.0))
+
+    def _write_run_stats(self) -> None:
+        """The runner's statistics as JSON into ``run_stats_file`` (if set): a temporary file renamed, so a
+        reader finds the whole object or none."""
+        path = self.p['run_stats_file']
+        if not path:
+            return
+        try:
+            with open(f'{path}.tmp', 'w') as f:
+                f.write(json.dumps(self.runner.statistics(), indent=2) + '\n')
+            os.replace(f'{path}.tmp', path)
+        except OSError as err:
+            self.runner.log.warning(f"cannot write the run statistics to '{path}': {err}")
 
 
 class _StopSafeLogger:

@@ -16,8 +16,8 @@ Lockstep (deterministic): the simulation advances in chunks of ``chunk`` steps. 
    ``startup_timeout`` (after the first miss: ``lockstep_timeout``) for every arm's inputs stamped
    ``>= t``; when they are in, applies them and releases the brakes (:attr:`Boundary.RELEASED`), else
    stays braked (:attr:`Boundary.STILL_BRAKED`, a warning the first time). Released: waits up to
-   ``lockstep_timeout`` for them (:attr:`Boundary.APPLIED`) or warns and applies the held ones
-   (:attr:`Boundary.TIMED_OUT`). A shutdown while waiting ends the run (:attr:`Boundary.STOPPED`);
+   ``lockstep_timeout`` for them (:attr:`Boundary.APPLIED`) or warns (throttled) and applies the held ones
+   (:attr:`Boundary.TIMED_OUT`, each one counted in :attr:`RunStats.lockstep_timeouts`). A shutdown while waiting ends the run (:attr:`Boundary.STOPPED`);
 4. steps the chunk, publishing the telemetry (no joint states) every ``telemetry_every`` steps.
 
 With a chain latency (``latency_steps`` L > 0, once released) step 3 moves inside step 4: the
@@ -43,6 +43,10 @@ steps; the brakes release as soon as every arm has sent a setpoint (a warning af
 Start-up (both modes, :meth:`Runner.wait_for_peers`): until the transport reports no missing peer
 (subscribers of the joint states and /clock, publishers of the setpoints) or ``startup_timeout``
 passes, logging what it waits for once per change.
+
+The run's statistics (:class:`RunStats`: where the wall time went, the setpoint ages, the lockstep
+timeouts) end in its report, two log lines for people, and :meth:`Runner.statistics`, a dict for programs
+(the node writes it as JSON to its ``run_stats_file``).
 """
 
 from __future__ import annotations
@@ -154,13 +158,23 @@ class RunSettings:
 
 @dataclasses.dataclass
 class RunStats:
-    """Where the wall time went (s, since the brake release once it happened)."""
+    """Where the wall time went (s, since the brake release once it happened), and the lockstep waits
+    that timed out (every one, where the warning about them is throttled)."""
 
     physics: float = 0.0
     publishing: float = 0.0
     waiting: float = 0.0               # for inputs, after the release
     wall_release: Optional[float] = None   # clock() at the brake release
     ages_ns: List[int] = dataclasses.field(default_factory=list)   # sim-time age of each setpoint applied
+    lockstep_timeouts: int = 0         # boundaries whose wait timed out (Boundary.TIMED_OUT): held inputs applied
+
+    def as_dict(self) -> dict:
+        """JSON-ready: the counts, the wall times (s) and the setpoint ages (their number, mean and max, ms)."""
+        ages = np.array(self.ages_ns or [0]) * 1e-6
+        return {'lockstep_timeouts': self.lockstep_timeouts, 'released': self.wall_release is not None,
+                'physics_s': self.physics, 'publishing_s': self.publishing, 'waiting_s': self.waiting,
+                'setpoints_applied': len(self.ages_ns), 'setpoint_age_mean_ms': float(ages.mean()),
+                'setpoint_age_max_ms': float(ages.max())}
 
 
 class Transport(Protocol):
@@ -324,6 +338,7 @@ class Runner:
             if got is WaitResult.STOPPED:
                 return Boundary.STOPPED
             if got is WaitResult.TIMEOUT:
+                self.stats.lockstep_timeouts += 1
                 self.log.warning(
                     f'lockstep: no {" and ".join(ch.what + "s" for ch in self.required)} stamped >= {t_ns / NS:.3f} s '
                     f'for every arm within {s.lockstep_timeout:g} s (missing: {", ".join(self.missing(t_ns))}; '
@@ -447,6 +462,12 @@ class Runner:
         else:
             self.run_free()
         self.report(self.clock() - wall0)
+
+    def statistics(self) -> dict:
+        """The run's statistics so far, JSON-ready: :meth:`RunStats.as_dict` and the sim time (s) reached
+        (``sim_time``) and run after the brake release (``scenario_time``)."""
+        return {'sim_time': self.sim.steps * self.settings.dt_ns / NS, 'scenario_time': float(self.sim.scenario_time),
+                **self.stats.as_dict()}
 
     def report(self, wall: float) -> None:
         sim, st = self.sim, self.stats
