@@ -1,12 +1,13 @@
 """run_experiment: the simulated dual-arm experiment of the paper, end to end.
 
 For each strategy (adaptive, then the constant 50/50 baseline) it starts the real nodes with
-`ros2 run` — the MuJoCo simulation (the robots), both capacity nodes, the load-sharing node and a bag
-recorder — runs the scenario in sim time, then reads the bag back and writes, into ``--out``:
+`ros2 run` — the MuJoCo simulation (the robots), both capacity nodes, the load-sharing node, the marker
+nodes (``--markers``), the posture nodes (``--posture``) and a bag recorder — runs the scenario in sim time, then reads the bag back and writes, into ``--out``:
 
     <strategy>/            the rosbag2 bag (MCAP) of every topic of the run
     <strategy>.png         the paper's Fig. 3 for that run
     summary.json / .md     per strategy: success, reflex events, peak torque ratios, margins, errors
+    logs/<strategy>/       each node's log, and the sim's run statistics (dual_panda_sim.run_stats.json)
 
     ros2 run capacity_bringup run_experiment [--scenario FILE] [--strategy S] [--mass KG] [--out DIR]
 
@@ -14,32 +15,37 @@ Before any node starts it loads and checks the simulation config and the scenari
 files, unreachable poses) and the mass against the pair's capacity along the path (``--force`` runs
 it anyway). Ctrl-C or SIGTERM stops every process it started (each runs in its own process group),
 finalises the bag (metadata.yaml) and exits 0; bad input: one line on stderr, exit 2.
+
+A run's nodes, their parameters, their start order and the subscribers the sim waits for are the table of
+:mod:`capacity_bringup.run_nodes`; :mod:`capacity_bringup.processes` starts and stops them. The summary's
+``lockstep_timeouts`` (lockstep waits that timed out: a run that is not reproducible) is the count of the
+sim's run statistics file (None if the sim wrote none).
 """
 import argparse
 import contextlib
 import json
-import math
 import os
 import signal
-import subprocess
 import sys
 import time
 from pathlib import Path
 
 from capacity_bringup.analysis import Verdict, load_run, summarize
 from capacity_bringup.plot import plot_run
+from capacity_bringup.processes import (INTERRUPTS, SUPERVISORS, Supervisor, stop_process_group,  # noqa: F401
+                                        stop_process_groups)
+from capacity_bringup.run_nodes import (ARMS, LOCKSTEP_PERIOD, RUN_STATS_FILE, SIM, ready_counts, run_nodes,
+                                        stop_stages)
 from capacity_core.load_sharing import ADAPTIVE, CONSTANT, OPTIMAL, STRATEGIES
 from dual_arm_sim.config import load_config, repo_root
 from dual_arm_sim.lockstep import is_whole_ms
 
-ARMS = ('left_arm', 'right_arm')
-LOCKSTEP_PERIOD = 0.025   # s: one boundary per capacity tick (40 Hz); passed to the sim
 GROUPS = {'both': (ADAPTIVE, CONSTANT),            # the paper's comparison
           'all': (CONSTANT, ADAPTIVE, OPTIMAL)}
 
 
-def parse_args(argv):
-    root = Path(repo_root())
+def _parser(root):
+    """run_experiment's options (``root``: the repository, for the default config files)."""
     parser = argparse.ArgumentParser(
         prog='run_experiment', description='Run the simulated dual-arm load-carrying experiment '
         '(MuJoCo + capacity nodes + load sharing), record it, plot it, compare the strategies.')
@@ -108,6 +114,15 @@ def parse_args(argv):
                         help='folder with capacity.yaml and load_sharing.yaml')
     parser.add_argument('--wall-timeout', type=float, default=None,
                         help='give up a run after this many s (wall); default 600, none with --duration 0')
+    return parser
+
+
+def parse_args(argv):
+    """run_experiment's arguments, checked (a bad one: one line on stderr, exit 2) and completed: the output
+    folder and wall timeout defaults, and from the sim config the object description, the grasp monitor,
+    the operator (``--ideal``, ``--operator``, ``--operator-delay``), whether the pair follows, the verdict's bounds."""
+    root = Path(repo_root())
+    parser = _parser(root)
     args = parser.parse_args(argv)
     if args.plant_mismatch is not None and args.plant_mismatch < -1:
         parser.error(f'--plant-mismatch SEED must be >= 0, got {args.plant_mismatch}')
@@ -147,145 +162,6 @@ def parse_args(argv):
     except (ValueError, OSError) as err:
         parser.error(f'--verdict {args.verdict}: {err}')
     return args
-
-
-class Interrupts:
-    """SIGINT and SIGTERM raise KeyboardInterrupt in the orchestrator (rclpy's handlers are off in
-    its monitor node), except inside :meth:`deferred` sections, which finish first (e.g. starting a
-    child and recording its pid, so that no child escapes the stop)."""
-
-    def __init__(self):
-        self.depth = 0
-        self.pending = None
-
-    def install(self):
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(sig, self._on_signal)
-
-    @staticmethod
-    def ignore():
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(sig, signal.SIG_IGN)
-
-    def _on_signal(self, signum, frame):
-        if self.depth:
-            self.pending = signum
-            return
-        raise KeyboardInterrupt(signal.Signals(signum).name)
-
-    @contextlib.contextmanager
-    def deferred(self):
-        self.depth += 1
-        try:
-            yield
-        finally:
-            self.depth -= 1
-            if not self.depth and self.pending is not None:
-                signum, self.pending = self.pending, None
-                raise KeyboardInterrupt(signal.Signals(signum).name)
-
-
-INTERRUPTS = Interrupts()
-RUNS = []   # every Run of this process, so that an interrupt stops all of their processes
-
-
-def stop_process_groups(procs, timeout=10.0):
-    """Stop processes started with ``start_new_session=True`` like Ctrl-C (SIGINT to each group, all
-    at once), SIGKILL after ``timeout`` s; also kills what is left of a group whose leader exited.
-    ``procs``: {name: Popen}; returns {name: exit code}."""
-    for proc in procs.values():
-        if proc.poll() is None:
-            with contextlib.suppress(ProcessLookupError):
-                os.killpg(proc.pid, signal.SIGINT)
-    deadline = time.monotonic() + timeout
-    for proc in procs.values():
-        try:
-            proc.wait(max(0.0, deadline - time.monotonic()))
-        except subprocess.TimeoutExpired:
-            # Hung on Ctrl-C: SIGABRT first, so the node's faulthandler (node_runtime.run_node) writes
-            # where every thread is into its log, then SIGKILL.
-            with contextlib.suppress(ProcessLookupError):
-                os.killpg(proc.pid, signal.SIGABRT)
-            try:
-                proc.wait(2.0)
-            except subprocess.TimeoutExpired:
-                with contextlib.suppress(ProcessLookupError):
-                    os.killpg(proc.pid, signal.SIGKILL)
-                proc.wait()
-        with contextlib.suppress(ProcessLookupError, PermissionError):
-            os.killpg(proc.pid, signal.SIGKILL)   # leftovers of the group (none with the fallback ros2)
-    return {name: proc.returncode for name, proc in procs.items()}
-
-
-def stop_process_group(proc, timeout=10.0):
-    """Stop one process started with ``start_new_session=True`` like Ctrl-C (SIGINT to its group),
-    SIGKILL after ``timeout`` s; returns its exit code."""
-    return stop_process_groups({'p': proc}, timeout)['p']
-
-
-def last_error_line(log_path):
-    """The last FATAL/ERROR line of a node's log (else its last line), for a one-line cause."""
-    try:
-        lines = [ln.strip() for ln in Path(log_path).read_text(errors='replace').splitlines() if ln.strip()]
-    except OSError:
-        return ''
-    errors = [ln for ln in lines if ln.startswith(('[FATAL]', '[ERROR]')) or 'Error' in ln or 'error:' in ln]
-    return (errors or lines or [''])[-1]
-
-
-class Run:
-    """The processes of one strategy's run, each in its own process group with its log in out/logs."""
-
-    def __init__(self, log_dir):
-        self.log_dir = Path(log_dir)
-        self.log_dir.mkdir(parents=True, exist_ok=True)
-        self.procs = {}
-        RUNS.append(self)
-
-    def start(self, name, package, executable, *ros_args):
-        cmd = ['ros2', 'run', package, executable, '--ros-args', *map(str, ros_args)]
-        with INTERRUPTS.deferred(), open(self.log_dir / f'{name}.log', 'w') as log:
-            # MUJOCO_GL=disable: no node renders, and `import mujoco` otherwise loads its GLFW context (~0.3-0.7 s
-            # of every sim start); a MUJOCO_GL of the user's is kept
-            env = {**os.environ, 'PYTHONUNBUFFERED': '1', 'MUJOCO_GL': os.environ.get('MUJOCO_GL', 'disable')}
-            self.procs[name] = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, start_new_session=True,
-                                                env=env)
-        return self.procs[name]
-
-    def failed(self):
-        return {n: p.returncode for n, p in self.procs.items() if p.poll() is not None and p.returncode != 0}
-
-    def causes(self, codes=None):
-        """'name (exit c): its last error line' of each failed process, for the one-line error."""
-        codes = self.failed() if codes is None else codes
-        return '; '.join(f'{n} (exit {c}): {last_error_line(self.log_dir / f"{n}.log")}' for n, c in codes.items())
-
-    def stop(self, name, timeout=10.0):
-        return stop_process_group(self.procs[name], timeout)
-
-    def cpu_seconds(self):
-        """{name: CPU s (user + system) so far} of each running process (Linux /proc; the fallback ``ros2 run``
-        execs the node, so the pid is the node's): where a run's CPU goes, for the speed report."""
-        tick = os.sysconf('SC_CLK_TCK')
-        used = {}
-        for name, proc in self.procs.items():
-            try:
-                fields = Path(f'/proc/{proc.pid}/stat').read_text().rsplit(')', 1)[1].split()
-            except (OSError, IndexError):
-                continue
-            used[name] = round((int(fields[11]) + int(fields[12])) / tick, 2)
-        return used
-
-    def stop_all(self, timeout=10.0):
-        """Stop the simulation first, then the capacity chain, the bag recorder last (it records
-        until then and closes the bag)."""
-        sim = [n for n in self.procs if n == 'dual_panda_sim']
-        last = [n for n in self.procs if n == 'bag_recorder']
-        chain = [n for n in self.procs if n not in sim + last]
-        codes = {}
-        for names in (sim, chain, last):
-            codes.update(stop_process_groups({n: self.procs[n] for n in names}, timeout))
-        return codes
 
 
 class Monitor:
@@ -341,11 +217,9 @@ class Monitor:
                     return
                 check = time.monotonic() + 0.1
 
-    def ready(self):
-        """Every node of the chain is up and subscribed: joint states, capacities, setpoints."""
-        counts = [self.node.count_subscribers(f'/{arm}/joint_states') for arm in ARMS]
-        counts += [self.node.count_subscribers(f'/{arm}/capacity') for arm in ARMS]
-        return min(counts) >= 2 and self.node.count_subscribers('/clock') >= 4
+    def ready(self, counts):
+        """Every node of the run is up and subscribed: ``counts`` {topic: subscribers} (run_nodes.ready_counts)."""
+        return all(self.node.count_subscribers(topic) >= n for topic, n in counts.items())
 
     def reset(self):
         self.sim_time, self.share, self.reflexes[:] = 0.0, None, []
@@ -359,74 +233,47 @@ class Monitor:
 
 
 def run_strategy(strategy, args, monitor):
-    """Run one strategy; returns (summary dict, figure path)."""
-    out = args.out
-    bag = out / strategy
-    run = Run(out / 'logs' / strategy)
-    cfg = args.config_dir
-    sim_time = ['-p', 'use_sim_time:=true']
-    mass = [] if args.mass is None else ['-p', f'object_mass:={args.mass}']
-    hold = []
-    if args.estimate_mass:
-        mass = ['-p', 'mass_source:=estimate']
-        hold = ['-p', f'start_hold:={start_hold(cfg / "load_sharing.yaml")}']
-    true_mass = args.true_mass if args.true_mass is not None else args.mass
-    sim_mass = [] if true_mass is None else ['-p', f'object_mass:={true_mass}']
-    moments = ['-p', f'object_description:={args.object_description}', '-p', f'hand_moments:={not args.ideal}']
+    """Run one strategy: start the nodes of its table (:func:`capacity_bringup.run_nodes.run_nodes`), follow
+    the run, stop them, summarise the bag; returns (summary dict, figure path)."""
+    bag = args.out / strategy
+    log_dir = args.out / 'logs' / strategy
+    nodes = run_nodes(strategy, args, bag, log_dir)
+    first, last = stop_stages(nodes)   # the sim first, the recorder last (it records until then)
+    run = Supervisor(log_dir, first=first, last=last)
     monitor.reset()
     print(f'[{strategy}] starting nodes (logs: {run.log_dir})', flush=True)
-    run.start('bag_recorder', 'capacity_bringup', 'bag_recorder', *sim_time, '-p', f'output:={bag}',
-              '-p', f'record_markers:={bool(args.markers)}')
-    if args.markers:
-        for arm in ARMS:
-            run.start(f'polytope_markers_{arm}', 'capacity_ros', 'polytope_markers', '-r', f'__ns:=/{arm}',
-                      '--params-file', cfg / 'polytope_markers.yaml', *sim_time)
-        run.start('pair_polytope_markers', 'capacity_ros', 'pair_polytope_markers', *sim_time,
-                  '-p', f'object_description:={args.object_description}')
-    for arm in ARMS:
-        # Lockstep: the sim publishes one joint state per 25 ms boundary, so trigger:=joint_state gives
-        # exactly one capacity per boundary, from exactly that sample (whatever /clock's arrival order).
-        run.start(f'capacity_node_{arm}', 'capacity_ros', 'capacity_node', '-r', f'__ns:=/{arm}',
-                  '--params-file', cfg / 'capacity.yaml', *sim_time, '-p', 'trigger:=joint_state')
-        if args.posture:
-            # Lockstep: one posture target per 25 ms boundary sample (trigger:=joint_state), which the sim
-            # waits for (wait_for_posture_targets), so --posture runs reproduce. posture.yaml's gain and
-            # max_step are per update at its rate_hz (10 Hz): scaled to 40 updates/s they keep its speed.
-            run.start(f'posture_node_{arm}', 'capacity_ros', 'posture_node', '-r', f'__ns:=/{arm}',
-                      '--params-file', cfg / 'posture.yaml', *sim_time, '-p', 'trigger:=joint_state',
-                      *posture_per_boundary(cfg / 'posture.yaml', arm))
-    run.start('load_sharing_node', 'capacity_ros', 'load_sharing_node', '--params-file', cfg / 'load_sharing.yaml',
-              *sim_time, '-p', f'strategy:={strategy}', *mass, *moments)
+    sim = _start_nodes(strategy, run, nodes, monitor)
+    _follow(strategy, args, run, sim, monitor)
+    cpu, unclean = _stop(strategy, args, run, sim, monitor)
+    return _summarize(strategy, args, run, bag, cpu, unclean)
+
+
+def _start_nodes(strategy, run, nodes, monitor):
+    """Start the rows in their order, the sim once every other node is up and subscribed (at most 60 s);
+    returns the sim's Popen."""
+    # MUJOCO_GL=disable: no node renders, and `import mujoco` otherwise loads its GLFW context (~0.3-0.7 s
+    # of every sim start); a MUJOCO_GL of the user's is kept
+    env = {'PYTHONUNBUFFERED': '1', 'MUJOCO_GL': os.environ.get('MUJOCO_GL', 'disable')}
+    sim = next(n for n in nodes if n.role == SIM)
+    for node in nodes:
+        if node is not sim:
+            run.start(node.name, node.command(), env)
+    counts = ready_counts(nodes)
     deadline = time.monotonic() + 60.0
-    while not monitor.ready():
+    while not monitor.ready(counts):
         monitor.spin(0.1)
         if run.failed() or time.monotonic() > deadline:
             failed = run.failed()
             run.stop_all()
             why = f'a node failed at start-up: {run.causes(failed)}' if failed else 'nodes did not come up in 60 s'
             raise RuntimeError(f'[{strategy}] {why} (logs: {run.log_dir})')
-    # The sim starts once every node that must see the first samples is matched: per arm, joint_states
-    # go to the capacity node and the recorder (+ posture node, + markers); /clock to the 2 capacity
-    # nodes, the load-sharing node and the recorder (+ 2 posture nodes, + 3 marker nodes). Counting
-    # fewer lets the sim start before a capacity node is matched (a lost first tick).
-    posture, markers = int(bool(args.posture)), int(bool(args.markers))
-    subscribers = (2 + posture + markers, 4 + 2 * posture + 3 * markers)
-    sim_args = ['-p', f'sim_config:={args.sim_config}', '-p', 'lockstep:=true', '-p', f'lockstep_period:={LOCKSTEP_PERIOD}',
-                '-p', f'min_state_subscribers:={subscribers[0]}', '-p', f'min_clock_subscribers:={subscribers[1]}',
-                # deterministic run: wait for each split rather than continue with held setpoints
-                '-p', 'lockstep_timeout:=10.0', '-p', f'ideal:={args.ideal}', *sim_mass,
-                '-p', f'wait_for_posture_targets:={bool(args.posture)}',
-                '-p', f'lockstep_latency:={args.chain_latency}',
-                '-p', f'object_description:={args.object_description}',
-                '-p', f'operator_model:={args.operator_gains.model}', '-p', f'operator_delay:={args.operator_gains.person.delay}',
-                '-p', f"follow:={'enabled' if args.follow else 'disabled'}", *hold]
-    if args.plant_mismatch is not None:
-        sim_args += ['-p', 'plant_mismatch:=enabled', '-p', f'plant_mismatch_seed:={args.plant_mismatch}']
-    if args.scenario is not None:
-        sim_args += ['-p', f'scenario:={args.scenario}']
-    if args.duration is not None:
-        sim_args += ['-p', f'duration:={args.duration}']
-    sim = run.start('dual_panda_sim', 'dual_arm_sim', 'dual_panda_sim', *sim_args)
+    # the sim itself waits until the subscribers its row counts (min_state_subscribers ...) are matched
+    return run.start(sim.name, sim.command(), env)
+
+
+def _follow(strategy, args, run, sim, monitor):
+    """The progress line until the sim ends, a node fails or ``--wall-timeout`` passes; with ``--duration 0``
+    a Ctrl-C stops the sim and the run is analysed as usual."""
     t0 = time.monotonic()
     tty = sys.stdout.isatty()
     period = 0.5 if tty else 5.0    # one line per 5 s in logs, a live line on a terminal
@@ -455,6 +302,11 @@ def run_strategy(strategy, args, monitor):
             break
     if tty:
         print(flush=True)
+
+
+def _stop(strategy, args, run, sim, monitor):
+    """Stop every node after the run; RuntimeError if the run itself is broken. Returns (CPU s per node
+    before the stop, {node: exit code} of the nodes that did not stop cleanly)."""
     timed_out = sim.poll() is None
     monitor.spin(1.0)   # the recorder drains the last messages
     failed_during_run = set(run.failed())   # exited non-zero before being told to stop
@@ -472,6 +324,21 @@ def run_strategy(strategy, args, monitor):
     for n, c in unclean.items():
         print(f'warning: [{strategy}] {n} did not stop cleanly after the run (exit {c}; its log has the '
               f'Python stack: {run.log_dir / (n + ".log")})', file=sys.stderr, flush=True)
+    return cpu, unclean
+
+
+def read_run_stats(path):
+    """The sim's run statistics (the JSON object dual_panda_sim writes to its ``run_stats_file``), or None
+    if there is none (a sim that was killed writes none)."""
+    try:
+        stats = json.loads(Path(path).read_text())
+    except (OSError, ValueError):
+        return None
+    return stats if isinstance(stats, dict) else None
+
+
+def _summarize(strategy, args, run, bag, cpu, unclean):
+    """The run's summary from its bag and the sim's run statistics, and its figure: (summary, figure path)."""
     # A Ctrl-C while the bag is read and summarised takes effect after it (a few s), then stops as at any other
     # moment: raised inside rclpy's deserialisation (a pybind call) it came out as a TypeError traceback.
     with INTERRUPTS.deferred():
@@ -489,40 +356,17 @@ def run_strategy(strategy, args, monitor):
         summary['pair_follows'] = bool(args.follow)
         summary['plant_mismatch'] = args.plant_mismatch is not None
         summary['operator_delay'] = float(args.operator_gains.person.delay) if args.operator_gains.model == 'person' else 0.0
-        # Lockstep waits that timed out make a run non-reproducible: count the sim's (throttled) warnings.
-        sim_log = (run.log_dir / 'dual_panda_sim.log').read_text()
-        summary['lockstep_timeouts'] = sim_log.count('lockstep: no setpoints')
+        # Lockstep waits that timed out make a run non-reproducible: the sim counts every one in its run
+        # statistics (None: the sim wrote none)
+        timeouts = (read_run_stats(run.log_dir / RUN_STATS_FILE) or {}).get('lockstep_timeouts')
+        summary['lockstep_timeouts'] = timeouts if isinstance(timeouts, int) else None
+        if summary['lockstep_timeouts'] is None:
+            print(f'warning: [{strategy}] no run statistics from the simulation ({run.log_dir / RUN_STATS_FILE}): '
+                  'lockstep timeouts unknown', file=sys.stderr, flush=True)
         summary['unclean_stops'] = {n: int(c) for n, c in unclean.items()}
         summary['cpu_seconds'] = cpu    # per node, at the end of the run (before the stop)
-        figure = plot_run(series, out / f'{strategy}.png')
+        figure = plot_run(series, args.out / f'{strategy}.png')
     return summary, figure
-
-
-def start_hold(load_sharing_yaml):
-    """s the simulated arms stay braked while the load-sharing node weighs the object: its
-    mass_estimate_duration (default 0.25 s) + 0.25 s (the brakes settle in ~0.1 s), on the lockstep grid."""
-    import yaml
-
-    from node_runtime.params import params_file_section
-
-    section = params_file_section(yaml.safe_load(Path(load_sharing_yaml).read_text()), '/load_sharing_node')
-    duration = float(section.get('mass_estimate_duration', 0.25))
-    return math.ceil((duration + 0.25) / LOCKSTEP_PERIOD - 1e-9) * LOCKSTEP_PERIOD
-
-
-def posture_per_boundary(posture_yaml, arm):
-    """``-p`` overrides that give a posture node updating at every lockstep boundary the speed its
-    params file sets at ``rate_hz``: ``gain`` and ``max_step`` are per update, so both scale by
-    ``rate_hz * LOCKSTEP_PERIOD``."""
-    import yaml
-
-    from capacity_ros.posture_node import PARAMETERS
-    from node_runtime.params import params_file_section
-    with open(posture_yaml) as f:
-        params = params_file_section(yaml.safe_load(f), f'/{arm}/posture_node')
-    value = {k: float(params.get(k, PARAMETERS[k][0])) for k in ('rate_hz', 'gain', 'max_step')}
-    scale = value['rate_hz'] * LOCKSTEP_PERIOD
-    return ['-p', f"gain:={value['gain'] * scale!r}", '-p', f"max_step:={value['max_step'] * scale!r}"]
 
 
 def _panda_limits():
@@ -710,9 +554,9 @@ def main(argv=None):
 def _interrupted(signame):
     """Ctrl-C / SIGTERM: stop every process started (sim, chain, recorder last), report the bags."""
     INTERRUPTS.ignore()   # finish the stop (each process: SIGINT, SIGKILL after 10 s)
-    procs = sum(len(run.procs) for run in RUNS)
+    procs = sum(len(run.procs) for run in SUPERVISORS)
     bags = []
-    for run in RUNS:
+    for run in SUPERVISORS:
         run.stop_all()
         for name, proc in run.procs.items():
             if name == 'bag_recorder':

@@ -1,0 +1,199 @@
+"""The nodes of one experiment run as data: a table of :class:`NodeSpec` rows, and what follows from it.
+
+:func:`run_nodes` writes the table of one strategy's run: the bag recorder, the force polytope marker
+nodes (``--markers``), per arm the capacity node (and the posture node, ``--posture``), the load-sharing
+node, and the simulation, whose start-up parameters are derived from the rows before it:
+
+- ``min_state_subscribers``: how many rows subscribe each arm's ``joint_states`` (the same for every arm);
+- ``min_clock_subscribers``: how many rows subscribe ``/clock``;
+- ``wait_for_posture_targets``: whether a posture node is a row that lockstep waits for.
+
+The sim starts once every such subscriber is matched: counting fewer lets it start before a capacity
+node is matched (a lost first tick). :func:`start_order` is the order the rows start in (the recorder
+first, so it records everything; the simulation last, once every subscriber is there);
+:func:`stop_stages` the names the supervisor stops first (the simulation) and last (the recorder);
+:func:`ready_counts` the subscriber counts the orchestrator waits for before it starts the simulation.
+Each row's :meth:`NodeSpec.command` is its ``ros2 run`` command line: remapped namespace, params files,
+then the ``-p`` parameters in the table's order.
+"""
+import dataclasses
+import math
+from pathlib import Path
+from typing import Dict, Optional, Tuple
+
+ARMS = ('left_arm', 'right_arm')
+LOCKSTEP_PERIOD = 0.025   # s: one boundary per capacity tick (40 Hz); passed to the sim
+LOCKSTEP_TIMEOUT = 10.0   # s wall: a deterministic run waits for each split rather than continue with held setpoints
+RECORDER, OBSERVER, CHAIN, SIM = 'recorder', 'observer', 'chain', 'sim'   # roles, in start order
+RUN_STATS_FILE = 'dual_panda_sim.run_stats.json'   # in the run's log folder: the sim's run statistics
+
+__all__ = ['ARMS', 'LOCKSTEP_PERIOD', 'LOCKSTEP_TIMEOUT', 'RUN_STATS_FILE', 'RECORDER', 'OBSERVER', 'CHAIN', 'SIM',
+           'NodeSpec', 'run_nodes', 'start_order', 'stop_stages', 'subscriber_counts', 'ready_counts', 'start_hold',
+           'posture_per_boundary']
+
+
+@dataclasses.dataclass(frozen=True)
+class NodeSpec:
+    """One node of a run.
+
+    ``name``: its process (and log) name; ``namespace``: ``-r __ns:=`` (None: the root); ``params_files``:
+    ``--params-file`` each; ``parameters``: ``-p name:=value`` each, in order (values as ``str()`` writes
+    them); ``subscribes``: the topics of the start-up checks it subscribes (``/<arm>/joint_states`` and
+    ``/clock``, which the sim waits for, ``/<arm>/capacity``, which the orchestrator waits for too);
+    ``lockstep_waits``: whether the sim's lockstep boundary waits for what it computes; ``role``: recorder,
+    observer, chain or sim (the start order, see the module doc)."""
+
+    name: str
+    package: str
+    executable: str
+    role: str
+    namespace: Optional[str] = None
+    params_files: Tuple[Path, ...] = ()
+    parameters: Tuple[Tuple[str, object], ...] = ()
+    subscribes: Tuple[str, ...] = ()
+    lockstep_waits: bool = False
+
+    def ros_args(self):
+        args = [] if self.namespace is None else ['-r', f'__ns:={self.namespace}']
+        for path in self.params_files:
+            args += ['--params-file', str(path)]
+        for name, value in self.parameters:
+            args += ['-p', f'{name}:={value}']
+        return args
+
+    def command(self):
+        return ['ros2', 'run', self.package, self.executable, '--ros-args', *self.ros_args()]
+
+
+def subscriber_counts(nodes):
+    """{topic: how many of ``nodes`` subscribe it} over their ``subscribes``."""
+    counts: Dict[str, int] = {}
+    for node in nodes:
+        for topic in node.subscribes:
+            counts[topic] = counts.get(topic, 0) + 1
+    return counts
+
+
+def ready_counts(nodes):
+    """{topic: subscribers} the orchestrator waits for before it starts the sim: every row's but the sim's."""
+    return subscriber_counts([n for n in nodes if n.role != SIM])
+
+
+def start_order(nodes):
+    """The rows by role (recorder, observers, chain, sim), in table order within a role."""
+    rank = {RECORDER: 0, OBSERVER: 1, CHAIN: 2, SIM: 3}
+    return sorted(nodes, key=lambda n: rank[n.role])
+
+
+def stop_stages(nodes):
+    """(names stopped first: the sim, names stopped last: the recorder); the rest in between, at once."""
+    return ([n.name for n in nodes if n.role == SIM], [n.name for n in nodes if n.role == RECORDER])
+
+
+def _sim_start_counts(nodes):
+    """(min_state_subscribers, min_clock_subscribers, wait_for_posture_targets) the rows ``nodes`` give the sim."""
+    counts = subscriber_counts(nodes)
+    state = {counts.get(f'/{arm}/joint_states', 0) for arm in ARMS}
+    if len(state) != 1:
+        raise ValueError(f'the arms\' joint_states have different subscriber counts {sorted(state)}: the sim '
+                         'waits for one count on every arm')
+    posture = any(n.lockstep_waits for n in nodes if n.executable == 'posture_node')
+    return state.pop(), counts.get('/clock', 0), posture
+
+
+def run_nodes(strategy, args, bag, log_dir):
+    """The table of one strategy's run (``args``: run_experiment's parsed arguments), in start order.
+    ``bag``: the recorder's output; ``log_dir``: where the sim writes its run statistics (RUN_STATS_FILE)."""
+    cfg = args.config_dir
+    sim_time = (('use_sim_time', 'true'),)
+    clock, states = ('/clock',), tuple(f'/{arm}/joint_states' for arm in ARMS)
+    capacities = tuple(f'/{arm}/capacity' for arm in ARMS)
+    nodes = [NodeSpec('bag_recorder', 'capacity_bringup', 'bag_recorder', RECORDER,
+                      parameters=sim_time + (('output', bag), ('record_markers', bool(args.markers))),
+                      subscribes=states + clock + capacities)]
+    if args.markers:    # off the 40 Hz path: lockstep does not wait for them
+        for arm in ARMS:
+            nodes.append(NodeSpec(f'polytope_markers_{arm}', 'capacity_ros', 'polytope_markers', OBSERVER,
+                                  namespace=f'/{arm}', params_files=(cfg / 'polytope_markers.yaml',),
+                                  parameters=sim_time, subscribes=(f'/{arm}/joint_states',) + clock))
+        nodes.append(NodeSpec('pair_polytope_markers', 'capacity_ros', 'pair_polytope_markers', OBSERVER,
+                              parameters=sim_time + (('object_description', args.object_description),),
+                              subscribes=clock + capacities))
+    for arm in ARMS:
+        # Lockstep: the sim publishes one joint state per 25 ms boundary, so trigger:=joint_state gives
+        # exactly one capacity per boundary, from exactly that sample (whatever /clock's arrival order).
+        nodes.append(NodeSpec(f'capacity_node_{arm}', 'capacity_ros', 'capacity_node', CHAIN, namespace=f'/{arm}',
+                              params_files=(cfg / 'capacity.yaml',),
+                              parameters=sim_time + (('trigger', 'joint_state'),),
+                              subscribes=(f'/{arm}/joint_states',) + clock, lockstep_waits=True))
+        if args.posture:
+            # Lockstep: one posture target per 25 ms boundary sample (trigger:=joint_state), which the sim
+            # waits for (wait_for_posture_targets), so --posture runs reproduce. posture.yaml's gain and
+            # max_step are per update at its rate_hz (10 Hz): scaled to 40 updates/s they keep its speed.
+            nodes.append(NodeSpec(f'posture_node_{arm}', 'capacity_ros', 'posture_node', CHAIN, namespace=f'/{arm}',
+                                  params_files=(cfg / 'posture.yaml',),
+                                  parameters=sim_time + (('trigger', 'joint_state'),)
+                                  + posture_per_boundary(cfg / 'posture.yaml', arm),
+                                  subscribes=(f'/{arm}/joint_states',) + clock, lockstep_waits=True))
+    if args.estimate_mass:
+        mass = (('mass_source', 'estimate'),)
+    else:
+        mass = () if args.mass is None else (('object_mass', args.mass),)
+    nodes.append(NodeSpec('load_sharing_node', 'capacity_ros', 'load_sharing_node', CHAIN,
+                          params_files=(cfg / 'load_sharing.yaml',),
+                          parameters=sim_time + (('strategy', strategy),) + mass
+                          + (('object_description', args.object_description), ('hand_moments', not args.ideal)),
+                          subscribes=clock + capacities, lockstep_waits=True))
+    nodes.append(_sim_node(args, nodes, log_dir))
+    return start_order(nodes)
+
+
+def _sim_node(args, nodes, log_dir):
+    """The simulation's row: lockstep, its start-up waits derived from ``nodes`` (the rest of the run)."""
+    state, clock, posture = _sim_start_counts(nodes)
+    true_mass = args.true_mass if args.true_mass is not None else args.mass
+    p = [('sim_config', args.sim_config), ('lockstep', 'true'), ('lockstep_period', LOCKSTEP_PERIOD),
+         ('min_state_subscribers', state), ('min_clock_subscribers', clock),
+         ('lockstep_timeout', LOCKSTEP_TIMEOUT), ('ideal', args.ideal)]
+    p += [] if true_mass is None else [('object_mass', true_mass)]
+    p += [('wait_for_posture_targets', posture), ('lockstep_latency', args.chain_latency),
+          ('object_description', args.object_description), ('operator_model', args.operator_gains.model),
+          ('operator_delay', args.operator_gains.person.delay),
+          ('follow', 'enabled' if args.follow else 'disabled')]
+    if args.estimate_mass:
+        p.append(('start_hold', start_hold(args.config_dir / 'load_sharing.yaml')))
+    if args.plant_mismatch is not None:
+        p += [('plant_mismatch', 'enabled'), ('plant_mismatch_seed', args.plant_mismatch)]
+    if args.scenario is not None:
+        p.append(('scenario', args.scenario))
+    if args.duration is not None:
+        p.append(('duration', args.duration))
+    p.append(('run_stats_file', Path(log_dir) / RUN_STATS_FILE))
+    return NodeSpec('dual_panda_sim', 'dual_arm_sim', 'dual_panda_sim', SIM, parameters=tuple(p))
+
+
+def start_hold(load_sharing_yaml):
+    """s the simulated arms stay braked while the load-sharing node weighs the object: its
+    mass_estimate_duration (default 0.25 s) + 0.25 s (the brakes settle in ~0.1 s), on the lockstep grid."""
+    import yaml
+
+    from node_runtime.params import params_file_section
+
+    section = params_file_section(yaml.safe_load(Path(load_sharing_yaml).read_text()), '/load_sharing_node')
+    duration = float(section.get('mass_estimate_duration', 0.25))
+    return math.ceil((duration + 0.25) / LOCKSTEP_PERIOD - 1e-9) * LOCKSTEP_PERIOD
+
+
+def posture_per_boundary(posture_yaml, arm):
+    """``(name, value)`` overrides that give a posture node updating at every lockstep boundary the speed
+    its params file sets at ``rate_hz``: ``gain`` and ``max_step`` are per update, so both scale by
+    ``rate_hz * LOCKSTEP_PERIOD``."""
+    import yaml
+
+    from capacity_ros.posture_node import PARAMETERS
+    from node_runtime.params import params_file_section
+    with open(posture_yaml) as f:
+        params = params_file_section(yaml.safe_load(f), f'/{arm}/posture_node')
+    value = {k: float(params.get(k, PARAMETERS[k][0])) for k in ('rate_hz', 'gain', 'max_step')}
+    scale = value['rate_hz'] * LOCKSTEP_PERIOD
+    return (('gain', value['gain'] * scale), ('max_step', value['max_step'] * scale))
