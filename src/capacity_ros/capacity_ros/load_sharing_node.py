@@ -506,13 +506,23 @@ class LoadSharingNode(LifecycleNode):
     def update(self, msgs):
         """The split of one tick from each arm's capacity ``msgs`` (in the order of ``arms``)."""
         stale = [arm for arm, msg in zip(self.arms, msgs) if self._is_stale(msg)]
+        stamp = min((m.header.stamp for m in msgs), key=lambda s: (s.sec, s.nanosec))
+        if self.weighing is not None:
+            # Weighing takes every complete tick, by its stamps, unless it is from another clock (ahead): a still,
+            # braked object measured a few ticks before this node's clock is still measured, and a lockstep
+            # simulation's start hold may run ahead of this node (dropping those ticks made the estimate depend
+            # on the machine's load).
+            ahead = [arm for arm, msg in zip(self.arms, msgs) if self._stamp_ns(msg) - self.lag_ns >
+                     self.get_clock().now().nanoseconds]
+            if ahead:
+                self.hold(ahead)
+                return
+            if not self._weigh(msgs, stamp):
+                return                    # no split before the object is weighed
         if stale:
             self.hold(stale)
             return
         self._report_stale([])
-        stamp = min((m.header.stamp for m in msgs), key=lambda s: (s.sec, s.nanosec))
-        if self.weighing is not None and not self._weigh(msgs, stamp):
-            return                        # no split before the object is weighed
         self.splits += 1
         previous = None if self.held is None else self.held.split
         # the rate limit runs in the capacities' time (their stamps), so a lockstep run is reproducible
