@@ -498,3 +498,27 @@ def test_a_run_stopped_before_the_release_reports_no_release_line():
     tr.alive = False
     runner.wait_for_peers()                                    # shut down during the start-up: silent
     assert log.lines == [] and tr.calls == []
+
+
+def test_a_paced_start_hold_waits_for_every_arms_capacity_of_each_boundary():
+    """pace_hold: each boundary of the hold waits for the capacities stamped >= it (the chain weighs every state),
+    here 0.25 s of wall after its joint states; without pacing the hold waits for nothing."""
+    def hold(pace):
+        runner, sim, tr, log, clock = make(hold_steps=8, pace_hold=pace, duration_steps=4)
+        waits = []
+        for step in (0, 4):
+            tr.publish_state(step, True, True)
+            tr.at(clock.t + 0.25, lambda t=step * DT_NS: [runner.capacities.put(a, t, None) for a in ARMS])
+            start = clock.t
+            assert runner.boundary(step) is Boundary.BRAKED_START
+            waits.append(clock.t - start)
+        return waits, runner, log
+
+    assert hold(pace=False)[0] == [0.0, 0.0]
+    waits, runner, log = hold(pace=True)
+    assert waits == [0.25, 0.25] and runner.stats.lockstep_timeouts == 0 and log.of('warning') == []
+    # capacities that never come: each wait counted, a warning once, the hold goes on
+    runner.capacities = Inputs(ARMS, 'capacity')
+    assert runner.boundary(4) is Boundary.BRAKED_START and runner.boundary(4) is Boundary.BRAKED_START
+    assert runner.stats.lockstep_timeouts == 2 and len(log.of('warning')) == 1
+    assert 'start hold: no capacity stamped >= 0.004 s from left_arm, right_arm' in log.of('warning')[0]

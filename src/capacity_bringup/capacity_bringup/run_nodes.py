@@ -161,7 +161,8 @@ def _sim_node(args, nodes, log_dir):
           ('operator_delay', args.operator_gains.person.delay),
           ('follow', 'enabled' if args.follow else 'disabled')]
     if args.estimate_mass:
-        p.append(('start_hold', start_hold(args.config_dir / 'load_sharing.yaml')))
+        # braked while the pair weighs the object, every boundary's capacities awaited (a reproducible weighing)
+        p += [('start_hold', start_hold(args.config_dir / 'load_sharing.yaml')), ('pace_start_hold', 'true')]
     if args.plant_mismatch is not None:
         p += [('plant_mismatch', 'enabled'), ('plant_mismatch_seed', args.plant_mismatch)]
     if args.scenario is not None:

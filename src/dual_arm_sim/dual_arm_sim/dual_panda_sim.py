@@ -75,6 +75,7 @@ import sys
 import time
 from typing import List
 
+from capacity_msgs.msg import ArmCapacity as ArmCapacityMsg
 from capacity_msgs.msg import GraspState as GraspStateMsg
 from capacity_msgs.msg import ReflexEvent as ReflexEventMsg
 from geometry_msgs.msg import PoseStamped, Vector3Stamped, WrenchStamped
@@ -172,6 +173,9 @@ PARAMETERS = {
     'duration': (-1.0, 's of sim time to run after the brakes release; < 0: the scenario\'s '
                        'duration; 0: until shut down. Then the node exits with code 0',
                  {'range': (-1.0e9, 1.0e9)}),
+    'pace_start_hold': (False, 'lockstep, with start_hold: wait at each boundary of the hold for every arm\'s '
+                               '<arm>/capacity stamped >= it (the capacity nodes\' ArmCapacity), so the load-sharing '
+                               "node's weighing sees every boundary's state whatever the machine's load"),
     'recovery_hold': (0.1, 's of sim time an error recovery keeps the brakes on (motors off) before the torque '
                            'loops resume', {'range': (0.0, 10.0)}),
     'world_frame': ('world', 'frame_id of the object poses and tracking errors'),
@@ -184,6 +188,27 @@ PARAMETERS = {
                                         'false: posture targets are applied when they arrive'),
 }
 
+
+
+def _sim_config(p):
+    """The simulation's configuration: sim.yaml and the object description, with the parameters' overrides."""
+    try:
+        config = load_config(p['sim_config'] or None, p['object_description'] or None)
+        if p['object_mass'] > 0.0:
+            config = config.with_mass(p['object_mass'])
+        if p['ideal']:
+            config = config.ideal()
+        config = config.with_operator(p['operator_model'] or None,
+                                      p['operator_delay'] if p['operator_delay'] >= 0.0 else None)
+        if p['follow']:
+            config = config.with_follow(p['follow'] == 'enabled')
+        if p['plant_mismatch'] or p['plant_mismatch_seed'] >= 0:
+            enabled = p['plant_mismatch'] == 'enabled' if p['plant_mismatch'] else config.plant_mismatch.enabled
+            config = config.with_plant_mismatch(enabled, p['plant_mismatch_seed'] if p['plant_mismatch_seed'] >= 0
+                                                else None)
+    except (ValueError, OSError) as err:   # ConfigError, YAML and file errors
+        raise ParameterError(f"parameter 'sim_config': {err}") from err
+    return config
 
 
 def _check_parameters(p) -> None:
@@ -228,37 +253,43 @@ class DualPandaSim(Node):
         p = declare_parameters(self, PARAMETERS, read_only=True)
         _check_parameters(p)
         self.p = p
-        try:
-            config = load_config(p['sim_config'] or None, p['object_description'] or None)
-            if p['object_mass'] > 0.0:
-                config = config.with_mass(p['object_mass'])
-            if p['ideal']:
-                config = config.ideal()
-            config = config.with_operator(p['operator_model'] or None,
-                                          p['operator_delay'] if p['operator_delay'] >= 0.0 else None)
-            if p['follow']:
-                config = config.with_follow(p['follow'] == 'enabled')
-            if p['plant_mismatch'] or p['plant_mismatch_seed'] >= 0:
-                enabled = p['plant_mismatch'] == 'enabled' if p['plant_mismatch'] else config.plant_mismatch.enabled
-                config = config.with_plant_mismatch(enabled, p['plant_mismatch_seed'] if p['plant_mismatch_seed'] >= 0
-                                                    else None)
-        except (ValueError, OSError) as err:   # ConfigError, YAML and file errors
-            raise ParameterError(f"parameter 'sim_config': {err}") from err
+        config = _sim_config(p)
         try:
             scenario = load_scenario(p['scenario'] or config.scenario_path)
             self.sim = DualArmSimulation(config, scenario, start_braked=True)
         except (ValueError, OSError) as err:   # ScenarioError, unreachable poses, file errors
             raise ParameterError(f"parameter 'scenario': {err}") from err
         self.arms = list(self.sim.arm_names)
+        self.dt_ns = int(round(self.sim.model.opt.timestep * 1e9))
+        settings = self._run_settings(p, scenario)
+        self.frame = p['world_frame']
+        self._log_start(p, config, scenario, settings)
+        self._create_interfaces()
+        self.runner = Runner(self.sim, self, settings, self.arms, _StopSafeLogger(self), clock=time.monotonic)
+        self._stop = False
+        self._first_states_acked = False
+        self.finished = Future()
+        self.rejected = 0
+        self.posture_targets_applied = 0
+        self._executor = None                     # set by spin(): physics and callbacks share it
+        self._capacity_subs = []
+        if settings.pace_hold:   # the start hold's pacing only (a robot does not read capacities)
+            self._capacity_subs = [self.create_subscription(
+                ArmCapacityMsg, f'{arm}/capacity', lambda msg, a=arm: self.runner.capacities.put(
+                    a, conv.stamp_ns(msg.header.stamp), None), SETPOINT_QOS) for arm in self.arms]
+        self._inputs = InputWait(self, self._setpoint_subs + self._posture_subs + self._capacity_subs)
+        warn_unknown_parameters(self)
+
+    def _run_settings(self, p, scenario) -> RunSettings:
+        """The run protocol's settings (steps of 1 ms) from the parameters; a ParameterError names a bad one."""
         dt = self.sim.model.opt.timestep
-        self.dt_ns = int(round(dt * 1e9))
         chunk = int(round(p['lockstep_period'] / dt))
         tel_every = int(round(1.0 / (p['telemetry_rate'] * dt)))
         if p['lockstep'] and chunk % tel_every:
             raise ParameterError(f"parameter 'telemetry_rate' ({p['telemetry_rate']} Hz) must "
                                  f"divide the lockstep chunk ({p['lockstep_period']} s)")
         dur = scenario.duration if p['duration'] < 0 else p['duration']
-        settings = RunSettings(
+        return RunSettings(
             dt_ns=self.dt_ns, lockstep=p['lockstep'], chunk=chunk, telemetry_every=tel_every,
             joint_state_every=int(round(1.0 / (p['joint_state_rate'] * dt))),
             duration_steps=int(round(dur / dt)) if dur > 0 else None,
@@ -267,16 +298,22 @@ class DualPandaSim(Node):
             wait_for_posture_targets=p['wait_for_posture_targets'] and p['lockstep'],
             serve_period=self.SERVE_PERIOD,
             latency_steps=int(round(p['lockstep_latency'] / dt)) if p['lockstep'] else 0,
-            hold_steps=int(round(p['start_hold'] / dt)))
-        self.frame = p['world_frame']
+            hold_steps=int(round(p['start_hold'] / dt)),
+            pace_hold=p['pace_start_hold'] and p['lockstep'] and p['start_hold'] > 0.0)
+
+    def _log_start(self, p, config, scenario, settings) -> None:
         self.get_logger().info(
             f"scenario '{scenario.name}' ({scenario.duration:g} s), object {config.model.obj.mass:g}"
-            f" kg held by {self._grasp_text(config)}, {'lockstep' if p['lockstep'] else 'free run'}, joint_state_rate {p['joint_state_rate']:g} Hz, "
+            f" kg held by {self._grasp_text(config)}, {'lockstep' if p['lockstep'] else 'free run'}, "
+            f"joint_state_rate {p['joint_state_rate']:g} Hz, "
             f"{'IDEAL hardware' if p['ideal'] else 'realistic hardware'} ({self._operator_text(config.operator)}; "
-            f"the pair {'follows a push' if config.controller.follow.enabled else 'leaves position and yaw to the operator'}){'; PLANT MISMATCH seed ' + str(config.plant_mismatch.seed) if config.plant_mismatch.enabled else ''}"
+            f"the pair {'follows a push' if config.controller.follow.enabled else 'leaves position and yaw to the operator'})"
+            + (f'; PLANT MISMATCH seed {config.plant_mismatch.seed}' if config.plant_mismatch.enabled else '')
             + (f", chain latency {p['lockstep_latency'] * 1e3:g} ms" if settings.latency_steps else '')
             + (', waiting for posture targets' if settings.wait_for_posture_targets else ''))
 
+    def _create_interfaces(self) -> None:
+        """The robot's topics (per arm, the object's, TF, the URDFs) and the error-recovery service."""
         self.clock_pub = self.create_publisher(Clock, '/clock', CLOCK_QOS)
         self.js_pub, self.cmd_pub, self.err_pub, self.reflex_pub, self.grasp_pub = {}, {}, {}, {}, {}
         self._setpoint_subs, self._posture_subs = [], []
@@ -311,15 +348,6 @@ class DualPandaSim(Node):
 
         # franka_ros2's error recovery, as a Trigger: after a reflex, brakes -> hold -> resume (DualArmSimulation.recover)
         self.create_service(Trigger, 'error_recovery', self.on_error_recovery)
-        self.runner = Runner(self.sim, self, settings, self.arms, _StopSafeLogger(self), clock=time.monotonic)
-        self._stop = False
-        self._first_states_acked = False
-        self.finished = Future()
-        self.rejected = 0
-        self.posture_targets_applied = 0
-        self._executor = None                     # set by spin(): physics and callbacks share it
-        self._inputs = InputWait(self, self._setpoint_subs + self._posture_subs)
-        warn_unknown_parameters(self)
 
     @staticmethod
     def _grasp_text(config) -> str:

@@ -12,7 +12,9 @@ Lockstep (deterministic): the simulation advances in chunks of ``chunk`` steps. 
    (:meth:`Transport.publish_state`);
 2. stops if the run's end is reached (``duration_steps`` after the brake release, or shutdown);
 3. braked at ``t = 0`` and during the start hold (``hold_steps``: the arms stand on their brakes while the
-   pair weighs the object through its torque sensors): waits for nothing (:attr:`Boundary.BRAKED_START`). Braked later: waits up to
+   pair weighs the object through its torque sensors): waits for nothing (:attr:`Boundary.BRAKED_START`), or, with
+   ``pace_hold``, during the hold for every arm's capacity stamped ``>= t`` (the weighing then sees every
+   boundary's state; a timeout is counted and warned about once). Braked later: waits up to
    ``startup_timeout`` (after the first miss: ``lockstep_timeout``) for every arm's inputs stamped
    ``>= t``; when they are in, applies them and releases the brakes (:attr:`Boundary.RELEASED`), else
    stays braked (:attr:`Boundary.STILL_BRAKED`, a warning the first time). Released: waits up to
@@ -134,6 +136,7 @@ class RunSettings:
     serve_period: float = 0.05            # s wall between Transport.serve calls
     latency_steps: int = 0                # lockstep, released: steps between a boundary and its inputs' use
     hold_steps: int = 0                   # steps the arms stay braked whatever arrives (the pair weighs the object)
+    pace_hold: bool = False               # lockstep: during the hold, wait at each boundary for every arm's capacity
 
     def __post_init__(self):
         for name in ('dt_ns', 'chunk', 'telemetry_every', 'joint_state_every'):
@@ -230,14 +233,16 @@ class Runner:
         self.setpoints = Inputs(self.arms, 'setpoint')
         self.postures = Inputs(self.arms, 'posture target')
         self.required = [self.setpoints] + ([self.postures] if settings.wait_for_posture_targets else [])
+        self.capacities = Inputs(self.arms, 'capacity')   # pace_hold: what the start hold waits for
+        self._warned_hold = False
         self.stats = RunStats()
         self._warned_start = False
         self._next_serve = -math.inf
 
     # ------------------------------------------------------------------ waiting
-    def complete(self, t_ns: Optional[int]) -> bool:
-        """Every required input of every arm is in (stamped ``>= t_ns`` unless None)."""
-        return all(ch.complete(t_ns) for ch in self.required)
+    def complete(self, t_ns: Optional[int], channels=None) -> bool:
+        """Every required input (or those of ``channels``) of every arm is in (stamped ``>= t_ns`` unless None)."""
+        return all(ch.complete(t_ns) for ch in (self.required if channels is None else channels))
 
     def missing(self, t_ns: Optional[int]) -> List[str]:
         """'<arm> <what>' for every required input not yet in, e.g. 'left_arm posture target'."""
@@ -265,14 +270,14 @@ class Runner:
         self.transport.take()
         self.serve()
 
-    def wait_inputs(self, t_ns: int, timeout: float) -> WaitResult:
-        """Wait up to ``timeout`` s for every required input stamped ``>= t_ns``."""
+    def wait_inputs(self, t_ns: int, timeout: float, channels=None) -> WaitResult:
+        """Wait up to ``timeout`` s for every required input (or those of ``channels``) stamped ``>= t_ns``."""
         s = self.settings
         t0 = self.clock()
         deadline = t0 + timeout
         republish = t0 + s.clock_republish_period
         try:
-            while not self.complete(t_ns):
+            while not self.complete(t_ns, channels):
                 if not self.transport.running():
                     return WaitResult.STOPPED
                 now = self.clock()
@@ -283,7 +288,7 @@ class Runner:
                     republish = now + s.clock_republish_period
                     self.transport.publish_clock(t_ns)
                 self.serve()               # may itself run the input callbacks
-                if self.complete(t_ns):
+                if self.complete(t_ns, channels):
                     break
                 self.transport.wait(min(left, s.serve_period))
             return WaitResult.COMPLETE
@@ -346,6 +351,10 @@ class Runner:
                     throttle_duration_sec=1.0)
             self.apply()
             return Boundary.APPLIED if got is WaitResult.COMPLETE else Boundary.TIMED_OUT
+        if step < s.hold_steps and s.pace_hold:
+            if self.wait_hold(step) is WaitResult.STOPPED:
+                return Boundary.STOPPED
+            return Boundary.BRAKED_START
         if step == 0 or step < s.hold_steps:
             return Boundary.BRAKED_START
         got = self.wait_inputs(t_ns, s.lockstep_timeout if self._warned_start else s.startup_timeout)
@@ -362,6 +371,21 @@ class Runner:
                              f'{", ".join(self.missing(t_ns))}; latest stamps {self._stamps()}); arms stay '
                              'braked (are the capacity and load-sharing nodes running with -p use_sim_time:=true?)')
         return Boundary.STILL_BRAKED
+
+    def wait_hold(self, step: int) -> WaitResult:
+        """The start hold, paced (``pace_hold``): wait for every arm's capacity of this boundary, so the chain weighs
+        every boundary's state whatever the machine's load (run ahead, the hold left some unweighed)."""
+        s = self.settings
+        t_ns = step * s.dt_ns
+        got = self.wait_inputs(t_ns, s.lockstep_timeout if self._warned_hold or step else s.startup_timeout,
+                               channels=[self.capacities])
+        if got is WaitResult.TIMEOUT:
+            self.stats.lockstep_timeouts += 1
+            if not self._warned_hold:
+                self._warned_hold = True
+                self.log.warning(f'start hold: no capacity stamped >= {t_ns / NS:.3f} s from '
+                                 f'{", ".join(self.capacities.missing(t_ns))}; the hold goes on unpaced there')
+        return got
 
     def _stamps(self) -> str:
         if len(self.required) == 1:
