@@ -33,7 +33,7 @@ def _run(op_force_z, op_force_x=None, torque=0.5):
 
 def test_a_run_the_arms_carry_succeeds():
     s = summarize(_run(0.01 * WEIGHT), LIMITS, weight=WEIGHT, operator_force_max=30.0, operator_torque_max=2.0)
-    assert s['success'] is True
+    assert s['success'] is True and s['failures'] == []
     assert s['operator_weight_share'] == pytest.approx(0.01)
     assert s['operator_force_saturation'] == 0.0 and s['operator_torque_saturation'] == 0.0
 
@@ -43,6 +43,10 @@ def test_a_person_carrying_six_percent_fails():
     s = summarize(_run(share * WEIGHT), LIMITS, weight=WEIGHT, operator_force_max=30.0)
     assert s['operator_weight_share'] == pytest.approx(share)
     assert s['success'] is False
+    # the verdict says why, and only that (the torques, the target, the grasp are fine)
+    assert s['failures'] == ['the operator carried 6.0 % of the weight (bound 5 %)']
+    from capacity_bringup.experiment import verdict
+    assert verdict(s) == 'FAILED (the operator carried 6.0 % of the weight (bound 5 %))'
     # the same run under a looser, declared bound passes: the bound is the verdict file's, not a constant
     loose = Verdict(max_operator_weight_share=0.07)
     assert summarize(_run(share * WEIGHT), LIMITS, weight=WEIGHT, verdict=loose, operator_force_max=30.0)['success']
@@ -56,6 +60,7 @@ def test_a_saturated_operator_fails():
     expected = np.mean(push[after] >= 0.99 * 30.0)
     assert s['operator_force_saturation'] == pytest.approx(expected) and expected > 0.01
     assert s['success'] is False
+    assert s['failures'] == [f"the operator's force at its cap {100 * expected:.1f} % of the time (bound 1 %)"]
     # below the saturation level (29 N of a 30 N cap) the same push does not count
     s = summarize(_run(0.0, op_force_x=np.minimum(push, 29.0)), LIMITS, weight=WEIGHT, operator_force_max=30.0)
     assert s['operator_force_saturation'] == 0.0 and s['success'] is True
@@ -83,3 +88,18 @@ def test_bad_verdict_files(tmp_path, text, names):
     path.write_text(text)
     with pytest.raises(ValueError, match=names):
         Verdict.from_yaml(path)
+
+
+def test_every_failed_criterion_is_named_with_its_number():
+    run = _run(0.0)
+    run.object_error = (run.object_error[0], np.full(len(run.object_error[0]), 0.045))
+    run.orientation_error = np.full(len(run.object_error[0]), np.radians(3.5))
+    t, torques, names = run.commanded['left_arm']
+    torques = torques.copy()
+    torques[500, 5] = 12.6                      # joint 6 at 1.05 of its 12 Nm once
+    run.commanded['left_arm'] = (t, torques, names)
+    s = summarize(run, LIMITS, weight=WEIGHT, operator_force_max=30.0)
+    assert s['success'] is False
+    assert s['failures'] == ['torque above its limit (left_arm panda_joint6 at 1.050 of it)',
+                             'object 45.0 mm off target (bound 30 mm)',
+                             'object 3.50 deg off its orientation (bound 3 deg)']

@@ -233,6 +233,36 @@ def summarize_grasp(run, slip_max_mm=MAX_GRASP_SLIP_MM, slip_max_deg=MAX_GRASP_S
             'grasp_failure': worst, 'grasp_failure_time': first, 'grasp': per_arm}
 
 
+def _failures(run, verdict, peak, within_limits, errors, orient, grasp, share, saturation):
+    """Why ``success`` is false, one reason per failed criterion (the same tests, in words and numbers)."""
+    why = []
+    if run.reflexes:
+        first = run.reflexes[0]
+        why.append(f"reflex ({first.get('reason', 'torque_limit')}) of {first['arm']} at t={first['time']:.3f} s")
+    if not peak:
+        why.append('no commanded torque recorded')
+    elif not within_limits:
+        arm, joint, ratio = max(((a, j, r) for a, per in peak.items() for j, r in per.items()), key=lambda x: x[2])
+        why.append(f'torque above its limit ({arm} {joint} at {ratio:.3f} of it)')
+    if not len(errors):
+        why.append('no object pose after the settle time')
+    else:
+        if not errors.max() <= verdict.max_position_error:
+            why.append(f'object {1000 * errors.max():.1f} mm off target (bound {1000 * verdict.max_position_error:g} mm)')
+        if not np.degrees(orient.max()) <= verdict.max_orientation_error_deg:
+            why.append(f'object {np.degrees(orient.max()):.2f} deg off its orientation '
+                       f'(bound {verdict.max_orientation_error_deg:g} deg)')
+    if grasp['grasp_failure'] not in (None, 'none'):
+        why.append(f"grasp {grasp['grasp_failure']}")
+    if share > verdict.max_operator_weight_share:
+        why.append(f'the operator carried {100 * share:.1f} % of the weight (bound '
+                   f'{100 * verdict.max_operator_weight_share:g} %)')
+    if saturation > verdict.max_operator_saturation:
+        why.append(f"the operator's force at its cap {100 * saturation:.1f} % of the time (bound "
+                   f'{100 * verdict.max_operator_saturation:g} %)')
+    return why
+
+
 def summarize(run, tau_max, weight=None, slip_max_mm=MAX_GRASP_SLIP_MM, slip_max_deg=MAX_GRASP_SLIP_DEG,
               verdict=VERDICT, operator_force_max=None, operator_torque_max=None):
     """The summary of a run.
@@ -274,7 +304,8 @@ def summarize(run, tau_max, weight=None, slip_max_mm=MAX_GRASP_SLIP_MM, slip_max
         max_grasp_wrench_ratio (the grasp wrench against its set), grasp_failure (none / slip / overload /
         dropped: the worst over the run and the arms; slip also when the slip exceeds slip_max_*),
         grasp_failure_time (s), per-arm details in grasp. success also needs grasp_failure none (a bag
-        without grasp states gives None values and leaves success to the rest).
+        without grasp states gives None values and leaves success to the rest). failures: one short reason per
+        criterion of success that failed, with its number and bound ([] on success).
     """
     peak = {}
     for arm, (_, torques, names) in run.commanded.items():
@@ -326,9 +357,11 @@ def summarize(run, tau_max, weight=None, slip_max_mm=MAX_GRASP_SLIP_MM, slip_max
                                           >= verdict.saturation_level * operator_torque_max))
     person_ok = not share > verdict.max_operator_weight_share and \
         not saturation > verdict.max_operator_saturation
+    failures = _failures(run, verdict, peak, within_limits, errors, orient, grasp, share, saturation)
     return {
         'success': bool(not run.reflexes and within_limits and bool(peak) and on_target and grasp_ok
                         and person_ok),
+        'failures': failures,
         'strategy': run.strategy,
         'reflex_events': run.reflexes,
         'peak_torque_ratio': peak,

@@ -428,24 +428,24 @@ def _event_text(e):
 
 
 def verdict(summary):
-    """One line: success, or what failed (reflex, off target, dropped)."""
+    """One line: success, or every criterion that failed (the summary's ``failures``, with the reflex and the grasp
+    in detail)."""
     if summary['success']:
         return 'success'
     why = []
-    if summary['reflex_events']:
-        why.append(f"reflex: {_event_text(summary['reflex_events'][0])}")
-    if summary.get('grasp_failure') not in (None, 'none'):
-        at = summary.get('grasp_failure_time')
-        why.append(f"grasp {summary['grasp_failure']}" + (f' at t={at:.3f} s' if at is not None else '') +
-                   f" (max slip {summary['max_grasp_slip_mm']:.1f} mm / {summary['max_grasp_slip_deg']:.1f} deg, "
-                   f"max grasp wrench ratio {summary['max_grasp_wrench_ratio']:.2f})")
+    for reason in summary.get('failures', []):
+        if reason.startswith('reflex') and summary['reflex_events']:
+            why.append(f"reflex: {_event_text(summary['reflex_events'][0])}")
+        elif reason.startswith('grasp '):
+            at = summary.get('grasp_failure_time')
+            why.append(f"grasp {summary['grasp_failure']}" + (f' at t={at:.3f} s' if at is not None else '') +
+                       f" (max slip {summary['max_grasp_slip_mm']:.1f} mm / {summary['max_grasp_slip_deg']:.1f} deg, "
+                       f"max grasp wrench ratio {summary['max_grasp_wrench_ratio']:.2f})")
+        else:
+            why.append(reason)
     if summary['object_dropped']:
         why.append('the object came down onto the operator')
-    if not summary['max_object_error'] <= 0.03:
-        why.append(f"object {1000 * summary['max_object_error']:.0f} mm off target (> 30 mm)")
-    if not summary['max_orientation_error_deg'] <= 3.0:
-        why.append(f"object {summary['max_orientation_error_deg']:.1f} deg off its orientation (> 3 deg)")
-    return 'FAILED (' + '; '.join(why or ['torque above a limit']) + ')'
+    return 'FAILED (' + '; '.join(why or ['see summary.json']) + ')'
 
 
 def preflight(args, strategies):
