@@ -87,7 +87,7 @@ def run_node(lockstep, rtf, duration, extra=()):
         sim = procs.start('sim', 'dual_arm_sim', 'dual_panda_sim', '--ros-args',
                           '-p', f'lockstep:={"true" if lockstep else "false"}',
                           '-p', f'real_time_factor:={rtf}', '-p', f'duration:={duration}',
-                          '-p', 'lockstep_timeout:=10.0', *extra)
+                          '-p', 'lockstep_timeout:=10.0', '-p', f'run_stats_file:={logs / "sim_stats.json"}', *extra)
         sim.wait(timeout=900)
         total = time.monotonic() - t0
     finally:
@@ -100,7 +100,7 @@ def run_node(lockstep, rtf, duration, extra=()):
     return {'rtf': float(r.group(3)), 'sim_s': float(r.group(1)), 'wall_s': float(r.group(2)),
             'physics_s': float(r.group(4)), 'publish_s': float(r.group(5)), 'wait_s': float(r.group(6)),
             'age_mean_ms': float(r.group(7)), 'age_max_ms': float(r.group(8)),
-            'process_s': total, 'lockstep_timeouts': text.count('lockstep: no setpoints'),
+            'process_s': total, 'lockstep_timeouts': _timeouts(logs / 'sim_stats.json'),
             'reflex': 'REFLEX' in text, 'logs': str(logs), 'sim_t': sim_t}
 
 
@@ -117,8 +117,15 @@ def run_experiment(duration):
     text = (out / 'logs' / 'adaptive' / 'dual_panda_sim.log').read_text()
     r = RUN_RE.search(text)
     return {'rtf': float(r.group(3)), 'wall_s': float(r.group(2)), 'wait_s': float(r.group(6)),
-            'process_s': total, 'lockstep_timeouts': text.count('lockstep: no setpoints'),
+            'process_s': total, 'lockstep_timeouts': _timeouts(out / 'logs' / 'adaptive' / 'dual_panda_sim.run_stats.json'),
             'success': '| adaptive | yes |' in result.stdout, 'logs': str(out)}
+
+
+def _timeouts(stats_file):
+    """The sim's lockstep timeouts from its run statistics file (every one counted; its warning is throttled)."""
+    import json
+
+    return int(json.loads(Path(stats_file).read_text())['lockstep_timeouts'])
 
 
 def machine():
