@@ -79,7 +79,8 @@ class CleanBuild:
         (self.root / 'capacity_ws').mkdir()
         shutil.copy(REPO / 'capacity_ws' / 'colcon_defaults.yaml', self.root / 'capacity_ws')
         venv = REPO / 'capacity_ws' / '.venv'
-        self.env = {k: v for k, v in os.environ.items() if k not in ('AMENT_PREFIX_PATH', 'PYTHONPATH', 'COLCON_PREFIX_PATH')}
+        self.env = {k: v for k, v in os.environ.items()
+                    if k not in ('AMENT_PREFIX_PATH', 'PYTHONPATH', 'COLCON_PREFIX_PATH')}
         self.env['AMENT_PREFIX_PATH'] = str(venv)
         self.log = tempfile.TemporaryFile('w+')
         self.started = time.monotonic()
@@ -87,7 +88,8 @@ class CleanBuild:
         # a pytest killed without its session's end (SIGTERM, SIGKILL) leaves no build running: the shell
         # gets SIGTERM when pytest dies (--pdeathsig) and kills its process group, the build's every process
         wrapper = 'trap "kill -KILL 0" TERM; nice -n 19 colcon build & wait $!'
-        self.proc = subprocess.Popen(['setpriv', '--pdeathsig', 'TERM', 'bash', '-c', wrapper], cwd=self.root / 'capacity_ws', env=self.env,
+        self.proc = subprocess.Popen(['setpriv', '--pdeathsig', 'TERM', 'bash', '-c', wrapper],
+                                     cwd=self.root / 'capacity_ws', env=self.env,
                                      stdout=self.log, stderr=subprocess.STDOUT, text=True, start_new_session=True)
 
     def wait(self):

@@ -210,7 +210,8 @@ def _basic_value(slot, value, path):
         if isinstance(value, float) and value.is_integer():
             value = int(value)
         if isinstance(value, bool) or not isinstance(value, int):
-            raise CliError(f"Failed to populate field '{path}': expected an integer ({type_string(slot)}), got {value!r}")
+            raise CliError(f"Failed to populate field '{path}': expected an integer ({type_string(slot)}), "
+                           f"got {value!r}")
         return value
     if typename == 'boolean':
         if isinstance(value, bool) or value in (0, 1):
@@ -243,7 +244,8 @@ def fill_message(cls, values, now=None, path=''):
     ``auto`` for a std_msgs/Header with the current time (``now`` is a callable -> Time message).
     """
     type_name = _msg_type_name(cls)
-    if values in ('now', 'auto') and now is not None and type_name in ('builtin_interfaces/msg/Time', 'std_msgs/msg/Header'):
+    if values in ('now', 'auto') and now is not None and type_name in ('builtin_interfaces/msg/Time',
+                                                                       'std_msgs/msg/Header'):
         stamp = now()
         if type_name == 'builtin_interfaces/msg/Time':
             return stamp

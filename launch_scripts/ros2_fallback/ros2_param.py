@@ -235,7 +235,8 @@ def cmd_param_load(args):
     except OSError as err:
         raise CliError(f"Parameter file '{args.parameter_file}': {err.strerror}") from None
     except yaml.YAMLError as err:
-        raise CliError(f"Parameter file '{args.parameter_file}' is not valid YAML: {' '.join(str(err).split())}") from None
+        raise CliError(f"Parameter file '{args.parameter_file}' is not valid YAML: "
+                       f"{' '.join(str(err).split())}") from None
     if not isinstance(document, dict):
         raise CliError(f"Parameter file '{args.parameter_file}' is not a ROS 2 parameters file")
     node_name = normalize_name(args.node_name)

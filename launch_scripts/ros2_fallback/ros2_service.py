@@ -61,7 +61,8 @@ def add_parser(verbs):
 
     lst = sub.add_parser('list', help='Output a list of available services')
     lst.add_argument('-t', '--show-types', action='store_true', help='Additionally show the service type')
-    lst.add_argument('-c', '--count-services', action='store_true', help='Only display the number of services discovered')
+    lst.add_argument('-c', '--count-services', action='store_true',
+                     help='Only display the number of services discovered')
     lst.add_argument('--spin-time', type=float, default=DISCOVERY_WAIT_S,
                      help=f'Spin time in seconds to wait for discovery (default: {DISCOVERY_WAIT_S})')
     lst.set_defaults(func=cmd_service_list)

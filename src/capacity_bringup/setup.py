@@ -10,7 +10,8 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
     ],
-    install_requires=['setuptools', 'numpy', 'scipy', 'pin', 'mujoco', 'pyyaml', 'matplotlib', 'rosbags', 'imageio', 'imageio-ffmpeg', 'pillow', 'pyopengl'],
+    install_requires=['setuptools', 'numpy', 'scipy', 'pin', 'mujoco', 'pyyaml', 'matplotlib', 'rosbags', 'imageio',
+                      'imageio-ffmpeg', 'pillow', 'pyopengl'],
     zip_safe=True,
     description='The dual-arm experiment: orchestration, bag recording/replay, analysis, plots, video, '
                 'capacity checks',

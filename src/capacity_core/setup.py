@@ -12,7 +12,8 @@ setup(
     ],
     install_requires=['setuptools', 'numpy', 'scipy', 'numba', 'pin', 'pyyaml'],
     zip_safe=True,
-    description='Force polytopes and residual force capacity of serial arms (Skuric, Padois, Daney, ICRA 2021): pure Python, no ROS',
+    description='Force polytopes and residual force capacity of serial arms (Skuric, Padois, Daney, ICRA 2021): '
+                'pure Python, no ROS',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

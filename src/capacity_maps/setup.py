@@ -10,7 +10,8 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
     ],
-    install_requires=['setuptools', 'numpy', 'pyyaml', 'xarray', 'h5netcdf', 'h5py', 'distributed', 'tqdm', 'numba', 'coal', 'pin', 'mujoco', 'matplotlib', 'scikit-image'],
+    install_requires=['setuptools', 'numpy', 'pyyaml', 'xarray', 'h5netcdf', 'h5py', 'distributed', 'tqdm', 'numba',
+                      'coal', 'pin', 'mujoco', 'matplotlib', 'scikit-image'],
     zip_safe=True,
     description='Off-line capacity maps of the dual-arm cell on Dask: carriable mass over object poses, '
                 'operator paths inside the carriable region, base placement',

@@ -12,7 +12,8 @@ setup(
     ],
     install_requires=['setuptools', 'numpy', 'mujoco', 'numba', 'pyyaml'],
     zip_safe=True,
-    description='MuJoCo simulation of two torque-controlled Panda arms carrying a load: the robot (it imports neither the nodes nor the experiment)',
+    description='MuJoCo simulation of two torque-controlled Panda arms carrying a load: the robot (it imports neither '
+                'the nodes nor the experiment)',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

@@ -34,7 +34,8 @@ from sensor_msgs.msg import JointState
 from builtin_interfaces.msg import Time
 rclpy.init()
 node = Node('bench_joint_state_probe')
-pub = node.create_publisher(JointState, '/left_arm/joint_states', QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+pub = node.create_publisher(JointState, '/left_arm/joint_states',
+                            QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
 while pub.get_subscription_count() < 1:
     time.sleep(0.01)
 time.sleep(0.5)

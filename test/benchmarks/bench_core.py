@@ -229,7 +229,8 @@ def main(argv=None):
     cc.warmup()
 
     print("## Table I on this machine\n")
-    print("| robot (n,m) | method | inversions mean±sd (max) | matrix size | time mean±sd (max) | median | vertices | paper (i7-8650U, Python) |")
+    print("| robot (n,m) | method | inversions mean±sd (max) | matrix size | time mean±sd (max) | median | vertices "
+          "| paper (i7-8650U, Python) |")
     print("|---|---|---|---|---|---|---|---|")
     summary = []
     for name, label in ROBOTS:
@@ -242,7 +243,8 @@ def main(argv=None):
             nv = np.asarray(row["nvert"]) if row["nvert"] is not None else None
             nvs = f"{nv.min()}–{int(np.median(nv))}–{nv.max()}" if nv is not None else "–"
             med_s = f"{med / 1e3:.3g} ms" if med >= 1000 else f"{med:.3g} µs"
-            print(f"| {nm} | {method} | {inv} | {size} | {fmt_time(mean, sd, mx)} | {med_s} | {nvs} | {PAPER.get((name, method), '')} |")
+            print(f"| {nm} | {method} | {inv} | {size} | {fmt_time(mean, sd, mx)} | {med_s} | {nvs} "
+                  f"| {PAPER.get((name, method), '')} |")
         summary.append((nm, rows))
     print("\nThe proposed method's mean inversions for UR5 / Panda differ from Table I because of the benchmark"
           " setup (Table I is reproduced with equal torque limits on every joint, no gravity, the Panda flange):"
@@ -255,7 +257,8 @@ def main(argv=None):
         p = rows["vertex_search"]["time"][3]
         def ratio(key):
             return f"{rows[key]['time'][3] / p:.1f}×" if key in rows else "–"
-        print(f"| {nm} | {p:.3g} µs | {ratio('sasaki')} | {ratio('chiacchio')} | {ratio('pycddlib H→V')} | {ratio('pycapacity 2.1.9 vertex search')} |")
+        print(f"| {nm} | {p:.3g} µs | {ratio('sasaki')} | {ratio('chiacchio')} | {ratio('pycddlib H→V')} "
+              f"| {ratio('pycapacity 2.1.9 vertex search')} |")
 
     rate, kv = bench_batch(args.batch, args.seed + 1)
     rate2, _ = bench_batch(args.batch, args.seed + 1, n_threads=2)
@@ -263,9 +266,11 @@ def main(argv=None):
     print("\n## Batched polytopes and m = 1 capacity (Panda)\n")
     print("| quantity | value |")
     print("|---|---|")
-    print(f"| `force_polytope_vertices_batch`, {args.batch} configurations | {rate:,.0f} polytopes/s ({1e6 / rate:.2f} µs each, {kv:.1f} vertices avg) |")
+    print(f"| `force_polytope_vertices_batch`, {args.batch} configurations | {rate:,.0f} polytopes/s "
+          f"({1e6 / rate:.2f} µs each, {kv:.1f} vertices avg) |")
     print(f"| same, `n_threads=2` (shared machine: the other core may be busy) | {rate2:,.0f} polytopes/s |")
-    print(f"| `arm_capacity_along` (pinocchio J + g + closed form), per call | {fmt_time(*along[:3])}, median {along[3]:.3g} µs |")
+    print(f"| `arm_capacity_along` (pinocchio J + g + closed form), per call | {fmt_time(*along[:3])}, "
+          f"median {along[3]:.3g} µs |")
     print(f"| `arm_capacity_along`, loop average (best of 5) | {loop:.3g} µs |")
     print(f"| `max_force_along` (given J, g), per call | {fmt_time(*closed[:3])}, median {closed[3]:.3g} µs |")
     if not args.no_compile_time:

@@ -126,7 +126,9 @@ def report(name, mode, r):
            f'{min(r["caps"][a][r["t"] >= 2.0].min() for a in arms):6.1f} N)' if (r['t'] >= 2.0).any() else '')
         + f'  | closest joint limit {r["min_dist"]:.3f} rad'
         + f'  | tilt {r["max_tilt_deg"]:.2f} deg, pos err {1e3 * r["max_pos_err"]:.1f} mm'
-        + f'  | reflex: {r["events"][0]["arm"] + " " + r["events"][0]["reason"] + " " + str(r["events"][0]["joint"]) + " at t=" + format(r["events"][0]["time"], ".3f") if r["events"] else "none"}']
+        + '  | reflex: '
+        + (r["events"][0]["arm"] + " " + r["events"][0]["reason"] + " " + str(r["events"][0]["joint"]) + " at t="
+           + format(r["events"][0]["time"], ".3f") if r["events"] else "none")]
     lines.append('  ' + ' ' * 16 + ' at the held poses: ' + '; '.join(
         f'{p}: ' + '/'.join(f'{c[a]:.1f}' for a in arms) for p, c in r['pose_caps']) + f' N ({"/".join(arms)})')
     if r['step_time'].size:

@@ -214,8 +214,8 @@ def main(argv=None):
           f'(per pair: {", ".join(f"{r:.2f}" for r in ratios)})')
     if args.before:
         before, after = bench_before_after(args.before, args.repeat, obj)
-        print(f'  physics + control, dual_arm_sim at {args.before[:10]:<10}           RTF median {statistics.median(before):5.1f}x '
-              f'({", ".join(f"{v:.1f}" for v in before)})')
+        print(f'  physics + control, dual_arm_sim at {args.before[:10]:<10}           RTF median '
+              f'{statistics.median(before):5.1f}x ({", ".join(f"{v:.1f}" for v in before)})')
         print(f'  physics + control, working tree (fresh processes)     RTF median {statistics.median(after):5.1f}x '
               f'({", ".join(f"{v:.1f}" for v in after)})')
         print(f'  after / before, same run: {statistics.median([a / b for a, b in zip(after, before)]):.2f}x')

@@ -117,7 +117,8 @@ def run_experiment(duration):
     text = (out / 'logs' / 'adaptive' / 'dual_panda_sim.log').read_text()
     r = RUN_RE.search(text)
     return {'rtf': float(r.group(3)), 'wall_s': float(r.group(2)), 'wait_s': float(r.group(6)),
-            'process_s': total, 'lockstep_timeouts': _timeouts(out / 'logs' / 'adaptive' / 'dual_panda_sim.run_stats.json'),
+            'process_s': total,
+            'lockstep_timeouts': _timeouts(out / 'logs' / 'adaptive' / 'dual_panda_sim.run_stats.json'),
             'success': '| adaptive | yes |' in result.stdout, 'logs': str(out)}
 
 
@@ -181,13 +182,15 @@ def main(argv=None):
           '| lockstep timeouts | start-up + run + exit [s] |')
     print('|---|---|---|---|---|---|---|---|---|')
     for name, runs in rows:
-        print(f"| node, {name} | {med([r['rtf'] for r in runs], '{:.2f}')}x | {med([r['wall_s'] for r in runs], '{:.2f}')} "
+        print(f"| node, {name} | {med([r['rtf'] for r in runs], '{:.2f}')}x "
+              f"| {med([r['wall_s'] for r in runs], '{:.2f}')} "
               f"| {med([r['physics_s'] for r in runs], '{:.2f}')} | {med([r['publish_s'] for r in runs], '{:.2f}')} "
               f"| {med([r['wait_s'] for r in runs], '{:.2f}')} "
               f"| {med([r['age_mean_ms'] for r in runs])} / {med([r['age_max_ms'] for r in runs])} "
               f"| {sum(r['lockstep_timeouts'] for r in runs)} | {med([r['process_s'] for r in runs])} |")
     if exp:
-        print(f"| run_experiment --strategy adaptive (lockstep + bag recorder) | {med([r['rtf'] for r in exp], '{:.2f}')}x "
+        print("| run_experiment --strategy adaptive (lockstep + bag recorder) "
+              f"| {med([r['rtf'] for r in exp], '{:.2f}')}x "
               f"| {med([r['wall_s'] for r in exp], '{:.2f}')} | | | {med([r['wait_s'] for r in exp], '{:.2f}')} | "
               f"| {sum(r['lockstep_timeouts'] for r in exp)} | {med([r['process_s'] for r in exp])} (whole experiment, "
               f"success {all(r['success'] for r in exp)}) |")
@@ -197,7 +200,8 @@ def main(argv=None):
         if rows:
             lock = dict(rows).get('lockstep')
             if lock:
-                print(f"\nlockstep node / sim core: {statistics.median(r['rtf'] for r in lock) / statistics.median(core):.2f}")
+                print("\nlockstep node / sim core: "
+                      f"{statistics.median(r['rtf'] for r in lock) / statistics.median(core):.2f}")
             print(f'best node RTF (median): {best:.2f}x; target >= 10x')
     print('\nlogs: ' + ', '.join(r['logs'] for _n, runs in rows for r in runs[:1]))
     return 0

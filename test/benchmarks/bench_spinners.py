@@ -15,7 +15,8 @@ Variants (all public API except ``lean``):
 ``rclpy``          ``rclpy.spin(node)``: the executor waits on every entity of the node.
 ``public``         the same node without its default QoS event handlers (what
                    ``event_callbacks=...(use_default_callbacks=False)`` gives) and without the type
-                   description service (``-p start_type_description_service:=false``); parameter services kept (``ros2 param`` works); ``rclpy.spin``.
+                   description service (``-p start_type_description_service:=false``);
+                   parameter services kept (``ros2 param`` works); ``rclpy.spin``.
 ``public-noparam`` ``public`` and ``start_parameter_services=False`` (no ``ros2 param`` any more).
 ``lean``           ``spin_lean`` (private rclpy API, node_runtime._rclpy_private).
 

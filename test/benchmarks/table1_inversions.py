@@ -255,7 +255,8 @@ def main(argv=None):
         rows.append(("(4) count only faces that yield a vertex", [c["vface"] for c in ref]))
         rng_b = np.random.default_rng(args.seed + 1)
         rows.append(("(5) random orthonormal basis of Ker J for the box test",
-                     [counts(J, lo, hi, V2=random_null_basis(J, rng_b))["comb"] for J, lo, hi in problems(base, q_lim)]))
+                     [counts(J, lo, hi, V2=random_null_basis(J, rng_b))["comb"]
+                      for J, lo, hi in problems(base, q_lim)]))
         # (6) tip and torque limits
         if flange.tip_frame != base.tip_frame:
             rows.append((f"(6) tip `{flange.tip_frame}` (flange)", kernel(flange, q_lim)))

@@ -110,7 +110,8 @@ def test_a_changed_constant_in_a_callee_of_another_file_is_seen(tmp_path):
     (tmp_path / 'mapk' / '__init__.py').write_text('')
     source = (SRC / 'capacity_maps' / 'capacity_maps' / '_map_kernels.py').read_text()
     assert 'dual_arm_sim.rotations' in source
-    (tmp_path / 'mapk' / '_map_kernels.py').write_text(source.replace('dual_arm_sim.rotations', 'simk.rotations') + PROBE)
+    (tmp_path / 'mapk' / '_map_kernels.py').write_text(source.replace('dual_arm_sim.rotations', 'simk.rotations')
+                                                       + PROBE)
     env = {**os.environ, 'NUMBA_CACHE_DIR': str(tmp_path / 'cache'),
            'PYTHONPATH': os.pathsep.join([str(tmp_path), os.environ.get('PYTHONPATH', '')])}
 

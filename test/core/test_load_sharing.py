@@ -244,7 +244,8 @@ def test_lambda_capacities_are_true_margins_at_the_commanded_moments():
         for i in range(2):
             A = J[i].T
             res = linprog([-1.0], A_ub=np.vstack([A[:, 2:3], -A[:, 2:3]]),
-                          b_ub=np.concatenate([hi[i] - A[:, 3:] @ split.moments[i], A[:, 3:] @ split.moments[i] - lo[i]]),
+                          b_ub=np.concatenate([hi[i] - A[:, 3:] @ split.moments[i],
+                                               A[:, 3:] @ split.moments[i] - lo[i]]),
                           bounds=[(None, None)], method='highs')
             if res.status == 0:
                 assert split.capacities[i] == pytest.approx(-res.fun, abs=1e-6)

@@ -118,7 +118,8 @@ def test_load_arm_of_a_prefixed_urdf_string_is_the_panda(panda):
         g = cc.gravity_torque(panda, dp, q)
         a = J[2]                                      # J^T z
         res = linprog([-1.0], A_ub=np.concatenate([a, -a])[:, None],
-                      b_ub=np.concatenate([panda.tau_max - g, g - panda.tau_min]), bounds=[(None, None)], method="highs")
+                      b_ub=np.concatenate([panda.tau_max - g, g - panda.tau_min]), bounds=[(None, None)],
+                      method="highs")
         assert got.max_force == pytest.approx(-res.fun, abs=1e-6)
 
 

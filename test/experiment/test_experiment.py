@@ -161,7 +161,8 @@ def test_replay_of_a_recorded_run_delivers_its_messages(both_strategies, ros, pr
 def _fields(msg, skip=('compute_time', 'solve_time')):
     """Every field of a message, recursively, as plain values (the measured times left out)."""
     if hasattr(msg, 'get_fields_and_field_types'):
-        return {name: _fields(getattr(msg, name), skip) for name in msg.get_fields_and_field_types() if name not in skip}
+        return {name: _fields(getattr(msg, name), skip)
+                for name in msg.get_fields_and_field_types() if name not in skip}
     if isinstance(msg, (list, tuple)) or type(msg).__name__ in ('array', 'ndarray'):
         return [_fields(v, skip) for v in msg]
     return 'nan' if isinstance(msg, float) and msg != msg else msg   # NaN == NaN here
@@ -304,7 +305,8 @@ def test_bad_verdict_file_is_one_line_and_exit_2(tmp_path, capsys, text, expecte
     assert len([line for line in err.splitlines() if 'error' in line]) == 1, err
 
 
-@pytest.mark.parametrize('args, expected', [(['--operator', 'person', '--operator-delay', '0.1805'], 'multiple of the time step'),
+@pytest.mark.parametrize('args, expected', [(['--operator', 'person', '--operator-delay', '0.1805'],
+                                             'multiple of the time step'),
                                             (['--operator', 'robot'], 'invalid choice')])
 def test_bad_operator_is_one_line_and_exit_2(tmp_path, capsys, args, expected):
     from capacity_bringup.experiment import parse_args

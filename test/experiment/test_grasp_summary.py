@@ -8,7 +8,8 @@ from capacity_bringup.analysis import GraspSeries, RunSeries, summarize_grasp
 
 def _series(failures, slip_mm, slip_deg, ratio):
     n = len(failures)
-    return GraspSeries(t=0.5 * np.arange(n), grasp_type='parallel_gripper', wrench=np.tile([1.0, -2.0, -60.0, 0.5, 0, 0], (n, 1)),
+    return GraspSeries(t=0.5 * np.arange(n), grasp_type='parallel_gripper',
+                       wrench=np.tile([1.0, -2.0, -60.0, 0.5, 0, 0], (n, 1)),
                        max_ratio=np.array(ratio), max_slip_mm=np.array(slip_mm), max_slip_deg=np.array(slip_deg),
                        contacts=np.full(n, 8), failure=list(failures))
 
@@ -17,8 +18,8 @@ def test_worst_failure_first_time_and_maxima():
     run = RunSeries(bag='', arms=['left_arm', 'right_arm'])
     run.grasp = {'left_arm': _series(['none', 'none', 'slip', 'slip'], [0.1, 0.5, 2.5, 3.0], [0.1, 0.2, 0.3, 0.4],
                                      [0.5, 0.9, 1.0, 0.8]),
-                 'right_arm': _series(['none', 'slip', 'dropped', 'dropped'], [0.2, 2.2, 25.0, 90.0], [0.1, 1.5, 9.0, 30.0],
-                                      [0.6, 1.0, 0.2, 0.0])}
+                 'right_arm': _series(['none', 'slip', 'dropped', 'dropped'], [0.2, 2.2, 25.0, 90.0],
+                                      [0.1, 1.5, 9.0, 30.0], [0.6, 1.0, 0.2, 0.0])}
     s = summarize_grasp(run)
     assert s['grasp_failure'] == 'dropped' and s['grasp_failure_time'] == pytest.approx(0.5)
     assert s['max_grasp_slip_mm'] == 90.0 and s['max_grasp_slip_deg'] == 30.0 and s['max_grasp_wrench_ratio'] == 1.0

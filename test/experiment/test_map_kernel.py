@@ -112,7 +112,8 @@ def test_vertical_mass_is_what_load_share_reports(compared, cell):
                 J, lo, hi, rot = [], [], [], []
                 for i in range(cell.n_arms):
                     q = kernel.q[p, i]
-                    J.append(pin.computeFrameJacobian(robot.model, data, q, robot.tip_frame_id, pin.LOCAL_WORLD_ALIGNED))
+                    J.append(pin.computeFrameJacobian(robot.model, data, q, robot.tip_frame_id,
+                                                      pin.LOCAL_WORLD_ALIGNED))
                     gi = pin.computeGeneralizedGravity(robot.model, data, q)
                     lo.append(cell.tau_min - gi)
                     hi.append(cell.tau_max - gi)
@@ -319,7 +320,8 @@ def test_cell_is_plain_and_picklable(cell):
     back = pickle.loads(pickle.dumps(cell))
     assert isinstance(back, Cell) and back.arms == ('left_arm', 'right_arm')
     np.testing.assert_array_equal(back.base_pos, cell.base_pos)
-    assert (cell.hand_force_bound, cell.hand_moment_bound, cell.torque_reserve) == (40.0, 10.0, 0.5)  # load_sharing.yaml
+    # load_sharing.yaml
+    assert (cell.hand_force_bound, cell.hand_moment_bound, cell.torque_reserve) == (40.0, 10.0, 0.5)
     full = capacity_core.grasp_wrench_set(capacity_core.load_object_description(REPO / 'config' / 'object.yaml').grasp)
     np.testing.assert_allclose(back.grasp_b, 0.9 * full.b)         # less the law's grasp_margin 0.1
     assert back.grasp_type == "fixture" and back.grasp_set.ratio(np.zeros(6)) == 0.0

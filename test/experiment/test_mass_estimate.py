@@ -37,7 +37,8 @@ def test_the_pair_weighs_the_box_on_its_brakes_and_splits_what_it_weighed(weighe
     [est] = bag_messages(out / 'adaptive', '/object/mass_estimate')
     # the operator's vertical force during the hold is the part of the weight the arms do not carry
     ops = [m for m in bag_messages(out / 'adaptive', '/object/operator_wrench')
-           if m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 <= est.header.stamp.sec + est.header.stamp.nanosec * 1e-9]
+           if m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
+           <= est.header.stamp.sec + est.header.stamp.nanosec * 1e-9]
     carried = TRUE_MASS - np.mean([m.wrench.force.z for m in ops[-5:]]) / 9.81
     assert abs(est.mass - carried) <= 3.0 * est.mass_std and est.mass_std < 0.5, (est.mass, est.mass_std, carried)
     assert abs(est.mass - TRUE_MASS) < 0.5 and est.samples >= 10 and est.header.frame_id == 'object'

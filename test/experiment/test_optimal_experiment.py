@@ -36,7 +36,8 @@ def far_reach(tmp_path_factory):
     scenario = ['--scenario', str(REPO / 'config' / 'scenarios' / 'far_reach.yaml'), *grasp]
     run_experiments([(out, ('--strategy', 'adaptive', '--force')), (out / 'o', ('--strategy', 'optimal'))],
                     *scenario, timeout=400)
-    return {**json.loads((out / 'summary.json').read_text()), **json.loads((out / 'o' / 'summary.json').read_text())}, out
+    return {**json.loads((out / 'summary.json').read_text()),
+            **json.loads((out / 'o' / 'summary.json').read_text())}, out
 
 
 def test_lambda_rule_trips_where_the_wrench_lp_carries(far_reach):

@@ -43,7 +43,8 @@ def test_the_sim_waits_for_the_subscribers_the_table_has(tmp_path, options, stat
     assert names[0] == 'bag_recorder' and names[-1] == 'dual_panda_sim'
     assert names.index('load_sharing_node') == len(names) - 2
     assert stop_stages(nodes) == (['dual_panda_sim'], ['bag_recorder'])
-    assert ('posture_node_left_arm' in names) == posture and ('pair_polytope_markers' in names) == ('--no-markers' not in options)
+    assert (('posture_node_left_arm' in names) == posture
+            and ('pair_polytope_markers' in names) == ('--no-markers' not in options))
 
 
 def test_a_row_is_its_ros2_run_command_line(tmp_path):
@@ -53,7 +54,8 @@ def test_a_row_is_its_ros2_run_command_line(tmp_path):
     assert cmd[5:7] == ['-r', '__ns:=/left_arm'] and cmd[7] == '--params-file' and cmd[8].endswith('capacity.yaml')
     assert cmd[9:] == ['-p', 'use_sim_time:=true', '-p', 'trigger:=joint_state']
     sim = nodes['dual_panda_sim'].command()
-    assert sim[-2:] == ['-p', f"run_stats_file:={tmp_path / 'out' / 'logs' / 'adaptive' / 'dual_panda_sim.run_stats.json'}"]
+    assert sim[-2:] == ['-p',
+                        f"run_stats_file:={tmp_path / 'out' / 'logs' / 'adaptive' / 'dual_panda_sim.run_stats.json'}"]
 
 
 def test_unequal_arms_are_refused():

@@ -118,7 +118,8 @@ def test_each_arms_robot_description_is_drawn_on_the_tf(bag):
         tree = trees[max(trees)]
         frames = {f for f in tree if f.startswith(prefix)}
         assert frames and frames <= links, frames - links
-        states = {s.header.stamp.sec * 10**9 + s.header.stamp.nanosec: s for s in bag_messages(bag, f'/{arm}/joint_states')}
+        states = {s.header.stamp.sec * 10**9 + s.header.stamp.nanosec: s
+                  for s in bag_messages(bag, f'/{arm}/joint_states')}
         stamp = max(t for t in trees if t in states)
         q = capacity_core.joint_positions_from_names(robot, states[stamp].name, states[stamp].position)
         data = robot.create_data()

@@ -40,7 +40,8 @@ def files(tmp_path_factory):
 @pytest.mark.parametrize('package,executable', NODES)
 @pytest.mark.parametrize('case', ['missing', 'malformed', 'sim.yaml'])
 def test_unusable_params_file_exits_2_naming_it(files, package, executable, case):
-    path = {'missing': files / 'none.yaml', 'malformed': files / 'malformed.yaml', 'sim.yaml': CONFIG / 'sim.yaml'}[case]
+    path = {'missing': files / 'none.yaml', 'malformed': files / 'malformed.yaml',
+            'sim.yaml': CONFIG / 'sim.yaml'}[case]
     code, text = run('ros2', 'run', package, executable, '--ros-args', '--params-file', path)
     line = assert_one_line(code, text, f'--params-file {path}')
     assert ('no such file' in line) == (case == 'missing'), line
@@ -83,7 +84,8 @@ def test_replay_of_a_missing_bag_exits_2_naming_it(files):
                                          ('unknown_pose.yaml', "'b' is not in poses"),
                                          ('unreachable.yaml', 'unreachable at pose a')])
 def test_experiment_checks_the_scenario_before_any_node_starts(files, tmp_path, case, expect):
-    code, text = run('ros2', 'run', 'capacity_bringup', 'run_experiment', '--scenario', files / case, '--out', tmp_path / 'o')
+    code, text = run('ros2', 'run', 'capacity_bringup', 'run_experiment', '--scenario', files / case,
+                     '--out', tmp_path / 'o')
     line = assert_one_line(code, text, files / case, expect)
     assert not (tmp_path / 'o').exists(), 'nothing is started or written'
     if case == 'unreachable.yaml':

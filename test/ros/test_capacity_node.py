@@ -5,8 +5,8 @@ from rclpy.time import Time
 
 from rosutil import (BAD_JOINT_STATES, PANDA_JOINTS, READY, bad_joint_states, diagnostic_value, diagnostics_matching,
                      joint_state, stamp_ns, wait_accepted,
-                     joint_state_publisher, panda_capacity_oracle, publish_until, run_with_parameters, start_capacity_node,
-                     stream_until_answered)
+                     joint_state_publisher, panda_capacity_oracle, publish_until, run_with_parameters,
+                     start_capacity_node, stream_until_answered)
 
 pytestmark = pytest.mark.slow
 

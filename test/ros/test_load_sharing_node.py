@@ -89,7 +89,8 @@ def test_stale_capacity_holds_the_last_valid_split(ros, processes):
     assert ros.spin_until(lambda: shares[-1].stale, 5.0)
     # A split waits for every arm's capacity of its tick: none mixes the left arm's new capacities with
     # the right arm's last one. Once that one is older than the 75 ms timeout, the split freezes.
-    assert all(s.stale for s in shares[first:]), [(list(s.capacities), s.stale, s.header.stamp) for s in shares[first - 3:]]
+    assert all(s.stale for s in shares[first:]), [(list(s.capacities), s.stale, s.header.stamp)
+                                                  for s in shares[first - 3:]]
     valid, stale = shares[first - 1], shares[first:]
     assert not valid.stale and list(valid.capacities) == [50.0, 100.0]
     assert len(stale) >= 5
@@ -340,7 +341,8 @@ def test_arm_without_capacity_publisher_is_a_startup_error(processes):
                              '-p', "arms:=['left_arm','middle_arm']", '-p', 'arm_discovery_timeout:=2.0'],
                             capture_output=True, text=True, timeout=60)
     assert result.returncode == 2, result.stdout + result.stderr
-    assert "parameter 'arms'" in result.stderr + result.stdout and '/middle_arm/capacity' in result.stderr + result.stdout
+    assert ("parameter 'arms'" in result.stderr + result.stdout
+            and '/middle_arm/capacity' in result.stderr + result.stdout)
 
 
 def test_launch_script_starts_the_chain_and_stops_on_ctrl_c(ros, processes):

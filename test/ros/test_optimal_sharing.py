@@ -13,7 +13,8 @@ pytestmark = pytest.mark.slow
 G = 12.0 * 9.81
 ARMS = ('left_arm', 'right_arm')
 OBJECT = REPO / 'config' / 'object.yaml'
-BOUNDS = ('-p', 'hand_side_force_max:=40.0', '-p', 'hand_moment_max:=10.0', '-p', 'torque_reserve:=0.0')   # as the oracle
+# as the oracle
+BOUNDS = ('-p', 'hand_side_force_max:=40.0', '-p', 'hand_moment_max:=10.0', '-p', 'torque_reserve:=0.0')
 
 
 @pytest.fixture(scope='module')
@@ -163,8 +164,9 @@ def test_bad_polytopes_are_rejected_and_never_published(ros, processes, bad):
 def test_optimal_needs_an_object_description():
     import subprocess
 
-    result = subprocess.run(['ros2', 'run', 'capacity_ros', 'load_sharing_node', '--ros-args', '-p', 'strategy:=optimal',
-                             '-p', "object_description:=''"], capture_output=True, text=True, timeout=60)
+    result = subprocess.run(['ros2', 'run', 'capacity_ros', 'load_sharing_node', '--ros-args',
+                             '-p', 'strategy:=optimal', '-p', "object_description:=''"],
+                            capture_output=True, text=True, timeout=60)
     assert result.returncode == 2, result.stdout + result.stderr
     assert "parameter 'object_description' is required by strategy 'optimal'" in result.stdout + result.stderr
 

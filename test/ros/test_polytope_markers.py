@@ -8,9 +8,9 @@ independent scipy ConvexHull of them (facets, area), pinocchio's TCP placement a
 import numpy as np
 import pytest
 
-from rosutil import (PANDA_JOINTS, READY, assert_mesh_is_the_hull_surface, bad_joint_states, diagnostic_value, joint_state,
-                     joint_state_publisher, lp_vertical_force, run_with_parameters, start_polytope_markers, status_after,
-                     stream_until_answered, wait_rejected)
+from rosutil import (PANDA_JOINTS, READY, assert_mesh_is_the_hull_surface, bad_joint_states, diagnostic_value,
+                     joint_state, joint_state_publisher, lp_vertical_force, run_with_parameters, start_polytope_markers,
+                     status_after, stream_until_answered, wait_rejected)
 
 pytestmark = pytest.mark.slow
 

@@ -101,7 +101,8 @@ def test_polytope_markers_and_posture_node_from_robot_description(ros, processes
 @pytest.mark.parametrize('case, text', [
     ('unparsable', "parameter 'robot_description': cannot parse the URDF"),
     ('unknown_tip', "parameter 'tip_frame' (robot_description): tip frame 'no_such_tcp' not found"),
-    ('prefix_matches_nothing', "parameter 'joint_prefix' (robot_description): joint prefix 'right_fr3_' matches no joint"),
+    ('prefix_matches_nothing',
+     "parameter 'joint_prefix' (robot_description): joint prefix 'right_fr3_' matches no joint"),
     ('fr3_builtin', "robot 'fr3': example-robot-data has no Franka Research 3 model"),
 ])
 def test_bad_robot_input_is_one_line_and_exit_2(fr3_urdf, executable, case, text):
@@ -120,6 +121,7 @@ def test_bad_robot_input_is_one_line_and_exit_2(fr3_urdf, executable, case, text
 
 def test_no_robot_description_on_the_topic_is_one_line_and_exit_2():
     code, out = run_with_parameters('capacity_node', '-r', '__ns:=/nobody_here', '-p',
-                                    'robot_description_topic:=robot_description', '-p', 'robot_description_timeout:=1.0')
+                                    'robot_description_topic:=robot_description',
+                                    '-p', 'robot_description_timeout:=1.0')
     assert code == 2, out
     assert "parameter 'robot_description_topic': no URDF on /nobody_here/robot_description within 1 s" in out, out

@@ -37,7 +37,8 @@ def test_two_cells_in_one_domain_do_not_cross_talk(ros, processes):
                            '--params-file', str(CONFIG / 'load_sharing.yaml'), '-p', 'object_mass:=12.0',
                            name=f'load_sharing_{cell}')
     shares = {cell: ros.collect(LoadShare, f'/{cell}/load_share') for cell in CONFIGS}
-    setpoints = {(cell, arm): ros.collect(WrenchStamped, f'/{cell}/{arm}/force_setpoint') for cell in CONFIGS for arm in ARMS}
+    setpoints = {(cell, arm): ros.collect(WrenchStamped, f'/{cell}/{arm}/force_setpoint')
+                 for cell in CONFIGS for arm in ARMS}
     root_shares = ros.collect(LoadShare, '/load_share')
     pubs = {(cell, arm): ros.node.create_publisher(JointState, f'/{cell}/{arm}/joint_states', 10)
             for cell in CONFIGS for arm in ARMS}

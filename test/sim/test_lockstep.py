@@ -485,7 +485,8 @@ def test_free_run_as_fast_as_possible_never_waits():
     assert tr.of('wait') == [] and len(tr.of('take')) == 3      # one poll per stretch
     assert [c[1] for c in tr.of('state')] == [0, 2, 4, 6]
     assert [m.split(' (')[0] for m in log.of('info')] == [
-        'setpoints received; brakes released at 0.000 s', f'done at t=0.006 s sim time in {6 * PHYSICS + 4 * PUBLISH:.2f} s wall',
+        'setpoints received; brakes released at 0.000 s',
+        f'done at t=0.006 s sim time in {6 * PHYSICS + 4 * PUBLISH:.2f} s wall',
         f'after the brake release: 0.006 s sim in {6 * PHYSICS + 3 * PUBLISH:.3f} s wall']
 
 

@@ -189,7 +189,8 @@ def test_lockstep_timeouts_are_counted_in_the_run_statistics_file(processes, ros
     ros.collect(JointState, '/right_arm/joint_states')
     stats_file = tmp_path / 'run_stats.json'
     sim = processes.ros2_run('dual_arm_sim', 'dual_panda_sim', '-p', 'lockstep:=true', '-p', f'scenario:={scenario}',
-                             '-p', 'duration:=0.25', '-p', 'lockstep_timeout:=0.02', '-p', f'run_stats_file:={stats_file}')
+                             '-p', 'duration:=0.25', '-p', 'lockstep_timeout:=0.02',
+                             '-p', f'run_stats_file:={stats_file}')
     assert ros.spin_until(lambda: sim.poll() is not None, 90.0), processes.dump()
     assert sim.returncode == 0, processes.dump()
     stats = json.loads(stats_file.read_text())

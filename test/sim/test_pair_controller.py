@@ -142,7 +142,8 @@ def test_setpoint_and_posture_terms(config):
         assert np.linalg.norm(tau_null) > 1e-3            # the posture term is active...
         wrench = np.linalg.solve(J @ J.T, J @ tau_null)   # ...and makes no TCP wrench
         assert np.linalg.norm(wrench) < 1e-4             # N / Nm (Tikhonov 1e-9 leaks ~1e-6)
-        tau0 = np.asarray(config.controller.kn) * (config.q_posture[name] - q[k]) - np.asarray(config.controller.dn) * dq[k]
+        tau0 = (np.asarray(config.controller.kn) * (config.q_posture[name] - q[k])
+                - np.asarray(config.controller.dn) * dq[k])
         tau0 *= min(1.0, config.controller.null_torque_max / np.linalg.norm(tau0))
         assert np.linalg.norm(np.linalg.solve(J @ J.T, J @ tau0)) > 0.1   # unprojected: it would
 
@@ -191,7 +192,8 @@ for i in range(1000):
     ctrl.control(q, dq, None, active, est if i % 2 else None)
 snap1 = tracemalloc.take_snapshot()
 tracemalloc.stop()
-grown = [str(s) for s in snap1.compare_to(snap0, 'filename') if 'pair_controller' in str(s.traceback) and s.size_diff > 0]
+grown = [str(s) for s in snap1.compare_to(snap0, 'filename')
+         if 'pair_controller' in str(s.traceback) and s.size_diff > 0]
 print(*nrt_cycle, *nrt_nop, len(grown))
 """
 

@@ -22,7 +22,8 @@ pytestmark = pytest.mark.slow
 @pytest.fixture(scope='module')
 def sims():
     cfg = load_config()
-    return DualArmSimulation(cfg, start_braked=True), DualArmSimulation(cfg.with_plant_mismatch(True), start_braked=True)
+    return (DualArmSimulation(cfg, start_braked=True),
+            DualArmSimulation(cfg.with_plant_mismatch(True), start_braked=True))
 
 
 def test_the_links_are_drawn_within_bounds_from_the_seed(sims):
@@ -70,7 +71,8 @@ def test_the_sensors_read_their_offsets_and_the_urdf_weighs_the_box_wrong(sims):
 
 
 @pytest.mark.parametrize('key, value, message', [
-    ('link_mass', 0.9, 'plant_mismatch.link_mass'), ('torque_sensor_offset', -1.0, 'plant_mismatch.torque_sensor_offset'),
+    ('link_mass', 0.9, 'plant_mismatch.link_mass'),
+    ('torque_sensor_offset', -1.0, 'plant_mismatch.torque_sensor_offset'),
     ('seed', 1.5, 'plant_mismatch.seed'), ('enabled', 'yes', 'plant_mismatch.enabled'), ('mass', 1.0, 'unknown key')])
 def test_bad_values_name_the_key(key, value, message):
     import yaml

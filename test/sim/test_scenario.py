@@ -41,7 +41,8 @@ def test_carriable_masses_per_pose_match_the_map_kernel(config, default_scenario
     assert line.reachable.all()
     for k, p in enumerate(predicted.poses):
         for strategy in ('constant', 'adaptive', 'optimal'):
-            assert p.carriable[strategy] == pytest.approx(line.mass[strategy][k], rel=1e-4, abs=0.02), (p.pose, strategy)
+            assert p.carriable[strategy] == pytest.approx(line.mass[strategy][k], rel=1e-4, abs=0.02), \
+                (p.pose, strategy)
             assert p.carriable[strategy] <= 2 * 200.0 / 9.81
     assert predicted.poses[0].carriable['adaptive'] > 12.0 > predicted.poses[0].carriable['constant']
     assert 'carriable [kg]' in format_capacity_table(predicted)

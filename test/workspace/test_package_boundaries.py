@@ -30,8 +30,10 @@ _BAG_TYPES = "a message type of the experiment's bags, imported by its name (cap
 RUNTIME_ONLY = {
     'capacity_maps': {'h5netcdf': "xarray's engine='h5netcdf' of the map files",
                       'h5py': 'the HDF5 files under h5netcdf',
-                      'numba': 'the map kernel (_map_kernels) is numba code, compiled through capacity_core.kernel_cache'},
-    'pair_controller': {'numba': 'the control cycle (_kernels) is numba code, compiled through capacity_core.kernel_cache'},
+                      'numba': 'the map kernel (_map_kernels) is numba code, compiled through '
+                               'capacity_core.kernel_cache'},
+    'pair_controller': {'numba': 'the control cycle (_kernels) is numba code, compiled through '
+                                 'capacity_core.kernel_cache'},
     'dual_arm_sim': {'numba': 'the 1 kHz kernels (_kernels, rotations) are numba code, compiled through '
                               'capacity_core.kernel_cache'},
     'capacity_bringup': {'imageio-ffmpeg': 'the ffmpeg binary imageio writes the mp4 videos with',
@@ -98,7 +100,8 @@ def test_the_private_check_catches_each_form(tmp_path, monkeypatch):
                                 'from node_runtime._rclpy_private import take_all\n'
                                 'from dual_arm_sim import _kernels\n'
                                 'def f():\n    from capacity_core.wrench import _highs_core\n')
-    (pkg / 'good.py').write_text('from . import _own\nfrom probe_pkg._own import x\nfrom node_runtime.spin import InputWait\n'
+    (pkg / 'good.py').write_text('from . import _own\nfrom probe_pkg._own import x\n'
+                                 'from node_runtime.spin import InputWait\n'
                                  'import os._private_looking_stdlib\n')
     monkeypatch.setitem(globals(), 'SRC', tmp_path)
     assert len(_private_imports_of_others('probe_pkg', pkg / 'bad.py')) == 4

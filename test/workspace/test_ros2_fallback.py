@@ -239,8 +239,8 @@ def test_topic_pub_restamps_now_for_every_message(ros, processes):
 
     topic = f'/{UNIQUE}/joint_states_stamped'
     received = ros.collect(JointState, topic)
-    pub = processes.start(FALLBACK, 'topic', 'pub', '-r', '20', '-t', '6', '-w', '1', topic, 'sensor_msgs/msg/JointState',
-                          '{header: auto, name: [j1], position: [0.5]}', name='pub')
+    pub = processes.start(FALLBACK, 'topic', 'pub', '-r', '20', '-t', '6', '-w', '1', topic,
+                          'sensor_msgs/msg/JointState', '{header: auto, name: [j1], position: [0.5]}', name='pub')
     assert ros.spin_until(lambda: len(received) == 6 and pub.poll() is not None, 30.0), processes.output(pub)
     stamps = [m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in received]
     gaps = [b - a for a, b in zip(stamps, stamps[1:])]
@@ -286,7 +286,8 @@ def test_node_info_and_services_of_a_real_node(ros, param_node):
     expected = sorted(f"    {n}: {', '.join(t)}" for n, t in ros.node.get_service_names_and_types_by_node(name, '/'))
     assert servers == expected and f'    {param_node}/set_parameters: rcl_interfaces/srv/SetParameters' in servers
     assert '    /load_share: capacity_msgs/msg/LoadShare' in publishers
-    assert_one_line_error(ros2('node', 'info', '/no_such_node', '--spin-time', '0.5'), "Unable to find node '/no_such_node'")
+    assert_one_line_error(ros2('node', 'info', '/no_such_node', '--spin-time', '0.5'),
+                          "Unable to find node '/no_such_node'")
 
     listed = ros2('service', 'list', '-t')
     assert f'{param_node}/get_parameters [rcl_interfaces/srv/GetParameters]' in listed.stdout.splitlines()
@@ -308,7 +309,8 @@ def test_param_load_sets_each_parameter_and_reports_it(param_node, tmp_path):
     assert result.returncode == 0, result.stderr
     lines = result.stdout.splitlines()
     assert lines[:2] == ['Set parameter safety_margin successful', 'Set parameter object_mass successful']
-    assert lines[2].startswith('Set parameter arms failed') and lines[3].startswith('Set parameter no_such_parameter failed')
+    assert (lines[2].startswith('Set parameter arms failed')
+            and lines[3].startswith('Set parameter no_such_parameter failed'))
     assert ros2('param', 'get', param_node, 'object_mass').stdout.strip() == 'Double value is: 11.5'
     assert ros2('param', 'get', param_node, 'safety_margin').stdout.strip() == 'Double value is: 0.05'
     assert ros2('param', 'set', param_node, 'object_mass', '12.0').returncode == 0
@@ -387,9 +389,11 @@ def test_bag_play_loop_starts_again_until_ctrl_c(ros, processes, tmp_path):
 
 # --------------------------------------------------------------------------- verbs and Ctrl-C
 def test_unknown_verb_or_sub_verb_lists_what_exists():
-    assert_one_line_error(ros2('frobnicate'), 'the verbs are: bag, interface, lifecycle, node, param, run, service, topic', code=2)
+    assert_one_line_error(ros2('frobnicate'),
+                          'the verbs are: bag, interface, lifecycle, node, param, run, service, topic', code=2)
     assert_one_line_error(ros2('topic', 'frobnicate'), 'the sub-verbs are: echo, hz, info, list, pub', code=2)
-    assert_one_line_error(ros2('param', 'frobnicate'), 'the sub-verbs are: describe, dump, get, list, load, set', code=2)
+    assert_one_line_error(ros2('param', 'frobnicate'),
+                          'the sub-verbs are: describe, dump, get, list, load, set', code=2)
     assert_one_line_error(ros2('bag'), 'the sub-verbs are: info, play', code=2)
     assert_one_line_error(ros2('node', 'frobnicate'), 'the sub-verbs are: info, list', code=2)
     assert_one_line_error(ros2('service', 'frobnicate'), 'the sub-verbs are: call, list', code=2)

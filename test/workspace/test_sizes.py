@@ -66,13 +66,15 @@ def test_no_source_file_or_undocumented_function_is_oversized():
 
 def test_the_check_counts_and_skips_as_documented(tmp_path):
     """The scan itself: file and function lengths counted from ``def`` to the end of the body, nested functions
-    and methods seen, a docstring exempting a long function (not the functions inside it), kernel files and build directories skipped."""
+    and methods seen, a docstring exempting a long function (not the functions inside it), kernel files and build
+    directories skipped."""
     pkg = tmp_path / 'src' / 'probe' / 'probe'
     pkg.mkdir(parents=True)
     body = '\n'.join(f'    x{i} = {i}' for i in range(MAX_FUNCTION_LINES - 1))     # def + body = the limit
     (pkg / 'fits.py').write_text(f'def f():\n{body}\n\n\ndef g():\n    """Documented."""\n{body}\n    y = 0\n')
     (pkg / 'long.py').write_text(f'class C:\n    def m(self):\n    {body.replace(chr(10), chr(10) + "    ")}\n'
-                                 f'        y = 0\n\n\ndef outer():\n    """Documented: inner is not."""\n    def inner():\n    '
+                                 f'        y = 0\n\n\ndef outer():\n'
+                                 f'    """Documented: inner is not."""\n    def inner():\n    '
                                  f'{body.replace(chr(10), chr(10) + "    ")}\n        y = 0\n    return inner\n')
     (pkg / 'big.py').write_text('x = 0\n' * (MAX_FILE_LINES + 1))
     (pkg / '_kernels.py').write_text('x = 0\n' * (MAX_FILE_LINES + 1))

@@ -25,7 +25,8 @@ def test_colcon_build_from_clean_copy_of_src(clean_build):
     code, output = clean_build.wait()
     assert code == 0, output
     tmp_path = clean_build.root
-    for pkg in ('capacity_core', 'capacity_msgs', 'node_runtime', 'capacity_ros', 'dual_arm_sim', 'capacity_maps', 'capacity_bringup'):
+    for pkg in ('capacity_core', 'capacity_msgs', 'node_runtime', 'capacity_ros', 'dual_arm_sim', 'capacity_maps',
+                'capacity_bringup'):
         assert (tmp_path / 'capacity_ws' / 'install' / pkg).is_dir(), pkg
     check = run(['bash', '-c', f'source {tmp_path}/capacity_ws/install/setup.bash && python -c "'
                  'from capacity_msgs.msg import ArmCapacity, LoadShare, ReflexEvent; '

@@ -248,7 +248,8 @@ def _failures(run, verdict, peak, within_limits, errors, orient, grasp, share, s
         why.append('no object pose after the settle time')
     else:
         if not errors.max() <= verdict.max_position_error:
-            why.append(f'object {1000 * errors.max():.1f} mm off target (bound {1000 * verdict.max_position_error:g} mm)')
+            why.append(f'object {1000 * errors.max():.1f} mm off target '
+                       f'(bound {1000 * verdict.max_position_error:g} mm)')
         if not np.degrees(orient.max()) <= verdict.max_orientation_error_deg:
             why.append(f'object {np.degrees(orient.max()):.2f} deg off its orientation '
                        f'(bound {verdict.max_orientation_error_deg:g} deg)')

@@ -4,7 +4,8 @@ ros2 bag is not installable from PyPI, so the experiment records with this node.
 raw (the CDR bytes go straight into the bag) and reliable with a deep history, so nothing is lost
 while the simulation runs faster than real time. Timestamps are the node clock: sim time under
 ``use_sim_time``. Started in a cell's namespace (``-r __ns:=/cell_b``) it records that cell's topics
-(``/cell_b/load_share`` ...), ``/clock`` and ``/diagnostics``. The bag is closed (metadata written) on shutdown, Ctrl-C or SIGTERM (exit 0)::
+(``/cell_b/load_share`` ...), ``/clock`` and ``/diagnostics``. The bag is closed (metadata written) on shutdown, Ctrl-C
+or SIGTERM (exit 0)::
 
     ros2 run capacity_bringup bag_recorder --ros-args -p output:=results/run1 -p use_sim_time:=true
 """

@@ -97,7 +97,8 @@ def arm_capacity(robot, pin_data, q: np.ndarray, direction=(0.0, 0.0, 1.0)) -> T
     return float(cap.max_force), str(joint)
 
 
-def pose_carriable(robot, pin_data, qs, directions, grasps, grasp_set, mass, gravity=9.81, law=None) -> Dict[str, float]:
+def pose_carriable(robot, pin_data, qs, directions, grasps, grasp_set, mass, gravity=9.81,
+                   law=None) -> Dict[str, float]:
     """kg per strategy at one pose: the ``carriable_mass`` the load-sharing node's law (``capacity_core``
     ``split_tick``) reports for the arms at joint angles ``qs`` (gravity residual), with the object's grasps and
     grasp wrench set — the largest mass this kind of split carries within every torque limit and the grasp.

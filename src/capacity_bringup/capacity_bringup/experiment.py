@@ -2,7 +2,8 @@
 
 For each strategy (adaptive, then the constant 50/50 baseline) it starts the real nodes with
 `ros2 run` — the MuJoCo simulation (the robots), both capacity nodes, the load-sharing node, the marker
-nodes (``--markers``), the posture nodes (``--posture``) and a bag recorder — runs the scenario in sim time, then reads the bag back and writes, into ``--out``:
+nodes (``--markers``), the posture nodes (``--posture``) and a bag recorder — runs the scenario in sim time, then reads
+the bag back and writes, into ``--out``:
 
     <strategy>/            the rosbag2 bag (MCAP) of every topic of the run
     <strategy>.png         the paper's Fig. 3 for that run
@@ -50,7 +51,8 @@ def _parser(root):
         prog='run_experiment', description='Run the simulated dual-arm load-carrying experiment '
         '(MuJoCo + capacity nodes + load sharing), record it, plot it, compare the strategies.')
     parser.add_argument('--scenario', type=Path, default=None,
-                        help='scenario YAML (default: the one named in --sim-config, config/scenarios/fig3_four_poses.yaml)')
+                        help='scenario YAML (default: the one named in --sim-config, '
+                             'config/scenarios/fig3_four_poses.yaml)')
     parser.add_argument('--strategy', choices=STRATEGIES + tuple(GROUPS), default='both',
                         help='adaptive (the paper: lambda from capacities), constant (0.5/0.5 baseline), optimal '
                              '(wrench distribution over both arms\' torque polytopes, an LP per tick), both '
@@ -343,7 +345,8 @@ def _summarize(strategy, args, run, bag, cpu, unclean):
     # moment: raised inside rclpy's deserialisation (a pybind call) it came out as a TypeError traceback.
     with INTERRUPTS.deferred():
         series = load_run(bag)
-        true_mass = args.true_mass or args.mass or load_config(str(args.sim_config), args.object_description).model.obj.mass
+        true_mass = (args.true_mass or args.mass
+                     or load_config(str(args.sim_config), args.object_description).model.obj.mass)
         summary = summarize(series, tau_max=_panda_limits(), weight=true_mass * 9.81,
                             slip_max_mm=args.grasp_monitor.slip_max_mm, slip_max_deg=args.grasp_monitor.slip_max_deg,
                             verdict=args.verdict_bounds, operator_force_max=args.operator_gains.force_max,
@@ -355,7 +358,8 @@ def _summarize(strategy, args, run, bag, cpu, unclean):
         summary['operator_model'] = args.operator_gains.model
         summary['pair_follows'] = bool(args.follow)
         summary['plant_mismatch'] = args.plant_mismatch is not None
-        summary['operator_delay'] = float(args.operator_gains.person.delay) if args.operator_gains.model == 'person' else 0.0
+        summary['operator_delay'] = (float(args.operator_gains.person.delay) if args.operator_gains.model == 'person'
+                                     else 0.0)
         # Lockstep waits that timed out make a run non-reproducible: the sim counts every one in its run
         # statistics (None: the sim wrote none)
         timeouts = (read_run_stats(run.log_dir / RUN_STATS_FILE) or {}).get('lockstep_timeouts')
@@ -562,7 +566,8 @@ def _interrupted(signame):
             if name == 'bag_recorder':
                 bag = next((a.split(':=', 1)[1] for a in proc.args if str(a).startswith('output:=')), None)
                 if bag:
-                    bags.append(f"{bag} ({'closed, metadata.yaml written' if (Path(bag) / 'metadata.yaml').is_file() else 'NOT closed'})")
+                    closed = (Path(bag) / 'metadata.yaml').is_file()
+                    bags.append(f"{bag} ({'closed, metadata.yaml written' if closed else 'NOT closed'})")
     print(f'\ninterrupted ({signame}): stopped the {procs} processes started'
           + (f'; bags: {", ".join(bags)}' if bags else ''), file=sys.stderr, flush=True)
     return 0

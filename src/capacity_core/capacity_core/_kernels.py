@@ -1,13 +1,13 @@
 """Compiled (numba) kernel of the paper's vertex search, and shared helpers.
 
 This module and :mod:`capacity_core._baselines` are the only ones of
-:mod:`capacity_core` that import numba; they are imported lazily, on the first polytope call (or :func:`capacity_core.warmup`),
-so that ``import capacity_core`` and the m = 1 closed form stay light.
+:mod:`capacity_core` that import numba; they are imported lazily, on the first polytope call (or
+:func:`capacity_core.warmup`), so that ``import capacity_core`` and the m = 1 closed form stay light.
 
 All kernels are compiled with ``cache=True`` under the rule of every kernel module
 (:mod:`capacity_core.kernel_cache`): the machine code is stored in a directory keyed on the contents
-of the kernel sources, under ``NUMBA_CACHE_DIR``, so an edited source is never run stale.  Every kernel has a single explicit
-signature, so compilation happens once, at import of this module, and never
+of the kernel sources, under ``NUMBA_CACHE_DIR``, so an edited source is never run stale.  Every kernel has a single
+explicit signature, so compilation happens once, at import of this module, and never
 in a hot path.
 
 Every kernel works in the *reduced* coordinates of the SVD of J (Algorithm 1

@@ -120,7 +120,8 @@ def estimate_load(samples: Sequence[LoadSample], gravity: float, grasps: Optiona
     scatter_mass = masses.var() / n if n > 1 else 0.0
     scatter_com = float(coms.var(axis=0).sum()) / n if n > 1 else 0.0
     direction = np.mean([r[4] for r in rows], axis=0)
-    return LoadEstimate(mass=float(masses.mean()), mass_std=float(np.sqrt(np.mean([r[1] for r in rows]) + scatter_mass)),
+    return LoadEstimate(mass=float(masses.mean()),
+                        mass_std=float(np.sqrt(np.mean([r[1] for r in rows]) + scatter_mass)),
                         com_offset=coms.mean(axis=0), com_offset_std=float(np.sqrt(np.mean([r[3] for r in rows])
                                                                                      + scatter_com)),
                         samples=n, scatter=float(masses.std()), weight_direction=direction / np.linalg.norm(direction))
@@ -132,7 +133,8 @@ class LoadWeighing:
     ``add(stamp_ns, sample)`` returns the :class:`LoadEstimate` of the window once its samples span
     ``duration``, the object is still (the samples' masses scatter by at most ``max_scatter`` kg, one
     standard deviation: they do while the brakes settle) and the estimate is certain enough
-    (``mass_std <= max_std``), else None; a window that is not slides on (its oldest sample dropped). A stamp not after the previous one starts
+    (``mass_std <= max_std``), else None; a window that is not slides on (its oldest sample dropped).
+    A stamp not after the previous one starts
     over (a restarted clock). After completion it keeps returning the estimate. :attr:`last` is the latest
     window's estimate (accepted or not), for diagnostics.
     """

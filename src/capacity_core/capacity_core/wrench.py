@@ -308,7 +308,8 @@ def _solve_linprog(lp, method):
     low = ~eq & np.isfinite(lp.row_lo)
     A_ub = np.vstack([lp.M[up], -lp.M[low]])
     b_ub = np.concatenate([lp.row_hi[up], -lp.row_lo[low]])
-    bounds = [(None if not np.isfinite(a) else a, None if not np.isfinite(b) else b) for a, b in zip(lp.col_lo, lp.col_hi)]
+    bounds = [(None if not np.isfinite(a) else a, None if not np.isfinite(b) else b)
+              for a, b in zip(lp.col_lo, lp.col_hi)]
     res = linprog(
         lp.c, A_ub=A_ub if len(b_ub) else None, b_ub=b_ub if len(b_ub) else None,
         A_eq=lp.M[eq] if eq.any() else None, b_eq=lp.row_hi[eq] if eq.any() else None,

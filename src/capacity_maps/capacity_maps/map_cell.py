@@ -138,8 +138,8 @@ class Cell:
 def law_settings(path: Optional[str] = None) -> Dict[str, Optional[float]]:
     """The load-sharing node's law settings that static studies must share with it: ``hand_force_bound``,
     ``hand_moment_bound`` (from ``hand_side_force_max``, ``hand_moment_max``; None when unbounded),
-    ``torque_reserve`` (Nm) and ``grasp_margin``, from ``path`` (default ``config/load_sharing.yaml``) where set there, else the
-    node's defaults."""
+    ``torque_reserve`` (Nm) and ``grasp_margin``, from ``path`` (default ``config/load_sharing.yaml``) where set there,
+    else the node's defaults."""
     from capacity_ros.load_sharing_node import PARAMETERS   # the node's defaults (imports rclpy: only here)
 
     names = {'hand_side_force_max': 'hand_force_bound', 'hand_moment_max': 'hand_moment_bound',
@@ -307,7 +307,8 @@ def _strategy_masses(cell: Cell, f_max, jac_base, g, tcp_rot_base, optimal: bool
     # the node's adaptive shares (capacities at the moments they command), from its own law
     tick = TickInputs(capacities=np.asarray(f_max, dtype=float), directions=np.tile([0.0, 0.0, 1.0], (cell.n_arms, 1)),
                       tcp_rotations=np.asarray(tcp_rot_base), jacobians=tuple(jac_base),
-                      residual_min=tuple(cell.tau_min - gi for gi in g), residual_max=tuple(cell.tau_max - gi for gi in g))
+                      residual_min=tuple(cell.tau_min - gi for gi in g),
+                      residual_max=tuple(cell.tau_max - gi for gi in g))
     lam = split_tick(tick, SplitSettings(strategy=ADAPTIVE, mass=cell.mass, demand=weight, grasps=tuple(grasps),
                                          torque_reserve=cell.torque_reserve)).shares
     for strategy in VERTICAL_STRATEGIES:

@@ -45,7 +45,8 @@ TRIGGERS = ('timer', 'joint_state', 'stamp_grid')
 
 # Every parameter is read-only: the node reads them once, at start-up (`ros2 param set` refuses them).
 PARAMETERS = {
-    'arm': ('', 'Arm name written into ArmCapacity.arm; empty: the last token of the node namespace (/cell_b/left_arm: left_arm)'),
+    'arm': ('', 'Arm name written into ArmCapacity.arm; empty: the last token of the node namespace '
+                '(/cell_b/left_arm: left_arm)'),
     **robot_parameters(),
     'base_frame': ('', 'frame_id of ArmCapacity: the arm base frame the direction is expressed in (the URDF root '
                        'link the kinematics is computed in); empty: that root link\'s name (Panda: panda_link0)'),
@@ -61,7 +62,8 @@ PARAMETERS = {
     'tau_min': (None, 'Nm, lower joint torque limits in model joint order; unset: minus the URDF effort limits'),
     'tau_max': (None, 'Nm, upper joint torque limits in model joint order; unset: the URDF effort limits'),
     'include_gravity': (True, 'Residual capacity: subtract the gravity torque g(q)'),
-    'include_dynamics': (False, 'Residual capacity: subtract M(q) qdd + C(q, qd) qd (qdd from differentiated velocities)'),
+    'include_dynamics': (False, 'Residual capacity: subtract M(q) qdd + C(q, qd) qd '
+                                '(qdd from differentiated velocities)'),
     'nominal_wrench': ([0.0, 0.0, 0.0], 'N, nominal force the hand already applies (subtracted as J^T f_n)'),
     'joint_state_timeout': (0.1, 's, a joint state older than this is stale: nothing is published',
                             {'range': (0.001, 60.0)}),

@@ -40,7 +40,8 @@ A lifecycle node (``ros2 lifecycle get|set /load_sharing_node ...``): ``autostar
 activates it at start-up; with ``autostart:=false`` it waits unconfigured. Inactive, it splits and publishes
 nothing, and the arms hold the last setpoints they received (:class:`LoadSharingNode`).
 
-``strategy``, ``object_mass``, ``mass_source`` (to ``given``), ``safety_margin``, ``max_share_rate``, ``constant_shares`` and the
+``strategy``, ``object_mass``, ``mass_source`` (to ``given``), ``safety_margin``, ``max_share_rate``,
+``constant_shares`` and the
 optimal bounds can be changed at run time (``ros2 param set``): checked by the on-set callback (a
 bad value is refused with its reason), used from the next split on. The others are read-only.
 """
@@ -118,7 +119,8 @@ PARAMETERS = {
                       {'range': (0.0, 0.99), 'dynamic': True}),
     'max_share_rate': (0.0, '1/s, largest change of any share per second of the capacities\' time (0: no limit)',
                        {'range': (0.0, 1000.0), 'dynamic': True}),
-    'arm_discovery_timeout': (15.0, 's (wall), exit with an error if an arm has no capacity publisher by then (0: never)',
+    'arm_discovery_timeout': (15.0, 's (wall), exit with an error if an arm has no capacity publisher by then '
+                                    '(0: never)',
                               {'range': (0.0, 3600.0)}),
     'object_description': ('', 'Path of the object description YAML (grasps relative to the centre of mass and '
                                'how the hands hold the object, config/object.yaml): every split respects its grasp '
@@ -220,7 +222,8 @@ class LoadSharingNode(LifecycleNode):
         if self.get_parameter('mass_source').value == ESTIMATE:
             self.settings = self._settings(self._dynamic_values())
         self.weighing = self._new_weighing() if self.get_parameter('mass_source').value == ESTIMATE else None
-        self.mass_now = None if self.weighing else self.settings.mass   # kg, the mass split now (ramping to settings.mass)
+        # kg, the mass split now (ramping to settings.mass)
+        self.mass_now = None if self.weighing else self.settings.mass
         self.ticks = TickAssembler(self.arms, self.timeout_ns, self.lag_ns)   # pairs the capacities into ticks
         self.held = None          # HeldSplit
         self.last_publish = None  # node time of the last LoadShare
@@ -428,8 +431,9 @@ class LoadSharingNode(LifecycleNode):
             return
         if msg.arm and msg.arm != arm:
             self.rejected += 1
-            self.status.report(DiagnosticStatus.WARN, f"rejected capacity on {self.resolve_topic_name(f'{arm}/capacity')}: it is arm '{msg.arm}'",
-                               force=True)
+            self.status.report(DiagnosticStatus.WARN,
+                               f"rejected capacity on {self.resolve_topic_name(f'{arm}/capacity')}: "
+                               f"it is arm '{msg.arm}'", force=True)
             return
         if needs_polytope:
             problem = wrench_polytope_problem(msg)

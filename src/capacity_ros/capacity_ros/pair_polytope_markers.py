@@ -1,6 +1,8 @@
-"""pair_polytope_markers: the pair's force polytope (Minkowski sum of both arms' residual force polytopes) at the object.
+"""pair_polytope_markers: the pair's force polytope (Minkowski sum of both arms' residual force polytopes) at the
+object.
 
-Subscribes ``<arm>/capacity`` (relative names: in a cell's namespace, its arms) (capacity_msgs/ArmCapacity, from each arm's capacity_node: the residual
+Subscribes ``<arm>/capacity`` (relative names: in a cell's namespace, its arms) (capacity_msgs/ArmCapacity, from each
+arm's capacity_node: the residual
 wrench polytope ``wrench_jacobian``, ``residual_min/max`` and ``tcp_pose``) and publishes
 ``/pair/force_polytope`` (visualization_msgs/MarkerArray) at ``rate_hz`` (default 10 Hz), from each
 arm's latest capacity, only when one arrived since the last tick. Its own node, off the 40 Hz
@@ -60,7 +62,8 @@ CAPACITY_RGB = (0.85, 0.1, 0.45)
 
 # Every parameter is read-only (read once at start-up).
 PARAMETERS = {
-    'arms': (['left_arm', 'right_arm'], "The two arms: their capacities come on <arm>/capacity (relative to the node's namespace)"),
+    'arms': (['left_arm', 'right_arm'], "The two arms: their capacities come on <arm>/capacity "
+                                        "(relative to the node's namespace)"),
     'object_description': ('', 'Path of the object description YAML (config/object.yaml): each arm\'s grasp, '
                                'to see the object\'s frame from its TCP pose'),
     'display_arm': ('', 'Arm whose base frame and view of the object the markers use; empty: the first arm'),
@@ -163,8 +166,8 @@ class PairPolytopeMarkersNode(Node):
                                      lambda msg, arm=arm: self.on_capacity(arm, msg), CAPACITY_QOS)
         self.create_timer(1.0 / p['rate_hz'], self.on_tick)
         self.get_logger().info(
-            f"{' + '.join(self.arms)} -> {self.marker_pub.topic_name} at the object ('{desc.name}'), drawn in {self.display_arm}'s base "
-            f"frame, {p['rate_hz']:g} Hz, scale {self.scale:g} m/N")
+            f"{' + '.join(self.arms)} -> {self.marker_pub.topic_name} at the object ('{desc.name}'), "
+            f"drawn in {self.display_arm}'s base frame, {p['rate_hz']:g} Hz, scale {self.scale:g} m/N")
         warn_unknown_parameters(self)
 
     # --------------------------------------------------------------------------- callbacks
@@ -212,7 +215,8 @@ class PairPolytopeMarkersNode(Node):
             self.status.report(DiagnosticStatus.WARN, 'empty pair polytope (gravity alone exceeds an arm\'s limits)')
 
     def marker_array(self, hull, view, frame_id, stamp):
-        """Mesh and vertical-capacity arrow of the sum (object axes), in ``view``'s base frame at its object position."""
+        """Mesh and vertical-capacity arrow of the sum (object axes), in ``view``'s base frame at its object
+        position."""
         markers = []
         if hull.faces.shape[0]:
             V = hull.vertices @ view.base_R_obj.T          # rows: forces in the display arm's base axes

@@ -67,7 +67,8 @@ NS_CAPACITY = 'vertical_capacity'
 UP = (0.0, 0.0, 1.0)
 
 PARAMETERS = {
-    'arm': ('', 'Arm name used in logs and diagnostics; empty: the last token of the node namespace (/cell_b/left_arm: left_arm)'),
+    'arm': ('', 'Arm name used in logs and diagnostics; empty: the last token of the node namespace '
+                '(/cell_b/left_arm: left_arm)'),
     **robot_parameters(builtin='panda or ur5 (a 3-D task space)',
                        tip='Frame where the force is applied and the markers are drawn'),
     'base_frame': ('', 'frame_id of the markers: the arm base frame (the URDF root link the kinematics is computed '
@@ -199,7 +200,8 @@ class PolytopeMarkersNode(Node):
         self.create_subscription(JointState, 'joint_states', self.on_joint_state, JOINT_STATE_QOS)
         self.create_timer(1.0 / p['rate_hz'], self.on_tick)
         self.get_logger().info(
-            f"{self.arm}: {self.robot.name} ({source}), joints {', '.join(self.robot.joint_names)}, tip '{self.robot.tip_frame}' in '{self.base_frame}', "
+            f"{self.arm}: {self.robot.name} ({source}), joints {', '.join(self.robot.joint_names)}, "
+            f"tip '{self.robot.tip_frame}' in '{self.base_frame}', "
             f"{p['rate_hz']:g} Hz, scale {self.scale:g} m/N, gravity {'on' if self.include_gravity else 'off'}")
         warn_unknown_parameters(self)
 

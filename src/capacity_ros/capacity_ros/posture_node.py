@@ -65,7 +65,8 @@ TRIGGERS = ('timer', 'joint_state')
 
 # Every parameter is read-only: the node reads them once, at start-up.
 PARAMETERS = {
-    'arm': ('', 'Arm name for logs and diagnostics; empty: the last token of the node namespace (/cell_b/left_arm: left_arm)'),
+    'arm': ('', 'Arm name for logs and diagnostics; empty: the last token of the node namespace '
+                '(/cell_b/left_arm: left_arm)'),
     **robot_parameters(builtin='panda (needs one redundant joint: 7 joints, 6-D tip)', tip='Frame that must not move'),
     'direction': ([0.0, 0.0, 1.0], 'Unit direction (base frame) of the capacity to raise (default: up)'),
     'trigger': ('timer', 'timer: one posture_target per tick at rate_hz from the latest sample; '

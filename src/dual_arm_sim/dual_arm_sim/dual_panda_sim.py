@@ -42,8 +42,8 @@ starts). The simulation waits (``startup_timeout``) until every arm's joint_stat
 subscriber and every force_setpoint a publisher (and, with ``wait_for_posture_targets``, every
 posture_target a publisher), then runs; the brakes release and the torque loops start as soon as
 setpoints for every arm have arrived (not before ``start_hold``: the load-sharing node's ``object_mass:
-estimate`` weighs the object meanwhile through the joint torque sensors). The scenario clock starts at that moment, and the run lasts
-``duration`` s of sim time after it; then the node exits with code 0.
+estimate`` weighs the object meanwhile through the joint torque sensors). The scenario clock starts at that moment, and
+the run lasts ``duration`` s of sim time after it; then the node exits with code 0.
 
 Modes
     free run (default): as fast as possible (``real_time_factor`` 0) or at that real-time factor.
@@ -64,7 +64,8 @@ set, it writes the run's statistics there as one JSON object (:meth:`dual_arm_si
 written to a temporary file, then renamed): ``lockstep_timeouts`` (every lockstep wait that timed out,
 whatever the throttled warning shows), ``sim_time`` and ``scenario_time`` (s), ``released``, the wall
 times ``physics_s``, ``publishing_s``, ``waiting_s`` after the brake release, ``setpoints_applied`` (one per
-arm and boundary after the release) and ``setpoint_age_mean_ms`` / ``setpoint_age_max_ms``. The experiment reads its ``lockstep_timeouts`` from there.
+arm and boundary after the release) and ``setpoint_age_mean_ms`` / ``setpoint_age_max_ms``. The experiment reads its
+``lockstep_timeouts`` from there.
 """
 
 from __future__ import annotations
@@ -237,8 +238,9 @@ class DualPandaSim(Node):
     """The simulation node: ROS on one side of :class:`~dual_arm_sim.lockstep.Runner`, the physics on
     the other; the node itself is the runner's :class:`~dual_arm_sim.lockstep.Transport`."""
 
-    SERVE_PERIOD = 0.25   # s wall: the executor serves the rest (parameter services, QoS events) this often: each
-                          # serve rebuilds its wait set of every entity of the node (~1 ms), 20 times a second was 1 CPU s in 8
+    # s wall: the executor serves the rest (parameter services, QoS events) this often: each
+    # serve rebuilds its wait set of every entity of the node (~1 ms), 20 times a second was 1 CPU s in 8
+    SERVE_PERIOD = 0.25
 
     @staticmethod
     def _operator_text(op) -> str:
@@ -307,7 +309,8 @@ class DualPandaSim(Node):
             f" kg held by {self._grasp_text(config)}, {'lockstep' if p['lockstep'] else 'free run'}, "
             f"joint_state_rate {p['joint_state_rate']:g} Hz, "
             f"{'IDEAL hardware' if p['ideal'] else 'realistic hardware'} ({self._operator_text(config.operator)}; "
-            f"the pair {'follows a push' if config.controller.follow.enabled else 'leaves position and yaw to the operator'})"
+            "the pair "
+            f"{'follows a push' if config.controller.follow.enabled else 'leaves position and yaw to the operator'})"
             + (f'; PLANT MISMATCH seed {config.plant_mismatch.seed}' if config.plant_mismatch.enabled else '')
             + (f", chain latency {p['lockstep_latency'] * 1e3:g} ms" if settings.latency_steps else '')
             + (', waiting for posture targets' if settings.wait_for_posture_targets else ''))
@@ -346,7 +349,8 @@ class DualPandaSim(Node):
         for arm, pub in self.description_pubs.items():
             pub.publish(String(data=prefixed_urdf(urdf, self.sim.built.arms[arm].prefix)))
 
-        # franka_ros2's error recovery, as a Trigger: after a reflex, brakes -> hold -> resume (DualArmSimulation.recover)
+        # franka_ros2's error recovery, as a Trigger: after a reflex, brakes -> hold -> resume
+        # (DualArmSimulation.recover)
         self.create_service(Trigger, 'error_recovery', self.on_error_recovery)
 
     @staticmethod

@@ -19,7 +19,8 @@ Lockstep (deterministic): the simulation advances in chunks of ``chunk`` steps. 
    ``>= t``; when they are in, applies them and releases the brakes (:attr:`Boundary.RELEASED`), else
    stays braked (:attr:`Boundary.STILL_BRAKED`, a warning the first time). Released: waits up to
    ``lockstep_timeout`` for them (:attr:`Boundary.APPLIED`) or warns (throttled) and applies the held ones
-   (:attr:`Boundary.TIMED_OUT`, each one counted in :attr:`RunStats.lockstep_timeouts`). A shutdown while waiting ends the run (:attr:`Boundary.STOPPED`);
+   (:attr:`Boundary.TIMED_OUT`, each one counted in :attr:`RunStats.lockstep_timeouts`). A shutdown while waiting ends
+   the run (:attr:`Boundary.STOPPED`);
 4. steps the chunk, publishing the telemetry (no joint states) every ``telemetry_every`` steps.
 
 With a chain latency (``latency_steps`` L > 0, once released) step 3 moves inside step 4: the

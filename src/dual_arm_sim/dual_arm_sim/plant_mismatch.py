@@ -10,8 +10,8 @@ a Nm. With ``plant_mismatch.enabled`` (``sim.yaml``; ``dual_panda_sim`` ``plant_
 
 and per joint a constant torque sensor offset ``U(-torque_sensor_offset, torque_sensor_offset)`` Nm added to
 what ``/<arm>/joint_states`` effort reports. Only the plant changes: whatever reads the URDF (the capacity and
-load-sharing nodes; the pair controller, ``pair_controller``, whose own model of the arms is the URDF's) now models it with the errors a
-real pair's model has. Defaults (±5 %, ±0.5 Nm) are assumptions of the order issue 19 names.
+load-sharing nodes; the pair controller, ``pair_controller``, whose own model of the arms is the URDF's) now models it
+with the errors a real pair's model has. Defaults (±5 %, ±0.5 Nm) are assumptions of the order issue 19 names.
 """
 
 from __future__ import annotations
@@ -80,7 +80,8 @@ def draw_mismatch(mismatch: PlantMismatch, model: mujoco.MjModel, arms) -> Misma
         bodies[name] = ids
         mass[name] = 1.0 + rng.uniform(-mismatch.link_mass, mismatch.link_mass, len(ids))
         com[name] = 1.0 + rng.uniform(-mismatch.link_com, mismatch.link_com, (len(ids), 3))
-        offset[name] = rng.uniform(-mismatch.torque_sensor_offset, mismatch.torque_sensor_offset, len(arms[name].dof_adr))
+        offset[name] = rng.uniform(-mismatch.torque_sensor_offset, mismatch.torque_sensor_offset,
+                                   len(arms[name].dof_adr))
     return MismatchDraw(bodies, mass, com, offset)
 
 

@@ -161,7 +161,8 @@ def run_node(make_node, name, args=None, spin=None, cleanup=None):
 
 def _profiled(spin, name):
     """``spin`` itself, or, with ``CAPACITY_PROFILE_DIR`` set (a developer's tool: where a node's CPU goes),
-    ``spin`` under cProfile (the thread's CPU time) writing ``<dir>/<name>-<pid>.prof`` when it returns or is interrupted."""
+    ``spin`` under cProfile (the thread's CPU time) writing ``<dir>/<name>-<pid>.prof`` when it returns or is
+    interrupted."""
     directory = os.environ.get('CAPACITY_PROFILE_DIR')
     if not directory:
         return spin

@@ -16,8 +16,8 @@ import os
 import signal
 import sys
 
-__all__ = ['STOP_SIGNALS', 'StopSignals', 'exit_on_interrupt', 'ignore_while_exiting', 'interrupt_on_sigterm', 'stop_requested',
-           'run_main', 'run_tool']
+__all__ = ['STOP_SIGNALS', 'StopSignals', 'exit_on_interrupt', 'ignore_while_exiting', 'interrupt_on_sigterm',
+           'stop_requested', 'run_main', 'run_tool']
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 

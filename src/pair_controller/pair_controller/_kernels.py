@@ -164,7 +164,8 @@ def arm_kinematics(model, q, gravity, kin, work):
         a21 = r20 * b01 + r21 * b11 + r22 * b21
         a22 = r20 * b02 + r21 * b12 + r22 * b22
         k0, k1, k2 = model[o + J_AXIS], model[o + J_AXIS + 1], model[o + J_AXIS + 2]
-        # the joint's motion: rotation by q about the unit axis k (Rodrigues, R_ij = c d_ij + (1-c) k_i k_j - s e_ijl k_l)
+        # the joint's motion: rotation by q about the unit axis k
+        # (Rodrigues, R_ij = c d_ij + (1-c) k_i k_j - s e_ijl k_l)
         c, s = math.cos(q[j]), math.sin(q[j])
         v = 1.0 - c
         e00, e01, e02 = c + v * k0 * k0, v * k0 * k1 - s * k2, v * k0 * k2 + s * k1
@@ -251,15 +252,24 @@ def estimate_object(kin, dq, params, out):
         row = kin[a]
         par = params[a]
         # object rotation from this arm: Ro = Rh Rg^T
-        ro00 = row[K_ROT] * par[P_GRASP_ROT] + row[K_ROT + 1] * par[P_GRASP_ROT + 1] + row[K_ROT + 2] * par[P_GRASP_ROT + 2]
-        ro01 = row[K_ROT] * par[P_GRASP_ROT + 3] + row[K_ROT + 1] * par[P_GRASP_ROT + 4] + row[K_ROT + 2] * par[P_GRASP_ROT + 5]
-        ro02 = row[K_ROT] * par[P_GRASP_ROT + 6] + row[K_ROT + 1] * par[P_GRASP_ROT + 7] + row[K_ROT + 2] * par[P_GRASP_ROT + 8]
-        ro10 = row[K_ROT + 3] * par[P_GRASP_ROT] + row[K_ROT + 4] * par[P_GRASP_ROT + 1] + row[K_ROT + 5] * par[P_GRASP_ROT + 2]
-        ro11 = row[K_ROT + 3] * par[P_GRASP_ROT + 3] + row[K_ROT + 4] * par[P_GRASP_ROT + 4] + row[K_ROT + 5] * par[P_GRASP_ROT + 5]
-        ro12 = row[K_ROT + 3] * par[P_GRASP_ROT + 6] + row[K_ROT + 4] * par[P_GRASP_ROT + 7] + row[K_ROT + 5] * par[P_GRASP_ROT + 8]
-        ro20 = row[K_ROT + 6] * par[P_GRASP_ROT] + row[K_ROT + 7] * par[P_GRASP_ROT + 1] + row[K_ROT + 8] * par[P_GRASP_ROT + 2]
-        ro21 = row[K_ROT + 6] * par[P_GRASP_ROT + 3] + row[K_ROT + 7] * par[P_GRASP_ROT + 4] + row[K_ROT + 8] * par[P_GRASP_ROT + 5]
-        ro22 = row[K_ROT + 6] * par[P_GRASP_ROT + 6] + row[K_ROT + 7] * par[P_GRASP_ROT + 7] + row[K_ROT + 8] * par[P_GRASP_ROT + 8]
+        ro00 = (row[K_ROT] * par[P_GRASP_ROT] + row[K_ROT + 1] * par[P_GRASP_ROT + 1]
+                + row[K_ROT + 2] * par[P_GRASP_ROT + 2])
+        ro01 = (row[K_ROT] * par[P_GRASP_ROT + 3] + row[K_ROT + 1] * par[P_GRASP_ROT + 4]
+                + row[K_ROT + 2] * par[P_GRASP_ROT + 5])
+        ro02 = (row[K_ROT] * par[P_GRASP_ROT + 6] + row[K_ROT + 1] * par[P_GRASP_ROT + 7]
+                + row[K_ROT + 2] * par[P_GRASP_ROT + 8])
+        ro10 = (row[K_ROT + 3] * par[P_GRASP_ROT] + row[K_ROT + 4] * par[P_GRASP_ROT + 1]
+                + row[K_ROT + 5] * par[P_GRASP_ROT + 2])
+        ro11 = (row[K_ROT + 3] * par[P_GRASP_ROT + 3] + row[K_ROT + 4] * par[P_GRASP_ROT + 4]
+                + row[K_ROT + 5] * par[P_GRASP_ROT + 5])
+        ro12 = (row[K_ROT + 3] * par[P_GRASP_ROT + 6] + row[K_ROT + 4] * par[P_GRASP_ROT + 7]
+                + row[K_ROT + 5] * par[P_GRASP_ROT + 8])
+        ro20 = (row[K_ROT + 6] * par[P_GRASP_ROT] + row[K_ROT + 7] * par[P_GRASP_ROT + 1]
+                + row[K_ROT + 8] * par[P_GRASP_ROT + 2])
+        ro21 = (row[K_ROT + 6] * par[P_GRASP_ROT + 3] + row[K_ROT + 7] * par[P_GRASP_ROT + 4]
+                + row[K_ROT + 8] * par[P_GRASP_ROT + 5])
+        ro22 = (row[K_ROT + 6] * par[P_GRASP_ROT + 6] + row[K_ROT + 7] * par[P_GRASP_ROT + 7]
+                + row[K_ROT + 8] * par[P_GRASP_ROT + 8])
         g0, g1, g2 = par[P_GRASP_POS], par[P_GRASP_POS + 1], par[P_GRASP_POS + 2]
         rx = ro00 * g0 + ro01 * g1 + ro02 * g2               # COM -> grasp, world
         ry = ro10 * g0 + ro11 * g1 + ro12 * g2
@@ -417,7 +427,8 @@ def torque_law(q, qd, kin, params, w_set, obj_est, work, tau_out, err_out, flags
             rg1 += rim * params[P_GRASP_ROT + 3 * m + 1]
             rg2 += rim * params[P_GRASP_ROT + 3 * m + 2]
         for jj in range(3):
-            work[W_RREL + 3 * i + jj] = rg0 * Rh[K_ROT + 3 * jj] + rg1 * Rh[K_ROT + 3 * jj + 1] + rg2 * Rh[K_ROT + 3 * jj + 2]
+            work[W_RREL + 3 * i + jj] = (rg0 * Rh[K_ROT + 3 * jj] + rg1 * Rh[K_ROT + 3 * jj + 1]
+                                         + rg2 * Rh[K_ROT + 3 * jj + 2])
     qw, qx, qy, qz = _mat_quat(work, W_RREL)
     ex, ey, ez = _quat_rotvec(qw, qx, qy, qz)
 
