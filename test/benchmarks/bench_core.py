@@ -16,7 +16,6 @@ import gc
 import math
 import os
 import platform
-import statistics
 import subprocess
 import sys
 import tempfile

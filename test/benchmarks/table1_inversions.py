@@ -35,7 +35,6 @@ Usage::
 
 import argparse
 import itertools
-import re
 import sys
 from pathlib import Path
 

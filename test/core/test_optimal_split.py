@@ -10,7 +10,7 @@ import pytest
 import capacity_core
 from capacity_core.load_sharing import optimal_split, split_load
 from dual_arm_sim.config import load_config
-from dual_arm_sim.kinematics import place_object_and_arms, quat_to_mat
+from dual_arm_sim.kinematics import place_object_and_arms
 from dual_arm_sim.model import build_model, rpy_to_quat
 
 from capacity_testing import REPO

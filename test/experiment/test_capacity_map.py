@@ -60,9 +60,9 @@ def test_map_equals_reference_at_sampled_points(cell, grid, cmap):
     picks = np.concatenate((reach[rng.choice(len(reach), 7, replace=False)],
                             unreach[rng.choice(len(unreach), 2, replace=False)]))
     pos, yaw = grid.poses(picks)
-    for k, (i, j, l, w) in enumerate(picks):
+    for k, (i, j, iz, w) in enumerate(picks):
         ref = map_line_reference(cell, pos[k:k + 1], yaw[k:k + 1], optimal=True)
-        at = dict(x=i, y=j, z=l, yaw=w)
+        at = dict(x=i, y=j, z=iz, yaw=w)
         assert bool(cmap['reachable'][at]) == bool(ref.reachable[0]), at
         if not ref.reachable[0]:
             assert np.isnan(cmap['mass_adaptive'][at])

@@ -254,7 +254,6 @@ def test_bad_capacities_are_refused_and_the_node_keeps_running(ros, processes, p
     from diagnostic_msgs.msg import DiagnosticArray
     from visualization_msgs.msg import MarkerArray
 
-    from rosutil import diagnostics_matching
 
     grasps = _grasps()
     arms = [Arm(READY, grasps['left_arm']), Arm(Q_RIGHT, grasps['right_arm'])]

@@ -8,7 +8,7 @@ import re
 import numpy as np
 import pytest
 
-from rosutil import READY, joint_state, panda_capacity_oracle, run_with_parameters, stream_until_answered
+from rosutil import READY, panda_capacity_oracle, run_with_parameters, stream_until_answered
 
 pytestmark = pytest.mark.slow
 

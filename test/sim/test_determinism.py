@@ -31,7 +31,8 @@ def test_different_setpoints_differ(config, default_scenario, robot):
     a = _run(config, default_scenario, robot, duration=1.0)
     law = SetpointLaw(robot, 'adaptive')
     sim = DualArmSimulation(config, default_scenario)
-    shifted = lambda s: {n: f + np.array([0.0, 0.0, 0.5, 0.0, 0.0, 0.0]) for n, f in law(s).items()}
+    def shifted(s):
+        return {n: f + np.array([0.0, 0.0, 0.5, 0.0, 0.0, 0.0]) for n, f in law(s).items()}
     for name, f in shifted(sim).items():
         sim.set_force_setpoint(name, f)
     b = sim.run(1.0, record_rate=1000.0, setpoint_fn=shifted)

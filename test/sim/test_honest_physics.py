@@ -94,7 +94,7 @@ def test_a_reflex_stops_the_pair_and_finite_brakes_let_the_object_down(robot):
     """50/50 at pose 1: the left arm trips, the supervisor stops the right; the brakes (87 Nm) cannot
     hold what the motors could not, so the object sinks onto the operator (30 N)."""
     sim = DualArmSimulation(load_config())
-    run = carry(sim, SetpointLaw(robot, 'constant'), 3.0)
+    carry(sim, SetpointLaw(robot, 'constant'), 3.0)
     reasons = [(e.arm, e.reason) for e in sim.events]
     assert reasons == [('left_arm', 'torque_limit'), ('right_arm', 'supervisor')]
     assert all(sim.state().arms[n].stopped for n in sim.arm_names)

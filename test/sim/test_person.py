@@ -5,7 +5,6 @@ import dataclasses
 import numpy as np
 import pytest
 
-from dual_arm_sim import _kernels as K
 from dual_arm_sim.config import ConfigError, load_config
 from dual_arm_sim.operator import Operator, OperatorGains, PersonGains
 from dual_arm_sim.scenario import hold_and_move, scenario_from_dict

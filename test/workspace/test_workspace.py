@@ -1,8 +1,6 @@
 """The workspace layer: clean build, the workspace shell, the fallback `ros2` CLI, custom messages."""
 import os
-import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest

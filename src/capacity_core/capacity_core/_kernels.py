@@ -252,10 +252,10 @@ def _lu_factor(A, k, piv, sing_tol):
         inv = 1.0 / A[c, c]
         for i in range(c + 1, k):
             A[i, c] *= inv
-            l = A[i, c]
-            if l != 0.0:
+            factor = A[i, c]
+            if factor != 0.0:
                 for j in range(c + 1, k):
-                    A[i, j] -= l * A[c, j]
+                    A[i, j] -= factor * A[c, j]
     return True
 
 

@@ -75,7 +75,6 @@ def to_dataset(cell, grid: MapGrid, strategies, blocks, parts, elapsed, attrs):
     ``blocks``): every variable on the grid, NaN where unreachable, with its units and description."""
 
     shape = grid.shape
-    n_arm = len(cell.arms)
     arrays: Dict[str, np.ndarray] = {}
     for idx, part in zip(blocks, parts):
         flat = np.ravel_multi_index(tuple(idx.T), shape)

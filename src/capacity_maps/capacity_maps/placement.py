@@ -27,8 +27,7 @@ from .engine import compute_maps
 from .grid import STRATEGIES, MapError, MapGrid, check_strategies, usable_poses
 
 __all__ = ['placement_bases', 'placement_cells', 'voxel_volume', 'carried_volume',
-           'placement_study', 'placement_strategies', 'best_placement', 'format_placement',
-           'run_placement']
+           'placement_study', 'placement_strategies', 'best_placement', 'format_placement']
 
 
 def placement_bases(cell, separation: float, base_yaw: float) -> Tuple[np.ndarray, np.ndarray]:

@@ -9,7 +9,7 @@ integer nanoseconds of sim time; poses are ``(position (3,), quaternion (w, x, y
 from __future__ import annotations
 
 import math
-from typing import Sequence, Tuple
+from typing import TYPE_CHECKING, Sequence, Tuple
 
 import numpy as np
 from builtin_interfaces.msg import Time as TimeMsg
@@ -22,6 +22,9 @@ from sensor_msgs.msg import JointState
 from .grasp import GraspReading
 from .model import JOINT_NAMES
 from .reflex import ReflexEvent
+
+if TYPE_CHECKING:   # imported where used: tf2_msgs may be the workspace's own build
+    from tf2_msgs.msg import TFMessage
 
 __all__ = ['stamp_msg', 'stamp_ns', 'clock_msg', 'joint_state_msg', 'joint_state_from_msg', 'wrench_msg',
            'wrench_from_msg', 'vector_msg', 'vector_from_msg', 'pose_msg', 'pose_from_msg', 'reflex_msg',
