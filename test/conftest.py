@@ -1,7 +1,6 @@
 """Shared fixtures (helpers in capacity_testing.py): `ros2 run` processes and a private rclpy node per test."""
 import os
 import shutil
-import signal
 import tempfile
 
 import pytest
@@ -23,8 +22,8 @@ def processes(request):
     if failed:
         print(procs.dump())
     shutil.rmtree(tmpdir, ignore_errors=True)
-    # A node stopped with Ctrl-C exits 0 (or -SIGINT if it was still starting up).
-    bad = {n: c for n, c in codes.items() if c not in (0, -signal.SIGINT)}
+    # A node stopped with Ctrl-C exits 0, at any moment of its life (README: the Ctrl-C rule).
+    bad = {n: c for n, c in codes.items() if c != 0}
     assert not bad, f'processes exited uncleanly: {bad}\n{procs.dump()}'
 
 

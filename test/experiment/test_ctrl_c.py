@@ -74,15 +74,23 @@ def interrupted_run(tmp_path_factory):
     proc = start(['ros2', 'run', 'capacity_bringup', 'run_experiment', '--strategy', 'adaptive', '--out', out,
                   '--duration', '60'], tmp, 'run_experiment')
     sim_log = out / 'logs' / 'adaptive' / 'dual_panda_sim.log'
+    from capacity_msgs.msg import LoadShare
+
+    from capacity_testing import RosProbe
+
+    probe = RosProbe('ctrl_c_probe')
+    shares = probe.collect(LoadShare, '/load_share')
     try:
         wait_for(lambda: sim_log.is_file() and 'brakes released' in sim_log.read_text()
                  or proc.poll() is not None, 180, 'the simulation to run')
         assert proc.poll() is None, output(proc)
         children = [pid for pid in processes_with(proc.marker) if pid != proc.pid]
-        time.sleep(1.0)                           # mid-run: the sim publishes, the recorder records
+        # mid-run: the chain splits (the recorder, subscribed to the same topics, records)
+        assert probe.spin_until(lambda: len(shares) >= 20, 60.0), output(proc)
         proc.send_signal(signal.SIGINT)           # Ctrl-C (the terminal sends it to the orchestrator)
         code = finish(proc, 90)
     finally:
+        probe.close()
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
     return dict(code=code, out=out, text=output(proc), children=children, marker=proc.marker,
@@ -119,13 +127,16 @@ def test_ctrl_c_on_run_experiment_finalises_the_bag(interrupted_run):
 
 
 @pytest.mark.parametrize('sig', [signal.SIGTERM, signal.SIGINT])
-def test_replay_stops_cleanly_on_signal(interrupted_run, tmp_path, sig):
+def test_replay_stops_cleanly_on_signal(interrupted_run, tmp_path, sig, ros):
+    from rosgraph_msgs.msg import Clock
+
+    clocks = ros.collect(Clock, '/clock')
     bag = interrupted_run['out'] / 'adaptive'
     proc = start(['ros2', 'run', 'capacity_bringup', 'replay', bag, '--ros-args', '-p', 'rate:=0.2'], tmp_path,
                  'replay')
     try:
         wait_for(lambda: 'replaying' in output(proc) or proc.poll() is not None, 60, 'replay to start')
-        time.sleep(1.5)                            # past start_delay: publishing
+        assert ros.spin_until(lambda: len(clocks) >= 3, 30.0), output(proc)   # past start_delay: publishing
         assert proc.poll() is None, output(proc)
         proc.send_signal(sig)
         code = finish(proc, 20)

@@ -365,6 +365,6 @@ def test_launch_script_starts_the_chain_and_stops_on_ctrl_c(ros, processes):
     np.testing.assert_allclose([s for s in shares if not s.stale][-1].shares, [0.5, 0.5], atol=1e-12)
     os.killpg(script.pid, signal.SIGINT)
     script.wait(20)
-    assert script.returncode in (0, 130), processes.dump()
+    assert script.returncode == 0, processes.dump()
     # every node it started is gone (seen on the graph within the same 1 s as before, without waiting it out)
     assert ros.spin_until(lambda: ros.node.count_publishers('/load_share') == 0, 1.0), processes.dump()

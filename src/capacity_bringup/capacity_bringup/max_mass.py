@@ -119,9 +119,9 @@ def main(argv=None):
     except RuntimeError as err:
         print(f'error: {err}', file=sys.stderr)
         return 1
-    except KeyboardInterrupt:
-        print('interrupted', file=sys.stderr)
-        return 130
+    except KeyboardInterrupt:         # the suite's Ctrl-C rule: a clean stop, exit 0, the probes so far written
+        print('max_mass: interrupted', file=sys.stderr)
+        return 0
     finally:
         if results:
             print(write(args, results, log))

@@ -308,8 +308,9 @@ def main(argv=None) -> int:
     except BackendUnavailable as err:
         print(f'render_run: error: {err}', file=sys.stderr)
         return 1
-    except KeyboardInterrupt:
-        return 130
+    except KeyboardInterrupt:         # the suite's Ctrl-C rule: a clean stop, exit 0
+        print('render_run: interrupted', file=sys.stderr)
+        return 0
     print(f'{result["path"]}: {result["frames"]} frames, {result["duration"]:.2f} s at '
           f'{result["fps"]:g} fps, {result["size"][0]}x{result["size"][1]}; rendered at '
           f'{result["render_fps"]:.1f} frames/s ({result["backend"]})')

@@ -63,14 +63,21 @@ def run_main(module_name):
 
 
 def run_tool(module_name):
-    """Like :func:`run_main` for a command-line tool without handlers of its own: Python's defaults
-    (Ctrl-C raises KeyboardInterrupt, SIGTERM terminates) once its module is imported."""
+    """Like :func:`run_main` for a command-line tool without handlers of its own: once its module is imported,
+    Ctrl-C and SIGTERM raise KeyboardInterrupt (:func:`interrupt_on_sigterm`); one that reaches the top is the
+    suite's clean stop: ``<tool>: interrupted`` on stderr, exit code 0, no traceback (a tool that catches it to
+    write what it has done so far returns 0 itself)."""
     exit_on_interrupt()
     main = importlib.import_module(module_name).main
-    if signal.getsignal(signal.SIGINT) is _exit_now:
-        signal.signal(signal.SIGINT, signal.default_int_handler)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    return main()
+    interrupt_on_sigterm()
+    try:
+        return main()
+    except KeyboardInterrupt:
+        try:
+            print(f'{os.path.basename(sys.argv[0])}: interrupted', file=sys.stderr, flush=True)
+        except KeyboardInterrupt:   # a second Ctrl-C while saying so
+            pass
+        return 0
 
 
 class StopSignals:
