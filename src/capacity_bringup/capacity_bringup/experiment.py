@@ -77,7 +77,7 @@ def _parser(root):
                              'joint torque sensors while the arms stand on their brakes at the start (the sim holds '
                              'them mass_estimate_duration + 0.25 s), instead of being told the mass (--mass)')
     parser.add_argument('--ideal', action='store_true',
-                        help='the idealised first version for comparison: ideal robots (no friction, delay, '
+                        help='the idealised pair for comparison: ideal robots (no friction, delay, '
                              'rate limit; unlimited brakes; ground-truth state), a 150 N / 25 Nm operator, '
                              'pure hand forces')
     parser.add_argument('--operator', choices=('ideal', 'person'), default=None,

@@ -96,10 +96,6 @@ class PathClass:
     weight: float
     capacities: ScenarioCapacity
 
-    @property
-    def min_capacity(self) -> float:
-        return min(self.min_arm_capacity.values())
-
     def covers(self, headroom: float = 0.0) -> bool:
         """The pair's capacity covers the weight with ``headroom`` (fraction of G) to spare."""
         return self.predicted_feasible and self.min_pair_ratio >= 1.0 + headroom

@@ -1,4 +1,4 @@
-"""Capacity maps of the dual-arm cell, one grid line at a time (issue 11): the numerical kernel.
+"""Capacity maps of the dual-arm cell, one grid line at a time: the numerical kernel.
 
 For object poses (level, position and yaw) visited in order, every arm's configuration as the
 controller settles it (the TCP on its grasp, the null-space posture torque zero: the fixed point of

@@ -34,7 +34,7 @@ class ArmStateInput:
         s, a sample stamped up to this far ahead of the node's clock is usable. Under ``use_sim_time``
         the node's clock is the last /clock message, which rclpy subscribes best effort with depth 1:
         on a loaded machine it lags the joint states (measured 125 ms beside a CPU hog), and judging
-        such a sample "in the future" with the staleness timeout lost a lockstep tick (issue 12).
+        such a sample "in the future" with the staleness timeout would lose a lockstep tick.
         Further ahead, the sample is from another clock.
 
     Attributes

@@ -138,7 +138,7 @@ PARAMETERS = {
                         'unconfigured and wait for a lifecycle manager or `ros2 lifecycle set <node> configure` / '
                         '`activate`'),
     'hand_moments': (True, 'With an object_description: command the hand moments that balance the object '
-                           '(false: pure forces, the first version\'s behaviour)'),
+                           '(false: pure forces)'),
 }
 DYNAMIC = tuple(name for name, entry in PARAMETERS.items() if len(entry) > 2 and entry[2].get('dynamic'))
 BOUNDS = (('hand_side_force_max', 'hand_force_bound'), ('hand_moment_max', 'hand_moment_bound'),

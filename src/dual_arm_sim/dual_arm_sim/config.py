@@ -114,7 +114,7 @@ class SimConfig:
 
     def ideal(self) -> 'SimConfig':
         """The idealised comparison: ideal hardware and an operator strong enough to hold the
-        object's couple (150 N / 25 Nm, the first version's defaults)."""
+        object's couple (150 N / 25 Nm)."""
         return dataclasses.replace(self, hardware=HardwareSpec.ideal(),
                                    operator=dataclasses.replace(self.operator, model='ideal', force_max=150.0,
                                                                 torque_max=25.0))

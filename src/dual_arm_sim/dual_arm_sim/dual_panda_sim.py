@@ -84,7 +84,6 @@ import rclpy.logging
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
@@ -123,7 +122,7 @@ PARAMETERS = {
     'object_mass': (0.0, 'kg, the true mass of the carried object (> 0) overriding the object '
                          'description; 0: the description\'s (the load-sharing node has its own, '
                          'nominal, object_mass: a mismatch is a model error)', {'range': (0.0, 1000.0)}),
-    'ideal': (False, 'true: the idealised robots of the first version (no friction, delay or torque-rate '
+    'ideal': (False, 'true: idealised robots for comparison (no friction, delay or torque-rate '
                      'limit, brakes of unlimited torque, ground-truth object state, no position/velocity '
                      'reflex or supervisor, operator 150 N / 25 Nm) for comparison'),
     'operator_model': ('', "the simulated operator: 'ideal' (a 1 kHz PD on the true state at the centre of mass) "
@@ -270,9 +269,6 @@ class DualPandaSim(Node):
         self.runner = Runner(self.sim, self, settings, self.arms, _StopSafeLogger(self), clock=time.monotonic)
         self._stop = False
         self._first_states_acked = False
-        self.finished = Future()
-        self.rejected = 0
-        self.posture_targets_applied = 0
         self._executor = None                     # set by spin(): physics and callbacks share it
         self._capacity_subs = []
         if settings.pace_hold:   # the start hold's pacing only (a robot does not read capacities)
@@ -365,7 +361,6 @@ class DualPandaSim(Node):
         try:
             stamp, wrench = conv.wrench_from_msg(msg)
         except ValueError as err:
-            self.rejected += 1
             self.get_logger().warning(f'rejected wrench setpoint for {arm}: {err}', throttle_duration_sec=1.0)
             return
         self.runner.setpoints.put(arm, stamp, wrench)
@@ -396,11 +391,9 @@ class DualPandaSim(Node):
             stamp, q = conv.posture_target_from_msg(msg)
             self.sim.set_posture_target(arm, q)
         except (KeyError, ValueError) as err:
-            self.rejected += 1
             self.get_logger().warning(f'rejected posture target for {arm}: {err}', throttle_duration_sec=1.0)
             return
         self.runner.postures.put(arm, stamp, q)
-        self.posture_targets_applied += 1
 
     # ------------------------------------------------------------------ the runner's transport
     def running(self) -> bool:
@@ -507,10 +500,7 @@ class DualPandaSim(Node):
             if not self.context.ok():   # Ctrl-C / external shutdown while publishing: not a failure
                 return 0
             self.get_logger().fatal(f'simulation failed: {err!r}')
-            self.finished.set_result(1)
             return 1
-        if not self.finished.done():
-            self.finished.set_result(0)
         return 0
 
     def shutdown(self) -> None:

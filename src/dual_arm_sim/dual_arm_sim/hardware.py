@@ -62,7 +62,7 @@ class HardwareSpec:
 
     @classmethod
     def ideal(cls) -> 'HardwareSpec':
-        """Everything off: the idealised robot the first version of the simulation had."""
+        """Everything off: the idealised robot (no friction, delay, rate limit; ideal brakes; the true state)."""
         inf = math.inf
         none = (0.0,) * N_JOINTS
         return cls(friction_coulomb=none, friction_viscous=none, friction_compensation=0.0,

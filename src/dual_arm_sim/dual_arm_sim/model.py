@@ -33,7 +33,7 @@ from __future__ import annotations
 import dataclasses
 import os
 import xml.etree.ElementTree as ET
-from typing import Any, Dict, Mapping, Sequence, Tuple
+from typing import Any, Dict, Sequence, Tuple
 
 import mujoco
 import numpy as np
@@ -503,15 +503,3 @@ def _gripper_index(model: mujoco.MjModel, prefix: str) -> dict:
                                     for b in _FINGER_BODIES]),
                 handle_geom=model.geom(prefix + 'handle').id,
                 mimic_eq=_id(model, mujoco.mjtObj.mjOBJ_EQUALITY, prefix + 'finger_mimic'))
-
-
-def arm_specs_from_config(arms_cfg: Mapping[str, Mapping]) -> Tuple[ArmSpec, ...]:
-    """``ArmSpec`` tuple from the ``arms:`` mapping of ``config/sim.yaml``."""
-    out = []
-    for name, cfg in arms_cfg.items():
-        out.append(ArmSpec(name=name, prefix=str(cfg['prefix']),
-                           base_position=tuple(float(v) for v in cfg['base_position']),
-                           base_yaw=float(cfg.get('base_yaw', 0.0)),
-                           grasp_position=tuple(float(v) for v in cfg['grasp_position']),
-                           grasp_rpy=tuple(float(v) for v in cfg.get('grasp_rpy', (0, 0, 0)))))
-    return tuple(out)

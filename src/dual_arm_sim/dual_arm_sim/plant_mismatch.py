@@ -11,7 +11,8 @@ a Nm. With ``plant_mismatch.enabled`` (``sim.yaml``; ``dual_panda_sim`` ``plant_
 and per joint a constant torque sensor offset ``U(-torque_sensor_offset, torque_sensor_offset)`` Nm added to
 what ``/<arm>/joint_states`` effort reports. Only the plant changes: whatever reads the URDF (the capacity and
 load-sharing nodes; the pair controller, ``pair_controller``, whose own model of the arms is the URDF's) now models it
-with the errors a real pair's model has. Defaults (±5 %, ±0.5 Nm) are assumptions of the order issue 19 names.
+with the errors a real pair's model has. Defaults (±5 %, ±0.5 Nm) are assumptions: the order of a
+URDF's link-mass errors and of a torque sensor's offset.
 """
 
 from __future__ import annotations
