@@ -18,7 +18,7 @@ from capacity_testing import REPO
 from scipy.optimize import linprog
 
 import capacity_core
-from capacity_maps.map_cell import (REACH_TOL, Cell, cell_from_config, map_line,
+from capacity_maps.map_cell import (REACH_TOL, CellModel, cell_from_config, map_line,
                                        map_line_reference)
 from dual_arm_sim.config import load_config
 from dual_arm_sim.hardware import HardwareSpec
@@ -318,7 +318,7 @@ def test_unknown_setting_is_an_error(cell):
 def test_cell_is_plain_and_picklable(cell):
     import pickle
     back = pickle.loads(pickle.dumps(cell))
-    assert isinstance(back, Cell) and back.arms == ('left_arm', 'right_arm')
+    assert isinstance(back, CellModel) and back.arms == ('left_arm', 'right_arm')
     np.testing.assert_array_equal(back.base_pos, cell.base_pos)
     # load_sharing.yaml
     assert (cell.hand_force_bound, cell.hand_moment_bound, cell.torque_reserve) == (40.0, 10.0, 0.5)

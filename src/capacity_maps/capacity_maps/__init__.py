@@ -7,7 +7,7 @@ Modules, each importing only those above it:
   config and its checks, the queries of a map dataset); imports no other module of the package.
 - :mod:`capacity_maps._map_kernels`: the compiled (numba) kernel of a grid line.
 - :mod:`capacity_maps.map_collisions`: arm-against-arm collisions at the settled configurations (coal).
-- :mod:`capacity_maps.map_cell`: the cell (:class:`~capacity_maps.map_cell.Cell`) and one line of the map
+- :mod:`capacity_maps.map_cell`: the cell (:class:`~capacity_maps.map_cell.CellModel`) and one line of the map
   (:func:`~capacity_maps.map_cell.map_line`, and its slow oracle).
 - :mod:`capacity_maps.map_io`: the map as an ``xarray.Dataset`` and its NetCDF file.
 - :mod:`capacity_maps.engine`: the Dask engine (:func:`~capacity_maps.engine.compute_map`).

@@ -136,7 +136,7 @@ def compute_map(cell, grid: MapGrid, strategies: Sequence[str] = STRATEGIES, *, 
 
     Parameters
     ----------
-    cell : :class:`capacity_maps.map_cell.Cell`
+    cell : :class:`capacity_maps.map_cell.CellModel`
     grid : the object poses
     strategies : subset of :data:`STRATEGIES`; 'optimal' (or ``optimal=True``) adds the
         wrench-optimal distribution (an LP per pose, slower)

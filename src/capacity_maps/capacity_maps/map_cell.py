@@ -49,15 +49,15 @@ from dual_arm_sim.model import ArmSpec, ModelSpec, ObjectSpec, build_model, yaw_
 
 from .grid import STRATEGIES, VERTICAL_STRATEGIES
 
-__all__ = ['Cell', 'LineResult', 'cell_from_config', 'law_settings', 'model_spec', 'map_line', 'map_line_reference',
-           'STRATEGIES', 'REACH_TOL', 'DEFAULT_SETTINGS']
+__all__ = ['CellModel', 'LineResult', 'cell_from_config', 'law_settings', 'model_spec', 'map_line',
+           'map_line_reference', 'STRATEGIES', 'REACH_TOL', 'DEFAULT_SETTINGS']
 
 REACH_TOL = 1e-5
 """Largest final pose error (m and rad combined) of a reachable pose (as ``capacity_check``)."""
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
-class Cell:
+class CellModel:
     """Everything about the cell a map needs, as plain numpy arrays and floats (picklable).
 
     Per arm (A arms, index order of ``arms``): upright base pose, grasp (TCP pose in the object
@@ -117,7 +117,7 @@ class Cell:
         rot[:, 2, 2] = 1.0
         return rot
 
-    def with_bases(self, base_pos, base_yaw) -> 'Cell':
+    def with_bases(self, base_pos, base_yaw) -> 'CellModel':
         """The same cell with other (upright) base poses: ``base_pos`` (A, 3) m, ``base_yaw`` (A,)
         rad. Raises ValueError naming the argument on a wrong shape or a non-finite value."""
         pos = np.array(base_pos, dtype=float)
@@ -158,8 +158,8 @@ def law_settings(path: Optional[str] = None) -> Dict[str, Optional[float]]:
     return out
 
 
-def cell_from_config(config, load_sharing_path: Optional[str] = None) -> Cell:
-    """The :class:`Cell` of a simulation configuration (``dual_arm_sim.config.SimConfig``).
+def cell_from_config(config, load_sharing_path: Optional[str] = None) -> CellModel:
+    """The :class:`CellModel` of a simulation configuration (``dual_arm_sim.config.SimConfig``).
 
     Kinematics, inertias and torque limits come from ``capacity_core.load_robot('panda')`` (the
     URDF MuJoCo is built from), the grasp wrench set from the object description, the law's extra hand
@@ -179,7 +179,7 @@ def cell_from_config(config, load_sharing_path: Optional[str] = None) -> Cell:
     reserve = law['torque_reserve']
     rpy = np.array([a.grasp_rpy for a in arms], dtype=float)
     grasp = capacity_core.grasp_wrench_set(capacity_core.load_object_description(config.object_path).grasp)
-    return Cell(
+    return CellModel(
         arms=names,
         base_pos=np.array([a.base_position for a in arms], dtype=float),
         base_yaw=np.array([a.base_yaw for a in arms], dtype=float),
@@ -229,7 +229,7 @@ class LineResult:
 # --------------------------------------------------------------------------- input checks
 
 
-def _check_line(cell: Cell, positions, yaws, q_start):
+def _check_line(cell: CellModel, positions, yaws, q_start):
     pos = np.ascontiguousarray(positions, dtype=float)
     yaw = np.ascontiguousarray(yaws, dtype=float).reshape(-1)
     if pos.ndim != 2 or pos.shape[1] != 3:
@@ -261,7 +261,7 @@ def _empty_result(n: int, a: int, optimal: bool) -> LineResult:
                       iterations=np.zeros((n, a), dtype=np.int64))
 
 
-def _optimal_mass(cell: Cell, jac_base, g, tcp_rot_base) -> float:
+def _optimal_mass(cell: CellModel, jac_base, g, tcp_rot_base) -> float:
     """kg: the load-sharing node's wrench-optimal LP at one pose (``optimal_split(...).max_scale``
     times M), from each arm's (6, 7) base-frame Jacobian, gravity torque and base_R_tcp."""
 
@@ -297,7 +297,7 @@ def _mass_of_wrenches(jac, g, w_unit, tau_min, tau_max, tcp_rot=None, grasp_set=
     return float(best)
 
 
-def _strategy_masses(cell: Cell, f_max, jac_base, g, tcp_rot_base, optimal: bool):
+def _strategy_masses(cell: CellModel, f_max, jac_base, g, tcp_rot_base, optimal: bool):
     """The masses of every strategy at one reachable pose (Python; the reference's and the
     optimal path's). Returns (lambda, {strategy: kg}, {strategy: kg vertical})."""
 
@@ -328,7 +328,7 @@ def _strategy_masses(cell: Cell, f_max, jac_base, g, tcp_rot_base, optimal: bool
 # --------------------------------------------------------------------------- reference
 
 
-def model_spec(cell: Cell) -> ModelSpec:
+def model_spec(cell: CellModel) -> ModelSpec:
     """The ``dual_arm_sim`` model description of ``cell`` (what the reference builds its MuJoCo model from)."""
     arms = tuple(ArmSpec(name=n, prefix=cell.prefixes[i],
                          base_position=tuple(float(v) for v in cell.base_pos[i]),
@@ -340,7 +340,7 @@ def model_spec(cell: Cell) -> ModelSpec:
                                                size=tuple(float(v) for v in cell.object_size)))
 
 
-def map_line_reference(cell: Cell, positions, yaws, q_start=None, *, optimal: bool = False,
+def map_line_reference(cell: CellModel, positions, yaws, q_start=None, *, optimal: bool = False,
                        tol: float = 1e-10, ik_null_tol: float = 1e-10, max_iter: int = 300,
                        limit_tol: float = 1e-6, null_tol: float = 1e-6) -> LineResult:
     """:func:`map_line` in slow pure Python from the project's existing pieces: the oracle.
@@ -423,29 +423,29 @@ path can wander for longer before it converges)."""
 
 
 def _settings(kwargs) -> np.ndarray:
-    from . import _map_kernels as K     # numba: loaded when a map is computed, not on import
+    from . import _map_kernels as kernels     # numba: loaded when a map is computed, not on import
 
     unknown = set(kwargs) - set(DEFAULT_SETTINGS)
     if unknown:
         raise TypeError(f'map_line: unknown keyword(s) {sorted(unknown)}; '
                         f'known: {sorted(DEFAULT_SETTINGS)}')
     opts = {**DEFAULT_SETTINGS, **kwargs}
-    out = np.zeros(K.N_SETTINGS)
-    out[K.S_TOL], out[K.S_NULL_TOL] = opts['tol'], opts['null_tol']
-    out[K.S_LIMIT_TOL], out[K.S_REACH_TOL] = opts['limit_tol'], REACH_TOL
-    out[K.S_NULL_REACH_TOL], out[K.S_MAX_ITER] = opts['null_reach_tol'], opts['max_iter']
-    out[K.S_SWITCH_ERR], out[K.S_SWITCH_NULL] = opts['switch_err'], opts['switch_null']
-    out[K.S_STALL_ITER], out[K.S_STALL_ITER_COLD] = opts['stall_iter'], opts['stall_iter_cold']
+    out = np.zeros(kernels.N_SETTINGS)
+    out[kernels.S_TOL], out[kernels.S_NULL_TOL] = opts['tol'], opts['null_tol']
+    out[kernels.S_LIMIT_TOL], out[kernels.S_REACH_TOL] = opts['limit_tol'], REACH_TOL
+    out[kernels.S_NULL_REACH_TOL], out[kernels.S_MAX_ITER] = opts['null_reach_tol'], opts['max_iter']
+    out[kernels.S_SWITCH_ERR], out[kernels.S_SWITCH_NULL] = opts['switch_err'], opts['switch_null']
+    out[kernels.S_STALL_ITER], out[kernels.S_STALL_ITER_COLD] = opts['stall_iter'], opts['stall_iter_cold']
     return out
 
 
-def map_line(cell: Cell, positions, yaws, q_start=None, *, optimal: bool = False,
+def map_line(cell: CellModel, positions, yaws, q_start=None, *, optimal: bool = False,
              **kwargs) -> LineResult:
     """The map along one line of object poses (visited in order, IK warm-started); compiled.
 
     Parameters
     ----------
-    cell : Cell
+    cell : CellModel
     positions : (N, 3) array_like, m, object centre of mass, world
     yaws : (N,) array_like, rad, object yaw (the object is level)
     q_start : (A, 7) array_like, optional
@@ -463,7 +463,7 @@ def map_line(cell: Cell, positions, yaws, q_start=None, *, optimal: bool = False
         posture residual <= ``null_reach_tol`` and every joint more than ``limit_tol`` inside
         its limits. The numba kernels release the GIL: threads run lines in parallel.
     """
-    from . import _map_kernels as K     # numba: loaded when a map is computed, not on import
+    from . import _map_kernels as kernels     # numba: loaded when a map is computed, not on import
 
     pos, yaw, q0 = _check_line(cell, positions, yaws, q_start)
     settings = _settings(kwargs)
@@ -480,7 +480,7 @@ def map_line(cell: Cell, positions, yaws, q_start=None, *, optimal: bool = False
         cell.base_pos, cell.base_rot, cell.grasp_pos, cell.grasp_rot, cell.q_posture, cell.kn,
         cell.q_min, cell.q_max, cell.tau_min, cell.tau_max, cell.joint_pos, cell.joint_rot,
         cell.link_mass, cell.link_com, cell.tip_pos, cell.tip_rot)]
-    K.map_line_kernel(*f, float(cell.gravity), np.ascontiguousarray(cell.constant_shares, float),
+    kernels.map_line_kernel(*f, float(cell.gravity), np.ascontiguousarray(cell.constant_shares, float),
                       pos, yaw, q0, q_start is not None, settings, out.q, out.ik_error, reach,
                       out.null_residual, out.iterations, out.f_max, out.share_adaptive, mass,
                       vertical, bool(optimal), jac, grav, rot, np.ascontiguousarray(cell.grasp_A, float),

@@ -279,7 +279,7 @@ def arms_collide(geom: ArmGeometry, base_pos, base_rot, q, check=None, margin: f
 
 def collision_free(geom: ArmGeometry, cell, q, reachable, margin: float = 0.0
                    ) -> Tuple[np.ndarray, int]:
-    """(N,) bool: reachable and no two arms of ``cell`` (a :class:`capacity_maps.map_cell.Cell`:
+    """(N,) bool: reachable and no two arms of ``cell`` (a :class:`capacity_maps.map_cell.CellModel`:
     its base poses) touch at the settled configurations ``q`` (N, A, 7); False where unreachable
     (nothing to check). Also the number of exact pair checks. ValueError when the cell's
     kinematics are not the geometry's robot's."""

@@ -112,7 +112,9 @@ class CapacityNode(Node):
                                    clock_lag_tolerance=p['clock_lag_tolerance'], efforts=self.measured_wrench)
         self.capacity_pub = self.create_publisher(ArmCapacity, 'capacity', CAPACITY_QOS)
         self.create_subscription(JointState, 'joint_states', self.on_joint_state, JOINT_STATE_QOS)
-        self.on_sample = {'timer': None, 'joint_state': self.on_tick, 'stamp_grid': self.on_grid_sample}[p['trigger']]
+        # what an accepted joint state triggers (the timer trigger: nothing, the next tick uses it)
+        self.sample_trigger = {'timer': None, 'joint_state': self.on_tick,
+                               'stamp_grid': self.on_grid_sample}[p['trigger']]
         self.grid_period_ns = int(round(1e9 / p['rate_hz']))
         self.grid_index = None     # stamp_grid: the period of the last published sample
         if p['trigger'] == 'timer':
@@ -130,8 +132,8 @@ class CapacityNode(Node):
 
     # --------------------------------------------------------------------------- callbacks
     def on_joint_state(self, msg):
-        if self.input.accept(msg) and self.on_sample is not None:
-            self.on_sample()   # trigger joint_state; with the timer, the next tick uses it
+        if self.input.accept(msg) and self.sample_trigger is not None:
+            self.sample_trigger()   # trigger joint_state; with the timer, the next tick uses it
 
     def on_grid_sample(self):
         index = self.input.stamp.nanoseconds // self.grid_period_ns

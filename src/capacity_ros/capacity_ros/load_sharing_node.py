@@ -225,7 +225,7 @@ class LoadSharingNode(LifecycleNode):
         # kg, the mass split now (ramping to settings.mass)
         self.mass_now = None if self.weighing else self.settings.mass
         self.ticks = TickAssembler(self.arms, self.timeout_ns, self.lag_ns)   # pairs the capacities into ticks
-        self.held = None          # HeldSplit
+        self.last_split = None    # HeldSplit: the last split published, what the arms hold
         self.last_publish = None  # node time of the last LoadShare
         self.stale_arms = []
         self.rejected = 0
@@ -300,11 +300,12 @@ class LoadSharingNode(LifecycleNode):
         self.entities = None
 
     def _inactive_status(self):
-        if self.held is None:
+        if self.last_split is None:
             return DiagnosticStatus.OK, 'inactive: not splitting (no split published yet)'
-        stamp = _ns(self.held.stamp) * 1e-9
+        stamp = _ns(self.last_split.stamp) * 1e-9
+        shares = np.round(self.last_split.split.shares, 3).tolist()
         return (DiagnosticStatus.WARN, f'inactive: not splitting; the arms hold the last split (of t = {stamp:.3f} s, '
-                f'shares {np.round(self.held.split.shares, 3).tolist()}), which no longer follows their capacities')
+                f'shares {shares}), which no longer follows their capacities')
 
     def _warm_up_lp(self):
         """Solve one small LP at start-up: the first solve loads HiGHS and builds its solver (~0.3 s), which
@@ -370,7 +371,7 @@ class LoadSharingNode(LifecycleNode):
         except ParameterError as err:
             return SetParametersResult(successful=False, reason=str(err))
         if any(param.name == 'mass_source' for param in params) and values['mass_source'] == ESTIMATE \
-                and self.estimated_mass is None and self.weighing is None and self.held is not None:
+                and self.estimated_mass is None and self.weighing is None and self.last_split is not None:
             return SetParametersResult(successful=False, reason="mass_source 'estimate' weighs the object at start-up, "
                                        'while the pair holds it still; at run time set object_mass (mass_source given)')
         return SetParametersResult(successful=True)
@@ -447,7 +448,7 @@ class LoadSharingNode(LifecycleNode):
                                'quaternion (needed for the hand moments)', force=True)
             return
         now = self.get_clock().now().nanoseconds
-        event = self.ticks.offer(arm, self._stamp_ns(msg), msg, now, holding=self.held is not None)
+        event = self.ticks.offer(arm, self._stamp_ns(msg), msg, now, holding=self.last_split is not None)
         if event.clock_step_back_ns:
             self.get_logger().info(f'clock stepped back by {event.clock_step_back_ns * 1e-9:.3f} s: every arm '
                                    'starts over')
@@ -476,9 +477,9 @@ class LoadSharingNode(LifecycleNode):
             self.status.report(*self._inactive_status())
             return
         stale = self._stale_arms()
-        if self.held is None and self.weighing is not None and stale == []:
+        if self.last_split is None and self.weighing is not None and stale == []:
             pass                # weighing: _weigh reports the progress
-        elif self.held is None:   # no split yet: say why on /diagnostics (else the node is silent)
+        elif self.last_split is None:   # no split yet: say why on /diagnostics (else the node is silent)
             self.status.report(DiagnosticStatus.WARN, f'no split yet: waiting for fresh capacities from {stale}')
         elif stale and (self.get_clock().now() - self.last_publish).nanoseconds >= self.timeout_ns:
             self.hold(stale)
@@ -504,8 +505,8 @@ class LoadSharingNode(LifecycleNode):
     def hold(self, stale):
         """The last valid split again, marked stale (nothing before the first one)."""
         self._report_stale(stale)
-        if self.held is not None:
-            self.publish(self.held, stale=True)
+        if self.last_split is not None:
+            self.publish(self.last_split, stale=True)
 
     def update(self, msgs):
         """The split of one tick from each arm's capacity ``msgs`` (in the order of ``arms``)."""
@@ -528,14 +529,14 @@ class LoadSharingNode(LifecycleNode):
             return
         self._report_stale([])
         self.splits += 1
-        previous = None if self.held is None else self.held.split
+        previous = None if self.last_split is None else self.last_split.split
         # the rate limit runs in the capacities' time (their stamps), so a lockstep run is reproducible
-        dt = 0.0 if self.held is None else (_ns(stamp) - _ns(self.held.stamp)) * 1e-9
+        dt = 0.0 if self.last_split is None else (_ns(stamp) - _ns(self.last_split.stamp)) * 1e-9
         split = split_tick(self._tick_inputs(msgs, dt), self._ramped_settings(dt), previous)
-        held = HeldSplit(split=split, stamp=stamp, frames=tuple(m.header.frame_id for m in msgs))
+        published = HeldSplit(split=split, stamp=stamp, frames=tuple(m.header.frame_id for m in msgs))
         if split.source != HELD:          # holding: the last feasible split stays the one to hold
-            self.held = held
-        self.publish(held, stale=False)
+            self.last_split = published
+        self.publish(published, stale=False)
         if split.source in OPTIMAL_FALLBACKS:
             self.lp_failures += 1
             self.status.report(DiagnosticStatus.WARN, split.reason, force=True)
@@ -627,10 +628,10 @@ class LoadSharingNode(LifecycleNode):
             residual_min=tuple(np.asarray(m.residual_min) for m in msgs),
             residual_max=tuple(np.asarray(m.residual_max) for m in msgs))
 
-    def publish(self, held, stale):
-        split = held.split
+    def publish(self, published, stale):
+        split = published.split
         share = LoadShare()
-        share.header.stamp = held.stamp
+        share.header.stamp = published.stamp
         share.header.frame_id = 'world'
         share.strategy = self.settings.strategy
         share.arms = self.arms
@@ -646,9 +647,9 @@ class LoadSharingNode(LifecycleNode):
         share.torque_margins = [float(v) for v in split.margins]
         share.grasp_ratios = [float(v) for v in split.grasp_ratios]
         share.solve_time = float(split.solve_time)
-        for arm, frame, force, moment in zip(self.arms, held.frames, split.forces, split.moments):
+        for arm, frame, force, moment in zip(self.arms, published.frames, split.forces, split.moments):
             wrench = WrenchStamped()
-            wrench.header.stamp = held.stamp
+            wrench.header.stamp = published.stamp
             wrench.header.frame_id = frame
             wrench.wrench.force.x, wrench.wrench.force.y, wrench.wrench.force.z = (float(v) for v in force)
             wrench.wrench.torque.x, wrench.wrench.torque.y, wrench.wrench.torque.z = (float(v) for v in moment)
@@ -663,8 +664,8 @@ class LoadSharingNode(LifecycleNode):
                   'stale_arms': ','.join(self.stale_arms), 'rejected_capacities': self.rejected,
                   'out_of_order_capacities': self.out_of_order, 'splits': self.splits}
         values['lp_failures'] = self.lp_failures
-        if self.held is not None:
-            split = self.held.split
+        if self.last_split is not None:
+            split = self.last_split.split
             values.update(shares=np.round(split.shares, 4).tolist(), feasible=split.feasible,
                           moment_residual_Nm=f'{split.moment_residual:.2e}')
         return values

@@ -273,10 +273,10 @@ class PostureNode(Node):
         self.input = ArmStateInput(self, robot, self.status, clock_lag_tolerance=p['clock_lag_tolerance'])
         self.target_pub = self.create_publisher(JointState, 'posture_target', TARGET_QOS)
         self.create_subscription(JointState, 'joint_states', self.on_joint_state, JOINT_STATE_QOS)
-        self.on_sample = self.on_tick if p['trigger'] == 'joint_state' else None
-        if self.on_sample is None:
+        self.sample_trigger = self.on_tick if p['trigger'] == 'joint_state' else None
+        if self.sample_trigger is None:
             self.create_timer(1.0 / p['rate_hz'], self.on_tick)
-        trigger = f"{p['rate_hz']:g} Hz" if self.on_sample is None else 'on every joint state'
+        trigger = f"{p['rate_hz']:g} Hz" if self.sample_trigger is None else 'on every joint state'
         self.get_logger().info(
             f"{self.arm}: {robot.name} tip '{robot.tip_frame}', raising the capacity along {direction.tolist()}, "
             f"{trigger}, gain {p['gain']:g} rad/(N/rad), max step {p['max_step']:g} rad, limit barrier "
@@ -284,8 +284,8 @@ class PostureNode(Node):
         warn_unknown_parameters(self)
 
     def on_joint_state(self, msg):
-        if self.input.accept(msg) and self.on_sample is not None:
-            self.on_sample()
+        if self.input.accept(msg) and self.sample_trigger is not None:
+            self.sample_trigger()
 
     def on_tick(self):
         problem = self.input.problem(self.timeout)

@@ -22,7 +22,7 @@ import numpy as np
 from pair_controller import (F_POSITION, F_VELOCITY, NO_JOINT, OBJ_EST_SIZE, ArmSetup, ControllerGains, FollowGains,
                              PairController, panda_model)
 
-from . import _kernels as K
+from . import _kernels as kernels
 from .kinematics import quat_to_mat
 from .model import rpy_to_quat, yaw_quat
 
@@ -87,5 +87,5 @@ def ground_truth_estimate(data: mujoco.MjData, object_body: int, object_dof_adr:
                           out: np.ndarray = None) -> np.ndarray:
     """The simulator's true object state in the estimate layout (the ideal hardware's 'sensor')."""
     out = np.zeros(OBJ_EST_SIZE) if out is None else out
-    K.ground_truth_object(data.xpos, data.xmat, data.qvel, object_body, object_dof_adr, out)
+    kernels.ground_truth_object(data.xpos, data.xmat, data.qvel, object_body, object_dof_adr, out)
     return out

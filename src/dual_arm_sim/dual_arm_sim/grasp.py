@@ -26,7 +26,7 @@ from typing import Dict, Optional, Sequence
 import mujoco
 import numpy as np
 
-from . import _kernels as K
+from . import _kernels as kernels
 from .kinematics import quat_to_mat
 from .model import FIXTURE, PARALLEL_GRIPPER, BuiltModel
 
@@ -119,28 +119,29 @@ class GraspMonitor:
             self.A = np.ascontiguousarray(wrench_set.A, dtype=float)
             self.b = np.ascontiguousarray(wrench_set.b, dtype=float)
         dt = m.opt.timestep
-        self._params = np.zeros(K.N_GRASP_PARAMS)
-        self._params[K.G_SLIP_MM] = spec.slip_max_mm
-        self._params[K.G_SLIP_DEG] = spec.slip_max_deg
-        self._params[K.G_DROP_MM] = spec.drop_slip_mm
-        self._params[K.G_DROP_STEPS] = round(spec.drop_time / dt) if self._gripper else 0.0
-        self._params[K.G_OVERLOAD] = 1.0 if (self.grasp_type == FIXTURE and wrench_set is not None) else 0.0
-        self._params[K.G_NEQ] = m.neq
-        # the kernel's state: per-arm float rows (K.GS_*) and int rows (K.GI_*); the attributes are views
-        self._fs = np.zeros((na, K.N_GS))
-        self._ints = np.zeros((na, K.N_GI), dtype=np.int64)
-        self._ints[:, K.GI_TCP] = [a.tcp_body for a in arms]
-        self._fs[:, K.GS_GRASP_POS:K.GS_GRASP_POS + 3] = [a.grasp_position for a in arms]
-        self._fs[:, K.GS_GRASP_ROT:K.GS_GRASP_ROT + 9] = [quat_to_mat(a.grasp_quat).reshape(-1) for a in arms]
-        self._fs[:, K.GS_REF_ROT:K.GS_REF_ROT + 9] = np.eye(3).reshape(-1)
-        self.wrench = self._fs[:, K.GS_WRENCH:K.GS_WRENCH + 6]
-        self.ratio = self._fs[:, K.GS_RATIO]
-        self.slip_mm = self._fs[:, K.GS_SLIP_MM]
-        self.slip_deg = self._fs[:, K.GS_SLIP_DEG]
-        self.interval_max = self._fs[:, K.GS_INTERVAL_MAX:K.GS_INTERVAL_MAX + 3]
-        self.run_max = self._fs[:, K.GS_RUN_MAX:K.GS_RUN_MAX + 3]
-        self.contacts = self._ints[:, K.GI_CONTACTS]
-        self.failure = self._ints[:, K.GI_FAILURE]
+        self._params = np.zeros(kernels.N_GRASP_PARAMS)
+        self._params[kernels.G_SLIP_MM] = spec.slip_max_mm
+        self._params[kernels.G_SLIP_DEG] = spec.slip_max_deg
+        self._params[kernels.G_DROP_MM] = spec.drop_slip_mm
+        self._params[kernels.G_DROP_STEPS] = round(spec.drop_time / dt) if self._gripper else 0.0
+        self._params[kernels.G_OVERLOAD] = 1.0 if (self.grasp_type == FIXTURE and wrench_set is not None) else 0.0
+        self._params[kernels.G_NEQ] = m.neq
+        # the kernel's state: per-arm float rows (kernels.GS_*) and int rows (kernels.GI_*); the attributes are views
+        self._fs = np.zeros((na, kernels.N_GS))
+        self._ints = np.zeros((na, kernels.N_GI), dtype=np.int64)
+        self._ints[:, kernels.GI_TCP] = [a.tcp_body for a in arms]
+        self._fs[:, kernels.GS_GRASP_POS:kernels.GS_GRASP_POS + 3] = [a.grasp_position for a in arms]
+        self._fs[:, kernels.GS_GRASP_ROT:kernels.GS_GRASP_ROT + 9] = [quat_to_mat(a.grasp_quat).reshape(-1)
+                                                                      for a in arms]
+        self._fs[:, kernels.GS_REF_ROT:kernels.GS_REF_ROT + 9] = np.eye(3).reshape(-1)
+        self.wrench = self._fs[:, kernels.GS_WRENCH:kernels.GS_WRENCH + 6]
+        self.ratio = self._fs[:, kernels.GS_RATIO]
+        self.slip_mm = self._fs[:, kernels.GS_SLIP_MM]
+        self.slip_deg = self._fs[:, kernels.GS_SLIP_DEG]
+        self.interval_max = self._fs[:, kernels.GS_INTERVAL_MAX:kernels.GS_INTERVAL_MAX + 3]
+        self.run_max = self._fs[:, kernels.GS_RUN_MAX:kernels.GS_RUN_MAX + 3]
+        self.contacts = self._ints[:, kernels.GI_CONTACTS]
+        self.failure = self._ints[:, kernels.GI_FAILURE]
         self.failure_time = np.full(na, np.nan)
         self._last_failure = np.zeros(na, dtype=np.int64)
         self._obj, self._odof, self._nv = int(built.object_body), int(built.object_dof_adr), int(m.nv)
@@ -149,18 +150,18 @@ class GraspMonitor:
         """The grasp has closed: slip is measured from the handles' poses in the fingers now."""
         po, Ro = data.xpos[self._obj], data.xmat[self._obj].reshape(3, 3)
         for k in range(len(self.arm_names)):
-            tcp = self._ints[k, K.GI_TCP]
+            tcp = self._ints[k, kernels.GI_TCP]
             Rt = data.xmat[tcp].reshape(3, 3)
-            gp = self._fs[k, K.GS_GRASP_POS:K.GS_GRASP_POS + 3]
-            Rg = self._fs[k, K.GS_GRASP_ROT:K.GS_GRASP_ROT + 9].reshape(3, 3)
-            self._fs[k, K.GS_REF_POS:K.GS_REF_POS + 3] = Rt.T @ (po + Ro @ gp - data.xpos[tcp])
-            self._fs[k, K.GS_REF_ROT:K.GS_REF_ROT + 9] = (Rt.T @ Ro @ Rg).reshape(-1)
+            gp = self._fs[k, kernels.GS_GRASP_POS:kernels.GS_GRASP_POS + 3]
+            Rg = self._fs[k, kernels.GS_GRASP_ROT:kernels.GS_GRASP_ROT + 9].reshape(3, 3)
+            self._fs[k, kernels.GS_REF_POS:kernels.GS_REF_POS + 3] = Rt.T @ (po + Ro @ gp - data.xpos[tcp])
+            self._fs[k, kernels.GS_REF_ROT:kernels.GS_REF_ROT + 9] = (Rt.T @ Ro @ Rg).reshape(-1)
 
     def update(self, data: mujoco.MjData, monitoring: bool = True) -> bool:
         """Measure after a physics step (``efc_force`` of that step); returns True when a failure
         got worse in it (its time is kept in :attr:`failure_time`)."""
         con = data.contact.geom if (self._gripper and data.ncon) else self._no_geoms
-        if not K.grasp_monitor(data.efc_type, data.efc_id, data.efc_force, data.efc_J, con, data.xpos, data.xmat,
+        if not kernels.grasp_monitor(data.efc_type, data.efc_id, data.efc_force, data.efc_J, con, data.xpos, data.xmat,
                                self._nv, self._obj, self._odof, self._owner, self.A, self.b, self._params,
                                monitoring, self._fs, self._ints):
             return False

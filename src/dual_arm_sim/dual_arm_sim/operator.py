@@ -25,7 +25,7 @@ from typing import Sequence, Tuple
 import mujoco
 import numpy as np
 
-from . import _kernels as K
+from . import _kernels as kernels
 from .scenario import Scenario
 
 __all__ = ['OperatorGains', 'PersonGains', 'Operator', 'OPERATOR_MODELS']
@@ -124,18 +124,19 @@ class Operator:
         self.person = gains.model == 'person'
         pg = gains.person
         self._delay_steps = int(round(pg.delay / dt))
-        self._history = np.zeros((self._delay_steps + 1, K.PERSON_ERR))
+        self._history = np.zeros((self._delay_steps + 1, kernels.PERSON_ERR))
         self._head = 0
         self._voluntary = np.zeros(6)
         self._person_out = np.zeros(12)
         c = dt * 2.0 * np.pi * pg.bandwidth
-        pp = np.zeros(K.N_PERSON_PARAMS)
-        pp[[K.PP_KI, K.PP_DI, K.PP_KRI, K.PP_DRI, K.PP_KV, K.PP_DV, K.PP_KRV, K.PP_DRV]] = (
+        pp = np.zeros(kernels.N_PERSON_PARAMS)
+        pp[[kernels.PP_KI, kernels.PP_DI, kernels.PP_KRI, kernels.PP_DRI,
+            kernels.PP_KV, kernels.PP_DV, kernels.PP_KRV, kernels.PP_DRV]] = (
             pg.intrinsic_stiffness, pg.intrinsic_damping, pg.intrinsic_rot_stiffness, pg.intrinsic_rot_damping,
             pg.voluntary_stiffness, pg.voluntary_damping, pg.voluntary_rot_stiffness, pg.voluntary_rot_damping)
-        pp[K.PP_ALPHA] = c / (1.0 + c)
-        pp[K.PP_FMAX], pp[K.PP_TMAX] = gains.force_max, gains.torque_max
-        pp[K.PP_HANDLE:K.PP_HANDLE + 3] = pg.handle
+        pp[kernels.PP_ALPHA] = c / (1.0 + c)
+        pp[kernels.PP_FMAX], pp[kernels.PP_TMAX] = gains.force_max, gains.torque_max
+        pp[kernels.PP_HANDLE:kernels.PP_HANDLE + 3] = pg.handle
         self._person_params = pp
 
     @property
@@ -168,7 +169,7 @@ class Operator:
             out = self._person_out
             if not advance:
                 saved = self._history[self._head].copy(), self._voluntary.copy()
-            K.person_wrench(data.xpos, data.xquat, data.xmat, data.qvel, self._obj, self._dof, self._row,
+            kernels.person_wrench(data.xpos, data.xquat, data.xmat, data.qvel, self._obj, self._dof, self._row,
                             self._person_params, self._history, self._head, self._delay_steps,
                             self._voluntary, out)
             if advance:
@@ -178,7 +179,7 @@ class Operator:
             self._wrench[:] = out[:6]
             data.xfrc_applied[self._obj] = out[6:]
         else:
-            K.operator_wrench(data.xpos, data.xquat, data.xmat, data.qvel, self._obj, self._dof,
+            kernels.operator_wrench(data.xpos, data.xquat, data.xmat, data.qvel, self._obj, self._dof,
                               self._row, self._gains, self._wrench)
             data.xfrc_applied[self._obj] = self._wrench
         return self.force, self.torque

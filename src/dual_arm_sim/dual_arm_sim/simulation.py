@@ -38,7 +38,7 @@ from typing import Dict, List, Mapping, Optional
 import mujoco
 import numpy as np
 
-from . import _kernels as K
+from . import _kernels as kernels
 from .actuation import actuate as _actuate
 from .config import SimConfig, load_config
 from .controller import F_POSITION, F_VELOCITY, NO_JOINT, OBJ_EST_SIZE, TorqueController, make_controller
@@ -404,7 +404,7 @@ class DualArmSimulation:
                 for k, (_, _, reflex, _, _, _) in enumerate(loop):
                     active[k] = not (reflex.tripped or reflex.holding)
                 # the robots' measurements, then the pair's control callback: joint states in, torques out
-                K.sense(qpos, qvel, xpos, xmat, qadr, dadr, truth_on, obj, odof, q_meas, dq_meas, truth)
+                kernels.sense(qpos, qvel, xpos, xmat, qadr, dadr, truth_on, obj, odof, q_meas, dq_meas, truth)
                 control(q_meas, dq_meas, None, active, truth if truth_on else None)
             for k, arm, reflex, tau_cmd, tau_app, err in loop:
                 if reflex.tripped or reflex.holding or not running:  # stopped: brakes hold, motors off
@@ -438,7 +438,7 @@ class DualArmSimulation:
             if running:
                 if compiled:
                     # delay, rate limit, the motor's own limit, friction compensation (actuation.py)
-                    K.actuate_all(cyc_tau, self._pending_all, self._tau_app_all, active, self._actuation_primed,
+                    kernels.actuate_all(cyc_tau, self._pending_all, self._tau_app_all, active, self._actuation_primed,
                                   max_step, self._tau_max_all, qvel, self._dof_all, fc_c, fc_d, fc_v, fc_on,
                                   ctrl_arr, self._act_all)
                 self._actuation_primed = True
@@ -483,7 +483,7 @@ class DualArmSimulation:
     def _measure(self) -> None:
         """The robots' measurements of the current state (joint states; the object's truth if ideal)."""
         d, b = self.data, self.built
-        K.sense(d.qpos, d.qvel, d.xpos, d.xmat, self._qadr_all, self._dof_all, self._truth_on, b.object_body,
+        kernels.sense(d.qpos, d.qvel, d.xpos, d.xmat, self._qadr_all, self._dof_all, self._truth_on, b.object_body,
                 b.object_dof_adr, self._q_meas, self._dq_meas, self._truth)
 
     def _compute_outputs_only(self) -> None:

@@ -15,7 +15,7 @@ import pinocchio as pin
 
 import capacity_core
 
-from . import _kernels as K
+from . import _kernels as kernels
 
 __all__ = ['ArmModel', 'flatten_chain', 'panda_model']
 
@@ -58,16 +58,16 @@ def _ro(a):
 
 
 def flatten_chain(model: pin.Model, tip_frame_id: int):
-    """(chain (N_MODEL,), moving mass kg) of a pinocchio model of a serial arm of ``K.N_JOINTS`` revolute joints
+    """(chain (N_MODEL,), moving mass kg) of a pinocchio model of a serial arm of ``kernels.N_JOINTS`` revolute joints
     (each the child of the previous, the first of the universe) with the TCP frame on the last one.
 
     ``ValueError`` naming what does not fit (another joint count, a branch, a prismatic joint, a tip frame on
     another joint).
     """
-    n = K.N_JOINTS
+    n = kernels.N_JOINTS
     if model.njoints != n + 1:
         raise ValueError(f'the controller needs an arm of {n} joints, the model has {model.njoints - 1}')
-    chain = np.zeros(K.N_MODEL)
+    chain = np.zeros(kernels.N_MODEL)
     mass = 0.0
     for j in range(1, n + 1):
         if model.parents[j] != j - 1:
@@ -81,22 +81,22 @@ def flatten_chain(model: pin.Model, tip_frame_id: int):
             axis = axis / np.linalg.norm(axis)
         else:
             raise ValueError(f'joint {model.names[j]!r} is a {kind}: the controller models revolute joints only')
-        o = (j - 1) * K.J_STRIDE
+        o = (j - 1) * kernels.J_STRIDE
         placement = model.jointPlacements[j]
-        chain[o + K.J_R:o + K.J_R + 9] = np.asarray(placement.rotation).reshape(-1)
-        chain[o + K.J_T:o + K.J_T + 3] = placement.translation
-        chain[o + K.J_AXIS:o + K.J_AXIS + 3] = axis
+        chain[o + kernels.J_R:o + kernels.J_R + 9] = np.asarray(placement.rotation).reshape(-1)
+        chain[o + kernels.J_T:o + kernels.J_T + 3] = placement.translation
+        chain[o + kernels.J_AXIS:o + kernels.J_AXIS + 3] = axis
         inertia = model.inertias[j]
-        chain[o + K.J_MASS] = inertia.mass
-        chain[o + K.J_LEVER:o + K.J_LEVER + 3] = inertia.lever
+        chain[o + kernels.J_MASS] = inertia.mass
+        chain[o + kernels.J_LEVER:o + kernels.J_LEVER + 3] = inertia.lever
         mass += float(inertia.mass)
     frame = model.frames[tip_frame_id]
     if frame.parentJoint != n:
         raise ValueError(f'tip frame {frame.name!r} is on joint {model.names[frame.parentJoint]!r}, '
                          f'not on the last joint {model.names[n]!r}')
-    chain[K.M_TCP_R:K.M_TCP_R + 9] = np.asarray(frame.placement.rotation).reshape(-1)
-    chain[K.M_TCP_T:K.M_TCP_T + 3] = frame.placement.translation
-    chain[K.M_BASE_R:K.M_BASE_R + 9] = np.eye(3).reshape(-1)
+    chain[kernels.M_TCP_R:kernels.M_TCP_R + 9] = np.asarray(frame.placement.rotation).reshape(-1)
+    chain[kernels.M_TCP_T:kernels.M_TCP_T + 3] = frame.placement.translation
+    chain[kernels.M_BASE_R:kernels.M_BASE_R + 9] = np.eye(3).reshape(-1)
     chain.setflags(write=False)
     return chain, mass
 

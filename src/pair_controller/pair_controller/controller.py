@@ -29,7 +29,7 @@ from typing import Optional, Sequence, Union
 
 import numpy as np
 
-from . import _kernels as K
+from . import _kernels as kernels
 from .arm_model import ArmModel, panda_model
 from .gains import ControllerGains, FollowGains
 
@@ -55,14 +55,14 @@ class ArmSetup:
 
 def follow_parameters(follow: FollowGains, dt: float) -> np.ndarray:
     """The parameter vector of the compiled co-manipulation (``pair_follow``)."""
-    p = np.zeros(K.N_PAIR_PARAMS)
-    p[K.PA_ON] = 1.0 if follow.enabled else 0.0
-    p[K.PA_DT], p[K.PA_K], p[K.PA_D] = dt, follow.stiffness, follow.damping
-    p[K.PA_KYAW], p[K.PA_DYAW] = follow.yaw_stiffness, follow.yaw_damping
-    p[K.PA_MASS:K.PA_MASS + 3] = follow.mass
-    p[K.PA_DAMP:K.PA_DAMP + 3] = follow.admittance_damping
-    p[K.PA_IYAW], p[K.PA_DAYAW] = follow.yaw_inertia, follow.yaw_admittance_damping
-    p[K.PA_HANDLE:K.PA_HANDLE + 3] = follow.handle
+    p = np.zeros(kernels.N_PAIR_PARAMS)
+    p[kernels.PA_ON] = 1.0 if follow.enabled else 0.0
+    p[kernels.PA_DT], p[kernels.PA_K], p[kernels.PA_D] = dt, follow.stiffness, follow.damping
+    p[kernels.PA_KYAW], p[kernels.PA_DYAW] = follow.yaw_stiffness, follow.yaw_damping
+    p[kernels.PA_MASS:kernels.PA_MASS + 3] = follow.mass
+    p[kernels.PA_DAMP:kernels.PA_DAMP + 3] = follow.admittance_damping
+    p[kernels.PA_IYAW], p[kernels.PA_DAYAW] = follow.yaw_inertia, follow.yaw_admittance_damping
+    p[kernels.PA_HANDLE:kernels.PA_HANDLE + 3] = follow.handle
     return p
 
 
@@ -108,54 +108,58 @@ class PairController:
         self.gains = gains
         self.dt = float(dt)
         self._index = {a: k for k, a in enumerate(self.arm_names)}
-        na, nj = len(arms), K.N_JOINTS
+        na, nj = len(arms), kernels.N_JOINTS
         self.n_arms = na
-        self._model = np.zeros((na, K.N_MODEL))
-        self._params = np.zeros((na, K.N_PARAMS))
+        self._model = np.zeros((na, kernels.N_MODEL))
+        self._params = np.zeros((na, kernels.N_PARAMS))
         vmax = np.full(nj, np.inf) if velocity_limit is None else np.asarray(velocity_limit, dtype=float)
         if vmax.shape != (nj,):
             raise ValueError(f'velocity_limit must be {nj} numbers, got {vmax.tolist()}')
         g = np.asarray(gravity, dtype=float)
         for k, (arm, m) in enumerate(zip(arms, models)):
             self._model[k] = m.chain
-            self._model[k, K.M_BASE_R:K.M_BASE_R + 9] = _rotation(arm.base_rotation, f'{arm.name}.base_rotation')
-            self._model[k, K.M_BASE_T:K.M_BASE_T + 3] = _vector(arm.base_position, f'{arm.name}.base_position')
+            self._model[k, kernels.M_BASE_R:kernels.M_BASE_R + 9] = _rotation(arm.base_rotation,
+                                                                              f'{arm.name}.base_rotation')
+            self._model[k, kernels.M_BASE_T:kernels.M_BASE_T + 3] = _vector(arm.base_position,
+                                                                            f'{arm.name}.base_position')
             p = self._params[k]
-            p[K.P_KP], p[K.P_DP], p[K.P_KR], p[K.P_DR] = gains.kp, gains.dp, gains.kr, gains.dr
-            p[K.P_NULLMAX], p[K.P_REG] = gains.null_torque_max, gains.damping_pinv
-            p[K.P_GRASP_POS:K.P_GRASP_POS + 3] = _vector(arm.grasp_position, f'{arm.name}.grasp_position')
-            p[K.P_GRASP_ROT:K.P_GRASP_ROT + 9] = _rotation(arm.grasp_rotation, f'{arm.name}.grasp_rotation')
-            p[K.P_KN:K.P_KN + nj] = np.asarray(gains.kn, dtype=float)
-            p[K.P_DN:K.P_DN + nj] = np.asarray(gains.dn, dtype=float)
-            p[K.P_TAUMAX:K.P_TAUMAX + nj] = m.tau_max
-            p[K.P_GRAVITY:K.P_GRAVITY + 3] = g
-            p[K.P_QMIN:K.P_QMIN + nj] = m.q_min if position_limits else -np.inf
-            p[K.P_QMAX:K.P_QMAX + nj] = m.q_max if position_limits else np.inf
-            p[K.P_VMAX:K.P_VMAX + nj] = vmax
-            p[K.P_KLEVEL], p[K.P_DLEVEL] = gains.k_level / na, gains.d_level / na
-        self._base_rotation = np.array([self._model[k, K.M_BASE_R:K.M_BASE_R + 9].reshape(3, 3) for k in range(na)])
+            p[kernels.P_KP], p[kernels.P_DP], p[kernels.P_KR], p[kernels.P_DR] = gains.kp, gains.dp, gains.kr, gains.dr
+            p[kernels.P_NULLMAX], p[kernels.P_REG] = gains.null_torque_max, gains.damping_pinv
+            p[kernels.P_GRASP_POS:kernels.P_GRASP_POS + 3] = _vector(arm.grasp_position, f'{arm.name}.grasp_position')
+            p[kernels.P_GRASP_ROT:kernels.P_GRASP_ROT + 9] = _rotation(arm.grasp_rotation, f'{arm.name}.grasp_rotation')
+            p[kernels.P_KN:kernels.P_KN + nj] = np.asarray(gains.kn, dtype=float)
+            p[kernels.P_DN:kernels.P_DN + nj] = np.asarray(gains.dn, dtype=float)
+            p[kernels.P_TAUMAX:kernels.P_TAUMAX + nj] = m.tau_max
+            p[kernels.P_GRAVITY:kernels.P_GRAVITY + 3] = g
+            p[kernels.P_QMIN:kernels.P_QMIN + nj] = m.q_min if position_limits else -np.inf
+            p[kernels.P_QMAX:kernels.P_QMAX + nj] = m.q_max if position_limits else np.inf
+            p[kernels.P_VMAX:kernels.P_VMAX + nj] = vmax
+            p[kernels.P_KLEVEL], p[kernels.P_DLEVEL] = gains.k_level / na, gains.d_level / na
+        self._base_rotation = np.array([self._model[k, kernels.M_BASE_R:kernels.M_BASE_R + 9].reshape(3, 3)
+                                        for k in range(na)])
         for arm in arms:
             self.set_posture(arm.name, arm.q_posture)
         self._pair = follow_parameters(gains.follow, self.dt)
-        self._pair_state = np.zeros(K.N_PAIR_STATE)
+        self._pair_state = np.zeros(kernels.N_PAIR_STATE)
         # inputs held between cycles
         self._w_base = np.zeros((na, 6))      # wrench setpoints as given, base frames
         self._w_world = np.zeros((na, 6))     # ... in world axes (what the law adds)
         self._w_total = np.zeros((na, 6))
         self._all_active = np.ones(na, dtype=np.bool_)
-        self._no_truth = np.zeros(K.OBJ_EST_SIZE)
+        self._no_truth = np.zeros(kernels.OBJ_EST_SIZE)
         # outputs, overwritten every cycle (read them, do not keep references across cycles if you need copies)
-        self._kin = np.zeros((na, K.N_KIN))
-        self._work = np.zeros((na, K.N_WORK))
+        self._kin = np.zeros((na, kernels.N_KIN))
+        self._work = np.zeros((na, kernels.N_WORK))
         self.tau = np.zeros((na, nj))                     # Nm, commanded torque (gravity included), before any limit
         self._err = np.zeros((na, 6))
         self.tracking_error = self._err[:, :3]            # m, estimated grasp point minus TCP position (world)
         self.orientation_error = self._err[:, 3:]         # rad, rotation vector TCP -> grasp frame (world)
-        self.flags = np.full((na, K.N_FLAGS), K.NO_JOINT, dtype=np.int64)   # joint past position / velocity limit
+        # joint past its position / velocity limit
+        self.flags = np.full((na, kernels.N_FLAGS), kernels.NO_JOINT, dtype=np.int64)
         self.max_ratio = np.zeros(na)                     # max |tau_j| / tau_max_j of the cycle
-        self.object_estimate = np.zeros(K.OBJ_EST_SIZE)   # what the law used (FK estimate or the given truth)
-        self.tcp_position = self._kin[:, K.K_POS:K.K_POS + 3]
-        self.gravity = self._kin[:, K.K_GRAV:K.K_GRAV + nj]   # Nm, g(q) of the arm's own links
+        self.object_estimate = np.zeros(kernels.OBJ_EST_SIZE)   # what the law used (FK estimate or the given truth)
+        self.tcp_position = self._kin[:, kernels.K_POS:kernels.K_POS + 3]
+        self.gravity = self._kin[:, kernels.K_GRAV:kernels.K_GRAV + nj]   # Nm, g(q) of the arm's own links
 
     # ------------------------------------------------------------------ inputs between cycles
     def index(self, arm: Union[str, int]) -> int:
@@ -198,20 +202,20 @@ class PairController:
             q = np.array(q, dtype=float).reshape(-1)
         except (TypeError, ValueError) as err:
             raise ValueError(f'posture target for {name} must be 7 numbers, got {q!r}') from err
-        if q.shape != (K.N_JOINTS,):
-            raise ValueError(f'posture target for {name} must be {K.N_JOINTS} joint angles, got {q.size}')
-        for j in range(K.N_JOINTS):
+        if q.shape != (kernels.N_JOINTS,):
+            raise ValueError(f'posture target for {name} must be {kernels.N_JOINTS} joint angles, got {q.size}')
+        for j in range(kernels.N_JOINTS):
             if not np.isfinite(q[j]):
                 raise ValueError(f'posture target for {name}: {m.joint_names[j]} is not finite ({q[j]})')
             if not m.q_min[j] <= q[j] <= m.q_max[j]:
                 raise ValueError(f'posture target for {name}: {m.joint_names[j]} = {q[j]:.4f} rad is '
                                  f'outside its limits [{m.q_min[j]:.4f}, {m.q_max[j]:.4f}]')
-        self._params[k, K.P_QPOST:K.P_QPOST + K.N_JOINTS] = q
+        self._params[k, kernels.P_QPOST:kernels.P_QPOST + kernels.N_JOINTS] = q
 
     def posture(self, arm: Union[str, int]) -> np.ndarray:
         """The current null-space posture target of ``arm`` (rad), shape (7,)."""
         k = self.index(arm)
-        return self._params[k, K.P_QPOST:K.P_QPOST + K.N_JOINTS].copy()
+        return self._params[k, kernels.P_QPOST:kernels.P_QPOST + kernels.N_JOINTS].copy()
 
     def reset(self) -> None:
         """Forget the co-manipulation's setpoint: the next cycle starts it at the object estimate again."""
@@ -234,7 +238,7 @@ class PairController:
             follow wrench is left out)
         """
         use_truth = object_state is not None
-        K.pair_cycle(q, dq, self._model, self._params, self._all_active if active is None else active, use_truth,
+        kernels.pair_cycle(q, dq, self._model, self._params, self._all_active if active is None else active, use_truth,
                      object_state if use_truth else self._no_truth, self._pair, self._pair_state, advance,
                      self._w_world, self._w_total, self._kin, self._work, self.object_estimate, self.tau, self._err,
                      self.flags, self.max_ratio)
@@ -246,18 +250,18 @@ class PairController:
     @property
     def follows(self) -> bool:
         """The pair's co-manipulation is on."""
-        return bool(self._pair[K.PA_ON])
+        return bool(self._pair[kernels.PA_ON])
 
     @property
     def pair_setpoint(self) -> np.ndarray:
         """(4,) the box setpoint co-manipulation holds (x, y, z m, yaw rad; world); zeros until its first cycle."""
         s = self._pair_state
-        return np.array([s[K.PS_POS], s[K.PS_POS + 1], s[K.PS_POS + 2], s[K.PS_YAW]])
+        return np.array([s[kernels.PS_POS], s[kernels.PS_POS + 1], s[kernels.PS_POS + 2], s[kernels.PS_YAW]])
 
     @property
     def estimated_push(self) -> np.ndarray:
         """(4,) the push co-manipulation estimates on the object (force N (3), yaw couple Nm; world)."""
-        return self._pair_state[K.PS_PUSH:K.PS_PUSH + 4].copy()
+        return self._pair_state[kernels.PS_PUSH:kernels.PS_PUSH + 4].copy()
 
     @property
     def follow_wrench(self) -> np.ndarray:
@@ -267,17 +271,17 @@ class PairController:
     def tcp_rotation(self, arm: Union[str, int]) -> np.ndarray:
         """(3, 3) world_R_tcp of ``arm`` in the last cycle (the controller's forward kinematics)."""
         k = self.index(arm)
-        return self._kin[k, K.K_ROT:K.K_ROT + 9].reshape(3, 3).copy()
+        return self._kin[k, kernels.K_ROT:kernels.K_ROT + 9].reshape(3, 3).copy()
 
     def jacobian(self, arm: Union[str, int]) -> np.ndarray:
         """(6, 7) TCP Jacobian of ``arm`` in the last cycle (linear rows first, world axes, at the TCP)."""
         k = self.index(arm)
-        return self._kin[k, K.K_JAC:K.K_JAC + 6 * K.N_JOINTS].reshape(6, K.N_JOINTS).copy()
+        return self._kin[k, kernels.K_JAC:kernels.K_JAC + 6 * kernels.N_JOINTS].reshape(6, kernels.N_JOINTS).copy()
 
     def kinematics(self, q: np.ndarray) -> None:
         """The model alone at joint angles ``q`` (n, 7): fills :attr:`tcp_position`, :meth:`tcp_rotation`,
         :meth:`jacobian`, :attr:`gravity` (no law, no state change)."""
-        K.kinematics_all(np.ascontiguousarray(q, dtype=float), self._model, self._params, self._kin, self._work)
+        kernels.kinematics_all(np.ascontiguousarray(q, dtype=float), self._model, self._params, self._kin, self._work)
 
 
 def _vector(v, what: str) -> np.ndarray:
