@@ -8,12 +8,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from capacity_bringup.bag import read_bag
+from node_runtime.stamps import header_s, stamp_s
 
 __all__ = ['RunSeries', 'Verdict', 'load_run', 'summarize']
 
 
 def _stamp(msg):
-    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+    return header_s(msg)
 
 
 @dataclass
@@ -140,7 +141,7 @@ def load_run(bag_path):
     clock = data.get('/clock', [])
     if clock:
         last = clock[-1][1].clock
-        run.duration = last.sec + last.nanosec * 1e-9
+        run.duration = stamp_s(last)
     return run
 
 

@@ -37,6 +37,7 @@ from capacity_bringup.processes import (INTERRUPTS, SUPERVISORS, Supervisor, sto
                                         stop_process_groups)
 from capacity_bringup.run_nodes import (ARMS, LOCKSTEP_PERIOD, RUN_STATS_FILE, SIM, ready_counts, run_nodes,
                                         stop_stages)
+from node_runtime.stamps import stamp_s
 from capacity_core.load_sharing import ADAPTIVE, CONSTANT, OPTIMAL, STRATEGIES
 from dual_arm_sim.config import load_config, repo_root
 from dual_arm_sim.lockstep import is_whole_ms
@@ -198,7 +199,7 @@ class Monitor:
         self._next_serve = 0.0
 
     def _on_clock(self, msg):
-        self.sim_time = msg.clock.sec + msg.clock.nanosec * 1e-9
+        self.sim_time = stamp_s(msg.clock)
 
     def _on_share(self, msg):
         self.share = msg

@@ -34,6 +34,7 @@ from matplotlib.patches import Patch  # noqa: E402
 from matplotlib.transforms import ScaledTranslation  # noqa: E402
 
 from capacity_bringup.analysis import DROP_HEIGHT, RunSeries, load_run  # noqa: E402
+from node_runtime.stamps import header_s  # noqa: E402
 
 __all__ = ['make_figure', 'plot_run', 'plot_comparison', 'pose_markers', 'reflex_groups', 'main']
 
@@ -54,7 +55,7 @@ POSE_STYLE = dict(color='0.45', lw=0.9, ls=':')
 
 # ------------------------------------------------------------------------------------ series helpers
 def _stamp(msg):
-    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+    return header_s(msg)
 
 
 def _spans(t, mask):

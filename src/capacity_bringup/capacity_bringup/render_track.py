@@ -20,6 +20,7 @@ import numpy as np
 # render_gl before dual_arm_sim.model (which imports mujoco): mujoco imported without a GL backend
 from . import render_gl  # noqa: F401
 from dual_arm_sim.model import JOINT_NAMES
+from node_runtime.stamps import header_s
 
 __all__ = ['RenderError', 'OBJECT_TOPIC', 'TARGET_TOPIC', 'SHARE_TOPIC', 'Signal', 'RunTrack',
            'load_track', 'frame_times']
@@ -73,7 +74,7 @@ def _signal(times, rows, width):
 
 
 def _stamp(msg):
-    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+    return header_s(msg)
 
 
 def _pose_signal(msgs):

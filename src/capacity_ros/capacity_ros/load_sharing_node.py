@@ -69,6 +69,7 @@ from node_runtime.lifecycle import guard_change_state, logged_transition
 from node_runtime.params import ParameterError, choice_problem, declare_parameters, warn_unknown_parameters
 from node_runtime.runtime import run_node
 from node_runtime.spin import spin_lean
+from node_runtime.stamps import header_ns, stamp_ns
 
 CAPACITY_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 SETPOINT_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -302,7 +303,7 @@ class LoadSharingNode(LifecycleNode):
     def _inactive_status(self):
         if self.last_split is None:
             return DiagnosticStatus.OK, 'inactive: not splitting (no split published yet)'
-        stamp = _ns(self.last_split.stamp) * 1e-9
+        stamp = stamp_ns(self.last_split.stamp) * 1e-9
         shares = np.round(self.last_split.split.shares, 3).tolist()
         return (DiagnosticStatus.WARN, f'inactive: not splitting; the arms hold the last split (of t = {stamp:.3f} s, '
                 f'shares {shares}), which no longer follows their capacities')
@@ -448,7 +449,7 @@ class LoadSharingNode(LifecycleNode):
                                'quaternion (needed for the hand moments)', force=True)
             return
         now = self.get_clock().now().nanoseconds
-        event = self.ticks.offer(arm, self._stamp_ns(msg), msg, now, holding=self.last_split is not None)
+        event = self.ticks.offer(arm, header_ns(msg), msg, now, holding=self.last_split is not None)
         if event.clock_step_back_ns:
             self.get_logger().info(f'clock stepped back by {event.clock_step_back_ns * 1e-9:.3f} s: every arm '
                                    'starts over')
@@ -485,13 +486,9 @@ class LoadSharingNode(LifecycleNode):
             self.hold(stale)
 
     # --------------------------------------------------------------------------- the split
-    @staticmethod
-    def _stamp_ns(msg):
-        return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-
     def _is_stale(self, msg):
         """See :meth:`capacity_core.tick_assembly.TickAssembler.is_stale`."""
-        return self.ticks.is_stale(self._stamp_ns(msg), self.get_clock().now().nanoseconds)
+        return self.ticks.is_stale(header_ns(msg), self.get_clock().now().nanoseconds)
 
     def _stale_arms(self):
         return self.ticks.stale_arms(self.get_clock().now().nanoseconds)
@@ -517,7 +514,7 @@ class LoadSharingNode(LifecycleNode):
             # braked object measured a few ticks before this node's clock is still measured, and a lockstep
             # simulation's start hold may run ahead of this node (dropping those ticks made the estimate depend
             # on the machine's load).
-            ahead = [arm for arm, msg in zip(self.arms, msgs) if self._stamp_ns(msg) - self.lag_ns >
+            ahead = [arm for arm, msg in zip(self.arms, msgs) if header_ns(msg) - self.lag_ns >
                      self.get_clock().now().nanoseconds]
             if ahead:
                 self.hold(ahead)
@@ -531,7 +528,7 @@ class LoadSharingNode(LifecycleNode):
         self.splits += 1
         previous = None if self.last_split is None else self.last_split.split
         # the rate limit runs in the capacities' time (their stamps), so a lockstep run is reproducible
-        dt = 0.0 if self.last_split is None else (_ns(stamp) - _ns(self.last_split.stamp)) * 1e-9
+        dt = 0.0 if self.last_split is None else (stamp_ns(stamp) - stamp_ns(self.last_split.stamp)) * 1e-9
         split = split_tick(self._tick_inputs(msgs, dt), self._ramped_settings(dt), previous)
         published = HeldSplit(split=split, stamp=stamp, frames=tuple(m.header.frame_id for m in msgs))
         if split.source != HELD:          # holding: the last feasible split stays the one to hold
@@ -561,7 +558,7 @@ class LoadSharingNode(LifecycleNode):
                 covariances=np.array([np.reshape(m.measured_wrench_covariance, (6, 6)) for m in msgs], dtype=float),
                 tcp_rotations=np.array([_rotation(m.tcp_pose.orientation) for m in msgs]))
             try:
-                est = self.weighing.add(_ns(stamp), sample)
+                est = self.weighing.add(stamp_ns(stamp), sample)
             except ValueError as err:
                 self.status.report(DiagnosticStatus.WARN, f'cannot weigh the object: {err}', force=True)
                 self.weighing = self._new_weighing()
@@ -669,10 +666,6 @@ class LoadSharingNode(LifecycleNode):
             values.update(shares=np.round(split.shares, 4).tolist(), feasible=split.feasible,
                           moment_residual_Nm=f'{split.moment_residual:.2e}')
         return values
-
-
-def _ns(stamp):
-    return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
 def _rotation(q):

@@ -19,6 +19,8 @@ from geometry_msgs.msg import PoseStamped, Vector3Stamped, WrenchStamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
+from node_runtime.stamps import NS, stamp_msg, stamp_ns  # the workspace's one stamp conversion, re-exported
+
 from .grasp import GraspReading
 from .model import JOINT_NAMES
 from .reflex import ReflexEvent
@@ -30,17 +32,6 @@ __all__ = ['stamp_msg', 'stamp_ns', 'clock_msg', 'joint_state_msg', 'joint_state
            'wrench_from_msg', 'vector_msg', 'vector_from_msg', 'pose_msg', 'pose_from_msg', 'reflex_msg',
            'reflex_from_msg', 'posture_target_from_msg', 'grasp_state_msg', 'grasp_state_from_msg']
 
-NS = 1_000_000_000
-
-
-def stamp_msg(t_ns: int) -> TimeMsg:
-    """``builtin_interfaces/Time`` of ``t_ns`` (>= 0) nanoseconds."""
-    t_ns = int(t_ns)
-    return TimeMsg(sec=t_ns // NS, nanosec=t_ns % NS)
-
-
-def stamp_ns(stamp: TimeMsg) -> int:
-    return stamp.sec * NS + stamp.nanosec
 
 
 def clock_msg(t_ns: int) -> Clock:
