@@ -6,7 +6,7 @@ computed in-process the way the nodes compute it: every 25 ms (the lockstep chun
 (``capacity_core.arm_capacity_along`` at the arms' joint angles) and the setpoints of the paper's
 lambda rule with the balancing hand moments (``load_sharing_node`` strategy adaptive); every
 ``1 / rate`` s (10 Hz: the posture node's default) the posture target of
-``capacity_ros.posture_node.PostureOptimizer`` (the node's own code) from the same joint angles,
+``capacity_core.posture.PostureOptimizer`` (the node's own code) from the same joint angles,
 applied at that chunk boundary (``set_posture_target``). Without posture: the controllers keep
 the ``sim.yaml`` posture.
 
@@ -58,7 +58,7 @@ class AdaptiveLaw:
 def run(scenario_path, posture, mass=12.0, rate=10.0, duration=None, optimizer_kwargs=None):
     """One run; returns a dict of the measured series and figures."""
     import capacity_core
-    from capacity_ros.posture_node import PostureOptimizer
+    from capacity_core.posture import PostureOptimizer
     from dual_arm_sim.config import load_config
     from dual_arm_sim.scenario import load_scenario
     from dual_arm_sim.simulation import DualArmSimulation

@@ -16,7 +16,7 @@ POSE1_LEFT = np.array([-0.78669, 0.72936, -0.22224, -1.12873, 0.15308, 1.84268, 
 
 def _optimizer():
     import capacity_core
-    from capacity_ros.posture_node import PostureOptimizer
+    from capacity_core.posture import PostureOptimizer
 
     return PostureOptimizer(capacity_core.load_robot('panda'))
 

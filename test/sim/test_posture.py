@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import capacity_core
-from capacity_ros.posture_node import PostureOptimizer
+from capacity_core.posture import PostureOptimizer
 from capacity_bringup.capacity_check import scenario_capacities
 from dual_arm_sim.simulation import DualArmSimulation
 
