@@ -50,6 +50,10 @@ def test_dynamics_terms(ur5):
     np.testing.assert_allclose(cc.residual_bias(ur5, data, q), g, atol=1e-12)
     np.testing.assert_allclose(cc.residual_bias(ur5, data, q, dq, ddq, fn), rnea + J.T @ fn, rtol=1e-9, atol=1e-9)
     np.testing.assert_allclose(cc.residual_bias(ur5, data, q, ddq=ddq), M @ ddq + g, rtol=1e-9, atol=1e-9)
+    # without gravity: the other terms only (the capacity node's include_gravity: false)
+    np.testing.assert_array_equal(cc.residual_bias(ur5, data, q, include_gravity=False), np.zeros(6))
+    np.testing.assert_allclose(cc.residual_bias(ur5, data, q, dq, ddq, fn, include_gravity=False),
+                               M @ ddq + C @ dq + J.T @ fn, rtol=1e-9, atol=1e-9)
 
 
 def test_kinematics_bad_input(panda):

@@ -79,7 +79,7 @@ def coriolis_matrix(robot, data, q, dq):
     return pin.computeCoriolisMatrix(robot.model, data, q, dq).copy()
 
 
-def residual_bias(robot, data, q, dq=None, ddq=None, f_nominal=None):
+def residual_bias(robot, data, q, dq=None, ddq=None, f_nominal=None, include_gravity=True):
     """Residual bias torque of Eq. residual_constraints.
 
     Parameters
@@ -92,6 +92,8 @@ def residual_bias(robot, data, q, dq=None, ddq=None, f_nominal=None):
     f_nominal : array_like, shape (m,), optional
         Force [N] the tip already applies on the environment/load; adds
         ``J(q)^T f_nominal``.
+    include_gravity : bool
+        False: without ``g(q)`` (the other terms only; all zero without dq, ddq and f_nominal).
 
     Returns
     -------
@@ -102,11 +104,13 @@ def residual_bias(robot, data, q, dq=None, ddq=None, f_nominal=None):
     q = _q(robot, q)
     model = robot.model
     if dq is None and ddq is None:
-        tau = pin.computeGeneralizedGravity(model, data, q).copy()
+        tau = pin.computeGeneralizedGravity(model, data, q).copy() if include_gravity else np.zeros(model.nv)
     else:
         v = np.zeros(model.nv) if dq is None else as_vector("dq", dq, model.nv)
         a = np.zeros(model.nv) if ddq is None else as_vector("ddq", ddq, model.nv)
         tau = pin.rnea(model, data, q, v, a).copy()
+        if not include_gravity:
+            tau -= pin.computeGeneralizedGravity(model, data, q)
     if f_nominal is not None:
         fn = as_vector("f_nominal", f_nominal, robot.m)
         tau += task_jacobian(robot, data, q).T @ fn

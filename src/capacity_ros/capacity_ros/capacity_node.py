@@ -184,14 +184,7 @@ class CapacityNode(Node):
         """J6 (LOCAL_WORLD_ALIGNED: base axes) and tau limits minus the same bias as the capacity."""
         model, data, q = self.robot.model, self.data, self.input.q
         J6 = pin.computeFrameJacobian(model, data, q, self.robot.tip_frame_id, pin.LOCAL_WORLD_ALIGNED)
-        dq, ddq = self.input.dq, self.input.ddq     # None unless include_dynamics
-        bias = np.zeros(self.robot.n)
-        if self.include_gravity or dq is not None:
-            bias = capacity_core.residual_bias(self.robot, data, q, dq=dq, ddq=ddq)
-            if not self.include_gravity:
-                bias = bias - capacity_core.gravity_torque(self.robot, data, q)
-        if np.any(self.nominal_wrench):
-            bias = bias + J6[:3].T @ self.nominal_wrench
+        bias = self.residual_bias()
         msg.wrench_jacobian = J6.ravel().tolist()
         msg.residual_min = (self.robot.tau_min - bias).tolist()
         msg.residual_max = (self.robot.tau_max - bias).tolist()
@@ -213,21 +206,23 @@ class CapacityNode(Node):
         pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w = \
             float(x), float(y), float(z), float(w)
 
+    def residual_bias(self):
+        """The configured residual terms at the latest sample, one law for the capacity and the wrench polytope:
+        [g(q)] [+ M ddq + C dq] [+ J^T f_nominal] (capacity_core.residual_bias)."""
+        f_nominal = self.nominal_wrench if np.any(self.nominal_wrench) else None
+        return capacity_core.residual_bias(self.robot, self.data, self.input.q, dq=self.input.dq, ddq=self.input.ddq,
+                                           f_nominal=f_nominal, include_gravity=self.include_gravity)
+
     def compute_capacity(self):
         """The residual capacity at the latest sample, with the configured residual terms."""
         q, dq, ddq = self.input.q, self.input.dq, self.input.ddq     # dq, ddq None unless include_dynamics
-        f_nominal = self.nominal_wrench if np.any(self.nominal_wrench) else None
         if self.include_gravity:   # the fast path: g [+ M ddq + C dq] [+ J^T f_n] in one pinocchio call
+            f_nominal = self.nominal_wrench if np.any(self.nominal_wrench) else None
             return capacity_core.arm_capacity_along(self.robot, self.data, q, self.direction,
                                                     dq=dq, ddq=ddq, f_nominal=f_nominal)
         J = capacity_core.task_jacobian(self.robot, self.data, q)
-        bias = np.zeros(self.robot.n)
-        if dq is not None:
-            bias += capacity_core.residual_bias(self.robot, self.data, q, dq=dq, ddq=ddq) \
-                - capacity_core.gravity_torque(self.robot, self.data, q)
-        if f_nominal is not None:
-            bias += J.T @ f_nominal
-        return capacity_core.max_force_along(J, self.direction, self.robot.tau_min, self.robot.tau_max, bias)
+        return capacity_core.max_force_along(J, self.direction, self.robot.tau_min, self.robot.tau_max,
+                                             self.residual_bias())
 
     def diagnostic_values(self):
         return {'published': self.published, 'accepted_samples': self.input.accepted,
