@@ -24,13 +24,10 @@ import numpy as np
 import pinocchio as pin
 from capacity_msgs.msg import ArmCapacity
 from diagnostic_msgs.msg import DiagnosticStatus
-from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from sensor_msgs.msg import JointState
 
 import capacity_core
-from capacity_ros.diagnostics import StatusReporter
-from capacity_ros.joint_state_input import ArmStateInput
+from capacity_ros.arm_node import ArmNode, arm_name
 from node_runtime.params import ParameterError, declare_parameters, warn_unknown_parameters
 from capacity_ros.robot_params import base_frame_of, robot_from_parameters, robot_parameters
 from node_runtime.runtime import run_node
@@ -38,7 +35,7 @@ from node_runtime.spin import spin_lean
 
 # 250 ms of the sim's 200 Hz samples: a node stalled that long (a loaded machine) still takes the sample of
 # each stamp_grid tick, instead of finding it overwritten.
-JOINT_STATE_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
+JOINT_STATE_DEPTH = 50
 CAPACITY_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 
 TRIGGERS = ('timer', 'joint_state', 'stamp_grid')
@@ -81,13 +78,13 @@ PARAMETERS = {
 }
 
 
-class CapacityNode(Node):
+class CapacityNode(ArmNode):
     """Publishes the residual maximum/minimum force of one arm along ``direction``."""
 
     def __init__(self, **kwargs):
         super().__init__('capacity_node', **kwargs)
         p = declare_parameters(self, PARAMETERS, read_only=True)
-        self.arm = p['arm'] or self.get_namespace().rstrip('/').rsplit('/', 1)[-1] or 'arm'
+        self.arm = arm_name(self, p['arm'])
         self.robot, source = robot_from_parameters(self, p)
         self.data = self.robot.create_data()
         self.direction = np.asarray(p['direction'], dtype=float)
@@ -105,16 +102,15 @@ class CapacityNode(Node):
         self.published = 0
         self.last_compute_time = 0.0
 
-        self.status = StatusReporter(self, f'capacity_node: {self.arm}', hardware_id=self.arm)
         self.measured_wrench = p['measured_wrench']
         self.torque_sensor_std = p['torque_sensor_std']
-        self.input = ArmStateInput(self, self.robot, self.status, velocities=self.include_dynamics,
-                                   clock_lag_tolerance=p['clock_lag_tolerance'], efforts=self.measured_wrench)
         self.capacity_pub = self.create_publisher(ArmCapacity, 'capacity', CAPACITY_QOS)
-        self.create_subscription(JointState, 'joint_states', self.on_joint_state, JOINT_STATE_QOS)
         # what an accepted joint state triggers (the timer trigger: nothing, the next tick uses it)
-        self.sample_trigger = {'timer': None, 'joint_state': self.on_tick,
-                               'stamp_grid': self.on_grid_sample}[p['trigger']]
+        self.start_arm('capacity_node', self.robot, depth=JOINT_STATE_DEPTH,
+                       sample_trigger={'timer': None, 'joint_state': self.on_tick,
+                                       'stamp_grid': self.on_grid_sample}[p['trigger']],
+                       velocities=self.include_dynamics, clock_lag_tolerance=p['clock_lag_tolerance'],
+                       efforts=self.measured_wrench)
         self.grid_period_ns = int(round(1e9 / p['rate_hz']))
         self.grid_index = None     # stamp_grid: the period of the last published sample
         if p['trigger'] == 'timer':
@@ -131,10 +127,6 @@ class CapacityNode(Node):
         warn_unknown_parameters(self)
 
     # --------------------------------------------------------------------------- callbacks
-    def on_joint_state(self, msg):
-        if self.input.accept(msg) and self.sample_trigger is not None:
-            self.sample_trigger()   # trigger joint_state; with the timer, the next tick uses it
-
     def on_grid_sample(self):
         index = self.input.stamp.nanoseconds // self.grid_period_ns
         if self.grid_index is None or index != self.grid_index:   # a new period (or the clock went back)

@@ -45,20 +45,16 @@ import numpy as np
 import pinocchio as pin
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import Point
-from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from sensor_msgs.msg import JointState
 from visualization_msgs.msg import Marker, MarkerArray
 
 import capacity_core
-from capacity_ros.diagnostics import StatusReporter
-from capacity_ros.joint_state_input import ArmStateInput
+from capacity_ros.arm_node import ArmNode, arm_name
 from node_runtime.params import ParameterError, declare_parameters, warn_unknown_parameters
 from capacity_ros.robot_params import base_frame_of, robot_from_parameters, robot_parameters
 from node_runtime.runtime import run_node
 from node_runtime.spin import spin_lean
 
-JOINT_STATE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 MARKER_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 
 NS_POLYTOPE = 'force_polytope'
@@ -162,13 +158,13 @@ def vertical_arrow_marker(ns, frame_id, stamp, origin, length, rgb):
     return arrow
 
 
-class PolytopeMarkersNode(Node):
+class PolytopeMarkersNode(ArmNode):
     """Publishes one arm's force polytope, force ellipsoid and vertical capacity as markers."""
 
     def __init__(self, **kwargs):
         super().__init__('polytope_markers', **kwargs)
         p = declare_parameters(self, PARAMETERS, read_only=True)
-        self.arm = p['arm'] or self.get_namespace().rstrip('/').rsplit('/', 1)[-1] or 'arm'
+        self.arm = arm_name(self, p['arm'])
         self.robot, source = robot_from_parameters(self, p)
         if self.robot.m != 3:
             raise ParameterError(f"parameter '{source}': polytope_markers needs a 3-D task space, "
@@ -194,10 +190,8 @@ class PolytopeMarkersNode(Node):
         self.published = 0
         self.last_compute_time = 0.0
 
-        self.status = StatusReporter(self, f'polytope_markers: {self.arm}', hardware_id=self.arm)
-        self.input = ArmStateInput(self, self.robot, self.status)
         self.marker_pub = self.create_publisher(MarkerArray, 'force_polytope', MARKER_QOS)
-        self.create_subscription(JointState, 'joint_states', self.on_joint_state, JOINT_STATE_QOS)
+        self.start_arm('polytope_markers', self.robot)      # the timer takes the latest sample
         self.create_timer(1.0 / p['rate_hz'], self.on_tick)
         self.get_logger().info(
             f"{self.arm}: {self.robot.name} ({source}), joints {', '.join(self.robot.joint_names)}, "
@@ -206,9 +200,6 @@ class PolytopeMarkersNode(Node):
         warn_unknown_parameters(self)
 
     # --------------------------------------------------------------------------- callbacks
-    def on_joint_state(self, msg):
-        self.input.accept(msg)
-
     def on_tick(self):
         if not self.input.take_fresh():   # no new sample since the last tick: the markers stay as they are
             return

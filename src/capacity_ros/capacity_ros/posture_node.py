@@ -42,13 +42,11 @@ import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
-from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from capacity_core.posture import PostureOptimizer, PostureStep  # noqa: F401  (re-exported)
-from capacity_ros.diagnostics import StatusReporter
-from capacity_ros.joint_state_input import ArmStateInput
+from capacity_ros.arm_node import ArmNode, arm_name
 from node_runtime.params import ParameterError, declare_parameters, warn_unknown_parameters
 from capacity_ros.robot_params import robot_from_parameters, robot_parameters
 from node_runtime.runtime import run_node
@@ -56,7 +54,6 @@ from node_runtime.spin import spin_lean
 
 __all__ = ['PostureOptimizer', 'PostureStep', 'PostureNode', 'main']
 
-JOINT_STATE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 TARGET_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 TRIGGERS = ('timer', 'joint_state')
 
@@ -96,13 +93,13 @@ PARAMETERS = {
 }
 
 
-class PostureNode(Node):
+class PostureNode(ArmNode):
     """Publishes the posture target of one arm from its joint states."""
 
     def __init__(self, **kwargs):
         super().__init__('posture_node', **kwargs)
         p = declare_parameters(self, PARAMETERS, read_only=True)
-        self.arm = p['arm'] or self.get_namespace().rstrip('/').rsplit('/', 1)[-1] or 'arm'
+        self.arm = arm_name(self, p['arm'])
         robot, source = robot_from_parameters(self, p)
         direction = np.asarray(p['direction'], dtype=float)
         if direction.shape != (3,) or not abs(np.linalg.norm(direction) - 1.0) <= 1e-6:   # NaN too
@@ -123,11 +120,9 @@ class PostureNode(Node):
         self.last = None
         self.last_compute_time = 0.0
 
-        self.status = StatusReporter(self, f'posture_node: {self.arm}', hardware_id=self.arm)
-        self.input = ArmStateInput(self, robot, self.status, clock_lag_tolerance=p['clock_lag_tolerance'])
         self.target_pub = self.create_publisher(JointState, 'posture_target', TARGET_QOS)
-        self.create_subscription(JointState, 'joint_states', self.on_joint_state, JOINT_STATE_QOS)
-        self.sample_trigger = self.on_tick if p['trigger'] == 'joint_state' else None
+        self.start_arm('posture_node', robot, sample_trigger=self.on_tick if p['trigger'] == 'joint_state' else None,
+                       clock_lag_tolerance=p['clock_lag_tolerance'])
         if self.sample_trigger is None:
             self.create_timer(1.0 / p['rate_hz'], self.on_tick)
         trigger = f"{p['rate_hz']:g} Hz" if self.sample_trigger is None else 'on every joint state'
@@ -136,10 +131,6 @@ class PostureNode(Node):
             f"{trigger}, gain {p['gain']:g} rad/(N/rad), max step {p['max_step']:g} rad, limit barrier "
             f"{p['limit_weight']:g} N within {p['limit_margin']:g} rad")
         warn_unknown_parameters(self)
-
-    def on_joint_state(self, msg):
-        if self.input.accept(msg) and self.sample_trigger is not None:
-            self.sample_trigger()
 
     def on_tick(self):
         problem = self.input.problem(self.timeout)
