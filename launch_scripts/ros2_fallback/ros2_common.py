@@ -136,6 +136,12 @@ class Graph:
         self.rclpy.try_shutdown()
 
 
+def add_spin_time(parser):
+    """The graph verbs' ``--spin-time`` (as ros2cli's, without its daemon)."""
+    parser.add_argument('--spin-time', type=float, default=DISCOVERY_WAIT_S,
+                        help=f'Spin time in seconds to wait for discovery (default: {DISCOVERY_WAIT_S})')
+
+
 def normalize_name(name):
     """'foo' -> '/foo' (node and topic names on the command line are absolute)."""
     return name if name.startswith('/') else '/' + name

@@ -6,7 +6,7 @@ As ros2lifecycle: a lifecycle node is one that offers ``<node>/get_state`` of ty
 """
 import sys
 
-from ros2_common import DISCOVERY_WAIT_S, CliError, Graph, normalize_name
+from ros2_common import CliError, Graph, add_spin_time, normalize_name
 
 GET_STATE_TYPE = 'lifecycle_msgs/srv/GetState'
 
@@ -122,11 +122,6 @@ def cmd_lifecycle_set(args):
     return 0
 
 
-def _add_spin_time(parser):
-    parser.add_argument('--spin-time', type=float, default=DISCOVERY_WAIT_S,
-                        help=f'Spin time in seconds to wait for discovery (default: {DISCOVERY_WAIT_S})')
-
-
 def _add_node_name(parser, help_text='Name of the ROS node', optional=False):
     parser.add_argument('node_name', help=help_text, **({'nargs': '?'} if optional else {}))
     parser.add_argument('--include-hidden-nodes', action='store_true', help='Consider hidden nodes as well')
@@ -139,24 +134,24 @@ def add_parser(verbs):
     get = sub.add_parser('get', help='Get lifecycle state for one or more nodes')
     _add_node_name(get, 'Name of the ROS node. If no name is provided, then get the state for all nodes.',
                    optional=True)
-    _add_spin_time(get)
+    add_spin_time(get)
     get.set_defaults(func=cmd_lifecycle_get)
 
     lst = sub.add_parser('list', help='Output a list of available transitions')
     _add_node_name(lst)
     lst.add_argument('-a', '--all', action='store_true', help='Display all existing transitions')
-    _add_spin_time(lst)
+    add_spin_time(lst)
     lst.set_defaults(func=cmd_lifecycle_list)
 
     nodes = sub.add_parser('nodes', help='Output a list of nodes with lifecycle')
     nodes.add_argument('-a', '--all', action='store_true', help='Display all nodes even hidden ones')
     nodes.add_argument('-c', '--count-nodes', action='store_true', help='Only display the number of nodes discovered')
-    _add_spin_time(nodes)
+    add_spin_time(nodes)
     nodes.set_defaults(func=cmd_lifecycle_nodes)
 
     st = sub.add_parser('set', help='Trigger lifecycle state transition')
     _add_node_name(st)
     st.add_argument('transition', help='The lifecycle transition (a label, e.g. configure, or an id)')
-    _add_spin_time(st)
+    add_spin_time(st)
     st.set_defaults(func=cmd_lifecycle_set)
     return lifecycle

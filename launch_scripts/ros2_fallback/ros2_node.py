@@ -1,12 +1,7 @@
 """``ros2 node list`` and ``ros2 node info``."""
-from ros2_common import DISCOVERY_WAIT_S, CliError, Graph, normalize_name
+from ros2_common import CliError, Graph, add_spin_time, normalize_name
 
 _ACTION_MARK = '/_action/'
-
-
-def add_spin_time(parser):
-    parser.add_argument('--spin-time', type=float, default=DISCOVERY_WAIT_S,
-                        help=f'Spin time in seconds to wait for discovery (default: {DISCOVERY_WAIT_S})')
 
 
 def cmd_node_list(args):

@@ -1,7 +1,7 @@
 """``ros2 service list`` and ``ros2 service call``."""
 import time
 
-from ros2_common import DISCOVERY_WAIT_S, CliError, Graph, interface_class, normalize_name
+from ros2_common import CliError, Graph, add_spin_time, interface_class, normalize_name
 
 
 def cmd_service_list(args):
@@ -63,8 +63,7 @@ def add_parser(verbs):
     lst.add_argument('-t', '--show-types', action='store_true', help='Additionally show the service type')
     lst.add_argument('-c', '--count-services', action='store_true',
                      help='Only display the number of services discovered')
-    lst.add_argument('--spin-time', type=float, default=DISCOVERY_WAIT_S,
-                     help=f'Spin time in seconds to wait for discovery (default: {DISCOVERY_WAIT_S})')
+    add_spin_time(lst)
     lst.set_defaults(func=cmd_service_list)
 
     call = sub.add_parser('call', help='Call a service')

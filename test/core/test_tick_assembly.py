@@ -167,6 +167,8 @@ def test_out_of_order_reports_how_far_behind():
 def test_staleness_boundaries(age, stale):
     a = TickAssembler((L, R), ns(TIMEOUT), ns(LAG))
     assert a.is_stale(ns(10.0 - age), ns(10.0)) is stale
+    # ahead of the clock beyond the lag tolerance: from another clock (what the weighing still refuses)
+    assert a.is_ahead(ns(10.0 - age), ns(10.0)) is (age < -LAG)
 
 
 def test_stale_arms_for_the_watchdog():

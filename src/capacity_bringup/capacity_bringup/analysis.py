@@ -235,7 +235,8 @@ def summarize_grasp(run, slip_max_mm=MAX_GRASP_SLIP_MM, slip_max_deg=MAX_GRASP_S
 
 
 def _failures(run, verdict, peak, within_limits, errors, orient, grasp, share, saturation):
-    """Why ``success`` is false, one reason per failed criterion (the same tests, in words and numbers)."""
+    """Why ``success`` is false, one reason per failed criterion in words and numbers ([]: success). The criteria
+    of ``success`` are these tests and no others."""
     why = []
     if run.reflexes:
         first = run.reflexes[0]
@@ -336,8 +337,6 @@ def summarize(run, tau_max, weight=None, slip_max_mm=MAX_GRASP_SLIP_MM, slip_max
     errors = run.object_error[1][after]
     orient = run.orientation_error[after]
     tilt = run.tilt[after]
-    on_target = bool(len(errors)) and errors.max() <= verdict.max_position_error and \
-        np.degrees(orient.max()) <= verdict.max_orientation_error_deg
     weight = run.demand if weight is None else weight
     op_t, op_f, op_m = run.operator
     op_after = op_t >= t0
@@ -348,7 +347,6 @@ def summarize(run, tau_max, weight=None, slip_max_mm=MAX_GRASP_SLIP_MM, slip_max
         return float(np.max(x) * scale) if len(x) else float('nan')
 
     grasp = summarize_grasp(run, slip_max_mm, slip_max_deg)
-    grasp_ok = grasp['grasp_failure'] in (None, 'none')
     share = float(np.mean(op_f[op_after, 2]) / weight) if op_after.any() else float('nan')
     saturation = torque_saturation = float('nan')
     if operator_force_max is not None and op_after.any():
@@ -357,12 +355,10 @@ def summarize(run, tau_max, weight=None, slip_max_mm=MAX_GRASP_SLIP_MM, slip_max
     if operator_torque_max is not None and op_after.any():
         torque_saturation = float(np.mean(np.linalg.norm(op_m[op_after], axis=1)
                                           >= verdict.saturation_level * operator_torque_max))
-    person_ok = not share > verdict.max_operator_weight_share and \
-        not saturation > verdict.max_operator_saturation
+    # success is "no criterion failed": the criteria are written once, in _failures
     failures = _failures(run, verdict, peak, within_limits, errors, orient, grasp, share, saturation)
     return {
-        'success': bool(not run.reflexes and within_limits and bool(peak) and on_target and grasp_ok
-                        and person_ok),
+        'success': not failures,
         'failures': failures,
         'strategy': run.strategy,
         'reflex_events': run.reflexes,

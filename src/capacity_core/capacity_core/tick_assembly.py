@@ -50,10 +50,13 @@ class TickAssembler:
         self._held_stamps = set()   # stamps a hold was already given for while waiting
         self._last_now = None       # ns, the clock at the last sample (detects a step back)
 
+    def is_ahead(self, stamp_ns: int, now_ns: int) -> bool:
+        """Further ahead of the clock than the lag tolerance: from another clock."""
+        return stamp_ns - now_ns > self.lag_ns
+
     def is_stale(self, stamp_ns: int, now_ns: int) -> bool:
-        """Older than the timeout, or further ahead of the clock than the lag tolerance."""
-        age_ns = now_ns - stamp_ns
-        return age_ns > self.timeout_ns or -age_ns > self.lag_ns
+        """Older than the timeout, or from another clock (:meth:`is_ahead`)."""
+        return now_ns - stamp_ns > self.timeout_ns or self.is_ahead(stamp_ns, now_ns)
 
     def stale_arms(self, now_ns: int) -> list:
         """The arms without a sample yet or whose last accepted sample is stale, in the order of ``arms``."""

@@ -514,8 +514,8 @@ class LoadSharingNode(LifecycleNode):
             # braked object measured a few ticks before this node's clock is still measured, and a lockstep
             # simulation's start hold may run ahead of this node (dropping those ticks made the estimate depend
             # on the machine's load).
-            ahead = [arm for arm, msg in zip(self.arms, msgs) if header_ns(msg) - self.lag_ns >
-                     self.get_clock().now().nanoseconds]
+            now = self.get_clock().now().nanoseconds
+            ahead = [arm for arm, msg in zip(self.arms, msgs) if self.ticks.is_ahead(header_ns(msg), now)]
             if ahead:
                 self.hold(ahead)
                 return

@@ -8,24 +8,9 @@ simulation: ``/<arm>/posture_target``). Run one per arm, in the arm's namespace:
 
     ros2 run capacity_ros posture_node --ros-args -r __ns:=/left_arm --params-file config/posture.yaml
 
-Each update (:class:`capacity_core.posture.PostureOptimizer`), at the sample's joint angles q:
-
-- ``n``: the unit null vector of the 6 x 7 tip Jacobian (the Panda's one self-motion direction:
-  ``q + s n`` leaves the hand where it is, to first order);
-- objective ``f(q) = F_max(q) - limit_weight * sum_j max(0, 1 - d_j / limit_margin)^2``:
-  ``F_max`` the residual capacity along ``direction`` (``capacity_core.arm_capacity_along``,
-  gravity included, N), ``d_j`` joint j's distance to its nearer position limit (rad);
-- gradient ``df/ds`` by central differences ``(f(q + h n) - f(q - h n)) / 2h`` (``fd_step`` h);
-- step ``s = clip(gain * df/ds, +-max_step)``, shortened so no joint enters the last
-  ``limit_guard`` rad before its limit, halved (``line_search`` times at most) until ``f`` rises,
-  else 0;
-- the lead: while the gradient keeps its sign, ``s`` adds to the lead the last target had ahead of
-  q along n (``n . (q_target_prev - q)``), bounded by ``max_lead``: the controller's posture spring
-  (20 Nm/rad on joints 1-4 in ``sim.yaml``) needs ~0.1 rad of offset to overcome the joints'
-  uncompensated stiction, more than one bounded step; a sign change or ``s = 0`` drops it;
-- ``q_target = q + lead n``, then ``tcp_correction`` Gauss-Newton iterations that put the tip frame back
-  exactly where it was at q (the second-order drift of a finite step along the curved
-  self-motion manifold).
+Each update is :class:`capacity_core.posture.PostureOptimizer` at the sample's joint angles (null-space ascent of
+the capacity along ``direction`` minus a joint-limit barrier; the algorithm and its parameters are documented there,
+the parameters below are its arguments).
 
 A bad joint state (NaN, missing/unknown joints) or a stale one publishes nothing (a warning, the
 diagnostics say why); the controller then holds the last target.
