@@ -127,9 +127,14 @@ def test_no_or_stale_joint_state_publishes_nothing_and_warns(ros, processes):
     diagnostics = ros.collect(DiagnosticArray, '/diagnostics')
     assert ros.spin_until(lambda: diagnostics_matching(diagnostics, 'no joint state'), 10.0)
     pub = joint_state_publisher(ros, 'left_arm')
-    sample = joint_state(ros.node, PANDA_JOINTS, READY)
-    pub.publish(sample)
-    assert ros.spin_until(lambda: received, 5.0)
+    # fresh samples until one is answered (the probe sees the node's reader before the reader has matched the
+    # probe's writer: a single sample can be lost), then none
+    sent = []
+
+    def publish():
+        sent.append(joint_state(ros.node, PANDA_JOINTS, READY))
+        pub.publish(sent[-1])
+    assert publish_until(ros, publish, lambda: received or None, 5.0), processes.dump()
     # Each tick that finds the sample older than joint_state_timeout (0.1 s) says so on /diagnostics (the
     # age changes the message), with the node's own count of capacities published: 8 stale ticks later
     # the count must not have moved.
@@ -138,7 +143,7 @@ def test_no_or_stale_joint_state_publishes_nothing_and_warns(ros, processes):
     published = int(diagnostic_value(first, 'published'))
     assert published >= 1 and diagnostic_value(later, 'published') == str(published)
     assert ros.spin_until(lambda: len(received) >= published, 5.0)
-    assert len(received) == published and all(m.header.stamp == sample.header.stamp for m in received)
+    assert len(received) == published and {stamp_ns(m) for m in received} <= {stamp_ns(m) for m in sent}
 
 
 def test_topic_echo_once_prints_the_capacity(ros, processes):
