@@ -5,6 +5,7 @@ in an order nobody controls; a node that hung there after its FATAL line is what
 (cap_rate_nan: killed at 90 s)."""
 import subprocess
 import sys
+import time
 
 import pytest
 
@@ -80,3 +81,61 @@ def test_a_stop_signal_while_the_executor_is_built_is_a_clean_stop(sig):
     assert out.returncode == 0 and 'Traceback' not in text and 'Exception ignored' not in text, text
     lines = out.stdout.split('\n')
     assert 'stopped' in lines and 'spun' not in lines, text
+
+
+HALF_BUILT = r'''
+import time
+import rclpy.node
+from node_runtime import runtime
+from node_runtime.params import ParameterError
+from std_msgs.msg import String
+
+built = []
+
+class HalfBuilt(rclpy.node.Node):
+    def __init__(self):
+        super().__init__('half_built_probe')
+        self.create_publisher(String, 'probe', 1)
+        built.append(self)
+        raise ParameterError("parameter 'x' must be positive, got -1")
+
+make = HalfBuilt
+if '{case}' == 'hung_teardown':   # a node that ran and returned; its destruction never does
+    runtime.TEARDOWN_LIMIT = 1.0
+    rclpy.node.Node.destroy_node = lambda self: time.sleep(60)
+    make = lambda: built.append(rclpy.node.Node('hung_probe')) or built[-1]
+try:
+    runtime.run_node(make, 'half_built_probe', args=[], spin=lambda node, executor: 0)
+except SystemExit as stop:
+    print('exit', stop.code)
+try:
+    with built[0].handle:
+        print('node alive')
+except Exception as err:
+    print('node', type(err).__name__)
+'''
+
+
+def test_a_node_whose_constructor_raised_is_destroyed_before_exit_2():
+    """The node's constructor raised after rclpy made its DDS entities: run_node destroys it in rclpy's order
+    (endpoints, then node) instead of leaving it to the garbage collector. Twice in CI a node exiting on a bad
+    parameter hung after its FATAL line (cap_rate_nan, sim_grasp_outside)."""
+    out = subprocess.run([sys.executable, '-c', HALF_BUILT.replace('{case}', 'plain')], capture_output=True,
+                         text=True, timeout=60)
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert out.stdout.split('\n')[:2] == ['exit 2', 'node InvalidHandle'], out.stdout + out.stderr
+    assert "parameter 'x' must be positive" in out.stderr
+
+
+def test_a_teardown_that_never_returns_is_cut_short_with_every_stack():
+    """A middleware teardown that hangs does not hang the process: after TEARDOWN_LIMIT the faulthandler's thread
+    prints where every thread is and exits 1 (here destroy_node sleeps 60 s; the limit is set to 1 s)."""
+    started = time.monotonic()
+    out = subprocess.run([sys.executable, '-c', HALF_BUILT.replace('{case}', 'hung_teardown')], capture_output=True,
+                         text=True, timeout=60)
+    took = time.monotonic() - started
+    assert out.returncode == 1, out.stdout + out.stderr
+    assert took < 30.0, took
+    assert 'Timeout (0:00:01)!' in out.stderr and 'destroy_node' in out.stderr.replace('<lambda>', 'destroy_node'), \
+        out.stderr
+    assert 'exit' not in out.stdout, out.stdout

@@ -13,6 +13,7 @@ import sys
 import time
 
 import rclpy
+import rclpy.node
 import rclpy.signals
 import rclpy.utilities
 from rclpy.executors import ExternalShutdownException
@@ -27,6 +28,7 @@ __all__ = ['run_node', 'ros_args_error', 'interrupt_on_sigterm', 'EXIT_INTERRUPT
 
 EXIT_INTERRUPTED = 0   # Ctrl-C / SIGTERM
 EXIT_BAD_INPUT = 2
+TEARDOWN_LIMIT = 30.0   # s: longest the node's teardown may take before it is cut short (exit 1)
 
 
 _RCL_TAIL = re.compile(r',? at /\S+:\d+')
@@ -118,6 +120,9 @@ def run_node(make_node, name, args=None, spin=None, cleanup=None):
     except ParameterError as err:
         rclpy.logging.get_logger(name).fatal(str(err))
         code = EXIT_BAD_INPUT
+        if node is None:
+            _watch_teardown()
+            _destroy_half_built(err)
     except (KeyboardInterrupt, ExternalShutdownException):
         code = EXIT_INTERRUPTED
     except RCLError:
@@ -133,6 +138,7 @@ def run_node(make_node, name, args=None, spin=None, cleanup=None):
         code = EXIT_INTERRUPTED
     finally:
         stop.phase = 'stopping'
+        _watch_teardown()
         if executor is not None:
             executor.remove_node(node)
             executor.shutdown(timeout_sec=0.0)
@@ -140,7 +146,7 @@ def run_node(make_node, name, args=None, spin=None, cleanup=None):
             if rclpy.ok():
                 if cleanup is not None:
                     try:
-                        cleanup(node)
+                        _run_unwatched(cleanup, node)
                     except RCLError:
                         if rclpy.ok():
                             raise
@@ -152,8 +158,9 @@ def run_node(make_node, name, args=None, spin=None, cleanup=None):
                 # the node first, then let cleanup do its non-ROS work (close a bag, log).
                 node.destroy_node()
                 if cleanup is not None:
-                    cleanup(node)
+                    _run_unwatched(cleanup, node)
         _shut_down_ros()
+        faulthandler.cancel_dump_traceback_later()
         ignore_while_exiting()
     if code:
         sys.exit(code)
@@ -177,6 +184,40 @@ def _profiled(spin, name):
             os.makedirs(directory, exist_ok=True)
             profile.dump_stats(os.path.join(directory, f'{name}-{os.getpid()}.prof'))
     return profiled
+
+
+def _watch_teardown():
+    """A middleware teardown that never returns (Fast DDS can deadlock deleting an endpoint, rarely: seen once in
+    CI, a node exiting on a bad parameter hung for minutes) must not leave the process hanging: after
+    ``TEARDOWN_LIMIT`` the faulthandler's own thread (it needs no GIL, which a hung native call may hold) prints
+    every thread's stack on stderr and exits 1."""
+    faulthandler.dump_traceback_later(TEARDOWN_LIMIT, exit=True)
+
+
+def _run_unwatched(cleanup, node):
+    """The node's own cleanup (e.g. closing a long bag) takes what it takes: not bounded by the watchdog."""
+    faulthandler.cancel_dump_traceback_later()
+    try:
+        cleanup(node)
+    finally:
+        _watch_teardown()
+
+
+def _destroy_half_built(err):
+    """Destroy the node whose constructor raised ``err`` (after ``Node.__init__`` made its DDS entities), in
+    rclpy's order (its endpoints, then the node), instead of leaving it to the garbage collector when ``err`` is
+    dropped: rclpy destroys a node's objects expressly because the collector's order can hang the middleware
+    (ros2/rclpy#456)."""
+    tb = err.__traceback__
+    while tb is not None:
+        candidate = tb.tb_frame.f_locals.get('self')
+        if isinstance(candidate, rclpy.node.Node) and getattr(candidate, 'handle', None) is not None:
+            try:
+                candidate.destroy_node()
+            except Exception:   # noqa: BLE001 - a half-built node may lack what destroy_node expects
+                pass
+            return
+        tb = tb.tb_next
 
 
 def _shut_down_ros():
