@@ -49,7 +49,7 @@ from .operator import Operator
 from .reflex import SUPERVISOR, Reflex, ReflexEvent
 from .scenario import Scenario, load_scenario
 from .plant_mismatch import apply_mismatch, draw_mismatch
-from .torque_sensor import link_torque
+from .torque_sensor import TorqueSensors, link_torque
 
 __all__ = ['ArmState', 'SimState', 'Trajectory', 'DualArmSimulation', 'JOINT_NAMES']
 
@@ -232,6 +232,11 @@ class DualArmSimulation:
         self._tau_max_all = np.array([a.tau_max for a in arms])
         self._dof_all = np.array([a.dof_adr for a in arms])
         self._act_all = np.array([a.actuator_ids for a in arms])
+        # the joint torque sensors (tau_J), read after every step for the next control cycle (1 ms old, as a
+        # robot's state is) when the controller reads them (its co-manipulation's push estimate)
+        self._torque_sensors = TorqueSensors(self.model, self._dof_all, [a.brake_eqs for a in arms],
+                                             [self._sensor_offset[n] for n in self.arm_names])
+        self._reads_tau_J = bool(getattr(self.controller, 'reads_torque_sensors', True))
 
     def _set_up_actuation(self, hw) -> None:
         """Torque rate limit, the actuation's priming flag and the robot's own friction compensation."""
@@ -395,6 +400,8 @@ class DualArmSimulation:
         obj, odof = self.built.object_body, self.built.object_dof_adr
         compiled = self._actuate is _actuate
         grasp = self.grasp
+        sensors = self._torque_sensors if self._reads_tau_J else None
+        tau_j = sensors.out if sensors is not None else None
         for _ in range(int(n)):
             if self._release_at is not None and self.steps >= self._release_at:
                 self._end_recovery_hold()
@@ -405,7 +412,8 @@ class DualArmSimulation:
                     active[k] = not (reflex.tripped or reflex.holding)
                 # the robots' measurements, then the pair's control callback: joint states in, torques out
                 kernels.sense(qpos, qvel, xpos, xmat, qadr, dadr, truth_on, obj, odof, q_meas, dq_meas, truth)
-                control(q_meas, dq_meas, None, active, truth if truth_on else None)
+                # tau_J of the previous step; none before the first (the state at t = 0 was never actuated)
+                control(q_meas, dq_meas, tau_j if self.steps else None, active, truth if truth_on else None)
             for k, arm, reflex, tau_cmd, tau_app, err in loop:
                 if reflex.tripped or reflex.holding or not running:  # stopped: brakes hold, motors off
                     active[k] = False
@@ -444,6 +452,8 @@ class DualArmSimulation:
                 self._actuation_primed = True
             operator.apply(d, t - t_rel if running else 0.0)
             mujoco.mj_step2(m, d)
+            if sensors is not None:
+                sensors.read(d)       # tau_J of the step just taken
             self.steps += 1
             if grasp.update(d):
                 self._grasp_failed(t)
@@ -495,7 +505,8 @@ class DualArmSimulation:
             return
         self._measure()
         ctrl = self.controller
-        ctrl.control(self._q_meas, self._dq_meas, None, None, self._truth if self._truth_on else None,
+        tau_j = self._torque_sensors.read(d) if self._reads_tau_J else None
+        ctrl.control(self._q_meas, self._dq_meas, tau_j, None, self._truth if self._truth_on else None,
                      advance=False)
         for k, name in enumerate(self.arm_names):
             self._tau_cmd[name][:] = ctrl.tau[k]

@@ -46,7 +46,8 @@ W_TAU0 = 153             # 7: posture torque
 W_TWIST = 160            # 6: J qd
 W_WRENCH = 166           # 6: the wrench the law applies
 W_RREL = 172             # 9: grasp frame vs TCP
-N_WORK = 181
+W_HAND = 181             # 6: the wrench the hand applies on the object, from the torque sensors (force, moment
+N_WORK = 187             #    about the TCP; world axes)
 
 # ---- layout of one arm's float parameter row
 P_KP, P_DP, P_KR, P_DR, P_NULLMAX, P_REG = range(6)
@@ -77,11 +78,19 @@ PA_MASS = 6              # 3: the admittance's virtual mass per world axis (kg)
 PA_DAMP = 9              # 3: its virtual damping per axis (N s/m)
 PA_IYAW, PA_DAYAW = 12, 13   # yaw: virtual inertia (kg m^2), damping (Nm s/rad)
 PA_HANDLE = 14           # 3: where a person holds the object (object frame): their push there turns nothing
-N_PAIR_PARAMS = 17
+PA_SENSORS = 17          # 1: the push from the joint torque sensors (hand wrenches); 0: what the impedance resists
+PA_INERTIA = 18          # 1: add the object's modelled m a to the sensed push; 0: leave it out
+PA_ACC_TAU = 19          # s: time constant of the low pass on the estimate's acceleration (its finite difference)
+N_PAIR_PARAMS = 20
+PUSH_IMPEDANCE, PUSH_TORQUE_SENSORS = 0.0, 1.0
 # ... and state: the box setpoint the pair holds, moved by the estimated push
 PS_INIT, PS_POS, PS_VEL, PS_YAW, PS_YAWRATE = 0, 1, 4, 7, 8
 PS_PUSH = 9              # 4: the estimated push on the object (force (3), yaw moment), world
-N_PAIR_STATE = 13
+PS_VPREV = 13            # 3: the estimate's COM velocity last cycle
+PS_ACC = 16              # 3: its acceleration, low-passed (m/s^2, world)
+PS_MASS = 19             # 1: the object's mass the wrench setpoints carry (kg)
+PS_SENSED = 20           # 1: the last push came from the torque sensors (1) or the impedance (0)
+N_PAIR_STATE = 21
 
 
 # ------------------------------------------------------------------ rotations (flat row-major 3x3 at offset o)
@@ -321,40 +330,100 @@ def estimate_object(kin, dq, params, out):
 
 
 @njit(cache=True)
-def pair_follow(obj_est, params, pair, state, w_pair):
+def pair_follow(obj_est, params, pair, state, w_pair, kin, work, tau_j, sensed, w_set):
     """The pair holds the object at a setpoint and follows a push (see :class:`pair_controller.FollowGains`).
 
-    A box impedance pulls the estimated object (position and yaw) to the setpoint ``state``; the push on the
-    object is estimated as what that impedance resists (the quasi-static balance of the box's wrench: the
-    weight is the split's, so the rest is someone pushing), and an admittance (virtual mass and damping per
-    axis) moves the setpoint with it: the object goes where it is pushed and stays where it is left. The
-    first call starts the setpoint at the estimate. The yaw setpoint follows the person's couple only: the
-    moment the impedance resists minus that of the estimated push force applied at the handle
-    (``pair[PA_HANDLE:]``). ``state[PS_PUSH:]``: that push force and couple. ``w_pair`` (n, 6): each arm's part
-    (force, moment about its TCP, world): the force shared equally, the moments making the net wrench the box
-    impedance's at the centre of mass (grasps ``params[k, P_GRASP_POS:]``).
+    A box impedance pulls the estimated object (position and yaw) to the setpoint ``state``; an admittance
+    (virtual mass and damping per axis) moves the setpoint with the estimated push: the object goes where it is
+    pushed and stays where it is left. The first call starts the setpoint at the estimate. ``w_pair`` (n, 6)
+    receives each arm's part of the box impedance's wrench (force, moment about its TCP, world): the force
+    shared equally, the moments making the net wrench the impedance's at the centre of mass (grasps
+    ``params[k, P_GRASP_POS:]``).
+
+    The push (``state[PS_PUSH:]``: force, and the person's couple about the vertical) is estimated
+
+    - with ``pair[PA_SENSORS]`` and ``sensed`` (the host gave the joint torques ``tau_j`` (n, 7)), from what
+      the pair measures: each hand's wrench on the object from its joint torque sensors (:func:`hand_wrench`),
+      summed at the centre of mass, minus the wrench setpoints' sum (``w_set`` (n, 6), world: the object's
+      modelled weight, what the split carries), plus with ``pair[PA_INERTIA]`` the object's ``m a`` (``m`` the
+      mass those setpoints lift, ``a`` the estimate's acceleration: the finite difference of its velocity
+      through a first-order low pass ``pair[PA_ACC_TAU]``): ``F_push = m a - sum_k (f_k - f_sp,k)``,
+      ``M_push = -sum_k (m_k + r_k x f_k - m_sp,k - r_k x f_sp,k)`` (``r_k`` centre of mass -> TCP k);
+    - else as what the box impedance resists (the quasi-static balance of the box's wrench: the weight is the
+      split's, so the rest is someone pushing).
+
+    The yaw setpoint follows the person's couple only: the push's moment about the vertical minus that of its
+    force applied at the handle (``pair[PA_HANDLE:]``).
     """
     n = w_pair.shape[0]
     R = obj_est
     yaw = math.atan2(R[3 + 3], R[3])
+    dt = pair[PA_DT]
     if state[PS_INIT] == 0.0:
         for i in range(3):
             state[PS_POS + i] = obj_est[i]
             state[PS_VEL + i] = 0.0
+            state[PS_VPREV + i] = obj_est[12 + i]
+            state[PS_ACC + i] = 0.0
         state[PS_YAW] = yaw
         state[PS_YAWRATE] = 0.0
         state[PS_INIT] = 1.0
-    dt = pair[PA_DT]
+    # the estimate's acceleration: finite difference, first-order low pass
+    alpha = dt / (pair[PA_ACC_TAU] + dt)
+    for i in range(3):
+        acc = (obj_est[12 + i] - state[PS_VPREV + i]) / dt
+        state[PS_ACC + i] += alpha * (acc - state[PS_ACC + i])
+        state[PS_VPREV + i] = obj_est[12 + i]
     f0 = pair[PA_K] * (state[PS_POS] - obj_est[0]) + pair[PA_D] * (state[PS_VEL] - obj_est[12])
     f1 = pair[PA_K] * (state[PS_POS + 1] - obj_est[1]) + pair[PA_D] * (state[PS_VEL + 1] - obj_est[13])
     f2 = pair[PA_K] * (state[PS_POS + 2] - obj_est[2]) + pair[PA_D] * (state[PS_VEL + 2] - obj_est[14])
     e_yaw = state[PS_YAW] - yaw
     e_yaw = math.atan2(math.sin(e_yaw), math.cos(e_yaw))
     t_yaw = pair[PA_KYAW] * e_yaw + pair[PA_DYAW] * (state[PS_YAWRATE] - obj_est[17])
-    # the push the impedance resists moves the setpoint (semi-implicit Euler)
-    state[PS_PUSH] = -f0
-    state[PS_PUSH + 1] = -f1
-    state[PS_PUSH + 2] = -f2
+    if pair[PA_SENSORS] != 0.0 and sensed:
+        # the hands' wrench on the object beyond the setpoints', at the centre of mass
+        d0, d1, d2, m0, m1, m2 = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+        s0, s1, s2 = 0.0, 0.0, 0.0
+        for k in range(n):
+            hand_wrench(kin[k], tau_j[k], work[k])
+            h = work[k]
+            g0, g1, g2 = params[k, P_GRASP_POS], params[k, P_GRASP_POS + 1], params[k, P_GRASP_POS + 2]
+            r0 = R[3] * g0 + R[4] * g1 + R[5] * g2
+            r1 = R[6] * g0 + R[7] * g1 + R[8] * g2
+            r2 = R[9] * g0 + R[10] * g1 + R[11] * g2
+            a0 = h[W_HAND] - w_set[k, 0]
+            a1 = h[W_HAND + 1] - w_set[k, 1]
+            a2 = h[W_HAND + 2] - w_set[k, 2]
+            d0 += a0
+            d1 += a1
+            d2 += a2
+            m0 += h[W_HAND + 3] - w_set[k, 3] + r1 * a2 - r2 * a1
+            m1 += h[W_HAND + 4] - w_set[k, 4] + r2 * a0 - r0 * a2
+            m2 += h[W_HAND + 5] - w_set[k, 5] + r0 * a1 - r1 * a0
+            s0 += w_set[k, 0]
+            s1 += w_set[k, 1]
+            s2 += w_set[k, 2]
+        # the mass the setpoints lift: their force against gravity
+        gx, gy, gz = params[0, P_GRAVITY], params[0, P_GRAVITY + 1], params[0, P_GRAVITY + 2]
+        gg = gx * gx + gy * gy + gz * gz
+        mass = -(s0 * gx + s1 * gy + s2 * gz) / gg if gg > 0.0 else 0.0
+        if mass < 0.0:
+            mass = 0.0
+        state[PS_MASS] = mass
+        inertia = mass if pair[PA_INERTIA] != 0.0 else 0.0
+        state[PS_PUSH] = inertia * state[PS_ACC] - d0
+        state[PS_PUSH + 1] = inertia * state[PS_ACC + 1] - d1
+        state[PS_PUSH + 2] = inertia * state[PS_ACC + 2] - d2
+        moment_z = -m2
+        state[PS_SENSED] = 1.0
+    else:
+        # what the impedance resists
+        state[PS_PUSH] = -f0
+        state[PS_PUSH + 1] = -f1
+        state[PS_PUSH + 2] = -f2
+        moment_z = -t_yaw
+        state[PS_SENSED] = 0.0
+    # the push moves the setpoint (semi-implicit Euler)
     for i in range(3):
         state[PS_VEL + i] += dt * (state[PS_PUSH + i] - pair[PA_DAMP + i] * state[PS_VEL + i]) / pair[PA_MASS + i]
         state[PS_POS + i] += dt * state[PS_VEL + i]
@@ -363,7 +432,7 @@ def pair_follow(obj_est, params, pair, state, w_pair):
     h0, h1, h2 = pair[PA_HANDLE], pair[PA_HANDLE + 1], pair[PA_HANDLE + 2]
     rh0 = R[3] * h0 + R[4] * h1 + R[5] * h2
     rh1 = R[6] * h0 + R[7] * h1 + R[8] * h2
-    couple = -t_yaw - (rh0 * state[PS_PUSH + 1] - rh1 * state[PS_PUSH])
+    couple = moment_z - (rh0 * state[PS_PUSH + 1] - rh1 * state[PS_PUSH])
     state[PS_PUSH + 3] = couple
     state[PS_YAWRATE] += dt * (couple - pair[PA_DAYAW] * state[PS_YAWRATE]) / pair[PA_IYAW]
     state[PS_YAW] += dt * state[PS_YAWRATE]
@@ -381,6 +450,67 @@ def pair_follow(obj_est, params, pair, state, w_pair):
         w_pair[k, 5] = -(r0 * f1 - r1 * f0) / n + t_yaw / n
 
 
+# ------------------------------------------------------------------ J J^T: factored once per cycle, solved twice
+@njit(cache=True)
+def factor_jjt(kin, reg, work):
+    """Cholesky factor ``work[W_L:]`` (lower, 6x6 row-major) of ``A = J J^T + reg I`` (``work[W_A:]``), ``J`` the
+    TCP Jacobian of the arm's ``kin`` row: the null-space projector's and the hand wrench's least squares."""
+    n = N_JOINTS
+    for i in range(6):
+        for k in range(i + 1):
+            s = 0.0
+            for j in range(n):
+                s += kin[K_JAC + i * n + j] * kin[K_JAC + k * n + j]
+            work[W_A + 6 * i + k] = s
+        work[W_A + 7 * i] += reg
+    # Cholesky of A (symmetric positive definite, 6x6; its lower triangle)
+    for i in range(6):
+        for k in range(i + 1):
+            s = work[W_A + 6 * i + k]
+            for m in range(k):
+                s -= work[W_L + 6 * i + m] * work[W_L + 6 * k + m]
+            if i == k:
+                work[W_L + 7 * i] = math.sqrt(s)
+            else:
+                work[W_L + 6 * i + k] = s / work[W_L + 7 * k]
+
+
+@njit(cache=True)
+def _solve_jjt(work):
+    """``work[W_X:W_X + 6]`` = A^-1 ``work[W_B:W_B + 6]`` with the factor of :func:`factor_jjt`."""
+    for i in range(6):
+        s = work[W_B + i]
+        for m in range(i):
+            s -= work[W_L + 6 * i + m] * work[W_Y + m]
+        work[W_Y + i] = s / work[W_L + 7 * i]
+    for i in range(5, -1, -1):
+        s = work[W_Y + i]
+        for m in range(i + 1, 6):
+            s -= work[W_L + 6 * m + i] * work[W_X + m]
+        work[W_X + i] = s / work[W_L + 7 * i]
+
+
+@njit(cache=True)
+def hand_wrench(kin, tau_j, work):
+    """The wrench the hand applies on the object (``work[W_HAND:W_HAND + 6]``: force N, moment Nm about the TCP,
+    world axes) from the arm's link-side joint torques ``tau_j`` (7,): the least-squares ``f`` of
+    ``J^T f = tau_J - g(q)`` (``(J J^T + reg I)^-1 J (tau_J - g)``, :func:`factor_jjt` ran this cycle).
+
+    A link-side sensor measures the torque the drive applies to the link: the motor's, less the rotor's inertia
+    and the gearbox friction. So ``tau_J - g(q)`` is the hand's wrench plus the links' own inertia and Coriolis
+    torques ``M(q) qdd + C(q, qd) qd`` (not modelled here: of the order of 1 Nm at the carry's accelerations);
+    the joints' friction is not in it."""
+    n = N_JOINTS
+    for i in range(6):
+        s = 0.0
+        for j in range(n):
+            s += kin[K_JAC + i * n + j] * (tau_j[j] - kin[K_GRAV + j])
+        work[W_B + i] = s
+    _solve_jjt(work)
+    for i in range(6):
+        work[W_HAND + i] = work[W_X + i]
+
+
 # ------------------------------------------------------------------ the torque law of one arm
 @njit(cache=True)
 def torque_law(q, qd, kin, params, w_set, obj_est, work, tau_out, err_out, flags_out):
@@ -389,7 +519,7 @@ def torque_law(q, qd, kin, params, w_set, obj_est, work, tau_out, err_out, flags
     ``kin``: the arm's row of :func:`arm_kinematics` for this cycle; ``w_set`` (6,): the wrench setpoint (force,
     moment about the TCP; world axes); ``obj_est`` (OBJ_EST_SIZE,): the object as the controller knows it.
     ``err_out`` (6,) receives the position and orientation errors, ``flags_out`` (N_FLAGS,) the first joint
-    beyond its position / velocity limit (NO_JOINT if none).
+    beyond its position / velocity limit (NO_JOINT if none). :func:`factor_jjt` has run on ``work`` this cycle.
     """
     n = N_JOINTS
     flags_out[F_POSITION] = NO_JOINT
@@ -462,32 +592,7 @@ def torque_law(q, qd, kin, params, w_set, obj_est, work, tau_out, err_out, flags
         for j in range(n):
             s += kin[K_JAC + i * n + j] * work[W_TAU0 + j]
         work[W_B + i] = s
-        for k in range(i + 1):
-            s = 0.0
-            for j in range(n):
-                s += kin[K_JAC + i * n + j] * kin[K_JAC + k * n + j]
-            work[W_A + 6 * i + k] = s
-        work[W_A + 7 * i] += params[P_REG]
-    # Cholesky solve A x = b (A symmetric positive definite, 6x6; its lower triangle)
-    for i in range(6):
-        for k in range(i + 1):
-            s = work[W_A + 6 * i + k]
-            for m in range(k):
-                s -= work[W_L + 6 * i + m] * work[W_L + 6 * k + m]
-            if i == k:
-                work[W_L + 7 * i] = math.sqrt(s)
-            else:
-                work[W_L + 6 * i + k] = s / work[W_L + 7 * k]
-    for i in range(6):
-        s = work[W_B + i]
-        for m in range(i):
-            s -= work[W_L + 6 * i + m] * work[W_Y + m]
-        work[W_Y + i] = s / work[W_L + 7 * i]
-    for i in range(5, -1, -1):
-        s = work[W_Y + i]
-        for m in range(i + 1, 6):
-            s -= work[W_L + 6 * m + i] * work[W_X + m]
-        work[W_X + i] = s / work[W_L + 7 * i]
+    _solve_jjt(work)           # W_X = (J J^T + reg I)^-1 J tau0 (factor_jjt ran this cycle)
 
     worst = 0.0
     for j in range(n):
@@ -506,29 +611,32 @@ def torque_law(q, qd, kin, params, w_set, obj_est, work, tau_out, err_out, flags
 
 # ------------------------------------------------------------------ one cycle of the pair
 @njit(cache=True)
-def pair_cycle(q, dq, model, params, active, use_truth, truth, pair, pair_state, advance, w_set, w_total, kin, work,
-               obj_est, tau_out, err_out, flags_out, ratio_out):
+def pair_cycle(q, dq, tau_j, sensed, model, params, active, use_truth, truth, pair, pair_state, advance, w_set, w_total,
+               kin, work, obj_est, tau_out, err_out, flags_out, ratio_out):
     """One 1 ms control cycle of every arm in one call.
 
-    Per-arm arrays are stacked on a first axis of length n_arms: ``q``, ``dq`` (n, 7) rad, rad/s; ``model``
+    Per-arm arrays are stacked on a first axis of length n_arms: ``q``, ``dq`` (n, 7) rad, rad/s; ``tau_j`` (n, 7)
+    Nm the measured link-side joint torques, read only with ``sensed`` (and by the co-manipulation); ``model``
     (n, N_MODEL), ``params`` (n, N_PARAMS), ``w_set`` (n, 6) the wrench setpoints (world axes), ``kin`` (n,
     N_KIN) and ``work`` (n, N_WORK) outputs / scratch, ``tau_out`` (n, 7), ``err_out`` (n, 6), ``flags_out``
     (n, N_FLAGS), ``ratio_out`` (n,) (max |tau| / tau_max). Every arm's kinematics are computed; the object
     estimate (``obj_est``) is the mean of their forward kinematics, or ``truth`` (OBJ_EST_SIZE,) when
     ``use_truth``. With ``pair[PA_ON]`` and ``advance`` the pair's co-manipulation (:func:`pair_follow`, state
-    ``pair_state``) adds its wrench to the setpoints; ``w_total`` (n, 6) receives what each arm's law applies.
+    ``pair_state``; its push from ``tau_j`` when ``sensed`` and ``pair[PA_SENSORS]``) adds its wrench to the
+    setpoints; ``w_total`` (n, 6) receives what each arm's law applies.
     The torque law runs for the ``active`` arms; inactive arms' outputs are left as they were.
     """
     na = q.shape[0]
     for k in range(na):
         arm_kinematics(model[k], q[k], params[k, P_GRAVITY:P_GRAVITY + 3], kin[k], work[k])
+        factor_jjt(kin[k], params[k, P_REG], work[k])
     if use_truth:
         for i in range(OBJ_EST_SIZE):
             obj_est[i] = truth[i]
     else:
         estimate_object(kin, dq, params, obj_est)
     if pair[PA_ON] != 0.0 and advance:
-        pair_follow(obj_est, params, pair, pair_state, w_total)
+        pair_follow(obj_est, params, pair, pair_state, w_total, kin, work, tau_j, sensed, w_set)
         for k in range(na):
             for i in range(6):
                 w_total[k, i] += w_set[k, i]

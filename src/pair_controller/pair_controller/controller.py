@@ -63,6 +63,10 @@ def follow_parameters(follow: FollowGains, dt: float) -> np.ndarray:
     p[kernels.PA_DAMP:kernels.PA_DAMP + 3] = follow.admittance_damping
     p[kernels.PA_IYAW], p[kernels.PA_DAYAW] = follow.yaw_inertia, follow.yaw_admittance_damping
     p[kernels.PA_HANDLE:kernels.PA_HANDLE + 3] = follow.handle
+    p[kernels.PA_SENSORS] = (kernels.PUSH_TORQUE_SENSORS if follow.push_estimate == 'torque_sensors'
+                             else kernels.PUSH_IMPEDANCE)
+    p[kernels.PA_INERTIA] = 1.0 if follow.box_inertia else 0.0
+    p[kernels.PA_ACC_TAU] = follow.acceleration_filter
     return p
 
 
@@ -147,6 +151,7 @@ class PairController:
         self._w_total = np.zeros((na, 6))
         self._all_active = np.ones(na, dtype=np.bool_)
         self._no_truth = np.zeros(kernels.OBJ_EST_SIZE)
+        self._no_tau_J = np.zeros((na, nj))
         # outputs, overwritten every cycle (read them, do not keep references across cycles if you need copies)
         self._kin = np.zeros((na, kernels.N_KIN))
         self._work = np.zeros((na, kernels.N_WORK))
@@ -230,7 +235,9 @@ class PairController:
         Parameters
         ----------
         q, dq : (n, 7) float64 C arrays: joint angles (rad) and velocities (rad/s) of every arm, this cycle
-        tau_J : (n, 7) measured link-side joint torques (Nm); accepted for the contract, not read by this law
+        tau_J : (n, 7) float64 C array: the measured link-side joint torques (Nm) of this cycle (a Panda's
+            ``tau_J``); read by the co-manipulation's push estimate (``follow.push_estimate: torque_sensors``;
+            a cycle without it falls back to the impedance's estimate), not by the rest of the law
         active : (n,) bool, the arms whose law runs (a stopped arm's outputs keep their last values); default all
         object_state : (18,) the object's true state (simulation only: ``hardware.state_estimate:
             ground_truth``) instead of the estimate from the arms' forward kinematics
@@ -238,10 +245,12 @@ class PairController:
             follow wrench is left out)
         """
         use_truth = object_state is not None
-        kernels.pair_cycle(q, dq, self._model, self._params, self._all_active if active is None else active, use_truth,
-                     object_state if use_truth else self._no_truth, self._pair, self._pair_state, advance,
-                     self._w_world, self._w_total, self._kin, self._work, self.object_estimate, self.tau, self._err,
-                     self.flags, self.max_ratio)
+        sensed = tau_J is not None
+        kernels.pair_cycle(q, dq, tau_J if sensed else self._no_tau_J, sensed, self._model, self._params,
+                           self._all_active if active is None else active, use_truth,
+                           object_state if use_truth else self._no_truth, self._pair, self._pair_state, advance,
+                           self._w_world, self._w_total, self._kin, self._work, self.object_estimate, self.tau,
+                           self._err, self.flags, self.max_ratio)
         return self.tau
 
     __call__ = control
@@ -251,6 +260,23 @@ class PairController:
     def follows(self) -> bool:
         """The pair's co-manipulation is on."""
         return bool(self._pair[kernels.PA_ON])
+
+    @property
+    def reads_torque_sensors(self) -> bool:
+        """The law reads ``tau_J`` (co-manipulation on, its push from the joint torque sensors): a host that
+        does not pass it otherwise saves measuring it."""
+        return self.follows and self._pair[kernels.PA_SENSORS] == kernels.PUSH_TORQUE_SENSORS
+
+    @property
+    def hand_wrench(self) -> np.ndarray:
+        """(n, 6) each hand's wrench on the object its torque sensors gave in the last co-manipulation cycle
+        (force N, moment Nm about the TCP, world axes; zeros until one read ``tau_J``)."""
+        return self._work[:, kernels.W_HAND:kernels.W_HAND + 6].copy()
+
+    @property
+    def push_from_sensors(self) -> bool:
+        """The last co-manipulation cycle's push came from the joint torque sensors (else the impedance)."""
+        return bool(self._pair_state[kernels.PS_SENSED])
 
     @property
     def pair_setpoint(self) -> np.ndarray:

@@ -10,9 +10,10 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-__all__ = ['ControllerGains', 'FollowGains', 'gains_from_dict', 'load_gains']
+__all__ = ['ControllerGains', 'FollowGains', 'PUSH_ESTIMATES', 'gains_from_dict', 'load_gains']
 
 N_JOINTS = 7
+PUSH_ESTIMATES = ('torque_sensors', 'impedance')   # FollowGains.push_estimate
 
 
 @dataclasses.dataclass(frozen=True)
@@ -20,10 +21,13 @@ class FollowGains:
     """Co-manipulation: the pair holds the object where it is and follows a push (SI units).
 
     A box impedance (``stiffness``, ``damping``; ``yaw_stiffness``, ``yaw_damping``) pulls the estimated object
-    to a setpoint; what it resists is taken as the push (the split carries the weight), and an admittance
-    (virtual ``mass`` and ``admittance_damping`` per world axis x, y, z; ``yaw_inertia``,
-    ``yaw_admittance_damping``) moves the setpoint with it: a steady push F moves the object at
-    F / admittance_damping. Off (``enabled: false``), position and yaw are the operator's alone.
+    to a setpoint, and an admittance (virtual ``mass`` and ``admittance_damping`` per world axis x, y, z;
+    ``yaw_inertia``, ``yaw_admittance_damping``) moves the setpoint with the estimated push: a steady push F
+    moves the object at F / admittance_damping. ``push_estimate``: ``torque_sensors`` (the hands' wrenches on
+    the object from the joint torque sensors ``tau_J`` and the model, minus the wrench setpoints' sum, the
+    object's modelled weight; plus its modelled ``m a`` with ``box_inertia``, ``a`` low-passed with the time
+    constant ``acceleration_filter``) or ``impedance`` (what the box impedance resists; also the fallback of
+    a cycle given no ``tau_J``). Off (``enabled: false``), position and yaw are the operator's alone.
     """
 
     enabled: bool = False
@@ -32,15 +36,21 @@ class FollowGains:
     yaw_stiffness: float = 200.0              # Nm/rad
     yaw_damping: float = 20.0                 # Nm s/rad
     mass: Sequence[float] = (6.0, 6.0, 6.0)                   # kg, virtual, per world axis
-    admittance_damping: Sequence[float] = (20.0, 20.0, 30.0)  # N s/m
+    admittance_damping: Sequence[float] = (75.0, 75.0, 75.0)  # N s/m (20, 20, 30 tuned the impedance estimate)
     yaw_inertia: float = 1.0                  # kg m^2
-    yaw_admittance_damping: float = 10.0      # Nm s/rad
+    yaw_admittance_damping: float = 3.0       # Nm s/rad (10 tuned the impedance estimate)
     handle: Sequence[float] = (0.10, 0.0, 0.0)   # m, object frame: where the person holds (their couple turns it)
+    push_estimate: str = 'torque_sensors'     # PUSH_ESTIMATES
+    box_inertia: bool = True                  # add the object's modelled m a to the sensed push
+    acceleration_filter: float = 0.02         # s, low pass of the estimate's acceleration (box_inertia)
 
     def validate(self) -> None:
         """``ValueError`` naming the first bad field."""
+        if self.push_estimate not in PUSH_ESTIMATES:
+            raise ValueError(f'controller.follow.push_estimate must be one of {list(PUSH_ESTIMATES)}, '
+                             f'got {self.push_estimate!r}')
         for f in dataclasses.fields(self):
-            if f.name == 'enabled':
+            if f.name in _FLAGS + ('push_estimate',):
                 continue
             v = np.asarray(getattr(self, f.name), dtype=float).reshape(-1)
             if f.name == 'handle':
@@ -53,6 +63,9 @@ class FollowGains:
                 raise ValueError(f'controller.follow.{f.name} must be finite and >= 0, got {v.tolist()}')
         if np.any(np.asarray(self.mass) <= 0.0) or self.yaw_inertia <= 0.0:
             raise ValueError('controller.follow.mass and yaw_inertia must be > 0 (the admittance divides by them)')
+
+
+_FLAGS = ('enabled', 'box_inertia')     # FollowGains' true / false keys
 
 
 @dataclasses.dataclass(frozen=True)
@@ -107,11 +120,19 @@ def gains_from_dict(raw: Optional[dict], where: str = 'controller') -> Controlle
     if follow is not None and not isinstance(follow, dict):
         raise ValueError(f'{where}.follow: expected a mapping, got {follow!r}')
     follow = dict(follow or {})
-    enabled = follow.pop('enabled', False)
-    if not isinstance(enabled, bool):
-        raise ValueError(f'{where}.follow.enabled must be true or false, got {enabled!r}')
-    names = [f.name for f in dataclasses.fields(FollowGains) if f.name != 'enabled']
-    fgains = FollowGains(enabled=enabled, **_numbers(follow, f'{where}.follow', names))
+    flags = {}
+    for key in _FLAGS:
+        if key in follow or key == 'enabled':
+            flags[key] = follow.pop(key, False)
+            if not isinstance(flags[key], bool):
+                raise ValueError(f'{where}.follow.{key} must be true or false, got {flags[key]!r}')
+    if 'push_estimate' in follow:
+        flags['push_estimate'] = follow.pop('push_estimate')
+        if flags['push_estimate'] not in PUSH_ESTIMATES:
+            raise ValueError(f'{where}.follow.push_estimate must be one of {list(PUSH_ESTIMATES)}, '
+                             f'got {flags["push_estimate"]!r}')
+    names = [f.name for f in dataclasses.fields(FollowGains) if f.name not in _FLAGS + ('push_estimate',)]
+    fgains = FollowGains(**flags, **_numbers(follow, f'{where}.follow', names))
     names = [f.name for f in dataclasses.fields(ControllerGains) if f.name != 'follow']
     gains = ControllerGains(follow=fgains, **_numbers(raw, where, names))
     gains.validate()

@@ -2,7 +2,8 @@
 
 numba compiles a kernel for the argument types of its first call; a 1 kHz loop cannot pay that (seconds) in its
 first cycle. This drives the controller through every path a host takes: the FK estimate and the given truth,
-co-manipulation on and off, a preview (``advance=False``), some arms inactive, the model alone.
+co-manipulation on and off, with and without the joint torques ``tau_J``, a preview (``advance=False``), some
+arms inactive, the model alone.
 """
 import time
 
@@ -35,5 +36,6 @@ def warmup() -> float:
         ctrl.control(q, dq)
         ctrl.control(q, dq, active=np.array([True, False]))
         ctrl.control(q, dq, object_state=truth)
+        ctrl.control(q, dq, ctrl.gravity.copy())
         ctrl.kinematics(q)
     return time.perf_counter() - t0
