@@ -257,6 +257,27 @@ def test_the_bags_record_the_force_polytope_markers(both_strategies):
         assert len(stamps) >= 0.5 * 10 * joint_end, (topic, len(stamps), joint_end)
 
 
+def test_the_bag_logs_each_stamped_message_at_its_stamp(both_strategies):
+    """The recorder wakes in batches (wake_period), so its clock when it takes a message says little: a message
+    that starts with a header (and /clock) is logged at its own stamp, an unstamped one (/tf) at the recorder's
+    clock."""
+    from capacity_bringup.bag import read_messages
+
+    out, _ = both_strategies
+    logged = {}
+    for topic, t, msg in read_messages(out / 'adaptive', ['/left_arm/joint_states', '/load_share', '/clock', '/tf',
+                                                         '/right_arm/force_setpoint']):
+        logged.setdefault(topic, []).append((t, msg))
+    for topic in ('/left_arm/joint_states', '/load_share', '/right_arm/force_setpoint'):
+        assert len(logged[topic]) >= 2.0 * 40, topic
+        assert all(t == _ns(m) for t, m in logged[topic]), topic
+    assert all(t == m.clock.sec * 1_000_000_000 + m.clock.nanosec for t, m in logged['/clock'])
+    # /tf at the recorder's sim-time clock when taken: at or after its transforms' stamp, give or take the one
+    # boundary whose /clock may still be on its way, and within a batch or two of it
+    lag = np.array([t - _ns(m.transforms[0]) for t, m in logged['/tf']]) * 1e-9
+    assert len(lag) >= 2.0 * 40 and lag.min() >= -0.025 - 1e-9 and lag.max() < 2.0, (lag.min(), lag.max())
+
+
 def _object_file(tmp_path, name, **gripper):
     import yaml
 

@@ -2,19 +2,24 @@
 
 ros2 bag is not installable from PyPI, so the experiment records with this node. Subscriptions are
 raw (the CDR bytes go straight into the bag) and reliable with a deep history, so nothing is lost
-while the simulation runs faster than real time. Timestamps are the node clock: sim time under
-``use_sim_time``. Started in a cell's namespace (``-r __ns:=/cell_b``) it records that cell's topics
+while the simulation runs faster than real time; the node wakes at most every ``wake_period`` (an observer off
+the lockstep path, :func:`node_runtime.spin.spin_observer`). Timestamps: a message that starts with a header
+(and ``/clock``) is logged at its own stamp, the time of its data (what ``replay`` paces by); any other at the node
+clock when taken (sim time under ``use_sim_time``), never before the previous one. Started in a cell's
+namespace (``-r __ns:=/cell_b``) it records that cell's topics
 (``/cell_b/load_share`` ...), ``/clock`` and ``/diagnostics``. The bag is closed (metadata written) on shutdown, Ctrl-C
 or SIGTERM (exit 0)::
 
     ros2 run capacity_bringup bag_recorder --ros-args -p output:=results/run1 -p use_sim_time:=true
 """
+import struct
+
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from node_runtime.params import ParameterError, declare_parameters, warn_unknown_parameters
 from node_runtime.runtime import run_node
-from node_runtime.spin import spin_lean
+from node_runtime.spin import spin_observer, wake_period_parameter
 from capacity_bringup.bag import TRANSIENT_LOCAL_TOPICS, BagWriter, experiment_topics, message_class
 
 RECORD_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
@@ -25,6 +30,7 @@ PARAMETERS = {
     'output': ('', 'Directory of the new bag (must not exist)'),
     'arms': (['left_arm', 'right_arm'], 'Arm namespaces whose topics are recorded'),
     'record_markers': (False, 'Also record the force polytope markers (/<arm>/force_polytope, /pair/force_polytope)'),
+    **wake_period_parameter(0.01),
 }
 
 
@@ -45,8 +51,10 @@ class BagRecorder(Node):
         self.last_stamp = 0
         for topic, msg_type in topics:
             qos = LATCHED_QOS if topic.rsplit('/', 1)[-1] in TRANSIENT_LOCAL_TOPICS else RECORD_QOS
-            self.create_subscription(message_class(msg_type), topic,
-                                     lambda data, topic=topic: self.on_message(topic, data), qos, raw=True)
+            cls = message_class(msg_type)
+            on_message = self.on_stamped if _starts_with_stamp(cls) else self.on_message
+            self.create_subscription(cls, topic, lambda data, topic=topic, f=on_message: f(topic, data), qos,
+                                     raw=True)
         self.get_logger().info(f"recording {len(topics)} topics into {p['output']}")
         warn_unknown_parameters(self)
 
@@ -55,16 +63,39 @@ class BagRecorder(Node):
         self.last_stamp = max(self.last_stamp, self.get_clock().now().nanoseconds)
         self.bag.write(topic, self.last_stamp, data)
 
+    def on_stamped(self, topic, data):
+        """A message whose CDR starts with a builtin_interfaces/Time (its header's stamp, /clock's clock)."""
+        stamp = cdr_stamp_ns(data)
+        if stamp <= 0:
+            self.on_message(topic, data)    # an unstamped message: the node clock
+        else:
+            self.bag.write(topic, stamp, data)
+
     def close(self):
         """Finalise the bag (metadata.yaml); run_node calls it on every exit, Ctrl-C and SIGTERM too."""
         self.bag.close()
         self.get_logger().info(f'wrote {self.bag.count} messages to {self.bag.path}')
 
 
+def _starts_with_stamp(cls):
+    """Whether ``cls``'s first field is a std_msgs/Header or a builtin_interfaces/Time."""
+    fields = list(cls.get_fields_and_field_types().values())
+    return bool(fields) and fields[0] in ('std_msgs/Header', 'builtin_interfaces/Time')
+
+
+def cdr_stamp_ns(data):
+    """ns of the builtin_interfaces/Time a CDR message starts with (int32 sec, uint32 nanosec after the 4-byte
+    encapsulation header, whose second byte says the byte order); 0 if too short."""
+    if len(data) < 12:
+        return 0
+    sec, nanosec = struct.unpack_from('<iI' if data[1] == 1 else '>iI', data, 4)
+    return sec * 1_000_000_000 + nanosec
+
+
 def main(args=None):
     # the lean spinner: rclpy's executor rebuilt a wait set of all 25 subscriptions (and their event handlers)
     # for every message, ~1 ms of CPU each: 18 s of a 20 s run's ~15k messages (cProfile, CAPACITY_PROFILE_DIR)
-    run_node(BagRecorder, 'bag_recorder', args, spin=spin_lean, cleanup=BagRecorder.close)
+    run_node(BagRecorder, 'bag_recorder', args, spin=spin_observer, cleanup=BagRecorder.close)
 
 
 if __name__ == '__main__':

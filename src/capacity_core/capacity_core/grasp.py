@@ -256,6 +256,12 @@ def _forces(forces, n):
     return F
 
 
+def _cross(a, b):
+    """``np.cross`` of two 3-vectors, written out: numpy's general one costs ~10 us a call, a dozen calls per split
+    tick of the load-sharing node."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
 def balancing_moments(forces, tcp_rotations, grasps, allocation='equal'):
     """Hand moments that, with the given hand forces, leave the object in moment balance.
 
@@ -280,7 +286,7 @@ def balancing_moments(forces, tcp_rotations, grasps, allocation='equal'):
         raise ValueError(f'allocation must be one of {MOMENT_ALLOCATIONS}, got {allocation!r}')
     R = _object_rotations(tcp_rotations, grasps)
     F = _forces(forces, len(grasps))
-    couple = -sum(np.cross(g.position, R[i].T @ F[i]) for i, g in enumerate(grasps))
+    couple = -sum(_cross(g.position, R[i].T @ F[i]) for i, g in enumerate(grasps))
     return np.array([R[i] @ (couple / len(grasps)) for i in range(len(grasps))])
 
 
@@ -289,4 +295,4 @@ def moment_balance_residual(forces, moments, tcp_rotations, grasps):
     R = _object_rotations(tcp_rotations, grasps)
     F = _forces(forces, len(grasps))
     M = _forces(moments, len(grasps))
-    return sum(R[i].T @ M[i] + np.cross(g.position, R[i].T @ F[i]) for i, g in enumerate(grasps))
+    return sum(R[i].T @ M[i] + _cross(g.position, R[i].T @ F[i]) for i, g in enumerate(grasps))

@@ -49,9 +49,10 @@ from capacity_ros.diagnostics import StatusReporter
 from capacity_ros.polytope_markers import delete_marker, mesh_marker, vertical_arrow_marker
 from node_runtime.params import ParameterError, declare_parameters, warn_unknown_parameters
 from node_runtime.runtime import run_node
-from node_runtime.spin import spin_lean
+from node_runtime.spin import spin_observer, wake_period_parameter
 
-CAPACITY_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+# the timer draws each arm's latest capacity: a history of 1 (a batched wake-up, wake_period, takes one per arm)
+CAPACITY_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
 MARKER_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 TOPIC = 'pair/force_polytope'   # relative: /pair/force_polytope in the root namespace
 
@@ -75,6 +76,7 @@ PARAMETERS = {
                        {'range': (0.0, 60.0)}),
     'method': ('vertex_search', 'Vertex search of capacity_core: vertex_search (the paper), sasaki or chiacchio',
                {'choices': tuple(capacity_core.METHODS)}),
+    **wake_period_parameter(0.002),
 }
 
 
@@ -238,7 +240,7 @@ class PairPolytopeMarkersNode(Node):
 
 
 def main(args=None):
-    run_node(PairPolytopeMarkersNode, 'pair_polytope_markers', args, spin=spin_lean)
+    run_node(PairPolytopeMarkersNode, 'pair_polytope_markers', args, spin=spin_observer)
 
 
 if __name__ == '__main__':

@@ -53,7 +53,7 @@ from capacity_ros.arm_node import ArmNode, arm_name
 from node_runtime.params import ParameterError, declare_parameters, warn_unknown_parameters
 from capacity_ros.robot_params import base_frame_of, robot_from_parameters, robot_parameters
 from node_runtime.runtime import run_node
-from node_runtime.spin import spin_lean
+from node_runtime.spin import spin_observer, wake_period_parameter
 
 MARKER_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 
@@ -76,6 +76,7 @@ PARAMETERS = {
     'tau_max': (None, 'Nm, upper joint torque limits in model joint order; unset: the URDF effort limits'),
     'include_gravity': (True, 'Residual polytope: subtract the gravity torque g(q)'),
     'alpha': (0.4, 'Opacity of the polytope and ellipsoid markers, in [0, 1]'),
+    **wake_period_parameter(0.002),
 }
 
 POLYTOPE_RGB = (0.1, 0.45, 0.9)
@@ -191,7 +192,8 @@ class PolytopeMarkersNode(ArmNode):
         self.last_compute_time = 0.0
 
         self.marker_pub = self.create_publisher(MarkerArray, 'force_polytope', MARKER_QOS)
-        self.start_arm('polytope_markers', self.robot)      # the timer takes the latest sample
+        # the timer takes the latest sample: a history of 1, so a batched wake-up (wake_period) takes one
+        self.start_arm('polytope_markers', self.robot, depth=1)
         self.create_timer(1.0 / p['rate_hz'], self.on_tick)
         self.get_logger().info(
             f"{self.arm}: {self.robot.name} ({source}), joints {', '.join(self.robot.joint_names)}, "
@@ -254,7 +256,7 @@ class PolytopeMarkersNode(ArmNode):
 
 
 def main(args=None):
-    run_node(PolytopeMarkersNode, 'polytope_markers', args, spin=spin_lean)
+    run_node(PolytopeMarkersNode, 'polytope_markers', args, spin=spin_observer)
 
 
 if __name__ == '__main__':

@@ -25,7 +25,8 @@ from rclpy.executors import (ExternalShutdownException, ShutdownException, Singl
 
 from node_runtime._rclpy_private import LeanWaitSet, call_timer_if_ready, take_all
 
-__all__ = ['spin', 'spin_lean', 'serve_ready', 'new_executor', 'InputWait', 'take_over']
+__all__ = ['spin', 'spin_lean', 'spin_observer', 'wake_period_parameter', 'serve_ready', 'new_executor', 'InputWait',
+           'take_over']
 
 
 class _Lean(CallbackGroup):
@@ -76,9 +77,14 @@ def spin(node, executor=None):
             executor.shutdown(timeout_sec=0.0)
 
 
-def spin_lean(node, until=None, serve_period=0.25, executor=None):
+def spin_lean(node, until=None, serve_period=0.25, executor=None, wake_period=0.0):
     """Spin ``node`` until its context shuts down or ``until()`` is true (checked every wake-up); ``executor``
     serves the rest (default: one of its own, shut down after).
+
+    ``wake_period`` (s of wall time, 0: none): wake at most once per period and take everything that arrived
+    meanwhile, for an observer off the control path (the bag recorder, the marker nodes): woken by each message,
+    on two cores it takes the CPU from the nodes the lockstep simulation waits for (every sample still arrives:
+    the readers' histories hold what a period brings).
 
     Callbacks must be plain functions (no coroutines), as in this package's nodes.
     """
@@ -87,8 +93,14 @@ def spin_lean(node, until=None, serve_period=0.25, executor=None):
     executor = new_executor(node) if own else executor
     wait_set = LeanWaitSet(context)
     next_serve = 0.0
+    woke = -wake_period
     try:
         while context.ok() and not (until is not None and until()):
+            if wake_period > 0.0:
+                pause = woke + wake_period - time.monotonic()
+                if pause > 0.0:
+                    time.sleep(pause)
+                woke = time.monotonic()
             now = time.monotonic()
             if now >= next_serve:
                 next_serve = now + serve_period
@@ -109,6 +121,21 @@ def spin_lean(node, until=None, serve_period=0.25, executor=None):
         if own:
             executor.remove_node(node)
             executor.shutdown(timeout_sec=0.0)
+
+
+def spin_observer(node, executor=None):
+    """:func:`spin_lean` with the node's ``wake_period`` parameter (an observer's batching, see there)."""
+    return spin_lean(node, executor=executor, wake_period=node.get_parameter('wake_period').value)
+
+
+def wake_period_parameter(default):
+    """An observer node's parameter table entry (``**wake_period_parameter(s)`` in its PARAMETERS), read by
+    :func:`spin_observer`; ``default`` s. A node with sim-time timers keeps it below the sim's chunk in wall time
+    (a timer fires at most once per wake-up)."""
+    return {'wake_period': (
+        float(default), 's of wall time: wake at most once per period and take what arrived meanwhile (an observer '
+        'off the control path leaves the CPU to the nodes a lockstep simulation waits for; nothing is dropped: the '
+        'history holds a period of messages); 0: wake for every message', {'range': (0.0, 1.0)})}
 
 
 def serve_ready(executor, context, max_callbacks=16):
