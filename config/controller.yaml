@@ -17,27 +17,29 @@ controller:
   # Co-manipulation (pair_controller.FollowGains): the pair holds the box where it is and follows a
   # push - a box impedance to a setpoint, the push estimated from the joint torque sensors (below), an
   # admittance moving the setpoint. Off by default (the ideal operator positions the box); run_experiment
-  # --operator person turns it on. Tuned with the 180 ms person on the default path (in-process, adaptive):
-  # the sensed push is the person's whole push less the arms' own inertia (not their friction), so the
-  # admittance needs more damping than with the impedance's estimate (which missed most of the push, ~80 %, to
-  # friction and inertia): damping 45 N s/m went unstable (reflex), 60 carried the path (25 mm), 75 is kept
-  # for margin (26-28 mm); a 3 kg virtual mass with the box's m a compensated was unstable at 45.
+  # --operator person turns it on. Tuned with the 180 ms person (in-process, the default path adaptive and
+  # yaw_turn optimal): the sensed push is the person's (0.3 N rms off on the default path), so what the person
+  # feels is this admittance alone, and the delayed person needs its damping: 75 N s/m went unstable (reflex)
+  # with 15 kg, 100 carried the path (24 mm), 110 is kept for margin (26 mm); a heavier virtual mass does not
+  # help (25 kg at 75: unstable). Yaw: 1 Nm s/rad oscillates, 2.5 gives 2.4 deg on yaw_turn, 0.5 on the
+  # default path.
   follow:
     enabled: false
     stiffness: 4000.0                  # N/m, box impedance to the setpoint
     damping: 300.0                     # N s/m
     yaw_stiffness: 200.0               # Nm/rad
     yaw_damping: 20.0                  # Nm s/rad
-    mass: [6.0, 6.0, 6.0]              # kg, the admittance's virtual mass per world axis
-    admittance_damping: [75.0, 75.0, 75.0]   # N s/m: a steady 15 N push moves the box at 0.2 m/s
-    yaw_inertia: 1.0                   # kg m^2
-    yaw_admittance_damping: 3.0        # Nm s/rad: a 0.6 Nm couple turns it at 0.2 rad/s (yaw_turn 4.6 deg, 2.0
-                                       # on the default path; 2: 3.7 / 2.6 deg; 10: 6.9 / 1.2 deg; 1: oscillates)
+    mass: [15.0, 15.0, 15.0]           # kg, the admittance's virtual mass per world axis
+    admittance_damping: [110.0, 110.0, 110.0]   # N s/m: a steady 11 N push moves the box at 0.1 m/s
+    yaw_inertia: 0.3                   # kg m^2
+    yaw_admittance_damping: 2.5        # Nm s/rad: a 0.5 Nm couple turns it at 0.2 rad/s
     handle: [0.10, 0.0, 0.0]           # m, object frame: where the person holds (a push there turns nothing)
-    # the push: torque_sensors (the hands' wrenches on the box from the joint torque sensors tau_J and the
-    # model, tau_J - g(q) through J^T's least squares, summed at the centre of mass, minus the wrench setpoints'
-    # sum: the box's modelled weight) or impedance (what the box impedance resists; tuned with admittance
-    # damping [20, 20, 30] and yaw 10: 38.8 mm / 3.43 deg on the default path, see README)
+    # the push: torque_sensors (each hand's wrench on the box from its joint torque sensors tau_J and the
+    # model: tau_J - g(q) - the links' own M(q) qdd + C qd, through J^T's least squares; summed at the centre
+    # of mass, minus the wrench setpoints' sum, the box's modelled weight, plus its m a) or impedance (what the
+    # box impedance resists: the previous estimate, tuned with mass 6, damping [20, 20, 30], yaw inertia 1,
+    # yaw damping 10: 38.8 mm / 3.43 deg on the default path, 9.6 deg yaw on yaw_turn, see README)
     push_estimate: torque_sensors
     box_inertia: true                  # torque_sensors: add the box's m a (m: the mass the setpoints lift)
-    acceleration_filter: 0.02          # s, low pass of the estimate's acceleration
+    arm_inertia: true                  # torque_sensors: subtract the links' inertial torque (qdd: finite difference)
+    acceleration_filter: 0.02          # s, low pass of those accelerations (box and joints)

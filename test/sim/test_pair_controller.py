@@ -90,13 +90,17 @@ def _random_states(config, rng, n=20):
         yield q, dq, est
 
 
-@pytest.mark.parametrize('follow', [False, True])
+@pytest.mark.parametrize('follow, sensed', [(False, False), (True, False), (True, True)])
 @pytest.mark.parametrize('truth', [False, True])
-def test_the_compiled_cycle_equals_the_numpy_reference(config, follow, truth):
+def test_the_compiled_cycle_equals_the_numpy_reference(config, follow, sensed, truth):
     """PairController (flattened chain, numba) against ReferenceController (pinocchio's algorithms, numpy) over 20
     consecutive cycles at random states, yawed bases: torques, errors, flags, torque ratio, the estimate and the
-    co-manipulation's push (its state carried from cycle to cycle)."""
+    co-manipulation's push (its state carried from cycle to cycle), from the impedance or (``sensed``) from
+    random joint torques tau_J: the hand wrenches, the box's m a from the estimate's filtered acceleration."""
     cfg = _yawed(config.with_follow(follow))
+    # a tare of 5 cycles: both its phases in the 20 cycles
+    cfg = dataclasses.replace(cfg, controller=dataclasses.replace(
+        cfg.controller, follow=dataclasses.replace(cfg.controller.follow, tare_time=0.005)))
     ctrl = make_controller(cfg)
     ref = ReferenceController(arm_setups(cfg), cfg.controller, position_limits=True,
                               velocity_limit=cfg.hardware.velocity_limit)
@@ -106,8 +110,9 @@ def test_the_compiled_cycle_equals_the_numpy_reference(config, follow, truth):
             w = rng.normal(0, 40, 6)                     # force and moment, base frame
             ctrl.set_wrench_setpoint(k, w)
             ref.set_wrench_setpoint(k, w)
-        tau = ctrl.control(q, dq, object_state=est if truth else None)
-        ref.control(q, dq, object_state=est if truth else None)
+        tau_J = rng.normal(0, 20, q.shape) if sensed else None
+        tau = ctrl.control(q, dq, tau_J, object_state=est if truth else None)
+        ref.control(q, dq, tau_J, object_state=est if truth else None)
         np.testing.assert_allclose(tau, ref.tau, atol=1e-9, rtol=0)
         np.testing.assert_allclose(ctrl.tracking_error, ref.tracking_error, atol=1e-12, rtol=0)
         np.testing.assert_allclose(ctrl.orientation_error, ref.orientation_error, atol=1e-9, rtol=0)
@@ -115,7 +120,10 @@ def test_the_compiled_cycle_equals_the_numpy_reference(config, follow, truth):
         np.testing.assert_allclose(ctrl.max_ratio, ref.max_ratio, atol=1e-12, rtol=0)
         np.testing.assert_array_equal(ctrl.flags, ref.flags)
         if follow:
-            np.testing.assert_allclose(ctrl.estimated_push, ref.estimated_push, atol=1e-9, rtol=0)
+            np.testing.assert_allclose(ctrl.estimated_push, ref.estimated_push, atol=1e-8, rtol=1e-12)
+            assert ctrl.push_from_sensors == sensed
+        if sensed:
+            np.testing.assert_allclose(ctrl.hand_wrench, ref.hand, atol=1e-8, rtol=0)
         if truth:
             np.testing.assert_array_equal(ctrl.object_estimate, est)
 
@@ -163,6 +171,7 @@ q = np.array([sim.initial_q[n] for n in sim.arm_names]) + 0.01
 dq = np.full(q.shape, 0.1)
 est = sim.controller.object_estimate.copy()
 active = np.ones(ctrl.n_arms, dtype=np.bool_)
+tau_J = np.full(q.shape, 2.0)          # the co-manipulation's push from the torque sensors on every third cycle
 # what numba's dispatcher itself allocates for a call with the cycle's arguments (a MemInfo per array, freed on
 # return): a kernel that does nothing with them
 args = []
@@ -178,18 +187,20 @@ ctrl.control(q, dq, None, active, est)
 K.pair_cycle = K.pair_cycle_impl
 nop(*args[0])
 ctrl.control(q, dq, None, active, None)
+ctrl.control(q, dq, tau_J, active, None)
+assert ctrl.follows and ctrl.push_from_sensors
 def count(fn):
     before = rtsys.get_allocation_stats()
     for i in range(1000):
         fn(i)
     after = rtsys.get_allocation_stats()
     return after.alloc - before.alloc, after.free - before.free
-nrt_cycle = count(lambda i: ctrl.control(q, dq, None, active, est if i % 2 else None))
+nrt_cycle = count(lambda i: ctrl.control(q, dq, None if i % 3 else tau_J, active, est if i % 2 else None))
 nrt_nop = count(lambda i: nop(*args[0]))
 tracemalloc.start()
 snap0 = tracemalloc.take_snapshot()
 for i in range(1000):
-    ctrl.control(q, dq, None, active, est if i % 2 else None)
+    ctrl.control(q, dq, None if i % 3 else tau_J, active, est if i % 2 else None)
 snap1 = tracemalloc.take_snapshot()
 tracemalloc.stop()
 grown = [str(s) for s in snap1.compare_to(snap0, 'filename')

@@ -7,7 +7,7 @@ simulator: the simulation (``dual_arm_sim``) calls it as a libfranka control cal
 ``README.md`` of this package.
 """
 
-from ._kernels import F_POSITION, F_VELOCITY, N_FLAGS, N_JOINTS, NO_JOINT, OBJ_EST_SIZE
+from ._layout import F_POSITION, F_VELOCITY, N_FLAGS, N_JOINTS, NO_JOINT, OBJ_EST_SIZE
 from .arm_model import ArmModel, flatten_chain, panda_model
 from .controller import ArmSetup, PairController, follow_parameters
 from .gains import ControllerGains, FollowGains, gains_from_dict, load_gains

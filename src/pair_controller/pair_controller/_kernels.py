@@ -1,5 +1,6 @@
 """Compiled (numba) kernels of the pair's 1 kHz control cycle: each arm's own model (forward kinematics, TCP
-Jacobian, gravity torque from the flattened serial chain), the object estimate, co-manipulation and the torque law.
+Jacobian, gravity torque from the flattened serial chain), the object estimate, the torque law; co-manipulation
+from :mod:`pair_controller._follow`, the arrays' layouts from :mod:`pair_controller._layout`.
 
 One call per cycle (:func:`pair_cycle`) does everything for every arm. No kernel allocates: every intermediate
 lives in the caller's preallocated ``work`` rows or in scalars. The maths is documented in
@@ -12,85 +13,18 @@ import math
 
 from capacity_core.kernel_cache import KernelCache
 
-# the cache rule of every kernel module (capacity_core.kernel_cache): keyed on this file (it calls no other
-# project module's compiled code and reads no other module's globals)
-KERNEL_CACHE = KernelCache(__file__)
+from . import _follow, _layout
+from ._follow import arm_inertial_torque, factor_jjt, pair_follow, solve_jjt
+from ._layout import (F_POSITION, F_VELOCITY, J_AXIS, J_LEVER, J_MASS, J_STRIDE, J_T, K_GRAV, K_JAC, K_POS, K_ROT,
+                      M_BASE_R, M_BASE_T, M_TCP_R, M_TCP_T, NO_JOINT, N_JOINTS, OBJ_EST_SIZE, PA_ON, P_DLEVEL, P_DN,
+                      P_DP, P_DR, P_GRASP_POS, P_GRASP_ROT, P_GRAVITY, P_KLEVEL, P_KN, P_KP, P_KR, P_NULLMAX, P_QMAX,
+                      P_QMIN, P_QPOST, P_REG, P_TAUMAX, P_VMAX, W_AXIS, W_B, W_COM, W_LROT, W_ORIGIN, W_RREL, W_TAU0,
+                      W_TAUIN, W_TWIST, W_WRENCH, W_X)
+
+# the cache rule of every kernel module (capacity_core.kernel_cache): keyed on this file, the layouts it reads and
+# the co-manipulation's kernels it calls
+KERNEL_CACHE = KernelCache(__file__, _layout, _follow)
 njit = KERNEL_CACHE.njit
-
-N_JOINTS = 7
-
-# ---- layout of one arm's model vector (ArmModel + its base pose): the serial chain, flattened from pinocchio
-J_STRIDE = 19            # per joint: placement in the parent joint's frame R (9, row-major), t (3); axis in the
-J_R, J_T, J_AXIS, J_MASS, J_LEVER = 0, 9, 12, 15, 16   # joint frame (3); mass of the body it moves (1), its COM (3)
-M_TCP_R = N_JOINTS * J_STRIDE        # 9: TCP frame in the last joint's frame
-M_TCP_T = M_TCP_R + 9                # 3
-M_BASE_R = M_TCP_T + 3               # 9: world_R_base
-M_BASE_T = M_BASE_R + 9              # 3: base position in the world
-N_MODEL = M_BASE_T + 3
-
-# ---- layout of one arm's kinematics output row (world frame)
-K_POS = 0                # 3: TCP position
-K_ROT = 3                # 9: world_R_tcp, row-major
-K_JAC = 12               # 42: 6 x 7 TCP Jacobian, row-major, linear rows first, at the TCP, world axes
-K_GRAV = 54              # 7: gravity torque g(q) of the arm's own links (hand included)
-N_KIN = 61
-
-# ---- layout of one arm's scratch row
-W_ORIGIN = 0             # 21: joint origins (world)
-W_AXIS = 21              # 21: joint axes (world)
-W_COM = 42               # 21: link COMs (world)
-W_A = 63                 # 36: J J^T + reg I
-W_L = 99                 # 36: its Cholesky factor
-W_B, W_Y, W_X = 135, 141, 147   # 6 each: J tau0, forward and backward substitution
-W_TAU0 = 153             # 7: posture torque
-W_TWIST = 160            # 6: J qd
-W_WRENCH = 166           # 6: the wrench the law applies
-W_RREL = 172             # 9: grasp frame vs TCP
-W_HAND = 181             # 6: the wrench the hand applies on the object, from the torque sensors (force, moment
-N_WORK = 187             #    about the TCP; world axes)
-
-# ---- layout of one arm's float parameter row
-P_KP, P_DP, P_KR, P_DR, P_NULLMAX, P_REG = range(6)
-P_GRASP_POS = 6          # 3: TCP position in the object frame
-P_GRASP_ROT = 9          # 9: object_R_tcp, row-major
-P_KN = 18                # 7
-P_DN = 25                # 7
-P_QPOST = 32             # 7: the posture target
-P_TAUMAX = 39            # 7
-P_GRAVITY = 46           # 3: world gravity (m/s^2)
-P_QMIN = 49              # 7: position limits flagged (-inf: none)
-P_QMAX = 56              # 7 (inf: none)
-P_VMAX = 63              # 7: velocity limits flagged (inf: none)
-P_KLEVEL, P_DLEVEL = 70, 71   # this arm's part of the pair's levelling stiffness / damping
-N_PARAMS = 72
-
-# ---- flags: each entry is a joint index (0..N_JOINTS-1) or NO_JOINT, never a count or status
-F_POSITION, F_VELOCITY = 0, 1
-N_FLAGS = 2
-NO_JOINT = -1
-
-# ---- an object estimate: position (3), rotation row-major (9), COM velocity (3), angular velocity (3), world
-OBJ_EST_SIZE = 18
-
-# ---- co-manipulation (pair_follow): parameters ...
-PA_ON, PA_DT, PA_K, PA_D, PA_KYAW, PA_DYAW = 0, 1, 2, 3, 4, 5   # on flag; s; box impedance N/m, N s/m, Nm/rad, Nm s/rad
-PA_MASS = 6              # 3: the admittance's virtual mass per world axis (kg)
-PA_DAMP = 9              # 3: its virtual damping per axis (N s/m)
-PA_IYAW, PA_DAYAW = 12, 13   # yaw: virtual inertia (kg m^2), damping (Nm s/rad)
-PA_HANDLE = 14           # 3: where a person holds the object (object frame): their push there turns nothing
-PA_SENSORS = 17          # 1: the push from the joint torque sensors (hand wrenches); 0: what the impedance resists
-PA_INERTIA = 18          # 1: add the object's modelled m a to the sensed push; 0: leave it out
-PA_ACC_TAU = 19          # s: time constant of the low pass on the estimate's acceleration (its finite difference)
-N_PAIR_PARAMS = 20
-PUSH_IMPEDANCE, PUSH_TORQUE_SENSORS = 0.0, 1.0
-# ... and state: the box setpoint the pair holds, moved by the estimated push
-PS_INIT, PS_POS, PS_VEL, PS_YAW, PS_YAWRATE = 0, 1, 4, 7, 8
-PS_PUSH = 9              # 4: the estimated push on the object (force (3), yaw moment), world
-PS_VPREV = 13            # 3: the estimate's COM velocity last cycle
-PS_ACC = 16              # 3: its acceleration, low-passed (m/s^2, world)
-PS_MASS = 19             # 1: the object's mass the wrench setpoints carry (kg)
-PS_SENSED = 20           # 1: the last push came from the torque sensors (1) or the impedance (0)
-N_PAIR_STATE = 21
 
 
 # ------------------------------------------------------------------ rotations (flat row-major 3x3 at offset o)
@@ -147,8 +81,8 @@ def arm_kinematics(model, q, gravity, kin, work):
 
     ``model`` (N_MODEL,): the flattened chain (``pinocchio``: ``oMi = oMparent * jointPlacement * exp(axis q)``,
     the base pose in front); ``gravity`` (3,): m/s^2, world. ``kin`` (N_KIN,) receives the results (K_* layout),
-    ``work`` (N_WORK,) the joint origins, axes and link COMs. Gravity torque: the torque that holds the arm's own
-    links (``tau = g(q)`` holds it still): ``g_i = -a_i . ((sum_{b>=i} m_b c_b - M_i o_i) x gravity)``.
+    ``work`` (N_WORK,) the joint origins, axes, link COMs and link rotations. Gravity torque: the torque that holds
+    the arm's own links (``tau = g(q)`` holds it still): ``g_i = -a_i . ((sum_{b>=i} m_b c_b - M_i o_i) x gravity)``.
     """
     r00, r01, r02 = model[M_BASE_R], model[M_BASE_R + 1], model[M_BASE_R + 2]
     r10, r11, r12 = model[M_BASE_R + 3], model[M_BASE_R + 4], model[M_BASE_R + 5]
@@ -197,6 +131,10 @@ def arm_kinematics(model, q, gravity, kin, work):
         r20 = a20 * e00 + a21 * e10 + a22 * e20
         r21 = a20 * e01 + a21 * e11 + a22 * e21
         r22 = a20 * e02 + a21 * e12 + a22 * e22
+        wr = W_LROT + 9 * j
+        work[wr], work[wr + 1], work[wr + 2] = r00, r01, r02
+        work[wr + 3], work[wr + 4], work[wr + 5] = r10, r11, r12
+        work[wr + 6], work[wr + 7], work[wr + 8] = r20, r21, r22
         l0, l1, l2 = model[o + J_LEVER], model[o + J_LEVER + 1], model[o + J_LEVER + 2]
         wc = W_COM + 3 * j
         work[wc] = p0 + r00 * l0 + r01 * l1 + r02 * l2
@@ -329,188 +267,6 @@ def estimate_object(kin, dq, params, out):
     out[15], out[16], out[17] = ox / k, oy / k, oz / k
 
 
-@njit(cache=True)
-def pair_follow(obj_est, params, pair, state, w_pair, kin, work, tau_j, sensed, w_set):
-    """The pair holds the object at a setpoint and follows a push (see :class:`pair_controller.FollowGains`).
-
-    A box impedance pulls the estimated object (position and yaw) to the setpoint ``state``; an admittance
-    (virtual mass and damping per axis) moves the setpoint with the estimated push: the object goes where it is
-    pushed and stays where it is left. The first call starts the setpoint at the estimate. ``w_pair`` (n, 6)
-    receives each arm's part of the box impedance's wrench (force, moment about its TCP, world): the force
-    shared equally, the moments making the net wrench the impedance's at the centre of mass (grasps
-    ``params[k, P_GRASP_POS:]``).
-
-    The push (``state[PS_PUSH:]``: force, and the person's couple about the vertical) is estimated
-
-    - with ``pair[PA_SENSORS]`` and ``sensed`` (the host gave the joint torques ``tau_j`` (n, 7)), from what
-      the pair measures: each hand's wrench on the object from its joint torque sensors (:func:`hand_wrench`),
-      summed at the centre of mass, minus the wrench setpoints' sum (``w_set`` (n, 6), world: the object's
-      modelled weight, what the split carries), plus with ``pair[PA_INERTIA]`` the object's ``m a`` (``m`` the
-      mass those setpoints lift, ``a`` the estimate's acceleration: the finite difference of its velocity
-      through a first-order low pass ``pair[PA_ACC_TAU]``): ``F_push = m a - sum_k (f_k - f_sp,k)``,
-      ``M_push = -sum_k (m_k + r_k x f_k - m_sp,k - r_k x f_sp,k)`` (``r_k`` centre of mass -> TCP k);
-    - else as what the box impedance resists (the quasi-static balance of the box's wrench: the weight is the
-      split's, so the rest is someone pushing).
-
-    The yaw setpoint follows the person's couple only: the push's moment about the vertical minus that of its
-    force applied at the handle (``pair[PA_HANDLE:]``).
-    """
-    n = w_pair.shape[0]
-    R = obj_est
-    yaw = math.atan2(R[3 + 3], R[3])
-    dt = pair[PA_DT]
-    if state[PS_INIT] == 0.0:
-        for i in range(3):
-            state[PS_POS + i] = obj_est[i]
-            state[PS_VEL + i] = 0.0
-            state[PS_VPREV + i] = obj_est[12 + i]
-            state[PS_ACC + i] = 0.0
-        state[PS_YAW] = yaw
-        state[PS_YAWRATE] = 0.0
-        state[PS_INIT] = 1.0
-    # the estimate's acceleration: finite difference, first-order low pass
-    alpha = dt / (pair[PA_ACC_TAU] + dt)
-    for i in range(3):
-        acc = (obj_est[12 + i] - state[PS_VPREV + i]) / dt
-        state[PS_ACC + i] += alpha * (acc - state[PS_ACC + i])
-        state[PS_VPREV + i] = obj_est[12 + i]
-    f0 = pair[PA_K] * (state[PS_POS] - obj_est[0]) + pair[PA_D] * (state[PS_VEL] - obj_est[12])
-    f1 = pair[PA_K] * (state[PS_POS + 1] - obj_est[1]) + pair[PA_D] * (state[PS_VEL + 1] - obj_est[13])
-    f2 = pair[PA_K] * (state[PS_POS + 2] - obj_est[2]) + pair[PA_D] * (state[PS_VEL + 2] - obj_est[14])
-    e_yaw = state[PS_YAW] - yaw
-    e_yaw = math.atan2(math.sin(e_yaw), math.cos(e_yaw))
-    t_yaw = pair[PA_KYAW] * e_yaw + pair[PA_DYAW] * (state[PS_YAWRATE] - obj_est[17])
-    if pair[PA_SENSORS] != 0.0 and sensed:
-        # the hands' wrench on the object beyond the setpoints', at the centre of mass
-        d0, d1, d2, m0, m1, m2 = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
-        s0, s1, s2 = 0.0, 0.0, 0.0
-        for k in range(n):
-            hand_wrench(kin[k], tau_j[k], work[k])
-            h = work[k]
-            g0, g1, g2 = params[k, P_GRASP_POS], params[k, P_GRASP_POS + 1], params[k, P_GRASP_POS + 2]
-            r0 = R[3] * g0 + R[4] * g1 + R[5] * g2
-            r1 = R[6] * g0 + R[7] * g1 + R[8] * g2
-            r2 = R[9] * g0 + R[10] * g1 + R[11] * g2
-            a0 = h[W_HAND] - w_set[k, 0]
-            a1 = h[W_HAND + 1] - w_set[k, 1]
-            a2 = h[W_HAND + 2] - w_set[k, 2]
-            d0 += a0
-            d1 += a1
-            d2 += a2
-            m0 += h[W_HAND + 3] - w_set[k, 3] + r1 * a2 - r2 * a1
-            m1 += h[W_HAND + 4] - w_set[k, 4] + r2 * a0 - r0 * a2
-            m2 += h[W_HAND + 5] - w_set[k, 5] + r0 * a1 - r1 * a0
-            s0 += w_set[k, 0]
-            s1 += w_set[k, 1]
-            s2 += w_set[k, 2]
-        # the mass the setpoints lift: their force against gravity
-        gx, gy, gz = params[0, P_GRAVITY], params[0, P_GRAVITY + 1], params[0, P_GRAVITY + 2]
-        gg = gx * gx + gy * gy + gz * gz
-        mass = -(s0 * gx + s1 * gy + s2 * gz) / gg if gg > 0.0 else 0.0
-        if mass < 0.0:
-            mass = 0.0
-        state[PS_MASS] = mass
-        inertia = mass if pair[PA_INERTIA] != 0.0 else 0.0
-        state[PS_PUSH] = inertia * state[PS_ACC] - d0
-        state[PS_PUSH + 1] = inertia * state[PS_ACC + 1] - d1
-        state[PS_PUSH + 2] = inertia * state[PS_ACC + 2] - d2
-        moment_z = -m2
-        state[PS_SENSED] = 1.0
-    else:
-        # what the impedance resists
-        state[PS_PUSH] = -f0
-        state[PS_PUSH + 1] = -f1
-        state[PS_PUSH + 2] = -f2
-        moment_z = -t_yaw
-        state[PS_SENSED] = 0.0
-    # the push moves the setpoint (semi-implicit Euler)
-    for i in range(3):
-        state[PS_VEL + i] += dt * (state[PS_PUSH + i] - pair[PA_DAMP + i] * state[PS_VEL + i]) / pair[PA_MASS + i]
-        state[PS_POS + i] += dt * state[PS_VEL + i]
-    # the yaw the person means is their couple: the moment of the push about the centre of mass minus that
-    # of its force at the handle (a sideways push at the handle moves the object, it does not turn it)
-    h0, h1, h2 = pair[PA_HANDLE], pair[PA_HANDLE + 1], pair[PA_HANDLE + 2]
-    rh0 = R[3] * h0 + R[4] * h1 + R[5] * h2
-    rh1 = R[6] * h0 + R[7] * h1 + R[8] * h2
-    couple = moment_z - (rh0 * state[PS_PUSH + 1] - rh1 * state[PS_PUSH])
-    state[PS_PUSH + 3] = couple
-    state[PS_YAWRATE] += dt * (couple - pair[PA_DAYAW] * state[PS_YAWRATE]) / pair[PA_IYAW]
-    state[PS_YAW] += dt * state[PS_YAWRATE]
-    for k in range(n):
-        g0, g1, g2 = params[k, P_GRASP_POS], params[k, P_GRASP_POS + 1], params[k, P_GRASP_POS + 2]
-        r0 = R[3] * g0 + R[4] * g1 + R[5] * g2
-        r1 = R[6] * g0 + R[7] * g1 + R[8] * g2
-        r2 = R[9] * g0 + R[10] * g1 + R[11] * g2
-        w_pair[k, 0] = f0 / n
-        w_pair[k, 1] = f1 / n
-        w_pair[k, 2] = f2 / n
-        # m_k = -r_k x f / n (the force acts at the centre of mass), plus the yaw moment's share
-        w_pair[k, 3] = -(r1 * f2 - r2 * f1) / n
-        w_pair[k, 4] = -(r2 * f0 - r0 * f2) / n
-        w_pair[k, 5] = -(r0 * f1 - r1 * f0) / n + t_yaw / n
-
-
-# ------------------------------------------------------------------ J J^T: factored once per cycle, solved twice
-@njit(cache=True)
-def factor_jjt(kin, reg, work):
-    """Cholesky factor ``work[W_L:]`` (lower, 6x6 row-major) of ``A = J J^T + reg I`` (``work[W_A:]``), ``J`` the
-    TCP Jacobian of the arm's ``kin`` row: the null-space projector's and the hand wrench's least squares."""
-    n = N_JOINTS
-    for i in range(6):
-        for k in range(i + 1):
-            s = 0.0
-            for j in range(n):
-                s += kin[K_JAC + i * n + j] * kin[K_JAC + k * n + j]
-            work[W_A + 6 * i + k] = s
-        work[W_A + 7 * i] += reg
-    # Cholesky of A (symmetric positive definite, 6x6; its lower triangle)
-    for i in range(6):
-        for k in range(i + 1):
-            s = work[W_A + 6 * i + k]
-            for m in range(k):
-                s -= work[W_L + 6 * i + m] * work[W_L + 6 * k + m]
-            if i == k:
-                work[W_L + 7 * i] = math.sqrt(s)
-            else:
-                work[W_L + 6 * i + k] = s / work[W_L + 7 * k]
-
-
-@njit(cache=True)
-def _solve_jjt(work):
-    """``work[W_X:W_X + 6]`` = A^-1 ``work[W_B:W_B + 6]`` with the factor of :func:`factor_jjt`."""
-    for i in range(6):
-        s = work[W_B + i]
-        for m in range(i):
-            s -= work[W_L + 6 * i + m] * work[W_Y + m]
-        work[W_Y + i] = s / work[W_L + 7 * i]
-    for i in range(5, -1, -1):
-        s = work[W_Y + i]
-        for m in range(i + 1, 6):
-            s -= work[W_L + 6 * m + i] * work[W_X + m]
-        work[W_X + i] = s / work[W_L + 7 * i]
-
-
-@njit(cache=True)
-def hand_wrench(kin, tau_j, work):
-    """The wrench the hand applies on the object (``work[W_HAND:W_HAND + 6]``: force N, moment Nm about the TCP,
-    world axes) from the arm's link-side joint torques ``tau_j`` (7,): the least-squares ``f`` of
-    ``J^T f = tau_J - g(q)`` (``(J J^T + reg I)^-1 J (tau_J - g)``, :func:`factor_jjt` ran this cycle).
-
-    A link-side sensor measures the torque the drive applies to the link: the motor's, less the rotor's inertia
-    and the gearbox friction. So ``tau_J - g(q)`` is the hand's wrench plus the links' own inertia and Coriolis
-    torques ``M(q) qdd + C(q, qd) qd`` (not modelled here: of the order of 1 Nm at the carry's accelerations);
-    the joints' friction is not in it."""
-    n = N_JOINTS
-    for i in range(6):
-        s = 0.0
-        for j in range(n):
-            s += kin[K_JAC + i * n + j] * (tau_j[j] - kin[K_GRAV + j])
-        work[W_B + i] = s
-    _solve_jjt(work)
-    for i in range(6):
-        work[W_HAND + i] = work[W_X + i]
-
-
 # ------------------------------------------------------------------ the torque law of one arm
 @njit(cache=True)
 def torque_law(q, qd, kin, params, w_set, obj_est, work, tau_out, err_out, flags_out):
@@ -592,7 +348,7 @@ def torque_law(q, qd, kin, params, w_set, obj_est, work, tau_out, err_out, flags
         for j in range(n):
             s += kin[K_JAC + i * n + j] * work[W_TAU0 + j]
         work[W_B + i] = s
-    _solve_jjt(work)           # W_X = (J J^T + reg I)^-1 J tau0 (factor_jjt ran this cycle)
+    solve_jjt(work)           # W_X = (J J^T + reg I)^-1 J tau0 (factor_jjt ran this cycle)
 
     worst = 0.0
     for j in range(n):
@@ -611,8 +367,8 @@ def torque_law(q, qd, kin, params, w_set, obj_est, work, tau_out, err_out, flags
 
 # ------------------------------------------------------------------ one cycle of the pair
 @njit(cache=True)
-def pair_cycle(q, dq, tau_j, sensed, model, params, active, use_truth, truth, pair, pair_state, advance, w_set, w_total,
-               kin, work, obj_est, tau_out, err_out, flags_out, ratio_out):
+def pair_cycle(q, dq, tau_j, sensed, model, params, active, use_truth, truth, pair, pair_state, arm_state, advance,
+               w_set, w_total, kin, work, obj_est, tau_out, err_out, flags_out, ratio_out):
     """One 1 ms control cycle of every arm in one call.
 
     Per-arm arrays are stacked on a first axis of length n_arms: ``q``, ``dq`` (n, 7) rad, rad/s; ``tau_j`` (n, 7)
@@ -622,8 +378,8 @@ def pair_cycle(q, dq, tau_j, sensed, model, params, active, use_truth, truth, pa
     (n, N_FLAGS), ``ratio_out`` (n,) (max |tau| / tau_max). Every arm's kinematics are computed; the object
     estimate (``obj_est``) is the mean of their forward kinematics, or ``truth`` (OBJ_EST_SIZE,) when
     ``use_truth``. With ``pair[PA_ON]`` and ``advance`` the pair's co-manipulation (:func:`pair_follow`, state
-    ``pair_state``; its push from ``tau_j`` when ``sensed`` and ``pair[PA_SENSORS]``) adds its wrench to the
-    setpoints; ``w_total`` (n, 6) receives what each arm's law applies.
+    ``pair_state``, ``arm_state``; its push from ``tau_j`` when ``sensed`` and ``pair[PA_SENSORS]``) adds its
+    wrench to the setpoints; ``w_total`` (n, 6) receives what each arm's law applies.
     The torque law runs for the ``active`` arms; inactive arms' outputs are left as they were.
     """
     na = q.shape[0]
@@ -636,7 +392,7 @@ def pair_cycle(q, dq, tau_j, sensed, model, params, active, use_truth, truth, pa
     else:
         estimate_object(kin, dq, params, obj_est)
     if pair[PA_ON] != 0.0 and advance:
-        pair_follow(obj_est, params, pair, pair_state, w_total, kin, work, tau_j, sensed, w_set)
+        pair_follow(obj_est, params, pair, pair_state, w_total, kin, work, tau_j, sensed, w_set, model, dq, arm_state)
         for k in range(na):
             for i in range(6):
                 w_total[k, i] += w_set[k, i]
@@ -648,6 +404,16 @@ def pair_cycle(q, dq, tau_j, sensed, model, params, active, use_truth, truth, pa
         if active[k]:
             ratio_out[k] = torque_law(q[k], dq[k], kin[k], params[k], w_total[k], obj_est, work[k], tau_out[k],
                                       err_out[k], flags_out[k])
+
+
+@njit(cache=True)
+def inertial_all(q, dq, qdd, model, params, kin, work, out):
+    """:func:`arm_inertial_torque` of every arm at ``q``, ``dq``, ``qdd`` (n, 7) into ``out`` (n, 7), for tests."""
+    for k in range(q.shape[0]):
+        arm_kinematics(model[k], q[k], params[k, P_GRAVITY:P_GRAVITY + 3], kin[k], work[k])
+        arm_inertial_torque(model[k], dq[k], qdd[k], work[k])
+        for j in range(N_JOINTS):
+            out[k, j] = work[k, W_TAUIN + j]
 
 
 @njit(cache=True)

@@ -2,7 +2,8 @@
 
 The kernels (:func:`pair_controller._kernels.arm_kinematics`) compute from it, per cycle, the TCP pose, the 6x7
 TCP Jacobian and the gravity torque of the arm's own links (the hand and the locked fingers included: pinocchio's
-reduced model merges their inertia into the last link). Nothing of it is read from a simulator.
+reduced model merges their inertia into the last link), and for the co-manipulation's push the links' inertial
+torque. Nothing of it is read from a simulator.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import pinocchio as pin
 
 import capacity_core
 
-from . import _kernels as kernels
+from . import _layout as layout
 
 __all__ = ['ArmModel', 'flatten_chain', 'panda_model']
 
@@ -26,9 +27,9 @@ _AXES = {'JointModelRX': (1.0, 0.0, 0.0), 'JointModelRY': (0.0, 1.0, 0.0), 'Join
 class ArmModel:
     """One arm's flattened chain and limits (SI units; joint order of ``joint_names``).
 
-    ``chain`` (N_MODEL,): joint placements, axes, link masses and COMs, the TCP frame (the base pose entries are
-    left at identity: the controller fills them per arm). ``tau_max`` (Nm), ``q_min``, ``q_max`` (rad),
-    ``dq_max`` (rad/s): the URDF's limits. ``mass``: kg of everything the joints move.
+    ``chain`` (N_MODEL,): joint placements, axes, link masses, COMs and rotational inertias, the TCP frame (the
+    base pose entries are left at identity: the controller fills them per arm). ``tau_max`` (Nm), ``q_min``,
+    ``q_max`` (rad), ``dq_max`` (rad/s): the URDF's limits. ``mass``: kg of everything the joints move.
     """
 
     name: str
@@ -58,16 +59,16 @@ def _ro(a):
 
 
 def flatten_chain(model: pin.Model, tip_frame_id: int):
-    """(chain (N_MODEL,), moving mass kg) of a pinocchio model of a serial arm of ``kernels.N_JOINTS`` revolute joints
+    """(chain (N_MODEL,), moving mass kg) of a pinocchio model of a serial arm of ``layout.N_JOINTS`` revolute joints
     (each the child of the previous, the first of the universe) with the TCP frame on the last one.
 
     ``ValueError`` naming what does not fit (another joint count, a branch, a prismatic joint, a tip frame on
     another joint).
     """
-    n = kernels.N_JOINTS
+    n = layout.N_JOINTS
     if model.njoints != n + 1:
         raise ValueError(f'the controller needs an arm of {n} joints, the model has {model.njoints - 1}')
-    chain = np.zeros(kernels.N_MODEL)
+    chain = np.zeros(layout.N_MODEL)
     mass = 0.0
     for j in range(1, n + 1):
         if model.parents[j] != j - 1:
@@ -81,22 +82,25 @@ def flatten_chain(model: pin.Model, tip_frame_id: int):
             axis = axis / np.linalg.norm(axis)
         else:
             raise ValueError(f'joint {model.names[j]!r} is a {kind}: the controller models revolute joints only')
-        o = (j - 1) * kernels.J_STRIDE
+        o = (j - 1) * layout.J_STRIDE
         placement = model.jointPlacements[j]
-        chain[o + kernels.J_R:o + kernels.J_R + 9] = np.asarray(placement.rotation).reshape(-1)
-        chain[o + kernels.J_T:o + kernels.J_T + 3] = placement.translation
-        chain[o + kernels.J_AXIS:o + kernels.J_AXIS + 3] = axis
+        chain[o + layout.J_R:o + layout.J_R + 9] = np.asarray(placement.rotation).reshape(-1)
+        chain[o + layout.J_T:o + layout.J_T + 3] = placement.translation
+        chain[o + layout.J_AXIS:o + layout.J_AXIS + 3] = axis
         inertia = model.inertias[j]
-        chain[o + kernels.J_MASS] = inertia.mass
-        chain[o + kernels.J_LEVER:o + kernels.J_LEVER + 3] = inertia.lever
+        chain[o + layout.J_MASS] = inertia.mass
+        chain[o + layout.J_LEVER:o + layout.J_LEVER + 3] = inertia.lever
+        rot = np.asarray(inertia.inertia)                  # about the COM, joint frame
+        chain[o + layout.J_INERTIA:o + layout.J_INERTIA + 6] = (rot[0, 0], rot[0, 1], rot[0, 2], rot[1, 1],
+                                                                  rot[1, 2], rot[2, 2])
         mass += float(inertia.mass)
     frame = model.frames[tip_frame_id]
     if frame.parentJoint != n:
         raise ValueError(f'tip frame {frame.name!r} is on joint {model.names[frame.parentJoint]!r}, '
                          f'not on the last joint {model.names[n]!r}')
-    chain[kernels.M_TCP_R:kernels.M_TCP_R + 9] = np.asarray(frame.placement.rotation).reshape(-1)
-    chain[kernels.M_TCP_T:kernels.M_TCP_T + 3] = frame.placement.translation
-    chain[kernels.M_BASE_R:kernels.M_BASE_R + 9] = np.eye(3).reshape(-1)
+    chain[layout.M_TCP_R:layout.M_TCP_R + 9] = np.asarray(frame.placement.rotation).reshape(-1)
+    chain[layout.M_TCP_T:layout.M_TCP_T + 3] = frame.placement.translation
+    chain[layout.M_BASE_R:layout.M_BASE_R + 9] = np.eye(3).reshape(-1)
     chain.setflags(write=False)
     return chain, mass
 

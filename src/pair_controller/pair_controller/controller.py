@@ -30,6 +30,7 @@ from typing import Optional, Sequence, Union
 import numpy as np
 
 from . import _kernels as kernels
+from . import _layout as layout
 from .arm_model import ArmModel, panda_model
 from .gains import ControllerGains, FollowGains
 
@@ -55,18 +56,20 @@ class ArmSetup:
 
 def follow_parameters(follow: FollowGains, dt: float) -> np.ndarray:
     """The parameter vector of the compiled co-manipulation (``pair_follow``)."""
-    p = np.zeros(kernels.N_PAIR_PARAMS)
-    p[kernels.PA_ON] = 1.0 if follow.enabled else 0.0
-    p[kernels.PA_DT], p[kernels.PA_K], p[kernels.PA_D] = dt, follow.stiffness, follow.damping
-    p[kernels.PA_KYAW], p[kernels.PA_DYAW] = follow.yaw_stiffness, follow.yaw_damping
-    p[kernels.PA_MASS:kernels.PA_MASS + 3] = follow.mass
-    p[kernels.PA_DAMP:kernels.PA_DAMP + 3] = follow.admittance_damping
-    p[kernels.PA_IYAW], p[kernels.PA_DAYAW] = follow.yaw_inertia, follow.yaw_admittance_damping
-    p[kernels.PA_HANDLE:kernels.PA_HANDLE + 3] = follow.handle
-    p[kernels.PA_SENSORS] = (kernels.PUSH_TORQUE_SENSORS if follow.push_estimate == 'torque_sensors'
-                             else kernels.PUSH_IMPEDANCE)
-    p[kernels.PA_INERTIA] = 1.0 if follow.box_inertia else 0.0
-    p[kernels.PA_ACC_TAU] = follow.acceleration_filter
+    p = np.zeros(layout.N_PAIR_PARAMS)
+    p[layout.PA_ON] = 1.0 if follow.enabled else 0.0
+    p[layout.PA_DT], p[layout.PA_K], p[layout.PA_D] = dt, follow.stiffness, follow.damping
+    p[layout.PA_KYAW], p[layout.PA_DYAW] = follow.yaw_stiffness, follow.yaw_damping
+    p[layout.PA_MASS:layout.PA_MASS + 3] = follow.mass
+    p[layout.PA_DAMP:layout.PA_DAMP + 3] = follow.admittance_damping
+    p[layout.PA_IYAW], p[layout.PA_DAYAW] = follow.yaw_inertia, follow.yaw_admittance_damping
+    p[layout.PA_HANDLE:layout.PA_HANDLE + 3] = follow.handle
+    p[layout.PA_SENSORS] = (layout.PUSH_TORQUE_SENSORS if follow.push_estimate == 'torque_sensors'
+                             else layout.PUSH_IMPEDANCE)
+    p[layout.PA_INERTIA] = 1.0 if follow.box_inertia else 0.0
+    p[layout.PA_ACC_TAU] = follow.acceleration_filter
+    p[layout.PA_ARM_INERTIA] = 1.0 if follow.arm_inertia else 0.0
+    p[layout.PA_TARE] = follow.tare_time
     return p
 
 
@@ -112,59 +115,60 @@ class PairController:
         self.gains = gains
         self.dt = float(dt)
         self._index = {a: k for k, a in enumerate(self.arm_names)}
-        na, nj = len(arms), kernels.N_JOINTS
+        na, nj = len(arms), layout.N_JOINTS
         self.n_arms = na
-        self._model = np.zeros((na, kernels.N_MODEL))
-        self._params = np.zeros((na, kernels.N_PARAMS))
+        self._model = np.zeros((na, layout.N_MODEL))
+        self._params = np.zeros((na, layout.N_PARAMS))
         vmax = np.full(nj, np.inf) if velocity_limit is None else np.asarray(velocity_limit, dtype=float)
         if vmax.shape != (nj,):
             raise ValueError(f'velocity_limit must be {nj} numbers, got {vmax.tolist()}')
         g = np.asarray(gravity, dtype=float)
         for k, (arm, m) in enumerate(zip(arms, models)):
             self._model[k] = m.chain
-            self._model[k, kernels.M_BASE_R:kernels.M_BASE_R + 9] = _rotation(arm.base_rotation,
+            self._model[k, layout.M_BASE_R:layout.M_BASE_R + 9] = _rotation(arm.base_rotation,
                                                                               f'{arm.name}.base_rotation')
-            self._model[k, kernels.M_BASE_T:kernels.M_BASE_T + 3] = _vector(arm.base_position,
+            self._model[k, layout.M_BASE_T:layout.M_BASE_T + 3] = _vector(arm.base_position,
                                                                             f'{arm.name}.base_position')
             p = self._params[k]
-            p[kernels.P_KP], p[kernels.P_DP], p[kernels.P_KR], p[kernels.P_DR] = gains.kp, gains.dp, gains.kr, gains.dr
-            p[kernels.P_NULLMAX], p[kernels.P_REG] = gains.null_torque_max, gains.damping_pinv
-            p[kernels.P_GRASP_POS:kernels.P_GRASP_POS + 3] = _vector(arm.grasp_position, f'{arm.name}.grasp_position')
-            p[kernels.P_GRASP_ROT:kernels.P_GRASP_ROT + 9] = _rotation(arm.grasp_rotation, f'{arm.name}.grasp_rotation')
-            p[kernels.P_KN:kernels.P_KN + nj] = np.asarray(gains.kn, dtype=float)
-            p[kernels.P_DN:kernels.P_DN + nj] = np.asarray(gains.dn, dtype=float)
-            p[kernels.P_TAUMAX:kernels.P_TAUMAX + nj] = m.tau_max
-            p[kernels.P_GRAVITY:kernels.P_GRAVITY + 3] = g
-            p[kernels.P_QMIN:kernels.P_QMIN + nj] = m.q_min if position_limits else -np.inf
-            p[kernels.P_QMAX:kernels.P_QMAX + nj] = m.q_max if position_limits else np.inf
-            p[kernels.P_VMAX:kernels.P_VMAX + nj] = vmax
-            p[kernels.P_KLEVEL], p[kernels.P_DLEVEL] = gains.k_level / na, gains.d_level / na
-        self._base_rotation = np.array([self._model[k, kernels.M_BASE_R:kernels.M_BASE_R + 9].reshape(3, 3)
+            p[layout.P_KP], p[layout.P_DP], p[layout.P_KR], p[layout.P_DR] = gains.kp, gains.dp, gains.kr, gains.dr
+            p[layout.P_NULLMAX], p[layout.P_REG] = gains.null_torque_max, gains.damping_pinv
+            p[layout.P_GRASP_POS:layout.P_GRASP_POS + 3] = _vector(arm.grasp_position, f'{arm.name}.grasp_position')
+            p[layout.P_GRASP_ROT:layout.P_GRASP_ROT + 9] = _rotation(arm.grasp_rotation, f'{arm.name}.grasp_rotation')
+            p[layout.P_KN:layout.P_KN + nj] = np.asarray(gains.kn, dtype=float)
+            p[layout.P_DN:layout.P_DN + nj] = np.asarray(gains.dn, dtype=float)
+            p[layout.P_TAUMAX:layout.P_TAUMAX + nj] = m.tau_max
+            p[layout.P_GRAVITY:layout.P_GRAVITY + 3] = g
+            p[layout.P_QMIN:layout.P_QMIN + nj] = m.q_min if position_limits else -np.inf
+            p[layout.P_QMAX:layout.P_QMAX + nj] = m.q_max if position_limits else np.inf
+            p[layout.P_VMAX:layout.P_VMAX + nj] = vmax
+            p[layout.P_KLEVEL], p[layout.P_DLEVEL] = gains.k_level / na, gains.d_level / na
+        self._base_rotation = np.array([self._model[k, layout.M_BASE_R:layout.M_BASE_R + 9].reshape(3, 3)
                                         for k in range(na)])
         for arm in arms:
             self.set_posture(arm.name, arm.q_posture)
         self._pair = follow_parameters(gains.follow, self.dt)
-        self._pair_state = np.zeros(kernels.N_PAIR_STATE)
+        self._pair_state = np.zeros(layout.N_PAIR_STATE)
+        self._arm_state = np.zeros((na, layout.N_ARM_STATE))
         # inputs held between cycles
         self._w_base = np.zeros((na, 6))      # wrench setpoints as given, base frames
         self._w_world = np.zeros((na, 6))     # ... in world axes (what the law adds)
         self._w_total = np.zeros((na, 6))
         self._all_active = np.ones(na, dtype=np.bool_)
-        self._no_truth = np.zeros(kernels.OBJ_EST_SIZE)
+        self._no_truth = np.zeros(layout.OBJ_EST_SIZE)
         self._no_tau_J = np.zeros((na, nj))
         # outputs, overwritten every cycle (read them, do not keep references across cycles if you need copies)
-        self._kin = np.zeros((na, kernels.N_KIN))
-        self._work = np.zeros((na, kernels.N_WORK))
+        self._kin = np.zeros((na, layout.N_KIN))
+        self._work = np.zeros((na, layout.N_WORK))
         self.tau = np.zeros((na, nj))                     # Nm, commanded torque (gravity included), before any limit
         self._err = np.zeros((na, 6))
         self.tracking_error = self._err[:, :3]            # m, estimated grasp point minus TCP position (world)
         self.orientation_error = self._err[:, 3:]         # rad, rotation vector TCP -> grasp frame (world)
         # joint past its position / velocity limit
-        self.flags = np.full((na, kernels.N_FLAGS), kernels.NO_JOINT, dtype=np.int64)
+        self.flags = np.full((na, layout.N_FLAGS), layout.NO_JOINT, dtype=np.int64)
         self.max_ratio = np.zeros(na)                     # max |tau_j| / tau_max_j of the cycle
-        self.object_estimate = np.zeros(kernels.OBJ_EST_SIZE)   # what the law used (FK estimate or the given truth)
-        self.tcp_position = self._kin[:, kernels.K_POS:kernels.K_POS + 3]
-        self.gravity = self._kin[:, kernels.K_GRAV:kernels.K_GRAV + nj]   # Nm, g(q) of the arm's own links
+        self.object_estimate = np.zeros(layout.OBJ_EST_SIZE)   # what the law used (FK estimate or the given truth)
+        self.tcp_position = self._kin[:, layout.K_POS:layout.K_POS + 3]
+        self.gravity = self._kin[:, layout.K_GRAV:layout.K_GRAV + nj]   # Nm, g(q) of the arm's own links
 
     # ------------------------------------------------------------------ inputs between cycles
     def index(self, arm: Union[str, int]) -> int:
@@ -207,24 +211,25 @@ class PairController:
             q = np.array(q, dtype=float).reshape(-1)
         except (TypeError, ValueError) as err:
             raise ValueError(f'posture target for {name} must be 7 numbers, got {q!r}') from err
-        if q.shape != (kernels.N_JOINTS,):
-            raise ValueError(f'posture target for {name} must be {kernels.N_JOINTS} joint angles, got {q.size}')
-        for j in range(kernels.N_JOINTS):
+        if q.shape != (layout.N_JOINTS,):
+            raise ValueError(f'posture target for {name} must be {layout.N_JOINTS} joint angles, got {q.size}')
+        for j in range(layout.N_JOINTS):
             if not np.isfinite(q[j]):
                 raise ValueError(f'posture target for {name}: {m.joint_names[j]} is not finite ({q[j]})')
             if not m.q_min[j] <= q[j] <= m.q_max[j]:
                 raise ValueError(f'posture target for {name}: {m.joint_names[j]} = {q[j]:.4f} rad is '
                                  f'outside its limits [{m.q_min[j]:.4f}, {m.q_max[j]:.4f}]')
-        self._params[k, kernels.P_QPOST:kernels.P_QPOST + kernels.N_JOINTS] = q
+        self._params[k, layout.P_QPOST:layout.P_QPOST + layout.N_JOINTS] = q
 
     def posture(self, arm: Union[str, int]) -> np.ndarray:
         """The current null-space posture target of ``arm`` (rad), shape (7,)."""
         k = self.index(arm)
-        return self._params[k, kernels.P_QPOST:kernels.P_QPOST + kernels.N_JOINTS].copy()
+        return self._params[k, layout.P_QPOST:layout.P_QPOST + layout.N_JOINTS].copy()
 
     def reset(self) -> None:
         """Forget the co-manipulation's setpoint: the next cycle starts it at the object estimate again."""
         self._pair_state[:] = 0.0
+        self._arm_state[:] = 0.0
 
     # ------------------------------------------------------------------ the cycle
     def control(self, q: np.ndarray, dq: np.ndarray, tau_J: Optional[np.ndarray] = None,
@@ -248,7 +253,8 @@ class PairController:
         sensed = tau_J is not None
         kernels.pair_cycle(q, dq, tau_J if sensed else self._no_tau_J, sensed, self._model, self._params,
                            self._all_active if active is None else active, use_truth,
-                           object_state if use_truth else self._no_truth, self._pair, self._pair_state, advance,
+                           object_state if use_truth else self._no_truth, self._pair, self._pair_state,
+                           self._arm_state, advance,
                            self._w_world, self._w_total, self._kin, self._work, self.object_estimate, self.tau,
                            self._err, self.flags, self.max_ratio)
         return self.tau
@@ -259,35 +265,40 @@ class PairController:
     @property
     def follows(self) -> bool:
         """The pair's co-manipulation is on."""
-        return bool(self._pair[kernels.PA_ON])
+        return bool(self._pair[layout.PA_ON])
 
     @property
     def reads_torque_sensors(self) -> bool:
         """The law reads ``tau_J`` (co-manipulation on, its push from the joint torque sensors): a host that
         does not pass it otherwise saves measuring it."""
-        return self.follows and self._pair[kernels.PA_SENSORS] == kernels.PUSH_TORQUE_SENSORS
+        return self.follows and self._pair[layout.PA_SENSORS] == layout.PUSH_TORQUE_SENSORS
 
     @property
     def hand_wrench(self) -> np.ndarray:
         """(n, 6) each hand's wrench on the object its torque sensors gave in the last co-manipulation cycle
         (force N, moment Nm about the TCP, world axes; zeros until one read ``tau_J``)."""
-        return self._work[:, kernels.W_HAND:kernels.W_HAND + 6].copy()
+        return self._work[:, layout.W_HAND:layout.W_HAND + 6].copy()
+
+    @property
+    def push_bias(self) -> np.ndarray:
+        """(4,) the sensed push's bias the tare found (force N (3), moment about the vertical Nm; world)."""
+        return self._pair_state[layout.PS_BIAS:layout.PS_BIAS + 4].copy()
 
     @property
     def push_from_sensors(self) -> bool:
         """The last co-manipulation cycle's push came from the joint torque sensors (else the impedance)."""
-        return bool(self._pair_state[kernels.PS_SENSED])
+        return bool(self._pair_state[layout.PS_SENSED])
 
     @property
     def pair_setpoint(self) -> np.ndarray:
         """(4,) the box setpoint co-manipulation holds (x, y, z m, yaw rad; world); zeros until its first cycle."""
         s = self._pair_state
-        return np.array([s[kernels.PS_POS], s[kernels.PS_POS + 1], s[kernels.PS_POS + 2], s[kernels.PS_YAW]])
+        return np.array([s[layout.PS_POS], s[layout.PS_POS + 1], s[layout.PS_POS + 2], s[layout.PS_YAW]])
 
     @property
     def estimated_push(self) -> np.ndarray:
         """(4,) the push co-manipulation estimates on the object (force N (3), yaw couple Nm; world)."""
-        return self._pair_state[kernels.PS_PUSH:kernels.PS_PUSH + 4].copy()
+        return self._pair_state[layout.PS_PUSH:layout.PS_PUSH + 4].copy()
 
     @property
     def follow_wrench(self) -> np.ndarray:
@@ -297,12 +308,21 @@ class PairController:
     def tcp_rotation(self, arm: Union[str, int]) -> np.ndarray:
         """(3, 3) world_R_tcp of ``arm`` in the last cycle (the controller's forward kinematics)."""
         k = self.index(arm)
-        return self._kin[k, kernels.K_ROT:kernels.K_ROT + 9].reshape(3, 3).copy()
+        return self._kin[k, layout.K_ROT:layout.K_ROT + 9].reshape(3, 3).copy()
 
     def jacobian(self, arm: Union[str, int]) -> np.ndarray:
         """(6, 7) TCP Jacobian of ``arm`` in the last cycle (linear rows first, world axes, at the TCP)."""
         k = self.index(arm)
-        return self._kin[k, kernels.K_JAC:kernels.K_JAC + 6 * kernels.N_JOINTS].reshape(6, kernels.N_JOINTS).copy()
+        return self._kin[k, layout.K_JAC:layout.K_JAC + 6 * layout.N_JOINTS].reshape(6, layout.N_JOINTS).copy()
+
+    def inertial_torque(self, q: np.ndarray, dq: np.ndarray, qdd: np.ndarray) -> np.ndarray:
+        """(n, 7) Nm the links' own inertial torque ``M(q) qdd + C(q, qd) qd`` of every arm (gravity excluded), from
+        the controller's model (what the push estimate subtracts from ``tau_J - g``); also fills what
+        :meth:`kinematics` does."""
+        out = np.zeros((self.n_arms, layout.N_JOINTS))
+        kernels.inertial_all(*(np.ascontiguousarray(a, dtype=float) for a in (q, dq, qdd)), self._model, self._params,
+                             self._kin, self._work, out)
+        return out
 
     def kinematics(self, q: np.ndarray) -> None:
         """The model alone at joint angles ``q`` (n, 7): fills :attr:`tcp_position`, :meth:`tcp_rotation`,

@@ -24,10 +24,12 @@ class FollowGains:
     to a setpoint, and an admittance (virtual ``mass`` and ``admittance_damping`` per world axis x, y, z;
     ``yaw_inertia``, ``yaw_admittance_damping``) moves the setpoint with the estimated push: a steady push F
     moves the object at F / admittance_damping. ``push_estimate``: ``torque_sensors`` (the hands' wrenches on
-    the object from the joint torque sensors ``tau_J`` and the model, minus the wrench setpoints' sum, the
-    object's modelled weight; plus its modelled ``m a`` with ``box_inertia``, ``a`` low-passed with the time
-    constant ``acceleration_filter``) or ``impedance`` (what the box impedance resists; also the fallback of
-    a cycle given no ``tau_J``). Off (``enabled: false``), position and yaw are the operator's alone.
+    the object from the joint torque sensors ``tau_J`` and the model, less the links' own inertial torque with
+    ``arm_inertia``, minus the wrench setpoints' sum, the object's modelled weight; plus its modelled ``m a``
+    with ``box_inertia``; the accelerations low-passed with the time constant ``acceleration_filter``; less its
+    bias, the mean of its first ``tare_time`` s, during which the setpoint holds) or ``impedance`` (what the box
+    impedance resists; also the fallback of a cycle given no ``tau_J``). Off (``enabled: false``), position and
+    yaw are the operator's alone.
     """
 
     enabled: bool = False
@@ -35,14 +37,16 @@ class FollowGains:
     damping: float = 300.0                    # N s/m
     yaw_stiffness: float = 200.0              # Nm/rad
     yaw_damping: float = 20.0                 # Nm s/rad
-    mass: Sequence[float] = (6.0, 6.0, 6.0)                   # kg, virtual, per world axis
-    admittance_damping: Sequence[float] = (75.0, 75.0, 75.0)  # N s/m (20, 20, 30 tuned the impedance estimate)
-    yaw_inertia: float = 1.0                  # kg m^2
-    yaw_admittance_damping: float = 3.0       # Nm s/rad (10 tuned the impedance estimate)
+    mass: Sequence[float] = (15.0, 15.0, 15.0)                   # kg, virtual, per world axis (impedance: 6)
+    admittance_damping: Sequence[float] = (110.0, 110.0, 110.0)  # N s/m (impedance estimate: 20, 20, 30)
+    yaw_inertia: float = 0.3                  # kg m^2 (impedance estimate: 1)
+    yaw_admittance_damping: float = 2.5       # Nm s/rad (impedance estimate: 10)
     handle: Sequence[float] = (0.10, 0.0, 0.0)   # m, object frame: where the person holds (their couple turns it)
     push_estimate: str = 'torque_sensors'     # PUSH_ESTIMATES
     box_inertia: bool = True                  # add the object's modelled m a to the sensed push
-    acceleration_filter: float = 0.02         # s, low pass of the estimate's acceleration (box_inertia)
+    arm_inertia: bool = True                  # subtract the arms' own link inertia (M qdd + C qd) from tau_J - g
+    acceleration_filter: float = 0.02         # s, low pass of the accelerations (box_inertia, arm_inertia)
+    tare_time: float = 0.5                    # s, the sensed push's first cycles: its bias (0: no tare)
 
     def validate(self) -> None:
         """``ValueError`` naming the first bad field."""
@@ -65,7 +69,7 @@ class FollowGains:
             raise ValueError('controller.follow.mass and yaw_inertia must be > 0 (the admittance divides by them)')
 
 
-_FLAGS = ('enabled', 'box_inertia')     # FollowGains' true / false keys
+_FLAGS = ('enabled', 'box_inertia', 'arm_inertia')     # FollowGains' true / false keys
 
 
 @dataclasses.dataclass(frozen=True)

@@ -101,22 +101,59 @@ class ReferenceController:
         R = pin.Quaternion(qm[0], qm[1], qm[2], qm[3]).toRotationMatrix()
         return np.concatenate((np.mean(pos, axis=0), R.reshape(-1), np.mean(vel, axis=0), np.mean(omg, axis=0)))
 
-    def follow(self, est: np.ndarray) -> np.ndarray:
-        """The co-manipulation's wrench per arm (n, 6), advancing its state."""
+    def inertial_torque(self, q, dq, qdd) -> np.ndarray:
+        """(n, 7) the links' own M(q) qdd + C(q, qd) qd: pinocchio's rnea less its gravity torque."""
+        model, data = self.model, self.data[0]
+        return np.array([pin.rnea(model, data, q[k], dq[k], qdd[k]) - pin.computeGeneralizedGravity(model, data, q[k])
+                         for k in range(self.n)])
+
+    def hand_wrenches(self, tau_J: np.ndarray, tau_in=None) -> np.ndarray:
+        """(n, 6) each hand's wrench on the object from its joint torques: the least squares of
+        J^T f = tau_J - g - tau_in (with the law's Tikhonov term, ``damping_pinv``)."""
+        reg = self.gains.damping_pinv * np.eye(6)
+        tau_in = np.zeros_like(tau_J) if tau_in is None else tau_in
+        return np.array([np.linalg.solve(J @ J.T + reg, J @ (tau_J[k] - self.gravity[k] - tau_in[k]))
+                         for k, J in enumerate(self.jac)])
+
+    def follow(self, est: np.ndarray, q, dq, tau_J=None) -> np.ndarray:
+        """The co-manipulation's wrench per arm (n, 6), advancing its state; the push from ``tau_J`` if given
+        (and ``follow.push_estimate`` is torque_sensors)."""
         fg, dt = self.gains.follow, self.dt
         R = est[3:12].reshape(3, 3)
         yaw = np.arctan2(R[1, 0], R[0, 0])
         if self.pair_state is None:
             self.pair_state = np.concatenate((est[:3], np.zeros(3), [yaw, 0.0]))
+            self.v_prev, self.acc = est[12:15].copy(), np.zeros(3)
+            self.dq_prev, self.qdd = dq.copy(), np.zeros_like(dq)
+            self.tared, self.bias = 0, np.zeros(4)
         s = self.pair_state
+        alpha = dt / (fg.acceleration_filter + dt)
+        self.acc += alpha * ((est[12:15] - self.v_prev) / dt - self.acc)
+        self.v_prev = est[12:15].copy()
+        self.qdd += alpha * ((dq - self.dq_prev) / dt - self.qdd)
+        self.dq_prev = dq.copy()
         f = fg.stiffness * (s[:3] - est[:3]) + fg.damping * (s[3:6] - est[12:15])
         e_yaw = np.arctan2(np.sin(s[6] - yaw), np.cos(s[6] - yaw))
         t_yaw = fg.yaw_stiffness * e_yaw + fg.yaw_damping * (s[7] - est[17])
-        push = -f
+        if tau_J is not None and fg.push_estimate == 'torque_sensors':
+            self.hand = self.hand_wrenches(tau_J, self.inertial_torque(q, dq, self.qdd) if fg.arm_inertia else None)
+            beyond = self.hand - self.w_world                   # the hands' wrench beyond the setpoints'
+            force = beyond[:, :3].sum(axis=0)
+            moment = sum(beyond[k, 3:] + np.cross(R @ self.grasp_p[k], beyond[k, :3]) for k in range(self.n))
+            mass = max(0.0, -self.w_world[:, :3].sum(axis=0) @ self.g / (self.g @ self.g))
+            raw = np.append((mass * self.acc if fg.box_inertia else 0.0) - force, -moment[2])
+            if self.tared < fg.tare_time / dt - 0.5:        # the tare: the first cycles' mean is the bias
+                self.tared += 1
+                self.bias += (raw - self.bias) / self.tared
+                raw = self.bias.copy()
+            push, moment_z = raw[:3] - self.bias[:3], raw[3] - self.bias[3]
+        else:
+            push = -f
+            moment_z = -t_yaw
         s[3:6] += dt * (push - np.asarray(fg.admittance_damping) * s[3:6]) / np.asarray(fg.mass)
         s[:3] += dt * s[3:6]
         rh = R @ np.asarray(fg.handle, dtype=float)
-        couple = -t_yaw - (rh[0] * push[1] - rh[1] * push[0])
+        couple = moment_z - (rh[0] * push[1] - rh[1] * push[0])
         s[7] += dt * (couple - fg.yaw_admittance_damping * s[7]) / fg.yaw_inertia
         s[6] += dt * s[7]
         self.estimated_push = np.concatenate((push, [couple]))
@@ -136,7 +173,7 @@ class ReferenceController:
         self.object_estimate = est
         w_all = self.w_world.copy()
         if gn.follow.enabled and advance:
-            w_all += self.follow(est)
+            w_all += self.follow(est, q, dq, None if tau_J is None else np.asarray(tau_J, dtype=float))
         obj_pos, obj_rot = est[:3], est[3:12].reshape(3, 3)
         v_obj, w_obj = est[12:15], est[15:18]
         for k in range(self.n):
