@@ -396,3 +396,58 @@ def test_the_law_runs_the_same_interpreted_and_compiled(n_arms):
         assert residual == r
         for i in range(n_arms):
             assert compiled.arm_capacity(rows.a, rows.P, rows.lo, rows.hi, i, s) == _capacities(rows, s)[i]
+
+
+def test_the_two_arm_law_ends_on_the_root_plain_bisection_finds():
+    """The two-arm law stops bisecting once both capacities are linear over its bracket and solves that piece's
+    quadratic: on random rows (weak to strong couplings, some arms clipped at 0 or infeasible) its lambda is the one
+    a plain bisection of ``lambda - c_1 / (c_1 + c_2)`` to 1e-14 reaches (within 1e-12), in a fraction of the
+    capacity evaluations where both arms lift (a root on a kink of either capacity, or where one is clipped at 0, is
+    bisected to the end as before)."""
+    import capacity_core.sharing_law as law
+
+    def bisection(a, P, lo, hi):
+        lo_lam, hi_lam, s = 0.0, 1.0, [0.0, 0.0]
+        while hi_lam - lo_lam > 1e-14:
+            lam = 0.5 * (lo_lam + hi_lam)
+            s[0], s[1] = lam, 1.0 - lam
+            c0, c1 = (max(law.arm_capacity(a, P, lo, hi, i, s), 0.0) for i in (0, 1))
+            share0 = c0 / (c0 + c1) if c0 + c1 > 0.0 else 0.5
+            lo_lam, hi_lam = (lam, hi_lam) if lam - share0 < 0.0 else (lo_lam, lam)
+        return 0.5 * (lo_lam + hi_lam)
+
+    calls = [0]
+    piece = law.arm_capacity_piece
+
+    def counted(*args):
+        calls[0] += 1
+        return piece(*args)
+
+    rng = np.random.default_rng(7)
+    kinds, lifting_calls = set(), []
+    for k in range(300):
+        rows = _random_rows(rng, 2)
+        a, P, lo, hi = rows.lists()
+        if k % 3 == 0:   # strong couplings: arms clipped at 0, infeasible moments
+            P = (np.asarray(P) * 8.0).tolist()
+        s, c = [0.0, 0.0], [0.0, 0.0]
+        law.arm_capacity_piece = counted
+        try:
+            calls[0] = 0
+            law.moment_aware_shares(a, P, lo, hi, 1e-14, 200, s, c)
+        finally:
+            law.arm_capacity_piece = piece
+        expected = bisection(a, P, lo, hi)
+        s0 = [expected, 1.0 - expected]
+        c_expected = [law.arm_capacity(a, P, lo, hi, i, s0) for i in (0, 1)]
+        if min(c_expected) > 0.0:
+            kinds.add('both lift')
+            lifting_calls.append(calls[0])
+        else:
+            kinds.add('one or none lifts')
+        np.testing.assert_allclose(c, c_expected, rtol=1e-9, atol=1e-9)
+        total = sum(max(v, 0.0) for v in c_expected)
+        if total > 0.0:
+            np.testing.assert_allclose(s, [max(v, 0.0) / total for v in c_expected], atol=1e-12)
+    assert kinds == {'both lift', 'one or none lifts'}
+    assert np.median(lifting_calls) <= 30 and np.mean(np.array(lifting_calls) <= 40) >= 0.95, lifting_calls

@@ -18,8 +18,23 @@ _ROWS = (_f8[:, ::1], _f8[:, :, ::1], _f8[:, ::1], _f8[:, ::1])
 
 @overload(sharing_law.arm_capacity, jit_options={'cache': True, 'nogil': True})
 def _arm_capacity_in_compiled_code(a, P, lo, hi, i, shares):
-    """moment_aware_shares calls sharing_law.arm_capacity: in compiled code, that same function compiled."""
+    """sharing_law's functions call each other: in compiled code, each the same function compiled."""
     return sharing_law.arm_capacity
+
+
+@overload(sharing_law.arm_capacity_piece, jit_options={'cache': True, 'nogil': True})
+def _arm_capacity_piece_in_compiled_code(a, P, lo, hi, i, shares):
+    return sharing_law.arm_capacity_piece
+
+
+@overload(sharing_law._same_piece, jit_options={'cache': True, 'nogil': True})
+def _same_piece_in_compiled_code(c_lo, row_lo, c_hi, row_hi):
+    return sharing_law._same_piece
+
+
+@overload(sharing_law._root_on_piece, jit_options={'cache': True, 'nogil': True})
+def _root_on_piece_in_compiled_code(a, P, lo_lam, hi_lam, c0, row0, c1, row1):
+    return sharing_law._root_on_piece
 
 
 arm_capacity = njit(_f8(*_ROWS, types.int64, _f8[::1]), cache=True, nogil=True)(sharing_law.arm_capacity)
