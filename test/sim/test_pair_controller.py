@@ -273,6 +273,9 @@ def _edited_controller_yaml(tmp_path, edit):
     (lambda c: c['follow'].update(mass=[1.0, 0.0, 1.0]), 'mass'),
     (lambda c: c['follow'].update(admittance_damping=[1.0, 2.0]), 'controller.follow.admittance_damping'),
     (lambda c: c['follow'].update(handle=[0.1, float('nan'), 0.0]), 'controller.follow.handle'),
+    (lambda c: c['follow'].update(push_estimate='wishes'), 'controller.follow.push_estimate'),
+    (lambda c: c['follow'].update(arm_inertia='yes'), 'controller.follow.arm_inertia'),
+    (lambda c: c['follow'].update(tare_time=-0.1), 'controller.follow.tare_time'),
 ])
 def test_bad_gains_name_the_key(tmp_path, edit, words):
     path = _edited_controller_yaml(tmp_path, edit)
