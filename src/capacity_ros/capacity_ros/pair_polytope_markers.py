@@ -76,7 +76,7 @@ PARAMETERS = {
                        {'range': (0.0, 60.0)}),
     'method': ('vertex_search', 'Vertex search of capacity_core: vertex_search (the paper), sasaki or chiacchio',
                {'choices': tuple(capacity_core.METHODS)}),
-    **wake_period_parameter(0.002),
+    **wake_period_parameter(0.0),
 }
 
 

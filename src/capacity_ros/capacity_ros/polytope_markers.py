@@ -76,7 +76,7 @@ PARAMETERS = {
     'tau_max': (None, 'Nm, upper joint torque limits in model joint order; unset: the URDF effort limits'),
     'include_gravity': (True, 'Residual polytope: subtract the gravity torque g(q)'),
     'alpha': (0.4, 'Opacity of the polytope and ellipsoid markers, in [0, 1]'),
-    **wake_period_parameter(0.002),
+    **wake_period_parameter(0.0),
 }
 
 POLYTOPE_RGB = (0.1, 0.45, 0.9)

@@ -82,9 +82,10 @@ def spin_lean(node, until=None, serve_period=0.25, executor=None, wake_period=0.
     serves the rest (default: one of its own, shut down after).
 
     ``wake_period`` (s of wall time, 0: none): wake at most once per period and take everything that arrived
-    meanwhile, for an observer off the control path (the bag recorder, the marker nodes): woken by each message,
-    on two cores it takes the CPU from the nodes the lockstep simulation waits for (every sample still arrives:
-    the readers' histories hold what a period brings).
+    meanwhile, for an observer off the control path (the bag recorder: 10 ms halves its CPU in a default run,
+    0.61-0.69 -> 0.32-0.34 s; the marker nodes' 10 Hz work is not the wake-ups, 2 ms saved nothing there). Every
+    sample still arrives (the readers' histories hold what a period brings). It did not change the lockstep
+    experiment's real-time factor, which the serial sim -> capacity -> split chain bounds (measured A/B).
 
     Callbacks must be plain functions (no coroutines), as in this package's nodes.
     """
