@@ -8,4 +8,6 @@ max_orientation_error_deg: 3.0   # deg, object vs the target orientation, throug
 drop_height: 0.05                # m below the target: the object has come down (onto the operator)
 max_operator_weight_share: 0.05  # mean vertical operator force / true weight, after settle_time
 max_operator_saturation: 0.01    # fraction of the time (after settle_time) the operator's force is at its cap
+max_demand_error: 0.05           # |weight the split was made for - true weight| / true weight, after settle_time:
+                                 # a split told the wrong mass publishes margins that are not the arms'
 saturation_level: 0.99           # the operator's force counts as saturated at this fraction of its cap

@@ -60,4 +60,6 @@ def test_told_the_wrong_mass_the_operator_carries_the_rest_and_the_run_fails(run
     out, summary, _ = runs['told']
     assert summary['mass_source'] == 'given' and summary['mass_estimate'] is None
     assert summary['operator_weight_share'] > 0.10 and summary['success'] is False
+    assert summary['demand_error'] == pytest.approx(2.0 / 12.0, abs=1e-6)   # and the split's margins were 10 kg's
+    assert any('made for a weight 16.7 % off' in f for f in summary['failures']), summary['failures']
     assert not bag_messages(out / 'adaptive', '/object/mass_estimate')

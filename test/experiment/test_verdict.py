@@ -19,6 +19,7 @@ def _run(op_force_z, op_force_x=None, torque=0.5):
     k = len(run.share_t)
     run.capacities, run.setpoints = np.full((k, 1), 150.0), np.full((k, 1), WEIGHT)
     run.shares, run.stale, run.moment_residual = np.ones((k, 1)), np.zeros(k, bool), np.zeros(k)
+    run.demands = np.full(k, WEIGHT)
     run.commanded['left_arm'] = (t, np.tile(0.5 * np.array(list(LIMITS.values())), (len(t), 1)), JOINTS)
     run.object_error = (t, np.full(len(t), 0.005))
     run.object_height_error = np.zeros(len(t))
@@ -103,3 +104,21 @@ def test_every_failed_criterion_is_named_with_its_number():
     assert s['failures'] == ['torque above its limit (left_arm panda_joint6 at 1.050 of it)',
                              'object 45.0 mm off target (bound 30 mm)',
                              'object 3.50 deg off its orientation (bound 3 deg)']
+
+
+@pytest.mark.parametrize('told_kg, fails', [(10.0, True), (11.5, False), (12.5, False), (13.0, True)])
+def test_a_split_made_for_the_wrong_weight_fails(told_kg, fails):
+    """The arms carried the 12 kg (the operator nothing), but the split was made for ``told_kg``: its capacity
+    margins are the told load's, not the arms'. Beyond 5 % off the true weight the run fails, saying so."""
+    run = _run(0.0)
+    run.demands = np.full(len(run.share_t), told_kg * 9.81)
+    run.demands[:10] = WEIGHT                   # before the settle time: not judged
+    s = summarize(run, LIMITS, weight=WEIGHT, operator_force_max=30.0)
+    assert s['demand_error'] == pytest.approx(abs(told_kg - 12.0) / 12.0)
+    assert s['success'] is not fails
+    if fails:
+        pct = 100 * abs(told_kg - 12.0) / 12.0
+        assert s['failures'] == [f'the split was made for a weight {pct:.1f} % off the true one (bound 5 %): its '
+                                 "capacity margins are not the arms'"]
+    # without the true weight there is nothing to judge it against
+    assert np.isnan(summarize(run, LIMITS, operator_force_max=30.0)['demand_error'])

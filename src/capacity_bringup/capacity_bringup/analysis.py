@@ -44,6 +44,7 @@ class RunSeries:
     grasp: dict = field(default_factory=dict)             # arm -> GraspSeries (/<arm>/grasp_state)
     mass_estimate: tuple = None                           # (mass kg, std kg) the pair weighed, or None
     carriable_mass: np.ndarray = None                     # (k,) kg per LoadShare (what the split could carry)
+    demands: np.ndarray = None                            # (k,) N per LoadShare: the weight the split was made for
     target: tuple = None                                  # (t, (k, 3) m, (k, 4) wxyz) /object/target_pose, or None
     duration: float = 0.0
 
@@ -91,6 +92,7 @@ def load_run(bag_path):
         run.stale = np.array([m.stale for m in shares])
         run.moment_residual = np.array([m.moment_residual for m in shares])
         run.carriable_mass = np.array([m.carriable_mass for m in shares], dtype=float)
+        run.demands = np.array([m.demand for m in shares], dtype=float)
     for arm in arms:
         caps = [m for _, m in data.get(f'/{arm}/capacity', [])]
         run.capacity[arm] = (np.array([_stamp(m) for m in caps]), np.array([m.max_force for m in caps]))
@@ -167,6 +169,7 @@ class Verdict:
     drop_height: float = 0.05               # m below the target: the object has come down
     max_operator_weight_share: float = 0.05  # mean vertical operator force / true weight
     max_operator_saturation: float = 0.01   # fraction of the time the operator's force is at its cap
+    max_demand_error: float = 0.05          # |split's demand - true weight| / true weight: its margins are true
     saturation_level: float = 0.99          # fraction of the cap counted as saturated
 
     def __post_init__(self):
@@ -234,7 +237,16 @@ def summarize_grasp(run, slip_max_mm=MAX_GRASP_SLIP_MM, slip_max_deg=MAX_GRASP_S
             'grasp_failure': worst, 'grasp_failure_time': first, 'grasp': per_arm}
 
 
-def _failures(run, verdict, peak, within_limits, errors, orient, grasp, share, saturation):
+def demand_error(run, weight, t0):
+    """The largest ``|demand - weight| / weight`` of the splits from ``t0`` on (NaN without splits): how far the
+    weight the split was made for, so its published capacity margins, was from the weight carried."""
+    if run.demands is None or run.share_t is None or not weight:
+        return float('nan')
+    after = run.share_t >= t0
+    return float(np.max(np.abs(run.demands[after] - weight)) / weight) if after.any() else float('nan')
+
+
+def _failures(run, verdict, peak, within_limits, errors, orient, grasp, share, saturation, demand=float('nan')):
     """Why ``success`` is false, one reason per failed criterion in words and numbers ([]: success). The criteria
     of ``success`` are these tests and no others."""
     why = []
@@ -263,6 +275,9 @@ def _failures(run, verdict, peak, within_limits, errors, orient, grasp, share, s
     if saturation > verdict.max_operator_saturation:
         why.append(f"the operator's force at its cap {100 * saturation:.1f} % of the time (bound "
                    f'{100 * verdict.max_operator_saturation:g} %)')
+    if demand > verdict.max_demand_error:
+        why.append(f'the split was made for a weight {100 * demand:.1f} % off the true one (bound '
+                   f'{100 * verdict.max_demand_error:g} %): its capacity margins are not the arms\'')
     return why
 
 
@@ -292,7 +307,8 @@ def summarize(run, tau_max, weight=None, slip_max_mm=MAX_GRASP_SLIP_MM, slip_max
         object within verdict.max_position_error of the operator's target and max_orientation_error_deg of its
         orientation throughout (what a person watching would count), the operator's weight share at most
         max_operator_weight_share and its force saturated at most max_operator_saturation of the time (the
-        arms, not the person, carried); reflex_events;
+        arms, not the person, carried), and, with the true ``weight`` given, every split made for a weight within
+        max_demand_error of it (its capacity margins are the arms'; ``demand_error``); reflex_events;
         peak_torque_ratio (arm -> joint -> max |tau| / tau_max over the commanded torques and the
         torque reflexes' demanded torques); min_capacity_margin (N, smallest capacity minus
         setpoint of any arm over the run's fresh splits); max_object_error (m),
@@ -337,6 +353,7 @@ def summarize(run, tau_max, weight=None, slip_max_mm=MAX_GRASP_SLIP_MM, slip_max
     errors = run.object_error[1][after]
     orient = run.orientation_error[after]
     tilt = run.tilt[after]
+    true_weight = weight is not None
     weight = run.demand if weight is None else weight
     op_t, op_f, op_m = run.operator
     op_after = op_t >= t0
@@ -356,7 +373,8 @@ def summarize(run, tau_max, weight=None, slip_max_mm=MAX_GRASP_SLIP_MM, slip_max
         torque_saturation = float(np.mean(np.linalg.norm(op_m[op_after], axis=1)
                                           >= verdict.saturation_level * operator_torque_max))
     # success is "no criterion failed": the criteria are written once, in _failures
-    failures = _failures(run, verdict, peak, within_limits, errors, orient, grasp, share, saturation)
+    demand = demand_error(run, weight, t0) if true_weight else float('nan')
+    failures = _failures(run, verdict, peak, within_limits, errors, orient, grasp, share, saturation, demand)
     return {
         'success': not failures,
         'failures': failures,
@@ -375,6 +393,7 @@ def summarize(run, tau_max, weight=None, slip_max_mm=MAX_GRASP_SLIP_MM, slip_max
         'operator_weight_share': share,
         'operator_force_saturation': saturation,
         'operator_torque_saturation': torque_saturation,
+        'demand_error': demand,
         'max_moment_residual': _max(residual),
         'half_split_infeasible_time': half_infeasible_s,
         'stop_time': stop_time,
