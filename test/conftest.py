@@ -44,26 +44,23 @@ def ros(request):
 
 # --- shards: run_tests.sh runs the suite as parallel pytest processes, one ROS domain each -------------
 # Whole files go to one shard (their module fixtures run once), balanced by their measured wall time
-# (s, the per-file table at the end of a full fresh-clone run on this 2-core machine, 2026-12-21 after the CPU
-# cuts: 852 s wall; a file not listed counts DEFAULT_FILE_SECONDS).
+# (s, the per-file tables at the end of a full fresh-clone run on this 2-core machine with 3 shards, 2026-12-24:
+# 348 s wall, the shards 346 / 299 / 292 s with the previous table; a file not listed counts DEFAULT_FILE_SECONDS).
 FILE_SECONDS = {
-    'reliability/test_random_scenarios.py': 199, 'experiment/test_experiment.py': 191,
-    'experiment/test_max_mass.py': 129, 'experiment/test_capacity_map.py': 74, 'reliability/test_bad_input.py': 74,
-    'workspace/test_ros2_fallback.py': 64, 'reliability/test_parameters.py': 58, 'experiment/test_ctrl_c.py': 56,
-    'ros/test_capacity_node.py': 50, 'experiment/test_optimal_experiment.py': 49,
-    'experiment/test_map_kernel.py': 44, 'experiment/test_mass_estimate.py': 40,
-    'experiment/test_posture_experiment.py': 40, 'ros/test_load_sharing_node.py': 40, 'experiment/test_tf.py': 38,
-    'workspace/test_ctrl_c_any_moment.py': 34, 'reliability/test_node_faults.py': 27, 'sim/test_node.py': 22,
-    'ros/test_optimal_sharing.py': 22, 'experiment/test_plot.py': 21, 'ros/test_pair_polytope_markers.py': 20,
-    'ros/test_robot_description.py': 20, 'core/test_kernel_cache.py': 18, 'ros/test_polytope_markers.py': 15,
-    'ros/test_posture_node.py': 15, 'experiment/test_bag_pipeline.py': 13, 'reliability/test_core_fuzz.py': 13,
-    'sim/test_honest_physics.py': 12, 'core/test_plot_polytopes.py': 12, 'sim/test_scenario.py': 12,
-    'reliability/test_load_sharing_faults.py': 11, 'ros/test_load_weighing_node.py': 11,
-    'workspace/test_workspace.py': 9, 'sim/test_render.py': 9, 'experiment/test_map_collisions.py': 9,
-    'sim/test_actuation.py': 9, 'core/test_polytope.py': 8, 'sim/test_determinism.py': 8,
-    'sim/test_pair_controller.py': 7, 'ros/test_free_run_ticks.py': 7, 'sim/test_person.py': 6,
-    'workspace/test_package_boundaries.py': 6, 'sim/test_mujoco_grasp.py': 6, 'sim/test_hold.py': 5,
-    'sim/test_posture.py': 5,
+    'experiment/test_experiment.py': 98, 'reliability/test_random_scenarios.py': 96,
+    'experiment/test_max_mass.py': 53, 'workspace/test_ros2_fallback.py': 51, 'experiment/test_capacity_map.py': 49,
+    'ros/test_capacity_node.py': 46, 'experiment/test_ctrl_c.py': 37, 'experiment/test_optimal_experiment.py': 34,
+    'workspace/test_ctrl_c_any_moment.py': 33, 'experiment/test_posture_experiment.py': 30,
+    'ros/test_load_sharing_node.py': 29, 'experiment/test_tf.py': 28, 'sim/test_node.py': 28,
+    'reliability/test_bad_input.py': 27, 'reliability/test_parameters.py': 23, 'ros/test_optimal_sharing.py': 16,
+    'experiment/test_mass_estimate.py': 13, 'reliability/test_node_faults.py': 12, 'core/test_plot_polytopes.py': 12,
+    'ros/test_robot_description.py': 12, 'core/test_kernel_cache.py': 12, 'workspace/test_ros2_lifecycle_cli.py': 11,
+    'ros/test_polytope_markers.py': 11, 'experiment/test_map_collisions.py': 11,
+    'ros/test_pair_polytope_markers.py': 10, 'experiment/test_plot.py': 10, 'ros/test_load_weighing_node.py': 10,
+    'experiment/test_map_kernel.py': 10, 'experiment/test_bag_pipeline.py': 9,
+    'reliability/test_load_sharing_faults.py': 9, 'workspace/test_workspace.py': 9, 'ros/test_posture_node.py': 8,
+    'ros/test_load_sharing_lifecycle.py': 7, 'sim/test_render.py': 6, 'core/test_polytope.py': 6,
+    'ros/test_free_run_ticks.py': 5,
 }
 DEFAULT_FILE_SECONDS = 3
 
