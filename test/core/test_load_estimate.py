@@ -129,3 +129,28 @@ def test_the_window_refuses_an_uncertain_estimate_and_a_clock_going_back_starts_
     assert weighing.add(100_000_000, _sample(7.0)).mass == pytest.approx(7.0)
     with pytest.raises(ValueError, match='duration'):
         LoadWeighing(-1.0, G)
+
+
+def test_the_carried_load_check_warns_while_the_told_mass_is_off():
+    """CarriedLoadCheck: the sensed mass (estimate_load of every 8th sample, the mean of the last 10) against the
+    mass the split is made for; a single sample off (a push, a jolt) does not trip it, a told mass 20 % off does."""
+    import capacity_core
+
+    def sample(kg):
+        w = np.zeros((2, 6))
+        w[:, 2] = kg * 9.81 / 2.0
+        return capacity_core.LoadSample(wrenches=w, covariances=np.tile(np.eye(6) * 0.01, (2, 1, 1)),
+                                        tcp_rotations=np.tile(np.eye(3), (2, 1, 1)))
+
+    check = capacity_core.CarriedLoadCheck(9.81, tolerance=0.1)
+    out = [check.add(sample(12.0), 12.0) for _ in range(80)]
+    assert out == [None] * 80 and check.carried == pytest.approx(12.0)
+    check.add(sample(20.0), 12.0)              # one sample of 20 kg, not even taken (every 8th)
+    for k in range(7):
+        check.add(sample(20.0 if k == 6 else 12.0), 12.0)   # the 8th: taken, in a mean of 10
+    assert check.warning is None and check.carried == pytest.approx(12.8)
+    told = [check.add(sample(12.0), 10.0) for _ in range(8)]
+    assert told[-1].startswith('the arms carry 12.80 kg (their torque sensors), the split is made for 10.00 kg (+28 %)')
+    assert told[:-1] == [None] * 7             # judged on the samples it takes
+    with pytest.raises(ValueError):
+        capacity_core.CarriedLoadCheck(9.81, tolerance=0.0)

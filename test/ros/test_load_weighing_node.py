@@ -87,3 +87,23 @@ def test_without_measured_wrenches_it_says_why_and_splits_nothing(ros, processes
     # splitting now: weighing needs the object still at start-up, so estimate is refused with its reason
     [(ok, reason)] = _set_parameters(ros, '/load_sharing_node', mass_source='estimate').values()
     assert not ok and 'start-up' in reason
+
+
+def test_told_a_mass_the_sensors_do_not_carry_it_warns_until_told_right(ros, processes):
+    """mass_source given, told 8 kg while the hands' torque sensors carry 11.21 kg: the split's margins are not the
+    arms', and /diagnostics says so (a 2 s mean of the sensed mass, carried_mass_tolerance 10 %) while it splits;
+    told 11.2 kg (ramped in at object_mass_rate) the warning clears."""
+    from diagnostic_msgs.msg import DiagnosticStatus
+
+    pubs, shares, _, diagnostics = _start(ros, processes, '-p', 'mass_source:=given', '-p', 'object_mass:=8.0')
+    _stream(ros, pubs)
+    carried = np.linalg.norm(np.sum([FORCES[a] for a in ARMS], axis=0)) / 9.81
+    text = f'the arms carry {carried:.2f} kg (their torque sensors), the split is made for 8.00 kg (+40 %)'
+    assert ros.spin_until(lambda: diagnostics_matching(diagnostics, text), 15.0), processes.dump()
+    assert shares and shares[-1].demand == pytest.approx(8.0 * 9.81)       # it keeps splitting what it was told
+    [status] = diagnostics_matching(diagnostics, text)[-1:]
+    assert status.level == DiagnosticStatus.WARN
+    assert _set_parameters(ros, '/load_sharing_node', object_mass=11.2) == {'object_mass': (True, '')}
+    n = len(diagnostics)
+    assert ros.spin_until(lambda: any(s.message.startswith('sharing load') and s.level == DiagnosticStatus.OK
+                                      for a in diagnostics[n:] for s in a.status), 20.0), processes.dump()

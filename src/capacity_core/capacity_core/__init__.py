@@ -53,7 +53,7 @@ from .grasp import (
     object_description_from_dict,
     rpy_matrix,
 )
-from .load_estimate import LoadEstimate, LoadSample, LoadWeighing, estimate_load, measured_hand_wrench
+from .load_estimate import CarriedLoadCheck, LoadEstimate, LoadSample, LoadWeighing, estimate_load, measured_hand_wrench
 from .geometry import PolytopeFaces, extreme_points, minkowski_sum, polytope_faces
 from .kinematics import (
     coriolis_matrix,
@@ -164,6 +164,7 @@ __all__ = [
     "LoadEstimate",
     "estimate_load",
     "LoadWeighing",
+    "CarriedLoadCheck",
     # errors
     "CapacityError",
     "InputShapeError",

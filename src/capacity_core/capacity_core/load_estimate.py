@@ -22,7 +22,7 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-__all__ = ['measured_hand_wrench', 'LoadSample', 'LoadEstimate', 'estimate_load', 'LoadWeighing']
+__all__ = ['measured_hand_wrench', 'LoadSample', 'LoadEstimate', 'estimate_load', 'LoadWeighing', 'CarriedLoadCheck']
 
 
 def measured_hand_wrench(J: np.ndarray, tau_measured: np.ndarray, tau_gravity: np.ndarray,
@@ -172,3 +172,43 @@ class LoadWeighing:
         if self.last.mass_std <= self.max_std and self.last.scatter <= self.max_scatter:
             self.estimate = self.last
         return self.estimate
+
+
+class CarriedLoadCheck:
+    """Whether the split is made for the load the arms carry, on-line: the mass every ``every``-th sample holds
+    (:func:`estimate_load` of that sample), and the mean of the last ``window`` of them against the mass the split
+    is made for. A split told too little publishes capacity margins that are not the arms' (their feedback carries
+    the rest); :meth:`add` returns the warning while the mean is more than ``tolerance`` (a fraction) off, else None.
+    The mean spans ``window * every`` samples (default 80: 2 s at 40 Hz), so a person's push or an acceleration for
+    a moment does not trip it."""
+
+    def __init__(self, gravity: float, grasps: Optional[Sequence] = None, tolerance: float = 0.1,
+                 window: int = 10, every: int = 8):
+        if not tolerance > 0.0 or window < 1 or every < 1:
+            raise ValueError(f'CarriedLoadCheck: tolerance > 0, window and every >= 1, got {tolerance}, {window}, '
+                             f'{every}')
+        self.gravity, self.grasps, self.tolerance = gravity, grasps, tolerance
+        self.window, self.every = window, every
+        self.masses: list = []
+        self.carried: Optional[float] = None    # kg, the window's mean once full
+        self.warning: Optional[str] = None
+        self._count = 0
+
+    def add(self, sample: LoadSample, told_mass: float) -> Optional[str]:
+        self._count += 1
+        if self._count % self.every:
+            return self.warning
+        try:
+            self.masses.append(estimate_load([sample], self.gravity, self.grasps).mass)
+        except ValueError:           # the hands measure no force: nothing to compare
+            return self.warning
+        del self.masses[:-self.window]
+        if len(self.masses) < self.window:
+            return None
+        self.carried = float(np.mean(self.masses))
+        off = (self.carried - told_mass) / told_mass
+        self.warning = None if abs(off) <= self.tolerance else (
+            f'the arms carry {self.carried:.2f} kg (their torque sensors), the split is made for {told_mass:.2f} kg '
+            f"({100 * off:+.0f} %): its capacity margins are not the arms' (weigh the object, mass_source: "
+            'estimate, or set object_mass)')
+        return self.warning

@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-__all__ = ['force_jacobian', 'quaternion_matrix', 'tcp_pose', 'wrench_polytope_problem']
+__all__ = ['force_jacobian', 'load_sample', 'quaternion_matrix', 'tcp_pose', 'wrench_polytope_problem']
 
 
 def wrench_polytope_problem(msg):
@@ -50,3 +50,22 @@ def tcp_pose(msg):
     if not np.all(np.isfinite(p)):
         raise ValueError('tcp_pose.position is not finite')
     return p, quaternion_matrix(msg.tcp_pose.orientation)
+
+
+def load_sample(msgs):
+    """capacity_core.LoadSample of every arm's ArmCapacity (their measured hand wrenches, covariances and TCP
+    rotations; an unusable orientation counts as identity); None if a message has no measured wrench."""
+    import capacity_core
+
+    if any(len(m.measured_wrench) != 6 or len(m.measured_wrench_covariance) != 36 for m in msgs):
+        return None
+    rotations = []
+    for m in msgs:
+        try:
+            rotations.append(quaternion_matrix(m.tcp_pose.orientation))
+        except ValueError:
+            rotations.append(np.eye(3))
+    return capacity_core.LoadSample(
+        wrenches=np.array([m.measured_wrench for m in msgs], dtype=float),
+        covariances=np.array([np.reshape(m.measured_wrench_covariance, (6, 6)) for m in msgs], dtype=float),
+        tcp_rotations=np.array(rotations))

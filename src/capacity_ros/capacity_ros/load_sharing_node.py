@@ -63,7 +63,7 @@ from capacity_core.load_sharing import (ADAPTIVE, CONSTANT, HELD, NEEDS_WRENCH_P
                                         STRATEGIES, SplitSettings, TickInputs, TickSplit, optimal_split, split_load,
                                         split_tick)
 from capacity_core.tick_assembly import HOLD, OUT_OF_ORDER, SPLIT, TickAssembler
-from capacity_ros.arm_capacity_msg import quaternion_matrix, wrench_polytope_problem
+from capacity_ros.arm_capacity_msg import load_sample, quaternion_matrix, wrench_polytope_problem
 from capacity_ros.diagnostics import StatusReporter
 from node_runtime.lifecycle import guard_change_state, logged_transition
 from node_runtime.params import ParameterError, choice_problem, declare_parameters, warn_unknown_parameters
@@ -95,6 +95,8 @@ PARAMETERS = {
     'mass_estimate_stillness': (0.05, 'kg, the object counts as still when its window\'s samples scatter by at most '
                                       'this (one standard deviation); until then the window slides on',
                                 {'range': (0.0, 1000.0)}),
+    'carried_mass_tolerance': (0.1, 'fraction: warn on /diagnostics while the mass the torque sensors carry (2 s '
+                                    'mean) is this far from the one split', {'range': (1e-6, 10.0)}),
     'object_mass_rate': (1.0, 'kg/s, a changed object_mass is reached at most this fast, in the capacities\' time: '
                               'the demand ramps, and the node logs the ramp (0: at once)', {'range': (0.0, 1000.0)}),
     'gravity': (9.81, 'm/s^2, gravitational acceleration', {'range': (0.01, 100.0)}),
@@ -196,6 +198,7 @@ class LoadSharingNode(LifecycleNode):
         self.estimate_max_std = p['mass_estimate_max_std']
         self.estimate_stillness = p['mass_estimate_stillness']
         self.mass_rate = p['object_mass_rate']
+        self.carried_tolerance = p['carried_mass_tolerance']
         self.estimated_mass = None           # kg, once weighed (mass_source: estimate)
         self.settings = self._settings({name: p[name] for name in DYNAMIC})   # capacity_core SplitSettings
         self.active = False
@@ -226,6 +229,7 @@ class LoadSharingNode(LifecycleNode):
         # kg, the mass split now (ramping to settings.mass)
         self.mass_now = None if self.weighing else self.settings.mass
         self.ticks = TickAssembler(self.arms, self.timeout_ns, self.lag_ns)   # pairs the capacities into ticks
+        self.carried_check = capacity_core.CarriedLoadCheck(self.gravity, self.object_grasps, self.carried_tolerance)
         self.last_split = None    # HeldSplit: the last split published, what the arms hold
         self.last_publish = None  # node time of the last LoadShare
         self.stale_arms = []
@@ -539,26 +543,24 @@ class LoadSharingNode(LifecycleNode):
             self.status.report(DiagnosticStatus.WARN, split.reason, force=True)
         elif not split.feasible:
             self.status.report(DiagnosticStatus.WARN, split.reason)
-        else:
-            self.status.report(DiagnosticStatus.OK, f'sharing load ({self.settings.strategy})')
+        else:   # the demand against what the torque sensors carry (a told mass that is off: margins that lie)
+            carried = load_sample(msgs)
+            warning = None if carried is None else self.carried_check.add(carried, self.mass_now)
+            self.status.report(*((DiagnosticStatus.WARN, warning) if warning else
+                                 (DiagnosticStatus.OK, f'sharing load ({self.settings.strategy})')))
 
     def _weigh(self, msgs, stamp):
         """Add one tick to the weighing; True once the mass is known (then published and split from)."""
         est = self.weighing.estimate
         if est is None:
-            missing = [arm for arm, m in zip(self.arms, msgs)
-                       if len(m.measured_wrench) != 6 or len(m.measured_wrench_covariance) != 36]
+            missing = [arm for arm, m in zip(self.arms, msgs) if load_sample([m]) is None]
             if missing:
                 self.status.report(DiagnosticStatus.WARN, f"cannot weigh the object: no measured_wrench from {missing} "
                                    "(joint states without efforts, or capacity_node measured_wrench:=false?); give "
                                    "object_mass a number", force=True)
                 return False
-            sample = capacity_core.LoadSample(
-                wrenches=np.array([m.measured_wrench for m in msgs], dtype=float),
-                covariances=np.array([np.reshape(m.measured_wrench_covariance, (6, 6)) for m in msgs], dtype=float),
-                tcp_rotations=np.array([_rotation(m.tcp_pose.orientation) for m in msgs]))
             try:
-                est = self.weighing.add(stamp_ns(stamp), sample)
+                est = self.weighing.add(stamp_ns(stamp), load_sample(msgs))
             except ValueError as err:
                 self.status.report(DiagnosticStatus.WARN, f'cannot weigh the object: {err}', force=True)
                 self.weighing = self._new_weighing()
