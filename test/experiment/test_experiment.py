@@ -238,11 +238,11 @@ def test_lockstep_runs_reproduce_exactly(tmp_path, latency):
 
 def test_the_bags_record_the_force_polytope_markers(both_strategies):
     """Markers are on by default: each arm's polytope and the pair's Minkowski sum, drawn from the
-    capacities of that run. They run off the lockstep path on a 10 Hz timer of sim time, which advances
-    in 25 ms boundaries: one MarkerArray per timer period that fired, a period a loaded marker node
-    misses is skipped (an rcl timer does not catch up). Each is stamped with the capacity it draws (a
-    boundary's joint-state time). Asserted: the stream starts with the run (the sim waits for the marker
-    nodes' subscriptions), its stamps are boundary times, increasing, and it covers the run."""
+    capacities of that run. They run off the lockstep path, drawn on their samples' stamps (trigger
+    stamp_grid, off /clock): exactly one MarkerArray per 0.1 s of sim time, from the first boundary sample of
+    each period (boundaries every 25 ms: at the multiples of 0.1 s). Asserted: the stream starts with the run
+    (the sim waits for the marker nodes' subscriptions), its stamps are the multiples of 0.1 s, one each, and
+    it covers the run."""
     out, _ = both_strategies
     bag = out / 'adaptive'
     joint_end = max(_ns(m) for m in bag_messages(bag, '/left_arm/joint_states')) * 1e-9
@@ -251,10 +251,9 @@ def test_the_bags_record_the_force_polytope_markers(both_strategies):
         meshes = [m for a in arrays for m in a.markers if m.type == m.TRIANGLE_LIST]
         assert meshes and all(len(m.points) >= 3 * 4 and len(m.points) % 3 == 0 for m in meshes), topic
         stamps = np.array([_ns(m) for m in meshes]) * 1e-9
-        assert np.all(np.diff(stamps) > 0.0) and np.all(np.diff(stamps) < 1.0), (topic, stamps)
-        assert np.allclose(stamps / 0.025, np.round(stamps / 0.025), atol=1e-6), (topic, stamps)
-        assert stamps[0] <= 0.5 and stamps[-1] >= joint_end - 1.0, (topic, stamps[0], stamps[-1], joint_end)
-        assert len(stamps) >= 0.5 * 10 * joint_end, (topic, len(stamps), joint_end)
+        assert np.allclose(np.diff(stamps), 0.1, atol=1e-6), (topic, stamps)
+        assert np.allclose(stamps / 0.1, np.round(stamps / 0.1), atol=1e-6), (topic, stamps)
+        assert stamps[0] <= 0.5 and stamps[-1] >= joint_end - 0.1 - 1e-6, (topic, stamps[0], stamps[-1], joint_end)
 
 
 def test_the_bag_logs_each_stamped_message_at_its_stamp(both_strategies):

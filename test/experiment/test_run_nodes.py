@@ -21,12 +21,13 @@ def _sim_parameters(nodes):
 
 
 # joint_states per arm: capacity node, recorder (+ posture node, + polytope markers); /clock: 2 capacity
-# nodes, load sharing, recorder (+ 2 posture nodes, + 3 marker nodes); capacity: load sharing, recorder (+ pair markers)
+# nodes, load sharing, recorder (+ 2 posture nodes; the marker nodes draw on their samples' stamps, off /clock);
+# capacity: load sharing, recorder (+ pair markers)
 @pytest.mark.parametrize('options, state, clock, capacity, posture', [
-    ((), 3, 7, 3, False),
+    ((), 3, 4, 3, False),
     (('--no-markers',), 2, 4, 2, False),
     (('--posture', '--no-markers'), 3, 6, 2, True),
-    (('--posture',), 4, 9, 3, True)], ids=['markers', 'no_markers', 'posture', 'posture_markers'])
+    (('--posture',), 4, 6, 3, True)], ids=['markers', 'no_markers', 'posture', 'posture_markers'])
 def test_the_sim_waits_for_the_subscribers_the_table_has(tmp_path, options, state, clock, capacity, posture):
     from capacity_bringup.run_nodes import ready_counts, stop_stages
 

@@ -191,3 +191,34 @@ def test_invalid_parameters_exit_2_naming_the_parameter(args, parameter):
     assert code == 2, out
     assert f"'{parameter}'" in out
     assert 'Traceback' not in out
+
+
+def test_stamp_grid_draws_the_first_sample_of_each_period_without_a_clock(ros, processes):
+    """trigger stamp_grid (what the lockstep experiment runs, off /clock): 150 samples stamped 10 ms apart from
+    t = 100.004 s, in bursts of 10 (as a fast simulation delivers them), give exactly one MarkerArray per 0.1 s of
+    their stamps, each stamped with the first sample at or after that multiple, whatever the node's own clock."""
+    from builtin_interfaces.msg import Time
+    from visualization_msgs.msg import MarkerArray
+
+    start_polytope_markers(processes, 'right_arm', '-p', 'trigger:=stamp_grid')
+    received = ros.collect(MarkerArray, '/right_arm/force_polytope', qos=100)
+    pub = joint_state_publisher(ros, 'right_arm')
+    warm = joint_state(ros.node, PANDA_JOINTS, READY)
+    warm.header.stamp = Time(sec=50, nanosec=0)         # until it is drawn, the node's reader may not have matched
+    assert ros.spin_until(lambda: pub.publish(warm) or received, 10.0), processes.dump()
+    received.clear()
+    stamps = [100_004_000_000 + 10_000_000 * k for k in range(150)]
+    for start in range(0, len(stamps), 10):
+        for ns in stamps[start:start + 10]:
+            msg = joint_state(ros.node, PANDA_JOINTS, READY)
+            msg.header.stamp = Time(sec=ns // 10 ** 9, nanosec=ns % 10 ** 9)
+            pub.publish(msg)
+        ros.spin_for(0.02)
+    first_of_period = {}
+    for ns in stamps:
+        first_of_period.setdefault(ns // 100_000_000, ns)
+    expected = sorted(first_of_period.values())
+    assert ros.spin_until(lambda: len(received) >= len(expected), 10.0), (len(received), processes.dump())
+    ros.spin_for(0.3)
+    got = [a.markers[0].header.stamp.sec * 10 ** 9 + a.markers[0].header.stamp.nanosec for a in received]
+    assert got == expected

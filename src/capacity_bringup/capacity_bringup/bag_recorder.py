@@ -22,6 +22,9 @@ from node_runtime.runtime import run_node
 from node_runtime.spin import spin_observer, wake_period_parameter
 from capacity_bringup.bag import TRANSIENT_LOCAL_TOPICS, BagWriter, experiment_topics, message_class
 
+# A stamp this far from the recorder's clock is another clock's (the recorder's clock lags the data by its wake
+# period times the real-time factor: ~0.1 s at 10x; wall vs sim time differ by decades).
+STAMP_TOLERANCE_NS = 10 * 1_000_000_000
 RECORD_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 LATCHED_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -64,10 +67,13 @@ class BagRecorder(Node):
         self.bag.write(topic, self.last_stamp, data)
 
     def on_stamped(self, topic, data):
-        """A message whose CDR starts with a builtin_interfaces/Time (its header's stamp, /clock's clock)."""
+        """A message whose CDR starts with a builtin_interfaces/Time (its header's stamp, /clock's clock): logged at
+        that stamp, unless it is unset or from another clock than the recorder's (STAMP_TOLERANCE away: a node on
+        wall time in a sim-time recording would stretch the bag over decades), then at the node clock."""
         stamp = cdr_stamp_ns(data)
-        if stamp <= 0:
-            self.on_message(topic, data)    # an unstamped message: the node clock
+        now = self.get_clock().now().nanoseconds
+        if stamp <= 0 or abs(stamp - now) > STAMP_TOLERANCE_NS:
+            self.on_message(topic, data)
         else:
             self.bag.write(topic, stamp, data)
 

@@ -112,13 +112,16 @@ def run_nodes(strategy, args, bag, log_dir):
                       parameters=sim_time + (('output', bag), ('record_markers', bool(args.markers))),
                       subscribes=states + clock + capacities)]
     if args.markers:    # off the 40 Hz path: lockstep does not wait for them
+        # drawn at 10 Hz of the samples' (capacities') stamps, on arrival, off /clock: exactly one MarkerArray per
+        # 0.1 s of sim time, the same in every run (a timer of sim time skipped periods on a loaded machine)
+        grid = (('trigger', 'stamp_grid'),)
         for arm in ARMS:
             nodes.append(NodeSpec(f'polytope_markers_{arm}', 'capacity_ros', 'polytope_markers', OBSERVER,
                                   namespace=f'/{arm}', params_files=(cfg / 'polytope_markers.yaml',),
-                                  parameters=sim_time, subscribes=(f'/{arm}/joint_states',) + clock))
+                                  parameters=grid, subscribes=(f'/{arm}/joint_states',)))
         nodes.append(NodeSpec('pair_polytope_markers', 'capacity_ros', 'pair_polytope_markers', OBSERVER,
-                              parameters=sim_time + (('object_description', args.object_description),),
-                              subscribes=clock + capacities))
+                              parameters=grid + (('object_description', args.object_description),),
+                              subscribes=capacities))
     for arm in ARMS:
         # Lockstep: the sim publishes one joint state per 25 ms boundary, so trigger:=joint_state gives
         # exactly one capacity per boundary, from exactly that sample (whatever /clock's arrival order).

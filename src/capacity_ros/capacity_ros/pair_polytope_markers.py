@@ -70,6 +70,10 @@ PARAMETERS = {
     'display_arm': ('', 'Arm whose base frame and view of the object the markers use; empty: the first arm'),
     'rate_hz': (10.0, 'Hz, at most one MarkerArray per tick, only when a capacity arrived (node clock)',
                 {'range': (0.01, 1000.0)}),
+    'trigger': ('timer', "timer: at most one MarkerArray per tick of rate_hz on the node clock; stamp_grid: one per "
+                         "1/rate_hz of the capacities' stamps, drawn when both arms' first capacities of a period "
+                         'have arrived with one stamp (no clock needed: a lockstep simulation runs it off /clock)',
+                {'choices': ('timer', 'stamp_grid')}),
     'scale': (0.002, 'm/N, length a force of 1 N is drawn with (0.002: 100 N -> 0.2 m)', {'range': (1e-6, 1.0)}),
     'alpha': (0.4, 'Opacity of the polytope mesh', {'range': (0.0, 1.0)}),
     'max_stamp_skew': (0.05, 's, the two capacities summed must be stamped at most this far apart',
@@ -166,7 +170,10 @@ class PairPolytopeMarkersNode(Node):
         for arm in self.arms:
             self.create_subscription(ArmCapacity, f'{arm}/capacity',
                                      lambda msg, arm=arm: self.on_capacity(arm, msg), CAPACITY_QOS)
-        self.create_timer(1.0 / p['rate_hz'], self.on_tick)
+        self.grid_period_ns, self.grid_index = int(round(1e9 / p['rate_hz'])), None
+        self.on_grid = p['trigger'] == 'stamp_grid'
+        if not self.on_grid:
+            self.create_timer(1.0 / p['rate_hz'], self.on_tick)
         self.get_logger().info(
             f"{' + '.join(self.arms)} -> {self.marker_pub.topic_name} at the object ('{desc.name}'), "
             f"drawn in {self.display_arm}'s base frame, {p['rate_hz']:g} Hz, scale {self.scale:g} m/N")
@@ -186,6 +193,17 @@ class PairPolytopeMarkersNode(Node):
             return
         self.latest[arm] = (msg, polytope)
         self.fresh = True
+        if self.on_grid:
+            self.on_grid_capacity(msg)
+
+    def on_grid_capacity(self, msg):
+        """stamp_grid: draw the first pair of a period of the stamps, once both arms' capacities carry its stamp."""
+        stamp = Time.from_msg(msg.header.stamp).nanoseconds
+        index = stamp // self.grid_period_ns
+        if index != self.grid_index and all(v is not None and Time.from_msg(v[0].header.stamp).nanoseconds == stamp
+                                            for v in self.latest.values()):
+            self.grid_index = index
+            self.on_tick()
 
     def on_tick(self):
         if not self.fresh:

@@ -70,6 +70,10 @@ PARAMETERS = {
     'base_frame': ('', 'frame_id of the markers: the arm base frame (the URDF root link the kinematics is computed '
                        'in); empty: that root link\'s name (Panda: panda_link0)'),
     'rate_hz': (10.0, 'Hz, at most one MarkerArray per tick, only when a new joint state arrived (node clock)'),
+    'trigger': ('timer', "timer: at most one MarkerArray per tick of rate_hz on the node clock, from the latest "
+                         "sample; stamp_grid: one per 1/rate_hz of the samples' stamps, from the first sample at or "
+                         'after each multiple, drawn on arrival (no clock needed: a lockstep simulation runs it off '
+                         '/clock, exactly rate_hz of its time)', {'choices': ('timer', 'stamp_grid')}),
     'scale': (0.002, 'm/N, length a force of 1 N is drawn with (0.002: 100 N -> 0.2 m)'),
     'method': ('vertex_search', 'Vertex search of capacity_core: vertex_search (the paper), sasaki or chiacchio'),
     'tau_min': (None, 'Nm, lower joint torque limits in model joint order; unset: minus the URDF effort limits'),
@@ -192,9 +196,13 @@ class PolytopeMarkersNode(ArmNode):
         self.last_compute_time = 0.0
 
         self.marker_pub = self.create_publisher(MarkerArray, 'force_polytope', MARKER_QOS)
-        # the timer takes the latest sample: a history of 1, so a batched wake-up (wake_period) takes one
-        self.start_arm('polytope_markers', self.robot, depth=1)
-        self.create_timer(1.0 / p['rate_hz'], self.on_tick)
+        # timer: the tick takes the latest sample (a history of 1); stamp_grid: the first of each period, on arrival
+        grid = p['trigger'] == 'stamp_grid'
+        self.start_arm('polytope_markers', self.robot, depth=10 if grid else 1,
+                       sample_trigger=self.on_grid_sample if grid else None)
+        self.grid_period_ns, self.grid_index = int(round(1e9 / p['rate_hz'])), None
+        if not grid:
+            self.create_timer(1.0 / p['rate_hz'], self.on_tick)
         self.get_logger().info(
             f"{self.arm}: {self.robot.name} ({source}), joints {', '.join(self.robot.joint_names)}, "
             f"tip '{self.robot.tip_frame}' in '{self.base_frame}', "
@@ -202,6 +210,12 @@ class PolytopeMarkersNode(ArmNode):
         warn_unknown_parameters(self)
 
     # --------------------------------------------------------------------------- callbacks
+    def on_grid_sample(self):
+        index = self.input.stamp.nanoseconds // self.grid_period_ns
+        if index != self.grid_index:     # a new period of the stamps (or they went back)
+            self.grid_index = index
+            self.on_tick()
+
     def on_tick(self):
         if not self.input.take_fresh():   # no new sample since the last tick: the markers stay as they are
             return
