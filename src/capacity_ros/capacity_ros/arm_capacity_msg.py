@@ -10,7 +10,8 @@ import math
 
 import numpy as np
 
-__all__ = ['force_jacobian', 'load_sample', 'quaternion_matrix', 'tcp_pose', 'wrench_polytope_problem']
+__all__ = ['force_jacobian', 'load_sample', 'quaternion_matrix', 'rotation_or_identity', 'tcp_pose',
+           'wrench_polytope_problem']
 
 
 def wrench_polytope_problem(msg):
@@ -59,13 +60,16 @@ def load_sample(msgs):
 
     if any(len(m.measured_wrench) != 6 or len(m.measured_wrench_covariance) != 36 for m in msgs):
         return None
-    rotations = []
-    for m in msgs:
-        try:
-            rotations.append(quaternion_matrix(m.tcp_pose.orientation))
-        except ValueError:
-            rotations.append(np.eye(3))
     return capacity_core.LoadSample(
         wrenches=np.array([m.measured_wrench for m in msgs], dtype=float),
         covariances=np.array([np.reshape(m.measured_wrench_covariance, (6, 6)) for m in msgs], dtype=float),
-        tcp_rotations=np.array(rotations))
+        tcp_rotations=np.array([rotation_or_identity(m.tcp_pose.orientation) for m in msgs]))
+
+
+def rotation_or_identity(q):
+    """Rotation matrix of a TCP orientation, identity if it is unusable. load_sharing_node refuses a non-unit
+    quaternion wherever the rotations matter (hand moments, optimal); elsewhere an unusable one is ignored."""
+    try:
+        return quaternion_matrix(q)
+    except ValueError:
+        return np.eye(3)

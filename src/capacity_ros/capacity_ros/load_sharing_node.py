@@ -63,7 +63,7 @@ from capacity_core.load_sharing import (ADAPTIVE, CONSTANT, HELD, NEEDS_WRENCH_P
                                         STRATEGIES, SplitSettings, TickInputs, TickSplit, optimal_split, split_load,
                                         split_tick)
 from capacity_core.tick_assembly import HOLD, OUT_OF_ORDER, SPLIT, TickAssembler
-from capacity_ros.arm_capacity_msg import load_sample, quaternion_matrix, wrench_polytope_problem
+from capacity_ros.arm_capacity_msg import load_sample, rotation_or_identity, wrench_polytope_problem
 from capacity_ros.diagnostics import StatusReporter
 from node_runtime.lifecycle import guard_change_state, logged_transition
 from node_runtime.params import ParameterError, choice_problem, declare_parameters, warn_unknown_parameters
@@ -619,7 +619,7 @@ class LoadSharingNode(LifecycleNode):
         strategy needs them or the rules command balancing moments (their capacities at those moments)."""
         tick = TickInputs(capacities=np.array([m.max_force for m in msgs]),
                           directions=np.array([(m.direction.x, m.direction.y, m.direction.z) for m in msgs]),
-                          tcp_rotations=np.array([_rotation(m.tcp_pose.orientation) for m in msgs]), dt=dt)
+                          tcp_rotations=np.array([rotation_or_identity(m.tcp_pose.orientation) for m in msgs]), dt=dt)
         if self.settings.strategy not in NEEDS_WRENCH_POLYTOPES and self.grasps is None:
             return tick
         return dataclasses.replace(
@@ -668,15 +668,6 @@ class LoadSharingNode(LifecycleNode):
             values.update(shares=np.round(split.shares, 4).tolist(), feasible=split.feasible,
                           moment_residual_Nm=f'{split.moment_residual:.2e}')
         return values
-
-
-def _rotation(q):
-    """Rotation matrix of a TCP orientation. on_capacity refuses a non-unit quaternion wherever the
-    rotations are used (hand moments, optimal); elsewhere an unusable one is ignored (identity)."""
-    try:
-        return quaternion_matrix(q)
-    except ValueError:
-        return np.eye(3)
 
 
 def spin_until_configuration_error(node, executor=None):
