@@ -9,16 +9,6 @@ from capacity_testing import REPO
 from node_runtime import _rclpy_private as private
 
 
-@pytest.fixture
-def context():
-    import rclpy
-
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx)
-    yield ctx
-    rclpy.try_shutdown(context=ctx)
-
-
 def _node(context, name, **kwargs):
     from rclpy.node import Node
 

@@ -8,16 +8,6 @@ import pytest
 from node_runtime.spin import spin_lean
 
 
-@pytest.fixture
-def context():
-    import rclpy
-
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx)
-    yield ctx
-    rclpy.try_shutdown(context=ctx)
-
-
 def _wake_ups(times, gap=0.001):
     """How many separate wake-ups the callback times show (a new one after a silence longer than ``gap`` s)."""
     return 1 + sum(1 for a, b in zip(times, times[1:]) if b - a > gap)

@@ -39,3 +39,13 @@ class ArmNode(Node):
     def on_joint_state(self, msg):
         if self.input.accept(msg) and self.sample_trigger is not None:
             self.sample_trigger()
+
+    def new_grid_period(self, period_ns):
+        """Whether the latest accepted sample is the first of a period of ``period_ns`` of the samples' stamps (the
+        stamp_grid trigger: one tick per period, from the first sample at or after each multiple; a stamp that went
+        back starts a period too)."""
+        index = self.input.stamp.nanoseconds // period_ns
+        if index == getattr(self, '_grid_index', None):
+            return False
+        self._grid_index = index
+        return True

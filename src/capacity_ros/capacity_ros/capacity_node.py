@@ -112,7 +112,6 @@ class CapacityNode(ArmNode):
                        velocities=self.include_dynamics, clock_lag_tolerance=p['clock_lag_tolerance'],
                        efforts=self.measured_wrench)
         self.grid_period_ns = int(round(1e9 / p['rate_hz']))
-        self.grid_index = None     # stamp_grid: the period of the last published sample
         if p['trigger'] == 'timer':
             self.create_timer(1.0 / p['rate_hz'], self.on_tick)
         elif p['trigger'] == 'stamp_grid':   # no sample, no capacity: say so at the same rate
@@ -128,9 +127,7 @@ class CapacityNode(ArmNode):
 
     # --------------------------------------------------------------------------- callbacks
     def on_grid_sample(self):
-        index = self.input.stamp.nanoseconds // self.grid_period_ns
-        if self.grid_index is None or index != self.grid_index:   # a new period (or the clock went back)
-            self.grid_index = index
+        if self.new_grid_period(self.grid_period_ns):
             self.on_tick()
 
     def report_input_problem(self):

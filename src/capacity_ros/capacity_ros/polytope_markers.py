@@ -200,7 +200,7 @@ class PolytopeMarkersNode(ArmNode):
         grid = p['trigger'] == 'stamp_grid'
         self.start_arm('polytope_markers', self.robot, depth=10 if grid else 1,
                        sample_trigger=self.on_grid_sample if grid else None)
-        self.grid_period_ns, self.grid_index = int(round(1e9 / p['rate_hz'])), None
+        self.grid_period_ns = int(round(1e9 / p['rate_hz']))
         if not grid:
             self.create_timer(1.0 / p['rate_hz'], self.on_tick)
         self.get_logger().info(
@@ -211,9 +211,7 @@ class PolytopeMarkersNode(ArmNode):
 
     # --------------------------------------------------------------------------- callbacks
     def on_grid_sample(self):
-        index = self.input.stamp.nanoseconds // self.grid_period_ns
-        if index != self.grid_index:     # a new period of the stamps (or they went back)
-            self.grid_index = index
+        if self.new_grid_period(self.grid_period_ns):
             self.on_tick()
 
     def on_tick(self):
