@@ -309,3 +309,36 @@ def test_invalid_parameters_exit_2_naming_the_parameter(args, parameter):
     code, out = run_with_parameters('pair_polytope_markers', *args)
     assert code == 2, out
     assert f"'{parameter}'" in out and 'Traceback' not in out
+
+
+def test_stamp_grid_draws_the_first_pair_of_each_period_from_interleaved_bursts(ros, processes, pair_publishers):
+    """trigger stamp_grid (what the experiment runs, off /clock): capacities every 25 ms from t = 10 s, delivered arm
+    by arm in bursts of four (one arm's next capacities before the other's: as a loaded machine takes them), give
+    exactly one MarkerArray per 0.1 s of their stamps, each at its multiple (the first pair of that period)."""
+    from builtin_interfaces.msg import Time
+    from visualization_msgs.msg import MarkerArray
+
+    _start(processes, '-p', 'trigger:=stamp_grid')
+    received = ros.collect(MarkerArray, '/pair/force_polytope', qos=100)
+    for pub in pair_publishers:
+        ros.wait_for_subscribers(pub)
+    grasps = _grasps()
+    arms = [Arm(POSE1_LEFT, grasps['left_arm']), Arm(Q_RIGHT, grasps['right_arm'])]
+
+    def send(ns_list):
+        for pub, arm, name in zip(pair_publishers, arms, ARMS):
+            for ns in ns_list:
+                pub.publish(arm.message(name, Time(sec=ns // 10 ** 9, nanosec=ns % 10 ** 9)))
+
+    # until a first pair is drawn, a reader may not have matched: then the run starts
+    assert ros.spin_until(lambda: send([5_000_000_000]) or received, 10.0), processes.dump()
+    received.clear()
+    stamps = [10_000_000_000 + 25_000_000 * k for k in range(48)]
+    for start in range(0, len(stamps), 4):
+        send(stamps[start:start + 4])
+        ros.spin_for(0.05)
+    expected = [ns for ns in stamps if ns % 100_000_000 == 0]
+    assert ros.spin_until(lambda: len(received) >= len(expected), 10.0), (len(received), processes.dump())
+    ros.spin_for(0.3)
+    got = [a.markers[0].header.stamp.sec * 10 ** 9 + a.markers[0].header.stamp.nanosec for a in received]
+    assert got == expected

@@ -51,8 +51,10 @@ from node_runtime.params import ParameterError, declare_parameters, warn_unknown
 from node_runtime.runtime import run_node
 from node_runtime.spin import spin_observer, wake_period_parameter
 
-# the timer draws each arm's latest capacity: a history of 1 (a batched wake-up, wake_period, takes one per arm)
+# timer: it draws each arm's latest capacity (a history of 1); stamp_grid: every capacity counts (10)
 CAPACITY_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+GRID_CAPACITY_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+GRID_KEPT = 8   # capacities kept per arm by stamp (stamp_grid)
 MARKER_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 TOPIC = 'pair/force_polytope'   # relative: /pair/force_polytope in the root namespace
 
@@ -167,11 +169,12 @@ class PairPolytopeMarkersNode(Node):
         self.last_compute_time = 0.0
         self.status = StatusReporter(self, 'pair_polytope_markers', hardware_id='+'.join(self.arms))
         self.marker_pub = self.create_publisher(MarkerArray, TOPIC, MARKER_QOS)
-        for arm in self.arms:
-            self.create_subscription(ArmCapacity, f'{arm}/capacity',
-                                     lambda msg, arm=arm: self.on_capacity(arm, msg), CAPACITY_QOS)
-        self.grid_period_ns, self.grid_index = int(round(1e9 / p['rate_hz'])), None
         self.on_grid = p['trigger'] == 'stamp_grid'
+        for arm in self.arms:
+            self.create_subscription(ArmCapacity, f'{arm}/capacity', lambda msg, arm=arm: self.on_capacity(arm, msg),
+                                     GRID_CAPACITY_QOS if self.on_grid else CAPACITY_QOS)
+        self.grid_period_ns, self.grid_index = int(round(1e9 / p['rate_hz'])), None
+        self.by_stamp = {arm: {} for arm in self.arms}     # stamp_grid: each arm's recent capacities by stamp
         if not self.on_grid:
             self.create_timer(1.0 / p['rate_hz'], self.on_tick)
         self.get_logger().info(
@@ -194,15 +197,20 @@ class PairPolytopeMarkersNode(Node):
         self.latest[arm] = (msg, polytope)
         self.fresh = True
         if self.on_grid:
-            self.on_grid_capacity(msg)
+            self.on_grid_capacity(arm, msg, polytope)
 
-    def on_grid_capacity(self, msg):
-        """stamp_grid: draw the first pair of a period of the stamps, once both arms' capacities carry its stamp."""
+    def on_grid_capacity(self, arm, msg, polytope):
+        """stamp_grid: draw the first pair of a period of the stamps, once both arms' capacities of one stamp are in
+        (each arm's last few kept by stamp: taken arm by arm, one arm's next capacity may come before the other's)."""
         stamp = Time.from_msg(msg.header.stamp).nanoseconds
+        recent = self.by_stamp[arm]
+        recent[stamp] = (msg, polytope)
+        while len(recent) > GRID_KEPT:
+            del recent[min(recent)]
         index = stamp // self.grid_period_ns
-        if index != self.grid_index and all(v is not None and Time.from_msg(v[0].header.stamp).nanoseconds == stamp
-                                            for v in self.latest.values()):
+        if index != self.grid_index and all(stamp in self.by_stamp[a] for a in self.arms):
             self.grid_index = index
+            self.latest = {a: self.by_stamp[a][stamp] for a in self.arms}
             self.on_tick()
 
     def on_tick(self):
