@@ -70,4 +70,5 @@ def test_the_stamp_a_cdr_message_starts_with():
         assert _starts_with_stamp(cls) and cdr_stamp_ns(serialize_message(msg)) == 12_345_678_901, cls
     assert _starts_with_stamp(Clock) and cdr_stamp_ns(serialize_message(Clock(clock=stamp))) == 12_345_678_901
     assert not _starts_with_stamp(TFMessage) and not _starts_with_stamp(MarkerArray)
-    assert cdr_stamp_ns(b'\x00\x01\x00\x00') == 0
+    assert cdr_stamp_ns(b'\x00\x01\x00\x00') is None
+    assert cdr_stamp_ns(serialize_message(Clock())) == 0     # a simulation's first /clock: a stamp like any

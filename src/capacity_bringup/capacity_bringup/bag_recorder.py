@@ -68,11 +68,12 @@ class BagRecorder(Node):
 
     def on_stamped(self, topic, data):
         """A message whose CDR starts with a builtin_interfaces/Time (its header's stamp, /clock's clock): logged at
-        that stamp, unless it is unset or from another clock than the recorder's (STAMP_TOLERANCE away: a node on
-        wall time in a sim-time recording would stretch the bag over decades), then at the node clock."""
+        that stamp (0 too: a simulation's first), unless it is from another clock than the recorder's
+        (STAMP_TOLERANCE away: a node on wall time in a sim-time recording would stretch the bag over decades, an
+        unset stamp in a wall-time one), then at the node clock."""
         stamp = cdr_stamp_ns(data)
         now = self.get_clock().now().nanoseconds
-        if stamp <= 0 or abs(stamp - now) > STAMP_TOLERANCE_NS:
+        if stamp is None or abs(stamp - now) > STAMP_TOLERANCE_NS:
             self.on_message(topic, data)
         else:
             self.bag.write(topic, stamp, data)
@@ -91,9 +92,9 @@ def _starts_with_stamp(cls):
 
 def cdr_stamp_ns(data):
     """ns of the builtin_interfaces/Time a CDR message starts with (int32 sec, uint32 nanosec after the 4-byte
-    encapsulation header, whose second byte says the byte order); 0 if too short."""
+    encapsulation header, whose second byte says the byte order); None if too short."""
     if len(data) < 12:
-        return 0
+        return None
     sec, nanosec = struct.unpack_from('<iI' if data[1] == 1 else '>iI', data, 4)
     return sec * 1_000_000_000 + nanosec
 
