@@ -353,7 +353,8 @@ def summarize(run, tau_max, weight=None, slip_max_mm=MAX_GRASP_SLIP_MM, slip_max
     errors = run.object_error[1][after]
     orient = run.orientation_error[after]
     tilt = run.tilt[after]
-    true_weight = weight is not None
+    # against the true weight only: the default, the split's own demand, would judge the split by itself
+    demand = demand_error(run, weight, t0) if weight is not None else float('nan')
     weight = run.demand if weight is None else weight
     op_t, op_f, op_m = run.operator
     op_after = op_t >= t0
@@ -373,7 +374,6 @@ def summarize(run, tau_max, weight=None, slip_max_mm=MAX_GRASP_SLIP_MM, slip_max
         torque_saturation = float(np.mean(np.linalg.norm(op_m[op_after], axis=1)
                                           >= verdict.saturation_level * operator_torque_max))
     # success is "no criterion failed": the criteria are written once, in _failures
-    demand = demand_error(run, weight, t0) if true_weight else float('nan')
     failures = _failures(run, verdict, peak, within_limits, errors, orient, grasp, share, saturation, demand)
     return {
         'success': not failures,

@@ -194,9 +194,14 @@ class CarriedLoadCheck:
         self.warning: Optional[str] = None
         self._count = 0
 
-    def add(self, sample: LoadSample, told_mass: float) -> Optional[str]:
+    def due(self) -> bool:
+        """Whether the next :meth:`add` takes its sample (a caller builds one only then)."""
+        return (self._count + 1) % self.every == 0
+
+    def add(self, sample: Optional[LoadSample], told_mass: float) -> Optional[str]:
+        """One tick: ``sample`` is used on every ``every``-th (None: none measured), the warning returned."""
         self._count += 1
-        if self._count % self.every:
+        if self._count % self.every or sample is None:
             return self.warning
         try:
             self.masses.append(estimate_load([sample], self.gravity, self.grasps).mass)

@@ -544,8 +544,8 @@ class LoadSharingNode(LifecycleNode):
         elif not split.feasible:
             self.status.report(DiagnosticStatus.WARN, split.reason)
         else:   # the demand against what the torque sensors carry (a told mass that is off: margins that lie)
-            carried = load_sample(msgs)
-            warning = None if carried is None else self.carried_check.add(carried, self.mass_now)
+            check = self.carried_check
+            warning = check.add(load_sample(msgs) if check.due() else None, self.mass_now)
             self.status.report(*((DiagnosticStatus.WARN, warning) if warning else
                                  (DiagnosticStatus.OK, f'sharing load ({self.settings.strategy})')))
 
