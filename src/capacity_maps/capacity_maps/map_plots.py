@@ -97,21 +97,24 @@ def plot_slice(ds, z: float, yaw: float, mass: float, path: str,
 
 def region_mesh(volume: np.ndarray, coords: Sequence[np.ndarray], level: float):
     """Marching-cubes surface of ``volume >= level`` over the grid ``coords`` (x, y, z arrays):
-    vertices (k, 3) in m, faces (f, 3). NaN counts as below; the volume is padded so the surface is
-    closed at the grid's faces. None when no grid point reaches ``level``."""
+    vertices (k, 3) in m, faces (f, 3). NaN and -inf count as ``level - 1``. The region is known
+    only at the grid points, so the surface is clipped to the grid's box: the volume is padded with
+    a below-level layer whose coordinates are those of the grid's outer layer, which puts every
+    vertex of a crossing into the padding onto the grid's face (a closed cap there). Inside the box
+    the surface is marching cubes' of the unpadded grid. None when no grid point reaches
+    ``level``."""
     from skimage.measure import marching_cubes
 
-    vol = np.nan_to_num(np.asarray(volume, float), nan=-np.inf)
+    low = level - 1.0
+    vol = np.nan_to_num(np.asarray(volume, float), nan=low, neginf=low, posinf=level + 1.0)
     if not np.any(vol >= level):
         return None
-    low = level - 1.0
-    vol = np.pad(np.maximum(vol, low), 1, constant_values=low)
+    vol = np.pad(vol, 1, constant_values=low)
     verts, faces, _, _ = marching_cubes(vol, level=level, allow_degenerate=False)
-    out = np.empty_like(verts)
+    out = np.empty(verts.shape, float)
     for d, c in enumerate(coords):
         c = np.asarray(c, float)
-        step = c[1] - c[0] if c.size > 1 else 0.01
-        padded = np.concatenate(([c[0] - step], c, [c[-1] + (c[-1] - c[-2] if c.size > 1 else step)]))
+        padded = np.concatenate(([c[0]], c, [c[-1]]))
         out[:, d] = np.interp(verts[:, d], np.arange(padded.size), padded)
     return out, faces
 
