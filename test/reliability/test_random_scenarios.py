@@ -172,3 +172,66 @@ def test_no_torque_reflex_while_the_published_margin_is_positive(runs):
             margins = last.capacities - last.setpoints
             assert not (last.feasible and np.all(margins > 0.0)), (rs.seed, e, margins)
     assert tripped >= 1
+
+
+#: The default path (config/scenarios/fig3_four_poses.yaml) with the lambda rule: at 12 kg (carried), at 15.25 kg
+#: (beyond its README max_mass of 15.00 kg: left joint 2 trips at 3.42 s) and at 15.5 kg (infeasible from the start).
+DEFAULT_PATH_MASSES = (12.0, 15.25, 15.5)
+
+
+@pytest.fixture(scope='module')
+def default_path_runs(sim_config, panda):
+    """{mass: RunResult} of the lambda rule on the default path, in-process (about 5 s in all)."""
+    import types
+
+    from dual_arm_sim.scenario import load_scenario
+
+    path = types.SimpleNamespace(seed=-1, scenario=load_scenario(sim_config.scenario_path))
+    return {m: run_random(sim_config.with_mass(m), path, panda) for m in DEFAULT_PATH_MASSES}
+
+
+def _first_torque_reflex(run):
+    return min((e.time for e in run.reflexes if e.reason == 'torque_limit'), default=np.inf)
+
+
+def _margin_positive(split):
+    """The published margin: every arm's capacity - setpoint > 0, and feasible."""
+    return bool(split.feasible and np.all(split.capacities - split.setpoints > 0.0))
+
+
+def _last_split_before(run, t):
+    """The split the arms held at ``t`` (the last one computed at or before it)."""
+    return [split for ts, split in run.splits if ts <= t][-1]
+
+
+def test_default_path_carried_with_a_positive_margin_all_along(default_path_runs):
+    run = default_path_runs[12.0]
+    assert run.reflexes == [] and run.duration == pytest.approx(20.0)
+    assert all(_margin_positive(split) for _, split in run.splits)
+    margins = [float(np.min(s.capacities - s.setpoints)) for _, s in run.splits]
+    assert len(margins) == 801 and min(margins) > 5.0       # 40 Hz for 20 s; measured 11.4 N
+
+
+def test_default_path_infeasible_from_the_start_is_published_before_its_reflex(default_path_runs):
+    run = default_path_runs[15.5]
+    trip = _first_torque_reflex(run)
+    assert trip == 0.0                # at the brake release: the split computed before it says so
+    assert not _margin_positive(_last_split_before(run, trip))
+
+
+def test_default_path_beyond_max_mass_trips_in_the_move(default_path_runs):
+    trip = _first_torque_reflex(default_path_runs[15.25])
+    assert 3.0 < trip < 4.0           # the move out of pose 1, not the brake release: the case below
+
+
+@pytest.mark.xfail(strict=True, reason='the lambda rule publishes a margin of +0.19 N at 3.40 s and left joint 2 '
+                   'trips at 3.42 s: the arm controller\'s feedback at the start of the move (0.69 Nm on joint 2) '
+                   'exceeds torque_reserve (0.5 Nm), which the capacities leave for it')
+def test_default_path_beyond_max_mass_publishes_a_nonpositive_margin_before_its_reflex(default_path_runs):
+    """What the lambda rule's published margin promises: beyond its max_mass, the split the arms hold when a
+    joint trips says so. It does not yet (measured: +0.19 N at 3.40 s, the reflex at 3.42 s; 15.15 and 15.2 kg
+    likewise, their margins positive all along); strict, so the fix shows."""
+    run = default_path_runs[15.25]
+    trip = _first_torque_reflex(run)
+    last = _last_split_before(run, trip)
+    assert not _margin_positive(last), (trip, last.capacities - last.setpoints)
