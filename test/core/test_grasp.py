@@ -96,6 +96,8 @@ def _gripper(**change):
     ({'grasp': _gripper(friction=-0.3)}, r'parallel_gripper\.friction'),
     ({'grasp': _gripper(grip_force=0.0)}, r'parallel_gripper\.grip_force'),
     ({'grasp': _gripper(grip_force=150.0)}, r'grip_force 150.0 N is above'),
+    ({'grasp': _gripper(grip_force=500.0, grip_force_max=1000.0)},
+     r"grip_force_max 1000.0 N is above the Franka Hand's datasheet maximum 140 N"),
     ({'grasp': _gripper(pad_size=[0.05, 0.02])}, r'pad_size'),
     ({'grasp': _gripper(colour='red')}, r'parallel_gripper: unknown key'),
     ({'grasp': {**GRASP, 'fixture': {'force_max': [1, 1, 1]}}}, r'fixture: missing key'),

@@ -299,11 +299,12 @@ def test_weak_grip_fails_the_run_with_its_grasp(runs):
     assert '[adaptive] FAILED' in result.stdout and 'grasp ' in result.stdout
 
 
-@pytest.mark.parametrize('grip_force, expected', [(None, 'no such file'), (150.0, 'grip_force')])
-def test_bad_object_description_is_one_line_and_exit_2(tmp_path, capsys, grip_force, expected):
+@pytest.mark.parametrize('gripper, expected', [(None, 'no such file'), ({'grip_force': 150.0}, 'grip_force 150'),
+                                             ({'grip_force': 500.0, 'grip_force_max': 1000.0}, 'grip_force_max 1000')])
+def test_bad_object_description_is_one_line_and_exit_2(tmp_path, capsys, gripper, expected):
     from capacity_bringup.experiment import parse_args
 
-    path = tmp_path / 'missing.yaml' if grip_force is None else _object_file(tmp_path, 'strong', grip_force=grip_force)
+    path = tmp_path / 'missing.yaml' if gripper is None else _object_file(tmp_path, 'strong', **gripper)
     with pytest.raises(SystemExit) as exit_:
         parse_args(['--object', str(path), '--out', str(tmp_path / 'out')])
     err = capsys.readouterr().err

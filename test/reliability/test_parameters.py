@@ -90,6 +90,7 @@ BAD_CONFIGS = {
     'sim_friction_negative': (('friction_viscous: [0.1,', 'friction_viscous: [-0.1,'), None, 'sim_config'),
     'sim_delay_not_multiple': (('actuation_delay: 0.001', 'actuation_delay: 0.0015'), None, 'sim_config'),
     'sim_grasp_outside': (None, ('position: [0.0, 0.15, 0.06]', 'position: [0.0, 0.45, 0.06]'), 'sim_config'),
+    'sim_grip_force_max_above_the_hand': (None, ('grip_force_max: 140.0', 'grip_force_max: 1000.0'), 'sim_config'),
     'ls_grasp_outside': (None, ('position: [0.0, 0.15, 0.06]', 'position: [0.0, 0.45, 0.06]'), 'object_description'),
     'ls_grasp_missing_arm': (None, ('right_arm:', 'third_arm:'), 'object_description'),
     'ls_description_missing': (None, None, 'object_description'),
@@ -181,7 +182,9 @@ def test_unusable_hardware_or_object_description_exits_2_naming_it(results, case
     assert code == 2, f'{case}: exit {code}\n{text[-2000:]}'
     assert f"'{BAD_CONFIGS[case][2]}'" in text and 'Traceback' not in text, text[-2000:]
     words = {'sim_friction_negative': 'friction_viscous', 'sim_delay_not_multiple': 'actuation_delay',
-             'sim_grasp_outside': 'does not stand on the object', 'ls_grasp_outside': 'does not stand on the object',
+             'sim_grasp_outside': 'does not stand on the object',
+             'sim_grip_force_max_above_the_hand': "grip_force_max 1000.0 N is above the Franka Hand's",
+             'ls_grasp_outside': 'does not stand on the object',
              'ls_grasp_missing_arm': 'right_arm', 'ls_description_missing': 'No such file'}[case]
     assert words in text, text[-2000:]
 

@@ -28,12 +28,16 @@ from .exceptions import CapacityError, InputShapeError, NonFiniteInputError
 
 __all__ = ['Grasp', 'GraspSpec', 'ObjectDescription', 'ObjectDescriptionError', 'load_object_description',
            'object_description_from_dict', 'grasp_spec_from_dict', 'rpy_matrix', 'balancing_moments',
-           'moment_balance_residual', 'MOMENT_ALLOCATIONS', 'GRASP_TYPES', 'FIXTURE', 'PARALLEL_GRIPPER']
+           'moment_balance_residual', 'MOMENT_ALLOCATIONS', 'GRASP_TYPES', 'FIXTURE', 'PARALLEL_GRIPPER',
+           'FRANKA_HAND_GRIP_FORCE_MAX']
 
 MOMENT_ALLOCATIONS = ('equal',)
 #: How the hands hold the object (``grasp.type`` of the object description).
 FIXTURE, PARALLEL_GRIPPER = 'fixture', 'parallel_gripper'
 GRASP_TYPES = (FIXTURE, PARALLEL_GRIPPER)
+#: N, the Franka Hand's maximum grasping force (datasheet: 70 N continuous, 140 N peak): the parallel gripper's
+#: ``grip_force_max`` cannot be set above it (the hand's motor, not a setting).
+FRANKA_HAND_GRIP_FORCE_MAX = 140.0
 
 
 class ObjectDescriptionError(CapacityError):
@@ -153,7 +157,8 @@ def grasp_spec_from_dict(raw, where='grasp'):
 
     Both sections are read and checked whatever the type (a file switches type by one word). Raises
     :class:`ObjectDescriptionError` naming the key: an unknown type, a missing or unknown key, a value that is
-    not positive and finite (friction, grip force, limits, sizes), a grip force above ``grip_force_max``, pads
+    not positive and finite (friction, grip force, limits, sizes), a ``grip_force_max`` above
+    :data:`FRANKA_HAND_GRIP_FORCE_MAX`, a grip force above ``grip_force_max``, pads
     larger than the handle.
     """
     if not isinstance(raw, dict):
@@ -166,6 +171,9 @@ def grasp_spec_from_dict(raw, where='grasp'):
         raise ObjectDescriptionError(f'{where}.type must be one of {list(GRASP_TYPES)}, got {kind!r}')
     fixture = _section(f'{where}.fixture', raw.get('fixture'), _FIXTURE_KEYS)
     gripper = _section(f'{where}.parallel_gripper', raw.get('parallel_gripper'), _GRIPPER_KEYS)
+    if gripper['grip_force_max'] > FRANKA_HAND_GRIP_FORCE_MAX:
+        raise ObjectDescriptionError(f"{where}.parallel_gripper.grip_force_max {gripper['grip_force_max']} N is above "
+                                     f"the Franka Hand's datasheet maximum {FRANKA_HAND_GRIP_FORCE_MAX:g} N")
     if gripper['grip_force'] > gripper['grip_force_max']:
         raise ObjectDescriptionError(f"{where}.parallel_gripper.grip_force {gripper['grip_force']} N is above the "
                                      f"hand's maximum grip_force_max {gripper['grip_force_max']} N")
