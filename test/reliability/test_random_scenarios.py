@@ -10,7 +10,9 @@ import pytest
 
 from reliability_util import COVER_HEADROOM, format_table, run_random, verdict
 
-COUNT = 24     # seeds 0..23: 24 paths of 3 poses, 5.8 s each (about 15 s in all)
+COUNT = 24     # seeds 0..23: 24 paths of 3 poses, 9.6 s each (about 20 s in all)
+#: N, how far a simulated arm's capacity at the end of a hold may be from the prediction (see the test)
+HOLD_END_ATOL = 4.0
 
 
 @pytest.fixture(scope='module')
@@ -61,7 +63,14 @@ def test_covered_paths_end_without_reflex_and_within_every_limit(runs):
 
 def test_predicted_capacities_are_what_the_simulated_arms_have(runs):
     """The classification is made at the IK-settled configurations; the simulated arms, at the
-    end of each hold, have those capacities (so 'ahead of time' predicts the run)."""
+    end of each hold, have those capacities (so 'ahead of time' predicts the run).
+
+    Compared: each arm's predicted capacity at the null-space fixed point of a pose against the simulated
+    arm's at the 40 Hz update nearest the end of that pose's hold (0.6 s for the first pose, 1.0 s after
+    each 3.5 s move). After a move the redundant joint is still converging on the fixed point (posture
+    gains of a few Nm/rad), so the two differ by a few N: at most 2.96 N on seeds 0..23 (seed 17's right
+    arm at the end of its last hold). The bound, 4 N per arm, leaves 1 N for platform differences and keeps
+    the pair's error (8 N, 6.8 % of G) inside COVER_HEADROOM (10 % of G), which the covered verdict rests on."""
     for rs, pc, r in runs:
         if r.reflexes:
             continue
@@ -69,8 +78,7 @@ def test_predicted_capacities_are_what_the_simulated_arms_have(runs):
         for pose in pc.capacities.poses:
             k = int(np.argmin(np.abs(times - pose.time)))
             for arm, c in pose.capacity.items():
-                # holds of 0.8 s: the redundant joint is still settling (a few N, see COVER_HEADROOM)
-                assert r.capacity_log[k][1][arm] == pytest.approx(c, abs=0.05 * pc.weight), \
+                assert r.capacity_log[k][1][arm] == pytest.approx(c, abs=HOLD_END_ATOL), \
                     (rs.seed, pose.pose, arm)
 
 
