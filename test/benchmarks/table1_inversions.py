@@ -194,6 +194,11 @@ def sample(robot, kind, n, rng):
 
 
 def main(argv=None):
+    """Print the markdown table of matrix inversions per polytope: for each robot, the project's benchmark row,
+    then one row per hypothesis on the paper's Table I, (1) sampling, (2) gravity, (3) pruning order and literal
+    solves, (4) what is counted, (5) the Ker J basis, (6) tip frame and torque limits, the paper's setup, and
+    pycapacity (and the authors' Jacobians with ``--authors-octave``) on the same configurations; each row's
+    inversions mean±sd (max) over ``--configs`` seeded configurations."""
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--configs", type=int, default=1000)
     ap.add_argument("--seed", type=int, default=0)

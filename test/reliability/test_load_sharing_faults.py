@@ -118,6 +118,11 @@ class Driver:
 
 
 def test_faulty_capacity_streams_never_give_a_fresh_split_from_stale_data(ros, processes):
+    """One load_sharing_node on sim time, fed capacities by hand, through every fault of a capacity stream in turn:
+    none yet, normal, the node's clock lagging its capacities, delayed within and beyond the timeout, one arm
+    dropped, an older sample after a newer one, a sample from the future, malformed capacities, the clock stepping
+    back (far, and less than clock_lag_tolerance). Each case: which splits are fresh, which are held stale, what
+    /diagnostics says; no fresh split ever uses a stale or rejected capacity."""
     node = start_load_sharing_node(processes, '-p', 'use_sim_time:=true')
     d = Driver(ros)
     d.wait_ready()
@@ -139,7 +144,7 @@ def test_faulty_capacity_streams_never_give_a_fresh_split_from_stale_data(ros, p
     # The node's clock lags its capacities (its /clock samples lost or late, as rclpy subscribes /clock best
     # effort: 125 ms were seen beside a CPU hog): capacities up to clock_lag_tolerance ahead of it are fresh,
     # one split per tick, and nothing is held while the other arm's capacity of the tick is on its way.
-    # (Judged stale, a lockstep run lost that tick's split, or got an extra stale one: issue 12.)
+    # (Judged stale, a lockstep run would lose that tick's split, or get an extra stale one.)
     t = 10.5
     d.clock(t)
     d.send('right_arm', 90.0, t, answered=False)

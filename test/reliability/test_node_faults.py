@@ -136,6 +136,12 @@ def _check_invariants(obs):
 
 
 def test_faults_during_a_lockstep_run(ros, processes, tmp_path):
+    """A lockstep run of the sim, both capacity nodes and the load-sharing node holding a pose, through three
+    faults in turn: (1) malformed joint states beside the sim's, each refused and counted; (2) the right capacity
+    node killed (the split held stale from the moment its last capacity times out) and restarted (fresh again);
+    (3) the load-sharing node killed (the sim goes on, on the held setpoints) and restarted (nothing published
+    until it has both capacities). Then the invariants: every stale split repeats the last fresh one, every fresh
+    one from capacities within the timeout of each other, no torque over its limit, no reflex."""
     from sensor_msgs.msg import JointState
 
     scenario = tmp_path / 'hold.yaml'

@@ -403,6 +403,33 @@ SINGLE_SIGNATURE = types.Tuple((_f8_2d, types.int64, types.int64, types.int64, t
 # ---------------------------------------------------------------------------
 @njit(cache=True, nogil=True)
 def _vertex_search_impl(J, lo, hi, rank_tol, tol, dedup_tol, cap):
+    """The vertices of the force polytope ``{f : lo <= J^T f <= hi}`` by the paper's vertex search.
+
+    Inputs: ``J`` (m x n) the Jacobian, ``lo``/``hi`` (n) the residual joint-torque limits (already checked:
+    finite, ``lo <= hi``), ``rank_tol`` the SVD's relative rank threshold, ``tol`` the tolerance of the box and
+    ``[0, 1]`` tests, ``dedup_tol`` the distance under which two vertices are one, ``cap`` the size of the
+    vertex buffer. Returns ``(vertices (count x m), n_inversions, n_checks, rank, status)``: ``n_inversions``
+    the LU factorisations made, ``n_checks`` the face origins tested; ``status`` is STATUS_OK, or
+    STATUS_BUFFER_FULL (no vertices) when more than ``cap`` were found (:func:`_vertex_search_core` reruns
+    with a larger buffer).
+
+    A torque is written ``tau = lo + sum_j alpha_j d_j e_j`` with ``d = hi - lo`` and ``alpha`` in
+    ``[0, 1]^n``; it is produced by a force iff it lies in range(J^T), i.e. ``V2^T tau = 0`` with ``V2`` a
+    basis of Ker J. The steps:
+
+    1. SVD ``J = U S V1^T`` (one-sided Jacobi), rank ``r``; ``V2`` (the ``k = n - r`` columns of ``Q``) its
+       complement. Rank 0: the polytope is the origin if ``lo <= 0 <= hi``, else empty.
+    2. Precompute ``W[p] = d_p V2[p, :]`` (joint p's face vector on Ker J), ``V2^T lo``, and
+       ``Pd = (U S^-1 V1^T) diag(d)``, so that a vertex is ``f = P lo + sum_j alpha_j Pd[:, j]``.
+    3. For every combination of ``r`` *fixed* joints (the others are the ``k`` *free* ones), and each of the
+       ``2^r`` face origins ``tau_o`` (every fixed joint at its lower or upper limit, built incrementally by
+       pattern bits): keep the origin only if ``V2^T tau_o`` lies in the bounding box of ``T alpha`` over
+       ``[0, 1]^k`` (``T = -V2^T [d_j e_j]`` over the free joints; the paper's bounds condition), rows
+       tested move-to-front so a hopeless combination is dropped early.
+    4. For a combination with an origin left: LU-factor ``T`` once (an inversion; singular: skipped), and per
+       surviving origin solve ``T alpha = V2^T tau_o``; an ``alpha`` inside ``[0, 1]^k`` (within ``tol``)
+       gives the vertex ``f``, added unless within ``dedup_tol`` of one already found.
+    """
     m, n = J.shape
     U = np.empty((m, m))
     s = np.empty(m)
