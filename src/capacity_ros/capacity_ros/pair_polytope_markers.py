@@ -40,7 +40,6 @@ from capacity_msgs.msg import ArmCapacity
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from rclpy.time import Time
 from visualization_msgs.msg import MarkerArray
 
 import capacity_core
@@ -50,6 +49,7 @@ from capacity_ros.polytope_markers import delete_marker, mesh_marker, vertical_a
 from node_runtime.params import ParameterError, declare_parameters, warn_unknown_parameters
 from node_runtime.runtime import run_node
 from node_runtime.spin import spin_observer, wake_period_parameter
+from node_runtime.stamps import NS, header_ns
 
 # timer: it draws each arm's latest capacity (a history of 1); stamp_grid: every capacity counts (10)
 CAPACITY_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
@@ -202,7 +202,7 @@ class PairPolytopeMarkersNode(Node):
     def on_grid_capacity(self, arm, msg, polytope):
         """stamp_grid: draw the first pair of a period of the stamps, once both arms' capacities of one stamp are in
         (each arm's last few kept by stamp: taken arm by arm, one arm's next capacity may come before the other's)."""
-        stamp = Time.from_msg(msg.header.stamp).nanoseconds
+        stamp = header_ns(msg)
         recent = self.by_stamp[arm]
         recent[stamp] = (msg, polytope)
         while len(recent) > GRID_KEPT:
@@ -222,7 +222,7 @@ class PairPolytopeMarkersNode(Node):
             return
         self.fresh = False
         (msg_a, a), (msg_b, b) = (self.latest[arm] for arm in self.arms)
-        skew = abs((Time.from_msg(msg_a.header.stamp) - Time.from_msg(msg_b.header.stamp)).nanoseconds) * 1e-9
+        skew = abs(header_ns(msg_a) - header_ns(msg_b)) / NS
         if skew > self.max_skew:
             self.status.report(DiagnosticStatus.WARN, f'capacities stamped {skew:.3f} s apart (> max_stamp_skew '
                                f'{self.max_skew:g} s): not summed')
