@@ -51,7 +51,7 @@ def run_experiments(outs, *args, timeout=300):
             stderr.seek(0)
             results.append(subprocess.CompletedProcess(proc.args, proc.returncode, stdout.read(), stderr.read()))
     finally:
-        from capacity_bringup.experiment import stop_process_groups
+        from capacity_bringup.processes import stop_process_groups
 
         stop_process_groups({str(k): p for k, p in enumerate(procs) if p.poll() is None})
         for pair in files:
@@ -97,7 +97,7 @@ class CleanBuild:
         try:
             self.proc.wait(max(1.0, self.deadline - time.monotonic()))
         except subprocess.TimeoutExpired:
-            from capacity_bringup.experiment import stop_process_group
+            from capacity_bringup.processes import stop_process_group
 
             stop_process_group(self.proc)
         self.log.seek(0)
@@ -105,7 +105,7 @@ class CleanBuild:
 
     def close(self):
         if self.proc.poll() is None:
-            from capacity_bringup.experiment import stop_process_group
+            from capacity_bringup.processes import stop_process_group
 
             stop_process_group(self.proc)
         self.log.close()
@@ -142,13 +142,13 @@ class Processes:
 
     def stop(self, proc, timeout=10.0):
         """SIGINT like Ctrl-C; returns the exit code (SIGKILL after ``timeout``)."""
-        from capacity_bringup.experiment import stop_process_group
+        from capacity_bringup.processes import stop_process_group
 
         return stop_process_group(proc, timeout)
 
     def stop_all(self):
         """Stop every process like Ctrl-C, all at once (their shutdowns overlap); {name: exit code}."""
-        from capacity_bringup.experiment import stop_process_groups
+        from capacity_bringup.processes import stop_process_groups
 
         codes = stop_process_groups({k: proc for k, proc in enumerate(self.procs)})
         return {proc.name: codes[k] for k, proc in enumerate(self.procs)}

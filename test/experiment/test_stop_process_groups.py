@@ -5,7 +5,7 @@ import signal
 import subprocess
 import sys
 
-from capacity_bringup.experiment import stop_process_groups
+from capacity_bringup.processes import stop_process_groups
 
 STUBBORN = ('import faulthandler, signal, time; faulthandler.enable(); {ignore}'
             'print("up", flush=True); time.sleep(60)')

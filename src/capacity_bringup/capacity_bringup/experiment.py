@@ -33,8 +33,7 @@ from pathlib import Path
 
 from capacity_bringup.analysis import Verdict, load_run, summarize
 from capacity_bringup.plot import plot_run
-from capacity_bringup.processes import (INTERRUPTS, SUPERVISORS, Supervisor, stop_process_group,  # noqa: F401
-                                        stop_process_groups)
+from capacity_bringup.processes import INTERRUPTS, SUPERVISORS, Supervisor
 from capacity_bringup.run_nodes import (ARMS, LOCKSTEP_PERIOD, RUN_STATS_FILE, SIM, ready_counts, run_nodes,
                                         stop_stages)
 from node_runtime.stamps import stamp_s

@@ -30,14 +30,14 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
-from capacity_core.posture import PostureOptimizer, PostureStep  # noqa: F401  (re-exported)
+from capacity_core.posture import PostureOptimizer
 from capacity_ros.arm_node import ArmNode, arm_name
 from node_runtime.params import ParameterError, declare_parameters, warn_unknown_parameters
 from capacity_ros.robot_params import robot_from_parameters, robot_parameters
 from node_runtime.runtime import run_node
 from node_runtime.spin import spin_lean
 
-__all__ = ['PostureOptimizer', 'PostureStep', 'PostureNode', 'main']
+__all__ = ['PostureNode', 'main']
 
 TARGET_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 TRIGGERS = ('timer', 'joint_state')

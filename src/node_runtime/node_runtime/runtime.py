@@ -22,9 +22,9 @@ from rclpy.signals import SignalHandlerOptions
 from node_runtime._rclpy_private import RCLError
 from node_runtime.spin import new_executor, spin as spin_default
 from node_runtime.params import ParameterError
-from node_runtime.signals import StopSignals, ignore_while_exiting, interrupt_on_sigterm  # noqa: F401  (re-exported)
+from node_runtime.signals import StopSignals, ignore_while_exiting
 
-__all__ = ['run_node', 'ros_args_error', 'interrupt_on_sigterm', 'EXIT_INTERRUPTED', 'EXIT_BAD_INPUT']
+__all__ = ['run_node', 'ros_args_error', 'EXIT_INTERRUPTED', 'EXIT_BAD_INPUT']
 
 EXIT_INTERRUPTED = 0   # Ctrl-C / SIGTERM
 EXIT_BAD_INPUT = 2
