@@ -45,7 +45,9 @@ arms:
     q_posture: [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]
 
 # What a real Panda pair has (dual_arm_sim.hardware.HardwareSpec, sources there). The experiment's
-# --ideal switch replaces all of it (and the operator's limits) with the idealised first version.
+# --ideal switch replaces all of it with idealised robots, for comparison (HardwareSpec.ideal: no friction,
+# actuation delay or torque-rate limit, brakes of unlimited torque, no position/velocity reflex or supervisor,
+# the controllers on the true object state) and the operator's limits with 150 N / 25 Nm.
 hardware:
   friction_coulomb: [0.55, 0.87, 0.64, 1.28, 0.84, 0.30, 0.56]   # Nm (Gaz et al., RA-L 2019)
   friction_viscous: [0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1]         # Nm s/rad (assumed)

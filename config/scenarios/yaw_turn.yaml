@@ -1,6 +1,6 @@
 # The default path (fig3_four_poses: the same four positions and times, 20 s) while the operator
 # also turns the box about the vertical: +0.15 rad at pose 2, -0.15 rad at pose 3, +0.15 rad at
-# pose 4 (0.3 rad = 17 deg between poses 2 and 3 in 2.5 s). Issue 19's yaw-turning case: the
+# pose 4 (0.3 rad = 17 deg between poses 2 and 3 in 2.5 s). The yaw-turning case: the
 # yaw is the operator's (the pair holds only roll and pitch), so with the person it is carried
 # by the pair's co-manipulation following the person's couple.
 name: yaw_turn

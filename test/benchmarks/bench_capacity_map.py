@@ -1,4 +1,4 @@
-"""Capacity map throughput (issue 11): object poses per second of the lambda-rule map, IK included.
+"""Capacity map throughput: object poses per second of the lambda-rule map, IK included.
 
     source capacity_ws/setup.bash
     python test/benchmarks/bench_capacity_map.py [--grid default|small|large] [--repeat 3] [--optimal]

@@ -10,7 +10,7 @@ ArmCapacity carrying its stamp) - (its stamp): publish -> DDS -> node (wait for 
 compute, publish) -> DDS -> probe, i.e. an upper bound of "JointState arriving to the ArmCapacity
 computed from it". The node's own compute time (ArmCapacity.compute_time) is reported too.
 
-Target (issue 4): >= 990 Hz sustained, p99 latency <= 1 ms. Note the tick is a timer
+Target: >= 990 Hz sustained, p99 latency <= 1 ms. Note the tick is a timer
 independent of the joint states: a sample waits 0..1 ms (uniform) for the next 1 kHz tick.
 
 Usage: source capacity_ws/setup.bash; python test/benchmarks/bench_capacity_node.py

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""capacity_node under four spinners: node CPU per ArmCapacity, latency, compute time (issue 12).
+"""capacity_node under four spinners: node CPU per ArmCapacity, latency, compute time.
 
 Is the private lean spinner (``node_runtime.spin.spin_lean``, rclpy internals) still worth it, or
 does public API get the same? The real ``CapacityNode`` runs (``rate_hz`` 1000, wall clock) in a

@@ -82,7 +82,7 @@ def test_optimal_split_equals_the_world_frame_lp(object_pos, object_rpy, base_ya
 
 def test_optimal_carries_more_than_the_paper_rule_at_the_weak_pose():
     """Pose 1 of the default scenario: the lambda rule's carriable mass is F_max / g; the wrench LP's
-    (hands <= 40 N sideways, <= 10 Nm) is larger — the ceiling the issue measured (21.8 kg)."""
+    (hands <= 40 N sideways, <= 10 Nm) is larger: a static ceiling of 21.8 kg."""
     built, q = _cell((0.45, -0.25, 0.22), (0.0, 0.0, 0.0), (0.0, 0.0))
     robot = capacity_core.load_robot('panda')
     data = robot.create_data()

@@ -1,4 +1,4 @@
-"""capacity_map (issue 11): the map against the slow reference, its NetCDF file, map-drawn paths,
+"""capacity_map: the map against the slow reference, its NetCDF file, map-drawn paths,
 the placement volume against a direct count, Dask with 1 and 2 workers, bad input."""
 import json
 import subprocess

@@ -1,5 +1,5 @@
 """Ctrl-C / SIGTERM on the entry points: a clean stop (exit 0, no traceback), no process left behind,
-the bag finalised (issue 12, item 4)."""
+the bag finalised."""
 import os
 import signal
 import subprocess

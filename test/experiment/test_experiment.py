@@ -189,8 +189,8 @@ def test_lockstep_runs_reproduce_exactly(tmp_path, latency):
     with the hog and with the other run's, more load than one run beside the hog had.
 
     Beside the hog the nodes' sim clocks lag the data (rclpy receives /clock best effort, depth 1): a
-    capacity ahead of the load-sharing node's clock once counted as stale, losing that tick's split or
-    adding a stale one (issue 12; the load-sharing node's clock_lag_tolerance)."""
+    capacity ahead of the load-sharing node's clock, counted as stale, would lose that tick's split or add
+    a stale one (the load-sharing node's clock_lag_tolerance counts it fresh)."""
     import os
     import signal
     import sys

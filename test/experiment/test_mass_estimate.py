@@ -1,7 +1,7 @@
 """The load weighed by the arms (mass_source: estimate), end to end: the sim's torque sensors, the capacity nodes'
 measured wrenches, the load-sharing node's weighing on the brakes, then the split of what it weighed.
 
-The case of issue 19: the node is told 10 kg (--mass 10) and the box weighs 12 kg. Told, the arms carry 10 kg
+The case: the node is told 10 kg (--mass 10) and the box weighs 12 kg. Told, the arms carry 10 kg
 and the operator the rest (17 % of the weight, measured); weighed, the arms carry it. Oracle: the simulated
 box's true mass and, in the bag, the operator's force during the hold (what the arms cannot see).
 """

@@ -1,5 +1,5 @@
-"""Bad input gives one clear line naming the file or parameter, exit code 2, no traceback (issue 12,
-item 5; the experiment's checks before any node starts: item 6)."""
+"""Bad input gives one clear line naming the file or parameter, exit code 2, no traceback (the nodes' parameters
+and files, and the experiment's checks before any node starts)."""
 import subprocess
 
 import pytest
