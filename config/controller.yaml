@@ -37,7 +37,7 @@ controller:
     # the push: torque_sensors (each hand's wrench on the box from its joint torque sensors tau_J and the
     # model: tau_J - g(q) - the links' own M(q) qdd + C qd, through J^T's least squares; summed at the centre
     # of mass, minus the wrench setpoints' sum, the box's modelled weight, plus its m a) or impedance (what the
-    # box impedance resists: the previous estimate, tuned with mass 6, damping [20, 20, 30], yaw inertia 1,
+    # box impedance resists, tuned with mass 6, damping [20, 20, 30], yaw inertia 1,
     # yaw damping 10: 38.8 mm / 3.43 deg on the default path, 9.6 deg yaw on yaw_turn, see README)
     push_estimate: torque_sensors
     box_inertia: true                  # torque_sensors: add the box's m a (m: the mass the setpoints lift)
