@@ -124,8 +124,8 @@ def results(tmp_path_factory):
     return _run_all(cases, tmp)
 
 
-# At most this many start at once: ~60 nodes started together on 2 cores (beside another shard)
-# once left one still in rclpy's Node() after the old 90 s overall deadline (exit -6).
+# At most this many start at once: ~60 nodes started together on 2 cores (beside another shard) can leave one
+# in rclpy's Node() for over 90 s (seen once: exit -6 at a 90 s overall deadline).
 CONCURRENT = 4
 DEADLINE = 120.0  # s, per process from its own start (a few s each when the machine is not overloaded)
 
@@ -253,7 +253,7 @@ def test_unknown_parameters_are_named_in_a_warning(tmp_path, executable):
 
 
 def test_capacity_node_parameters_are_read_only_at_run_time(ros, processes):
-    """`ros2 param set capacity_node rate_hz -5` used to succeed and be ignored: every parameter of
+    """`ros2 param set capacity_node rate_hz -5` must not succeed and be ignored: every parameter of
     the capacity node is read-only (the node reads them once), and the descriptors carry the ranges."""
     from rcl_interfaces.srv import DescribeParameters, SetParameters
     from rclpy.parameter import Parameter
