@@ -18,6 +18,7 @@ gripper:
   solref: [0.004, 1.0]                 # pad/handle contacts (timeconst s, dampratio)
   solimp: [0.99, 0.999, 0.001, 0.5, 2.0]
   impratio: 100.0                      # elliptic cones; frictional vs normal impedance (less creep)
+  solver_tolerance: 1.0e-12            # Newton's stop (MuJoCo's 1e-8 needs more iterations per step here)
   pad_thickness: 0.006                 # m along the grip axis
   finger_armature: 0.05                # kg, the finger drive's reflected inertia
   finger_damping: 2.0                  # N s/m per finger

@@ -265,8 +265,8 @@ _EFC_CONTACT_FIRST = 5          # frictionless, pyramidal, elliptic: 5, 6, 7
 
 
 @njit(cache=True)
-def grasp_monitor(efc_type, efc_id, efc_force, efc_J, con_geom, xpos, xmat, nv, obj, odof, owner, A, b, params,
-                  monitoring, fs, ints):
+def grasp_monitor(efc_type, efc_id, efc_force, efc_J, rownnz, rowadr, colind, sparse, con_geom, xpos, xmat, nv, obj,
+                  odof, owner, A, b, params, monitoring, fs, ints):
     """Per arm: the wrench its hand applies on the object, its grasp wrench ratio, the handle's slip.
 
     The hand's wrench is the object free joint's part of ``J_efc^T f_efc`` over the constraint rows
@@ -281,6 +281,8 @@ def grasp_monitor(efc_type, efc_id, efc_force, efc_J, con_geom, xpos, xmat, nv, 
     milder one): slip beyond ``params[G_SLIP_MM]`` mm or ``params[G_SLIP_DEG]`` deg -> GRASP_SLIP;
     ``ratio > 1`` with ``params[G_OVERLOAD]`` != 0 (the fixture) -> GRASP_OVERLOAD; slip beyond
     ``params[G_DROP_MM]`` or ``params[G_DROP_STEPS]`` steps without a pad contact -> GRASP_DROPPED.
+    ``efc_J`` is MuJoCo's constraint Jacobian as stored: dense ``nefc * nv``, or with ``sparse`` its rows
+    ``rownnz``, ``rowadr``, ``colind`` (the gripper's model is sparse, see :mod:`dual_arm_sim.model`).
     Layouts: ``fs`` (n, N_GS) GS_*, ``ints`` (n, N_GI) GI_*. Returns True when a failure got worse.
     """
     na = fs.shape[0]
@@ -306,9 +308,15 @@ def grasp_monitor(efc_type, efc_id, efc_force, efc_J, con_geom, xpos, xmat, nv, 
         if first:
             ints[a, GI_CONTACTS] += 1
         f = efc_force[r]
-        base = r * nv + odof
-        for k in range(6):
-            g[a, k] += efc_J[base + k] * f
+        if sparse:
+            for p in range(rowadr[r], rowadr[r] + rownnz[r]):
+                k = colind[p] - odof
+                if 0 <= k < 6:
+                    g[a, k] += efc_J[p] * f
+        else:
+            base = r * nv + odof
+            for k in range(6):
+                g[a, k] += efc_J[base + k] * f
     Ro = xmat[obj]
     po0, po1, po2 = xpos[obj, 0], xpos[obj, 1], xpos[obj, 2]
     worse = False

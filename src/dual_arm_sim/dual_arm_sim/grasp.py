@@ -145,6 +145,7 @@ class GraspMonitor:
         self.failure_time = np.full(na, np.nan)
         self._last_failure = np.zeros(na, dtype=np.int64)
         self._obj, self._odof, self._nv = int(built.object_body), int(built.object_dof_adr), int(m.nv)
+        self._sparse = bool(mujoco.mj_isSparse(m))
 
     def set_reference(self, data: mujoco.MjData) -> None:
         """The grasp has closed: slip is measured from the handles' poses in the fingers now."""
@@ -161,9 +162,10 @@ class GraspMonitor:
         """Measure after a physics step (``efc_force`` of that step); returns True when a failure
         got worse in it (its time is kept in :attr:`failure_time`)."""
         con = data.contact.geom if (self._gripper and data.ncon) else self._no_geoms
-        if not kernels.grasp_monitor(data.efc_type, data.efc_id, data.efc_force, data.efc_J, con, data.xpos, data.xmat,
-                               self._nv, self._obj, self._odof, self._owner, self.A, self.b, self._params,
-                               monitoring, self._fs, self._ints):
+        if not kernels.grasp_monitor(data.efc_type, data.efc_id, data.efc_force, data.efc_J, data.efc_J_rownnz,
+                                     data.efc_J_rowadr, data.efc_J_colind, self._sparse, con, data.xpos, data.xmat,
+                                     self._nv, self._obj, self._odof, self._owner, self.A, self.b, self._params,
+                                     monitoring, self._fs, self._ints):
             return False
         changed = self.failure != self._last_failure
         self.failure_time[changed] = data.time

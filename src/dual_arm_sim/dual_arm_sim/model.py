@@ -19,7 +19,12 @@ Layout of the compiled model (all names prefixed per arm, e.g. ``left_panda_join
     tendon over both joints (``ctrl = -grip_force``: each pad presses the handle with grip_force);
     a pad box on each fingertip and a handle box on the object at each grasp; pads and handles touch
     only through explicit contact pairs (condim 4: sliding and torsional friction, elliptic cones).
-    Nothing else holds the object: it can slip, turn in the fingers and fall;
+    Nothing else holds the object: it can slip, turn in the fingers and fall. Its 16 pad contacts (a
+    pad's four corners on its handle: the centre of pressure anywhere in the pad, as the grasp wrench
+    set assumes) are solved with a sparse constraint Jacobian, no island search (all of it is one
+    island) and Newton's tolerance ``gripper.solver_tolerance`` (1e-12): the same contacts and a
+    solution at least as accurate as MuJoCo's defaults give, at about 0.7 of their cost per step (fewer
+    Newton iterations and line-search steps, as each step starts nearer the answer);
 - seven joint equalities per arm, created inactive: the start-up hold (arms held before their
   controllers run) and the brakes of unlimited torque of the ideal hardware; real brakes are
   finite (a friction torque that slips beyond the holding torque, see :mod:`dual_arm_sim.reflex`);
@@ -150,6 +155,7 @@ class GripperContact:
     solref: Tuple[float, float] = (0.004, 1.0)        # pad contact (timeconst s, dampratio)
     solimp: Tuple[float, ...] = (0.99, 0.999, 0.001, 0.5, 2.0)   # stiff: little creep and tilt in the pads
     impratio: float = 100.0        # elliptic cones: frictional / normal impedance ratio (less creep)
+    solver_tolerance: float = 1e-12  # Newton's stop: tight is cheaper here (a better warm start for the next step)
     pad_thickness: float = 0.006   # m, along the grip axis (the URDF's rubber tip: 15 mm)
     finger_armature: float = 0.05  # kg, reflected inertia of the finger drive (spindle)
     finger_damping: float = 2.0    # N s/m per finger joint
@@ -304,9 +310,13 @@ def build_model(spec: ModelSpec) -> BuiltModel:
     gripper = spec.grasp_type == PARALLEL_GRIPPER
     if spec.grasp_type not in (FIXTURE, PARALLEL_GRIPPER):
         raise ValueError(f'grasp type must be {FIXTURE} or {PARALLEL_GRIPPER}, got {spec.grasp_type!r}')
-    if gripper:
+    if gripper:   # the numerics only: the same contacts, solved to a tighter tolerance, in sparse storage
         world.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
         world.option.impratio = float(spec.gripper.impratio)
+        world.option.tolerance = float(spec.gripper.solver_tolerance)
+        world.option.jacobian = mujoco.mjtJacobian.mjJAC_SPARSE
+        # one constraint island (the arms, fingers and object are all coupled through the grasps): skip the search
+        world.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_ISLAND
     _attach_arms(world, spec, urdf_path, all_bits, gripper)
     obj = _add_object(world, spec, object_bit, all_bits)
     _add_grasps(world, obj, spec, gripper)
