@@ -1,6 +1,7 @@
 """The simulated grasps against their wrench sets: the measured hand wrench closes Newton's law on the
-object, a single parallel gripper holds a known wrench just inside its set and lets go just outside it, a
-weak grip drops the object, a fixture loaded beyond its declared limit fails with overload."""
+object, a single parallel gripper holds a known wrench just inside its set and lets go just outside it (in
+torsion: outside the set, at its pads' contact model), a weak grip drops the object, a fixture loaded beyond
+its declared limit fails with overload."""
 import copy
 import logging
 
@@ -107,20 +108,59 @@ def _push(sim, data, hand_wrench_tcp, ramp=0.2, hold=0.5):
 
 @pytest.mark.parametrize('grip_force', [70.0, 140.0])
 def test_one_gripper_holds_inside_its_set_and_slips_outside(config, grip_force):
-    """Pull-out along the approach axis (-z of the TCP: lifting) and shear along TCP x, where the set's
-    linearised friction cone is exact: 0.9 of the set's boundary holds, 1.1 slips."""
+    """Pull-out along the approach axis (-z of the TCP: lifting), shear along TCP x and bending about TCP x and
+    about the approach axis z, where the set's linearised friction cones are exact: 0.9 of the set's boundary
+    holds, 1.1 slips (in bending the handle turns in the fingers: the slip is an angle)."""
     sim = _one_hand_hold(config, grip_force)
-    wset = capacity_core.grasp_wrench_set(sim.config.model.grasp)
-    bound = sim.config.grasp_monitor.slip_max_mm
-    for direction in ([0, 0, -1, 0, 0, 0], [1, 0, 0, 0, 0, 0]):
+    g = sim.config.model.grasp
+    wset = capacity_core.grasp_wrench_set(g)
+    bound_mm, bound_deg = sim.config.grasp_monitor.slip_max_mm, sim.config.grasp_monitor.slip_max_deg
+    (px, pz), d, mu = g.pad_size, g.handle_width, g.friction
+    # bending about x (z): each pad's centre of pressure at its edge (pz / 2, px / 2) plus the pads' opposite
+    # shear over d
+    bending = {3: 2 * grip_force * pz / 2 + d * mu * grip_force, 5: 2 * grip_force * px / 2 + d * mu * grip_force}
+    for direction in ([0, 0, -1, 0, 0, 0], [1, 0, 0, 0, 0, 0], [0, 0, 0, 1, 0, 0], [0, 0, 0, -1, 0, 0],
+                      [0, 0, 0, 0, 0, 1]):
         u = np.array(direction, dtype=float)
         edge = u / wset.ratio(u)                  # on the set's boundary
         if direction[2]:
-            assert edge[2] == pytest.approx(-2 * 0.5 * grip_force)   # pull-out: mu (n1 + n2)
+            assert edge[2] == pytest.approx(-2 * mu * grip_force)   # pull-out: mu (n1 + n2)
+        for axis, moment in bending.items():
+            if direction[axis]:
+                assert abs(edge[axis]) == pytest.approx(moment)
         inside = _push(sim, copy.copy(sim.data), 0.9 * edge)
         outside = _push(sim, copy.copy(sim.data), 1.1 * edge)
-        assert inside[0] < 0.25 * bound and inside[1] < 0.5, (direction, inside)
-        assert outside[0] > 5 * bound, (direction, outside)
+        assert inside[0] < 0.25 * bound_mm and inside[1] < 0.5 * bound_deg, (direction, inside)
+        if any(direction[:3]):
+            assert outside[0] > 5 * bound_mm, (direction, outside)
+        else:
+            assert outside[1] > 2 * bound_deg, (direction, outside)
+
+
+@pytest.mark.parametrize('grip_force', [70.0, 140.0])
+def test_one_gripper_holds_torsion_beyond_its_set_up_to_the_pads_contact_model(config, grip_force):
+    """Torsion about the grip axis y. The set is conservative there: it takes, per pad, the better of its
+    soft-finger torsion ``mu_t n`` and the moment of the linearised corner friction (``mu n pz / 2`` along the
+    pad's edges), 0.70 Nm at 70 N. MuJoCo's pad is an area contact of four corner points at ``r`` from its
+    centre, each an elliptic condim-4 cone that turns its friction along the circle's tangent and adds its own
+    torsion: ``2 F sqrt((mu r)^2 + mu_t^2)``, 1.09 Nm at 70 N (1.56 x the set). 0.9 of the set and 0.95 of the
+    contact model's torsion hold; 1.1 of the contact model slips."""
+    sim = _one_hand_hold(config, grip_force)
+    g = sim.config.model.grasp
+    wset = capacity_core.grasp_wrench_set(g)
+    bound_mm, bound_deg = sim.config.grasp_monitor.slip_max_mm, sim.config.grasp_monitor.slip_max_deg
+    (px, pz), mu, mu_t = g.pad_size, g.friction, g.torsional_friction
+    set_edge = 2 * grip_force * max(mu * px / 2, mu * pz / 2, mu_t)
+    contact_model = 2 * grip_force * np.hypot(mu * np.hypot(px / 2, pz / 2), mu_t)
+    for sign in (1.0, -1.0):
+        u = np.array([0.0, 0.0, 0.0, 0.0, sign, 0.0])
+        edge = u / wset.ratio(u)
+        assert abs(edge[4]) == pytest.approx(set_edge)
+        for torque in (0.9 * set_edge, 0.95 * contact_model):
+            held = _push(sim, copy.copy(sim.data), u * torque)
+            assert held[0] < 0.25 * bound_mm and held[1] < 0.5 * bound_deg, (sign, torque, held)
+        slipped = _push(sim, copy.copy(sim.data), u * 1.1 * contact_model)
+        assert slipped[1] > 2 * bound_deg, (sign, slipped)
 
 
 def test_weak_grip_drops_the_object(config, caplog):
