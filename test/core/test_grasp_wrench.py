@@ -136,3 +136,21 @@ def test_zero_is_inside_and_bad_wrenches_are_refused():
     with pytest.raises(TypeError, match='GraspSpec'):
         grasp_wrench_set({'type': 'fixture'})
     assert isinstance(DESC.grasp, GraspSpec)
+
+
+@pytest.mark.parametrize('grip, mu', [(70.0, 0.5), (140.0, 0.8)])
+def test_force_section_is_the_contact_lp_at_zero_moment(grip, mu):
+    """force_section (the markers' mesh at each hand): along random directions u its extent is 1 / the contact
+    LP's gauge of (u, 0) (no hull); the fixture's is its force box."""
+    spec = gripper(grip_force=grip, friction=mu)
+    faces = capacity_core.polytope_faces(grasp_wrench_set(spec).force_section())
+    rng = np.random.default_rng(3)
+    for u in rng.normal(size=(15, 3)):
+        u /= np.linalg.norm(u)
+        along = faces.normals @ u
+        extent = np.min(faces.offsets[along > 1e-12] / along[along > 1e-12])
+        assert extent == pytest.approx(1.0 / oracle_gauge(spec, np.concatenate([u, np.zeros(3)])), rel=1e-6)
+    fixture = grasp_wrench_set(dataclasses.replace(DESC.grasp, type=capacity_core.FIXTURE))
+    box = np.array(np.meshgrid(*[[-1.0, 1.0]] * 3, indexing='ij')).reshape(3, -1).T * DESC.grasp.force_max
+    section = fixture.force_section()
+    assert sorted(map(tuple, np.unique(np.round(section, 6), axis=0))) == sorted(map(tuple, box))

@@ -248,8 +248,10 @@ def test_the_bags_record_the_force_polytope_markers(both_strategies):
     joint_end = max(_ns(m) for m in bag_messages(bag, '/left_arm/joint_states')) * 1e-9
     for topic in ('/left_arm/force_polytope', '/right_arm/force_polytope', '/pair/force_polytope'):
         arrays = bag_messages(bag, topic)
-        meshes = [m for a in arrays for m in a.markers if m.type == m.TRIANGLE_LIST]
+        meshes = [m for a in arrays for m in a.markers if m.type == m.TRIANGLE_LIST and m.ns != 'grasp_force_section']
         assert meshes and all(len(m.points) >= 3 * 4 and len(m.points) % 3 == 0 for m in meshes), topic
+        if topic == '/pair/force_polytope':     # and the grasp set's force section at both hands, every time
+            assert all(sorted(m.id for m in a.markers if m.ns == 'grasp_force_section') == [0, 1] for a in arrays)
         stamps = np.array([_ns(m) for m in meshes]) * 1e-9
         assert np.allclose(np.diff(stamps), 0.1, atol=1e-6), (topic, stamps)
         assert np.allclose(stamps / 0.1, np.round(stamps / 0.1), atol=1e-6), (topic, stamps)

@@ -150,8 +150,9 @@ def test_pair_mesh_is_the_minkowski_sum_at_the_object(ros, processes, pair_publi
     array = _publish_until_answered(ros, pair_publishers, msgs, received)
     assert array is not None, processes.dump()
 
-    by_ns = {m.ns: m for m in array.markers}
-    assert set(by_ns) == {'pair_force_polytope', 'pair_vertical_capacity'} and len(array.markers) == 2
+    by_ns = {m.ns: m for m in array.markers if m.id == 0}
+    assert sorted((m.ns, m.id) for m in array.markers) == [('grasp_force_section', 0), ('grasp_force_section', 1),
+                                                           ('pair_force_polytope', 0), ('pair_vertical_capacity', 0)]
     for m in array.markers:   # the display arm (the first): its frame and stamp
         assert m.header.frame_id == 'left_panda_link0' and m.header.stamp == stamp and m.action == Marker.ADD
     left = arms[0]
@@ -196,6 +197,42 @@ def test_pair_mesh_is_the_minkowski_sum_at_the_object(ros, processes, pair_publi
     if views == 'consistent':   # upright bases, one view of the object: at least the sum of the arms' capacities
         f_arms = sum(lp_vertical_force(a.J6[:3], a.g, a.tau_min, a.tau_max)[0] for a in arms)
         assert f_pair >= f_arms - 1e-6 and 100.0 < f_arms < 400.0
+
+    # (e) the grasp wrench set's force section at each hand, posed as the display arm sees the object
+    _assert_grasp_sections(array, left, grasps)
+
+
+def _assert_grasp_sections(array, view, grasps):
+    """Marker id k at hand k: its position the hand's TCP (the view's object pose and the grasp), its mesh the
+    forces the fixture of config/object.yaml transmits at zero moment, in TCP axes: the box |F_k| <= force_max_k
+    read from the YAML, and in random directions the support value of an LP over the convex combinations of the
+    6-D set's vertices with zero moment (not its H-representation, which the node intersects)."""
+    import yaml
+    from visualization_msgs.msg import Marker
+
+    import capacity_core
+
+    raw = yaml.safe_load((CONFIG / 'object.yaml').read_text())['grasp']
+    assert raw['type'] == 'fixture'
+    f_max = np.array(raw['fixture']['force_max'], dtype=float)
+    box = np.array(np.meshgrid(*[[-1.0, 1.0]] * 3, indexing='ij')).reshape(3, -1).T * f_max
+    W = capacity_core.grasp_wrench_set(capacity_core.load_object_description(CONFIG / 'object.yaml').grasp).vertices
+    sections = sorted((m for m in array.markers if m.ns == 'grasp_force_section'), key=lambda m: m.id)
+    rng = np.random.default_rng(5)
+    for k, (arm, mesh) in enumerate(zip(ARMS, sections)):
+        grasp = grasps[arm]
+        assert mesh.id == k and mesh.type == Marker.TRIANGLE_LIST and mesh.header.frame_id == 'left_panda_link0'
+        assert 0.0 < mesh.color.a < 1.0
+        np.testing.assert_allclose(_xyz(mesh.pose.position), view.object_position + view.base_R_obj @ grasp.position,
+                                   atol=1e-9)
+        P_tcp = np.array([_xyz(p) for p in mesh.points]) / SCALE @ (view.base_R_obj @ grasp.rotation)   # N, TCP axes
+        assert_mesh_is_the_hull_surface(P_tcp, box)
+        for u in rng.normal(size=(20, 3)):
+            # max u . W[:, :3]^T a  s.t.  W[:, 3:]^T a = 0, sum a = 1, a >= 0
+            res = linprog(-(W[:, :3] @ u), A_eq=np.vstack([W[:, 3:].T, np.ones(len(W))]),
+                          b_eq=np.concatenate([np.zeros(3), [1.0]]), bounds=(0, None), method='highs')
+            assert res.status == 0
+            assert (P_tcp @ u).max() == pytest.approx(-res.fun, rel=1e-7, abs=1e-6)
 
 
 def _pair_ray_lp(arms, d):

@@ -71,6 +71,17 @@ class GraspWrenchSet:
         """True where ``ratio(wrench) <= 1 + tol``."""
         return self.ratio(wrench) <= 1.0 + tol
 
+    def force_section(self):
+        """(k, 3) N, the vertices of the set's force section: the forces the grasp transmits with zero moment about
+        the TCP, ``{F : A[:, :3] F <= b}`` (TCP frame; a halfspace intersection about the zero force, inside as
+        ``b > 0``). Constant for a grasp: compute it once."""
+        from scipy.spatial import HalfspaceIntersection
+
+        Af = self.A[:, :3]
+        rows = np.linalg.norm(Af, axis=1) > 1e-12      # a pure-moment row holds at zero moment (0 <= b)
+        halfspaces = np.hstack([Af[rows], -self.b[rows, None]])
+        return HalfspaceIntersection(halfspaces, np.zeros(3)).intersections
+
     def in_frame(self, frame_R_tcp):
         """Rows ``(A', b)`` of the same set for wrenches written in another frame, ``w_frame = blockdiag(R, R) w_tcp``
         with ``R = frame_R_tcp`` (the moment still about the TCP): ``A' = A blockdiag(R, R)^T``."""

@@ -18,7 +18,7 @@ object's orientation: ``base_R_obj_i = base_R_tcp_i obj_R_tcp_i^T``, its TCP pos
 paper's vertex search per arm, then the extreme points of the pairwise sums; faces by qhull). The
 markers are in the frame of ``display_arm`` (``header.frame_id`` = its capacity's frame, stamp = its
 capacity's stamp), at the object's centre of mass as that arm sees it (``p_tcp - base_R_obj p_grasp``),
-forces drawn as displacements of ``scale`` m/N in that base frame's axes. Namespaces (id 0 each):
+forces drawn as displacements of ``scale`` m/N in that base frame's axes. Namespaces (id 0 unless said):
 
 - ``pair_force_polytope`` -- TRIANGLE_LIST: ``points[i] / scale`` rotated by ``base_R_obj^T`` are the
   pair's forces in object axes (N); outward-wound triangles of the sum's hull.
@@ -26,6 +26,11 @@ forces drawn as displacements of ``scale`` m/N in that base frame's axes. Namesp
   the largest s with ``s z`` in the sum (z: +z of the display arm's base; :func:`max_force_along_hull`), what
   both hands together can push up through the object, horizontal forces cancelling (squeeze) allowed;
   at least Σ_i max_force_i of the arms' capacities when both see the object alike.
+- ``grasp_force_section`` -- TRIANGLE_LIST, id k for the k-th of ``arms``: at hand k's TCP (as the display arm sees
+  the object: ``p_obj + base_R_obj p_grasp_k``), the force section of the grasp wrench set of the object
+  description (capacity_core.grasp_wrench_set: the forces the grasp transmits with zero hand moment; ``points[i] /
+  scale`` rotated by ``base_R_tcp_k^T`` are those forces in TCP axes, N). Constant in the hand frame: its mesh is
+  computed once at start-up and only re-posed per draw.
 
 A sum that cannot be drawn (a polytope empty because gravity alone exceeds an arm's limits, no upward
 force) is sent as a DELETE of its namespace, so no stale shape stays on screen. A capacity without a
@@ -60,8 +65,10 @@ TOPIC = 'pair/force_polytope'   # relative: /pair/force_polytope in the root nam
 
 NS_POLYTOPE = 'pair_force_polytope'
 NS_CAPACITY = 'pair_vertical_capacity'
+NS_GRASP = 'grasp_force_section'
 POLYTOPE_RGB = (0.55, 0.2, 0.8)
 CAPACITY_RGB = (0.85, 0.1, 0.45)
+GRASP_RGB = (0.1, 0.6, 0.35)
 
 # Every parameter is read-only (read once at start-up).
 PARAMETERS = {
@@ -158,6 +165,8 @@ class PairPolytopeMarkersNode(Node):
             raise ParameterError(f"parameter 'object_description': no grasp for arms {missing} in "
                                  f"'{p['object_description']}' (it has {sorted(desc.grasps)})")
         self.grasps = {arm: desc.grasps[arm] for arm in self.arms}
+        # the grasp wrench set's force section (TCP frame): constant, so meshed once here
+        self.grasp_section = capacity_core.polytope_faces(capacity_core.grasp_wrench_set(desc.grasp).force_section())
         self.scale, self.alpha, self.method = p['scale'], p['alpha'], p['method']
         self.max_skew = p['max_stamp_skew']
         capacity_core.warmup((self.method,))   # numba kernels loaded now, not in the first tick
@@ -244,7 +253,7 @@ class PairPolytopeMarkersNode(Node):
 
     def marker_array(self, hull, view, frame_id, stamp):
         """Mesh and vertical-capacity arrow of the sum (object axes), in ``view``'s base frame at its object
-        position."""
+        position, and the grasp sections at the hands."""
         markers = []
         if hull.faces.shape[0]:
             V = hull.vertices @ view.base_R_obj.T          # rows: forces in the display arm's base axes
@@ -258,7 +267,20 @@ class PairPolytopeMarkersNode(Node):
                                                  self.scale * f_up, CAPACITY_RGB))
         else:
             markers.append(delete_marker(NS_CAPACITY, frame_id, stamp))
+        markers.extend(self.grasp_markers(view, frame_id, stamp))
         return MarkerArray(markers=markers)
+
+    def grasp_markers(self, view, frame_id, stamp):
+        """The grasp wrench set's force section at each hand (id k: the k-th arm), posed by ``view``."""
+        section, out = self.grasp_section, []
+        for k, arm in enumerate(self.arms):
+            grasp = self.grasps[arm]
+            base_R_tcp = view.base_R_obj @ grasp.rotation
+            mesh = mesh_marker(NS_GRASP, frame_id, stamp, view.object_position + view.base_R_obj @ grasp.position,
+                               section.vertices @ base_R_tcp.T * self.scale, section.faces, GRASP_RGB, self.alpha)
+            mesh.id = k
+            out.append(mesh)
+        return out
 
     def diagnostic_values(self):
         return {'published': self.published, 'rejected_capacities': self.rejected,
