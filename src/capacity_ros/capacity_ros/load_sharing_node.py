@@ -512,7 +512,7 @@ class LoadSharingNode(LifecycleNode):
     def update(self, msgs):
         """The split of one tick from each arm's capacity ``msgs`` (in the order of ``arms``)."""
         stale = [arm for arm, msg in zip(self.arms, msgs) if self._is_stale(msg)]
-        stamp = min((m.header.stamp for m in msgs), key=lambda s: (s.sec, s.nanosec))
+        stamp = min((m.header.stamp for m in msgs), key=stamp_ns)
         if self.weighing is not None:
             # Weighing takes every complete tick, by its stamps, unless it is from another clock (ahead): a still,
             # braked object measured a few ticks before this node's clock is still measured, and a lockstep
