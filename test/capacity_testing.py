@@ -29,15 +29,16 @@ def spare_domain(k):
     return domain
 
 
-def run_experiments(outs, *args, timeout=300):
+def run_experiments(outs, *args, timeout=300, domain=None):
     """`ros2 run capacity_bringup run_experiment --out OUT *args` once per OUT of ``outs``, all at the same
-    time, each in a ROS domain of its own (the first in the session's, the others in spare_domain's);
-    an OUT may be a pair (OUT, extra args of that run). Asserts every run exits 0 (with its nodes' logs);
-    returns their CompletedProcess."""
+    time, each in a ROS domain of its own (the first in the session's, or ``domain``, the others in
+    spare_domain's); an OUT may be a pair (OUT, extra args of that run). Asserts every run exits 0 (with its
+    nodes' logs); returns their CompletedProcess."""
     procs, files = [], []
     outs = [out if isinstance(out, tuple) else (out, ()) for out in outs]
     for k, (out, extra) in enumerate(outs):
-        env = {**os.environ, **({'ROS_DOMAIN_ID': str(spare_domain(k))} if k else {})}
+        first = {} if domain is None else {'ROS_DOMAIN_ID': str(domain)}
+        env = {**os.environ, **({'ROS_DOMAIN_ID': str(spare_domain(k))} if k else first)}
         files.append((tempfile.TemporaryFile('w+'), tempfile.TemporaryFile('w+')))   # no pipe to fill
         procs.append(subprocess.Popen(['ros2', 'run', 'capacity_bringup', 'run_experiment', '--out', str(out), *args,
                                        *map(str, extra)], stdout=files[-1][0], stderr=files[-1][1], text=True,

@@ -21,15 +21,25 @@ def bag_messages(bag, topic):
 @pytest.fixture(scope='module')
 def runs(tmp_path_factory):
     """The module's experiments, side by side (each in its own ROS domain): both strategies 2.5 s at
-    pose 1 (the left arm holds less than half the weight there: 50 N < 58.9 N), and the weak grip's
-    adaptive run of test_weak_grip_fails_the_run_with_its_grasp."""
+    pose 1 (the left arm holds less than half the weight there: 50 N < 58.9 N), the weak grip's
+    adaptive run of test_weak_grip_fails_the_run_with_its_grasp and the weak fixture's of
+    test_fixture_below_the_commanded_wrench_fails_the_run_with_overload."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from capacity_testing import spare_domain
+
     out = tmp_path_factory.mktemp('experiment')
     weak = tmp_path_factory.mktemp('weak_grip')
-    both, weak_result = run_experiments(
-        [(out, ('--duration', '2.5')),
-         (weak / 'weak', ('--strategy', 'adaptive', '--duration', '0.5', '--no-markers',
-                          '--object', _object_file(weak, 'weak', grip_force=20.0)))])
-    return {'both': (out, both), 'weak': (weak / 'weak', weak_result)}
+    short = ('--strategy', 'adaptive', '--duration', '0.5', '--no-markers', '--object')
+    shorts = [(weak / 'weak', (*short, _object_file(weak, 'weak', grip_force=20.0))),
+              (weak / 'overload', (*short, _fixture_file(weak, 'fixture_2nm', moment_max=[2.0, 2.0, 2.0])))]
+    # the short runs one after the other in the spare domain, beside the long one (in the session's)
+    with ThreadPoolExecutor(2) as pool:
+        long_run = pool.submit(run_experiments, [(out, ('--duration', '2.5'))])
+        short_runs = pool.submit(lambda: [run_experiments([run], domain=spare_domain(1))[0] for run in shorts])
+        both, (weak_result, overload_result) = long_run.result()[0], short_runs.result()
+    return {'both': (out, both), 'weak': (weak / 'weak', weak_result),
+            'overload': (weak / 'overload', overload_result)}
 
 
 @pytest.fixture(scope='module')
@@ -288,6 +298,36 @@ def _object_file(tmp_path, name, **gripper):
     path = tmp_path / f'{name}.yaml'
     path.write_text(yaml.safe_dump(obj))
     return path
+
+
+def _fixture_file(tmp_path, name, **fixture):
+    import yaml
+
+    obj = yaml.safe_load((REPO / 'config' / 'object.yaml').read_text())
+    obj['grasp']['type'] = 'fixture'
+    obj['grasp']['fixture'].update(fixture)
+    path = tmp_path / f'{name}.yaml'
+    path.write_text(yaml.safe_dump(obj))
+    return path
+
+
+def test_fixture_below_the_commanded_wrench_fails_the_run_with_overload(runs):
+    """--object: adapters rated 2 Nm, below the balancing moment the lambda rule commands the right hand at
+    pose 1 (2.7 Nm, its force_setpoint in the bag; the adapter sees more, 12 Nm about TCP x, the arms'
+    feedback adding to it): the sim's monitor latches an overload and summary.json fails the run with it, and
+    with nothing else (no reflex)."""
+    from capacity_bringup.bag import read_bag
+
+    out, result = runs['overload']
+    summary = json.loads((out / 'summary.json').read_text())['adaptive']
+    assert summary['grasp_type'] == 'fixture' and summary['grasp_failure'] == 'overload'
+    assert summary['success'] is False and summary['failures'] == ['grasp overload']
+    assert summary['reflex_events'] == [] and summary['max_grasp_wrench_ratio'] > 1.0
+    assert summary['grasp']['right_arm']['max_wrench'][3] > 2.0      # |moment about TCP x| the adapter saw
+    setpoints = [m.wrench.torque for _, m in read_bag(out / 'adaptive', topics=['/right_arm/force_setpoint'])
+                 ['/right_arm/force_setpoint']]
+    assert max(np.linalg.norm([t.x, t.y, t.z]) for t in setpoints) > 2.0 * 1.2     # commanded beyond the rating
+    assert '[adaptive] FAILED' in result.stdout and 'grasp overload' in result.stdout
 
 
 def test_weak_grip_fails_the_run_with_its_grasp(runs):

@@ -83,6 +83,8 @@ def test_the_sims_lockstep_timeouts_reach_the_summary(tmp_path, capsys):
     (Run.log_dir / RUN_STATS_FILE).write_text(json.dumps({'lockstep_timeouts': 3, 'sim_time': 1.0}))
     summary, figure = _summarize('adaptive', args, Run, bag, cpu={}, unclean={})
     assert summary['lockstep_timeouts'] == 3 and figure.is_file()
+    # the synthetic bag has no grasp states: the run's grasp (config/object.yaml's fixture) was not monitored
+    assert any(f.startswith('no grasp state recorded (the fixture grasp') for f in summary['failures'])
     assert 'lockstep timeouts unknown' not in capsys.readouterr().err
     (Run.log_dir / RUN_STATS_FILE).unlink()
     summary, _ = _summarize('adaptive', args, Run, bag, cpu={}, unclean={})

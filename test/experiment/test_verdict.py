@@ -3,7 +3,7 @@ config/verdict.yaml's bounds, computed from the operator wrench series; bad verd
 import numpy as np
 import pytest
 
-from capacity_bringup.analysis import RunSeries, Verdict, summarize
+from capacity_bringup.analysis import GraspSeries, RunSeries, Verdict, summarize
 from capacity_testing import REPO
 
 JOINTS = [f'panda_joint{i}' for i in range(1, 8)]
@@ -12,7 +12,8 @@ WEIGHT = 12.0 * 9.81
 
 
 def _run(op_force_z, op_force_x=None, torque=0.5):
-    """A 10 s 'run' at 100 Hz, held on target, torques at half their limits, the operator's wrench given."""
+    """A 10 s 'run' at 100 Hz, held on target, torques at half their limits, the grasp monitored and held (0.1 mm),
+    the operator's wrench given."""
     t = np.arange(0, 1000) * 0.01
     run = RunSeries(bag='', arms=['left_arm'], strategy='adaptive', demand=WEIGHT)
     run.share_t = t[::4]
@@ -29,6 +30,11 @@ def _run(op_force_z, op_force_x=None, torque=0.5):
     if op_force_x is not None:
         force[:, 0] = op_force_x
     run.operator = (t, force, np.tile([0.0, 0.0, torque], (len(t), 1)))
+    n = len(t[::10])
+    run.grasp = {'left_arm': GraspSeries(t=t[::10], grasp_type='fixture',
+                                         wrench=np.tile([0, 0, -WEIGHT, 0, 0, 0], (n, 1)),
+                                         max_ratio=np.full(n, 0.3), max_slip_mm=np.full(n, 0.1),
+                                         max_slip_deg=np.full(n, 0.05), contacts=np.zeros(n), failure=['none'] * n)}
     return run
 
 
@@ -122,3 +128,22 @@ def test_a_split_made_for_the_wrong_weight_fails(told_kg, fails):
                                  "capacity margins are not the arms'"]
     # without the true weight there is nothing to judge it against
     assert np.isnan(summarize(run, LIMITS, operator_force_max=30.0)['demand_error'])
+
+
+def test_a_run_whose_grasp_was_not_monitored_fails(monkeypatch):
+    """A bag without grasp states (the monitor absent or not recorded) cannot show the grasp held: the run fails,
+    saying so, unless its grasp type has no monitor."""
+    from capacity_bringup import analysis
+
+    run = _run(0.0)
+    run.grasp = {}
+    for grasp_type in ('fixture', None):
+        s = summarize(run, LIMITS, weight=WEIGHT, operator_force_max=30.0, grasp_type=grasp_type)
+        assert s['success'] is False and s['grasp_failure'] is None
+        assert s['failures'] == [f"no grasp state recorded (the {grasp_type or 'unknown'} grasp was not monitored: "
+                                 'it cannot be judged held)']
+    held = summarize(_run(0.0), LIMITS, weight=WEIGHT, operator_force_max=30.0, grasp_type='fixture')
+    assert held['success'] is True and held['grasp_failure'] == 'none'
+    monkeypatch.setattr(analysis, 'UNMONITORED_GRASP_TYPES', frozenset({'suction'}))
+    s = summarize(run, LIMITS, weight=WEIGHT, operator_force_max=30.0, grasp_type='suction')
+    assert s['success'] is True and s['failures'] == []

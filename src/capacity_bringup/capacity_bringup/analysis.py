@@ -207,6 +207,9 @@ DROP_HEIGHT = VERDICT.drop_height
 MAX_GRASP_SLIP_MM = 2.0
 MAX_GRASP_SLIP_DEG = 1.0
 GRASP_FAILURES = ('none', 'slip', 'overload', 'dropped')
+#: Grasp types whose simulation publishes no /<arm>/grasp_state (none: the fixture's and the parallel gripper's
+#: monitors both do). A run of any other type without grasp states was not monitored, so it cannot be judged held.
+UNMONITORED_GRASP_TYPES = frozenset()
 
 
 def summarize_grasp(run, slip_max_mm=MAX_GRASP_SLIP_MM, slip_max_deg=MAX_GRASP_SLIP_DEG):
@@ -246,7 +249,8 @@ def demand_error(run, weight, t0):
     return float(np.max(np.abs(run.demands[after] - weight)) / weight) if after.any() else float('nan')
 
 
-def _failures(run, verdict, peak, within_limits, errors, orient, grasp, share, saturation, demand=float('nan')):
+def _failures(run, verdict, peak, within_limits, errors, orient, grasp, share, saturation, demand=float('nan'),
+              grasp_type=None):
     """Why ``success`` is false, one reason per failed criterion in words and numbers ([]: success). The criteria
     of ``success`` are these tests and no others."""
     why = []
@@ -269,6 +273,9 @@ def _failures(run, verdict, peak, within_limits, errors, orient, grasp, share, s
                        f'(bound {verdict.max_orientation_error_deg:g} deg)')
     if grasp['grasp_failure'] not in (None, 'none'):
         why.append(f"grasp {grasp['grasp_failure']}")
+    elif not run.grasp and grasp_type not in UNMONITORED_GRASP_TYPES:
+        why.append(f"no grasp state recorded (the {grasp_type or 'unknown'} grasp was not monitored: "
+                   'it cannot be judged held)')
     if share > verdict.max_operator_weight_share:
         why.append(f'the operator carried {100 * share:.1f} % of the weight (bound '
                    f'{100 * verdict.max_operator_weight_share:g} %)')
@@ -282,7 +289,7 @@ def _failures(run, verdict, peak, within_limits, errors, orient, grasp, share, s
 
 
 def summarize(run, tau_max, weight=None, slip_max_mm=MAX_GRASP_SLIP_MM, slip_max_deg=MAX_GRASP_SLIP_DEG,
-              verdict=VERDICT, operator_force_max=None, operator_torque_max=None):
+              verdict=VERDICT, operator_force_max=None, operator_torque_max=None, grasp_type=None):
     """The summary of a run.
 
     Parameters
@@ -299,6 +306,9 @@ def summarize(run, tau_max, weight=None, slip_max_mm=MAX_GRASP_SLIP_MM, slip_max
     operator_force_max, operator_torque_max : float, optional
         N and Nm, the operator's caps (sim.yaml ``operator.force_max``); without it the saturation is not
         measured (NaN) and does not enter ``success``.
+    grasp_type : str, optional
+        The grasp type of the run's object description (None: unknown). Without grasp states in the bag the run
+        fails unless the type is one of :data:`UNMONITORED_GRASP_TYPES`.
 
     Returns
     -------
@@ -322,8 +332,9 @@ def summarize(run, tau_max, weight=None, slip_max_mm=MAX_GRASP_SLIP_MM, slip_max
         every 1 ms step's peaks): grasp_type, max_grasp_slip_mm / _deg (the handle's motion in the fingers),
         max_grasp_wrench_ratio (the grasp wrench against its set), grasp_failure (none / slip / overload /
         dropped: the worst over the run and the arms; slip also when the slip exceeds slip_max_*),
-        grasp_failure_time (s), per-arm details in grasp. success also needs grasp_failure none (a bag
-        without grasp states gives None values and leaves success to the rest). failures: one short reason per
+        grasp_failure_time (s), per-arm details in grasp. success also needs grasp_failure none; a bag
+        without grasp states gives None values and fails (the grasp was not monitored) unless ``grasp_type`` has
+        no monitor. failures: one short reason per
         criterion of success that failed, with its number and bound ([] on success).
     """
     peak = {}
@@ -374,7 +385,8 @@ def summarize(run, tau_max, weight=None, slip_max_mm=MAX_GRASP_SLIP_MM, slip_max
         torque_saturation = float(np.mean(np.linalg.norm(op_m[op_after], axis=1)
                                           >= verdict.saturation_level * operator_torque_max))
     # success is "no criterion failed": the criteria are written once, in _failures
-    failures = _failures(run, verdict, peak, within_limits, errors, orient, grasp, share, saturation, demand)
+    failures = _failures(run, verdict, peak, within_limits, errors, orient, grasp, share, saturation, demand,
+                         grasp_type)
     return {
         'success': not failures,
         'failures': failures,

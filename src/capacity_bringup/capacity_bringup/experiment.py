@@ -345,9 +345,9 @@ def _summarize(strategy, args, run, bag, cpu, unclean):
     # moment: raised inside rclpy's deserialisation (a pybind call) it came out as a TypeError traceback.
     with INTERRUPTS.deferred():
         series = load_run(bag)
-        true_mass = (args.true_mass or args.mass
-                     or load_config(str(args.sim_config), args.object_description).model.obj.mass)
-        summary = summarize(series, tau_max=_panda_limits(), weight=true_mass * 9.81,
+        model = load_config(str(args.sim_config), args.object_description).model
+        true_mass = args.true_mass or args.mass or model.obj.mass
+        summary = summarize(series, tau_max=_panda_limits(), weight=true_mass * 9.81, grasp_type=model.grasp.type,
                             slip_max_mm=args.grasp_monitor.slip_max_mm, slip_max_deg=args.grasp_monitor.slip_max_deg,
                             verdict=args.verdict_bounds, operator_force_max=args.operator_gains.force_max,
                             operator_torque_max=args.operator_gains.torque_max)
