@@ -6,7 +6,7 @@ As ros2lifecycle: a lifecycle node is one that offers ``<node>/get_state`` of ty
 """
 import sys
 
-from ros2_common import CliError, Graph, add_spin_time, normalize_name
+from ros2_common import FIND_WAIT_S, CliError, Graph, add_spin_time, normalize_name
 
 GET_STATE_TYPE = 'lifecycle_msgs/srv/GetState'
 
@@ -25,9 +25,11 @@ def lifecycle_nodes(graph, include_hidden=False):
 
 
 def _wait_for_lifecycle_node(graph, full_name, args):
-    """Spin until ``full_name`` offers its lifecycle services, at most --spin-time; CliError if it does not."""
+    """Spin until ``full_name`` offers its lifecycle services, at most --spin-time (default FIND_WAIT_S);
+    CliError if it does not."""
     include_hidden = getattr(args, 'include_hidden_nodes', False)
-    if not graph.spin_until(lambda: full_name in lifecycle_nodes(graph, include_hidden), args.spin_time):
+    seconds = FIND_WAIT_S if args.spin_time is None else args.spin_time
+    if not graph.spin_until(lambda: full_name in lifecycle_nodes(graph, include_hidden), seconds):
         raise CliError('Node not found')
 
 
@@ -55,7 +57,7 @@ def get_transitions(graph, node_name, every=False):
 
 def cmd_lifecycle_nodes(args):
     with Graph('_ros2cli_lifecycle_nodes') as graph:
-        graph.spin_for(args.spin_time)
+        graph.settle(args.spin_time)
         names = lifecycle_nodes(graph, include_hidden=args.all)
         if args.count_nodes:
             print(len(names))
@@ -74,7 +76,7 @@ def cmd_lifecycle_get(args):
             print(f'{state.label} [{state.id}]')
             return 0
         # no node: every lifecycle node's state, each after its name (a node that does not answer: on stderr)
-        graph.spin_for(args.spin_time)
+        graph.settle(args.spin_time)
         for node_name in lifecycle_nodes(graph, include_hidden=args.include_hidden_nodes):
             try:
                 state = get_state(graph, node_name)
@@ -140,7 +142,7 @@ def add_parser(verbs):
     lst = sub.add_parser('list', help='Output a list of available transitions')
     _add_node_name(lst)
     lst.add_argument('-a', '--all', action='store_true', help='Display all existing transitions')
-    add_spin_time(lst)
+    add_spin_time(lst, finds=True)
     lst.set_defaults(func=cmd_lifecycle_list)
 
     nodes = sub.add_parser('nodes', help='Output a list of nodes with lifecycle')
@@ -152,6 +154,6 @@ def add_parser(verbs):
     st = sub.add_parser('set', help='Trigger lifecycle state transition')
     _add_node_name(st)
     st.add_argument('transition', help='The lifecycle transition (a label, e.g. configure, or an id)')
-    add_spin_time(st)
+    add_spin_time(st, finds=True)
     st.set_defaults(func=cmd_lifecycle_set)
     return lifecycle

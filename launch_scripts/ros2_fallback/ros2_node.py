@@ -1,12 +1,16 @@
 """``ros2 node list`` and ``ros2 node info``."""
+import time
+
 from ros2_common import CliError, Graph, add_spin_time, normalize_name
+
+ENDPOINTS_QUIET_S = 0.1   # a found node's endpoint lists unchanged this long: all of them are in
 
 _ACTION_MARK = '/_action/'
 
 
 def cmd_node_list(args):
     with Graph('_ros2cli_node_list') as graph:
-        graph.spin_for(args.spin_time)
+        graph.settle(args.spin_time)
         names = sorted(graph.node_names(include_hidden=args.all))
         if args.count_nodes:
             print(len(names))
@@ -28,15 +32,29 @@ def cmd_node_info(args):
     namespace, _, name = full.rpartition('/')
     namespace = namespace or '/'
     with Graph('_ros2cli_node_info') as graph:
-        if not graph.wait_for(lambda: full in graph.node_names(include_hidden=True), args.spin_time * 2):
+        if not graph.wait_for(lambda: full in graph.node_names(include_hidden=True), args.spin_time):
             raise CliError(f'Unable to find node \'{full}\'')
-        graph.spin_for(min(0.3, args.spin_time))   # the node's endpoints arrive just after the node
         node = graph.node
+
+        def endpoints():
+            return [sorted(get(name, namespace)) for get in (
+                node.get_subscriber_names_and_types_by_node, node.get_publisher_names_and_types_by_node,
+                node.get_service_names_and_types_by_node, node.get_client_names_and_types_by_node)]
+
+        # the node's endpoints are discovered with it, or just after: until they have been still for a moment
+        state = {'last': endpoints(), 'since': time.monotonic()}
+
+        def still():
+            now, current = time.monotonic(), endpoints()
+            if current != state['last']:
+                state['last'], state['since'] = current, now
+            return now - state['since'] >= ENDPOINTS_QUIET_S
+
+        graph.spin_until(still, 3 * ENDPOINTS_QUIET_S, period=0.02)
         print(full)
-        _section('Subscribers', node.get_subscriber_names_and_types_by_node(name, namespace))
-        _section('Publishers', node.get_publisher_names_and_types_by_node(name, namespace))
-        _section('Service Servers', node.get_service_names_and_types_by_node(name, namespace))
-        _section('Service Clients', node.get_client_names_and_types_by_node(name, namespace))
+        for title, names_and_types in zip(('Subscribers', 'Publishers', 'Service Servers', 'Service Clients'),
+                                          state['last']):
+            _section(title, names_and_types)
         print('  Action Servers:')
         print('  Action Clients:')
     return 0
@@ -54,6 +72,6 @@ def add_parser(verbs):
 
     info = sub.add_parser('info', help='Output information about a node')
     info.add_argument('node_name', help='Node name to request information')
-    add_spin_time(info)
+    add_spin_time(info, finds=True)
     info.set_defaults(func=cmd_node_info)
     return node

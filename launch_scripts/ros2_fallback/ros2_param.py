@@ -2,7 +2,7 @@
 import contextlib
 import re
 
-from ros2_common import DISCOVERY_WAIT_S, CliError, Graph, normalize_name
+from ros2_common import CliError, Graph, add_spin_time, normalize_name
 
 TYPE_NAMES = {0: 'not set', 1: 'boolean', 2: 'integer', 3: 'double', 4: 'string', 5: 'byte array',
               6: 'boolean array', 7: 'integer array', 8: 'double array', 9: 'string array'}
@@ -111,10 +111,10 @@ def cmd_param_list(args):
     with Graph('_ros2cli_param_list') as graph:
         if args.node_name:
             node_name = normalize_name(args.node_name)
-            graph.wait_for_node(node_name)
+            graph.wait_for_node(node_name, *(() if args.spin_time is None else (args.spin_time,)))
             nodes = [node_name]
         else:
-            graph.spin_for(DISCOVERY_WAIT_S)
+            graph.settle(args.spin_time)
             services = {name for name, _ in graph.node.get_service_names_and_types()}
             nodes = sorted(n for n in graph.node_names() if f'{n}/list_parameters' in services)
         pattern = re.compile(args.filter) if args.filter else None
@@ -267,6 +267,7 @@ def add_parser(verbs):
     lst.add_argument('--param-prefixes', nargs='+', default=[], help='Only list parameters with these prefixes')
     lst.add_argument('--param-type', action='store_true', help='Print parameter types with parameter names')
     lst.add_argument('--filter', default=None, help='Only list parameters matching this regular expression')
+    add_spin_time(lst)
     lst.set_defaults(func=cmd_param_list)
 
     get = sub.add_parser('get', help='Get parameter')

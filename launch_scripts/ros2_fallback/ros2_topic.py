@@ -2,7 +2,7 @@
 import contextlib
 import time
 
-from ros2_common import (DISCOVERY_WAIT_S, CliError, Graph, interrupts, message_class, normalize_name,
+from ros2_common import (FIND_WAIT_S, CliError, Graph, add_spin_time, interrupts, message_class, normalize_name,
                          qos_for_topic, resolve_type, to_plain, to_yaml)
 
 
@@ -17,7 +17,7 @@ def _stop_quietly():
 
 def cmd_topic_list(args):
     with Graph('_ros2cli_topic_list') as graph:
-        graph.spin_for(DISCOVERY_WAIT_S)
+        graph.settle(args.spin_time)
         for name, types in sorted(graph.topic_types().items()):
             print(f"{name} [{', '.join(types)}]" if args.show_types else name)
     return 0
@@ -25,7 +25,7 @@ def cmd_topic_list(args):
 
 def cmd_topic_echo(args):
     with Graph('_ros2cli_topic_echo') as graph, _stop_quietly():
-        type_name = resolve_type(graph, args.topic, args.type, args.timeout or DISCOVERY_WAIT_S * 2)
+        type_name = resolve_type(graph, args.topic, args.type, args.timeout or FIND_WAIT_S)
         if type_name is None:
             raise CliError(f'Could not determine the type for the passed topic {args.topic}')
         msg_class = message_class(type_name)
@@ -67,7 +67,7 @@ def cmd_topic_hz(args):
     import statistics
 
     with Graph('_ros2cli_topic_hz') as graph, _stop_quietly():
-        type_name = resolve_type(graph, args.topic, None, DISCOVERY_WAIT_S * 2)
+        type_name = resolve_type(graph, args.topic, None, FIND_WAIT_S)
         if type_name is None:
             print(f'WARNING: topic [{args.topic}] does not appear to be published yet', flush=True)
             type_name = resolve_type(graph, args.topic, None, 3600.0)
@@ -99,9 +99,9 @@ def cmd_topic_hz(args):
 
 def cmd_topic_info(args):
     with Graph('_ros2cli_topic_info') as graph:
-        # The whole discovery wait, so that the counts include every endpoint, not just the first.
-        graph.spin_for(DISCOVERY_WAIT_S)
-        types = graph.wait_for(lambda: graph.topic_types().get(args.topic), DISCOVERY_WAIT_S)
+        # The graph settled, so that the counts include every endpoint, not just the first.
+        graph.settle(args.spin_time)
+        types = graph.wait_for(lambda: graph.topic_types().get(args.topic), FIND_WAIT_S)
         if not types:
             raise CliError(f"Unknown topic '{args.topic}'")
         end = '\n\n' if args.verbose else '\n'
@@ -215,6 +215,7 @@ def add_parser(verbs):
 
     lst = sub.add_parser('list', help='Output a list of available topics')
     lst.add_argument('-t', '--show-types', action='store_true')
+    add_spin_time(lst)
     lst.set_defaults(func=cmd_topic_list)
 
     echo = sub.add_parser('echo', help='Output messages from a topic')
@@ -239,6 +240,7 @@ def add_parser(verbs):
     info.add_argument('-v', '--verbose', action='store_true',
                       help="Prints detailed information like the node name, node namespace, topic type, "
                            "GUID and QoS Profile of the publishers and subscribers to this topic")
+    add_spin_time(info)
     info.set_defaults(func=cmd_topic_info)
 
     pub = sub.add_parser('pub', help='Publish a message to a topic')

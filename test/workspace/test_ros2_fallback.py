@@ -271,6 +271,26 @@ def test_topic_echo_no_arr_and_field(ros, processes):
     assert_one_line_error(bad, "Invalid field value 'header.nope'")
 
 
+def test_list_verbs_find_a_node_started_just_before():
+    """The list verbs end once the graph is still, not after a fixed wait: a node (with a topic and a service)
+    created just before the calls is in every list, twice over with fresh nodes."""
+    from std_msgs.msg import Float64
+    from std_srvs.srv import Trigger
+
+    for k in range(2):
+        name = f'{UNIQUE}_fresh_{k}'
+        probe = RosProbe(name)
+        try:
+            probe.node.create_publisher(Float64, f'/{name}/value', 10)
+            probe.node.create_service(Trigger, f'/{name}/poke', lambda _req, res: res)
+            nodes, topics, services = ros2_concurrently(('node', 'list'), ('topic', 'list'), ('service', 'list'))
+        finally:
+            probe.close()
+        assert f'/{name}' in nodes.stdout.splitlines(), nodes.stdout + nodes.stderr
+        assert f'/{name}/value' in topics.stdout.splitlines(), topics.stdout + topics.stderr
+        assert f'/{name}/poke' in services.stdout.splitlines(), services.stdout + services.stderr
+
+
 def test_node_info_and_services_of_a_real_node(ros, param_node):
     name = param_node[1:]
     info = ros2('node', 'info', param_node)
