@@ -181,6 +181,20 @@ def test_stale_arms_for_the_watchdog():
     assert a.stale_arms(ns(1.1)) == [L, R]
 
 
+def test_a_restarted_assembler_gives_each_arm_a_timeout_to_deliver():
+    """A re-activated node (start_ns: its clock at activation) holding a split: the first arm's sample waits
+    for the other's, which is not stale until a timeout has passed since the start; then it is."""
+    a = TickAssembler((L, R), ns(TIMEOUT), ns(LAG), start_ns=ns(5.0))
+    assert a.stale_arms(ns(5.0)) == [] and a.stale_arms(ns(5.0 + TIMEOUT)) == []
+    assert a.stale_arms(ns(5.0 + TIMEOUT + 0.001)) == [L, R]
+    _replay(a, [(5.01, L, 5.0, 50.0, WAIT), (5.012, R, 5.0, 100.0, split(50.0, 100.0)),
+                (5.04, L, 5.025, 50.0, WAIT), (5.05, R, 5.025, 100.0, split(50.0, 100.0))], holding=True)
+    late = TickAssembler((L, R), ns(TIMEOUT), ns(LAG), start_ns=ns(5.0))
+    _replay(late, [(5.02, L, 5.0, 50.0, WAIT), (5.08, L, 5.075, 50.0, hold(R))], holding=True)
+    # without start_ns: the right arm, silent since the start, is stale at once
+    _replay(TickAssembler((L, R), ns(TIMEOUT), ns(LAG)), [(5.01, L, 5.0, 50.0, hold(R))], holding=True)
+
+
 def test_three_arms_split_only_with_every_arms_sample_of_the_tick():
     arms = ('a', 'b', 'c')
     a = TickAssembler(arms, ns(TIMEOUT), ns(LAG))

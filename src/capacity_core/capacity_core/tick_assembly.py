@@ -10,6 +10,9 @@ is older than ``timeout_ns``, or stamped more than ``lag_ns`` ahead of the clock
 it would otherwise count as fresh until the clock got there); one less far ahead is fresh (a clock
 that lags, e.g. the last /clock message received). A stale sample is never part of a split. A tick that
 waits for arms whose last sample is stale gives a hold — the last valid split again — once per stamp.
+An arm that has sent nothing since the assembler started (``start_ns``, e.g. a re-activated node's clock)
+is stale only once a timeout has passed since then: each arm gets a period to deliver (after a step back
+of the clock, an arm without a sample is stale at once).
 A sample older than the arm's newest fresh one (delivered out of order) is dropped; the same sample
 again (a driver slower than the sample rate) is ignored; the clock stepping back (a restarted
 simulation) forgets every arm's samples.
@@ -40,10 +43,11 @@ class TickEvent:
 class TickAssembler:
     """Pairs the arms' samples into ticks (see the module's docstring for the rules)."""
 
-    def __init__(self, arms: Sequence[str], timeout_ns: int, lag_ns: int):
+    def __init__(self, arms: Sequence[str], timeout_ns: int, lag_ns: int, start_ns: Optional[int] = None):
         self.arms = tuple(arms)
         self.timeout_ns = int(timeout_ns)
         self.lag_ns = int(lag_ns)
+        self.start_ns = start_ns    # ns on the loop's clock (None: an arm without a sample is stale at once)
         self._latest = {arm: None for arm in self.arms}   # arm -> (stamp ns, sample) last accepted
         self._new = {arm: {} for arm in self.arms}        # arm -> {stamp ns: sample} not yet split
         self._used = {arm: None for arm in self.arms}     # arm -> stamp ns of its sample in the last split
@@ -58,9 +62,15 @@ class TickAssembler:
         """Older than the timeout, or from another clock (:meth:`is_ahead`)."""
         return now_ns - stamp_ns > self.timeout_ns or self.is_ahead(stamp_ns, now_ns)
 
+    def _silent_too_long(self, now_ns):
+        """An arm without a sample counts as stale: a timeout after ``start_ns`` (always without one)."""
+        return self.start_ns is None or now_ns - self.start_ns > self.timeout_ns
+
     def stale_arms(self, now_ns: int) -> list:
-        """The arms without a sample yet or whose last accepted sample is stale, in the order of ``arms``."""
-        return [arm for arm, latest in self._latest.items() if latest is None or self.is_stale(latest[0], now_ns)]
+        """The arms without a sample (since ``start_ns``, for longer than the timeout) or whose last accepted
+        sample is stale, in the order of ``arms``."""
+        return [arm for arm, latest in self._latest.items()
+                if (self._silent_too_long(now_ns) if latest is None else self.is_stale(latest[0], now_ns))]
 
     def latest_stamp(self, arm: str) -> Optional[int]:
         """The stamp (ns) of the arm's last accepted sample (None: none since the start or the last step back)."""
@@ -104,8 +114,8 @@ class TickAssembler:
             if not holding:                                 # nothing to hold yet
                 return TickEvent(WAIT, clock_step_back_ns=step_back)
             waiting = [arm for arm in self.arms if not self._new[arm]]
-            stale = tuple(arm for arm in waiting
-                          if self._latest[arm] is None or self.is_stale(self._latest[arm][0], now_ns))
+            stale = tuple(arm for arm in waiting if (self._silent_too_long(now_ns) if self._latest[arm] is None
+                                                     else self.is_stale(self._latest[arm][0], now_ns)))
             if stale and stamp_ns not in self._held_stamps:
                 self._held_stamps.add(stamp_ns)
                 return TickEvent(HOLD, stale_arms=stale, clock_step_back_ns=step_back)
@@ -126,5 +136,6 @@ class TickAssembler:
                 self._latest[arm], self._used[arm] = None, None
                 self._new[arm].clear()
             self._held_stamps.clear()
+            self.start_ns = None    # a restarted clock: an arm without a sample is stale at once
         self._last_now = now_ns
         return back

@@ -262,7 +262,8 @@ class LoadSharingNode(LifecycleNode):
 
     @logged_transition
     def on_activate(self, state):
-        self.ticks = TickAssembler(self.arms, self.timeout_ns, self.lag_ns)   # no tick mixes in older samples
+        # no tick mixes in older samples; each arm gets a capacity_timeout to deliver before it counts as stale
+        self.ticks = TickAssembler(self.arms, self.timeout_ns, self.lag_ns, self.get_clock().now().nanoseconds)
         self.active = True
         result = super().on_activate(state)
         self.status.report(DiagnosticStatus.OK, f'active: splitting ({self.settings.strategy}) from the next tick')
@@ -484,7 +485,7 @@ class LoadSharingNode(LifecycleNode):
         stale = self._stale_arms()
         if self.last_split is None and self.weighing is not None and stale == []:
             pass                # weighing: _weigh reports the progress
-        elif self.last_split is None:   # no split yet: say why on /diagnostics (else the node is silent)
+        elif self.last_split is None and stale:   # no split yet: say why on /diagnostics (else it is silent)
             self.status.report(DiagnosticStatus.WARN, f'no split yet: waiting for fresh capacities from {stale}')
         elif stale and (self.get_clock().now() - self.last_publish).nanoseconds >= self.timeout_ns:
             self.hold(stale)
