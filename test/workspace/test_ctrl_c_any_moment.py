@@ -34,6 +34,8 @@ ENTRY_POINTS = {
                               f'object_description:={REPO / "config" / "object.yaml"}'],
     'posture_node': ['ros2', 'run', 'capacity_ros', 'posture_node', '--ros-args', '-r', '__ns:=/left_arm'],
     'bag_recorder': ['ros2', 'run', 'capacity_bringup', 'bag_recorder', '--ros-args', '-p', 'output:={tmp}/bag'],
+    'replay': ['ros2', 'run', 'capacity_bringup', 'replay', '{bag}', '--ros-args', '-p', 'loop:=true'],
+    'ros2 bag play': ['ros2', 'bag', 'play', '{bag}', '--loop'],
 }
 
 SIGNS_OF_AN_UNCLEAN_STOP = ('Traceback', 'Exception ignored', 'Failed to publish log message to rosout',
@@ -56,23 +58,42 @@ def processes_with(marker):
     return pids
 
 
-def start(cmd, tmp, delay):
+@pytest.fixture(scope='module')
+def bag(tmp_path_factory):
+    """A 0.4 s bag of five strings (what replay and `ros2 bag play` loop over)."""
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import String
+
+    from capacity_bringup.bag import BagWriter
+
+    path = tmp_path_factory.mktemp('ctrl_c') / 'bag'
+    topic = f'/ctrl_c_{os.getpid()}/chatter'
+    writer = BagWriter(path, [(topic, 'std_msgs/msg/String')])
+    for i in range(5):
+        writer.write(topic, 10**9 + i * 10**8, serialize_message(String(data=f'message {i}')))
+    writer.close()
+    return path
+
+
+def start(cmd, tmp, delay, bag=None):
     """``cmd`` in a session of its own with its output in a file; SIGINT to its group ``delay`` s later."""
     tag = uuid.uuid4().hex
     log = open(tmp / f'out-{delay}.log', 'w+')
     env = {**os.environ, 'PYTHONUNBUFFERED': '1', 'CAPACITY_CTRL_C_TEST': tag}
-    proc = subprocess.Popen([str(c).replace('{tmp}', str(tmp)) for c in cmd], stdout=log, stderr=subprocess.STDOUT,
-                            cwd=REPO, env=env, start_new_session=True)
+    proc = subprocess.Popen([str(c).replace('{tmp}', str(tmp)).replace('{bag}', str(bag)) for c in cmd],
+                            stdout=log, stderr=subprocess.STDOUT, cwd=REPO, env=env, start_new_session=True)
     proc.log, proc.marker, proc.sigint_at = log, f'CAPACITY_CTRL_C_TEST={tag}'.encode(), time.monotonic() + delay
     return proc
 
 
 @pytest.mark.parametrize('entry_point', sorted(ENTRY_POINTS))
-def test_ctrl_c_at_any_moment_stops_cleanly(entry_point, tmp_path):
+def test_ctrl_c_at_any_moment_stops_cleanly(entry_point, tmp_path, request):
+    cmd = ENTRY_POINTS[entry_point]
+    recorded = request.getfixturevalue('bag') if '{bag}' in cmd else None
     runs = {}
     for delay in DELAYS_S:
         (tmp_path / str(delay)).mkdir()
-        runs[delay] = start(ENTRY_POINTS[entry_point], tmp_path / str(delay), delay)
+        runs[delay] = start(cmd, tmp_path / str(delay), delay, recorded)
     try:
         for delay in DELAYS_S:             # in order of their delays
             proc = runs[delay]
