@@ -5,15 +5,14 @@ import signal
 import sys
 import time
 
-# Discovery (config/fastdds_localhost.xml): the other participants, then their endpoints, then their nodes'
-# names (ros_discovery_info), arrive over 0.05-0.3 s on an idle machine, in steps over up to ~1.4 s under load.
-# A list verb ends once it knows another node, every endpoint has its node's name, and the graph has been still
-# for QUIET_S: the profile's lease announcement period (0.5 s), in which every participant announces itself
-# again; at most DISCOVERY_WAIT_S. `--spin-time S` spins S instead, as the real tool does.
+# Discovery (config/fastdds_localhost.xml): a new participant (this command) finds each running one, then its
+# endpoints, then its nodes' names (ros_discovery_info), over 0.15 s to ~1.5 s, in steps, on this machine idle or
+# loaded (5 running nodes, 25 calls idle: all found by 0.15 s in 8, the last at 1.47 s; the gaps between finds reach
+# 1.0 s). A list verb therefore spins DISCOVERY_WAIT_S, as the real tool without its daemon spins --spin-time:
+# ending once the graph had been still for 0.5 s listed all 5 nodes in 20 of those 25 calls, for 0.7 s in 24, and
+# then saved nothing. A verb that names a node or topic ends once it is found (FIND_WAIT_S at most).
 DISCOVERY_WAIT_S = 1.5
-QUIET_S = 0.5
 FIND_WAIT_S = 3.0       # a verb that names a node or service waits this long for it, and ends when it is there
-_UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'     # rmw's node name of an endpoint whose node is not known yet
 
 
 class CliError(Exception):
@@ -104,39 +103,6 @@ class Graph:
     def spin_for(self, seconds):
         self.spin_until(lambda: False, seconds)
 
-    def _snapshot(self):
-        """What a list verb prints from: node names, topics and services with their types."""
-        node = self.node
-        return (frozenset(self.node_names(include_hidden=True)),
-                tuple(sorted((n, tuple(t)) for n, t in node.get_topic_names_and_types())),
-                tuple(sorted((n, tuple(t)) for n, t in node.get_service_names_and_types())))
-
-    def _names_pending(self, topics):
-        """True while an endpoint of one of ``topics`` has no node name yet (its participant's
-        ros_discovery_info is still on its way)."""
-        node = self.node
-        return any(info.node_name == _UNKNOWN_NODE for topic, _ in topics
-                   for get in (node.get_publishers_info_by_topic, node.get_subscriptions_info_by_topic)
-                   for info in get(topic))
-
-    def settle(self, spin_time=None, quiet=QUIET_S, limit=DISCOVERY_WAIT_S):
-        """Spin until the graph is discovered: ``spin_time`` s if given (the real tool's --spin-time);
-        else until another node is known, no endpoint waits for its node's name, and nothing has changed
-        for ``quiet`` s, at most ``limit`` s (an empty graph: the whole limit)."""
-        if spin_time is not None:
-            self.spin_for(spin_time)
-            return
-        state = {'last': None, 'since': time.monotonic()}
-
-        def still():
-            snapshot, now = self._snapshot(), time.monotonic()
-            if snapshot != state['last']:
-                state['last'], state['since'] = snapshot, now
-                return False
-            return bool(snapshot[0]) and now - state['since'] >= quiet and not self._names_pending(snapshot[1])
-
-        self.spin_until(still, limit, period=0.02)
-
     def wait_for(self, predicate, seconds):
         return self.spin_until(predicate, seconds)
 
@@ -184,9 +150,8 @@ def add_spin_time(parser, finds=False):
         parser.add_argument('--spin-time', type=float, default=FIND_WAIT_S,
                             help=f'Spin time in seconds to wait for the node (at most; default: {FIND_WAIT_S})')
     else:
-        parser.add_argument('--spin-time', type=float, default=None,
-                            help='Spin time in seconds to wait for discovery (default: until the graph has been '
-                                 f'still for {QUIET_S} s after discovery, at most {DISCOVERY_WAIT_S} s)')
+        parser.add_argument('--spin-time', type=float, default=DISCOVERY_WAIT_S,
+                            help=f'Spin time in seconds to wait for discovery (default: {DISCOVERY_WAIT_S})')
 
 
 def normalize_name(name):

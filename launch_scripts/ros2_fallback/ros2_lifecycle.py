@@ -6,7 +6,7 @@ As ros2lifecycle: a lifecycle node is one that offers ``<node>/get_state`` of ty
 """
 import sys
 
-from ros2_common import FIND_WAIT_S, CliError, Graph, add_spin_time, normalize_name
+from ros2_common import CliError, Graph, add_spin_time, normalize_name
 
 GET_STATE_TYPE = 'lifecycle_msgs/srv/GetState'
 
@@ -25,11 +25,9 @@ def lifecycle_nodes(graph, include_hidden=False):
 
 
 def _wait_for_lifecycle_node(graph, full_name, args):
-    """Spin until ``full_name`` offers its lifecycle services, at most --spin-time (default FIND_WAIT_S);
-    CliError if it does not."""
+    """Spin until ``full_name`` offers its lifecycle services, at most --spin-time; CliError if it does not."""
     include_hidden = getattr(args, 'include_hidden_nodes', False)
-    seconds = FIND_WAIT_S if args.spin_time is None else args.spin_time
-    if not graph.spin_until(lambda: full_name in lifecycle_nodes(graph, include_hidden), seconds):
+    if not graph.spin_until(lambda: full_name in lifecycle_nodes(graph, include_hidden), args.spin_time):
         raise CliError('Node not found')
 
 
@@ -57,7 +55,7 @@ def get_transitions(graph, node_name, every=False):
 
 def cmd_lifecycle_nodes(args):
     with Graph('_ros2cli_lifecycle_nodes') as graph:
-        graph.settle(args.spin_time)
+        graph.spin_for(args.spin_time)
         names = lifecycle_nodes(graph, include_hidden=args.all)
         if args.count_nodes:
             print(len(names))
@@ -76,7 +74,7 @@ def cmd_lifecycle_get(args):
             print(f'{state.label} [{state.id}]')
             return 0
         # no node: every lifecycle node's state, each after its name (a node that does not answer: on stderr)
-        graph.settle(args.spin_time)
+        graph.spin_for(args.spin_time)
         for node_name in lifecycle_nodes(graph, include_hidden=args.include_hidden_nodes):
             try:
                 state = get_state(graph, node_name)

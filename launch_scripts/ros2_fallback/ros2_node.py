@@ -10,7 +10,7 @@ _ACTION_MARK = '/_action/'
 
 def cmd_node_list(args):
     with Graph('_ros2cli_node_list') as graph:
-        graph.settle(args.spin_time)
+        graph.spin_for(args.spin_time)
         names = sorted(graph.node_names(include_hidden=args.all))
         if args.count_nodes:
             print(len(names))

@@ -111,10 +111,10 @@ def cmd_param_list(args):
     with Graph('_ros2cli_param_list') as graph:
         if args.node_name:
             node_name = normalize_name(args.node_name)
-            graph.wait_for_node(node_name, *(() if args.spin_time is None else (args.spin_time,)))
+            graph.wait_for_node(node_name)
             nodes = [node_name]
         else:
-            graph.settle(args.spin_time)
+            graph.spin_for(args.spin_time)
             services = {name for name, _ in graph.node.get_service_names_and_types()}
             nodes = sorted(n for n in graph.node_names() if f'{n}/list_parameters' in services)
         pattern = re.compile(args.filter) if args.filter else None

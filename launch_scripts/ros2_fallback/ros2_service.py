@@ -6,7 +6,7 @@ from ros2_common import CliError, Graph, add_spin_time, interface_class, normali
 
 def cmd_service_list(args):
     with Graph('_ros2cli_service_list') as graph:
-        graph.settle(args.spin_time)
+        graph.spin_for(args.spin_time)
         own = f'/{graph.own_name}/'
         services = sorted((n, t) for n, t in graph.node.get_service_names_and_types() if not n.startswith(own))
         if args.count_services:

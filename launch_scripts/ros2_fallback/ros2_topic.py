@@ -17,7 +17,7 @@ def _stop_quietly():
 
 def cmd_topic_list(args):
     with Graph('_ros2cli_topic_list') as graph:
-        graph.settle(args.spin_time)
+        graph.spin_for(args.spin_time)
         for name, types in sorted(graph.topic_types().items()):
             print(f"{name} [{', '.join(types)}]" if args.show_types else name)
     return 0
@@ -99,8 +99,8 @@ def cmd_topic_hz(args):
 
 def cmd_topic_info(args):
     with Graph('_ros2cli_topic_info') as graph:
-        # The graph settled, so that the counts include every endpoint, not just the first.
-        graph.settle(args.spin_time)
+        # The whole discovery wait, so that the counts include every endpoint, not just the first.
+        graph.spin_for(args.spin_time)
         types = graph.wait_for(lambda: graph.topic_types().get(args.topic), FIND_WAIT_S)
         if not types:
             raise CliError(f"Unknown topic '{args.topic}'")
