@@ -272,8 +272,8 @@ def test_topic_echo_no_arr_and_field(ros, processes):
 
 
 def test_list_verbs_find_a_node_started_just_before():
-    """The list verbs end once the graph is still, not after a fixed wait: a node (with a topic and a service)
-    created just before the calls is in every list, twice over with fresh nodes."""
+    """A node (with a topic and a service) created just before the calls is in every list, twice over with
+    fresh nodes: the lists' discovery wait covers a participant that has only just started."""
     from std_msgs.msg import Float64
     from std_srvs.srv import Trigger
 
