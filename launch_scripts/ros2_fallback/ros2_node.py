@@ -1,6 +1,7 @@
 """``ros2 node list`` and ``ros2 node info``."""
 import time
 
+import ros2_daemon
 from ros2_common import CliError, Graph, add_spin_time, normalize_name
 
 ENDPOINTS_QUIET_S = 0.1   # a found node's endpoint lists unchanged this long: all of them are in
@@ -9,14 +10,18 @@ _ACTION_MARK = '/_action/'
 
 
 def cmd_node_list(args):
-    with Graph('_ros2cli_node_list') as graph:
-        graph.spin_for(args.spin_time)
-        names = sorted(graph.node_names(include_hidden=args.all))
-        if args.count_nodes:
-            print(len(names))
-        else:
-            for full in names:
-                print(full)
+    snap = ros2_daemon.graph_snapshot(args)
+    if snap is not None:
+        names = sorted(ros2_daemon.full_names(snap, include_hidden=args.all))
+    else:
+        with Graph('_ros2cli_node_list') as graph:
+            graph.spin_for(args.spin_time)
+            names = sorted(graph.node_names(include_hidden=args.all))
+    if args.count_nodes:
+        print(len(names))
+    else:
+        for full in names:
+            print(full)
     return 0
 
 
@@ -68,6 +73,7 @@ def add_parser(verbs):
     lst.add_argument('-a', '--all', action='store_true', help='Display all nodes even hidden ones')
     lst.add_argument('-c', '--count-nodes', action='store_true', help='Only display the number of nodes discovered')
     add_spin_time(lst)
+    ros2_daemon.add_no_daemon(lst)
     lst.set_defaults(func=cmd_node_list)
 
     info = sub.add_parser('info', help='Output information about a node')

@@ -1,19 +1,27 @@
 """``ros2 service list`` and ``ros2 service call``."""
 import time
 
+import ros2_daemon
 from ros2_common import CliError, Graph, add_spin_time, interface_class, normalize_name
 
 
 def cmd_service_list(args):
-    with Graph('_ros2cli_service_list') as graph:
-        graph.spin_for(args.spin_time)
-        own = f'/{graph.own_name}/'
-        services = sorted((n, t) for n, t in graph.node.get_service_names_and_types() if not n.startswith(own))
-        if args.count_services:
-            print(len(services))
-            return 0
-        for name, types in services:
-            print(f"{name} [{', '.join(types)}]" if args.show_types else name)
+    snap = ros2_daemon.graph_snapshot(args)
+    if snap is not None:
+        services = snap['services']
+    else:
+        with Graph('_ros2cli_service_list') as graph:
+            graph.spin_for(args.spin_time)
+            own = f'/{graph.own_name}/'
+            services = [(n, t) for n, t in graph.node.get_service_names_and_types() if not n.startswith(own)]
+    # as ros2cli: a hidden service (a token of its name starts with '_', e.g. another ros2 call's) only on request
+    services = sorted((n, t) for n, t in services
+                      if args.include_hidden_services or not any(tok.startswith('_') for tok in n.split('/')))
+    if args.count_services:
+        print(len(services))
+        return 0
+    for name, types in services:
+        print(f"{name} [{', '.join(types)}]" if args.show_types else name)
     return 0
 
 
@@ -63,7 +71,9 @@ def add_parser(verbs):
     lst.add_argument('-t', '--show-types', action='store_true', help='Additionally show the service type')
     lst.add_argument('-c', '--count-services', action='store_true',
                      help='Only display the number of services discovered')
+    lst.add_argument('--include-hidden-services', action='store_true', help='Add hidden services to the output')
     add_spin_time(lst)
+    ros2_daemon.add_no_daemon(lst)
     lst.set_defaults(func=cmd_service_list)
 
     call = sub.add_parser('call', help='Call a service')

@@ -2,6 +2,7 @@
 import contextlib
 import time
 
+import ros2_daemon
 from ros2_common import (FIND_WAIT_S, CliError, Graph, add_spin_time, interrupts, message_class, normalize_name,
                          qos_for_topic, resolve_type, to_plain, to_yaml)
 
@@ -16,10 +17,15 @@ def _stop_quietly():
 
 
 def cmd_topic_list(args):
-    with Graph('_ros2cli_topic_list') as graph:
-        graph.spin_for(args.spin_time)
-        for name, types in sorted(graph.topic_types().items()):
-            print(f"{name} [{', '.join(types)}]" if args.show_types else name)
+    snap = ros2_daemon.graph_snapshot(args)
+    if snap is not None:
+        topics = {name: types for name, types in snap['topics']}
+    else:
+        with Graph('_ros2cli_topic_list') as graph:
+            graph.spin_for(args.spin_time)
+            topics = graph.topic_types()
+    for name, types in sorted(topics.items()):
+        print(f"{name} [{', '.join(types)}]" if args.show_types else name)
     return 0
 
 
@@ -216,6 +222,7 @@ def add_parser(verbs):
     lst = sub.add_parser('list', help='Output a list of available topics')
     lst.add_argument('-t', '--show-types', action='store_true')
     add_spin_time(lst)
+    ros2_daemon.add_no_daemon(lst)
     lst.set_defaults(func=cmd_topic_list)
 
     echo = sub.add_parser('echo', help='Output messages from a topic')

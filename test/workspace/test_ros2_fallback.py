@@ -410,7 +410,7 @@ def test_bag_play_loop_starts_again_until_ctrl_c(ros, processes, tmp_path):
 # --------------------------------------------------------------------------- verbs and Ctrl-C
 def test_unknown_verb_or_sub_verb_lists_what_exists():
     assert_one_line_error(ros2('frobnicate'),
-                          'the verbs are: bag, interface, lifecycle, node, param, run, service, topic', code=2)
+                          'the verbs are: bag, daemon, interface, lifecycle, node, param, run, service, topic', code=2)
     assert_one_line_error(ros2('topic', 'frobnicate'), 'the sub-verbs are: echo, hz, info, list, pub', code=2)
     assert_one_line_error(ros2('param', 'frobnicate'),
                           'the sub-verbs are: describe, dump, get, list, load, set', code=2)
