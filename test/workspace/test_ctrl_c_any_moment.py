@@ -58,6 +58,13 @@ def processes_with(marker):
     return pids
 
 
+def _cmdline(pid):
+    try:
+        return Path(f'/proc/{pid}/cmdline').read_bytes()
+    except OSError:
+        return b''
+
+
 @pytest.fixture(scope='module')
 def bag(tmp_path_factory):
     """A 0.4 s bag of five strings (what replay and `ros2 bag play` loop over)."""
@@ -155,10 +162,14 @@ def test_a_killed_launch_script_takes_its_nodes_with_it(script, tmp_path):
     proc = start(ENTRY_POINTS[script], tmp_path, 0.0)
     try:
         members = lambda: [p for p in processes_with(proc.marker) if p != proc.pid]  # noqa: E731
+        # the nodes: members with ROS arguments (a short-lived helper of the script, e.g. its dirname, is none)
+        nodes = lambda: [p for p in members() if b'--ros-args' in _cmdline(p)]  # noqa: E731
         deadline = time.monotonic() + 60.0
-        while time.monotonic() < deadline and len(members()) < 2:
+        started = nodes()
+        while time.monotonic() < deadline and len(started) < 2:
             time.sleep(0.2)
-        assert len(members()) >= 2, 'the nodes did not start'
+            started = nodes()
+        assert len(started) >= 2, f'the nodes did not start (members: {members()})'
         time.sleep(2.0)                      # past their start-up
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait(10.0)

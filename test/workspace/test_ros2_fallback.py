@@ -301,9 +301,13 @@ def test_node_info_and_services_of_a_real_node(ros, param_node):
     assert lines[0] == param_node and [line for line in lines if not line.startswith('    ')][1:] == sections
     servers = lines[lines.index('  Service Servers:') + 1:lines.index('  Service Clients:')]
     publishers = lines[lines.index('  Publishers:') + 1:lines.index('  Service Servers:')]
-    # the oracle: the graph as the probe's rclpy node sees it
-    assert ros.spin_until(lambda: ros.node.get_service_names_and_types_by_node(name, '/'), 10.0)
-    expected = sorted(f"    {n}: {', '.join(t)}" for n, t in ros.node.get_service_names_and_types_by_node(name, '/'))
+    # the oracle: the graph as the probe's rclpy node sees it (once it knows the node: asked before, rclpy raises)
+    def services():
+        known = name in ros.node.get_node_names()
+        return ros.node.get_service_names_and_types_by_node(name, '/') if known else []
+
+    assert ros.spin_until(services, 10.0)
+    expected = sorted(f"    {n}: {', '.join(t)}" for n, t in services())
     assert servers == expected and f'    {param_node}/set_parameters: rcl_interfaces/srv/SetParameters' in servers
     assert '    /load_share: capacity_msgs/msg/LoadShare' in publishers
     assert_one_line_error(ros2('node', 'info', '/no_such_node', '--spin-time', '0.5'),
