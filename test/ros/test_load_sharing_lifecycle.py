@@ -21,15 +21,26 @@ class Lifecycle:
         for client in (self.get, self.change):
             assert ros.spin_until(client.service_is_ready, 15.0), f'no {client.srv_name} service'
 
-    def _call(self, client, request):
-        future = client.call_async(request)
-        assert self.ros.spin_until(future.done, 10.0), f'{client.srv_name}: no answer'
-        return future.result()
+    def _call(self, client, request, resend_every=None):
+        """The response to ``request`` (10 s); ``resend_every`` s: asked again meanwhile (an idempotent request:
+        a service ready for its client may not yet have matched the client's response reader, and then drops
+        the answer - seen once in a loaded suite run)."""
+        import time
+
+        deadline = time.monotonic() + 10.0
+        while True:
+            future = client.call_async(request)
+            wait = deadline - time.monotonic() if resend_every is None else min(resend_every,
+                                                                                deadline - time.monotonic())
+            if self.ros.spin_until(future.done, max(wait, 0.0)):
+                return future.result()
+            client.remove_pending_request(future)
+            assert time.monotonic() < deadline, f'{client.srv_name}: no answer'
 
     def state(self):
         from lifecycle_msgs.srv import GetState
 
-        return self._call(self.get, GetState.Request()).current_state.label
+        return self._call(self.get, GetState.Request(), resend_every=2.0).current_state.label
 
     def set(self, label):
         from lifecycle_msgs.msg import Transition
