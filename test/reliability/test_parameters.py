@@ -1,7 +1,13 @@
 """Start-up parameter validation of every node: a bad value exits non-zero at once, naming the
 parameter. Adds to test/ros (unknown robot, missing frame, tau_min > tau_max, bad direction,
 object_mass 0, bad strategy/shares/arms, an arm without a capacity publisher): non-finite values,
-the sim node's parameters, empty lists. Four processes at a time, each with its own deadline."""
+the sim node's parameters, empty lists.
+
+The process contract (exit 2, the one FATAL line naming the parameter, no traceback) is run_node's, the same
+for every bad value of a node: it is checked in real processes (four at a time, each with its own deadline)
+for PROCESS_CASES, every bad file and description, and one or more values per node; the other CASES are
+checked where the node raises them, its constructor in this process (a ParameterError naming the parameter),
+without a process start each."""
 import signal
 import subprocess
 import time
@@ -110,10 +116,18 @@ def _bad_config_case(tmp, name):
     return ('dual_arm_sim', 'dual_panda_sim', ['-p', f'sim_config:={sim}'], parameter)
 
 
+# Run as processes: per node at least one value of each kind (range, NaN, list, choice, file), and what is found
+# only after start-up (ls_arms_one_unpublished: after the discovery deadline, in the spin).
+PROCESS_CASES = ('cap_direction_nan', 'cap_rate_string', 'cap_urdf_missing', 'ls_mass_nan', 'ls_arms_empty',
+                 'ls_shares_strings', 'ls_arms_one_unpublished', 'sim_mass_nan', 'sim_telemetry_chunk',
+                 'sim_scenario_missing', 'sim_config_missing')
+IN_PROCESS_CASES = tuple(sorted(set(CASES) - set(PROCESS_CASES)))
+
+
 @pytest.fixture(scope='module')
 def results(tmp_path_factory):
     tmp = tmp_path_factory.mktemp('params')
-    cases = dict(CASES)
+    cases = {name: CASES[name] for name in PROCESS_CASES}
     for name, text in BAD_FILES.items():
         path = tmp / f'{name}.yaml'
         path.write_text(text)
@@ -167,13 +181,48 @@ def _run_all(cases, tmp):
     return out
 
 
-@pytest.mark.parametrize('case', sorted(CASES))
+@pytest.mark.parametrize('case', sorted(PROCESS_CASES))
 def test_bad_parameter_exits_2_naming_it(results, case):
     code, text = results[case]
     parameter = CASES[case][3]
     assert code == 2, f'{case}: exit {code}\n{text[-2000:]}'
     assert f"'{parameter}'" in text, text[-2000:]
     assert 'Traceback' not in text, text[-2000:]
+
+
+def _node_class(pkg, exe):
+    if exe == 'capacity_node':
+        from capacity_ros.capacity_node import CapacityNode
+        return CapacityNode
+    if exe == 'load_sharing_node':
+        from capacity_ros.load_sharing_node import LoadSharingNode
+        return LoadSharingNode
+    assert (pkg, exe) == ('dual_arm_sim', 'dual_panda_sim'), (pkg, exe)
+    from dual_arm_sim.dual_panda_sim import DualPandaSim
+    return DualPandaSim
+
+
+@pytest.mark.parametrize('case', IN_PROCESS_CASES)
+def test_bad_parameter_is_refused_at_construction_naming_it(case):
+    """What run_node turns into exit 2 and its one line (checked in processes above): the node's constructor,
+    given the value on its command line, raises a ParameterError naming the parameter."""
+    import rclpy
+
+    from node_runtime.params import ParameterError
+    from node_runtime.runtime import _destroy_half_built
+
+    pkg, exe, args, parameter = CASES[case]
+    context = rclpy.Context()
+    rclpy.init(args=[exe, '--ros-args', *args], context=context)
+    try:
+        with pytest.raises(ParameterError) as err:
+            node = _node_class(pkg, exe)(context=context)
+            node.destroy_node()
+        _destroy_half_built(err.value)
+        assert f"'{parameter}'" in str(err.value), str(err.value)
+    finally:
+        context.try_shutdown()
+        context.destroy()
 
 
 @pytest.mark.parametrize('case', sorted(BAD_CONFIGS))
