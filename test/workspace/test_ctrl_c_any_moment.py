@@ -155,6 +155,39 @@ def test_every_executable_of_a_node_runtime_package_starts_with_exit_on_interrup
         assert started[1].startswith(package + '.'), (script, started)
 
 
+def test_the_fallback_execs_a_node_runtime_executable_with_the_signals_held(monkeypatch):
+    """`ros2 bag play` unblocks SIGINT / SIGTERM (as every verb but `run`) and then execs the replay executable
+    through `ros2 run`'s exec: the signals must be held across that exec too, else a Ctrl-C in the executable's
+    interpreter start-up kills it before it can act (exit -2, no output: seen once at 0.1 s in a suite run)."""
+    import importlib.machinery
+    import importlib.util
+    import sys
+
+    fallback = REPO / 'launch_scripts' / 'ros2_fallback'
+    monkeypatch.syspath_prepend(str(fallback))
+    loader = importlib.machinery.SourceFileLoader('ros2_fallback_main', str(fallback / 'ros2'))
+    module = importlib.util.module_from_spec(importlib.util.spec_from_loader(loader.name, loader))
+    loader.exec_module(module)
+    held = {}
+
+    class Exec(Exception):
+        pass
+
+    def execve(path, argv, env):
+        held['mask'] = signal.pthread_sigmask(signal.SIG_BLOCK, [])
+        raise Exec(path)
+
+    monkeypatch.setattr(module.os, 'execve', execve)
+    before = signal.pthread_sigmask(signal.SIG_UNBLOCK, (signal.SIGINT, signal.SIGTERM))   # as main() does
+    try:
+        with pytest.raises(Exec):
+            module.exec_executable('capacity_bringup', 'replay', [])
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, before)
+    assert {signal.SIGINT, signal.SIGTERM} <= held['mask'], held['mask']
+    assert sys.modules.get('ros2_fallback_main') is None
+
+
 @pytest.mark.parametrize('script', ['run_capacity_nodes.sh', 'run_sim.sh'])
 def test_a_killed_launch_script_takes_its_nodes_with_it(script, tmp_path):
     """SIGKILL (or a supervisor's SIGABRT) of the script alone, not its members' process groups: the members get
