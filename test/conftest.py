@@ -44,25 +44,25 @@ def ros(request):
 
 # --- shards: run_tests.sh runs the suite as parallel pytest processes, one ROS domain each -------------
 # Whole files go to one shard (their module fixtures run once), balanced by their measured wall time
-# (s, the per-file tables at the end of a full fresh-clone run on this 2-core machine with 3 shards, 2026-12-24:
-# 373 s wall, the shards 367 / 372 / 355 s with the previous table; a file not listed counts DEFAULT_FILE_SECONDS).
+# (s, the mean of the per-file tables at the end of two full runs on a fresh clone on this 2-core machine with 3
+# shards, 2026-12-24: 384 and 373 s wall, the shards 362 / 383 / 293 and 340 / 371 / 276 s with the previous
+# table; a file not listed counts DEFAULT_FILE_SECONDS).
 FILE_SECONDS = {
-    'experiment/test_experiment.py': 114, 'reliability/test_random_scenarios.py': 81,
-    'experiment/test_capacity_map.py': 70, 'experiment/test_max_mass.py': 59, 'workspace/test_ros2_fallback.py': 56,
-    'ros/test_capacity_node.py': 49, 'reliability/test_parameters.py': 46, 'experiment/test_ctrl_c.py': 40,
-    'workspace/test_ctrl_c_any_moment.py': 35, 'ros/test_load_sharing_node.py': 32,
-    'experiment/test_posture_experiment.py': 32, 'experiment/test_optimal_experiment.py': 28,
-    'experiment/test_map_kernel.py': 28, 'reliability/test_bad_input.py': 25, 'experiment/test_plot.py': 25,
-    'experiment/test_map_collisions.py': 22, 'ros/test_optimal_sharing.py': 21,
-    'reliability/test_node_faults.py': 19, 'sim/test_node.py': 17, 'ros/test_pair_polytope_markers.py': 16,
-    'ros/test_polytope_markers.py': 15, 'ros/test_load_weighing_node.py': 15, 'ros/test_robot_description.py': 14,
-    'experiment/test_tf.py': 14, 'experiment/test_mass_estimate.py': 14, 'core/test_kernel_cache.py': 12,
-    'workspace/test_ros2_lifecycle_cli.py': 11, 'ros/test_posture_node.py': 10,
-    'experiment/test_bag_pipeline.py': 10, 'workspace/test_workspace.py': 9, 'workspace/test_ros2_daemon.py': 9,
-    'reliability/test_load_sharing_faults.py': 9, 'ros/test_lifecycle_in_sim.py': 8,
-    'experiment/test_run_nodes.py': 8, 'ros/test_load_sharing_lifecycle.py': 7, 'core/test_plot_polytopes.py': 7,
-    'sim/test_mujoco_grasp.py': 6, 'ros/test_free_run_ticks.py': 6, 'core/test_polytope.py': 6,
-    'sim/test_render.py': 5, 'sim/test_honest_physics.py': 5, 'reliability/test_core_fuzz.py': 5,
+    'experiment/test_experiment.py': 108, 'reliability/test_random_scenarios.py': 97,
+    'experiment/test_capacity_map.py': 71, 'workspace/test_ros2_fallback.py': 56,
+    'reliability/test_bad_input.py': 54, 'ros/test_capacity_node.py': 45, 'experiment/test_ctrl_c.py': 43,
+    'workspace/test_ctrl_c_any_moment.py': 37, 'experiment/test_max_mass.py': 36,
+    'ros/test_load_sharing_node.py': 29, 'experiment/test_mass_estimate.py': 29,
+    'experiment/test_map_collisions.py': 22, 'experiment/test_optimal_experiment.py': 20,
+    'experiment/test_posture_experiment.py': 19, 'core/test_kernel_cache.py': 19,
+    'reliability/test_parameters.py': 17, 'ros/test_optimal_sharing.py': 16, 'ros/test_load_weighing_node.py': 16,
+    'experiment/test_plot.py': 16, 'sim/test_node.py': 15, 'experiment/test_tf.py': 14,
+    'ros/test_polytope_markers.py': 13, 'experiment/test_bag_pipeline.py': 13, 'ros/test_robot_description.py': 12,
+    'ros/test_pair_polytope_markers.py': 12, 'reliability/test_node_faults.py': 12, 'ros/test_posture_node.py': 11,
+    'workspace/test_ros2_lifecycle_cli.py': 9, 'workspace/test_ros2_daemon.py': 9,
+    'ros/test_load_sharing_lifecycle.py': 9, 'core/test_plot_polytopes.py': 9, 'ros/test_lifecycle_in_sim.py': 8,
+    'reliability/test_load_sharing_faults.py': 8, 'workspace/test_workspace.py': 7,
+    'experiment/test_map_kernel.py': 7, 'core/test_polytope.py': 7, 'ros/test_free_run_ticks.py': 5,
 }
 DEFAULT_FILE_SECONDS = 3
 
