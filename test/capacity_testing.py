@@ -20,6 +20,21 @@ os.environ.setdefault('ROS_DOMAIN_ID', str(random.Random(os.getpid()).randint(30
 os.environ['PYTHONUNBUFFERED'] = '1'
 
 
+def hold_mapping(position, duration, rpy=None):
+    """The scenario mapping (the YAML format) of one pose held ``duration`` s: ``position`` m, ``rpy`` rad."""
+    pose = {'position': list(position), **({} if rpy is None else {'rpy': list(rpy)})}
+    return {'name': 'hold', 'duration': duration, 'poses': {'p': pose},
+            'waypoints': [{'t': 0.0, 'pose': 'p'}, {'t': duration, 'pose': 'p'}]}
+
+
+def write_hold_scenario(path, duration, position=(0.45, 0.0, 0.30)):
+    """:func:`hold_mapping` as a scenario file at ``path`` (for a simulation node's ``scenario`` parameter)."""
+    import yaml
+
+    Path(path).write_text(yaml.safe_dump(hold_mapping(position, duration)))
+    return path
+
+
 def spare_domain(k):
     """A ROS domain id of this session's own besides ROS_DOMAIN_ID, for a second ROS graph run at the
     same time as the session's (e.g. two experiments side by side): 100 above it. Sessions and

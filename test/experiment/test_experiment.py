@@ -31,8 +31,8 @@ def runs(tmp_path_factory):
     out = tmp_path_factory.mktemp('experiment')
     weak = tmp_path_factory.mktemp('weak_grip')
     short = ('--strategy', 'adaptive', '--duration', '0.5', '--no-markers', '--object')
-    shorts = [(weak / 'weak', (*short, _object_file(weak, 'weak', grip_force=20.0))),
-              (weak / 'overload', (*short, _fixture_file(weak, 'fixture_2nm', moment_max=[2.0, 2.0, 2.0])))]
+    shorts = [(weak / 'weak', (*short, _grasp_file(weak, 'weak', 'parallel_gripper', grip_force=20.0))),
+              (weak / 'overload', (*short, _grasp_file(weak, 'fixture_2nm', 'fixture', moment_max=[2.0, 2.0, 2.0])))]
     # the short runs one after the other in the spare domain, beside the long one (in the session's)
     with ThreadPoolExecutor(2) as pool:
         long_run = pool.submit(run_experiments, [(out, ('--duration', '2.5'))])
@@ -289,23 +289,13 @@ def test_the_bag_logs_each_stamped_message_at_its_stamp(both_strategies):
     assert len(lag) >= 2.0 * 40 and lag.min() >= -0.025 - 1e-9 and lag.max() < 2.0, (lag.min(), lag.max())
 
 
-def _object_file(tmp_path, name, **gripper):
+def _grasp_file(tmp_path, name, grasp_type, **settings):
+    """config/object.yaml with the grasp ``grasp_type`` (fixture or parallel_gripper) and ``settings`` of it."""
     import yaml
 
     obj = yaml.safe_load((REPO / 'config' / 'object.yaml').read_text())
-    obj['grasp']['type'] = 'parallel_gripper'
-    obj['grasp']['parallel_gripper'].update(gripper)
-    path = tmp_path / f'{name}.yaml'
-    path.write_text(yaml.safe_dump(obj))
-    return path
-
-
-def _fixture_file(tmp_path, name, **fixture):
-    import yaml
-
-    obj = yaml.safe_load((REPO / 'config' / 'object.yaml').read_text())
-    obj['grasp']['type'] = 'fixture'
-    obj['grasp']['fixture'].update(fixture)
+    obj['grasp']['type'] = grasp_type
+    obj['grasp'][grasp_type].update(settings)
     path = tmp_path / f'{name}.yaml'
     path.write_text(yaml.safe_dump(obj))
     return path
@@ -346,7 +336,8 @@ def test_weak_grip_fails_the_run_with_its_grasp(runs):
 def test_bad_object_description_is_one_line_and_exit_2(tmp_path, capsys, gripper, expected):
     from capacity_bringup.experiment import parse_args
 
-    path = tmp_path / 'missing.yaml' if gripper is None else _object_file(tmp_path, 'strong', **gripper)
+    path = (tmp_path / 'missing.yaml' if gripper is None
+            else _grasp_file(tmp_path, 'strong', 'parallel_gripper', **gripper))
     with pytest.raises(SystemExit) as exit_:
         parse_args(['--object', str(path), '--out', str(tmp_path / 'out')])
     err = capsys.readouterr().err

@@ -13,8 +13,8 @@ import signal
 
 import numpy as np
 import pytest
-import yaml
 
+from capacity_testing import write_hold_scenario
 from rosutil import PANDA_JOINTS, diagnostic_value, diagnostics_matching, start_capacity_node, start_load_sharing_node
 
 pytestmark = pytest.mark.slow
@@ -144,10 +144,7 @@ def test_faults_during_a_lockstep_run(ros, processes, tmp_path):
     one from capacities within the timeout of each other, no torque over its limit, no reflex."""
     from sensor_msgs.msg import JointState
 
-    scenario = tmp_path / 'hold.yaml'
-    scenario.write_text(yaml.safe_dump({
-        'name': 'hold', 'duration': 600.0, 'poses': {'p': {'position': [0.45, 0.05, 0.30]}},
-        'waypoints': [{'t': 0.0, 'pose': 'p'}, {'t': 600.0, 'pose': 'p'}]}))
+    scenario = write_hold_scenario(tmp_path / 'hold.yaml', 600.0, position=(0.45, 0.05, 0.3))
     sim_time = ('-p', 'use_sim_time:=true')
     # as the lockstep experiment runs them: one capacity per boundary joint state
     cap_args = (*sim_time, '-p', 'trigger:=joint_state')

@@ -5,9 +5,8 @@ arm judged stale because the node had not heard from it since activation)."""
 import math
 
 import pytest
-import yaml
 
-from capacity_testing import CONFIG
+from capacity_testing import CONFIG, write_hold_scenario
 from rosutil import diagnostics_matching
 from test_load_sharing_lifecycle import Lifecycle
 
@@ -27,10 +26,7 @@ def test_deactivate_holds_the_box_and_activate_resumes_clean(processes, ros, tmp
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from rosgraph_msgs.msg import Clock
 
-    scenario = tmp_path / 'hold.yaml'
-    scenario.write_text(yaml.safe_dump({
-        'name': 'hold', 'duration': 120.0, 'poses': {'p': {'position': [0.45, 0.0, 0.30]}},
-        'waypoints': [{'t': 0.0, 'pose': 'p'}, {'t': 120.0, 'pose': 'p'}]}))
+    scenario = write_hold_scenario(tmp_path / 'hold.yaml', 120.0)
     reflex_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
     reflexes = [ros.collect(ReflexEvent, f'/{a}/reflex', reflex_qos) for a in ARMS]

@@ -10,7 +10,7 @@ import capacity_core
 from dual_arm_sim.config import load_config
 from dual_arm_sim.scenario import load_scenario, scenario_from_dict
 
-from capacity_testing import REPO
+from capacity_testing import REPO, hold_mapping
 
 SYMMETRIC_POSE = (0.45, 0.0, 0.30)
 OBJECT_DESCRIPTION = REPO / 'config' / 'object.yaml'
@@ -33,10 +33,7 @@ def robot():
 
 def hold_scenario(position=SYMMETRIC_POSE, duration=20.0, rpy=(0.0, 0.0, 0.0)):
     """One pose held for ``duration`` s."""
-    return scenario_from_dict({
-        'name': 'hold', 'duration': duration,
-        'poses': {'p': {'position': list(position), 'rpy': list(rpy)}},
-        'waypoints': [{'t': 0.0, 'pose': 'p'}, {'t': duration, 'pose': 'p'}]}, 'hold')
+    return scenario_from_dict(hold_mapping(position, duration, rpy), 'hold')
 
 
 class SetpointLaw:

@@ -14,6 +14,8 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
+from capacity_testing import write_hold_scenario  # noqa: E402
+
 pytestmark = pytest.mark.skipif(shutil.which('ros2') is None, reason='needs capacity_ws/setup.bash')
 
 
@@ -29,11 +31,7 @@ def test_lockstep_node_publishes_and_trips_reflex(processes, ros, tmp_path):
     object_file = tmp_path / 'gripped.yaml'
     object_file.write_text(yaml.safe_dump(obj))
     grasps = {a: ros.collect(GraspState, f'/{a}/grasp_state') for a in ('left_arm', 'right_arm')}
-    scenario = tmp_path / 'hold.yaml'
-    scenario.write_text(yaml.safe_dump({
-        'name': 'hold', 'duration': 0.5,
-        'poses': {'p': {'position': [0.45, 0.0, 0.30]}},
-        'waypoints': [{'t': 0.0, 'pose': 'p'}, {'t': 0.5, 'pose': 'p'}]}))
+    scenario = write_hold_scenario(tmp_path / 'hold.yaml', 0.5)
     clocks = ros.collect(Clock, '/clock')
     js = {a: ros.collect(JointState, f'/{a}/joint_states') for a in ('left_arm', 'right_arm')}
     commanded = ros.collect(JointState, '/right_arm/commanded_torque')
@@ -105,11 +103,7 @@ def test_lockstep_waits_for_posture_targets_only_when_asked(processes, ros, tmp_
     no boundary before the previous boundary's posture targets were sent; false: it runs ahead."""
     import time
 
-    scenario = tmp_path / 'hold.yaml'
-    scenario.write_text(yaml.safe_dump({
-        'name': 'hold', 'duration': 0.2,
-        'poses': {'p': {'position': [0.45, 0.0, 0.30]}},
-        'waypoints': [{'t': 0.0, 'pose': 'p'}, {'t': 0.2, 'pose': 'p'}]}))
+    scenario = write_hold_scenario(tmp_path / 'hold.yaml', 0.2)
     arms = ('left_arm', 'right_arm')
     setpoint_pubs = {a: ros.node.create_publisher(WrenchStamped, f'/{a}/force_setpoint', 10) for a in arms}
     posture_pubs = {a: ros.node.create_publisher(JointState, f'/{a}/posture_target', 10) for a in arms}
@@ -167,10 +161,7 @@ def test_lockstep_timeouts_are_counted_in_the_run_statistics_file(processes, ros
     statistics file counts all 9; the warning about them, throttled to one a second, shows fewer."""
     import json
 
-    scenario = tmp_path / 'hold.yaml'
-    scenario.write_text(yaml.safe_dump({
-        'name': 'hold', 'duration': 0.25, 'poses': {'p': {'position': [0.45, 0.0, 0.30]}},
-        'waypoints': [{'t': 0.0, 'pose': 'p'}, {'t': 0.25, 'pose': 'p'}]}))
+    scenario = write_hold_scenario(tmp_path / 'hold.yaml', 0.25)
     pubs = {a: ros.node.create_publisher(WrenchStamped, f'/{a}/force_setpoint', 10) for a in ('left_arm', 'right_arm')}
     answered = set()
 
@@ -231,10 +222,7 @@ def test_error_recovery_service_rearms_the_stopped_pair(processes, ros, tmp_path
     reflex. The recovered run still reports its reflex."""
     from std_srvs.srv import Trigger
 
-    scenario = tmp_path / 'hold.yaml'
-    scenario.write_text(yaml.safe_dump({
-        'name': 'hold', 'duration': 1.5, 'poses': {'p': {'position': [0.45, 0.0, 0.30]}},
-        'waypoints': [{'t': 0.0, 'pose': 'p'}, {'t': 1.5, 'pose': 'p'}]}))
+    scenario = write_hold_scenario(tmp_path / 'hold.yaml', 1.5)
     reflex_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
     reflexes = {a: ros.collect(ReflexEvent, f'/{a}/reflex', reflex_qos) for a in ('left_arm', 'right_arm')}
