@@ -62,15 +62,18 @@ class TickAssembler:
         """Older than the timeout, or from another clock (:meth:`is_ahead`)."""
         return now_ns - stamp_ns > self.timeout_ns or self.is_ahead(stamp_ns, now_ns)
 
-    def _silent_too_long(self, now_ns):
-        """An arm without a sample counts as stale: a timeout after ``start_ns`` (always without one)."""
-        return self.start_ns is None or now_ns - self.start_ns > self.timeout_ns
+    def _arm_stale(self, arm, now_ns):
+        """The arm's last accepted sample is stale; an arm without one: once a timeout has passed since
+        ``start_ns`` (at once without it)."""
+        latest = self._latest[arm]
+        if latest is None:
+            return self.start_ns is None or now_ns - self.start_ns > self.timeout_ns
+        return self.is_stale(latest[0], now_ns)
 
     def stale_arms(self, now_ns: int) -> list:
         """The arms without a sample (since ``start_ns``, for longer than the timeout) or whose last accepted
         sample is stale, in the order of ``arms``."""
-        return [arm for arm, latest in self._latest.items()
-                if (self._silent_too_long(now_ns) if latest is None else self.is_stale(latest[0], now_ns))]
+        return [arm for arm in self.arms if self._arm_stale(arm, now_ns)]
 
     def latest_stamp(self, arm: str) -> Optional[int]:
         """The stamp (ns) of the arm's last accepted sample (None: none since the start or the last step back)."""
@@ -114,8 +117,7 @@ class TickAssembler:
             if not holding:                                 # nothing to hold yet
                 return TickEvent(WAIT, clock_step_back_ns=step_back)
             waiting = [arm for arm in self.arms if not self._new[arm]]
-            stale = tuple(arm for arm in waiting if (self._silent_too_long(now_ns) if self._latest[arm] is None
-                                                     else self.is_stale(self._latest[arm][0], now_ns)))
+            stale = tuple(arm for arm in waiting if self._arm_stale(arm, now_ns))
             if stale and stamp_ns not in self._held_stamps:
                 self._held_stamps.add(stamp_ns)
                 return TickEvent(HOLD, stale_arms=stale, clock_step_back_ns=step_back)
