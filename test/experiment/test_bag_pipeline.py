@@ -100,8 +100,10 @@ def test_record_read_summarize_plot_and_replay(ros, processes, tmp_path):
 
     # Replay: the recorded load shares come back on their topic, unchanged and in order.
     received = ros.collect(LoadShare, '/load_share')
+    # start_delay: the wall time replay gives subscribers to match before its first message (its default 1 s was
+    # too short once on a loaded machine: the probe got the shares only from the middle on)
     replay = processes.start('ros2', 'run', 'capacity_bringup', 'replay', str(bag), '--ros-args', '-p', 'rate:=4.0',
-                             name='replay_bag')
+                             '-p', 'start_delay:=3.0', name='replay_bag')
     assert ros.spin_until(lambda: replay.poll() is not None and len(received) >= len(sent), 30.0), \
         processes.output(replay)
     assert replay.returncode == 0, processes.output(replay)
