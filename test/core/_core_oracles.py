@@ -93,3 +93,54 @@ def random_problem(rng, n=None, m=None, bias=True):
     tau_min = -rng.uniform(0.5, 5.0, n)
     tau_bias = rng.uniform(-0.4, 0.4, n) * np.minimum(tau_max, -tau_min) if bias else None
     return J, tau_min, tau_max, tau_bias
+
+
+def max_min_margin(J6s, tau_min, tau_max, biases, tcps, com, w_obj, grasp_sets=None, hand_moment=None,
+                   hand_force=None, grasp_objective=True):
+    """max t over the hand wrenches w_i (world axes, at the TCPs; linprog HiGHS), subject to
+    sum F_i = F_obj, sum m_i + (p_i - com) x F_i = M_obj, every joint ``tau_min + t r <= J6^T w + bias <=
+    tau_max - t r`` (r = tau_max - tau_min), t <= 0.5, the hand bounds (|m_k| <= hand_moment, the inscribed
+    octagon |F_x cos a + F_y sin a| <= hand_force cos(pi/8), a = k pi/4) and per hand ``A w <= b`` and, with
+    ``grasp_objective``, ``A w <= (1 - 2 t) b``. Returns (t*, (N, 6) wrenches), or (None, None) if infeasible."""
+    N = len(J6s)
+    nx = 6 * N + 1
+    A_ub, b_ub = [], []
+    A_eq = np.zeros((6, nx))
+    for i in range(N):
+        J = np.asarray(J6s[i], float)
+        r = np.asarray(tau_max[i], float) - np.asarray(tau_min[i], float)
+        for sgn, lim in ((1.0, np.asarray(tau_max[i]) - biases[i]), (-1.0, -(np.asarray(tau_min[i]) - biases[i]))):
+            blk = np.zeros((J.shape[1], nx))
+            blk[:, 6 * i:6 * i + 6] = sgn * J.T
+            blk[:, -1] = r
+            A_ub.append(blk)
+            b_ub.append(lim)
+        d = np.asarray(tcps[i], float) - np.asarray(com, float)
+        A_eq[:3, 6 * i:6 * i + 3] = np.eye(3)
+        A_eq[3:, 6 * i + 3:6 * i + 6] = np.eye(3)
+        A_eq[3:, 6 * i:6 * i + 3] = [[0.0, -d[2], d[1]], [d[2], 0.0, -d[0]], [-d[1], d[0], 0.0]]
+        if hand_force is not None:
+            for a in np.arange(4) * np.pi / 4:
+                for sgn in (1.0, -1.0):
+                    row = np.zeros((1, nx))
+                    row[0, 6 * i:6 * i + 2] = sgn * np.array([np.cos(a), np.sin(a)])
+                    A_ub.append(row)
+                    b_ub.append([hand_force * np.cos(np.pi / 8)])
+        if grasp_sets is not None:
+            A, b = (np.asarray(v, float) for v in grasp_sets[i])
+            for weight_t in ((0.0, 2.0) if grasp_objective else (0.0,)):
+                blk = np.zeros((len(b), nx))
+                blk[:, 6 * i:6 * i + 6] = A
+                blk[:, -1] = weight_t * b
+                A_ub.append(blk)
+                b_ub.append(b)
+    m = np.inf if hand_moment is None else hand_moment
+    bounds = ([(None, None)] * 3 + [(-m if np.isfinite(m) else None, m if np.isfinite(m) else None)] * 3) * N
+    c = np.zeros(nx)
+    c[-1] = -1.0
+    res = linprog(c, A_ub=np.vstack(A_ub), b_ub=np.concatenate(b_ub), A_eq=A_eq, b_eq=np.asarray(w_obj, float),
+                  bounds=bounds + [(None, 0.5)], method="highs")
+    if res.status == 2:
+        return None, None
+    assert res.status == 0, res.message
+    return res.x[-1], res.x[:-1].reshape(N, 6)

@@ -15,6 +15,8 @@ from dual_arm_sim.model import build_model, rpy_to_quat
 
 from capacity_testing import REPO
 
+from _core_oracles import max_min_margin
+
 G = 12.0 * 9.81
 
 
@@ -124,3 +126,59 @@ def test_infeasible_weight_gives_zero_wrenches_not_nan():
     assert not split.feasible and split.max_scale < 1.0
     assert np.all(split.forces == 0.0) and np.all(split.moments == 0.0)
     assert np.all(np.isfinite(split.shares))
+
+
+def test_a_light_load_keeps_the_friction_grasps_as_far_from_their_edges_as_the_joints():
+    """0.5 kg at pose 1 held by Franka Hands at 140 N (the node's bounds: grasp_margin 0.1, 40 N / 10 Nm). The LP
+    maximises the smallest of the torque margins and the grasp margins (1 - gauge) / 2 (gauge in the set less its
+    margin): its optimum t* is the world-frame max-min LP's (``_core_oracles.max_min_margin``, linprog, to 1e-6),
+    every hand's gauge is at most 1 - 2 t*, far below the edge (the old objective, the torque margin alone, put
+    the left hand at 0.90 of the set and both at > 0.87), and t* is below the torque margin alone could reach
+    (the joints give some up for the grasps). The carriable scale is the grasp-as-hard-bound one, unchanged."""
+    built, q = _cell((0.45, -0.25, 0.22), (0.0, 0.0, 0.0), (0.0, 0.0))
+    robot = capacity_core.load_robot('panda')
+    data = robot.create_data()
+    desc = capacity_core.load_object_description(REPO / 'config' / 'object.yaml')
+    gs = capacity_core.grasp_wrench_set(dataclasses.replace(desc.grasp, type='parallel_gripper', grip_force=140.0))
+    names = list(built.arms)
+    J, rmin, rmax, rot, world = [], [], [], [], []
+    for n in names:
+        J6 = pin.computeFrameJacobian(robot.model, data, q[n], robot.tip_frame_id, pin.LOCAL_WORLD_ALIGNED)
+        bias = capacity_core.gravity_torque(robot, data, q[n])
+        pin.updateFramePlacement(robot.model, data, robot.tip_frame_id)
+        J.append(J6)
+        rmin.append(robot.tau_min - bias)
+        rmax.append(robot.tau_max - bias)
+        rot.append(data.oMf[robot.tip_frame_id].rotation.copy())
+        Rb = built.arms[n].base_rotation
+        world.append((np.vstack([Rb @ J6[:3], Rb @ J6[3:]]), bias, built.arms[n].base_position
+                      + Rb @ data.oMf[robot.tip_frame_id].translation, Rb @ rot[-1]))
+    weight = 0.5 * 9.81
+    kw = dict(hand_force_bound=40.0, hand_moment_bound=10.0)
+    split = optimal_split(J, rmin, rmax, np.array(rot), np.tile([0.0, 0.0, 1.0], (2, 1)),
+                          [desc.grasps[n] for n in names], weight, grasp_set=gs, grasp_margin=0.1, **kw)
+    assert split.feasible
+    # each hand's wrench in its TCP frame, against the set (full) and the set less its margin (gauge)
+    ratio = np.array([float(gs.ratio(np.concatenate([R.T @ f, R.T @ m])))
+                      for R, f, m in zip(rot, split.forces, split.moments)])
+    gauge = ratio / 0.9
+    t = min(split.margins.min(), ((1.0 - gauge) / 2.0).min())
+    # the independent LP: world frame, the set rotated by world_R_tcp, the object frame = world axes here
+    sets = [(gs.in_frame(R)[0], 0.9 * gs.b) for *_, R in world]
+    args = ([w[0] for w in world], [robot.tau_min] * 2, [robot.tau_max] * 2, [w[1] for w in world],
+            [w[2] for w in world], [0.45, -0.25, 0.22], [0.0, 0.0, weight, 0.0, 0.0, 0.0])
+    t_star, _ = max_min_margin(*args, grasp_sets=sets, hand_moment=10.0, hand_force=40.0)
+    t_torque, _ = max_min_margin(*args, grasp_sets=sets, hand_moment=10.0, hand_force=40.0, grasp_objective=False)
+    assert t == pytest.approx(t_star, abs=1e-6)
+    assert np.all(gauge <= 1.0 - 2.0 * t_star + 1e-6)
+    assert ratio.max() < 0.5                           # the old LP: 0.90 / 0.87
+    assert t_star < t_torque - 0.02                    # 0.275 vs 0.314: margin traded for the grasps
+    assert split.margins.min() >= t_star - 1e-9
+    # the carriable scale keeps the sets as hard bounds only: bisection of the oracle's torque-only margin >= 0
+    lo, hi = 1.0, 100.0
+    while hi - lo > 1e-5:
+        mid = 0.5 * (lo + hi)
+        t_mid, _ = max_min_margin(*args[:-1], [0.0, 0.0, mid * weight, 0.0, 0.0, 0.0], grasp_sets=sets,
+                                  hand_moment=10.0, hand_force=40.0, grasp_objective=False)
+        lo, hi = (mid, hi) if t_mid is not None and t_mid >= 0.0 else (lo, mid)
+    assert split.max_scale == pytest.approx(lo, abs=1e-4)      # 31.8: 15.9 kg

@@ -71,8 +71,11 @@ def gripper_rows(P, hand_moment, hand_force):
     return extra
 
 
-def oracle_margin(polys, w_obj, com, hand_moment=None, hand_force=None):
-    """max t over tau (torque space), by linprog 'highs-ipm'; returns (t*, wrenches)."""
+def oracle_margin(polys, w_obj, com, hand_moment=None, hand_force=None, grasp_sets=None, grasp_objective=True):
+    """max t over tau (torque space), by linprog 'highs-ipm'; returns (t*, wrenches).
+
+    ``grasp_sets`` (per hand (A, b), world axes): ``A w <= b`` hard and, with ``grasp_objective``, t also
+    bounded by every hand's grasp margin: ``A w <= (1 - 2 t) b`` (w = P (tau - bias))."""
     rows = torque_space_rows(polys, com)
     ns = [p.n for p in polys]
     nx = sum(ns) + 1
@@ -102,6 +105,14 @@ def oracle_margin(polys, w_obj, com, hand_moment=None, hand_force=None):
                 row[0, sl] = sgn * prow
                 A_ub.append(row)
                 b_ub.append(np.array([bound + sgn * prow @ p.tau_bias]))
+        if grasp_sets is not None:  # A P (tau - bias) [+ 2 t b] <= b
+            A, b = (np.asarray(v, float) for v in grasp_sets[i])
+            for weight_t in ((0.0, 2.0) if grasp_objective else (0.0,)):
+                blk = np.zeros((len(b), nx))
+                blk[:, sl] = A @ P
+                blk[:, -1] = weight_t * b
+                A_ub.append(blk)
+                b_ub.append(b + A @ P @ p.tau_bias)
     A_eq = np.vstack([Geq] + [np.atleast_2d(a) for a in A_eq])
     b_eq = np.concatenate([beq, b_eq])
     c = np.zeros(nx)
@@ -335,6 +346,71 @@ def test_solvers_agree_on_the_regularised_optimum(panda, panda_data):
             assert_allclose(r.min_margin, results[0].min_margin, atol=1e-7, rtol=0)
             assert_allclose(r.wrenches, results[0].wrenches, atol=1e-4, rtol=0)
             assert_allclose(r.max_scale, results[0].max_scale, rtol=1e-6, atol=0)
+
+
+def random_grasp_sets(rng, N):
+    """Per hand (A, b) in world axes: a parallel gripper's set (random grip force, friction, orientation) or a
+    random polytope around the zero wrench (unit rows, 20-120 wide: it binds at the loads of these tests)."""
+    import dataclasses
+    from scipy.spatial.transform import Rotation
+
+    from capacity_testing import REPO
+
+    spec = cc.load_object_description(REPO / "config" / "object.yaml").grasp
+    sets = []
+    for _ in range(N):
+        if rng.random() < 0.5:
+            grip = dataclasses.replace(spec, type="parallel_gripper", grip_force=float(rng.uniform(40.0, 200.0)),
+                                       friction=float(rng.uniform(0.3, 0.8)))
+            sets.append(cc.grasp_wrench_set(grip).in_frame(Rotation.random(random_state=rng).as_matrix()))
+        else:
+            A = rng.normal(size=(int(rng.integers(12, 30)), 6))
+            sets.append((A / np.linalg.norm(A, axis=1, keepdims=True), rng.uniform(20.0, 120.0, len(A))))
+    return sets
+
+
+def grasp_margins(sets, ws):
+    """Per hand (1 - gauge) / 2 of its wrench in its set, the gauge max_k A_k w / b_k."""
+    return np.array([(1.0 - np.max(A @ w / b)) / 2.0 for (A, b), w in zip(sets, ws)])
+
+
+def test_margin_with_grasp_sets_is_the_max_min_of_torque_and_grasp_margins(panda, panda_data):
+    """distribute_wrench with grasp sets maximises min(torque margins, grasp margins (1 - gauge) / 2), the grasp
+    rows hard: against the torque-space oracle of that max-min (linprog 'highs-ipm'), on random pairs, loads and
+    sets. t* to 1e-6 (the L1 regulariser 1e-6 and the interior-point tolerance); every grasp row within 1e-7 of
+    b and of (1 - 2 t) b. A min_margin > 0 is required of the torque margin alone."""
+    rng = np.random.default_rng(21)
+    seen = {"grasp binds": 0, "torque binds": 0, "infeasible": 0}
+    for k in range(30):
+        polys, com = random_pair(panda, panda_data, rng)
+        w_obj = weight(rng.uniform(0.5, 12.0))
+        w_obj[3:] = rng.normal(scale=0.5, size=3)
+        sets = random_grasp_sets(rng, 2)
+        t_star, _ = oracle_margin(polys, w_obj, com, grasp_sets=sets)
+        res = cc.distribute_wrench(polys, w_obj, com, grasp_sets=sets, min_margin=-np.inf, compute_max_scale=False)
+        assert res.feasible == (t_star is not None), (k, res.status)
+        if t_star is None:       # no balanced wrench inside both sets
+            seen["infeasible"] += 1
+            continue
+        g = grasp_margins(sets, res.wrenches)
+        t = min(res.min_margin, g.min())
+        assert_allclose(t, t_star, atol=1e-6, rtol=0)
+        check_solution(polys, res, w_obj, com, margin=res.min_margin)
+        for (A, b), w in zip(sets, res.wrenches):
+            assert np.all(A @ w <= b + 1e-7)                           # hard, also for t < 0
+            assert np.all(A @ w <= (1.0 - 2.0 * t) * b + 1e-7)          # gauge <= 1 - 2 t
+        seen["grasp binds" if g.min() < res.min_margin + 1e-6 else "torque binds"] += 1
+        # min_margin > 0: the torque margin alone, the grasp margin of the hard rows only (old objective's oracle)
+        t_torque, _ = oracle_margin(polys, w_obj, com, grasp_sets=sets, grasp_objective=False)
+        assert t_torque >= t_star - 1e-7
+        if t_torque > 0.02:
+            for m, ok in ((t_torque - 0.01, True), (t_torque + 0.01, False)):
+                r = cc.distribute_wrench(polys, w_obj, com, grasp_sets=sets, min_margin=m, compute_max_scale=False)
+                assert r.feasible == ok, (k, m, t_torque)
+                if ok:
+                    check_solution(polys, r, w_obj, com, margin=m)
+                    assert np.all(grasp_margins(sets, r.wrenches) >= -1e-9)
+    assert seen["grasp binds"] >= 5 and seen["torque binds"] >= 2 and seen["infeasible"] >= 1, seen
 
 
 # ----------------------------------------------------------------------------- two Pandas, 12 kg

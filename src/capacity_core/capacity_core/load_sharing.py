@@ -223,11 +223,15 @@ def optimal_split(jacobians, residual_min, residual_max, tcp_rotations, directio
     ``{w : residual_min <= J^T w <= residual_max}`` with ``J`` its (6, n) base-axes Jacobian,
     becomes ``J_obj = blockdiag(R_i, R_i)^T J``; the hands sit at the grasp points around the
     centre of mass; the weight acts along minus the mean of the arms' lifting ``directions``
-    seen in the object frame. :func:`capacity_core.distribute_wrench` maximises the smallest
-    normalised torque margin subject to balance, every hand's grasp wrench set ``grasp_set``
-    (:class:`capacity_core.GraspWrenchSet`, TCP frame, the same for every hand) and optional extra
-    bounds (horizontal hand force ``hand_force_bound`` N, per-axis hand moment ``hand_moment_bound``
-    Nm, internal squeeze/twist), and reports the carriable scale.
+    seen in the object frame. :func:`capacity_core.distribute_wrench` maximises the smallest of
+    the normalised torque margins and, with ``grasp_set``, the normalised grasp margins
+    (``(1 - gauge) / 2`` of each hand's wrench in its set shrunk by ``grasp_margin``: the grasps kept
+    as far from their edges as the joints from their limits, not spent on internal wrenches) subject
+    to balance, every hand's grasp wrench set ``grasp_set`` (:class:`capacity_core.GraspWrenchSet`,
+    TCP frame, the same for every hand; ``(1 - grasp_margin)`` of it, hard) and optional extra bounds
+    (horizontal hand force ``hand_force_bound`` N, per-axis hand moment ``hand_moment_bound`` Nm,
+    internal squeeze/twist), and reports the carriable scale (the sets as hard bounds only). The
+    returned ``margins`` are the torque margins alone.
 
     Parameters
     ----------

@@ -17,9 +17,11 @@ With the **normalised margin** of joint j (:func:`normalized_margins`:
 ``min(tau_max_j - tau_j, tau_j - tau_min_j) / (tau_max_j - tau_min_j)``,
 ``tau = J6^T w + tau_bias``; 0.5 at mid-range, 0 at a limit, negative beyond
 it), :func:`distribute_wrench` maximises the smallest margin ``t`` over
-all joints of all arms (an LP), then reports :func:`max_wrench_scale`, the
-largest ``s`` such that ``s (F_obj, M_obj)`` can still be carried (carriable
-mass ``s* M``).
+all joints of all arms -- and, with ``grasp_sets``, over every hand's
+normalised grasp margin too (below) -- (an LP), then reports
+:func:`max_wrench_scale`, the largest ``s`` such that ``s (F_obj, M_obj)``
+can still be carried (carriable mass ``s* M``; the grasp sets only as hard
+constraints there).
 
 Optional gripper constraints (the same in both LPs):
 
@@ -33,6 +35,12 @@ Optional gripper constraints (the same in both LPs):
   ``A_i w_i <= b_i`` with ``w_i`` in the polytope's axes
   (:func:`capacity_core.grasp_wrench_set`, rotated by :meth:`GraspWrenchSet.in_frame`):
   what the grasp transmits. These rows do not scale with the object wrench.
+  In :func:`distribute_wrench` they are hard rows and also a margin: the
+  **normalised grasp margin** of hand i is ``(1 - max_k A_i,k w_i / b_i,k) / 2``
+  (0.5 at the zero wrench, 0 on the set's edge: the same fraction of the full
+  width from the edge as the torque margin of the joint range), and t is the
+  smallest of all torque and grasp margins, so the LP does not push the hands
+  to the sets' edges with internal wrenches that relieve the joints.
 - ``max_internal_force`` H / ``max_internal_moment`` T: for every pair of
   hands i < j with unit axis ``e_ij = (p_j - p_i) / |p_j - p_i|`` the squeeze
   (or pull) ``|e_ij . (F_i - F_j)| / 2 <= H`` and the twist about the grasp
@@ -100,7 +108,8 @@ class WrenchDistribution:
     joint_margins : tuple of ndarray, shapes (n_i,)
         Normalised margins of ``joint_torques``.
     min_margin : float
-        Smallest normalised margin over all joints of all arms; ``-inf`` when infeasible.
+        Smallest normalised **torque** margin over all joints of all arms (the LP's t, the
+        smallest of it and the grasp margins, may be smaller); ``-inf`` when infeasible.
     limiting_joint : tuple of int, or None
         ``(arm, joint)`` of ``min_margin`` (None when infeasible).
     feasible : bool
@@ -418,12 +427,19 @@ def distribute_wrench(
     compute_max_scale=True,
     method="direct",
 ):
-    """Hand wrenches of N arms carrying one object that maximise the smallest torque margin.
+    """Hand wrenches of N arms carrying one object that maximise the smallest torque and grasp margin.
 
     Solves ``max t - regularization * sum_i |w_i|_1`` over ``w_i`` (6,) and t subject
     to equilibrium (module docstring), ``tau_min + t r <= J6_i^T w_i + tau_bias_i <=
-    tau_max - t r`` (``r = tau_max - tau_min`` per joint, so t is the smallest
-    normalised margin), ``min_margin <= t <= 0.5`` and the gripper bounds.
+    tau_max - t r`` (``r = tau_max - tau_min`` per joint), ``t <= 0.5`` and the gripper
+    bounds; with ``grasp_sets`` also ``A_i w_i <= (1 - 2 t) b_i`` and ``A_i w_i <= b_i``
+    (hard, for t < 0). So t is the smallest of every joint's normalised torque margin and
+    every hand's normalised grasp margin ``(1 - gauge) / 2`` (the gauge
+    ``max_k A_i,k w_i / b_i,k`` of the wrench in its set): a light load is carried with the
+    grasps as far from their edges as the joints from their limits, not with internal
+    wrenches that spend the sets. Every joint's margin is at least ``min_margin`` (a
+    negative one allows the torque margin, never a grasp, beyond its limit).
+    ``WrenchDistribution.min_margin`` stays the smallest **torque** margin of the result.
 
     Parameters
     ----------
@@ -445,8 +461,8 @@ def distribute_wrench(
     regularization : float
         L1 weight (>= 0) [1/N, 1/(N m)] making the optimum unique; 0 disables it.
     min_margin : float
-        Required smallest margin (<= 0.5); ``-inf`` accepts limit violations
-        (then the least-violating distribution is returned, margin < 0).
+        Required smallest torque margin (<= 0.5); ``-inf`` accepts limit violations
+        (then the least-violating distribution is returned, margin < 0; the grasp sets stay hard).
     compute_max_scale : bool
         Also solve :func:`max_wrench_scale` (same constraints) for ``max_scale``.
     method : {"direct", "highs", "highs-ds", "highs-ipm"}

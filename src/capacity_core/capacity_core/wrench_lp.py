@@ -6,6 +6,12 @@ wrenches ``w`` (6N,): the joint-torque rows of every arm (:func:`_torque_rows`),
 :func:`_gripper_rows`; hand moment bounds as column bounds, :func:`_moment_bounds`) and the grasp
 wrench sets (:func:`_grasp_rows`). :func:`_margin_lp` and :func:`_scale_lp` assemble them into the
 max-min margin LP and the max-scale LP, each an :class:`_LP`, the form the solvers take.
+
+The margin LP maximises the smallest of two normalised margins, the joints' torque margin (a
+fraction of each joint's range) and the grasps' margin ((1 - gauge) / 2 of every hand's wrench in
+its grasp wrench set: 0.5 at the zero wrench, 0 on the set's edge), so it does not spend the grasp
+sets on internal wrenches that relieve the joints; the grasp sets also stay hard constraints. The
+scale LP is unchanged by it: the largest carriable scale with the sets as hard constraints only.
 """
 
 import math
@@ -138,21 +144,36 @@ def _moment_bounds(N, o):
 
 
 def _margin_lp(problem, regularization):
-    """LP over x = [p (6N), n (6N), t], w = p - n: max t - reg sum(p + n)."""
+    """LP over x = [p (6N), n (6N), t], w = p - n: max t - reg sum(p + n).
+
+    t is the smallest of the normalised torque margin (rows ``A_i w + r t <= b_i``) and the
+    normalised grasp margin (rows ``A_g w + 2 t b_g <= b_g``: the gauge of every hand's wrench in
+    its set at most ``1 - 2 t``, the same fraction of the full width from the edge as t of the
+    joint range); the grasp sets' own rows ``A_g w <= b_g`` stay hard, so a negative t (the
+    least-violating distribution) never leaves a set. ``min_margin`` m bounds t below when
+    m <= 0 (the grasp margin is >= 0 on the hard rows, so it binds the torque margin alone);
+    a positive m is required of the torque margin alone, as hard rows ``A_i w <= b_i - r m``.
+    """
     N, w_obj, o = len(problem.polys), problem.w_obj, problem.o
     (Mw, rr, b), G, (Mg, ug) = problem.torque_rows, problem.grasp, problem.gripper_rows
     Ms, us = problem.grasp_rows
+    m = o["margin"]
+    hard = len(us) > 0 and m > 0.0      # min_margin > 0 on the torque rows, not on the grasp margin
+    Mh, bh = (Mw, b - rr * m) if hard else (np.zeros((0, 6 * N)), np.zeros(0))
     M = np.vstack([
         np.hstack([Mw, -Mw, rr[:, None]]),
         np.hstack([G, -G, np.zeros((6, 1))]),
         np.hstack([Mg, -Mg, np.zeros((len(ug), 1))]),
         np.hstack([Ms, -Ms, np.zeros((len(us), 1))]),
+        np.hstack([Ms, -Ms, 2.0 * us[:, None]]),
+        np.hstack([Mh, -Mh, np.zeros((len(bh), 1))]),
     ])
-    row_lo = np.concatenate([np.full(len(b), -np.inf), w_obj, -ug, np.full(len(us), -np.inf)])
-    row_hi = np.concatenate([b, w_obj, ug, us])
+    inf_lo = np.full(2 * len(us) + len(bh), -np.inf)
+    row_lo = np.concatenate([np.full(len(b), -np.inf), w_obj, -ug, inf_lo])
+    row_hi = np.concatenate([b, w_obj, ug, us, us, bh])
     ub = _moment_bounds(N, o)
     c = np.concatenate([np.full(12 * N, regularization), [-1.0]])
-    col_lo = np.concatenate([np.zeros(12 * N), [o["margin"]]])
+    col_lo = np.concatenate([np.zeros(12 * N), [0.0 if hard else m]])
     col_hi = np.concatenate([ub, ub, [0.5]])
     return _LP(c, M, row_lo, row_hi, col_lo, col_hi)
 
