@@ -26,7 +26,7 @@
     capacity_timeout: 0.075  # s, 3 periods of the 40 Hz capacity stream
     safety_margin: 0.0
     max_share_rate: 0.0      # 1/s, 0: lambda follows the capacities at once
-    torque_reserve: 0.5      # Nm per joint kept free for the arm controllers' own feedback (capacities leave it)
+    torque_reserve: 1.5      # Nm per joint kept free for the arm controllers' own feedback (capacities leave it)
     grasp_margin: 0.1        # fraction of the grasp wrench set kept free, for the same reason
     # The optimal LP's own bounds, on top of the grasp wrench set (the fixture transmits 200 N / 15 Nm): without
     # them the LP equalises the joints' margins with large squeezing forces and hand moments, up to the grasp's

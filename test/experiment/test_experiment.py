@@ -372,6 +372,31 @@ def test_bad_operator_is_one_line_and_exit_2(tmp_path, capsys, args, expected):
     assert len([line for line in err.splitlines() if 'error' in line]) == 1, err
 
 
+@pytest.mark.parametrize('reserve, fails', [(1.0, True), (1.5, False), (2.0, False)])
+def test_a_controller_feedback_beyond_the_laws_reserve_is_refused(tmp_path, capsys, reserve, fails):
+    """The controller's feedback_torque_max (1.5 Nm, config/controller.yaml) must fit in the load-sharing law's
+    torque_reserve, or the published margins would not hold: one line naming both, exit 2, nothing started."""
+    import shutil
+
+    import yaml
+    from capacity_bringup.experiment import parse_args
+
+    config = tmp_path / 'config'
+    shutil.copytree(REPO / 'config', config)
+    raw = yaml.safe_load((config / 'load_sharing.yaml').read_text())
+    raw['/**']['ros__parameters']['torque_reserve'] = reserve
+    (config / 'load_sharing.yaml').write_text(yaml.safe_dump(raw))
+    argv = ['--config-dir', str(config), '--out', str(tmp_path / 'out')]
+    if not fails:
+        assert parse_args(argv).config_dir == config
+        return
+    with pytest.raises(SystemExit) as exit_:
+        parse_args(argv)
+    err = capsys.readouterr().err
+    assert exit_.value.code == 2 and 'feedback_torque_max (1.5 Nm)' in err and 'torque_reserve (1 Nm' in err
+    assert len([line for line in err.splitlines() if 'error' in line]) == 1, err
+
+
 def test_help_documents_the_options():
     result = subprocess.run(['ros2', 'run', 'capacity_bringup', 'run_experiment', '--help'],
                             capture_output=True, text=True, timeout=60)

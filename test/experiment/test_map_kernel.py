@@ -321,7 +321,7 @@ def test_cell_is_plain_and_picklable(cell):
     assert isinstance(back, CellModel) and back.arms == ('left_arm', 'right_arm')
     np.testing.assert_array_equal(back.base_pos, cell.base_pos)
     # load_sharing.yaml
-    assert (cell.hand_force_bound, cell.hand_moment_bound, cell.torque_reserve) == (40.0, 10.0, 0.5)
+    assert (cell.hand_force_bound, cell.hand_moment_bound, cell.torque_reserve) == (40.0, 10.0, 1.5)
     full = capacity_core.grasp_wrench_set(capacity_core.load_object_description(REPO / 'config' / 'object.yaml').grasp)
     np.testing.assert_allclose(back.grasp_b, 0.9 * full.b)         # less the law's grasp_margin 0.1
     assert back.grasp_type == "fixture" and back.grasp_set.ratio(np.zeros(6)) == 0.0

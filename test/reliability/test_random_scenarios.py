@@ -182,9 +182,10 @@ def test_no_torque_reflex_while_the_published_margin_is_positive(runs):
     assert tripped >= 1
 
 
-#: The default path (config/scenarios/fig3_four_poses.yaml) with the lambda rule: at 12 kg (carried), at 15.25 kg
-#: (beyond its README max_mass of 15.00 kg: left joint 2 trips at 3.42 s) and at 15.5 kg (infeasible from the start).
-DEFAULT_PATH_MASSES = (12.0, 15.25, 15.5)
+#: The default path (config/scenarios/fig3_four_poses.yaml) with the lambda rule: at 12 kg (carried), at 14.4 kg
+#: (beyond its max_mass: left joint 2 trips at 3.42 s, in the move out of pose 1) and at 15 kg (infeasible from the
+#: start).
+DEFAULT_PATH_MASSES = (12.0, 14.4, 15.0)
 
 
 @pytest.fixture(scope='module')
@@ -217,29 +218,29 @@ def test_default_path_carried_with_a_positive_margin_all_along(default_path_runs
     assert run.reflexes == [] and run.duration == pytest.approx(20.0)
     assert all(_margin_positive(split) for _, split in run.splits)
     margins = [float(np.min(s.capacities - s.setpoints)) for _, s in run.splits]
-    assert len(margins) == 801 and min(margins) > 5.0       # 40 Hz for 20 s; measured 11.4 N
+    assert len(margins) == 801 and min(margins) > 5.0       # 40 Hz for 20 s; measured 7.5 N
 
 
 def test_default_path_infeasible_from_the_start_is_published_before_its_reflex(default_path_runs):
-    run = default_path_runs[15.5]
+    run = default_path_runs[15.0]
     trip = _first_torque_reflex(run)
     assert trip == 0.0                # at the brake release: the split computed before it says so
     assert not _margin_positive(_last_split_before(run, trip))
 
 
 def test_default_path_beyond_max_mass_trips_in_the_move(default_path_runs):
-    trip = _first_torque_reflex(default_path_runs[15.25])
+    trip = _first_torque_reflex(default_path_runs[14.4])
     assert 3.0 < trip < 4.0           # the move out of pose 1, not the brake release: the case below
 
 
-@pytest.mark.xfail(strict=True, reason='the lambda rule publishes a margin of +0.19 N at 3.40 s and left joint 2 '
-                   'trips at 3.42 s: the arm controller\'s feedback at the start of the move (0.69 Nm on joint 2) '
-                   'exceeds torque_reserve (0.5 Nm), which the capacities leave for it')
 def test_default_path_beyond_max_mass_publishes_a_nonpositive_margin_before_its_reflex(default_path_runs):
     """What the lambda rule's published margin promises: beyond its max_mass, the split the arms hold when a
-    joint trips says so. It does not yet (measured: +0.19 N at 3.40 s, the reflex at 3.42 s; 15.15 and 15.2 kg
-    likewise, their margins positive all along); strict, so the fix shows."""
-    run = default_path_runs[15.25]
+    joint trips says so. It holds because the arm controllers clip their feedback to feedback_torque_max
+    (config/controller.yaml), which the law's torque_reserve leaves free. With a 0.5 Nm reserve and unclipped
+    feedback (up to 1.04 Nm on a shoulder joint at the start of a move, 1.14 Nm on a wrist) 15.25 kg published
+    +0.19 N at 3.40 s and left joint 2 tripped at 3.42 s; a 1 % of each limit reserve moved the same failure to
+    15.6 kg (+0.44 N, the trip at 3.575 s)."""
+    run = default_path_runs[14.4]
     trip = _first_torque_reflex(run)
     last = _last_split_before(run, trip)
     assert not _margin_positive(last), (trip, last.capacities - last.setpoints)

@@ -243,7 +243,7 @@ def test_the_gains_file_keeps_the_values_sim_yaml_had():
     """config/controller.yaml holds the values of the controller: section that config/sim.yaml had."""
     gains = pc.load_gains(str(REPO / 'config' / 'controller.yaml'))
     assert gains == pc.ControllerGains(kp=1000.0, dp=30.0, kr=30.0, dr=1.0, kn=(20.0,) * 4 + (5.0,) * 3,
-                                       dn=(4.0,) * 4 + (1.0,) * 3, null_torque_max=8.0)
+                                       dn=(4.0,) * 4 + (1.0,) * 3, null_torque_max=8.0, feedback_torque_max=1.5)
     assert load_config().controller == gains
     assert pc.ControllerGains() == pc.gains_from_dict({})
 
@@ -264,7 +264,39 @@ def _edited_controller_yaml(tmp_path, edit):
     return str(tmp_path / 'sim.yaml')
 
 
+@pytest.mark.parametrize('budget', [1.5, (2.0,) * 4 + (0.7,) * 3])
+def test_the_feedback_stays_within_its_budget_on_every_joint(config, budget):
+    """What the load-sharing law's torque_reserve relies on: whatever the states and setpoints, the commanded
+    torque minus the feed-forward g(q) + J^T w_set (the controller's own model and Jacobian, world axes) is within
+    feedback_torque_max on every joint; the same states without a budget exceed it (so the clip is what holds)."""
+    cfg = _yawed(config.with_follow(True))
+    clipped = make_controller(dataclasses.replace(cfg, controller=dataclasses.replace(
+        cfg.controller, feedback_torque_max=budget)))
+    free = make_controller(dataclasses.replace(cfg, controller=dataclasses.replace(
+        cfg.controller, feedback_torque_max=float('inf'))))
+    cap = np.broadcast_to(np.asarray(budget, dtype=float), (7,))
+    rng = np.random.default_rng(3)
+    beyond = 0
+    for q, dq, est in _random_states(cfg, rng):
+        w = {k: rng.normal(0, 40, 6) for k in range(clipped.n_arms)}
+        for ctrl in (clipped, free):
+            for k in range(ctrl.n_arms):
+                ctrl.set_wrench_setpoint(k, w[k])
+            ctrl.control(q, dq, object_state=est)
+        for k, arm in enumerate(cfg.model.arms):
+            J = clipped.jacobian(k)
+            c, sn = np.cos(arm.base_yaw), np.sin(arm.base_yaw)
+            base_R = np.array([[c, -sn, 0.0], [sn, c, 0.0], [0.0, 0.0, 1.0]])      # world_R_base (upright)
+            w_world = np.concatenate([base_R @ w[k][:3], base_R @ w[k][3:]])
+            ff = clipped.gravity[k] + J.T @ w_world
+            assert np.all(np.abs(clipped.tau[k] - ff) <= cap + 1e-9), (k, clipped.tau[k] - ff)
+            beyond += int(np.any(np.abs(free.tau[k] - ff) > cap))
+    assert beyond >= 10
+
+
 @pytest.mark.parametrize('edit, words', [
+    (lambda c: c.update(feedback_torque_max=0.0), 'controller.feedback_torque_max'),
+    (lambda c: c.update(feedback_torque_max=[1.0, 2.0]), 'controller.feedback_torque_max'),
     (lambda c: c.update(kp=-1.0), 'controller.kp'),
     (lambda c: c.update(kn=[1.0, 2.0]), 'controller.kn'),
     (lambda c: c.update(gain=1.0), 'gain'),

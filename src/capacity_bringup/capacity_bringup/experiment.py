@@ -159,11 +159,36 @@ def parse_args(argv):
         parser.error(f'--operator-delay {args.operator_delay}: {err}')
     args.operator_gains = config.operator
     args.follow = config.controller.follow.enabled
+    problem = feedback_budget_problem(config.controller, args.config_dir / 'load_sharing.yaml')
+    if problem:
+        parser.error(problem)
     try:
         args.verdict_bounds = Verdict.from_yaml(args.verdict)
     except (ValueError, OSError) as err:
         parser.error(f'--verdict {args.verdict}: {err}')
     return args
+
+
+def feedback_budget_problem(gains, load_sharing_path):
+    """One line if the controller's feedback may use more of a joint than the load-sharing law leaves free
+    (``controller.feedback_torque_max`` above the law's ``torque_reserve``: the published margins would not hold),
+    else ''. The law's reserve is the node's parameter in ``load_sharing_path``, else its default."""
+    import yaml
+
+    from capacity_ros.load_sharing_node import PARAMETERS
+    from node_runtime.params import params_file_section
+
+    try:
+        section = params_file_section(yaml.safe_load(Path(load_sharing_path).read_text()) or {}, '/load_sharing_node')
+    except (OSError, yaml.YAMLError) as err:
+        return f'{load_sharing_path}: {err}'
+    reserve = float(section.get('torque_reserve', PARAMETERS['torque_reserve'][0]))
+    budget = float(max(gains.feedback_budget))
+    if budget > reserve + 1e-12:
+        return (f'controller.feedback_torque_max ({budget:g} Nm) exceeds the load-sharing law\'s torque_reserve '
+                f'({reserve:g} Nm, {load_sharing_path}): the controller\'s feedback could use torque the law '
+                'publishes as margin; raise torque_reserve or lower feedback_torque_max')
+    return ''
 
 
 class Monitor:

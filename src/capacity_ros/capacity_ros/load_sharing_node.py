@@ -111,9 +111,11 @@ PARAMETERS = {
     'clock_lag_tolerance': (1.0, "s, a capacity stamped up to this much ahead of the node's clock is fresh (the "
                                  'clock, /clock under use_sim_time, lags the capacities on a loaded machine); '
                                  'further ahead it is from another clock: stale', {'range': (0.0, 60.0)}),
-    'torque_reserve': (0.5, 'Nm kept free on every joint for what the arm controllers add to the commanded wrench '
+    'torque_reserve': (1.5, 'Nm kept free on every joint for what the arm controllers add to the commanded wrench '
                             "(impedance, levelling, the motion between two splits): the arms' residual wrench "
-                            'polytopes are shrunk by it, so capacities and margins leave at least this much',
+                            'polytopes are shrunk by it, so capacities and margins leave at least this much; at '
+                            "least the controllers' feedback_torque_max (config/controller.yaml), which keeps "
+                            'their feedback within it',
                        {'range': (0.0, 100.0), 'dynamic': True}),
     'grasp_margin': (0.1, 'Fraction of the grasp wrench set kept free: every commanded hand wrench within (1 - margin) '
                           'of what the grasp transmits (the arm controllers add to it)',

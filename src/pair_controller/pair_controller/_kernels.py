@@ -17,9 +17,9 @@ from . import _follow, _layout
 from ._follow import arm_inertial_torque, factor_jjt, pair_follow, solve_jjt
 from ._layout import (F_POSITION, F_VELOCITY, J_AXIS, J_LEVER, J_MASS, J_STRIDE, J_T, K_GRAV, K_JAC, K_POS, K_ROT,
                       M_BASE_R, M_BASE_T, M_TCP_R, M_TCP_T, NO_JOINT, N_JOINTS, OBJ_EST_SIZE, PA_ON, P_DLEVEL, P_DN,
-                      P_DP, P_DR, P_GRASP_POS, P_GRASP_ROT, P_GRAVITY, P_KLEVEL, P_KN, P_KP, P_KR, P_NULLMAX, P_QMAX,
-                      P_QMIN, P_QPOST, P_REG, P_TAUMAX, P_VMAX, W_AXIS, W_B, W_COM, W_LROT, W_ORIGIN, W_RREL, W_TAU0,
-                      W_TAUIN, W_TWIST, W_WRENCH, W_X)
+                      P_DP, P_DR, P_FBMAX, P_GRASP_POS, P_GRASP_ROT, P_GRAVITY, P_KLEVEL, P_KN, P_KP, P_KR, P_NULLMAX,
+                      P_QMAX, P_QMIN, P_QPOST, P_REG, P_TAUMAX, P_VMAX, W_AXIS, W_B, W_COM, W_LROT, W_ORIGIN, W_RREL,
+                      W_TAU0, W_TAUIN, W_TWIST, W_WRENCH, W_X)
 
 # the cache rule of every kernel module (capacity_core.kernel_cache): keyed on this file, the layouts it reads and
 # the co-manipulation's kernels it calls
@@ -269,11 +269,13 @@ def estimate_object(kin, dq, params, out):
 
 # ------------------------------------------------------------------ the torque law of one arm
 @njit(cache=True)
-def torque_law(q, qd, kin, params, w_set, obj_est, work, tau_out, err_out, flags_out):
+def torque_law(q, qd, kin, params, w_set, w_ff, obj_est, work, tau_out, err_out, flags_out):
     """One arm's commanded torque (see :mod:`pair_controller.controller`); returns max |tau| / tau_max.
 
-    ``kin``: the arm's row of :func:`arm_kinematics` for this cycle; ``w_set`` (6,): the wrench setpoint (force,
-    moment about the TCP; world axes); ``obj_est`` (OBJ_EST_SIZE,): the object as the controller knows it.
+    ``kin``: the arm's row of :func:`arm_kinematics` for this cycle; ``w_set`` (6,): the wrench the hand applies
+    before the impedance (force, moment about the TCP; world axes): the setpoint plus co-manipulation's; ``w_ff``
+    (6,) the setpoint's part alone: ``g + J^T w_ff`` is the feed-forward, everything else the feedback, clipped per
+    joint to ``params[P_FBMAX:]``; ``obj_est`` (OBJ_EST_SIZE,): the object as the controller knows it.
     ``err_out`` (6,) receives the position and orientation errors, ``flags_out`` (N_FLAGS,) the first joint
     beyond its position / velocity limit (NO_JOINT if none). :func:`factor_jjt` has run on ``work`` this cycle.
     """
@@ -352,10 +354,18 @@ def torque_law(q, qd, kin, params, w_set, obj_est, work, tau_out, err_out, flags
 
     worst = 0.0
     for j in range(n):
-        t = kin[K_GRAV + j]
+        ff = kin[K_GRAV + j]
+        fb = work[W_TAU0 + j]
         for i in range(6):
-            t += kin[K_JAC + i * n + j] * (w[W_WRENCH + i] - work[W_X + i])
-        t += work[W_TAU0 + j]
+            a = kin[K_JAC + i * n + j]
+            ff += a * w_ff[i]
+            fb += a * (w[W_WRENCH + i] - w_ff[i] - work[W_X + i])
+        cap = params[P_FBMAX + j]
+        if fb > cap:
+            fb = cap
+        elif fb < -cap:
+            fb = -cap
+        t = ff + fb
         tau_out[j] = t
         ratio = abs(t) / params[P_TAUMAX + j]
         if not ratio <= worst:          # NaN propagates as a trip
@@ -402,8 +412,8 @@ def pair_cycle(q, dq, tau_j, sensed, model, params, active, use_truth, truth, pa
                 w_total[k, i] = w_set[k, i]
     for k in range(na):
         if active[k]:
-            ratio_out[k] = torque_law(q[k], dq[k], kin[k], params[k], w_total[k], obj_est, work[k], tau_out[k],
-                                      err_out[k], flags_out[k])
+            ratio_out[k] = torque_law(q[k], dq[k], kin[k], params[k], w_total[k], w_set[k], obj_est, work[k],
+                                      tau_out[k], err_out[k], flags_out[k])
 
 
 @njit(cache=True)

@@ -58,7 +58,8 @@ P_QMIN = 49              # 7: position limits flagged (-inf: none)
 P_QMAX = 56              # 7 (inf: none)
 P_VMAX = 63              # 7: velocity limits flagged (inf: none)
 P_KLEVEL, P_DLEVEL = 70, 71   # this arm's part of the pair's levelling stiffness / damping
-N_PARAMS = 72
+P_FBMAX = 72             # 7: the feedback torque budget per joint (Nm; inf: none), see ControllerGains
+N_PARAMS = 79
 
 # ---- flags: each entry is a joint index (0..N_JOINTS-1) or NO_JOINT, never a count or status
 F_POSITION, F_VELOCITY = 0, 1

@@ -142,6 +142,7 @@ class PairController:
             p[layout.P_QMAX:layout.P_QMAX + nj] = m.q_max if position_limits else np.inf
             p[layout.P_VMAX:layout.P_VMAX + nj] = vmax
             p[layout.P_KLEVEL], p[layout.P_DLEVEL] = gains.k_level / na, gains.d_level / na
+            p[layout.P_FBMAX:layout.P_FBMAX + nj] = gains.feedback_budget
         self._base_rotation = np.array([self._model[k, layout.M_BASE_R:layout.M_BASE_R + 9].reshape(3, 3)
                                         for k in range(na)])
         for arm in arms:

@@ -6,6 +6,7 @@ Every bad value is a ``ValueError`` naming its key (``controller.kp``, ``control
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Optional, Sequence
 
 import numpy as np
@@ -86,7 +87,18 @@ class ControllerGains:
     damping_pinv: float = 1e-9     # Tikhonov term of J^+ (J J^T + d I)^-1
     k_level: float = 200.0    # Nm/rad, the pair keeps the object level (split between the arms)
     d_level: float = 20.0     # Nm s/rad
+    # Nm per joint (one number: every joint), the most the feedback may add to the feed-forward g(q) + J^T w_set
+    # of the wrench setpoint: impedance, levelling, co-manipulation and posture torques together are clipped to
+    # it joint by joint. It is the controller's half of a contract with the load-sharing law, whose
+    # torque_reserve leaves at least this much free on every joint: a split published with a positive margin
+    # then cannot drive a joint past its limit through the feedback (inf: unbounded, no such promise).
+    feedback_torque_max: Sequence[float] = (math.inf,) * N_JOINTS
     follow: FollowGains = FollowGains()   # co-manipulation: hold the object, follow a push
+
+    @property
+    def feedback_budget(self) -> np.ndarray:
+        """(7,) Nm: :attr:`feedback_torque_max` per joint."""
+        return np.broadcast_to(np.asarray(self.feedback_torque_max, dtype=float).reshape(-1), (N_JOINTS,)).copy()
 
     def validate(self) -> None:
         """``ValueError`` naming the first bad field (the follow gains included)."""
@@ -96,6 +108,11 @@ class ControllerGains:
             v = np.asarray(getattr(self, f.name), dtype=float).reshape(-1)
             if f.name in ('kn', 'dn') and v.shape != (N_JOINTS,):
                 raise ValueError(f'controller.{f.name} must be {N_JOINTS} numbers (one per joint), got {v.tolist()}')
+            if f.name == 'feedback_torque_max':
+                if v.shape not in ((1,), (N_JOINTS,)) or np.any(np.isnan(v)) or np.any(v <= 0.0):
+                    raise ValueError(f'controller.feedback_torque_max must be one number or {N_JOINTS} (Nm per '
+                                     f'joint), each > 0 (inf: unbounded), got {v.tolist()}')
+                continue
             if not np.all(np.isfinite(v)) or np.any(v < 0.0):
                 raise ValueError(f'controller.{f.name} must be finite and >= 0, got {v.tolist()}')
         self.follow.validate()

@@ -189,13 +189,16 @@ class ReferenceController:
             moment = w_all[k, 3:] + gn.kr * e_r + gn.dr * ed_r
             moment += (gn.k_level * np.cross(obj_rot[:, 2], [0.0, 0.0, 1.0])
                        - gn.d_level * np.array([w_obj[0], w_obj[1], 0.0])) / self.n
-            tau = self.gravity[k] + jp.T @ force + jr.T @ moment
             tau0 = np.asarray(gn.kn) * (self.q_posture[k] - q[k]) - np.asarray(gn.dn) * dq[k]
             norm0 = np.linalg.norm(tau0)
             if norm0 > gn.null_torque_max:
                 tau0 *= gn.null_torque_max / norm0
             J = self.jac[k]
-            tau += tau0 - J.T @ np.linalg.solve(J @ J.T + gn.damping_pinv * np.eye(6), J @ tau0)
+            feed_forward = self.gravity[k] + J.T @ self.w_world[k]
+            feedback = (jp.T @ force + jr.T @ moment - J.T @ self.w_world[k] + tau0
+                        - J.T @ np.linalg.solve(J @ J.T + gn.damping_pinv * np.eye(6), J @ tau0))
+            budget = gn.feedback_budget
+            tau = feed_forward + np.clip(feedback, -budget, budget)
             self.tau[k] = tau
             self.tracking_error[k] = e_p
             self.orientation_error[k] = e_r
