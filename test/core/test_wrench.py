@@ -400,6 +400,11 @@ def test_margin_with_grasp_sets_is_the_max_min_of_torque_and_grasp_margins(panda
             assert np.all(A @ w <= b + 1e-7)                           # hard, also for t < 0
             assert np.all(A @ w <= (1.0 - 2.0 * t) * b + 1e-7)          # gauge <= 1 - 2 t
         seen["grasp binds" if g.min() < res.min_margin + 1e-6 else "torque binds"] += 1
+        default = cc.distribute_wrench(polys, w_obj, com, grasp_sets=sets, compute_max_scale=False)  # t >= 0
+        assert default.feasible == (t_star >= -1e-7), (k, t_star)
+        if default.feasible:
+            assert_allclose(min(default.min_margin, grasp_margins(sets, default.wrenches).min()), t_star, atol=1e-6)
+            check_solution(polys, default, w_obj, com)
         # min_margin > 0: the torque margin alone, the grasp margin of the hard rows only (old objective's oracle)
         t_torque, _ = oracle_margin(polys, w_obj, com, grasp_sets=sets, grasp_objective=False)
         assert t_torque >= t_star - 1e-7

@@ -150,30 +150,34 @@ def _margin_lp(problem, regularization):
     normalised grasp margin (rows ``A_g w + 2 t b_g <= b_g``: the gauge of every hand's wrench in
     its set at most ``1 - 2 t``, the same fraction of the full width from the edge as t of the
     joint range); the grasp sets' own rows ``A_g w <= b_g`` stay hard, so a negative t (the
-    least-violating distribution) never leaves a set. ``min_margin`` m bounds t below when
-    m <= 0 (the grasp margin is >= 0 on the hard rows, so it binds the torque margin alone);
-    a positive m is required of the torque margin alone, as hard rows ``A_i w <= b_i - r m``.
+    least-violating distribution) never leaves a set (they are implied, and left out, when t >= 0:
+    a gripper's set has ~240 rows a hand). ``min_margin`` m bounds t below when m <= 0 (the grasp
+    margin is >= 0 on the hard rows, so it binds the torque margin alone); a positive m is required
+    of the torque margin alone, as hard rows ``A_i w <= b_i - r m``, and t >= 0.
     """
     N, w_obj, o = len(problem.polys), problem.w_obj, problem.o
     (Mw, rr, b), G, (Mg, ug) = problem.torque_rows, problem.grasp, problem.gripper_rows
     Ms, us = problem.grasp_rows
     m = o["margin"]
-    hard = len(us) > 0 and m > 0.0      # min_margin > 0 on the torque rows, not on the grasp margin
-    Mh, bh = (Mw, b - rr * m) if hard else (np.zeros((0, 6 * N)), np.zeros(0))
+    positive = len(us) > 0 and m > 0.0      # min_margin > 0 on the torque rows, not on the grasp margin
+    t_lo = 0.0 if positive else m
+    none = (np.zeros((0, 6 * N)), np.zeros(0))
+    Mh, bh = (Mw, b - rr * m) if positive else none
+    Mk, uk = (Ms, us) if t_lo < 0.0 else none         # the hard grasp rows, needed only for t < 0
     M = np.vstack([
         np.hstack([Mw, -Mw, rr[:, None]]),
         np.hstack([G, -G, np.zeros((6, 1))]),
         np.hstack([Mg, -Mg, np.zeros((len(ug), 1))]),
-        np.hstack([Ms, -Ms, np.zeros((len(us), 1))]),
         np.hstack([Ms, -Ms, 2.0 * us[:, None]]),
+        np.hstack([Mk, -Mk, np.zeros((len(uk), 1))]),
         np.hstack([Mh, -Mh, np.zeros((len(bh), 1))]),
     ])
-    inf_lo = np.full(2 * len(us) + len(bh), -np.inf)
+    inf_lo = np.full(len(us) + len(uk) + len(bh), -np.inf)
     row_lo = np.concatenate([np.full(len(b), -np.inf), w_obj, -ug, inf_lo])
-    row_hi = np.concatenate([b, w_obj, ug, us, us, bh])
+    row_hi = np.concatenate([b, w_obj, ug, us, uk, bh])
     ub = _moment_bounds(N, o)
     c = np.concatenate([np.full(12 * N, regularization), [-1.0]])
-    col_lo = np.concatenate([np.zeros(12 * N), [0.0 if hard else m]])
+    col_lo = np.concatenate([np.zeros(12 * N), [t_lo]])
     col_hi = np.concatenate([ub, ub, [0.5]])
     return _LP(c, M, row_lo, row_hi, col_lo, col_hi)
 
