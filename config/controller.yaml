@@ -14,10 +14,11 @@ controller:
   kn: [20.0, 20.0, 20.0, 20.0, 5.0, 5.0, 5.0]    # Nm/rad: enough to move the redundancy through joint stiction
   dn: [4.0, 4.0, 4.0, 4.0, 1.0, 1.0, 1.0]
   null_torque_max: 8.0
-  # Nm per joint (one number: every joint): impedance, levelling, co-manipulation and posture torques together
-  # are clipped to this on each joint, so the feedback never uses more of a joint than the load-sharing law's
-  # torque_reserve (config/load_sharing.yaml) leaves free: the law's published margins hold (the two are checked
-  # against each other by run_experiment).
+  # Nm per joint (one number: every joint): impedance, levelling and posture torques together are clipped to this
+  # on each joint, so the feedback never uses more of a joint than the load-sharing law's torque_reserve
+  # (config/load_sharing.yaml) leaves free and the law's published margins hold (run_experiment checks the two).
+  # Measured unclipped on the default path at 12 kg: up to 1.04 Nm (shoulder), 1.14 Nm (wrist). Co-manipulation's
+  # follow wrench (below) is commanded motion, outside it.
   feedback_torque_max: 1.5
   # Co-manipulation (pair_controller.FollowGains): the pair holds the box where it is and follows a
   # push - a box impedance to a setpoint, the push estimated from the joint torque sensors (below), an

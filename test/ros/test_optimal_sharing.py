@@ -34,13 +34,20 @@ def pose1():
     return built, {arm: q for arm, (q, _) in res.items()}
 
 
-def _oracle(built, q, hand_force=None, hand_moment=None):
+def _oracle(built, q, hand_force=None, hand_moment=None, grasp_margin=0.1):
+    """The world-frame LP with each hand's grasp wrench set (the object description's, TCP frame, turned into the
+    world by the TCP's rotation: the bases are world aligned) less the node's grasp_margin."""
     import capacity_core
 
     robot = capacity_core.load_robot('panda')
-    polys = [capacity_core.arm_wrench_polytope(robot, robot.create_data(), q[a],
-                                               base_position=built.arms[a].base_position) for a in ARMS]
-    return capacity_core.distribute_wrench(polys, [0.0, 0.0, G, 0.0, 0.0, 0.0], [0.45, -0.25, 0.22],
+    grasp_set = capacity_core.grasp_wrench_set(capacity_core.load_object_description(OBJECT).grasp)
+    polys, sets = [], []
+    for a in ARMS:
+        data = robot.create_data()
+        polys.append(capacity_core.arm_wrench_polytope(robot, data, q[a], base_position=built.arms[a].base_position))
+        pin.framesForwardKinematics(robot.model, data, q[a])
+        sets.append((grasp_set.in_frame(data.oMf[robot.tip_frame_id].rotation)[0], (1.0 - grasp_margin) * grasp_set.b))
+    return capacity_core.distribute_wrench(polys, [0.0, 0.0, G, 0.0, 0.0, 0.0], [0.45, -0.25, 0.22], grasp_sets=sets,
                                            hand_force_bounds=hand_force, hand_moment_bounds=hand_moment), polys
 
 

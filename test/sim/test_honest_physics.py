@@ -2,6 +2,7 @@
 guides; finite brakes, a supervisor, position/velocity reflexes, actuation delay and torque-rate
 limit, state estimation from joint states. Physics actually simulated (DualArmSimulation)."""
 import dataclasses
+import math
 
 import mujoco
 import numpy as np
@@ -222,10 +223,10 @@ def test_bad_hardware_settings_name_the_key(key, value, words):
         config_from_dict(raw, base_dir=str(REPO / 'config'))
 
 
-def _tripped_after(robot, braked):
+def _tripped_after(robot, braked, config=None):
     """The adaptive law holding the box at the symmetric pose for 1 s, then a reflex (the left arm's torque limit,
     the supervisor stopping the right), ``braked`` s on the finite brakes with the law still publishing."""
-    sim = DualArmSimulation(load_config(), hold_scenario(SYMMETRIC_POSE, 6.0))
+    sim = DualArmSimulation(config or load_config(), hold_scenario(SYMMETRIC_POSE, 6.0))
     law = SetpointLaw(robot, 'adaptive')
 
     def apply():
@@ -241,11 +242,17 @@ def _tripped_after(robot, braked):
     return sim, apply
 
 
-@pytest.mark.parametrize('braked, resumes', [(0.05, True), (0.3, False)])
-def test_error_recovery_resumes_the_pair_where_the_physics_allows(robot, braked, resumes):
-    """brakes -> hold -> resume. Recovered at once, the pair carries on; after 0.3 s on the finite brakes the box has
-    tilted (3.3 deg) and the levelling then asks the left joint 6 12.2 Nm > 12 Nm at the release: it trips again."""
-    sim, apply = _tripped_after(robot, braked)
+@pytest.mark.parametrize('braked, budget, resumes', [(0.05, None, True), (0.3, None, True), (0.3, math.inf, False)])
+def test_error_recovery_resumes_the_pair_where_the_physics_allows(robot, braked, budget, resumes):
+    """brakes -> hold -> resume. Recovered at once, the pair carries on. After 0.3 s on the finite brakes the box
+    has tilted (2.4 deg at the release): the controller's feedback, clipped to feedback_torque_max (1.5 Nm per
+    joint), levels it again within the torque limits; unclipped (``budget`` inf) the levelling asks the left joint
+    6 12.2 Nm > 12 Nm at the release and it trips again."""
+    config = load_config()
+    if budget is not None:
+        config = dataclasses.replace(config, controller=dataclasses.replace(config.controller,
+                                                                            feedback_torque_max=budget))
+    sim, apply = _tripped_after(robot, braked, config)
     assert sim.recover(0.1) == ['left_arm', 'right_arm']
     assert all(sim.state().arms[n].stopped for n in sim.arm_names)        # the hold: brakes on, motors off
     sim.step(50)
@@ -261,6 +268,7 @@ def test_error_recovery_resumes_the_pair_where_the_physics_allows(robot, braked,
         assert not any(st.arms[n].stopped for n in sim.arm_names)
         assert all(np.abs(st.arms[n].effort).max() > 1.0 for n in sim.arm_names)   # motors on
         assert np.linalg.norm(st.object_position - st.target_position) < 0.02
+        assert np.degrees(2 * np.arcsin(np.hypot(*st.object_quat[1:3]))) < 0.5      # level again (0.05 deg)
     else:
         assert new[0] == ('left_arm', 'torque_limit') and sim.events[2].joint == 'panda_joint6'
         assert all(st.arms[n].stopped for n in sim.arm_names)

@@ -268,8 +268,9 @@ def _edited_controller_yaml(tmp_path, edit):
 def test_the_feedback_stays_within_its_budget_on_every_joint(config, budget):
     """What the load-sharing law's torque_reserve relies on: whatever the states and setpoints, the commanded
     torque minus the feed-forward g(q) + J^T w_set (the controller's own model and Jacobian, world axes) is within
-    feedback_torque_max on every joint; the same states without a budget exceed it (so the clip is what holds)."""
-    cfg = _yawed(config.with_follow(True))
+    feedback_torque_max on every joint; the same states without a budget exceed it (so the clip is what holds).
+    Without co-manipulation: its follow wrench joins the feed-forward (commanded motion, outside the budget)."""
+    cfg = _yawed(config.with_follow(False))
     clipped = make_controller(dataclasses.replace(cfg, controller=dataclasses.replace(
         cfg.controller, feedback_torque_max=budget)))
     free = make_controller(dataclasses.replace(cfg, controller=dataclasses.replace(

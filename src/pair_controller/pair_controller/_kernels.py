@@ -269,13 +269,13 @@ def estimate_object(kin, dq, params, out):
 
 # ------------------------------------------------------------------ the torque law of one arm
 @njit(cache=True)
-def torque_law(q, qd, kin, params, w_set, w_ff, obj_est, work, tau_out, err_out, flags_out):
+def torque_law(q, qd, kin, params, w_set, obj_est, work, tau_out, err_out, flags_out):
     """One arm's commanded torque (see :mod:`pair_controller.controller`); returns max |tau| / tau_max.
 
     ``kin``: the arm's row of :func:`arm_kinematics` for this cycle; ``w_set`` (6,): the wrench the hand applies
-    before the impedance (force, moment about the TCP; world axes): the setpoint plus co-manipulation's; ``w_ff``
-    (6,) the setpoint's part alone: ``g + J^T w_ff`` is the feed-forward, everything else the feedback, clipped per
-    joint to ``params[P_FBMAX:]``; ``obj_est`` (OBJ_EST_SIZE,): the object as the controller knows it.
+    before the impedance (force, moment about the TCP; world axes): the setpoint, plus co-manipulation's follow
+    wrench when on. ``g + J^T w_set`` is the feed-forward; the rest (impedance, levelling, posture) is the feedback,
+    clipped joint by joint to ``params[P_FBMAX:]``. ``obj_est`` (OBJ_EST_SIZE,): the object as the controller knows it.
     ``err_out`` (6,) receives the position and orientation errors, ``flags_out`` (N_FLAGS,) the first joint
     beyond its position / velocity limit (NO_JOINT if none). :func:`factor_jjt` has run on ``work`` this cycle.
     """
@@ -358,8 +358,8 @@ def torque_law(q, qd, kin, params, w_set, w_ff, obj_est, work, tau_out, err_out,
         fb = work[W_TAU0 + j]
         for i in range(6):
             a = kin[K_JAC + i * n + j]
-            ff += a * w_ff[i]
-            fb += a * (w[W_WRENCH + i] - w_ff[i] - work[W_X + i])
+            ff += a * w_set[i]
+            fb += a * (w[W_WRENCH + i] - w_set[i] - work[W_X + i])
         cap = params[P_FBMAX + j]
         if fb > cap:
             fb = cap
@@ -412,8 +412,8 @@ def pair_cycle(q, dq, tau_j, sensed, model, params, active, use_truth, truth, pa
                 w_total[k, i] = w_set[k, i]
     for k in range(na):
         if active[k]:
-            ratio_out[k] = torque_law(q[k], dq[k], kin[k], params[k], w_total[k], w_set[k], obj_est, work[k],
-                                      tau_out[k], err_out[k], flags_out[k])
+            ratio_out[k] = torque_law(q[k], dq[k], kin[k], params[k], w_total[k], obj_est, work[k], tau_out[k],
+                                      err_out[k], flags_out[k])
 
 
 @njit(cache=True)

@@ -87,11 +87,12 @@ class ControllerGains:
     damping_pinv: float = 1e-9     # Tikhonov term of J^+ (J J^T + d I)^-1
     k_level: float = 200.0    # Nm/rad, the pair keeps the object level (split between the arms)
     d_level: float = 20.0     # Nm s/rad
-    # Nm per joint (one number: every joint), the most the feedback may add to the feed-forward g(q) + J^T w_set
-    # of the wrench setpoint: impedance, levelling, co-manipulation and posture torques together are clipped to
-    # it joint by joint. It is the controller's half of a contract with the load-sharing law, whose
-    # torque_reserve leaves at least this much free on every joint: a split published with a positive margin
-    # then cannot drive a joint past its limit through the feedback (inf: unbounded, no such promise).
+    # Nm per joint (one number: every joint), the most the feedback may add to the feed-forward g(q) + J^T w of
+    # the wrench setpoint (and co-manipulation's follow wrench, when on): impedance, levelling and posture torques
+    # together are clipped to it joint by joint. It is the controller's half of a contract with the load-sharing
+    # law, whose torque_reserve leaves at least this much free on every joint: a split published with a positive
+    # margin then cannot drive a joint past its limit through the feedback (inf: unbounded, no such promise). The
+    # follow wrench (the pair moving the box where a person pushes it) is commanded motion, outside the reserve.
     feedback_torque_max: Sequence[float] = (math.inf,) * N_JOINTS
     follow: FollowGains = FollowGains()   # co-manipulation: hold the object, follow a push
 

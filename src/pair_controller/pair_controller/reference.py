@@ -194,8 +194,8 @@ class ReferenceController:
             if norm0 > gn.null_torque_max:
                 tau0 *= gn.null_torque_max / norm0
             J = self.jac[k]
-            feed_forward = self.gravity[k] + J.T @ self.w_world[k]
-            feedback = (jp.T @ force + jr.T @ moment - J.T @ self.w_world[k] + tau0
+            feed_forward = self.gravity[k] + J.T @ w_all[k]
+            feedback = (jp.T @ force + jr.T @ moment - J.T @ w_all[k] + tau0
                         - J.T @ np.linalg.solve(J @ J.T + gn.damping_pinv * np.eye(6), J @ tau0))
             budget = gn.feedback_budget
             tau = feed_forward + np.clip(feedback, -budget, budget)
