@@ -38,30 +38,90 @@ class RunResult:
     max_object_error: float         # m, |object - target| position
     split_infeasible_updates: int   # 40 Hz updates whose adaptive split was infeasible
     first_infeasible_update: float  # s, sim time of the first one (nan if none)
-    duration: float
+    duration: float                 # s simulated (less than the scenario when until_stopped ended it)
     capacity_log: list              # (t, {arm: capacity}) of the 40 Hz updates
     splits: list                    # (t, TickSplit) of the 40 Hz updates: what LoadShare would publish
 
 
-def run_random(config, random_scenario, robot, duration=None, record_rate=200.0, strategy='adaptive'):
-    """Run a random scenario with the adaptive (or ``strategy``) law; returns a RunResult."""
+class _OneStatePerCall:
+    """The simulation as one call of the setpoint law sees it: ``state()`` taken once per call (SetpointLaw reads
+    it twice per tick, at the same instant: the same snapshot), everything else the simulation's own."""
+
+    def __init__(self, sim):
+        self._sim = sim
+        self._state = None
+
+    def __getattr__(self, name):
+        return getattr(self._sim, name)
+
+    def state(self):
+        if self._state is None:
+            self._state = self._sim.state()
+        return self._state
+
+
+def _all_stopped(sim):
+    return all(r.tripped or r.holding for r in sim.reflexes.values())
+
+
+def run_random(config, random_scenario, robot, duration=None, record_rate=200.0, strategy='adaptive',
+               until_stopped=False):
+    """Run a random scenario with the adaptive (or ``strategy``) law; returns a RunResult.
+
+    The loop of DualArmSimulation.run (the law every 25 ms of sim time, a sample every 1 / ``record_rate`` s,
+    the first at the start), with the physics stepped in blocks between those instants (``step(n)``: the same
+    steps as n times ``step(1)``) and a sample holding only what the result needs (the commanded and applied
+    torques, the object and its target), so the numbers are those of ``sim.run(...)``. ``until_stopped``: end
+    the run at the first sample where every arm is stopped (after a reflex: brakes on, motors off, no event can
+    follow, nothing the law computes reaches the arms); what is kept is the start of the full run's record."""
     from capacity_core.load_sharing import split_load
     from dual_arm_sim.simulation import DualArmSimulation
 
     scenario = random_scenario.scenario
     law = SetpointLaw(robot, strategy)
     sim = DualArmSimulation(config, scenario)
-    for name, f in law(sim).items():
-        sim.set_force_setpoint(name, f)
+
+    def setpoints():
+        for name, f in law(_OneStatePerCall(sim)).items():
+            sim.set_force_setpoint(name, f)
+
+    setpoints()
     duration = scenario.duration if duration is None else duration
-    traj = sim.run(duration, record_rate=record_rate, setpoint_fn=law, setpoint_period=0.025)
-    peak, peak_joint, applied = 0.0, '', 0.0
+    dt = sim.model.opt.timestep
+    n_total = int(round(duration / dt))
+    every = max(1, int(round(1.0 / (record_rate * dt))))
+    sp_every = max(1, int(round(0.025 / dt)))
+    block = int(np.gcd(every, sp_every))
+    names = sim.arm_names
+    adr = sim.built.object_qpos_adr
+    # the arrays SimState.commanded / .effort copy (the last control cycle's; zero once an arm is stopped)
+    commanded_now, applied_now = sim._tau_cmd, sim._tau_applied
+    commanded, applied = {n: [] for n in names}, {n: [] for n in names}
+    object_position, target_position = [], []
+    k = 0
+    while True:
+        if k % sp_every == 0 and k < n_total:
+            setpoints()
+        if k % every == 0:
+            for n in names:
+                commanded[n].append(commanded_now[n].copy())
+                applied[n].append(applied_now[n].copy())
+            object_position.append(sim.data.qpos[adr:adr + 3].copy())
+            target_position.append(np.array(sim.operator.target_pos, dtype=float))
+            if until_stopped and k < n_total and _all_stopped(sim):
+                break
+        if k >= n_total:
+            break
+        n = min(block - k % block, n_total - k)
+        sim.step(n)
+        k += n
+    peak, peak_joint, applied_peak = 0.0, '', 0.0
     for name, arm in sim.built.arms.items():
-        ratio = np.abs(traj.commanded[name]) / arm.tau_max
-        k, j = np.unravel_index(np.argmax(ratio), ratio.shape)
-        if ratio[k, j] > peak:
-            peak, peak_joint = float(ratio[k, j]), f'{name}:panda_joint{j + 1}'
-        applied = max(applied, float((np.abs(traj.effort[name]) / arm.tau_max).max()))
+        ratio = np.abs(np.array(commanded[name])) / arm.tau_max
+        i, j = np.unravel_index(np.argmax(ratio), ratio.shape)
+        if ratio[i, j] > peak:
+            peak, peak_joint = float(ratio[i, j]), f'{name}:panda_joint{j + 1}'
+        applied_peak = max(applied_peak, float((np.abs(np.array(applied[name])) / arm.tau_max).max()))
     for ev in sim.events:        # the command that tripped a reflex is not recorded by run()
         if ev.reason != 'torque_limit':
             continue
@@ -70,12 +130,12 @@ def run_random(config, random_scenario, robot, duration=None, record_rate=200.0,
         if r > peak:
             peak, peak_joint = float(r), f'{ev.arm}:{ev.joint}'
     infeasible = [t for t, caps in law.log if not split_load(list(caps.values()), sim.weight).feasible]
-    err = np.linalg.norm(traj.object_position - traj.target_position, axis=1)
+    err = np.linalg.norm(np.array(object_position) - np.array(target_position), axis=1)
     return RunResult(seed=random_scenario.seed, reflexes=list(sim.events), peak_ratio=peak,
-                     peak_joint=peak_joint, peak_applied_ratio=applied,
+                     peak_joint=peak_joint, peak_applied_ratio=applied_peak,
                      max_object_error=float(err.max()), split_infeasible_updates=len(infeasible),
                      first_infeasible_update=infeasible[0] if infeasible else float('nan'),
-                     duration=duration, capacity_log=law.log,
+                     duration=k * dt, capacity_log=law.log,
                      splits=[(t, split) for (t, _), split in zip(law.log, law.splits)])
 
 
@@ -97,8 +157,9 @@ def table_row(rs, pc, result):
     if not pc.predicted_feasible:
         pred += f' from t={pc.first_infeasible:.2f} s'
     reflex = ', '.join(f'{e.arm} {e.joint or e.reason} t={e.time:.3f}' for e in result.reflexes) or 'none'
+    stopped = ' (until the stop)' if result.duration < rs.scenario.duration - 1e-9 else ''
     return (f'| {rs.seed} | {poses} | {caps} | {pc.min_pair_ratio:.3f} | {pred} | {reflex} | '
-            f'{result.peak_ratio:.3f} ({result.peak_joint}) | {result.max_object_error:.4f} |')
+            f'{result.peak_ratio:.3f} ({result.peak_joint}) | {result.max_object_error:.4f}{stopped} |')
 
 
 def format_table(rows):

@@ -17,11 +17,13 @@ HOLD_END_ATOL = 4.0
 
 @pytest.fixture(scope='module')
 def runs(sim_config, panda):
+    """(RandomScenario, PathClass, RunResult) of each seed: each run until its end or until a reflex has stopped
+    both arms (what follows, the braked arms holding, changes nothing the tests read: no event, no torque)."""
     from capacity_bringup.random_scenarios import classify, random_scenarios
 
     rows = []
     for rs in random_scenarios(COUNT, 0, sim_config):
-        rows.append((rs, classify(sim_config, rs.scenario), run_random(sim_config, rs, panda)))
+        rows.append((rs, classify(sim_config, rs.scenario), run_random(sim_config, rs, panda, until_stopped=True)))
     print('\n' + format_table(rows))
     return rows
 
@@ -153,7 +155,7 @@ def test_optimal_carries_every_path_the_lambda_rule_carries(sim_config, panda, r
     carries are counted (printed)."""
     carried = {'both': 0, 'optimal only': 0, 'lambda only': 0, 'neither': 0}
     for rs, pc, r in runs:
-        o = run_random(sim_config, rs, panda, strategy='optimal')
+        o = run_random(sim_config, rs, panda, strategy='optimal', until_stopped=True)
         lam_ok, opt_ok = not r.reflexes, not o.reflexes
         carried[{(True, True): 'both', (False, True): 'optimal only', (True, False): 'lambda only',
                  (False, False): 'neither'}[(lam_ok, opt_ok)]] += 1
@@ -190,13 +192,14 @@ DEFAULT_PATH_MASSES = (12.0, 14.4, 15.0)
 
 @pytest.fixture(scope='module')
 def default_path_runs(sim_config, panda):
-    """{mass: RunResult} of the lambda rule on the default path, in-process (about 5 s in all)."""
+    """{mass: RunResult} of the lambda rule on the default path, in-process, each until its arms are stopped (about
+    2 s in all: 14.4 kg stops at 3.42 s, 15 kg at 0 s)."""
     import types
 
     from dual_arm_sim.scenario import load_scenario
 
     path = types.SimpleNamespace(seed=-1, scenario=load_scenario(sim_config.scenario_path))
-    return {m: run_random(sim_config.with_mass(m), path, panda) for m in DEFAULT_PATH_MASSES}
+    return {m: run_random(sim_config.with_mass(m), path, panda, until_stopped=True) for m in DEFAULT_PATH_MASSES}
 
 
 def _first_torque_reflex(run):
