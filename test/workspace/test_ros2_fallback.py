@@ -1,6 +1,11 @@
 """The fallback `ros2` CLI (launch_scripts/ros2_fallback): param, topic pub/info, interface show, bag
 info/play, verb errors and Ctrl-C, each against real processes and a test-owned rclpy node.
 
+What a verb prints and returns is mostly checked on calls run one after another in one interpreter (ros2_batch:
+the script's main() per call, its output captured at the file descriptors); `ros2 run`, the list verbs' discovery
+of a fresh node, `param list` of every node, the verb check's exit status, pub / echo / hz / bag play and Ctrl-C
+on real `ros2` processes.
+
 Every wait is for an observable condition (a service, a message, a line of output, an exit) before
 a deadline. Discovery stays on loopback, in this session's own domain (see capacity_testing).
 """
@@ -8,6 +13,7 @@ import os
 import shutil
 import signal
 import subprocess
+import sys
 import tempfile
 from pathlib import Path
 
@@ -51,6 +57,62 @@ def ros2_concurrently(*calls, timeout=60):
     return results
 
 
+#: Runs fallback CLI calls one after another in this one interpreter: the script's main() with each call's
+#: arguments, stdout and stderr captured at the file descriptors (what the C libraries write too), the exit status
+#: main's return (or SystemExit's, as the interpreter gives it; a traceback: 1). Prints the results as JSON.
+_BATCH_RUNNER = r"""
+import json, os, runpy, sys, tempfile, traceback
+cli = runpy.run_path(sys.argv[1], run_name='ros2_fallback_batch')
+results = []
+for argv in json.loads(sys.argv[2]):
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = (os.dup(1), os.dup(2))
+    with tempfile.TemporaryFile('w+') as out, tempfile.TemporaryFile('w+') as err:
+        os.dup2(out.fileno(), 1)
+        os.dup2(err.fileno(), 2)
+        try:
+            code = cli['main'](argv)
+        except SystemExit as exc:
+            if not isinstance(exc.code, (int, type(None))):
+                print(exc.code, file=sys.stderr)
+            code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+        except BaseException:
+            traceback.print_exc()
+            code = 1
+        finally:
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os.dup2(saved[0], 1)
+            os.dup2(saved[1], 2)
+            os.close(saved[0])
+            os.close(saved[1])
+        out.seek(0)
+        err.seek(0)
+        results.append({'argv': argv, 'code': code, 'stdout': out.read(), 'stderr': err.read()})
+print(json.dumps(results))
+"""
+
+
+def ros2_batch(*calls, timeout=120):
+    """Run fallback CLI calls (each a tuple of arguments) one after another in one interpreter, each as
+    `ros2 <args>` would (the script's main(), its output and exit status captured per call); their
+    CompletedProcess, in order. For what a verb prints and returns: each `ros2` process costs an interpreter
+    start, the re-exec for the ROS libraries and rclpy's import (about 0.4 CPU s of the 0.5 of a `param get`).
+    A command's start-up and signals (`run`, Ctrl-C, the verb check's exit status) are tested on real `ros2`
+    processes (ros2(), ros2_concurrently(), processes.start)."""
+    import json
+
+    env = {**os.environ, 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
+    argvs = [[str(a) for a in call] for call in calls]
+    batch = subprocess.run([sys.executable, '-c', _BATCH_RUNNER, str(FALLBACK), json.dumps(argvs)],
+                           capture_output=True, text=True, timeout=timeout, cwd=REPO, env=env)
+    assert batch.returncode == 0, batch.stdout + batch.stderr
+    results = json.loads(batch.stdout.splitlines()[-1])
+    assert [r['argv'] for r in results] == argvs, batch.stdout
+    return [subprocess.CompletedProcess(['ros2', *r['argv']], r['code'], r['stdout'], r['stderr']) for r in results]
+
+
 def assert_one_line_error(result, text, code=None):
     assert result.returncode != 0, result.stdout + result.stderr
     if code is not None:
@@ -85,8 +147,8 @@ def param_node():
 
 
 def test_param_list_get_describe_on_a_real_node(param_node):
-    # read-only calls, independent of each other: side by side (ros2_concurrently)
-    listed, mass, strategy, arms, hidden, described = ros2_concurrently(
+    # read-only calls, independent of each other: in one interpreter (ros2_batch)
+    listed, mass, strategy, arms, hidden, described = ros2_batch(
         ('param', 'list', param_node), ('param', 'get', param_node, 'object_mass'),
         ('param', 'get', param_node, 'strategy'), ('param', 'get', param_node, 'arms'),
         ('param', 'get', param_node.lstrip('/'), 'object_mass', '--hide-type'),
@@ -114,28 +176,28 @@ def test_param_list_get_describe_on_a_real_node(param_node):
 
 
 def test_param_set_then_get_reads_it_back(param_node):
-    result = ros2('param', 'set', param_node, 'safety_margin', '0.25')
+    # the calls in this order, in one interpreter (ros2_batch)
+    (result, margin, unset, set_shares, shares, wrong_type, read_only, unknown) = ros2_batch(
+        ('param', 'set', param_node, 'safety_margin', '0.25'), ('param', 'get', param_node, 'safety_margin'),
+        ('param', 'get', param_node, 'constant_shares'), ('param', 'set', param_node, 'constant_shares', '[0.3, 0.7]'),
+        ('param', 'get', param_node, 'constant_shares'), ('param', 'set', param_node, 'object_mass', 'heavy'),
+        ('param', 'set', param_node, 'arms', '5'), ('param', 'set', param_node, 'no_such_param', '1'))
     assert result.returncode == 0 and result.stdout == 'Set parameter successful\n', result.stdout + result.stderr
-    assert ros2('param', 'get', param_node, 'safety_margin').stdout == 'Double value is: 0.25\n'
+    assert margin.stdout == 'Double value is: 0.25\n'
 
     # an unset, dynamically typed parameter takes a YAML list of floats as a double array
-    assert ros2('param', 'get', param_node, 'constant_shares').stdout == 'Parameter not set.\n'
-    result = ros2('param', 'set', param_node, 'constant_shares', '[0.3, 0.7]')
-    assert result.returncode == 0, result.stderr
-    assert ros2('param', 'get', param_node, 'constant_shares').stdout == 'Double values are: [0.3, 0.7]\n'
+    assert unset.stdout == 'Parameter not set.\n'
+    assert set_shares.returncode == 0, set_shares.stderr
+    assert shares.stdout == 'Double values are: [0.3, 0.7]\n'
 
-    # the node rejects the wrong type and read-only parameters: the reason, on one line, non-zero (refused
-    # sets change nothing: side by side)
-    wrong_type, read_only, unknown = ros2_concurrently(('param', 'set', param_node, 'object_mass', 'heavy'),
-                                                       ('param', 'set', param_node, 'arms', '5'),
-                                                       ('param', 'set', param_node, 'no_such_param', '1'))
+    # the node rejects the wrong type and read-only parameters: the reason, on one line, non-zero
     assert_one_line_error(wrong_type, 'Setting parameter failed: Wrong parameter type')
     assert_one_line_error(read_only, 'Setting parameter failed: Trying to set a read-only parameter: arms')
     assert_one_line_error(unknown, f"Setting parameter failed: node {param_node} has no parameter 'no_such_param'")
 
 
 def test_param_bad_input_fails_clearly(param_node):
-    no_node, no_param, no_description = ros2_concurrently(
+    no_node, no_param, no_description = ros2_batch(
         ('param', 'get', f'/{UNIQUE}_no_such_node', 'x'), ('param', 'get', param_node, 'no_such_param'),
         ('param', 'describe', param_node, 'no_such_param'))
     assert_one_line_error(no_node, 'Node not found')
@@ -162,7 +224,7 @@ def test_topic_pub_once_reaches_a_subscriber(ros, processes):
     assert 'publishing #1: geometry_msgs.msg.WrenchStamped(' in out and 'Traceback' not in out
 
 
-@pytest.mark.parametrize('args, text', [
+BAD_PUB = [
     (['geometry_msgs/msg/WrenchStamped', '{wrench: {force: {w: 1.0}}}'],
      "Failed to populate field 'wrench.force.w': geometry_msgs/msg/Vector3 has no field 'w' (fields: x, y, z)"),
     (['geometry_msgs/msg/WrenchStamped', '{wrench: {force: {x: heavy}}}'],
@@ -170,9 +232,19 @@ def test_topic_pub_once_reaches_a_subscriber(ros, processes):
     (['std_msgs/msg/String', '{data: [unclosed'], 'The passed value is not valid YAML'),
     (['std_msgs/msg/String', '[1, 2]'], 'The passed value needs to be a dictionary in YAML format'),
     (['no_such_msgs/msg/Nothing', '{}'], "The passed message type 'no_such_msgs/msg/Nothing' is invalid"),
-])
-def test_topic_pub_bad_input_fails_clearly(args, text):
-    assert_one_line_error(ros2('topic', 'pub', '--once', f'/{UNIQUE}/bad', *args), text)
+]
+
+
+@pytest.fixture(scope='module')
+def bad_pub_results():
+    """{message arguments: CompletedProcess} of `topic pub --once` on each BAD_PUB case, in one ros2_batch."""
+    calls = [('topic', 'pub', '--once', f'/{UNIQUE}/bad', *args) for args, _ in BAD_PUB]
+    return {tuple(args): result for (args, _), result in zip(BAD_PUB, ros2_batch(*calls))}
+
+
+@pytest.mark.parametrize('args, text', BAD_PUB)
+def test_topic_pub_bad_input_fails_clearly(bad_pub_results, args, text):
+    assert_one_line_error(bad_pub_results[tuple(args)], text)
 
 
 def test_topic_info_counts_and_endpoints(ros):
@@ -182,18 +254,18 @@ def test_topic_info_counts_and_endpoints(ros):
     ros.node.create_publisher(Float64, topic, 10)
     ros.node.create_subscription(Float64, topic, lambda _m: None, 10)
     ros.node.create_subscription(Float64, topic, lambda _m: None, 10)
-    info = ros2('topic', 'info', topic)
+    info, verbose, nobody = ros2_batch(('topic', 'info', topic), ('topic', 'info', '-v', topic),
+                                       ('topic', 'info', f'/{UNIQUE}/nobody'))
     assert info.returncode == 0, info.stderr
     assert info.stdout.splitlines() == ['Type: std_msgs/msg/Float64', 'Publisher count: 1', 'Subscription count: 2']
 
-    verbose = ros2('topic', 'info', '-v', topic)
     assert verbose.returncode == 0, verbose.stderr
     lines = verbose.stdout.splitlines()
     assert lines.count(f'Node name: {ros.node.get_name()}') == 3, verbose.stdout
     assert lines.count('Endpoint type: PUBLISHER') == 1 and lines.count('Endpoint type: SUBSCRIPTION') == 2
     assert '  Reliability: RELIABLE' in lines and '  Durability: VOLATILE' in lines
 
-    assert_one_line_error(ros2('topic', 'info', f'/{UNIQUE}/nobody'), f"Unknown topic '/{UNIQUE}/nobody'")
+    assert_one_line_error(nobody, f"Unknown topic '/{UNIQUE}/nobody'")
 
 
 # --------------------------------------------------------------------------------- interface
@@ -206,7 +278,13 @@ def _installed_interface(package, kind, name):
 def test_interface_show_prints_the_file_with_its_comments_and_nested_fields():
     """As the real tool: the interface file as installed (comments carry the units), each field of a
     message type followed by that type's fields one tab deeper, without their comments."""
-    result = ros2('interface', 'show', 'capacity_msgs/msg/ArmCapacity')
+    result, wrench, all_comments, status, service, missing = ros2_batch(
+        ('interface', 'show', 'capacity_msgs/msg/ArmCapacity'),
+        ('interface', 'show', 'geometry_msgs/msg/WrenchStamped', '--no-comments'),
+        ('interface', 'show', 'geometry_msgs/msg/PoseStamped', '--all-comments'),
+        ('interface', 'show', 'diagnostic_msgs/msg/DiagnosticStatus'),
+        ('interface', 'show', 'rcl_interfaces/srv/GetParameters', '--no-comments'),
+        ('interface', 'show', 'geometry_msgs/msg/NoSuchThing'))
     assert result.returncode == 0, result.stderr
     lines = result.stdout.splitlines()
     assert [line for line in lines if not line.startswith('\t')] == _installed_interface(
@@ -216,21 +294,20 @@ def test_interface_show_prints_the_file_with_its_comments_and_nested_fields():
     assert nested and not [line for line in nested if '#' in line]
 
     vector = ['\t\tfloat64 x', '\t\tfloat64 y', '\t\tfloat64 z']
-    wrench = ros2('interface', 'show', 'geometry_msgs/msg/WrenchStamped', '--no-comments').stdout.splitlines()
+    wrench = wrench.stdout.splitlines()
     assert wrench == ['std_msgs/Header header', '\tbuiltin_interfaces/Time stamp', '\t\tint32 sec',
                       '\t\tuint32 nanosec', '\tstring frame_id', 'Wrench wrench', '\tVector3  force', *vector,
                       '\tVector3  torque', *vector]
-    all_comments = ros2('interface', 'show', 'geometry_msgs/msg/PoseStamped', '--all-comments').stdout
+    all_comments = all_comments.stdout
     point_comment = next(line for line in _installed_interface('geometry_msgs', 'msg', 'Point') if '#' in line)
     assert '\t\t' + point_comment in all_comments.splitlines()
     # constants, arrays of messages, services
-    status = ros2('interface', 'show', 'diagnostic_msgs/msg/DiagnosticStatus').stdout.splitlines()
+    status = status.stdout.splitlines()
     assert 'byte OK=0' in status and 'KeyValue[] values' in status
-    service = ros2('interface', 'show', 'rcl_interfaces/srv/GetParameters', '--no-comments').stdout.splitlines()
+    service = service.stdout.splitlines()
     assert service[:2] == ['string[] names', '---'] and service[2] == 'ParameterValue[] values'
 
-    assert_one_line_error(ros2('interface', 'show', 'geometry_msgs/msg/NoSuchThing'),
-                          "Could not find the interface 'geometry_msgs/msg/NoSuchThing'")
+    assert_one_line_error(missing, "Could not find the interface 'geometry_msgs/msg/NoSuchThing'")
 
 
 def test_topic_pub_restamps_now_for_every_message(ros, processes):
@@ -293,7 +370,10 @@ def test_list_verbs_find_a_node_started_just_before():
 
 def test_node_info_and_services_of_a_real_node(ros, param_node):
     name = param_node[1:]
-    info = ros2('node', 'info', param_node)
+    info, no_node, listed, call = ros2_batch(
+        ('node', 'info', param_node), ('node', 'info', '/no_such_node', '--spin-time', '0.5'),
+        ('service', 'list', '-t'),
+        ('service', 'call', f'{param_node}/get_parameters', 'rcl_interfaces/srv/GetParameters', '{names: [strategy]}'))
     assert info.returncode == 0, info.stderr
     lines = info.stdout.splitlines()
     sections = ['  Subscribers:', '  Publishers:', '  Service Servers:', '  Service Clients:', '  Action Servers:',
@@ -310,14 +390,10 @@ def test_node_info_and_services_of_a_real_node(ros, param_node):
     expected = sorted(f"    {n}: {', '.join(t)}" for n, t in services())
     assert servers == expected and f'    {param_node}/set_parameters: rcl_interfaces/srv/SetParameters' in servers
     assert '    /load_share: capacity_msgs/msg/LoadShare' in publishers
-    assert_one_line_error(ros2('node', 'info', '/no_such_node', '--spin-time', '0.5'),
-                          "Unable to find node '/no_such_node'")
+    assert_one_line_error(no_node, "Unable to find node '/no_such_node'")
 
-    listed = ros2('service', 'list', '-t')
     assert f'{param_node}/get_parameters [rcl_interfaces/srv/GetParameters]' in listed.stdout.splitlines()
     assert '_ros2cli_' not in listed.stdout
-    call = ros2('service', 'call', f'{param_node}/get_parameters', 'rcl_interfaces/srv/GetParameters',
-                '{names: [strategy]}')
     assert call.returncode == 0, call.stderr
     assert "requester: making request: rcl_interfaces.srv.GetParameters_Request(names=['strategy'])" in call.stdout
     assert "response:\nrcl_interfaces.srv.GetParameters_Response(values=[rcl_interfaces.msg.ParameterValue(type=4" \
@@ -329,16 +405,19 @@ def test_param_load_sets_each_parameter_and_reports_it(param_node, tmp_path):
     params.write_text(yaml.safe_dump({'/**': {'ros__parameters': {'safety_margin': 0.05}},
                                       param_node: {'ros__parameters': {'object_mass': 11.5, 'arms': ['x', 'y'],
                                                                        'no_such_parameter': 1}}}, sort_keys=False))
-    result = ros2('param', 'load', param_node, params)
+    result, mass, margin, reset, missing = ros2_batch(
+        ('param', 'load', param_node, params), ('param', 'get', param_node, 'object_mass'),
+        ('param', 'get', param_node, 'safety_margin'), ('param', 'set', param_node, 'object_mass', '12.0'),
+        ('param', 'load', param_node, tmp_path / 'missing.yaml'))
     assert result.returncode == 0, result.stderr
     lines = result.stdout.splitlines()
     assert lines[:2] == ['Set parameter safety_margin successful', 'Set parameter object_mass successful']
     assert (lines[2].startswith('Set parameter arms failed')
             and lines[3].startswith('Set parameter no_such_parameter failed'))
-    assert ros2('param', 'get', param_node, 'object_mass').stdout.strip() == 'Double value is: 11.5'
-    assert ros2('param', 'get', param_node, 'safety_margin').stdout.strip() == 'Double value is: 0.05'
-    assert ros2('param', 'set', param_node, 'object_mass', '12.0').returncode == 0
-    assert_one_line_error(ros2('param', 'load', param_node, tmp_path / 'missing.yaml'), 'missing.yaml')
+    assert mass.stdout.strip() == 'Double value is: 11.5'
+    assert margin.stdout.strip() == 'Double value is: 0.05'
+    assert reset.returncode == 0
+    assert_one_line_error(missing, 'missing.yaml')
 
 
 # --------------------------------------------------------------------------------------- bag
@@ -363,7 +442,8 @@ def _write_bag(path):
 def test_bag_info_summarises_a_bag(tmp_path):
     bag = tmp_path / 'bag'
     topics = _write_bag(bag)
-    result = ros2('bag', 'info', bag)
+    result, missing, not_a_bag = ros2_batch(('bag', 'info', bag), ('bag', 'info', tmp_path / 'missing'),
+                                            ('bag', 'info', tmp_path))
     assert result.returncode == 0, result.stderr
     fields = {}
     for line in result.stdout.splitlines():
@@ -380,8 +460,8 @@ def test_bag_info_summarises_a_bag(tmp_path):
         f'Topic: {topics[0][0]} | Type: std_msgs/msg/String | Count: 5 | Serialization Format: cdr',
         f'Topic: {topics[1][0]} | Type: geometry_msgs/msg/WrenchStamped | Count: 3 | Serialization Format: cdr']
 
-    assert_one_line_error(ros2('bag', 'info', tmp_path / 'missing'), 'does not exist')
-    assert_one_line_error(ros2('bag', 'info', tmp_path), 'Could not open bag')
+    assert_one_line_error(missing, 'does not exist')
+    assert_one_line_error(not_a_bag, 'Could not open bag')
 
 
 def test_bag_play_replays_through_dual_arm_sim_replay(ros, processes, tmp_path):
