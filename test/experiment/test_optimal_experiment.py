@@ -2,10 +2,9 @@
 hand moments) trips the reflex at 12 kg, the wrench-optimal distribution carries it. Asserted from
 the bags and the summary of one run_experiment call per strategy.
 
-The grasp is a fixture rated 20 Nm about its axes (an object file written here): with the default
-15 Nm rating the optimal run is overloaded by 0.1 % for 50 ms at the brake release (the LP commands
-its own 10 Nm bound about TCP x, the arms' impedance and levelling overshoot it to 15.01 Nm), which
-the verdict counts as a failure (README, "Grasps")."""
+The grasp is the default fixture (200 N / 15 Nm per adapter): with the arms' feedback unclipped it was
+overloaded by 0.1 % for 50 ms at the brake release (15.01 Nm about TCP x, the LP commanding its own 10 Nm bound);
+the controllers' feedback budget (1.5 Nm per joint) keeps it at 0.95 of the rating (README, "Grasps")."""
 import json
 
 import numpy as np
@@ -16,24 +15,12 @@ from capacity_testing import REPO, run_experiments
 pytestmark = pytest.mark.slow
 
 
-def _fixture_20nm(folder):
-    import yaml
-
-    obj = yaml.safe_load((REPO / 'config' / 'object.yaml').read_text())
-    assert obj['grasp']['type'] == 'fixture'
-    obj['grasp']['fixture']['moment_max'] = [20.0, 20.0, 20.0]
-    path = folder / 'object_fixture_20nm.yaml'
-    path.write_text(yaml.safe_dump(obj))
-    return str(path)
-
-
 @pytest.fixture(scope='module')
 def far_reach(tmp_path_factory):
     out = tmp_path_factory.mktemp('far_reach')
-    grasp = ['--object', _fixture_20nm(out)]
     # --force: the experiment predicts (rightly) that the lambda rule cannot carry it; run it to see the reflex.
     # The two runs go side by side, each in its own ROS domain (capacity_testing.run_experiments).
-    scenario = ['--scenario', str(REPO / 'config' / 'scenarios' / 'far_reach.yaml'), *grasp]
+    scenario = ['--scenario', str(REPO / 'config' / 'scenarios' / 'far_reach.yaml')]
     run_experiments([(out, ('--strategy', 'adaptive', '--force')), (out / 'o', ('--strategy', 'optimal'))],
                     *scenario, timeout=400)
     return {**json.loads((out / 'summary.json').read_text()),
