@@ -8,6 +8,7 @@ and the split's feasibility (capacity_core.load_sharing.split_load) at every 40 
 """
 import dataclasses
 import sys
+import types
 from pathlib import Path
 
 import numpy as np
@@ -43,9 +44,11 @@ class RunResult:
     splits: list                    # (t, TickSplit) of the 40 Hz updates: what LoadShare would publish
 
 
-class _OneStatePerCall:
-    """The simulation as one call of the setpoint law sees it: ``state()`` taken once per call (SetpointLaw reads
-    it twice per tick, at the same instant: the same snapshot), everything else the simulation's own."""
+class _ArmsAsTheLawReadsThem:
+    """The simulation as one call of SetpointLaw sees it: ``state()`` gives each arm's joint positions and TCP
+    rotation, the two fields the law reads of SimState (the same expressions as DualArmSimulation.state(), without
+    its link torques, grasp readings and copies of the rest), taken once per call (the law asks twice, at the same
+    instant); any other field raises AttributeError. Everything else is the simulation's own."""
 
     def __init__(self, sim):
         self._sim = sim
@@ -56,7 +59,11 @@ class _OneStatePerCall:
 
     def state(self):
         if self._state is None:
-            self._state = self._sim.state()
+            d = self._sim.data
+            self._state = types.SimpleNamespace(arms={
+                name: types.SimpleNamespace(position=d.qpos[arm.qpos_adr].copy(),
+                                            tcp_rotation=d.xmat[arm.tcp_body].reshape(3, 3).copy())
+                for name, arm in self._sim.built.arms.items()})
         return self._state
 
 
@@ -82,7 +89,7 @@ def run_random(config, random_scenario, robot, duration=None, record_rate=200.0,
     sim = DualArmSimulation(config, scenario)
 
     def setpoints():
-        for name, f in law(_OneStatePerCall(sim)).items():
+        for name, f in law(_ArmsAsTheLawReadsThem(sim)).items():
             sim.set_force_setpoint(name, f)
 
     setpoints()
