@@ -23,7 +23,8 @@ def runs(sim_config, panda):
 
     rows = []
     for rs in random_scenarios(COUNT, 0, sim_config):
-        rows.append((rs, classify(sim_config, rs.scenario), run_random(sim_config, rs, panda, until_stopped=True)))
+        pc = classify(sim_config, rs.scenario, capacities=rs.capacities)    # the generator's check, every 50 ms
+        rows.append((rs, pc, run_random(sim_config, rs, panda, until_stopped=True)))
     print('\n' + format_table(rows))
     return rows
 

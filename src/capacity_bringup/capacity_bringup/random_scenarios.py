@@ -4,7 +4,9 @@ A random scenario is a sequence of object poses drawn in the box in front of bot
 (:data:`WORKSPACE`), held and moved between with the scenario's minimum-jerk profile. A pose is
 kept only if both grasps are reachable there with joint-limit headroom (posture-regularised IK,
 :func:`dual_arm_sim.kinematics.place_object_and_arms`), and the whole path only if the warm-started
-IK of :func:`capacity_bringup.capacity_check.scenario_capacities` follows it to the end.
+IK of :func:`capacity_bringup.capacity_check.scenario_capacities` follows it to the end, at the
+samples :func:`classify` takes (every :data:`CHECK_DT`); that result is kept with the path and is
+what :func:`classify` classifies.
 
 Each path is then *classified ahead of time* from ``capacity_core`` at the configurations the arms
 settle in: the per-arm capacities along the path, the pair's total over the weight G = M g, and
@@ -52,6 +54,9 @@ WORKSPACE = {
 #: rad: a reachable pose keeps every joint at least this far inside its range.
 JOINT_HEADROOM = 0.05
 
+#: s between the path samples of the generator's reachability check, and of :func:`classify` (the default)
+CHECK_DT = 0.05
+
 
 @dataclasses.dataclass(frozen=True)
 class RandomScenario:
@@ -62,6 +67,9 @@ class RandomScenario:
     raw: dict                                  # the mapping scenario_from_dict built it from
     poses: Tuple[Tuple[np.ndarray, np.ndarray], ...]   # (position, rpy) per pose, in path order
     draws: int                                 # poses drawn (incl. rejected) to build it
+    #: scenario_capacities of the path every CHECK_DT s, as the reachability check computed it (with the
+    #: generator's configuration): classify(config, rs.scenario, capacities=rs.capacities) takes it
+    capacities: Optional[ScenarioCapacity] = dataclasses.field(default=None, compare=False, repr=False)
 
     def to_yaml(self) -> str:
         return yaml.safe_dump(self.raw, sort_keys=False)
@@ -165,11 +173,11 @@ def random_scenario(seed: int, config: Optional[SimConfig] = None, n_poses: int 
         raw = _scenario_dict(seed, poses, hold, move, first_hold)
         scenario = scenario_from_dict(raw, f'random seed {seed}')
         try:   # the path in between must be reachable too (warm-started, as the arms move)
-            scenario_capacities(config, scenario, sample_dt=0.1)
+            capacities = scenario_capacities(config, scenario, sample_dt=CHECK_DT)
         except ValueError:
             continue
         return RandomScenario(seed=seed, scenario=scenario, raw=raw, poses=tuple(poses),
-                              draws=draws)
+                              draws=draws, capacities=capacities)
     raise RuntimeError(f'seed {seed}: no reachable path of {n_poses} poses in {max_draws} draws')
 
 
@@ -181,12 +189,24 @@ def random_scenarios(count: int, base_seed: int = 0, config: Optional[SimConfig]
     return [random_scenario(base_seed + k, config, _kin=kin, **kw) for k in range(count)]
 
 
-def classify(config: SimConfig, scenario: Scenario, sample_dt: float = 0.05) -> PathClass:
+def classify(config: SimConfig, scenario: Scenario, sample_dt: float = CHECK_DT,
+             capacities: Optional[ScenarioCapacity] = None) -> PathClass:
     """Capacities along the path (capacity_core at the settled configurations) and the verdict
-    of the adaptive split (capacity_core.load_sharing.split_load) at every sample."""
+    of the adaptive split (capacity_core.load_sharing.split_load) at every sample.
+
+    ``capacities``: ``scenario_capacities(config, scenario, sample_dt)`` if already computed (a
+    RandomScenario's, when ``config`` is the generator's and ``sample_dt`` its CHECK_DT)."""
     from capacity_core.load_sharing import split_load
 
-    caps = scenario_capacities(config, scenario, sample_dt=sample_dt)
+    if capacities is None:
+        caps = scenario_capacities(config, scenario, sample_dt=sample_dt)
+    else:
+        weight = config.model.obj.mass * float(-build_model(config.model).model.opt.gravity[2])
+        if capacities.scenario != scenario.name or capacities.weight != weight or \
+                not np.allclose(np.diff(capacities.path.t[:2]), sample_dt):
+            raise ValueError(f'capacities of {capacities.scenario!r} (G = {capacities.weight} N) are not those of '
+                             f'{scenario.name!r} at G = {weight} N every {sample_dt} s')
+        caps = capacities
     arms = list(caps.path.capacity)
     table = np.stack([caps.path.capacity[a] for a in arms], axis=1)    # (k, arms)
     feasible = np.array([split_load(row, caps.weight).feasible for row in table])
@@ -230,7 +250,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     config = load_config(args.config)
     rows = []
     for rs in random_scenarios(args.count, args.seed, config, n_poses=args.poses):
-        rows.append((rs, classify(config, rs.scenario)))
+        rows.append((rs, classify(config, rs.scenario, capacities=rs.capacities)))
         if args.write:
             os.makedirs(args.write, exist_ok=True)
             rs.write(os.path.join(args.write, f'random_{rs.seed:03d}.yaml'))
