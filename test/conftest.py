@@ -48,7 +48,7 @@ def ros(request):
 # shards, 2026-12-24: 384 and 373 s wall, the shards 362 / 383 / 293 and 340 / 371 / 276 s with the previous
 # table; a file not listed counts DEFAULT_FILE_SECONDS).
 FILE_SECONDS = {
-    'experiment/test_experiment.py': 108, 'reliability/test_random_scenarios.py': 97,
+    'experiment/test_experiment.py': 108, 'reliability/test_random_scenarios.py': 50,
     'experiment/test_capacity_map.py': 71, 'workspace/test_ros2_fallback.py': 56,
     'reliability/test_bad_input.py': 54, 'ros/test_capacity_node.py': 45, 'experiment/test_ctrl_c.py': 43,
     'workspace/test_ctrl_c_any_moment.py': 37, 'experiment/test_max_mass.py': 36,

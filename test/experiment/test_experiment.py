@@ -72,6 +72,24 @@ def test_adaptive_succeeds_and_constant_trips_the_reflex_from_the_bags(both_stra
     assert not any(s.feasible for s in bag_messages(out / 'constant', '/load_share'))
 
 
+def _law_parameter(name):
+    """A load_sharing_node parameter of config/load_sharing.yaml (the experiment's)."""
+    import yaml
+    from node_runtime.params import params_file_section
+
+    return params_file_section(yaml.safe_load((REPO / 'config' / 'load_sharing.yaml').read_text()),
+                               '/load_sharing_node')[name]
+
+
+def _vertical_capacity(cap, reserve):
+    """N: the largest force along ``cap.direction`` in the ArmCapacity's residual wrench polytope shrunk by
+    ``reserve`` Nm on every joint, no moment (``residual_min + r <= J_v^T f d <= residual_max - r``)."""
+    J = np.array(cap.wrench_jacobian).reshape(6, -1)
+    a = J[:3].T @ np.array([cap.direction.x, cap.direction.y, cap.direction.z])
+    lo, hi = np.array(cap.residual_min) + reserve, np.array(cap.residual_max) - reserve
+    return float(min(min(hi[a > 0] / a[a > 0]), min(lo[a < 0] / a[a < 0])))
+
+
 def _rotation(q):
     from scipy.spatial.transform import Rotation
 
@@ -93,6 +111,7 @@ def test_the_arms_carry_the_weight_and_the_couple_from_the_bags(both_strategies)
     fz = np.array([m.wrench.force.z for m in late])
     assert abs(fz.mean()) / G < 0.10 and np.all(np.abs(fz) <= 30.0 + 1e-9)
     grasps = capacity_core.load_object_description(REPO / 'config' / 'object.yaml').grasps
+    reserve = _law_parameter('torque_reserve')
     caps = {arm: {(m.header.stamp.sec, m.header.stamp.nanosec): m for m in bag_messages(bag, f'/{arm}/capacity')}
             for arm in ARMS}
     checked = 0
@@ -110,12 +129,13 @@ def test_the_arms_carry_the_weight_and_the_couple_from_the_bags(both_strategies)
         residual = capacity_core.moment_balance_residual(forces, moments, rot, [grasps[a] for a in ARMS])
         assert np.linalg.norm(residual) < 1e-6, (stamp, residual)
         # the lambda rule on the capacities it publishes: those at the moments it commands, less its torque
-        # reserve (true margins: test_load_sharing checks them against an LP), near the capacity nodes'
-        # gravity-only ones
+        # reserve (true margins: test_load_sharing checks them against an LP), near the gravity-only ones of
+        # the capacity nodes' residual polytopes less the same reserve (the moments change them by < 15 %)
         c = np.array(share.capacities)
         np.testing.assert_allclose(share.shares, c / c.sum(), rtol=1e-9)
-        node = np.array([caps[arm][stamp].max_force for arm in ARMS])
+        node = np.array([_vertical_capacity(caps[arm][stamp], reserve) for arm in ARMS])
         assert np.all(np.abs(c - node) < 0.15 * node), (stamp, c, node)
+        assert np.all(node < [caps[arm][stamp].max_force for arm in ARMS])    # the reserve costs capacity
         checked += 1
     assert checked >= 40
 

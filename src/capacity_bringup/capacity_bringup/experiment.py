@@ -32,7 +32,6 @@ import time
 from pathlib import Path
 
 from capacity_bringup.analysis import Verdict, load_run, summarize
-from capacity_bringup.plot import plot_run
 from capacity_bringup.processes import INTERRUPTS, SUPERVISORS, Supervisor
 from capacity_bringup.run_nodes import (ARMS, LOCKSTEP_PERIOD, RUN_STATS_FILE, SIM, ready_counts, run_nodes,
                                         stop_stages)
@@ -394,6 +393,8 @@ def _summarize(strategy, args, run, bag, cpu, unclean):
                   'lockstep timeouts unknown', file=sys.stderr, flush=True)
         summary['unclean_stops'] = {n: int(c) for n, c in unclean.items()}
         summary['cpu_seconds'] = cpu    # per node, at the end of the run (before the stop)
+        from capacity_bringup.plot import plot_run   # matplotlib: only once a run is summarised (0.3 s of imports)
+
         figure = plot_run(series, args.out / f'{strategy}.png')
     return summary, figure
 
