@@ -3,6 +3,7 @@ import importlib
 import os
 import signal
 import sys
+import threading
 import time
 
 # Discovery (config/fastdds_localhost.xml): a new participant (this command) finds each running one, then its
@@ -13,6 +14,7 @@ import time
 # then saved nothing. A verb that names a node or topic ends once it is found (FIND_WAIT_S at most).
 DISCOVERY_WAIT_S = 1.5
 FIND_WAIT_S = 3.0       # a verb that names a node or service waits this long for it, and ends when it is there
+CLOSE_LIMIT_S = 10.0    # the graph node's teardown (destroy, rclpy shutdown) may take this long, then the CLI exits
 
 
 class CliError(Exception):
@@ -58,6 +60,12 @@ def ensure_ros_libraries():
         os.execve(sys.executable, sys.orig_argv, env)
 
 
+def _exit_hung(code):
+    sys.stdout.flush()
+    print(f'ros2: the graph node\'s teardown hung for {CLOSE_LIMIT_S:g} s; exiting', file=sys.stderr, flush=True)
+    os._exit(code)
+
+
 class Graph:
     """A private, hidden rclpy node (no parameter services, no rosout) used to look at the ROS graph."""
 
@@ -74,8 +82,8 @@ class Graph:
     def __enter__(self):
         return self
 
-    def __exit__(self, *exc):
-        self.close()
+    def __exit__(self, exc_type, exc, tb):
+        self.close(1 if exc_type is not None and not issubclass(exc_type, KeyboardInterrupt) else 0)
         return False
 
     def spin_until(self, predicate, seconds=None, period=0.05, every=None, on_wait=None):
@@ -138,9 +146,18 @@ class Graph:
         finally:
             self.node.destroy_client(client)
 
-    def close(self):
-        self.node.destroy_node()
-        self.rclpy.try_shutdown()
+    def close(self, code_if_hung=0):
+        """Destroy the node and shut rclpy down. The verb's output is complete by now: a teardown that hangs (seen
+        once in CI under load: a finished `lifecycle list` still running after 60 s) ends the CLI after
+        CLOSE_LIMIT_S with one line on stderr and ``code_if_hung``, instead of hanging its caller."""
+        watchdog = threading.Timer(CLOSE_LIMIT_S, _exit_hung, (code_if_hung,))
+        watchdog.daemon = True
+        watchdog.start()
+        try:
+            self.node.destroy_node()
+            self.rclpy.try_shutdown()
+        finally:
+            watchdog.cancel()
 
 
 def add_spin_time(parser, finds=False):

@@ -531,3 +531,24 @@ def test_ctrl_c_on_topic_echo_and_hz_exits_cleanly(ros, processes, verb, ready):
     if verb == 'echo':
         printed = processes.output(proc).split('---')[0]
         assert yaml.safe_load(printed) == {'data': 2.5}
+
+
+def test_a_hung_graph_teardown_ends_the_cli_with_one_line():
+    """A verb whose output is complete must not hang its caller in the graph node's teardown (seen once in CI: a
+    finished `lifecycle list` still running after 60 s): a teardown that takes longer than CLOSE_LIMIT_S (0.5 s
+    here; 10 s by default) ends the process with the verb's code and one line on stderr. The hang is a
+    try_shutdown that sleeps 30 s."""
+    import time
+
+    code = ('import sys, time; sys.path.insert(0, sys.argv[1]); import ros2_common as c; c.CLOSE_LIMIT_S = 0.5\n'
+            'g = c.Graph("_ros2cli_hang_test"); g.rclpy.try_shutdown = lambda: time.sleep(30); print("done")\n'
+            'g.close(0)\n'
+            'print("not reached")\n')
+    env = {**os.environ, 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
+    t0 = time.monotonic()
+    result = subprocess.run([sys.executable, '-c', code, str(REPO / 'launch_scripts' / 'ros2_fallback')],
+                            capture_output=True, text=True, timeout=60, env=env)
+    assert time.monotonic() - t0 < 20.0
+    assert result.returncode == 0 and result.stdout == 'done\n', (result.stdout, result.stderr)
+    assert [line for line in result.stderr.splitlines() if line] == [
+        "ros2: the graph node's teardown hung for 0.5 s; exiting"], result.stderr
