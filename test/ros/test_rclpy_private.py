@@ -99,13 +99,15 @@ def test_wait_set_and_take_all_deliver_every_message_to_both_callback_kinds(cont
 def test_timer_is_called_once_per_period_and_not_before(context):
     node = _node(context, 'contract_timer')
     calls = []
+    created = time.monotonic()
     timer = node.create_timer(0.05, lambda: calls.append(time.monotonic()))
     assert private.call_timer_if_ready(timer) is False                  # not due yet
     ws = private.LeanWaitSet(context)
-    t0 = time.monotonic()
     assert _spin_wait_set(ws, [], [timer], lambda: len(calls) == 4)
-    assert calls[0] - t0 >= 0.04
-    periods = [b - a for a, b in zip(calls, calls[1:])]
-    assert all(p >= 0.04 for p in periods), periods                     # called once per period
+    # once per period and never before its time: the k-th call (0-based) not before k + 1 periods after the
+    # timer was made (a fixed-rate timer: after a late call the next one may follow sooner, on schedule;
+    # measured once under load: gaps 50.1, 62.5, 37.4 ms)
+    due = [c - created - (k + 1) * 0.05 for k, c in enumerate(calls)]
+    assert all(d >= -0.002 for d in due), due
     assert private.call_timer_if_ready(timer) is False                  # just called: not due
     node.destroy_node()
