@@ -584,7 +584,7 @@ def _from_wrenches(split, tick, settings, feasible, carriable, source, reason, s
 
 
 def _optimal_split(tick, settings, previous):
-    """The LP's distribution that maximises the smallest torque margin, else the fallback chain
+    """The LP's distribution that maximises the smallest torque and grasp margin, else the fallback chain
     (:data:`OPTIMAL_FALLBACKS`): hold the last feasible split, the least-violating distribution, the
     lambda split, each marked infeasible."""
     if settings.object_grasps is None:

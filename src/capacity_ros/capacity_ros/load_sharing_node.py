@@ -102,7 +102,8 @@ PARAMETERS = {
     'gravity': (9.81, 'm/s^2, gravitational acceleration', {'range': (0.01, 100.0)}),
     'strategy': (ADAPTIVE, 'adaptive: shares proportional to capacity (the paper); constant: constant_shares; '
                              'optimal: the wrench distribution over the arms\' residual wrench polytopes that '
-                             'maximises the smallest torque margin (an LP per split; needs object_description)',
+                             'maximises the smallest torque and grasp margin (an LP per split; needs '
+                             'object_description)',
                  {'choices': STRATEGIES, 'dynamic': True}),
     'constant_shares': (None, 'Shares of the constant strategy (one per arm, >= 0, sum 1); unset: equal shares',
                         {'dynamic': True}),
