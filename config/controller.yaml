@@ -20,6 +20,11 @@ controller:
   # Measured unclipped on the default path at 12 kg: up to 1.04 Nm (shoulder), 1.14 Nm (wrist). Co-manipulation's
   # follow wrench (below) is commanded motion, outside it.
   feedback_torque_max: 1.5
+  # N, N, N, Nm, Nm, Nm in the TCP's axes: the impedance + levelling wrench the feedback may add at the hand, per
+  # axis (.inf: unbounded). To make a friction grasp's margin true, fit it in grasp_margin of the grasp set
+  # (run_experiment refuses one that does not fit); measured: for the 140 N gripper with grasp_margin 0.3,
+  # [18.5, 37.1, 18.5, 0.65, 0.185, 0.65] (README, "Grasps").
+  feedback_wrench_max: [.inf, .inf, .inf, .inf, .inf, .inf]
   # Co-manipulation (pair_controller.FollowGains): the pair holds the box where it is and follows a
   # push - a box impedance to a setpoint, the push estimated from the joint torque sensors (below), an
   # admittance moving the setpoint. Off by default (the ideal operator positions the box); run_experiment

@@ -417,6 +417,34 @@ def test_a_controller_feedback_beyond_the_laws_reserve_is_refused(tmp_path, caps
     assert len([line for line in err.splitlines() if 'error' in line]) == 1, err
 
 
+@pytest.mark.parametrize('box, fails', [([6.0, 12.0, 6.0, 0.2, 0.06, 0.2], False),
+                                        ([6.0, 12.0, 6.0, 0.2, 0.2, 0.2], True)])
+def test_a_controller_feedback_wrench_beyond_the_grasp_margin_is_refused(tmp_path, capsys, box, fails):
+    """With the controller's feedback wrench bounded at the hand (feedback_wrench_max, TCP axes), the bound must fit
+    in the part of the grasp wrench set the law leaves free (grasp_margin 0.1 of the 140 N gripper's set: the
+    torsion about the grip axis 0.14 Nm): one line naming both, exit 2."""
+    import yaml
+    from capacity_bringup.experiment import parse_args
+
+    raw = yaml.safe_load((REPO / 'config' / 'controller.yaml').read_text())
+    raw['controller']['feedback_wrench_max'] = box
+    (tmp_path / 'controller.yaml').write_text(yaml.safe_dump(raw))
+    sim = yaml.safe_load((REPO / 'config' / 'sim.yaml').read_text())
+    sim.update(controller=str(tmp_path / 'controller.yaml'), object=str(REPO / 'config' / 'object.yaml'),
+               scenario=str(REPO / 'config' / 'scenarios' / 'fig3_four_poses.yaml'))
+    (tmp_path / 'sim.yaml').write_text(yaml.safe_dump(sim))
+    argv = ['--sim-config', str(tmp_path / 'sim.yaml'), '--out', str(tmp_path / 'out'),
+            '--object', str(_grasp_file(tmp_path, 'grip140', 'parallel_gripper', grip_force=140.0))]
+    if not fails:
+        assert parse_args(argv).sim_config == tmp_path / 'sim.yaml'
+        return
+    with pytest.raises(SystemExit) as exit_:
+        parse_args(argv)
+    err = capsys.readouterr().err
+    assert exit_.value.code == 2 and 'feedback_wrench_max' in err and 'grasp_margin (0.1' in err, err
+    assert len([line for line in err.splitlines() if 'error' in line]) == 1, err
+
+
 def test_help_documents_the_options():
     result = subprocess.run(['ros2', 'run', 'capacity_bringup', 'run_experiment', '--help'],
                             capture_output=True, text=True, timeout=60)

@@ -295,7 +295,47 @@ def test_the_feedback_stays_within_its_budget_on_every_joint(config, budget):
     assert beyond >= 10
 
 
+def test_the_feedback_wrench_at_the_hand_stays_within_its_bound(config):
+    """feedback_wrench_max bounds what the impedance and levelling add to the setpoint at the hand, per TCP axis:
+    the compiled cycle equals the numpy reference with the bound active, and the static hand wrench of the feedback
+    torque, (J J^T)^-1 J (tau - g - J^T w_set) (the posture torque is in the null space), is within it; unbounded,
+    the same states exceed it."""
+    bound = np.array([3.0, 3.0, 3.0, 0.3, 0.3, 0.3])
+    cfg = _yawed(config.with_follow(False))
+    gains = dataclasses.replace(cfg.controller, feedback_torque_max=float('inf'), feedback_wrench_max=tuple(bound))
+    bounded = make_controller(dataclasses.replace(cfg, controller=gains))
+    ref = ReferenceController(arm_setups(cfg), gains, position_limits=True, velocity_limit=cfg.hardware.velocity_limit)
+    free = make_controller(dataclasses.replace(cfg, controller=dataclasses.replace(
+        gains, feedback_wrench_max=(float('inf'),) * 6)))
+    rng = np.random.default_rng(5)
+    beyond = 0
+    for q, dq, est in _random_states(cfg, rng):
+        w = {k: rng.normal(0, 40, 6) for k in range(bounded.n_arms)}
+        for ctrl in (bounded, ref, free):
+            for k in range(bounded.n_arms):
+                ctrl.set_wrench_setpoint(k, w[k])
+            ctrl.control(q, dq, object_state=est)
+        np.testing.assert_allclose(bounded.tau, ref.tau, atol=1e-9, rtol=0)
+        for k, arm in enumerate(cfg.model.arms):
+            J = bounded.jacobian(k)
+            c, sn = np.cos(arm.base_yaw), np.sin(arm.base_yaw)
+            base_R = np.array([[c, -sn, 0.0], [sn, c, 0.0], [0.0, 0.0, 1.0]])
+            w_world = np.concatenate([base_R @ w[k][:3], base_R @ w[k][3:]])
+            R = bounded.tcp_rotation(k)
+            for ctrl, inside in ((bounded, True), (free, False)):
+                fb = np.linalg.solve(J @ J.T, J @ (ctrl.tau[k] - ctrl.gravity[k] - J.T @ w_world))
+                fb_tcp = np.concatenate([R.T @ fb[:3], R.T @ fb[3:]])
+                if inside:
+                    # 1e-5: the posture torque leaks ~2e-6 into it through damping_pinv
+                    assert np.all(np.abs(fb_tcp) <= bound + 1e-5), fb_tcp
+                else:
+                    beyond += int(np.any(np.abs(fb_tcp) > bound))
+    assert beyond >= 10
+
+
 @pytest.mark.parametrize('edit, words', [
+    (lambda c: c.update(feedback_wrench_max=[1.0] * 5), 'controller.feedback_wrench_max'),
+    (lambda c: c.update(feedback_wrench_max=[1.0] * 5 + [-1.0]), 'controller.feedback_wrench_max'),
     (lambda c: c.update(feedback_torque_max=0.0), 'controller.feedback_torque_max'),
     (lambda c: c.update(feedback_torque_max=[1.0, 2.0]), 'controller.feedback_torque_max'),
     (lambda c: c.update(kp=-1.0), 'controller.kp'),

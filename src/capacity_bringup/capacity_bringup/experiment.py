@@ -158,7 +158,7 @@ def parse_args(argv):
         parser.error(f'--operator-delay {args.operator_delay}: {err}')
     args.operator_gains = config.operator
     args.follow = config.controller.follow.enabled
-    problem = feedback_budget_problem(config.controller, args.config_dir / 'load_sharing.yaml')
+    problem = feedback_budget_problem(config.controller, args.config_dir / 'load_sharing.yaml', config.object_path)
     if problem:
         parser.error(problem)
     try:
@@ -168,10 +168,13 @@ def parse_args(argv):
     return args
 
 
-def feedback_budget_problem(gains, load_sharing_path):
-    """One line if the controller's feedback may use more of a joint than the load-sharing law leaves free
-    (``controller.feedback_torque_max`` above the law's ``torque_reserve``: the published margins would not hold),
-    else ''. The law's reserve is the node's parameter in ``load_sharing_path``, else its default."""
+def feedback_budget_problem(gains, load_sharing_path, object_path=None):
+    """One line if the controller's feedback may use more than the load-sharing law leaves free, else '': of a joint
+    (``controller.feedback_torque_max`` above the law's ``torque_reserve``), or, where the controller bounds its
+    feedback wrench at the hand (``feedback_wrench_max`` finite), of the object's grasp wrench set (that box's
+    support beyond ``grasp_margin`` of any row). The published margins would not hold. The law's parameters are
+    the node's in ``load_sharing_path``, else its defaults."""
+    import numpy as np
     import yaml
 
     from capacity_ros.load_sharing_node import PARAMETERS
@@ -181,12 +184,22 @@ def feedback_budget_problem(gains, load_sharing_path):
         section = params_file_section(yaml.safe_load(Path(load_sharing_path).read_text()) or {}, '/load_sharing_node')
     except (OSError, yaml.YAMLError) as err:
         return f'{load_sharing_path}: {err}'
-    reserve = float(section.get('torque_reserve', PARAMETERS['torque_reserve'][0]))
+    law = {k: float(section.get(k, PARAMETERS[k][0])) for k in ('torque_reserve', 'grasp_margin')}
     budget = float(max(gains.feedback_budget))
-    if budget > reserve + 1e-12:
+    if budget > law['torque_reserve'] + 1e-12:
         return (f'controller.feedback_torque_max ({budget:g} Nm) exceeds the load-sharing law\'s torque_reserve '
-                f'({reserve:g} Nm, {load_sharing_path}): the controller\'s feedback could use torque the law '
-                'publishes as margin; raise torque_reserve or lower feedback_torque_max')
+                f'({law["torque_reserve"]:g} Nm, {load_sharing_path}): the controller\'s feedback could use torque '
+                'the law publishes as margin; raise torque_reserve or lower feedback_torque_max')
+    box = np.asarray(gains.feedback_wrench_max, dtype=float)
+    if object_path is not None and np.all(np.isfinite(box)):
+        import capacity_core
+
+        grasp = capacity_core.grasp_wrench_set(capacity_core.load_object_description(object_path).grasp)
+        used = float(np.max((np.abs(grasp.A) @ box) / grasp.b))
+        if used > law['grasp_margin'] + 1e-9:
+            return (f'controller.feedback_wrench_max {box.tolist()} can use {used:.3f} of the grasp wrench set, more '
+                    f'than the load-sharing law\'s grasp_margin ({law["grasp_margin"]:g}, {load_sharing_path}) leaves '
+                    'free; raise grasp_margin or lower feedback_wrench_max')
     return ''
 
 

@@ -17,9 +17,9 @@ from . import _follow, _layout
 from ._follow import arm_inertial_torque, factor_jjt, pair_follow, solve_jjt
 from ._layout import (F_POSITION, F_VELOCITY, J_AXIS, J_LEVER, J_MASS, J_STRIDE, J_T, K_GRAV, K_JAC, K_POS, K_ROT,
                       M_BASE_R, M_BASE_T, M_TCP_R, M_TCP_T, NO_JOINT, N_JOINTS, OBJ_EST_SIZE, PA_ON, P_DLEVEL, P_DN,
-                      P_DP, P_DR, P_FBMAX, P_GRASP_POS, P_GRASP_ROT, P_GRAVITY, P_KLEVEL, P_KN, P_KP, P_KR, P_NULLMAX,
-                      P_QMAX, P_QMIN, P_QPOST, P_REG, P_TAUMAX, P_VMAX, W_AXIS, W_B, W_COM, W_LROT, W_ORIGIN, W_RREL,
-                      W_TAU0, W_TAUIN, W_TWIST, W_WRENCH, W_X)
+                      P_DP, P_DR, P_FBMAX, P_FBWMAX, P_FBWON, P_GRASP_POS, P_GRASP_ROT, P_GRAVITY, P_KLEVEL, P_KN,
+                      P_KP, P_KR, P_NULLMAX, P_QMAX, P_QMIN, P_QPOST, P_REG, P_TAUMAX, P_VMAX, W_AXIS, W_B, W_COM,
+                      W_LROT, W_ORIGIN, W_RREL, W_TAU0, W_TAUIN, W_TWIST, W_WRENCH, W_X)
 
 # the cache rule of every kernel module (capacity_core.kernel_cache): keyed on this file, the layouts it reads and
 # the co-manipulation's kernels it calls
@@ -269,6 +269,28 @@ def estimate_object(kin, dq, params, out):
 
 # ------------------------------------------------------------------ the torque law of one arm
 @njit(cache=True)
+def _clip(v, cap):
+    return cap if v > cap else (-cap if v < -cap else v)
+
+
+@njit(cache=True)
+def _bound_feedback_wrench(w, w_set, kin, params):
+    """``w[W_WRENCH:+6] - w_set`` (the feedback's force and moment, world axes) clipped per TCP axis to
+    ``params[P_FBWMAX:+6]``, in place; ``kin[K_ROT:]`` world_R_tcp row-major. Allocates nothing."""
+    for blk in range(2):
+        o = W_WRENCH + 3 * blk
+        f0 = w[o] - w_set[3 * blk]
+        f1 = w[o + 1] - w_set[3 * blk + 1]
+        f2 = w[o + 2] - w_set[3 * blk + 2]
+        c0 = _clip(kin[K_ROT] * f0 + kin[K_ROT + 3] * f1 + kin[K_ROT + 6] * f2, params[P_FBWMAX + 3 * blk])
+        c1 = _clip(kin[K_ROT + 1] * f0 + kin[K_ROT + 4] * f1 + kin[K_ROT + 7] * f2, params[P_FBWMAX + 3 * blk + 1])
+        c2 = _clip(kin[K_ROT + 2] * f0 + kin[K_ROT + 5] * f1 + kin[K_ROT + 8] * f2, params[P_FBWMAX + 3 * blk + 2])
+        for r in range(3):
+            w[o + r] = (w_set[3 * blk + r] + kin[K_ROT + 3 * r] * c0 + kin[K_ROT + 3 * r + 1] * c1
+                        + kin[K_ROT + 3 * r + 2] * c2)
+
+
+@njit(cache=True)
 def torque_law(q, qd, kin, params, w_set, obj_est, work, tau_out, err_out, flags_out):
     """One arm's commanded torque (see :mod:`pair_controller.controller`); returns max |tau| / tau_max.
 
@@ -333,6 +355,8 @@ def torque_law(q, qd, kin, params, w_set, obj_est, work, tau_out, err_out, flags
     kl, dl = params[P_KLEVEL], params[P_DLEVEL]
     w[W_WRENCH + 3] += kl * R[3 + 5] - dl * wx
     w[W_WRENCH + 4] += -kl * R[3 + 2] - dl * wy
+    if params[P_FBWON] != 0.0:
+        _bound_feedback_wrench(w, w_set, Rh, params)
 
     # null-space posture, norm-bounded, projected with N = I - J^T (J J^T + reg I)^-1 J
     nrm = 0.0

@@ -59,7 +59,9 @@ P_QMAX = 56              # 7 (inf: none)
 P_VMAX = 63              # 7: velocity limits flagged (inf: none)
 P_KLEVEL, P_DLEVEL = 70, 71   # this arm's part of the pair's levelling stiffness / damping
 P_FBMAX = 72             # 7: the feedback torque budget per joint (Nm; inf: none), see ControllerGains
-N_PARAMS = 79
+P_FBWMAX = 79            # 6: the feedback wrench bound at the hand, TCP axes (N, Nm; inf: none)
+P_FBWON = 85             # 1: 1.0 if any of P_FBWMAX is finite (the bound is applied), else 0.0
+N_PARAMS = 86
 
 # ---- flags: each entry is a joint index (0..N_JOINTS-1) or NO_JOINT, never a count or status
 F_POSITION, F_VELOCITY = 0, 1

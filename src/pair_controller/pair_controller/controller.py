@@ -143,6 +143,8 @@ class PairController:
             p[layout.P_VMAX:layout.P_VMAX + nj] = vmax
             p[layout.P_KLEVEL], p[layout.P_DLEVEL] = gains.k_level / na, gains.d_level / na
             p[layout.P_FBMAX:layout.P_FBMAX + nj] = gains.feedback_budget
+            p[layout.P_FBWMAX:layout.P_FBWMAX + 6] = np.asarray(gains.feedback_wrench_max, dtype=float)
+            p[layout.P_FBWON] = float(np.any(np.isfinite(np.asarray(gains.feedback_wrench_max, dtype=float))))
         self._base_rotation = np.array([self._model[k, layout.M_BASE_R:layout.M_BASE_R + 9].reshape(3, 3)
                                         for k in range(na)])
         for arm in arms:

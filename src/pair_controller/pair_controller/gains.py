@@ -94,6 +94,11 @@ class ControllerGains:
     # margin then cannot drive a joint past its limit through the feedback (inf: unbounded, no such promise). The
     # follow wrench (the pair moving the box where a person pushes it) is commanded motion, outside the reserve.
     feedback_torque_max: Sequence[float] = (math.inf,) * N_JOINTS
+    # N, N, N, Nm, Nm, Nm in the TCP's axes: the most the impedance and levelling feedback may add to the wrench
+    # setpoint at the hand, per axis (applied before J^T; the posture torque is in the null space and adds no hand
+    # wrench). With it the part of the grasp wrench set the law leaves free (grasp_margin) can be made to cover the
+    # feedback (run_experiment checks that it does); inf: unbounded (the default).
+    feedback_wrench_max: Sequence[float] = (math.inf,) * 6
     follow: FollowGains = FollowGains()   # co-manipulation: hold the object, follow a push
 
     @property
@@ -109,6 +114,11 @@ class ControllerGains:
             v = np.asarray(getattr(self, f.name), dtype=float).reshape(-1)
             if f.name in ('kn', 'dn') and v.shape != (N_JOINTS,):
                 raise ValueError(f'controller.{f.name} must be {N_JOINTS} numbers (one per joint), got {v.tolist()}')
+            if f.name == 'feedback_wrench_max':
+                if v.shape != (6,) or np.any(np.isnan(v)) or np.any(v <= 0.0):
+                    raise ValueError('controller.feedback_wrench_max must be 6 numbers (N, N, N, Nm, Nm, Nm, TCP '
+                                     f'axes), each > 0 (inf: unbounded), got {v.tolist()}')
+                continue
             if f.name == 'feedback_torque_max':
                 if v.shape not in ((1,), (N_JOINTS,)) or np.any(np.isnan(v)) or np.any(v <= 0.0):
                     raise ValueError(f'controller.feedback_torque_max must be one number or {N_JOINTS} (Nm per '

@@ -189,6 +189,11 @@ class ReferenceController:
             moment = w_all[k, 3:] + gn.kr * e_r + gn.dr * ed_r
             moment += (gn.k_level * np.cross(obj_rot[:, 2], [0.0, 0.0, 1.0])
                        - gn.d_level * np.array([w_obj[0], w_obj[1], 0.0])) / self.n
+            bound = np.asarray(gn.feedback_wrench_max, dtype=float)
+            if np.any(np.isfinite(bound)):      # the feedback's wrench at the hand, clipped in TCP axes
+                R = self.tcp_rot[k]
+                force = w_all[k, :3] + R @ np.clip(R.T @ (force - w_all[k, :3]), -bound[:3], bound[:3])
+                moment = w_all[k, 3:] + R @ np.clip(R.T @ (moment - w_all[k, 3:]), -bound[3:], bound[3:])
             tau0 = np.asarray(gn.kn) * (self.q_posture[k] - q[k]) - np.asarray(gn.dn) * dq[k]
             norm0 = np.linalg.norm(tau0)
             if norm0 > gn.null_torque_max:
