@@ -1,5 +1,6 @@
 """node_runtime.spin's observer batching (``wake_period``) and the bag recorder's log times: an observer woken at
 most once per period still takes every message, in order; a message that starts with a stamp is logged at it."""
+import math
 import threading
 import time
 
@@ -13,10 +14,11 @@ def _wake_ups(times, gap=0.001):
     return 1 + sum(1 for a, b in zip(times, times[1:]) if b - a > gap)
 
 
-@pytest.mark.parametrize('wake_period, most_wake_ups', [(0.05, 9), (0.0, None)])
-def test_an_observer_takes_every_message_in_batches(context, wake_period, most_wake_ups):
-    """60 messages, one every 5 ms: with a 50 ms wake period they arrive in a handful of wake-ups (the history holds
-    a period's), none lost, in order; without one the node wakes for most messages."""
+@pytest.mark.parametrize('wake_period', [0.05, 0.0])
+def test_an_observer_takes_every_message_in_batches(context, wake_period):
+    """60 messages, one every 5 ms: with a 50 ms wake period they arrive in batches, at most one wake-up per period
+    of the sending (measured: 0.3 s idle, 7 wake-ups; a loaded CI machine stretched it, 10), plus one at each end,
+    none lost, in order; without one the node wakes for most messages."""
     from rclpy.node import Node
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from std_msgs.msg import Int32
@@ -30,11 +32,15 @@ def test_an_observer_takes_every_message_in_batches(context, wake_period, most_w
     while pub.get_subscription_count() < 1 and time.monotonic() < deadline:
         time.sleep(0.01)
 
+    span = []
+
     def send():
         time.sleep(0.1)
+        span.append(time.monotonic())
         for k in range(60):
             pub.publish(Int32(data=k))
             time.sleep(0.005)
+        span.append(time.monotonic())
 
     thread = threading.Thread(target=send)
     thread.start()
@@ -42,8 +48,8 @@ def test_an_observer_takes_every_message_in_batches(context, wake_period, most_w
     thread.join()
     assert [k for k, _ in got] == list(range(60))
     wake_ups = _wake_ups([t for _, t in got])
-    if most_wake_ups is not None:
-        assert wake_ups <= most_wake_ups, wake_ups
+    if wake_period > 0.0:
+        assert wake_ups <= math.ceil((span[1] - span[0]) / wake_period) + 2, (wake_ups, span[1] - span[0])
     else:
         assert wake_ups >= 20, wake_ups
     node.destroy_node()
