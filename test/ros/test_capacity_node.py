@@ -99,6 +99,9 @@ def test_bad_joint_states_are_rejected_and_the_node_survives(ros, processes):
     received = ros.collect(ArmCapacity, '/left_arm/capacity')
     diagnostics = ros.collect(DiagnosticArray, '/diagnostics')
     pub = joint_state_publisher(ros, 'left_arm')
+    # the probe's /diagnostics reader matched before the first rejection: its report is not repeated once the
+    # node's status moves on (a fresh-clone run under load missed it), while 'no joint state' repeats every 1 s
+    assert ros.spin_until(lambda: diagnostics_matching(diagnostics, 'no joint state'), 10.0), processes.dump()
     bad = bad_joint_states(ros.node)
     for k, (kind, msg) in enumerate(bad.items(), start=1):       # each one is seen refused (counted) ...
         pub.publish(msg)
