@@ -54,12 +54,25 @@ def ignore_while_exiting():
         signal.signal(sig, signal.SIG_IGN)
 
 
+def _import_held(module_name):
+    """Import ``module_name`` with SIGINT / SIGTERM held (blocked), then release them: a process a library starts
+    during its import inherits the mask, so a Ctrl-C to the process group does not interrupt that child's
+    interpreter start-up (mujoco's import runs glfw's library probe, a ``python -c``: its KeyboardInterrupt
+    traceback landed on the shared stderr, seen in a fresh-clone run). A signal sent meanwhile is acted on as the
+    import returns."""
+    signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
+    try:
+        return importlib.import_module(module_name)
+    finally:
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
+
+
 def run_main(module_name):
     """The console_scripts target of an executable that handles the signals itself (a node's
     ``run_node``, an orchestrator): :func:`exit_on_interrupt`, then import ``module_name`` (the heavy
-    imports) and return its ``main()``."""
+    imports, signals held: :func:`_import_held`) and return its ``main()``."""
     exit_on_interrupt()
-    return importlib.import_module(module_name).main()
+    return _import_held(module_name).main()
 
 
 def run_tool(module_name):
@@ -68,7 +81,7 @@ def run_tool(module_name):
     suite's clean stop: ``<tool>: interrupted`` on stderr, exit code 0, no traceback (a tool that catches it to
     write what it has done so far returns 0 itself)."""
     exit_on_interrupt()
-    main = importlib.import_module(module_name).main
+    main = _import_held(module_name).main
     interrupt_on_sigterm()
     try:
         return main()
