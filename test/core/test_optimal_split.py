@@ -20,6 +20,15 @@ from _core_oracles import max_min_margin
 G = 12.0 * 9.81
 
 
+
+def _published(robot, data, q):
+    """What a capacity node publishes of an arm at ``q``: its base-frame TCP Jacobian (6, 7), gravity torque and
+    base_R_tcp."""
+    J6 = pin.computeFrameJacobian(robot.model, data, q, robot.tip_frame_id, pin.LOCAL_WORLD_ALIGNED)
+    bias = capacity_core.gravity_torque(robot, data, q)
+    pin.updateFramePlacement(robot.model, data, robot.tip_frame_id)
+    return J6, bias, data.oMf[robot.tip_frame_id].rotation.copy()
+
 def _cell(object_pos, object_rpy, base_yaws):
     """Joint configurations (and the cell) with the object at a pose, TCPs on their grasps."""
     import mujoco
@@ -50,13 +59,11 @@ def test_optimal_split_equals_the_world_frame_lp(object_pos, object_rpy, base_ya
     J, rmin, rmax, rot, world_polys = [], [], [], [], []
     for n in names:
         arm = built.arms[n]
-        J6 = pin.computeFrameJacobian(robot.model, data, q[n], robot.tip_frame_id, pin.LOCAL_WORLD_ALIGNED)
-        bias = capacity_core.gravity_torque(robot, data, q[n])
-        pin.updateFramePlacement(robot.model, data, robot.tip_frame_id)
+        J6, bias, R = _published(robot, data, q[n])
         J.append(J6)
         rmin.append(robot.tau_min - bias)
         rmax.append(robot.tau_max - bias)
-        rot.append(data.oMf[robot.tip_frame_id].rotation.copy())
+        rot.append(R)
         world_polys.append(capacity_core.arm_wrench_polytope(robot, robot.create_data(), q[n],
                                                              base_position=arm.base_position,
                                                              base_yaw=float(np.arctan2(arm.base_rotation[1, 0],
@@ -143,13 +150,11 @@ def test_a_light_load_keeps_the_friction_grasps_as_far_from_their_edges_as_the_j
     names = list(built.arms)
     J, rmin, rmax, rot, world = [], [], [], [], []
     for n in names:
-        J6 = pin.computeFrameJacobian(robot.model, data, q[n], robot.tip_frame_id, pin.LOCAL_WORLD_ALIGNED)
-        bias = capacity_core.gravity_torque(robot, data, q[n])
-        pin.updateFramePlacement(robot.model, data, robot.tip_frame_id)
+        J6, bias, R = _published(robot, data, q[n])
         J.append(J6)
         rmin.append(robot.tau_min - bias)
         rmax.append(robot.tau_max - bias)
-        rot.append(data.oMf[robot.tip_frame_id].rotation.copy())
+        rot.append(R)
         Rb = built.arms[n].base_rotation
         world.append((np.vstack([Rb @ J6[:3], Rb @ J6[3:]]), bias, built.arms[n].base_position
                       + Rb @ data.oMf[robot.tip_frame_id].translation, Rb @ rot[-1]))
