@@ -21,9 +21,13 @@ controller:
   # follow wrench (below) is commanded motion, outside it.
   feedback_torque_max: 1.5
   # N, N, N, Nm, Nm, Nm in the TCP's axes: the impedance + levelling wrench the feedback may add at the hand, per
-  # axis (.inf: unbounded). To make a friction grasp's margin true, fit it in grasp_margin of the grasp set
-  # (run_experiment refuses one that does not fit); measured: for the 140 N gripper with grasp_margin 0.3,
-  # [18.5, 37.1, 18.5, 0.65, 0.185, 0.65] (README, "Grasps").
+  # axis (.inf: unbounded). auto: the box that fills the grasp's margin of its wrench set (the object description's
+  # grasp.<type>.margin, which the load-sharing laws keep free): fixture 20 N / 1.5 Nm per axis (never reached on the
+  # default path: the run is the same), the 140 N gripper at margin 0.3 [18.6, 37.2, 18.6, 0.65, 0.19, 0.65].
+  # Unbounded by default, because the bound does not make a friction grasp's margin true and costs the levelling
+  # (measured, 140 N, 12 kg, optimal: auto 1.24 peak grasp wrench ratio and 3.2 deg orientation error (fails > 3),
+  # unbounded 1.21 and 0.4 deg): the hands also carry the arms' own inertia and joint friction as the box moves
+  # them, which no feedback bound covers (README, "Grasps"). run_experiment refuses a box beyond the margin.
   feedback_wrench_max: [.inf, .inf, .inf, .inf, .inf, .inf]
   # Co-manipulation (pair_controller.FollowGains): the pair holds the box where it is and follows a
   # push - a box impedance to a setpoint, the push estimated from the joint torque sensors (below), an

@@ -27,7 +27,9 @@
     safety_margin: 0.0
     max_share_rate: 0.0      # 1/s, 0: lambda follows the capacities at once
     torque_reserve: 1.5      # Nm per joint kept free for the arm controllers' own feedback (capacities leave it)
-    grasp_margin: 0.1        # fraction of the grasp wrench set kept free, for the same reason
+    # the grasp's margin (the fraction of its wrench set kept free for the controllers' feedback at the hand) is the
+    # object description's, grasp.<type>.margin (config/object.yaml): the controllers' feedback_wrench_max: auto
+    # reads the same number
     # The optimal LP's own bounds, on top of the grasp wrench set (the fixture transmits 200 N / 15 Nm): without
     # them the LP equalises the joints' margins with large squeezing forces and hand moments, up to the grasp's
     # limits, whose vertex switches then jerk the arms (a random path tripped joint 6 so). A choice of the law.

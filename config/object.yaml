@@ -21,6 +21,9 @@ grasp:
     # above what the arm's joints can apply at the grasp (about 100-200 N, 12-20 Nm through the 12 Nm wrist).
     force_max: [200.0, 200.0, 200.0]     # N
     moment_max: [15.0, 15.0, 15.0]       # Nm
+    # fraction of the set the laws keep free for the arm controllers' feedback at the hand (their
+    # feedback_wrench_max: auto is this much of the set: 20 N, 1.5 Nm per axis here)
+    margin: 0.1
   parallel_gripper:
     grip_force: 70.0           # N per pad: the Franka Hand's continuous grasping force (datasheet)
     grip_force_max: 140.0      # N: the Franka Hand's maximum grasping force (datasheet)
@@ -30,6 +33,10 @@ grasp:
     handle_width: 0.03         # m along TCP y: what the fingers close on (stroke 0-0.08 m)
     handle_length: 0.04        # m along TCP x
     handle_height: 0.03        # m along TCP z: the handle stands on the top face (z = 0.045), the TCP at its centre
+    # fraction of the set kept free for the controllers' feedback (as the fixture's): a friction grasp's set is small
+    # beside what the levelling needs. Measured, 140 N, 12 kg: 0.1 leaves the feedback 6 N / 0.06 Nm of torsion and
+    # the box tilts 22 deg and slips; 0.3 (19 / 37 / 19 N, 0.65 / 0.19 / 0.65 Nm) carries it level (README, "Grasps")
+    margin: 0.3
 
 grasps:
   left_arm:

@@ -100,6 +100,9 @@ def _gripper(**change):
      r"grip_force_max 1000.0 N is above the Franka Hand's datasheet maximum 140 N"),
     ({'grasp': _gripper(pad_size=[0.05, 0.02])}, r'pad_size'),
     ({'grasp': _gripper(colour='red')}, r'parallel_gripper: unknown key'),
+    ({'grasp': _gripper(margin=1.0)}, r'parallel_gripper\.margin must be a number in \[0, 1\)'),
+    ({'grasp': _gripper(margin=-0.1)}, r'parallel_gripper\.margin'),
+    ({'grasp': {**GRASP, 'fixture': {**GRASP['fixture'], 'margin': 'wide'}}}, r'fixture\.margin'),
     ({'grasp': {**GRASP, 'fixture': {'force_max': [1, 1, 1]}}}, r'fixture: missing key'),
     ({'grasp': {**GRASP, 'fixture': {'force_max': [1, 1, 1], 'moment_max': [1, 0, 1]}}}, r'fixture\.moment_max'),
     ({'grasps': {'left_arm': {'position': [0.0, 'a', 0.0]}}}, 'grasps.left_arm.position'),
@@ -130,3 +133,15 @@ def test_bad_arguments_raise_the_package_errors():
         balancing_moments(np.full((2, 3), np.nan), np.array([np.eye(3)] * 2), grasps)
     with pytest.raises(ValueError, match='allocation'):
         balancing_moments(np.zeros((2, 3)), np.array([np.eye(3)] * 2), grasps, allocation='lambda')
+
+
+def test_the_grasp_margin_is_the_active_types():
+    """grasp.<type>.margin: each type its own (config/object.yaml: fixture 0.1, parallel_gripper 0.3), the active
+    type's in the spec; a section without one has DEFAULT_GRASP_MARGIN."""
+    raw = yaml.safe_load((REPO / 'config' / 'object.yaml').read_text())
+    assert raw['grasp']['fixture']['margin'] == 0.1 and raw['grasp']['parallel_gripper']['margin'] == 0.3
+    assert object_description_from_dict(raw).grasp.margin == 0.1
+    raw['grasp']['type'] = 'parallel_gripper'
+    assert object_description_from_dict(raw).grasp.margin == 0.3
+    del raw['grasp']['parallel_gripper']['margin']
+    assert object_description_from_dict(raw).grasp.margin == capacity_core.grasp.DEFAULT_GRASP_MARGIN

@@ -154,3 +154,34 @@ def test_force_section_is_the_contact_lp_at_zero_moment(grip, mu):
     box = np.array(np.meshgrid(*[[-1.0, 1.0]] * 3, indexing='ij')).reshape(3, -1).T * DESC.grasp.force_max
     section = fixture.force_section()
     assert sorted(map(tuple, np.unique(np.round(section, 6), axis=0))) == sorted(map(tuple, box))
+
+
+@pytest.mark.parametrize('margin', [0.1, 0.3])
+def test_the_feedback_box_fills_the_margin_and_no_more(margin):
+    """GraspWrenchSet.feedback_box(m), the controllers' feedback_wrench_max: auto. Any wrench within (1 - m) of the
+    set plus any wrench in the box is held (the contact LP's gauge <= 1, 20 random sums per grasp), and the box is
+    no smaller than that: on the set's tightest row a face point of (1 - m) the set plus the box's matching corner
+    has gauge 1. For the fixture it is m times the adapter's limits."""
+    fixture = DESC.grasp
+    assert fixture.type == capacity_core.FIXTURE
+    np.testing.assert_allclose(grasp_wrench_set(fixture).feedback_box(margin),
+                               margin * np.concatenate([fixture.force_max, fixture.moment_max]), rtol=1e-12)
+    rng = np.random.default_rng(int(margin * 100))
+    for spec in (gripper(grip_force=140.0), gripper(grip_force=70.0, friction=0.3)):
+        gs = grasp_wrench_set(spec)
+        box = gs.feedback_box(margin)
+        assert np.all(box > 0)
+        V = capacity_core.grasp_wrench.gripper_vertices(spec)     # the contact model's own extreme wrenches
+        for _ in range(20):
+            held = (1.0 - margin) * rng.dirichlet(np.ones(len(V))) @ V
+            if rng.random() < 0.5:                              # or on the boundary of (1 - m) the set
+                held = (1.0 - margin) * V[rng.integers(len(V))]
+            corner = box * rng.choice([-1.0, 1.0], 6)
+            assert oracle_gauge(spec, held + corner) <= 1.0 + 1e-7
+        used = (np.abs(gs.A) @ box) / gs.b
+        k = int(np.argmax(used))
+        assert used[k] == pytest.approx(margin, rel=1e-12)
+        face = (1.0 - margin) * V[int(np.argmax(V @ gs.A[k]))]
+        assert oracle_gauge(spec, face + box * np.sign(gs.A[k])) == pytest.approx(1.0, abs=1e-6)
+    with pytest.raises(ValueError, match='margin'):
+        grasp_wrench_set(fixture).feedback_box(1.0)

@@ -417,31 +417,38 @@ def test_a_controller_feedback_beyond_the_laws_reserve_is_refused(tmp_path, caps
     assert len([line for line in err.splitlines() if 'error' in line]) == 1, err
 
 
-@pytest.mark.parametrize('box, fails', [([6.0, 12.0, 6.0, 0.2, 0.06, 0.2], False),
-                                        ([6.0, 12.0, 6.0, 0.2, 0.2, 0.2], True)])
-def test_a_controller_feedback_wrench_beyond_the_grasp_margin_is_refused(tmp_path, capsys, box, fails):
-    """With the controller's feedback wrench bounded at the hand (feedback_wrench_max, TCP axes), the bound must fit
-    in the part of the grasp wrench set the law leaves free (grasp_margin 0.1 of the 140 N gripper's set: the
-    torsion about the grip axis 0.14 Nm): one line naming both, exit 2."""
+@pytest.mark.parametrize('margin, scale, fails', [(0.1, None, False), (0.1, 1.0, False), (0.1, 1.05, True),
+                                                  (0.3, 1.05, True), (0.3, 0.97, False)])
+def test_a_controller_feedback_wrench_beyond_the_grasp_margin_is_refused(tmp_path, capsys, margin, scale, fails):
+    """The controller's feedback wrench bound at the hand (feedback_wrench_max, TCP axes) must fit in the part of the
+    grasp wrench set the laws leave free (the 140 N gripper's grasp.parallel_gripper.margin): auto (scale None) is
+    the box that fills it; a box 5 % above it on the torsion axis alone (0.062 Nm at margin 0.1, of 0.62 Nm in the
+    set) is one line naming both, exit 2; 3 % below passes."""
+    import capacity_core
     import yaml
     from capacity_bringup.experiment import parse_args
 
+    obj = _grasp_file(tmp_path, 'grip140', 'parallel_gripper', grip_force=140.0, margin=margin)
     raw = yaml.safe_load((REPO / 'config' / 'controller.yaml').read_text())
-    raw['controller']['feedback_wrench_max'] = box
+    raw['controller']['feedback_wrench_max'] = 'auto'
+    if scale is not None:
+        grasp = capacity_core.load_object_description(obj).grasp
+        box = capacity_core.grasp_wrench_set(grasp).feedback_box(margin)
+        box[4] *= scale                                     # about the closing axis: the pads' torsion
+        raw['controller']['feedback_wrench_max'] = box.tolist()
     (tmp_path / 'controller.yaml').write_text(yaml.safe_dump(raw))
     sim = yaml.safe_load((REPO / 'config' / 'sim.yaml').read_text())
     sim.update(controller=str(tmp_path / 'controller.yaml'), object=str(REPO / 'config' / 'object.yaml'),
                scenario=str(REPO / 'config' / 'scenarios' / 'fig3_four_poses.yaml'))
     (tmp_path / 'sim.yaml').write_text(yaml.safe_dump(sim))
-    argv = ['--sim-config', str(tmp_path / 'sim.yaml'), '--out', str(tmp_path / 'out'),
-            '--object', str(_grasp_file(tmp_path, 'grip140', 'parallel_gripper', grip_force=140.0))]
+    argv = ['--sim-config', str(tmp_path / 'sim.yaml'), '--out', str(tmp_path / 'out'), '--object', str(obj)]
     if not fails:
         assert parse_args(argv).sim_config == tmp_path / 'sim.yaml'
         return
     with pytest.raises(SystemExit) as exit_:
         parse_args(argv)
     err = capsys.readouterr().err
-    assert exit_.value.code == 2 and 'feedback_wrench_max' in err and 'grasp_margin (0.1' in err, err
+    assert exit_.value.code == 2 and 'feedback_wrench_max' in err and f"margin ({margin:g}" in err, err
     assert len([line for line in err.splitlines() if 'error' in line]) == 1, err
 
 

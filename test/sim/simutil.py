@@ -62,7 +62,7 @@ class SetpointLaw:
         params = params_file_section(yaml.safe_load((REPO / 'config' / 'load_sharing.yaml').read_text()),
                                      '/load_sharing_node')
         self.torque_reserve = float(params.get('torque_reserve', 0.0))
-        self.grasp_margin = float(params.get('grasp_margin', 0.0))
+        self.grasp_margin = desc.grasp.margin       # the node's: the object description's
         self.bounds = {'hand_force_bound': params.get('hand_side_force_max'),
                        'hand_moment_bound': params.get('hand_moment_max')}
         self.previous = None

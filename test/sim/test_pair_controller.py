@@ -102,7 +102,7 @@ def test_the_compiled_cycle_equals_the_numpy_reference(config, follow, sensed, t
     cfg = dataclasses.replace(cfg, controller=dataclasses.replace(
         cfg.controller, follow=dataclasses.replace(cfg.controller.follow, tare_time=0.005)))
     ctrl = make_controller(cfg)
-    ref = ReferenceController(arm_setups(cfg), cfg.controller, position_limits=True,
+    ref = ReferenceController(arm_setups(cfg), ctrl.gains, position_limits=True,    # auto resolved for the grasp
                               velocity_limit=cfg.hardware.velocity_limit)
     rng = np.random.default_rng(7 + 2 * follow + truth)
     for q, dq, est in _random_states(cfg, rng):
@@ -224,16 +224,18 @@ def test_a_cycle_allocates_nothing():
 
 def test_the_controller_imports_neither_mujoco_nor_ros():
     """A host with no simulator and no ROS: importing and running the controller loads neither."""
-    code = ('import sys, numpy as np, pair_controller as pc\n'
+    code = ('import sys, numpy as np, capacity_core, pair_controller as pc\n'
             'ready = (0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785)\n'
             'arms = [pc.ArmSetup(n, (0.0, y, 0.0), np.eye(3), (0.0, y / 3, 0.0), np.diag([1.0, -1.0, -1.0]), ready)'
             ' for n, y in (("a", 0.5), ("b", -0.5))]\n'
-            'c = pc.PairController(arms, pc.load_gains(sys.argv[1]))\n'
+            'grasp = capacity_core.load_object_description(sys.argv[2]).grasp\n'
+            'c = pc.PairController(arms, pc.load_gains(sys.argv[1]).for_grasp(grasp))\n'
             'tau = c.control(np.array([ready, ready]), np.zeros((2, 7)))\n'
             'assert np.all(np.isfinite(tau))\n'
             'bad = sorted(m for m in sys.modules if m.split(".")[0] in ("mujoco", "rclpy", "dual_arm_sim"))\n'
             'print(bad)\n')
-    out = subprocess.run([sys.executable, '-c', code, str(REPO / 'config' / 'controller.yaml')],
+    out = subprocess.run([sys.executable, '-c', code, str(REPO / 'config' / 'controller.yaml'),
+                          str(REPO / 'config' / 'object.yaml')],
                          capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip().splitlines()[-1] == '[]', out.stdout
@@ -333,8 +335,28 @@ def test_the_feedback_wrench_at_the_hand_stays_within_its_bound(config):
     assert beyond >= 10
 
 
+def test_an_auto_feedback_wrench_bound_is_the_grasps_margin(config):
+    """controller.feedback_wrench_max: auto (config/controller.yaml) is, for the grasp held, the box filling the
+    grasp's margin of its wrench set; the sim's controller runs it; a controller given it unresolved refuses."""
+    config = dataclasses.replace(config, controller=dataclasses.replace(config.controller,
+                                                                        feedback_wrench_max=pc.AUTO))
+    assert config.controller.wrench_bound_is_auto
+    for cfg in (config, config.with_grasp(type='parallel_gripper', grip_force=140.0, margin=0.3)):
+        gains = cfg.controller.for_grasp(cfg.model.grasp)
+        box = capacity_core.grasp_wrench_set(cfg.model.grasp).feedback_box(cfg.model.grasp.margin)
+        np.testing.assert_array_equal(gains.feedback_wrench_max, box)
+        assert gains.for_grasp(cfg.model.grasp) is gains          # resolved once
+        ctrl = make_controller(cfg)
+        np.testing.assert_array_equal(ctrl.gains.feedback_wrench_max, box)
+    with pytest.raises(ValueError, match="'auto': resolve it"):
+        pc.PairController(arm_setups(config), config.controller)
+    with pytest.raises(ValueError, match='grasp margin > 0'):
+        config.controller.for_grasp(config.with_grasp(margin=0.0).model.grasp)
+
+
 @pytest.mark.parametrize('edit, words', [
     (lambda c: c.update(feedback_wrench_max=[1.0] * 5), 'controller.feedback_wrench_max'),
+    (lambda c: c.update(feedback_wrench_max='automatic'), 'controller.feedback_wrench_max'),
     (lambda c: c.update(feedback_wrench_max=[1.0] * 5 + [-1.0]), 'controller.feedback_wrench_max'),
     (lambda c: c.update(feedback_torque_max=0.0), 'controller.feedback_torque_max'),
     (lambda c: c.update(feedback_torque_max=[1.0, 2.0]), 'controller.feedback_torque_max'),

@@ -98,12 +98,13 @@ def arm_capacity(robot, pin_data, q: np.ndarray, direction=(0.0, 0.0, 1.0)) -> T
 
 
 def pose_carriable(robot, pin_data, qs, directions, grasps, grasp_set, mass, gravity=9.81,
-                   law=None) -> Dict[str, float]:
+                   law=None, grasp_margin=0.0) -> Dict[str, float]:
     """kg per strategy at one pose: the ``carriable_mass`` the load-sharing node's law (``capacity_core``
     ``split_tick``) reports for the arms at joint angles ``qs`` (gravity residual), with the object's grasps and
     grasp wrench set — the largest mass this kind of split carries within every torque limit and the grasp.
     ``law``: the node's settings (``capacity_maps.map_cell.law_settings``; default those of
-    ``config/load_sharing.yaml``)."""
+    ``config/load_sharing.yaml``); ``grasp_margin``: the grasp's (``GraspSpec.margin``), the fraction of
+    ``grasp_set`` kept free."""
     import pinocchio as pin
 
     import capacity_core
@@ -126,7 +127,7 @@ def pose_carriable(robot, pin_data, qs, directions, grasps, grasp_set, mass, gra
     for strategy in STRATEGIES:
         settings = SplitSettings(strategy=strategy, mass=mass, demand=mass * gravity, grasps=tuple(grasps),
                                  object_grasps=tuple(grasps), grasp_set=grasp_set, bounds=bounds,
-                                 grasp_margin=law['grasp_margin'], torque_reserve=law['torque_reserve'])
+                                 grasp_margin=grasp_margin, torque_reserve=law['torque_reserve'])
         out[strategy] = float(split_tick(tick, settings).carriable_mass)
     return out
 
@@ -177,7 +178,7 @@ def scenario_capacities(config: SimConfig, scenario: Scenario, sample_dt: float 
         c = {n: float(caps[n][k]) for n in built.arms}
         carriable = pose_carriable(robot, pin_data, [qs[n][k] for n in built.arms], [dirs[n] for n in built.arms],
                                    [desc.grasps[n] for n in built.arms], grasp_set, config.model.obj.mass,
-                                   weight / config.model.obj.mass)
+                                   weight / config.model.obj.mass, grasp_margin=desc.grasp.margin)
         poses.append(PoseCapacity(pose=name, time=float(ts[k]),
                                   q={n: qs[n][k].copy() for n in built.arms}, capacity=c,
                                   limiting_joint={n: lim[n][k] for n in built.arms},

@@ -170,10 +170,10 @@ def parse_args(argv):
 
 def feedback_budget_problem(gains, load_sharing_path, object_path=None):
     """One line if the controller's feedback may use more than the load-sharing law leaves free, else '': of a joint
-    (``controller.feedback_torque_max`` above the law's ``torque_reserve``), or, where the controller bounds its
-    feedback wrench at the hand (``feedback_wrench_max`` finite), of the object's grasp wrench set (that box's
-    support beyond ``grasp_margin`` of any row). The published margins would not hold. The law's parameters are
-    the node's in ``load_sharing_path``, else its defaults."""
+    (``controller.feedback_torque_max`` above the law's ``torque_reserve``, from ``load_sharing_path``, else the
+    node's default), or of the object's grasp wrench set (the feedback wrench box, ``feedback_wrench_max`` as
+    resolved for the grasp, with a support beyond the grasp's ``margin`` on any row). The published margins would
+    not hold. An unbounded feedback wrench (``.inf``, the default) promises nothing and is not checked."""
     import numpy as np
     import yaml
 
@@ -184,22 +184,28 @@ def feedback_budget_problem(gains, load_sharing_path, object_path=None):
         section = params_file_section(yaml.safe_load(Path(load_sharing_path).read_text()) or {}, '/load_sharing_node')
     except (OSError, yaml.YAMLError) as err:
         return f'{load_sharing_path}: {err}'
-    law = {k: float(section.get(k, PARAMETERS[k][0])) for k in ('torque_reserve', 'grasp_margin')}
+    reserve = float(section.get('torque_reserve', PARAMETERS['torque_reserve'][0]))
     budget = float(max(gains.feedback_budget))
-    if budget > law['torque_reserve'] + 1e-12:
+    if budget > reserve + 1e-12:
         return (f'controller.feedback_torque_max ({budget:g} Nm) exceeds the load-sharing law\'s torque_reserve '
-                f'({law["torque_reserve"]:g} Nm, {load_sharing_path}): the controller\'s feedback could use torque '
+                f'({reserve:g} Nm, {load_sharing_path}): the controller\'s feedback could use torque '
                 'the law publishes as margin; raise torque_reserve or lower feedback_torque_max')
-    box = np.asarray(gains.feedback_wrench_max, dtype=float)
-    if object_path is not None and np.all(np.isfinite(box)):
-        import capacity_core
+    if object_path is None:
+        return ''
+    import capacity_core
 
-        grasp = capacity_core.grasp_wrench_set(capacity_core.load_object_description(object_path).grasp)
-        used = float(np.max((np.abs(grasp.A) @ box) / grasp.b))
-        if used > law['grasp_margin'] + 1e-9:
+    grasp = capacity_core.load_object_description(object_path).grasp
+    try:
+        box = np.asarray(gains.for_grasp(grasp).feedback_wrench_max, dtype=float)
+    except ValueError as err:
+        return f'{err} ({object_path})'
+    if np.all(np.isfinite(box)):
+        gset = capacity_core.grasp_wrench_set(grasp)
+        used = float(np.max((np.abs(gset.A) @ box) / gset.b))
+        if used > grasp.margin + 1e-9:
             return (f'controller.feedback_wrench_max {box.tolist()} can use {used:.3f} of the grasp wrench set, more '
-                    f'than the load-sharing law\'s grasp_margin ({law["grasp_margin"]:g}, {load_sharing_path}) leaves '
-                    'free; raise grasp_margin or lower feedback_wrench_max')
+                    f'than the grasp\'s margin ({grasp.margin:g}, grasp.{grasp.type}.margin of {object_path}) leaves '
+                    'free; raise the margin, lower feedback_wrench_max or set it to auto')
     return ''
 
 

@@ -29,7 +29,7 @@ from .exceptions import CapacityError, InputShapeError, NonFiniteInputError
 __all__ = ['Grasp', 'GraspSpec', 'ObjectDescription', 'ObjectDescriptionError', 'load_object_description',
            'object_description_from_dict', 'grasp_spec_from_dict', 'rpy_matrix', 'balancing_moments',
            'moment_balance_residual', 'MOMENT_ALLOCATIONS', 'GRASP_TYPES', 'FIXTURE', 'PARALLEL_GRIPPER',
-           'FRANKA_HAND_GRIP_FORCE_MAX']
+           'FRANKA_HAND_GRIP_FORCE_MAX', 'DEFAULT_GRASP_MARGIN']
 
 MOMENT_ALLOCATIONS = ('equal',)
 #: How the hands hold the object (``grasp.type`` of the object description).
@@ -38,6 +38,8 @@ GRASP_TYPES = (FIXTURE, PARALLEL_GRIPPER)
 #: N, the Franka Hand's maximum grasping force (datasheet: 70 N continuous, 140 N peak): the parallel gripper's
 #: ``grip_force_max`` cannot be set above it (the hand's motor, not a setting).
 FRANKA_HAND_GRIP_FORCE_MAX = 140.0
+#: the grasp margin of a grasp type section without ``margin`` (the load-sharing law's historical 0.1)
+DEFAULT_GRASP_MARGIN = 0.1
 
 
 class ObjectDescriptionError(CapacityError):
@@ -78,6 +80,13 @@ class GraspSpec:
         m, pad extent along TCP x and TCP z (the centre of pressure lies anywhere in it).
     handle_width, handle_length, handle_height : float
         m, the handle's extent along TCP y (= the pads' separation), x and z; centred at the TCP.
+    margin : float
+        The fraction of the grasp wrench set the load-sharing laws keep free (``grasp.<type>.margin`` of the
+        active type, in [0, 1)): every commanded hand wrench lies within ``(1 - margin)`` of the set, and the arm
+        controllers' feedback at the hand is bounded to the rest (``controller.feedback_wrench_max: auto``:
+        :meth:`capacity_core.GraspWrenchSet.feedback_box`), so a published grasp margin is a true margin. One
+        number per grasp type because the grasps differ: a friction grasp's set is small beside the wrench a
+        levelling controller needs.
     """
 
     type: str
@@ -91,6 +100,7 @@ class GraspSpec:
     handle_width: float
     handle_length: float
     handle_height: float
+    margin: float = DEFAULT_GRASP_MARGIN
 
     @property
     def handle_size(self):
@@ -134,6 +144,21 @@ _GRIPPER_KEYS = {'grip_force': 1, 'grip_force_max': 1, 'friction': 1, 'torsional
                  'handle_width': 1, 'handle_length': 1, 'handle_height': 1}
 
 
+def _margin(where, raw):
+    """The section's optional ``margin`` (removed from ``raw``): a number in [0, 1)."""
+    if not isinstance(raw, dict) or 'margin' not in raw:
+        return DEFAULT_GRASP_MARGIN
+    raw = raw.pop('margin')
+    try:
+        value = float(raw)
+    except (TypeError, ValueError):
+        value = float('nan')
+    if not 0.0 <= value < 1.0:
+        raise ObjectDescriptionError(f'{where}.margin must be a number in [0, 1) (the fraction of the grasp wrench '
+                                     f'set the laws keep free), got {raw!r}')
+    return value
+
+
 def _section(where, raw, keys):
     if not isinstance(raw, dict):
         raise ObjectDescriptionError(f'{where} must be a mapping with {sorted(keys)}')
@@ -155,7 +180,8 @@ def _section(where, raw, keys):
 def grasp_spec_from_dict(raw, where='grasp'):
     """Build a :class:`GraspSpec` from the ``grasp:`` mapping (``type``, ``fixture``, ``parallel_gripper``).
 
-    Both sections are read and checked whatever the type (a file switches type by one word). Raises
+    Both sections are read and checked whatever the type (a file switches type by one word); each may give its
+    ``margin`` (default :data:`DEFAULT_GRASP_MARGIN`), the active type's is the spec's. Raises
     :class:`ObjectDescriptionError` naming the key: an unknown type, a missing or unknown key, a value that is
     not positive and finite (friction, grip force, limits, sizes), a ``grip_force_max`` above
     :data:`FRANKA_HAND_GRIP_FORCE_MAX`, a grip force above ``grip_force_max``, pads
@@ -169,8 +195,11 @@ def grasp_spec_from_dict(raw, where='grasp'):
     kind = raw.get('type')
     if kind not in GRASP_TYPES:
         raise ObjectDescriptionError(f'{where}.type must be one of {list(GRASP_TYPES)}, got {kind!r}')
-    fixture = _section(f'{where}.fixture', raw.get('fixture'), _FIXTURE_KEYS)
-    gripper = _section(f'{where}.parallel_gripper', raw.get('parallel_gripper'), _GRIPPER_KEYS)
+    sections = {name: dict(raw[name]) if isinstance(raw.get(name), dict) else raw.get(name)
+                for name in ('fixture', 'parallel_gripper')}
+    margins = {name: _margin(f'{where}.{name}', section) for name, section in sections.items()}
+    fixture = _section(f'{where}.fixture', sections['fixture'], _FIXTURE_KEYS)
+    gripper = _section(f'{where}.parallel_gripper', sections['parallel_gripper'], _GRIPPER_KEYS)
     if gripper['grip_force_max'] > FRANKA_HAND_GRIP_FORCE_MAX:
         raise ObjectDescriptionError(f"{where}.parallel_gripper.grip_force_max {gripper['grip_force_max']} N is above "
                                      f"the Franka Hand's datasheet maximum {FRANKA_HAND_GRIP_FORCE_MAX:g} N")
@@ -182,7 +211,7 @@ def grasp_spec_from_dict(raw, where='grasp'):
         raise ObjectDescriptionError(f"{where}.parallel_gripper.pad_size {gripper['pad_size'].tolist()} m is larger "
                                      f"than the handle ({gripper['handle_length']} x {gripper['handle_height']} m): "
                                      'the pads would not lie on it')
-    return GraspSpec(type=kind, **fixture, **gripper)
+    return GraspSpec(type=kind, **fixture, **gripper, margin=margins[kind])
 
 
 def object_description_from_dict(raw, where='object description'):

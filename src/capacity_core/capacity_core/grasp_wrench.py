@@ -82,6 +82,22 @@ class GraspWrenchSet:
         halfspaces = np.hstack([Af[rows], -self.b[rows, None]])
         return HalfspaceIntersection(halfspaces, np.zeros(3)).intersections
 
+    def feedback_box(self, margin):
+        """(6,) the per-axis bound (N, N, N, Nm, Nm, Nm, TCP axes) of a wrench added to any wrench within
+        ``(1 - margin)`` of the set that keeps the sum inside it: the box ``|w_k| <= s e_k`` whose support
+        ``|A| (s e)`` is ``margin b`` on its tightest row, ``e_k`` the set's smaller extent along ``±`` axis k (the
+        box keeps the set's proportions: a pad's torsion is far smaller than its pull-out). The arm controllers'
+        ``feedback_wrench_max: auto``; for a fixture it is ``margin`` times the adapter's limits. ``margin`` 0: zeros.
+        """
+        margin = float(margin)
+        if not 0.0 <= margin < 1.0:
+            raise ValueError(f'margin must be in [0, 1), got {margin}')
+        axes = np.vstack([np.eye(6), -np.eye(6)])
+        extent = (axes @ self.vertices.T).max(axis=1)          # the set's support along +e_k and -e_k
+        e = np.minimum(extent[:6], extent[6:])
+        used = float(np.max((np.abs(self.A) @ e) / self.b))     # the support of the box e, per row of b
+        return margin / used * e
+
     def in_frame(self, frame_R_tcp):
         """Rows ``(A', b)`` of the same set for wrenches written in another frame, ``w_frame = blockdiag(R, R) w_tcp``
         with ``R = frame_R_tcp`` (the moment still about the TCP): ``A' = A blockdiag(R, R)^T``."""

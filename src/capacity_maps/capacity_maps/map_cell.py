@@ -93,7 +93,7 @@ class CellModel:
     hand_moment_bound: Optional[float] = None   # Nm, optimal: an extra per-axis hand moment bound (None: inf)
     grasp_A: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 6)))   # (k, 6) grasp wrench set,
     grasp_b: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))        # TCP frame: A w <= b
-    # (cell_from_config: the object's set less the law's grasp_margin, as the load-sharing node applies it)
+    # (cell_from_config: the object's set less the grasp's margin, as the load-sharing node applies it)
     grasp_type: str = ''                        # the object description's grasp type (the masses are per grasp)
     torque_reserve: float = 0.0                 # Nm per joint the law keeps free (the masses and shares leave it)
 
@@ -137,13 +137,13 @@ class CellModel:
 
 def law_settings(path: Optional[str] = None) -> Dict[str, Optional[float]]:
     """The load-sharing node's law settings that static studies must share with it: ``hand_force_bound``,
-    ``hand_moment_bound`` (from ``hand_side_force_max``, ``hand_moment_max``; None when unbounded),
-    ``torque_reserve`` (Nm) and ``grasp_margin``, from ``path`` (default ``config/load_sharing.yaml``) where set there,
-    else the node's defaults."""
+    ``hand_moment_bound`` (from ``hand_side_force_max``, ``hand_moment_max``; None when unbounded) and
+    ``torque_reserve`` (Nm), from ``path`` (default ``config/load_sharing.yaml``) where set there, else the node's
+    defaults. (The grasp margin is the object description's, ``GraspSpec.margin``.)"""
     from capacity_ros.load_sharing_node import PARAMETERS   # the node's defaults (imports rclpy: only here)
 
     names = {'hand_side_force_max': 'hand_force_bound', 'hand_moment_max': 'hand_moment_bound',
-             'torque_reserve': 'torque_reserve', 'grasp_margin': 'grasp_margin'}
+             'torque_reserve': 'torque_reserve'}
     values = {k: PARAMETERS[k][0] for k in names}
     path = path or os.path.join(repo_root(), 'config', 'load_sharing.yaml')
     if os.path.isfile(path):
@@ -154,7 +154,6 @@ def law_settings(path: Optional[str] = None) -> Dict[str, Optional[float]]:
         values.update({k: float(params[k]) for k in values if k in params})
     out = {names[k]: (None if not np.isfinite(v) else float(v)) for k, v in values.items()}
     out['torque_reserve'] = out['torque_reserve'] or 0.0
-    out['grasp_margin'] = out['grasp_margin'] or 0.0
     return out
 
 
@@ -162,7 +161,7 @@ def cell_from_config(config, load_sharing_path: Optional[str] = None) -> CellMod
     """The :class:`CellModel` of a simulation configuration (``dual_arm_sim.config.SimConfig``).
 
     Kinematics, inertias and torque limits come from ``capacity_core.load_robot('panda')`` (the
-    URDF MuJoCo is built from), the grasp wrench set from the object description, the law's extra hand
+    URDF MuJoCo is built from), the grasp wrench set less its margin from the object description, the law's extra hand
     bounds and torque reserve from ``load_sharing_path`` (:func:`law_settings`).
     """
 
@@ -178,7 +177,8 @@ def cell_from_config(config, load_sharing_path: Optional[str] = None) -> CellMod
     law = law_settings(load_sharing_path)
     reserve = law['torque_reserve']
     rpy = np.array([a.grasp_rpy for a in arms], dtype=float)
-    grasp = capacity_core.grasp_wrench_set(capacity_core.load_object_description(config.object_path).grasp)
+    spec = capacity_core.load_object_description(config.object_path).grasp
+    grasp = capacity_core.grasp_wrench_set(spec)
     return CellModel(
         arms=names,
         base_pos=np.array([a.base_position for a in arms], dtype=float),
@@ -200,7 +200,7 @@ def cell_from_config(config, load_sharing_path: Optional[str] = None) -> CellMod
         object_size=np.array(config.model.obj.size, dtype=float),
         constant_shares=np.full(len(arms), 1.0 / len(arms)),
         hand_force_bound=law['hand_force_bound'], hand_moment_bound=law['hand_moment_bound'], torque_reserve=reserve,
-        grasp_A=grasp.A, grasp_b=(1.0 - law['grasp_margin']) * grasp.b, grasp_type=grasp.kind)
+        grasp_A=grasp.A, grasp_b=(1.0 - spec.margin) * grasp.b, grasp_type=grasp.kind)
 
 
 @dataclasses.dataclass

@@ -118,9 +118,6 @@ PARAMETERS = {
                             "least the controllers' feedback_torque_max (config/controller.yaml), which keeps "
                             'their feedback within it',
                        {'range': (0.0, 100.0), 'dynamic': True}),
-    'grasp_margin': (0.1, 'Fraction of the grasp wrench set kept free: every commanded hand wrench within (1 - margin) '
-                          'of what the grasp transmits (the arm controllers add to it)',
-                     {'range': (0.0, 0.99), 'dynamic': True}),
     'safety_margin': (0.0, 'A setpoint counts as feasible only within (1 - margin) of capacity',
                       {'range': (0.0, 0.99), 'dynamic': True}),
     'max_share_rate': (0.0, '1/s, largest change of any share per second of the capacities\' time (0: no limit)',
@@ -129,8 +126,10 @@ PARAMETERS = {
                                     '(0: never)',
                               {'range': (0.0, 3600.0)}),
     'object_description': ('', 'Path of the object description YAML (grasps relative to the centre of mass and '
-                               'how the hands hold the object, config/object.yaml): every split respects its grasp '
-                               'wrench set; empty: the hands apply pure forces and any wrench counts as held'),
+                               'how the hands hold the object, config/object.yaml): every split keeps each hand '
+                               "within (1 - margin) of its grasp wrench set (the grasp type's margin, which the arm "
+                               "controllers' feedback is bounded to); empty: the hands apply pure forces and any "
+                               'wrench counts as held'),
     'hand_side_force_max': (float('inf'), 'N, optimal: an extra bound on the horizontal force of a hand, on top of '
                                           "the object description's grasp wrench set (.inf: the set alone)",
                             {'range': UNBOUNDED, 'dynamic': True}),
@@ -356,7 +355,7 @@ class LoadSharingNode(LifecycleNode):
         return SplitSettings(strategy=strategy, mass=math.nan if mass is None else mass, demand=demand,
                              margin=values['safety_margin'], max_share_rate=values['max_share_rate'],
                              constant_shares=shares, grasps=self.grasps, object_grasps=self.object_grasps,
-                             grasp_set=self.grasp_set, bounds=bounds, grasp_margin=values['grasp_margin'],
+                             grasp_set=self.grasp_set, bounds=bounds, grasp_margin=self.grasp_margin,
                              torque_reserve=values['torque_reserve'])
 
     def _new_weighing(self):
@@ -408,6 +407,7 @@ class LoadSharingNode(LifecycleNode):
                                f'{load} from the next tick{note}')
 
     def _load_grasps(self, path, warn):
+        self.grasp_margin = 0.0
         if not path:
             if warn:
                 self.get_logger().warning("no 'object_description': the hands apply pure forces; the couple of "
@@ -421,6 +421,7 @@ class LoadSharingNode(LifecycleNode):
         if missing:
             raise ParameterError(f"parameter 'object_description': no grasp for arms {missing} in '{path}' "
                                  f'(it has {sorted(desc.grasps)})')
+        self.grasp_margin = desc.grasp.margin    # the description's: the controllers' feedback bound shares it
         return [desc.grasps[arm] for arm in self.arms], capacity_core.grasp_wrench_set(desc.grasp)
 
     # --------------------------------------------------------------------------- callbacks

@@ -66,12 +66,16 @@ class SimConfig:
 
     def with_grasp(self, **changes) -> 'SimConfig':
         """Same configuration with the grasp's fields changed (``capacity_core.GraspSpec`` names:
-        ``type``, ``grip_force``, ``friction``, ``force_max`` ...), checked as the object description's."""
+        ``type``, ``grip_force``, ``friction``, ``force_max``, ``margin`` ...), checked as the object description's
+        (the grasp's margin is kept across a change of type unless given)."""
+        margin = float(changes.pop('margin', self.model.grasp.margin))   # the grasp's, whichever its type
         raw = {'type': changes.pop('type', self.model.grasp.type),
                'fixture': {k: _plain(getattr(self.model.grasp, k)) for k in ('force_max', 'moment_max')},
                'parallel_gripper': {k: _plain(getattr(self.model.grasp, k)) for k in (
                    'grip_force', 'grip_force_max', 'friction', 'torsional_friction', 'pad_size',
                    'handle_width', 'handle_length', 'handle_height')}}
+        for section in ('fixture', 'parallel_gripper'):
+            raw[section]['margin'] = margin
         for key, value in changes.items():
             section = 'fixture' if key in raw['fixture'] else 'parallel_gripper'
             if key not in raw[section]:

@@ -75,9 +75,11 @@ def arm_setups(config) -> tuple:
 
 
 def make_controller(config, gravity=(0.0, 0.0, -9.81)) -> PairController:
-    """The pair's controller for a :class:`dual_arm_sim.config.SimConfig` (its model: the plant's URDF)."""
+    """The pair's controller for a :class:`dual_arm_sim.config.SimConfig` (its model: the plant's URDF; its
+    feedback wrench bound ``auto`` resolved for the object's grasp)."""
     hw = config.hardware
-    return PairController(arm_setups(config), config.controller, model=panda_model(config.model.urdf_path or ''),
+    return PairController(arm_setups(config), config.controller.for_grasp(config.model.grasp),
+                          model=panda_model(config.model.urdf_path or ''),
                           dt=config.model.timestep, gravity=tuple(float(g) for g in gravity),
                           position_limits=hw.position_limit_reflex,
                           velocity_limit=np.asarray(hw.velocity_limit, dtype=float))

@@ -10,9 +10,9 @@ simulator: the simulation (``dual_arm_sim``) calls it as a libfranka control cal
 from ._layout import F_POSITION, F_VELOCITY, N_FLAGS, N_JOINTS, NO_JOINT, OBJ_EST_SIZE
 from .arm_model import ArmModel, flatten_chain, panda_model
 from .controller import ArmSetup, PairController, follow_parameters
-from .gains import ControllerGains, FollowGains, gains_from_dict, load_gains
+from .gains import AUTO, ControllerGains, FollowGains, gains_from_dict, load_gains
 
-__all__ = ['PairController', 'ArmSetup', 'ArmModel', 'ControllerGains', 'FollowGains', 'gains_from_dict',
+__all__ = ['AUTO', 'PairController', 'ArmSetup', 'ArmModel', 'ControllerGains', 'FollowGains', 'gains_from_dict',
            'load_gains', 'flatten_chain', 'panda_model', 'follow_parameters', 'warmup', 'F_POSITION', 'F_VELOCITY',
            'N_FLAGS', 'N_JOINTS', 'NO_JOINT', 'OBJ_EST_SIZE']
 

@@ -98,6 +98,9 @@ class PairController:
                  gravity: Sequence[float] = (0.0, 0.0, -9.81), position_limits: bool = False,
                  velocity_limit: Optional[Sequence[float]] = None):
         gains.validate()
+        if gains.wrench_bound_is_auto:
+            raise ValueError("controller.feedback_wrench_max is 'auto': resolve it for the grasp held first "
+                             '(gains.for_grasp(object_description.grasp))')
         arms = tuple(arms)
         if not arms:
             raise ValueError('the controller needs at least one arm')

@@ -7,14 +7,16 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Optional, Sequence
+from typing import Optional, Sequence, Union
 
 import numpy as np
 
-__all__ = ['ControllerGains', 'FollowGains', 'PUSH_ESTIMATES', 'gains_from_dict', 'load_gains']
+__all__ = ['AUTO', 'ControllerGains', 'FollowGains', 'PUSH_ESTIMATES', 'gains_from_dict', 'load_gains']
 
 N_JOINTS = 7
 PUSH_ESTIMATES = ('torque_sensors', 'impedance')   # FollowGains.push_estimate
+#: ``feedback_wrench_max: auto``: the box in the grasp's margin (:meth:`ControllerGains.for_grasp`)
+AUTO = 'auto'
 
 
 @dataclasses.dataclass(frozen=True)
@@ -96,10 +98,32 @@ class ControllerGains:
     feedback_torque_max: Sequence[float] = (math.inf,) * N_JOINTS
     # N, N, N, Nm, Nm, Nm in the TCP's axes: the most the impedance and levelling feedback may add to the wrench
     # setpoint at the hand, per axis (applied before J^T; the posture torque is in the null space and adds no hand
-    # wrench). With it the part of the grasp wrench set the law leaves free (grasp_margin) can be made to cover the
-    # feedback (run_experiment checks that it does); inf: unbounded (the default).
-    feedback_wrench_max: Sequence[float] = (math.inf,) * 6
+    # wrench). The controller's half of the grasp's contract: the laws keep every commanded hand wrench within
+    # (1 - margin) of the grasp wrench set, the feedback fits in the rest, so a published grasp margin holds.
+    # AUTO ('auto', config/controller.yaml): that box for the grasp held (for_grasp(); a controller built from
+    # unresolved gains refuses them); inf: unbounded (no such promise).
+    feedback_wrench_max: Union[str, Sequence[float]] = (math.inf,) * 6
     follow: FollowGains = FollowGains()   # co-manipulation: hold the object, follow a push
+
+    def for_grasp(self, grasp) -> 'ControllerGains':
+        """These gains for the grasp held (a ``capacity_core.GraspSpec``): ``feedback_wrench_max`` :data:`AUTO`
+        becomes the box that fills the grasp's margin of its wrench set
+        (``capacity_core.GraspWrenchSet.feedback_box``); any other value is kept. ``ValueError`` for a margin of 0
+        (no wrench left to the feedback: the impedance could not hold the object)."""
+        if not self.wrench_bound_is_auto:
+            return self
+        import capacity_core
+
+        if not grasp.margin > 0.0:
+            raise ValueError(f'controller.feedback_wrench_max: auto needs a grasp margin > 0 (the part of the '
+                             f'{grasp.type} grasp wrench set left to the feedback), got {grasp.margin:g}')
+        box = capacity_core.grasp_wrench_set(grasp).feedback_box(grasp.margin)
+        return dataclasses.replace(self, feedback_wrench_max=tuple(float(v) for v in box))
+
+    @property
+    def wrench_bound_is_auto(self) -> bool:
+        """True while ``feedback_wrench_max`` is :data:`AUTO` (not yet resolved by :meth:`for_grasp`)."""
+        return isinstance(self.feedback_wrench_max, str)
 
     @property
     def feedback_budget(self) -> np.ndarray:
@@ -111,10 +135,18 @@ class ControllerGains:
         for f in dataclasses.fields(self):
             if f.name == 'follow':
                 continue
-            v = np.asarray(getattr(self, f.name), dtype=float).reshape(-1)
+            if f.name == 'feedback_wrench_max' and self.wrench_bound_is_auto:
+                v = None
+            else:
+                v = np.asarray(getattr(self, f.name), dtype=float).reshape(-1)
             if f.name in ('kn', 'dn') and v.shape != (N_JOINTS,):
                 raise ValueError(f'controller.{f.name} must be {N_JOINTS} numbers (one per joint), got {v.tolist()}')
             if f.name == 'feedback_wrench_max':
+                if self.wrench_bound_is_auto:
+                    if self.feedback_wrench_max != AUTO:
+                        raise ValueError(f'controller.feedback_wrench_max must be {AUTO!r} or 6 numbers, got '
+                                         f'{self.feedback_wrench_max!r}')
+                    continue
                 if v.shape != (6,) or np.any(np.isnan(v)) or np.any(v <= 0.0):
                     raise ValueError('controller.feedback_wrench_max must be 6 numbers (N, N, N, Nm, Nm, Nm, TCP '
                                      f'axes), each > 0 (inf: unbounded), got {v.tolist()}')
@@ -166,7 +198,10 @@ def gains_from_dict(raw: Optional[dict], where: str = 'controller') -> Controlle
     names = [f.name for f in dataclasses.fields(FollowGains) if f.name not in _FLAGS + ('push_estimate',)]
     fgains = FollowGains(**flags, **_numbers(follow, f'{where}.follow', names))
     names = [f.name for f in dataclasses.fields(ControllerGains) if f.name != 'follow']
-    gains = ControllerGains(follow=fgains, **_numbers(raw, where, names))
+    auto = {}
+    if raw.get('feedback_wrench_max') == AUTO:
+        auto['feedback_wrench_max'] = raw.pop('feedback_wrench_max')
+    gains = ControllerGains(follow=fgains, **_numbers(raw, where, names), **auto)
     gains.validate()
     return gains
 

@@ -26,6 +26,8 @@ class ReferenceController:
 
     def __init__(self, arms: Sequence[ArmSetup], gains: ControllerGains, robot=None, dt: float = 0.001,
                  gravity=(0.0, 0.0, -9.81), position_limits: bool = False, velocity_limit=None):
+        if gains.wrench_bound_is_auto:
+            raise ValueError("controller.feedback_wrench_max is 'auto': resolve it for the grasp held first")
         self.robot = robot or capacity_core.load_robot('panda')
         self.arms = tuple(arms)
         self.gains = gains
