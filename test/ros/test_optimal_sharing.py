@@ -34,13 +34,14 @@ def pose1():
     return built, {arm: q for arm, (q, _) in res.items()}
 
 
-def _oracle(built, q, hand_force=None, hand_moment=None, grasp_margin=0.1):
+def _oracle(built, q, hand_force=None, hand_moment=None):
     """The world-frame LP with each hand's grasp wrench set (the object description's, TCP frame, turned into the
-    world by the TCP's rotation: the bases are world aligned) less the node's grasp_margin."""
+    world by the TCP's rotation: the bases are world aligned) less the grasp's margin (the description's)."""
     import capacity_core
 
     robot = capacity_core.load_robot('panda')
-    grasp_set = capacity_core.grasp_wrench_set(capacity_core.load_object_description(OBJECT).grasp)
+    spec = capacity_core.load_object_description(OBJECT).grasp
+    grasp_set, grasp_margin = capacity_core.grasp_wrench_set(spec), spec.margin
     polys, sets = [], []
     for a in ARMS:
         data = robot.create_data()
