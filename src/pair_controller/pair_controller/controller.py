@@ -97,6 +97,9 @@ class PairController:
                  model: Union[ArmModel, Sequence[ArmModel], None] = None, dt: float = 0.001,
                  gravity: Sequence[float] = (0.0, 0.0, -9.81), position_limits: bool = False,
                  velocity_limit: Optional[Sequence[float]] = None):
+        """The cell (arms, models, gravity, limits) and the gains, checked (``ValueError`` naming the field; gains
+        with ``feedback_wrench_max`` ``auto`` must be resolved for the grasp first: ``gains.for_grasp(grasp)``);
+        every array of the cycle allocated here."""
         gains.validate()
         if gains.wrench_bound_is_auto:
             raise ValueError("controller.feedback_wrench_max is 'auto': resolve it for the grasp held first "
