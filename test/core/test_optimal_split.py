@@ -187,3 +187,41 @@ def test_a_light_load_keeps_the_friction_grasps_as_far_from_their_edges_as_the_j
                                   hand_moment=10.0, hand_force=40.0, grasp_objective=False)
         lo, hi = (mid, hi) if t_mid is not None and t_mid >= 0.0 else (lo, mid)
     assert split.max_scale == pytest.approx(lo, abs=1e-4)      # 31.8: 15.9 kg
+
+
+def test_the_optimal_carriable_mass_is_the_scale_lps_whatever_the_split_sent():
+    """At pose 1 with the 70 N gripper (its margin 0.3) the LP finds no distribution for 12 kg, nor a
+    least-violating one (the grasp rows are hard): the tick sends the lambda split, marked infeasible. What it
+    publishes as the optimal rule's carriable mass is still the scale LP's s* M (the held and least-violating
+    fallbacks did so already), so it does not depend on the mass the split is made for: the same as at 5 kg,
+    which the LP carries. (It was the lambda split's own, 5.8 kg at 12 kg against 10.0 at 5 kg.)"""
+    from capacity_core.load_sharing import LAMBDA, OPTIMAL, PRIMARY, SplitSettings, TickInputs, split_tick
+
+    built, q = _cell((0.45, -0.25, 0.22), (0.0, 0.0, 0.0), (0.0, 0.0))
+    robot = capacity_core.load_robot('panda')
+    data = robot.create_data()
+    desc = capacity_core.load_object_description(REPO / 'config' / 'object.yaml')
+    spec = dataclasses.replace(desc.grasp, type='parallel_gripper', grip_force=70.0, margin=0.3)
+    names = list(built.arms)
+    J, rmin, rmax, rot, caps = [], [], [], [], []
+    for n in names:
+        J6, bias, R = _published(robot, data, q[n])
+        J.append(J6)
+        rmin.append(robot.tau_min - bias)
+        rmax.append(robot.tau_max - bias)
+        rot.append(R)
+        caps.append(capacity_core.arm_capacity_along(robot, data, q[n]).max_force)
+    tick = TickInputs(capacities=np.array(caps), directions=np.tile([0.0, 0.0, 1.0], (2, 1)),
+                      tcp_rotations=np.array(rot), jacobians=tuple(J), residual_min=tuple(rmin),
+                      residual_max=tuple(rmax))
+    grasps = tuple(desc.grasps[n] for n in names)
+    out = {}
+    for mass in (12.0, 5.0):
+        settings = SplitSettings(strategy=OPTIMAL, mass=mass, demand=mass * 9.81, grasps=grasps, object_grasps=grasps,
+                                 grasp_set=capacity_core.grasp_wrench_set(spec), grasp_margin=spec.margin,
+                                 bounds={'hand_force_bound': 40.0, 'hand_moment_bound': 10.0}, torque_reserve=1.5)
+        out[mass] = split_tick(tick, settings)
+    assert out[12.0].source == LAMBDA and not out[12.0].feasible
+    assert out[5.0].source == PRIMARY and out[5.0].feasible
+    assert 5.0 < out[5.0].carriable_mass < 12.0
+    assert out[12.0].carriable_mass == pytest.approx(out[5.0].carriable_mass, rel=1e-6)

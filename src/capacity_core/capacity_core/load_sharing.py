@@ -607,7 +607,8 @@ def _optimal_split(tick, settings, previous):
                               f'{why}; sending the least-violating one (margin {min(least.margins):.3f})', solve_time)
     lam = _rule_split(ADAPTIVE, tick, settings, previous,
                       infeasible=f'{why}; no least-violating one either ({least.status}): sending the lambda split')
-    return replace(lam, solve_time=solve_time)
+    # the optimal rule's ceiling, as for every other fallback: not the lambda split's own
+    return replace(lam, solve_time=solve_time, carriable_mass=carriable)
 
 
 #: name -> ``(TickInputs, SplitSettings, previous TickSplit or None) -> TickSplit``: one per strategy.
