@@ -6,8 +6,11 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+import capacity_core
+
 from capacity_testing import REPO
-from rosutil import PANDA_JOINTS, diagnostics_matching, joint_state, start_capacity_node, start_load_sharing_node
+from rosutil import (PANDA_JOINTS, diagnostic_value, diagnostics_matching, joint_state, start_capacity_node,
+                     start_load_sharing_node)
 
 pytestmark = pytest.mark.slow
 G = 12.0 * 9.81
@@ -191,6 +194,10 @@ def test_infeasible_from_the_start_sends_the_least_violating_distribution(ros, p
     assert sum(share.setpoints) == pytest.approx(30.0 * 9.81, abs=1e-6) and share.moment_residual < 1e-6
     assert min(share.torque_margins) < 0.0 and np.all(np.isfinite(share.torque_margins))
     assert ros.spin_until(lambda: diagnostics_matching(diagnostics, 'least-violating'), 5.0)
+    # the grasp margin the node keeps is the object description's (no parameter of its own)
+    margin = str(capacity_core.load_object_description(OBJECT).grasp.margin)
+    assert [diagnostic_value(s, 'grasp_margin') for a in diagnostics for s in a.status
+            if diagnostic_value(s, 'grasp_margin') is not None][-1] == margin
 
 
 def test_no_distribution_within_the_gripper_bounds_still_gives_one_split_per_tick(ros, processes):

@@ -325,7 +325,9 @@ class LoadSharingNode(LifecycleNode):
                       self.object_grasps, 1.0, grasp_set=self.grasp_set)
         load = 'the weighed load' if self.weighing is not None else f'{self.settings.demand:.2f} N'
         self.get_logger().info(f'{self.settings.strategy} split of {load} between {self.arms}, '
-                               f"{'balancing hand moments' if self.grasps else 'pure forces'}")
+                               f"{'balancing hand moments' if self.grasps else 'pure forces'}, every hand within "
+                               f'{1.0 - self.grasp_margin:g} of its {self.grasp_set.kind} grasp wrench set '
+                               '(the object description\'s margin)')
 
     # --------------------------------------------------------------------------- parameters
     def _settings(self, values):
@@ -666,7 +668,8 @@ class LoadSharingNode(LifecycleNode):
         values = {'strategy': self.settings.strategy, 'demand_N': f'{self.settings.demand:.3f}',
                   'object_mass_kg': 'weighing' if self.weighing is not None else f'{self.settings.mass:.3f}',
                   'stale_arms': ','.join(self.stale_arms), 'rejected_capacities': self.rejected,
-                  'out_of_order_capacities': self.out_of_order, 'splits': self.splits}
+                  'out_of_order_capacities': self.out_of_order, 'splits': self.splits,
+                  'grasp_margin': self.grasp_margin}
         values['lp_failures'] = self.lp_failures
         if self.last_split is not None:
             split = self.last_split.split
