@@ -44,26 +44,26 @@ def ros(request):
 
 # --- shards: run_tests.sh runs the suite as parallel pytest processes, one ROS domain each -------------
 # Whole files go to one shard (their module fixtures run once), balanced by their measured wall time
-# (s, the per-file tables at the end of a full run on a fresh clone on this 2-core machine with 3 shards,
-# 2026-12-24 at dd06659: 411 s wall, the shards 376 / 410 / 374 s with the previous table, 382 / 384 / 368 s expected
-# with this one; files under 5 s count DEFAULT_FILE_SECONDS).
+# (s, the mean of the per-file tables at the end of two full runs on a fresh clone on this 2-core machine with 3
+# shards, 2026-12-24 at dd06659 and cb4f4a4: 411 and 386 s wall, the shards 376 / 410 / 374 and 302 / 384 / 382 s;
+# a file's time moves with what shares its shard, so one run's table over-fits; files under 5 s count
+# DEFAULT_FILE_SECONDS).
 FILE_SECONDS = {
-    'experiment/test_experiment.py': 152, 'experiment/test_capacity_map.py': 70,
-    'workspace/test_ros2_fallback.py': 60, 'reliability/test_random_scenarios.py': 51,
-    'ros/test_capacity_node.py': 49, 'experiment/test_tf.py': 47, 'experiment/test_ctrl_c.py': 45,
-    'experiment/test_optimal_experiment.py': 44, 'experiment/test_posture_experiment.py': 42,
-    'workspace/test_ctrl_c_any_moment.py': 38, 'experiment/test_max_mass.py': 37, 'reliability/test_bad_input.py': 37,
-    'ros/test_load_sharing_node.py': 35, 'experiment/test_map_kernel.py': 33, 'experiment/test_mass_estimate.py': 25,
-    'reliability/test_parameters.py': 20, 'ros/test_optimal_sharing.py': 20, 'sim/test_node.py': 18,
-    'core/test_kernel_cache.py': 17, 'experiment/test_map_collisions.py': 17, 'core/test_plot_polytopes.py': 16,
-    'reliability/test_node_faults.py': 16, 'ros/test_load_weighing_node.py': 15, 'ros/test_robot_description.py': 15,
-    'ros/test_pair_polytope_markers.py': 15, 'ros/test_polytope_markers.py': 14,
-    'experiment/test_bag_pipeline.py': 14, 'experiment/test_plot.py': 12, 'ros/test_posture_node.py': 10,
-    'workspace/test_ros2_daemon.py': 10, 'ros/test_lifecycle_in_sim.py': 9,
-    'reliability/test_load_sharing_faults.py': 9, 'core/test_polytope.py': 8,
-    'workspace/test_ros2_lifecycle_cli.py': 8, 'sim/test_render.py': 8, 'ros/test_load_sharing_lifecycle.py': 7,
-    'workspace/test_workspace.py': 7, 'reliability/test_core_fuzz.py': 7, 'core/test_wrench.py': 6,
-    'sim/test_pair_controller.py': 5, 'ros/test_free_run_ticks.py': 5,
+    'experiment/test_experiment.py': 143, 'experiment/test_capacity_map.py': 84,
+    'workspace/test_ros2_fallback.py': 59, 'ros/test_capacity_node.py': 53,
+    'reliability/test_random_scenarios.py': 52, 'reliability/test_bad_input.py': 47, 'experiment/test_tf.py': 44,
+    'experiment/test_ctrl_c.py': 41, 'experiment/test_posture_experiment.py': 39,
+    'workspace/test_ctrl_c_any_moment.py': 39, 'experiment/test_optimal_experiment.py': 34,
+    'experiment/test_max_mass.py': 34, 'ros/test_load_sharing_node.py': 33, 'experiment/test_map_kernel.py': 21,
+    'ros/test_optimal_sharing.py': 20, 'experiment/test_mass_estimate.py': 19, 'reliability/test_parameters.py': 18,
+    'experiment/test_map_collisions.py': 18, 'ros/test_robot_description.py': 16,
+    'ros/test_load_weighing_node.py': 16, 'sim/test_node.py': 16, 'ros/test_pair_polytope_markers.py': 16,
+    'core/test_kernel_cache.py': 15, 'ros/test_polytope_markers.py': 14, 'reliability/test_node_faults.py': 14,
+    'experiment/test_bag_pipeline.py': 13, 'core/test_plot_polytopes.py': 12, 'ros/test_posture_node.py': 11,
+    'experiment/test_plot.py': 10, 'workspace/test_ros2_daemon.py': 10, 'workspace/test_ros2_lifecycle_cli.py': 9,
+    'reliability/test_load_sharing_faults.py': 9, 'ros/test_lifecycle_in_sim.py': 8, 'workspace/test_workspace.py': 8,
+    'core/test_polytope.py': 8, 'ros/test_load_sharing_lifecycle.py': 7, 'sim/test_render.py': 5,
+    'ros/test_free_run_ticks.py': 5,
 }
 DEFAULT_FILE_SECONDS = 3
 
