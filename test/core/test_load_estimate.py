@@ -154,3 +154,11 @@ def test_the_carried_load_check_warns_while_the_told_mass_is_off():
     assert told[:-1] == [None] * 7             # judged on the samples it takes
     with pytest.raises(ValueError):
         capacity_core.CarriedLoadCheck(9.81, tolerance=0.0)
+    with pytest.raises(ValueError):
+        capacity_core.CarriedLoadCheck(9.81, floor=-0.1)
+    # a light load: 0.62 kg sensed for 0.5 told is 24 % off but 0.12 kg, the sensing's own error (the floor); 0.8 kg is
+    # beyond it as well
+    for sensed, floor, warns in ((0.62, 0.25, False), (0.62, 0.0, True), (0.8, 0.25, True)):
+        light = capacity_core.CarriedLoadCheck(9.81, tolerance=0.1, floor=floor)
+        last = [light.add(sample(sensed), 0.5) for _ in range(80)][-1]
+        assert (last is not None) == warns, (sensed, floor, last)

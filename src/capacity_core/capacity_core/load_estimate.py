@@ -178,16 +178,18 @@ class CarriedLoadCheck:
     """Whether the split is made for the load the arms carry, on-line: the mass every ``every``-th sample holds
     (:func:`estimate_load` of that sample), and the mean of the last ``window`` of them against the mass the split
     is made for. A split told too little publishes capacity margins that are not the arms' (their feedback carries
-    the rest); :meth:`add` returns the warning while the mean is more than ``tolerance`` (a fraction) off, else None.
+    the rest); :meth:`add` returns the warning while the mean is more than ``tolerance`` (a fraction) and more than
+    ``floor`` kg off, else None (the floor: the torque sensing's own error, which a light load would otherwise make
+    a large fraction: 0.59-0.64 kg sensed for 0.5 kg held by the 140 N gripper).
     The mean spans ``window * every`` samples (default 80: 2 s at 40 Hz), so a person's push or an acceleration for
     a moment does not trip it."""
 
     def __init__(self, gravity: float, grasps: Optional[Sequence] = None, tolerance: float = 0.1,
-                 window: int = 10, every: int = 8):
-        if not tolerance > 0.0 or window < 1 or every < 1:
-            raise ValueError(f'CarriedLoadCheck: tolerance > 0, window and every >= 1, got {tolerance}, {window}, '
-                             f'{every}')
-        self.gravity, self.grasps, self.tolerance = gravity, grasps, tolerance
+                 window: int = 10, every: int = 8, floor: float = 0.0):
+        if not tolerance > 0.0 or window < 1 or every < 1 or not floor >= 0.0:
+            raise ValueError(f'CarriedLoadCheck: tolerance > 0, window and every >= 1, floor >= 0, got {tolerance}, '
+                             f'{window}, {every}, {floor}')
+        self.gravity, self.grasps, self.tolerance, self.floor = gravity, grasps, tolerance, float(floor)
         self.window, self.every = window, every
         self.masses: list = []
         self.carried: Optional[float] = None    # kg, the window's mean once full
@@ -212,7 +214,8 @@ class CarriedLoadCheck:
             return None
         self.carried = float(np.mean(self.masses))
         off = (self.carried - told_mass) / told_mass
-        self.warning = None if abs(off) <= self.tolerance else (
+        within = abs(off) <= self.tolerance or abs(self.carried - told_mass) <= self.floor
+        self.warning = None if within else (
             f'the arms carry {self.carried:.2f} kg (their torque sensors), the split is made for {told_mass:.2f} kg '
             f"({100 * off:+.0f} %): its capacity margins are not the arms' (weigh the object, mass_source: "
             'estimate, or set object_mass)')

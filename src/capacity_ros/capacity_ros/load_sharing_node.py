@@ -96,7 +96,10 @@ PARAMETERS = {
                                       'this (one standard deviation); until then the window slides on',
                                 {'range': (0.0, 1000.0)}),
     'carried_mass_tolerance': (0.1, 'fraction: warn on /diagnostics while the mass the torque sensors carry (2 s '
-                                    'mean) is this far from the one split', {'range': (1e-6, 10.0)}),
+                                    'mean) is this far from the one split (and carried_mass_floor)',
+                               {'range': (1e-6, 10.0)}),
+    'carried_mass_floor': (0.25, 'kg: ... and at least this far (the torque sensing\'s own error, a large fraction of '
+                                 'a light load: 0.1-0.14 kg measured at 0.5 kg)', {'range': (0.0, 1000.0)}),
     'object_mass_rate': (1.0, 'kg/s, a changed object_mass is reached at most this fast, in the capacities\' time: '
                               'the demand ramps, and the node logs the ramp (0: at once)', {'range': (0.0, 1000.0)}),
     'gravity': (9.81, 'm/s^2, gravitational acceleration', {'range': (0.01, 100.0)}),
@@ -200,7 +203,7 @@ class LoadSharingNode(LifecycleNode):
         self.estimate_max_std = p['mass_estimate_max_std']
         self.estimate_stillness = p['mass_estimate_stillness']
         self.mass_rate = p['object_mass_rate']
-        self.carried_tolerance = p['carried_mass_tolerance']
+        self.carried_tolerance, self.carried_floor = p['carried_mass_tolerance'], p['carried_mass_floor']
         self.estimated_mass = None           # kg, once weighed (mass_source: estimate)
         self.settings = self._settings({name: p[name] for name in DYNAMIC})   # capacity_core SplitSettings
         self.active = False
@@ -231,7 +234,8 @@ class LoadSharingNode(LifecycleNode):
         # kg, the mass split now (ramping to settings.mass)
         self.mass_now = None if self.weighing else self.settings.mass
         self.ticks = TickAssembler(self.arms, self.timeout_ns, self.lag_ns)   # pairs the capacities into ticks
-        self.carried_check = capacity_core.CarriedLoadCheck(self.gravity, self.object_grasps, self.carried_tolerance)
+        self.carried_check = capacity_core.CarriedLoadCheck(self.gravity, self.object_grasps, self.carried_tolerance,
+                                                            floor=self.carried_floor)
         self.last_split = None    # HeldSplit: the last split published, what the arms hold
         self.last_publish = None  # node time of the last LoadShare
         self.stale_arms = []
