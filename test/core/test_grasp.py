@@ -103,6 +103,7 @@ def _gripper(**change):
     ({'grasp': _gripper(margin=1.0)}, r'parallel_gripper\.margin must be a number in \[0, 1\)'),
     ({'grasp': _gripper(margin=-0.1)}, r'parallel_gripper\.margin'),
     ({'grasp': {**GRASP, 'fixture': {**GRASP['fixture'], 'margin': 'wide'}}}, r'fixture\.margin'),
+    ({'grasp': {**GRASP, 'fixture': {**GRASP['fixture'], 'margin': False}}}, r'fixture\.margin'),
     ({'grasp': {**GRASP, 'fixture': {'force_max': [1, 1, 1]}}}, r'fixture: missing key'),
     ({'grasp': {**GRASP, 'fixture': {'force_max': [1, 1, 1], 'moment_max': [1, 0, 1]}}}, r'fixture\.moment_max'),
     ({'grasps': {'left_arm': {'position': [0.0, 'a', 0.0]}}}, 'grasps.left_arm.position'),

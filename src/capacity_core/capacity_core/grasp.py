@@ -82,11 +82,12 @@ class GraspSpec:
         m, the handle's extent along TCP y (= the pads' separation), x and z; centred at the TCP.
     margin : float
         The fraction of the grasp wrench set the load-sharing laws keep free (``grasp.<type>.margin`` of the
-        active type, in [0, 1)): every commanded hand wrench lies within ``(1 - margin)`` of the set, and the arm
-        controllers' feedback at the hand is bounded to the rest (``controller.feedback_wrench_max: auto``:
-        :meth:`capacity_core.GraspWrenchSet.feedback_box`), so a published grasp margin is a true margin. One
-        number per grasp type because the grasps differ: a friction grasp's set is small beside the wrench a
-        levelling controller needs.
+        active type, in [0, 1)): every commanded hand wrench lies within ``(1 - margin)`` of the set; the rest is
+        the reserve for what the arms add at the hand (their feedback, which ``controller.feedback_wrench_max:
+        auto`` can bound to it, :meth:`capacity_core.GraspWrenchSet.feedback_box`; and the joint friction the box
+        drags through the grasp as it moves, which nothing bounds: for a friction grasp the margin is a measured
+        reserve, not a guarantee). One number per grasp type because the grasps differ: a friction grasp's set is
+        small beside what the levelling and the arms' friction need.
     """
 
     type: str
@@ -150,7 +151,7 @@ def _margin(where, raw):
         return DEFAULT_GRASP_MARGIN
     raw = raw.pop('margin')
     try:
-        value = float(raw)
+        value = float('nan') if isinstance(raw, bool) else float(raw)
     except (TypeError, ValueError):
         value = float('nan')
     if not 0.0 <= value < 1.0:

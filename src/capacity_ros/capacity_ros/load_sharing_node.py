@@ -130,8 +130,8 @@ PARAMETERS = {
                               {'range': (0.0, 3600.0)}),
     'object_description': ('', 'Path of the object description YAML (grasps relative to the centre of mass and '
                                'how the hands hold the object, config/object.yaml): every split keeps each hand '
-                               "within (1 - margin) of its grasp wrench set (the grasp type's margin, which the arm "
-                               "controllers' feedback is bounded to); empty: the hands apply pure forces and any "
+                               "within (1 - margin) of its grasp wrench set (the grasp type's margin: the reserve "
+                               "for what the arms add at the hand); empty: the hands apply pure forces and any "
                                'wrench counts as held'),
     'hand_side_force_max': (float('inf'), 'N, optimal: an extra bound on the horizontal force of a hand, on top of '
                                           "the object description's grasp wrench set (.inf: the set alone)",

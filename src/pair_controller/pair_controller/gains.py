@@ -98,10 +98,10 @@ class ControllerGains:
     feedback_torque_max: Sequence[float] = (math.inf,) * N_JOINTS
     # N, N, N, Nm, Nm, Nm in the TCP's axes: the most the impedance and levelling feedback may add to the wrench
     # setpoint at the hand, per axis (applied before J^T; the posture torque is in the null space and adds no hand
-    # wrench). The controller's half of the grasp's contract: the laws keep every commanded hand wrench within
-    # (1 - margin) of the grasp wrench set, the feedback fits in the rest, so a published grasp margin holds.
-    # AUTO ('auto', config/controller.yaml): that box for the grasp held (for_grasp(); a controller built from
-    # unresolved gains refuses them); inf: unbounded (no such promise).
+    # wrench). The laws keep every commanded hand wrench within (1 - margin) of the grasp wrench set; bounded so, the
+    # feedback fits in the rest (the arms' joint friction, which the box drags through the grasp, still comes on
+    # top: measured in README, "Grasps"). AUTO ('auto'): that box for the grasp held (for_grasp(); a controller
+    # built from unresolved gains refuses them); inf (config/controller.yaml's): unbounded.
     feedback_wrench_max: Union[str, Sequence[float]] = (math.inf,) * 6
     follow: FollowGains = FollowGains()   # co-manipulation: hold the object, follow a push
 
