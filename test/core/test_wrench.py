@@ -582,3 +582,40 @@ def test_shared_tcp_positions_have_no_grasp_axis_in_either_lp(panda, panda_data)
         with pytest.raises(cc.InputShapeError, match="share a TCP position"):
             fn(twin, weight(), com, max_internal_force=10.0)
         assert fn(twin, weight(), com) is not None          # no internal bound: no axis needed
+
+
+def test_an_infeasible_lp_the_primal_simplex_leaves_unknown_is_called_infeasible():
+    """A real tick (test/core/data/least_violating_unknown_tick.json: the 70 N gripper, margin 0.3, 12 kg, the node's
+    1.5 Nm reserve and 40 N / 10 Nm bounds) whose least-violating LP has no solution: the direct solver (primal simplex,
+    no presolve) stopped at HiGHS' 'Unknown' there, the node reported a solver error. The LP is infeasible (linprog's
+    dual simplex and interior point agree) and optimal_split now says so."""
+    import dataclasses
+    import json
+
+    from capacity_core.load_sharing import optimal_split
+    from capacity_testing import REPO
+
+    tick = json.loads((REPO / 'test' / 'core' / 'data' / 'least_violating_unknown_tick.json').read_text())
+    desc = cc.load_object_description(REPO / 'config' / 'object.yaml')
+    spec = dataclasses.replace(desc.grasp, type='parallel_gripper', grip_force=70.0, margin=0.3)
+    grasps = [desc.grasps[a] for a in ('left_arm', 'right_arm')]
+    lps = []
+    solve = wr._solve
+
+    def spy(lp, method):
+        lps.append(lp)
+        return solve(lp, method)
+
+    wr._solve = spy
+    try:
+        split = optimal_split([np.array(j) for j in tick['jacobians']],
+                              [np.array(r) + 1.5 for r in tick['residual_min']],
+                              [np.array(r) - 1.5 for r in tick['residual_max']],
+                              np.array(tick['tcp_rotations']), np.array(tick['directions']), grasps, 12.0 * 9.81,
+                              grasp_set=cc.grasp_wrench_set(spec), grasp_margin=spec.margin,
+                              hand_force_bound=40.0, hand_moment_bound=10.0, min_margin=-np.inf)
+    finally:
+        wr._solve = solve
+    assert split.status == 'infeasible' and not split.feasible
+    for method in ('highs-ds', 'highs-ipm'):
+        assert wr._solve_linprog(lps[0], method)[0] == 'infeasible'

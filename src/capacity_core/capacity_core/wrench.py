@@ -336,7 +336,11 @@ def _solve(lp, method):
     try:
         core = _highs_core() if method == "direct" else None
         if core is not None:
-            return _solve_direct(lp, core)
+            status, x = _solve_direct(lp, core)
+            if not status.startswith("solver_error") or status.endswith("model rejected"):
+                return status, x
+            # the primal simplex without presolve can stop at 'Unknown' on an infeasible LP (5 of 802 least-violating
+            # LPs of a 70 N gripper run, test_wrench); linprog's HiGHS (presolve, its own choice) decides those
         return _solve_linprog(lp, "highs" if method == "direct" else method)
     except Exception as exc:  # noqa: BLE001 - never leak a solver exception
         return f"solver_error: {type(exc).__name__}: {exc}", None
