@@ -180,7 +180,7 @@ def test_the_feedback_box_fills_the_margin_and_no_more(margin):
             assert oracle_gauge(spec, held + corner) <= 1.0 + 1e-7
         used = (np.abs(gs.A) @ box) / gs.b
         k = int(np.argmax(used))
-        assert used[k] == pytest.approx(margin, rel=1e-12)
+        assert used[k] == pytest.approx(margin, rel=1e-12) and gs.box_usage(box) == pytest.approx(margin, rel=1e-12)
         face = (1.0 - margin) * V[int(np.argmax(V @ gs.A[k]))]
         assert oracle_gauge(spec, face + box * np.sign(gs.A[k])) == pytest.approx(1.0, abs=1e-6)
     with pytest.raises(ValueError, match='margin'):

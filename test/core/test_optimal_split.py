@@ -29,6 +29,20 @@ def _published(robot, data, q):
     pin.updateFramePlacement(robot.model, data, robot.tip_frame_id)
     return J6, bias, data.oMf[robot.tip_frame_id].rotation.copy()
 
+def _published_pair(robot, data, q, names):
+    """:func:`_published` of every arm in ``names`` as the tick's lists: J, residual_min, residual_max (gravity only),
+    base_R_tcp, and per arm (gravity torque, base-frame TCP position)."""
+    J, rmin, rmax, rot, extra = [], [], [], [], []
+    for n in names:
+        J6, bias, R = _published(robot, data, q[n])
+        J.append(J6)
+        rmin.append(robot.tau_min - bias)
+        rmax.append(robot.tau_max - bias)
+        rot.append(R)
+        extra.append((bias, data.oMf[robot.tip_frame_id].translation.copy()))
+    return J, rmin, rmax, rot, extra
+
+
 def _cell(object_pos, object_rpy, base_yaws):
     """Joint configurations (and the cell) with the object at a pose, TCPs on their grasps."""
     import mujoco
@@ -148,16 +162,11 @@ def test_a_light_load_keeps_the_friction_grasps_as_far_from_their_edges_as_the_j
     desc = capacity_core.load_object_description(REPO / 'config' / 'object.yaml')
     gs = capacity_core.grasp_wrench_set(dataclasses.replace(desc.grasp, type='parallel_gripper', grip_force=140.0))
     names = list(built.arms)
-    J, rmin, rmax, rot, world = [], [], [], [], []
-    for n in names:
-        J6, bias, R = _published(robot, data, q[n])
-        J.append(J6)
-        rmin.append(robot.tau_min - bias)
-        rmax.append(robot.tau_max - bias)
-        rot.append(R)
+    J, rmin, rmax, rot, extra = _published_pair(robot, data, q, names)
+    world = []
+    for n, J6, R, (bias, tcp) in zip(names, J, rot, extra):
         Rb = built.arms[n].base_rotation
-        world.append((np.vstack([Rb @ J6[:3], Rb @ J6[3:]]), bias, built.arms[n].base_position
-                      + Rb @ data.oMf[robot.tip_frame_id].translation, Rb @ rot[-1]))
+        world.append((np.vstack([Rb @ J6[:3], Rb @ J6[3:]]), bias, built.arms[n].base_position + Rb @ tcp, Rb @ R))
     weight = 0.5 * 9.81
     kw = dict(hand_force_bound=40.0, hand_moment_bound=10.0)
     split = optimal_split(J, rmin, rmax, np.array(rot), np.tile([0.0, 0.0, 1.0], (2, 1)),
@@ -203,14 +212,8 @@ def test_the_optimal_carriable_mass_is_the_scale_lps_whatever_the_split_sent():
     desc = capacity_core.load_object_description(REPO / 'config' / 'object.yaml')
     spec = dataclasses.replace(desc.grasp, type='parallel_gripper', grip_force=70.0, margin=0.3)
     names = list(built.arms)
-    J, rmin, rmax, rot, caps = [], [], [], [], []
-    for n in names:
-        J6, bias, R = _published(robot, data, q[n])
-        J.append(J6)
-        rmin.append(robot.tau_min - bias)
-        rmax.append(robot.tau_max - bias)
-        rot.append(R)
-        caps.append(capacity_core.arm_capacity_along(robot, data, q[n]).max_force)
+    J, rmin, rmax, rot, _ = _published_pair(robot, data, q, names)
+    caps = [capacity_core.arm_capacity_along(robot, data, q[n]).max_force for n in names]
     tick = TickInputs(capacities=np.array(caps), directions=np.tile([0.0, 0.0, 1.0], (2, 1)),
                       tcp_rotations=np.array(rot), jacobians=tuple(J), residual_min=tuple(rmin),
                       residual_max=tuple(rmax))

@@ -200,8 +200,7 @@ def feedback_budget_problem(gains, load_sharing_path, object_path=None):
     except ValueError as err:
         return f'{err} ({object_path})'
     if np.all(np.isfinite(box)):
-        gset = capacity_core.grasp_wrench_set(grasp)
-        used = float(np.max((np.abs(gset.A) @ box) / gset.b))
+        used = capacity_core.grasp_wrench_set(grasp).box_usage(box)
         if used > grasp.margin + 1e-9:
             return (f'controller.feedback_wrench_max {box.tolist()} can use {used:.3f} of the grasp wrench set, more '
                     f'than the grasp\'s margin ({grasp.margin:g}, grasp.{grasp.type}.margin of {object_path}) leaves '

@@ -95,8 +95,12 @@ class GraspWrenchSet:
         axes = np.vstack([np.eye(6), -np.eye(6)])
         extent = (axes @ self.vertices.T).max(axis=1)          # the set's support along +e_k and -e_k
         e = np.minimum(extent[:6], extent[6:])
-        used = float(np.max((np.abs(self.A) @ e) / self.b))     # the support of the box e, per row of b
-        return margin / used * e
+        return margin / self.box_usage(e) * e
+
+    def box_usage(self, box):
+        """The largest fraction of the set a wrench in the box ``|w_k| <= box_k`` (6,) can use on any row: the
+        box's support over ``b``, ``max_j (|A_j| box) / b_j`` (a feedback bound fits a margin m when it is <= m)."""
+        return float(np.max((np.abs(self.A) @ np.asarray(box, dtype=float)) / self.b))
 
     def in_frame(self, frame_R_tcp):
         """Rows ``(A', b)`` of the same set for wrenches written in another frame, ``w_frame = blockdiag(R, R) w_tcp``

@@ -427,7 +427,7 @@ class LoadSharingNode(LifecycleNode):
         if missing:
             raise ParameterError(f"parameter 'object_description': no grasp for arms {missing} in '{path}' "
                                  f'(it has {sorted(desc.grasps)})')
-        self.grasp_margin = desc.grasp.margin    # the description's: the controllers' feedback bound shares it
+        self.grasp_margin = desc.grasp.margin    # the description's: the maps and capacity_check read the same
         return [desc.grasps[arm] for arm in self.arms], capacity_core.grasp_wrench_set(desc.grasp)
 
     # --------------------------------------------------------------------------- callbacks
