@@ -3,9 +3,10 @@
 # Usage: launch_scripts/run_tests.sh [pytest args ...]     e.g. launch_scripts/run_tests.sh -k core -x
 #
 # The whole suite (no arguments, or only --durations=N) runs as CAPACITY_TEST_SHARDS (default 3) pytest
-# processes in parallel, each with its own ROS domain, whole test files balanced between them
-# (test/conftest.py --shard): many tests wait on processes, DDS and timeouts part of the time, so three fill
-# two cores (measured on a fresh clone, 2 cores, idle: 493 s wall with 2 shards, 324 s with 3). Every test runs in exactly one shard; each shard's report is printed when all are done.
+# processes in parallel, each with its own ROS domain, each claiming whole test files, the longest first, from
+# a queue they share as it becomes free (test/conftest.py --shard-queue): many tests wait on processes, DDS and
+# timeouts part of the time, so three fill two cores (measured on a fresh clone, 2 cores, idle: 493 s wall with 2
+# shards, 324 s with 3). Every test runs in exactly one shard; each shard's report is printed when all are done.
 # With other arguments (a selection) it is one pytest process, unless CAPACITY_TEST_SHARDS is set.
 set -euo pipefail
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
@@ -36,9 +37,10 @@ pids=()
 # A shard that hangs (a test waiting forever) is stopped after CAPACITY_SHARD_TIMEOUT s (default 45 min) with
 # SIGINT, so pytest prints where it was, then SIGKILL 60 s later: the run fails in bounded time, not at CI's limit.
 shard_timeout=${CAPACITY_SHARD_TIMEOUT:-2700}
+# --shard-queue=DIR in one word: as two, pytest takes an existing DIR for a test path and its rootdir
 for ((i = 0; i < shards; i++)); do
     ROS_DOMAIN_ID=$((base + i)) timeout --signal=INT --kill-after=60 "$shard_timeout" \
-        python -m pytest --shard "$i/$shards" "$@" > "$logs/$i.log" 2>&1 &
+        python -m pytest --shard-queue="$logs/queue" "$@" > "$logs/$i.log" 2>&1 &
     pids+=($!)
 done
 status=0

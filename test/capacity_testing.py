@@ -79,6 +79,18 @@ def run_experiments(outs, *args, timeout=300, domain=None):
     return results
 
 
+def grasp_file(tmp_path, name, grasp_type, **settings):
+    """config/object.yaml with the grasp ``grasp_type`` (fixture or parallel_gripper) and ``settings`` of it."""
+    import yaml
+
+    obj = yaml.safe_load((REPO / 'config' / 'object.yaml').read_text())
+    obj['grasp']['type'] = grasp_type
+    obj['grasp'][grasp_type].update(settings)
+    path = tmp_path / f'{name}.yaml'
+    path.write_text(yaml.safe_dump(obj))
+    return path
+
+
 class CleanBuild:
     """`colcon build` of a copy of nothing but src/ and the colcon defaults, in a folder of its own
     (test_workspace's clean-build test). conftest starts it in the background when that test is
@@ -213,3 +225,69 @@ class RosProbe:
         self.executor.shutdown()
         self.node.destroy_node()
         self.rclpy.try_shutdown(context=self.context)
+
+
+# --- shards: run_tests.sh runs the suite as parallel pytest processes, one ROS domain each -------------
+# Each process collects every test and claims whole test files (their module fixtures run once) from a queue
+# they share (--shard-queue DIR: a file claimed is a file created there, O_EXCL, so exactly one process runs
+# it), longest first, each process taking the next unclaimed file when it is free: the processes end within
+# about one file of each other whatever the machine's speed (a static split by a table of measured times left
+# them 319 / 364 / 383 s apart on 2026-12-24). The order: the files' measured wall time (s, the mean of the
+# per-file tables at the end of two full runs on a fresh clone on this 2-core machine with 3 shards,
+# 2026-12-24 at dd06659 and cb4f4a4; files under 5 s count DEFAULT_FILE_SECONDS).
+FILE_SECONDS = {
+    'experiment/test_experiment.py': 143, 'experiment/test_capacity_map.py': 84,
+    'workspace/test_ros2_fallback.py': 59, 'ros/test_capacity_node.py': 53,
+    'reliability/test_random_scenarios.py': 52, 'reliability/test_bad_input.py': 47, 'experiment/test_tf.py': 44,
+    'experiment/test_ctrl_c.py': 41, 'experiment/test_posture_experiment.py': 39,
+    'workspace/test_ctrl_c_any_moment.py': 39, 'experiment/test_optimal_experiment.py': 34,
+    'experiment/test_max_mass.py': 34, 'ros/test_load_sharing_node.py': 33, 'experiment/test_map_kernel.py': 21,
+    'ros/test_optimal_sharing.py': 20, 'experiment/test_mass_estimate.py': 19, 'reliability/test_parameters.py': 18,
+    'experiment/test_map_collisions.py': 18, 'ros/test_robot_description.py': 16,
+    'ros/test_load_weighing_node.py': 16, 'sim/test_node.py': 16, 'ros/test_pair_polytope_markers.py': 16,
+    'core/test_kernel_cache.py': 15, 'ros/test_polytope_markers.py': 14, 'reliability/test_node_faults.py': 14,
+    'experiment/test_bag_pipeline.py': 13, 'core/test_plot_polytopes.py': 12, 'ros/test_posture_node.py': 11,
+    'experiment/test_plot.py': 10, 'workspace/test_ros2_daemon.py': 10, 'workspace/test_ros2_lifecycle_cli.py': 9,
+    'reliability/test_load_sharing_faults.py': 9, 'ros/test_lifecycle_in_sim.py': 8, 'workspace/test_workspace.py': 8,
+    'core/test_polytope.py': 8, 'ros/test_load_sharing_lifecycle.py': 7, 'sim/test_render.py': 5,
+    'ros/test_free_run_ticks.py': 5,
+}
+DEFAULT_FILE_SECONDS = 3
+
+
+class FileQueue:
+    """Test files handed out to parallel pytest processes: :meth:`claim` is True in exactly one of them."""
+
+    def __init__(self, directory):
+        self.directory = directory
+        os.makedirs(directory, exist_ok=True)
+        self.mine = set()
+
+    def claim(self, path):
+        if path in self.mine:
+            return True
+        try:
+            os.close(os.open(os.path.join(self.directory, path.replace('/', '__')),
+                             os.O_CREAT | os.O_EXCL | os.O_WRONLY))
+        except FileExistsError:
+            return False
+        self.mine.add(path)
+        return True
+
+
+#: test file -> the file it shares a session fixture's experiment run with (experiment/conftest.py): a shard that
+#: claims the second runs both, one after the other, so the run is made once
+SHARED_RUN_FILES = {'experiment/test_tf.py': 'experiment/test_experiment.py'}
+
+
+def longest_first(files):
+    """The claim units of ``files``, longest first: [[file, the files sharing its run ...], ...]."""
+    units = {}
+    for f in sorted(files):
+        units.setdefault(SHARED_RUN_FILES.get(f, f), []).append(f)
+    for lead, group in units.items():
+        group.sort(key=lambda f: f != lead)
+
+    def seconds(group):
+        return sum(FILE_SECONDS.get(f, DEFAULT_FILE_SECONDS) for f in group)
+    return sorted(units.values(), key=lambda group: (-seconds(group), group[0]))

@@ -5,7 +5,7 @@ import tempfile
 
 import pytest
 
-from capacity_testing import CleanBuild, Processes, RosProbe
+from capacity_testing import CleanBuild, FileQueue, Processes, RosProbe, longest_first
 
 
 def pytest_report_header(config):
@@ -42,60 +42,75 @@ def ros(request):
     probe.close()
 
 
-# --- shards: run_tests.sh runs the suite as parallel pytest processes, one ROS domain each -------------
-# Whole files go to one shard (their module fixtures run once), balanced by their measured wall time
-# (s, the mean of the per-file tables at the end of two full runs on a fresh clone on this 2-core machine with 3
-# shards, 2026-12-24 at dd06659 and cb4f4a4: 411 and 386 s wall, the shards 376 / 410 / 374 and 302 / 384 / 382 s;
-# a file's time moves with what shares its shard, so one run's table over-fits; files under 5 s count
-# DEFAULT_FILE_SECONDS).
-FILE_SECONDS = {
-    'experiment/test_experiment.py': 143, 'experiment/test_capacity_map.py': 84,
-    'workspace/test_ros2_fallback.py': 59, 'ros/test_capacity_node.py': 53,
-    'reliability/test_random_scenarios.py': 52, 'reliability/test_bad_input.py': 47, 'experiment/test_tf.py': 44,
-    'experiment/test_ctrl_c.py': 41, 'experiment/test_posture_experiment.py': 39,
-    'workspace/test_ctrl_c_any_moment.py': 39, 'experiment/test_optimal_experiment.py': 34,
-    'experiment/test_max_mass.py': 34, 'ros/test_load_sharing_node.py': 33, 'experiment/test_map_kernel.py': 21,
-    'ros/test_optimal_sharing.py': 20, 'experiment/test_mass_estimate.py': 19, 'reliability/test_parameters.py': 18,
-    'experiment/test_map_collisions.py': 18, 'ros/test_robot_description.py': 16,
-    'ros/test_load_weighing_node.py': 16, 'sim/test_node.py': 16, 'ros/test_pair_polytope_markers.py': 16,
-    'core/test_kernel_cache.py': 15, 'ros/test_polytope_markers.py': 14, 'reliability/test_node_faults.py': 14,
-    'experiment/test_bag_pipeline.py': 13, 'core/test_plot_polytopes.py': 12, 'ros/test_posture_node.py': 11,
-    'experiment/test_plot.py': 10, 'workspace/test_ros2_daemon.py': 10, 'workspace/test_ros2_lifecycle_cli.py': 9,
-    'reliability/test_load_sharing_faults.py': 9, 'ros/test_lifecycle_in_sim.py': 8, 'workspace/test_workspace.py': 8,
-    'core/test_polytope.py': 8, 'ros/test_load_sharing_lifecycle.py': 7, 'sim/test_render.py': 5,
-    'ros/test_free_run_ticks.py': 5,
-}
-DEFAULT_FILE_SECONDS = 3
-
+# --- shards: run_tests.sh's parallel pytest processes claim whole files (capacity_testing.FileQueue) ---------
 
 def pytest_addoption(parser):
-    parser.addoption('--shard', default=None, metavar='I/N',
-                     help='run the I-th (0-based) of N shards of the collected files (launch_scripts/run_tests.sh '
-                          'runs all N in parallel)')
+    parser.addoption('--shard-queue', default=None, metavar='DIR',
+                     help='claim whole test files from DIR, shared with the other pytest processes of '
+                          'launch_scripts/run_tests.sh, the longest first: each runs in exactly one process')
 
 
-def shard_of_files(files, n):
-    """{file: shard}: greedy, the longest file first onto the least loaded shard (ties: the lower shard)."""
-    load = [0.0] * n
-    shard = {}
-    for f in sorted(files, key=lambda f: (-FILE_SECONDS.get(f, DEFAULT_FILE_SECONDS), f)):
-        k = min(range(n), key=lambda i: (load[i], i))
-        shard[f] = k
-        load[k] += FILE_SECONDS.get(f, DEFAULT_FILE_SECONDS)
-    return shard
+def _file_of(item):
+    return os.path.relpath(str(item.path), os.path.dirname(__file__))
+
+
+def pytest_configure(config):
+    directory = config.getoption('--shard-queue')
+    config.capacity_file_queue = FileQueue(directory) if directory else None
 
 
 def pytest_collection_finish(session):
     """The clean-build test's colcon build starts once the selection is final, in the background
-    (capacity_testing.CleanBuild): the test waits for it."""
-    if not session.config.option.collectonly and any(item.nodeid == CleanBuild.NODEID for item in session.items):
+    (capacity_testing.CleanBuild): the test waits for it. With a queue, in the process that claims its file
+    now (and runs it later)."""
+    if session.config.option.collectonly or not any(item.nodeid == CleanBuild.NODEID for item in session.items):
+        return
+    queue = session.config.capacity_file_queue
+    if queue is None or queue.claim(CleanBuild.NODEID.split('::', 1)[0]):
         session.config.capacity_clean_build = CleanBuild()
 
 
-def pytest_sessionfinish(session):
-    build = getattr(session.config, 'capacity_clean_build', None)
-    if build is not None:
-        build.close()
+@pytest.hookimpl(tryfirst=True)
+def pytest_runtestloop(session):
+    """With --shard-queue: run the files this process claims, longest first, as pytest's own loop would
+    (each item told the next one it runs, so module fixtures end with their file); the others are reported
+    deselected."""
+    queue = session.config.capacity_file_queue
+    if queue is None or session.config.option.collectonly:
+        return None                       # pytest's own loop
+    if session.testsfailed and not session.config.option.continue_on_collection_errors:
+        raise session.Interrupted(f'{session.testsfailed} error{"s" if session.testsfailed > 1 else ""} '
+                                  'during collection')
+    by_file = {}
+    for item in session.items:
+        by_file.setdefault(_file_of(item), []).append(item)
+    units = iter(longest_first(by_file))
+
+    def claim_next():
+        """The items of the next unit this process claims (one file, or the files that share a run)."""
+        for unit in units:
+            if queue.claim(unit[0]):
+                queue.mine.update(unit)
+                return [item for f in unit for item in by_file[f]]
+        return []
+    items = claim_next()
+    while items:
+        following = []
+        for k, item in enumerate(items):
+            if k + 1 < len(items):
+                nextitem = items[k + 1]
+            else:               # claim the next unit before the last item, so its teardown knows what follows
+                following = claim_next()
+                nextitem = following[0] if following else None
+            item.config.hook.pytest_runtest_protocol(item=item, nextitem=nextitem)
+            if session.shouldfail:
+                raise session.Failed(session.shouldfail)
+            if session.shouldstop:
+                raise session.Interrupted(session.shouldstop)
+        items = following
+    session.config.hook.pytest_deselected(items=[item for f, file_items in by_file.items() if f not in queue.mine
+                                                 for item in file_items])
+    return True
 
 
 @pytest.fixture(scope='session')
@@ -105,24 +120,10 @@ def clean_build(request):
     return request.config.capacity_clean_build
 
 
-def pytest_collection_modifyitems(config, items):
-    spec = config.getoption('--shard')
-    if not spec:
-        return
-    try:
-        index, count = (int(v) for v in spec.split('/'))
-        assert 0 <= index < count
-    except (ValueError, AssertionError):
-        raise pytest.UsageError(f'--shard must be I/N with 0 <= I < N, got {spec!r}') from None
-    test_dir = os.path.dirname(__file__)
-
-    def file_of(item):
-        return os.path.relpath(str(item.path), test_dir)
-
-    shard = shard_of_files({file_of(item) for item in items}, count)
-    keep = [item for item in items if shard[file_of(item)] == index]
-    config.hook.pytest_deselected(items=[item for item in items if shard[file_of(item)] != index])
-    items[:] = keep
+def pytest_sessionfinish(session):
+    build = getattr(session.config, 'capacity_clean_build', None)
+    if build is not None:
+        build.close()
 
 
 # --- where the time goes: seconds per test file (setup + call + teardown), printed at the end -----------

@@ -5,7 +5,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from capacity_testing import REPO, run_experiments
+from capacity_testing import REPO, grasp_file, run_experiments
 
 pytestmark = pytest.mark.slow
 ARMS = ('left_arm', 'right_arm')
@@ -19,27 +19,8 @@ def bag_messages(bag, topic):
 
 
 @pytest.fixture(scope='module')
-def runs(tmp_path_factory):
-    """The module's experiments, side by side (each in its own ROS domain): both strategies 2.5 s at
-    pose 1 (the left arm holds less than half the weight there: 50 N < 58.9 N), the weak grip's
-    adaptive run of test_weak_grip_fails_the_run_with_its_grasp and the weak fixture's of
-    test_fixture_below_the_commanded_wrench_fails_the_run_with_overload."""
-    from concurrent.futures import ThreadPoolExecutor
-
-    from capacity_testing import spare_domain
-
-    out = tmp_path_factory.mktemp('experiment')
-    weak = tmp_path_factory.mktemp('weak_grip')
-    short = ('--strategy', 'adaptive', '--duration', '0.5', '--no-markers', '--object')
-    shorts = [(weak / 'weak', (*short, _grasp_file(weak, 'weak', 'parallel_gripper', grip_force=20.0))),
-              (weak / 'overload', (*short, _grasp_file(weak, 'fixture_2nm', 'fixture', moment_max=[2.0, 2.0, 2.0])))]
-    # the short runs one after the other in the spare domain, beside the long one (in the session's)
-    with ThreadPoolExecutor(2) as pool:
-        long_run = pool.submit(run_experiments, [(out, ('--duration', '2.5'))])
-        short_runs = pool.submit(lambda: [run_experiments([run], domain=spare_domain(1))[0] for run in shorts])
-        both, (weak_result, overload_result) = long_run.result()[0], short_runs.result()
-    return {'both': (out, both), 'weak': (weak / 'weak', weak_result),
-            'overload': (weak / 'overload', overload_result)}
+def runs(experiment_runs):
+    return experiment_runs
 
 
 @pytest.fixture(scope='module')
@@ -309,18 +290,6 @@ def test_the_bag_logs_each_stamped_message_at_its_stamp(both_strategies):
     assert len(lag) >= 2.0 * 40 and lag.min() >= -0.025 - 1e-9 and lag.max() < 2.0, (lag.min(), lag.max())
 
 
-def _grasp_file(tmp_path, name, grasp_type, **settings):
-    """config/object.yaml with the grasp ``grasp_type`` (fixture or parallel_gripper) and ``settings`` of it."""
-    import yaml
-
-    obj = yaml.safe_load((REPO / 'config' / 'object.yaml').read_text())
-    obj['grasp']['type'] = grasp_type
-    obj['grasp'][grasp_type].update(settings)
-    path = tmp_path / f'{name}.yaml'
-    path.write_text(yaml.safe_dump(obj))
-    return path
-
-
 def test_fixture_below_the_commanded_wrench_fails_the_run_with_overload(runs):
     """--object: adapters rated 2 Nm, below the balancing moment the lambda rule commands the right hand at
     pose 1 (2.7 Nm, its force_setpoint in the bag; the adapter sees more, 12 Nm about TCP x, the arms'
@@ -357,7 +326,7 @@ def test_bad_object_description_is_one_line_and_exit_2(tmp_path, capsys, gripper
     from capacity_bringup.experiment import parse_args
 
     path = (tmp_path / 'missing.yaml' if gripper is None
-            else _grasp_file(tmp_path, 'strong', 'parallel_gripper', **gripper))
+            else grasp_file(tmp_path, 'strong', 'parallel_gripper', **gripper))
     with pytest.raises(SystemExit) as exit_:
         parse_args(['--object', str(path), '--out', str(tmp_path / 'out')])
     err = capsys.readouterr().err
@@ -428,7 +397,7 @@ def test_a_controller_feedback_wrench_beyond_the_grasp_margin_is_refused(tmp_pat
     import yaml
     from capacity_bringup.experiment import parse_args
 
-    obj = _grasp_file(tmp_path, 'grip140', 'parallel_gripper', grip_force=140.0, margin=margin)
+    obj = grasp_file(tmp_path, 'grip140', 'parallel_gripper', grip_force=140.0, margin=margin)
     raw = yaml.safe_load((REPO / 'config' / 'controller.yaml').read_text())
     raw['controller']['feedback_wrench_max'] = 'auto'
     if scale is not None:

@@ -7,7 +7,6 @@ against /object/pose.
 import numpy as np
 import pytest
 
-from capacity_testing import run_experiments
 from test_experiment import bag_messages
 
 pytestmark = pytest.mark.slow
@@ -26,9 +25,10 @@ def _stamp(h):
 
 
 @pytest.fixture(scope='module')
-def bag(tmp_path_factory):
-    out = tmp_path_factory.mktemp('tf') / 'run'
-    run_experiments([out], '--strategy', 'adaptive', '--duration', '0.5', '--markers')
+def bag(experiment_runs):
+    """The default experiment's adaptive run (markers on, 2.5 s; experiment/conftest.py, shared with
+    test_experiment.py)."""
+    out, _ = experiment_runs['both']
     return out / 'adaptive'
 
 

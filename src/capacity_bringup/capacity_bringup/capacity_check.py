@@ -133,7 +133,7 @@ def pose_carriable(robot, pin_data, qs, directions, grasps, grasp_set, mass, gra
 
 
 def scenario_capacities(config: SimConfig, scenario: Scenario, sample_dt: float = 0.05,
-                        ) -> ScenarioCapacity:
+                        carriable: bool = True) -> ScenarioCapacity:
     """Settled configurations and ``capacity_core`` capacities along ``scenario``.
 
     Parameters
@@ -141,6 +141,9 @@ def scenario_capacities(config: SimConfig, scenario: Scenario, sample_dt: float 
     config : the simulation configuration (base and grasp poses, postures, object mass)
     scenario : the operator's plan
     sample_dt : s between path samples (IK warm-started from the previous sample)
+    carriable : also each pose's carriable mass per strategy (:func:`pose_carriable`, ``PoseCapacity.carriable``:
+        the law of every strategy, LPs included, at each pose); False leaves it empty (the path's checks need
+        only the capacities; it is about 60 % of the time of a 4-pose scenario)
     """
     import capacity_core
     built = build_model(config.model)
@@ -176,13 +179,14 @@ def scenario_capacities(config: SimConfig, scenario: Scenario, sample_dt: float 
     for name, _, end in scenario.pose_times():
         k = int(np.argmin(np.abs(ts - end)))
         c = {n: float(caps[n][k]) for n in built.arms}
-        carriable = pose_carriable(robot, pin_data, [qs[n][k] for n in built.arms], [dirs[n] for n in built.arms],
-                                   [desc.grasps[n] for n in built.arms], grasp_set, config.model.obj.mass,
-                                   weight / config.model.obj.mass, grasp_margin=desc.grasp.margin)
+        masses = {} if not carriable else pose_carriable(
+            robot, pin_data, [qs[n][k] for n in built.arms], [dirs[n] for n in built.arms],
+            [desc.grasps[n] for n in built.arms], grasp_set, config.model.obj.mass, weight / config.model.obj.mass,
+            grasp_margin=desc.grasp.margin)
         poses.append(PoseCapacity(pose=name, time=float(ts[k]),
                                   q={n: qs[n][k].copy() for n in built.arms}, capacity=c,
                                   limiting_joint={n: lim[n][k] for n in built.arms},
-                                  total=float(sum(c.values())), weight=weight, carriable=carriable))
+                                  total=float(sum(c.values())), weight=weight, carriable=masses))
     return ScenarioCapacity(scenario=scenario.name, weight=weight, poses=poses,
                             path=PathCapacity(t=ts, capacity=caps, q=qs))
 

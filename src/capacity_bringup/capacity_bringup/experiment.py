@@ -509,7 +509,7 @@ def preflight(args, strategies):
     config, scenario = load_inputs(None if args.scenario is None else str(args.scenario), str(args.sim_config),
                                    true_mass, args.object_description)
     try:
-        caps = scenario_capacities(config, scenario)
+        caps = scenario_capacities(config, scenario, carriable=False)     # the path's capacities only
     except ValueError as err:      # an unreachable pose: no strategy can be blamed for it
         raise ValueError(f'{err}; no strategy can run this scenario (check the poses with '
                          '`ros2 run capacity_bringup capacity_check <scenario>`)') from err

@@ -173,7 +173,7 @@ def random_scenario(seed: int, config: Optional[SimConfig] = None, n_poses: int 
         raw = _scenario_dict(seed, poses, hold, move, first_hold)
         scenario = scenario_from_dict(raw, f'random seed {seed}')
         try:   # the path in between must be reachable too (warm-started, as the arms move)
-            capacities = scenario_capacities(config, scenario, sample_dt=CHECK_DT)
+            capacities = scenario_capacities(config, scenario, sample_dt=CHECK_DT, carriable=False)
         except ValueError:
             continue
         return RandomScenario(seed=seed, scenario=scenario, raw=raw, poses=tuple(poses),
@@ -199,7 +199,7 @@ def classify(config: SimConfig, scenario: Scenario, sample_dt: float = CHECK_DT,
     from capacity_core.load_sharing import split_load
 
     if capacities is None:
-        caps = scenario_capacities(config, scenario, sample_dt=sample_dt)
+        caps = scenario_capacities(config, scenario, sample_dt=sample_dt, carriable=False)
     else:
         weight = config.model.obj.mass * float(-build_model(config.model).model.opt.gravity[2])
         if capacities.scenario != scenario.name or capacities.weight != weight or \

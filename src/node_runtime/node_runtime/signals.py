@@ -11,13 +11,14 @@ life. Three phases:
 - ROS set-up and running: :class:`StopSignals` (``node_runtime.runtime.run_node``);
 - non-node tools: :func:`interrupt_on_sigterm`.
 """
+import gc
 import importlib
 import os
 import signal
 import sys
 
 __all__ = ['STOP_SIGNALS', 'StopSignals', 'exit_on_interrupt', 'ignore_while_exiting', 'interrupt_on_sigterm',
-           'stop_requested', 'run_main', 'run_tool']
+           'stop_requested', 'run_main', 'run_tool', 'skip_the_final_collection']
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
@@ -54,6 +55,17 @@ def ignore_while_exiting():
         signal.signal(sig, signal.SIG_IGN)
 
 
+def skip_the_final_collection():
+    """Let the interpreter's exit skip collecting the objects alive now: its module teardown collects every
+    generation, which costs a process that loaded a numba kernel ~0.5 s of CPU (numba's and LLVM's object graphs;
+    measured 2.14 -> 1.60 CPU s for an import and one kernel load), every node of every run. ``gc.freeze`` moves
+    them to the permanent generation, which no collection visits; the exit is otherwise the usual one (atexit
+    handlers, streams flushed, objects freed by reference count). Called by :func:`run_main` and :func:`run_tool`
+    as their entry point returns or raises (the ROS context is destroyed by then, and the nodes' bags closed)."""
+    gc.disable()
+    gc.freeze()
+
+
 def _import_held(module_name):
     """Import ``module_name`` with SIGINT / SIGTERM held (blocked), then release them: a process a library starts
     during its import inherits the mask, so a Ctrl-C to the process group does not interrupt that child's
@@ -72,7 +84,10 @@ def run_main(module_name):
     ``run_node``, an orchestrator): :func:`exit_on_interrupt`, then import ``module_name`` (the heavy
     imports, signals held: :func:`_import_held`) and return its ``main()``."""
     exit_on_interrupt()
-    return _import_held(module_name).main()
+    try:
+        return _import_held(module_name).main()
+    finally:
+        skip_the_final_collection()
 
 
 def run_tool(module_name):
@@ -91,6 +106,8 @@ def run_tool(module_name):
         except KeyboardInterrupt:   # a second Ctrl-C while saying so
             pass
         return 0
+    finally:
+        skip_the_final_collection()
 
 
 class StopSignals:
