@@ -27,10 +27,10 @@ import capacity_core
 
 from pair_controller import ControllerGains, gains_from_dict, load_gains
 
-from .grasp import GraspMonitorSpec
+from .grasp_monitor_spec import GraspMonitorSpec
 from .hardware import HardwareSpec
 from .model import N_JOINTS, ArmSpec, GripperContact, ModelSpec, ObjectSpec
-from .operator import OperatorGains, PersonGains
+from .operator_gains import OperatorGains, PersonGains
 from .plant_mismatch import PlantMismatch
 
 __all__ = ['ConfigError', 'SimConfig', 'load_config', 'config_from_dict', 'repo_root', 'find_repo_root',
