@@ -229,28 +229,24 @@ class RosProbe:
 
 # --- shards: run_tests.sh runs the suite as parallel pytest processes, one ROS domain each -------------
 # Each process collects every test and claims whole test files (their module fixtures run once) from a queue
-# they share (--shard-queue DIR: a file claimed is a file created there, O_EXCL, so exactly one process runs
+# they share (--shard-queue=DIR: a file claimed is a file created there, O_EXCL, so exactly one process runs
 # it), longest first, each process taking the next unclaimed file when it is free: the processes end within
 # about one file of each other whatever the machine's speed (a static split by a table of measured times left
-# them 319 / 364 / 383 s apart on 2026-12-24). The order: the files' measured wall time (s, the mean of the
-# per-file tables at the end of two full runs on a fresh clone on this 2-core machine with 3 shards,
-# 2026-12-24 at dd06659 and cb4f4a4; files under 5 s count DEFAULT_FILE_SECONDS).
+# them 319 / 364 / 383 s apart on 2026-12-24). The order: the files' wall time (s) in a full fresh-clone run with
+# 3 shards on this 2-core machine (2026-12-24 at c0f66a0, 539 s wall, the machine at about half the speed it had
+# that morning: only the order matters); files under 10 s count DEFAULT_FILE_SECONDS.
 FILE_SECONDS = {
-    'experiment/test_experiment.py': 143, 'experiment/test_capacity_map.py': 84,
-    'workspace/test_ros2_fallback.py': 59, 'ros/test_capacity_node.py': 53,
-    'reliability/test_random_scenarios.py': 52, 'reliability/test_bad_input.py': 47, 'experiment/test_tf.py': 44,
-    'experiment/test_ctrl_c.py': 41, 'experiment/test_posture_experiment.py': 39,
-    'workspace/test_ctrl_c_any_moment.py': 39, 'experiment/test_optimal_experiment.py': 34,
-    'experiment/test_max_mass.py': 34, 'ros/test_load_sharing_node.py': 33, 'experiment/test_map_kernel.py': 21,
-    'ros/test_optimal_sharing.py': 20, 'experiment/test_mass_estimate.py': 19, 'reliability/test_parameters.py': 18,
-    'experiment/test_map_collisions.py': 18, 'ros/test_robot_description.py': 16,
-    'ros/test_load_weighing_node.py': 16, 'sim/test_node.py': 16, 'ros/test_pair_polytope_markers.py': 16,
-    'core/test_kernel_cache.py': 15, 'ros/test_polytope_markers.py': 14, 'reliability/test_node_faults.py': 14,
-    'experiment/test_bag_pipeline.py': 13, 'core/test_plot_polytopes.py': 12, 'ros/test_posture_node.py': 11,
-    'experiment/test_plot.py': 10, 'workspace/test_ros2_daemon.py': 10, 'workspace/test_ros2_lifecycle_cli.py': 9,
-    'reliability/test_load_sharing_faults.py': 9, 'ros/test_lifecycle_in_sim.py': 8, 'workspace/test_workspace.py': 8,
-    'core/test_polytope.py': 8, 'ros/test_load_sharing_lifecycle.py': 7, 'sim/test_render.py': 5,
-    'ros/test_free_run_ticks.py': 5,
+    'experiment/test_experiment.py': 175, 'reliability/test_random_scenarios.py': 175,
+    'workspace/test_ros2_fallback.py': 161, 'experiment/test_capacity_map.py': 148, 'reliability/test_bad_input.py': 79,
+    'ros/test_capacity_node.py': 68, 'ros/test_load_sharing_node.py': 54, 'experiment/test_max_mass.py': 53,
+    'workspace/test_ctrl_c_any_moment.py': 51, 'experiment/test_optimal_experiment.py': 38,
+    'experiment/test_ctrl_c.py': 35, 'experiment/test_posture_experiment.py': 30, 'ros/test_optimal_sharing.py': 29,
+    'reliability/test_parameters.py': 28, 'ros/test_pair_polytope_markers.py': 23, 'sim/test_node.py': 22,
+    'experiment/test_map_kernel.py': 18, 'experiment/test_mass_estimate.py': 18, 'ros/test_posture_node.py': 18,
+    'ros/test_robot_description.py': 18, 'reliability/test_node_faults.py': 17, 'ros/test_load_weighing_node.py': 16,
+    'ros/test_polytope_markers.py': 16, 'workspace/test_ros2_daemon.py': 16, 'experiment/test_plot.py': 15,
+    'workspace/test_ros2_lifecycle_cli.py': 14, 'experiment/test_bag_pipeline.py': 12, 'experiment/test_tf.py': 11,
+    'sim/test_render.py': 11, 'workspace/test_workspace.py': 11,
 }
 DEFAULT_FILE_SECONDS = 3
 
