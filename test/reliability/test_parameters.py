@@ -282,16 +282,23 @@ def test_unknown_parameters_are_named_in_a_warning(tmp_path, executable):
     known = 'rate_hz: 40' if executable == 'capacity_node' else 'object_mass: 8'
     params = tmp_path / 'params.yaml'
     params.write_text(f'{node}:\n  ros__parameters:\n    {known}\n    rate_hzz: 40.0\n    use_sim_time: false\n')
-    args = ['-r', '__ns:=/left_arm'] if executable == 'capacity_node' else ['-p', 'arm_discovery_timeout:=0.0']
+    # and the load-sharing node's former grasp_margin (now the object description's) is said where it went
+    args = ['-r', '__ns:=/left_arm'] if executable == 'capacity_node' else ['-p', 'arm_discovery_timeout:=0.0',
+                                                                             '-p', 'grasp_margin:=0.3']
     proc = subprocess.Popen(['ros2', 'run', 'capacity_ros', executable, '--ros-args', *args,
                              '--params-file', str(params), '-p', 'no_such_parameter:=1'],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, cwd=REPO, start_new_session=True)
     try:
         # the warning, and it runs (its first tick / watchdog says what it waits for)
         spinning = 'no joint state received yet' if executable == 'capacity_node' else 'no split yet'
-        found = _wait_for_lines(proc, ['unknown parameters', spinning])
+        moved = [] if executable == 'capacity_node' else ["'grasp_margin' is no longer a parameter"]
+        found = _wait_for_lines(proc, ['unknown parameters', spinning, *moved])
         line = found['unknown parameters']
-        assert 'WARN' in line and line.rstrip().endswith('no_such_parameter, rate_hzz'), line
+        names = 'no_such_parameter, rate_hzz' if executable == 'capacity_node' else \
+            'grasp_margin, no_such_parameter, rate_hzz'
+        assert 'WARN' in line and line.rstrip().endswith(names), line
+        for text in moved:
+            assert 'WARN' in found[text] and 'grasp.<type>.margin' in found[text], found[text]
         assert not any('Traceback' in v or 'use_sim_time' in v for v in found.values()), found
     finally:
         import os

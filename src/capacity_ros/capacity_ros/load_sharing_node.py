@@ -213,7 +213,9 @@ class LoadSharingNode(LifecycleNode):
         self.status = StatusReporter(self, 'load_sharing_node', hardware_id=','.join(self.arms))
         self.add_on_set_parameters_callback(self.on_set_parameters)
         self.add_post_set_parameters_callback(self.on_parameters_set)
-        warn_unknown_parameters(self)
+        warn_unknown_parameters(self, moved={
+            'grasp_margin': "the grasp margin is the object description's (object_description file, "
+                            "grasp.<type>.margin)"})
         if self.object_grasps is not None:
             self._warm_up_lp()
         if p['autostart']:

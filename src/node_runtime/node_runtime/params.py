@@ -125,16 +125,20 @@ def _as_float(param):
     return param
 
 
-def warn_unknown_parameters(node):
+def warn_unknown_parameters(node, moved=None):
     """Warn about values given to the node (params file, ``-p``) for parameters it does not have.
 
     Call it once the node has declared everything (its table, ``use_sim_time``, QoS overrides ...).
+    ``moved``: {former parameter: where its setting lives now}, said for such a name (an old params file).
     Returns the unknown names.
     """
     unknown = sorted(name for name in parameter_overrides(node) if not node.has_parameter(name))
     if unknown:
         node.get_logger().warning(f'unknown parameters ignored (misspelt? not parameters of {node.get_name()}): '
                                   + ', '.join(unknown))
+    for name in unknown:
+        if moved and name in moved:
+            node.get_logger().warning(f"'{name}' is no longer a parameter of {node.get_name()}: {moved[name]}")
     return unknown
 
 
