@@ -42,6 +42,7 @@ class RunResult:
     duration: float                 # s simulated (less than the scenario when until_stopped ended it)
     capacity_log: list              # (t, {arm: capacity}) of the 40 Hz updates
     splits: list                    # (t, TickSplit) of the 40 Hz updates: what LoadShare would publish
+    grasp_failures: dict            # {arm: failure} of the arms whose grasp failed (slip, overload, dropped); {}: held
 
 
 class _ArmsAsTheLawReadsThem:
@@ -75,29 +76,38 @@ def run_random(config, random_scenario, robot, duration=None, record_rate=200.0,
                until_stopped=False):
     """Run a random scenario with the adaptive (or ``strategy``) law; returns a RunResult.
 
-    The loop of DualArmSimulation.run (the law every 25 ms of sim time, a sample every 1 / ``record_rate`` s,
-    the first at the start), with the physics stepped in blocks between those instants (``step(n)``: the same
-    steps as n times ``step(1)``) and a sample holding only what the result needs (the commanded and applied
-    torques, the object and its target), so the numbers are those of ``sim.run(...)``. ``until_stopped``: end
-    the run at the first sample where every arm is stopped (after a reflex: brakes on, motors off, no event can
-    follow, nothing the law computes reaches the arms); what is kept is the start of the full run's record."""
+    The start of the real chain (dual_panda_sim in lockstep): the arms on their brakes for the first 25 ms
+    boundary, then the law's first split from that state applied and the brakes released (``start_braked``; a
+    start with the motors on at t = 0 overloaded the fixture at 0.021 s on 2 of 48 runs, which the chain never
+    does). Then the loop of DualArmSimulation.run (the law every 25 ms of sim time, a sample every
+    1 / ``record_rate`` s, the first at the release), with the physics stepped in blocks between those instants
+    (``step(n)``: the same steps as n times ``step(1)``) and a sample holding only what the result needs (the
+    commanded and applied torques, the object and its target). Times in the result (the law's log, the splits,
+    the reflexes) are on the scenario's clock, which starts at the release. ``until_stopped``: end the run at the
+    first sample where every arm is stopped (after a reflex: brakes on, motors off, no event can follow, nothing
+    the law computes reaches the arms); what is kept is the start of the full run's record."""
+    import dataclasses
+
     from capacity_core.load_sharing import split_load
     from dual_arm_sim.simulation import DualArmSimulation
 
     scenario = random_scenario.scenario
     law = SetpointLaw(robot, strategy)
-    sim = DualArmSimulation(config, scenario)
+    sim = DualArmSimulation(config, scenario, start_braked=True)
+    dt = sim.model.opt.timestep
+    sp_every = max(1, int(round(0.025 / dt)))
 
     def setpoints():
         for name, f in law(_ArmsAsTheLawReadsThem(sim)).items():
             sim.set_force_setpoint(name, f)
 
+    sim.step(sp_every)           # the braked first boundary
     setpoints()
+    sim.release_brakes()
+    t0 = sim.time
     duration = scenario.duration if duration is None else duration
-    dt = sim.model.opt.timestep
     n_total = int(round(duration / dt))
     every = max(1, int(round(1.0 / (record_rate * dt))))
-    sp_every = max(1, int(round(0.025 / dt)))
     block = int(np.gcd(every, sp_every))
     names = sim.arm_names
     adr = sim.built.object_qpos_adr
@@ -136,14 +146,18 @@ def run_random(config, random_scenario, robot, duration=None, record_rate=200.0,
         r = abs(ev.demanded) / sim.built.arms[ev.arm].tau_max[j]
         if r > peak:
             peak, peak_joint = float(r), f'{ev.arm}:{ev.joint}'
-    infeasible = [t for t, caps in law.log if not split_load(list(caps.values()), sim.weight).feasible]
+    log = [(round(t - t0, 9), caps) for t, caps in law.log]        # on the scenario's clock
+    infeasible = [t for t, caps in log if not split_load(list(caps.values()), sim.weight).feasible]
     err = np.linalg.norm(np.array(object_position) - np.array(target_position), axis=1)
-    return RunResult(seed=random_scenario.seed, reflexes=list(sim.events), peak_ratio=peak,
-                     peak_joint=peak_joint, peak_applied_ratio=applied_peak,
+    failures = {n: sim.grasp.failure_name(i) for i, n in enumerate(sim.arm_names)}
+    return RunResult(seed=random_scenario.seed,
+                     reflexes=[dataclasses.replace(e, time=round(e.time - t0, 9)) for e in sim.events],
+                     peak_ratio=peak, peak_joint=peak_joint, peak_applied_ratio=applied_peak,
                      max_object_error=float(err.max()), split_infeasible_updates=len(infeasible),
                      first_infeasible_update=infeasible[0] if infeasible else float('nan'),
-                     duration=k * dt, capacity_log=law.log,
-                     splits=[(t, split) for (t, _), split in zip(law.log, law.splits)])
+                     duration=k * dt, capacity_log=log,
+                     splits=[(t, split) for (t, _), split in zip(log, law.splits)],
+                     grasp_failures={n: f for n, f in failures.items() if f != 'none'})
 
 
 def verdict(pc):

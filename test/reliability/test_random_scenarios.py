@@ -56,6 +56,7 @@ def test_covered_paths_end_without_reflex_and_within_every_limit(runs):
     assert covered
     for rs, pc, r in covered:
         assert r.reflexes == [], (rs.seed, r.reflexes)
+        assert r.grasp_failures == {}, (rs.seed, r.grasp_failures)      # the hands held the box (no slip, overload)
         assert r.peak_ratio <= 1.0 and r.peak_applied_ratio <= 1.0, (rs.seed, r.peak_ratio)
         assert r.split_infeasible_updates == 0, rs.seed      # LoadShare.feasible all along
         assert r.max_object_error < 0.05, (rs.seed, r.max_object_error)
@@ -152,16 +153,16 @@ def test_the_split_warns_before_the_reflex(runs):
 
 def test_optimal_carries_every_path_the_lambda_rule_carries(sim_config, panda, runs):
     """The wrench-optimal split (capacity_core.optimal_split, as the node's strategy 'optimal') on the same
-    seeded paths: every path the lambda rule carries without reflex it carries too; the paths only it
+    seeded paths: every path the lambda rule carries (no reflex, the grasp held) it carries too; the paths only it
     carries are counted (printed)."""
     carried = {'both': 0, 'optimal only': 0, 'lambda only': 0, 'neither': 0}
     for rs, pc, r in runs:
         o = run_random(sim_config, rs, panda, strategy='optimal', until_stopped=True)
-        lam_ok, opt_ok = not r.reflexes, not o.reflexes
+        lam_ok, opt_ok = not r.reflexes and not r.grasp_failures, not o.reflexes and not o.grasp_failures
         carried[{(True, True): 'both', (False, True): 'optimal only', (True, False): 'lambda only',
                  (False, False): 'neither'}[(lam_ok, opt_ok)]] += 1
         if lam_ok:
-            assert opt_ok, (rs.seed, o.reflexes)
+            assert opt_ok, (rs.seed, o.reflexes, o.grasp_failures)
             assert o.max_object_error < 0.05, (rs.seed, o.max_object_error)
     print(f'\nrandom paths carried: {carried}')
     assert carried['lambda only'] == 0 and carried['both'] >= 10
@@ -219,7 +220,7 @@ def _last_split_before(run, t):
 
 def test_default_path_carried_with_a_positive_margin_all_along(default_path_runs):
     run = default_path_runs[12.0]
-    assert run.reflexes == [] and run.duration == pytest.approx(20.0)
+    assert run.reflexes == [] and run.grasp_failures == {} and run.duration == pytest.approx(20.0)
     assert all(_margin_positive(split) for _, split in run.splits)
     margins = [float(np.min(s.capacities - s.setpoints)) for _, s in run.splits]
     assert len(margins) == 801 and min(margins) > 5.0       # 40 Hz for 20 s; measured 7.5 N
