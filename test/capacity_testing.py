@@ -259,15 +259,15 @@ class FileQueue:
         os.makedirs(directory, exist_ok=True)
         self.mine = set()
 
-    def claim(self, path):
-        if path in self.mine:
-            return True
-        try:
-            os.close(os.open(os.path.join(self.directory, path.replace('/', '__')),
-                             os.O_CREAT | os.O_EXCL | os.O_WRONLY))
-        except FileExistsError:
-            return False
-        self.mine.add(path)
+    def claim(self, path, together=()):
+        """True if this process runs ``path`` (and the files ``together`` with it, which share its claim)."""
+        if path not in self.mine:
+            try:
+                os.close(os.open(os.path.join(self.directory, path.replace('/', '__')),
+                                 os.O_CREAT | os.O_EXCL | os.O_WRONLY))
+            except FileExistsError:
+                return False
+        self.mine.update((path, *together))
         return True
 
 

@@ -89,8 +89,7 @@ def pytest_runtestloop(session):
     def claim_next():
         """The items of the next unit this process claims (one file, or the files that share a run)."""
         for unit in units:
-            if queue.claim(unit[0]):
-                queue.mine.update(unit)
+            if queue.claim(unit[0], together=unit[1:]):
                 return [item for f in unit for item in by_file[f]]
         return []
     items = claim_next()

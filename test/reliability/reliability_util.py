@@ -104,7 +104,7 @@ def run_random(config, random_scenario, robot, duration=None, record_rate=200.0,
     sim.step(sp_every)           # the braked first boundary
     setpoints()
     sim.release_brakes()
-    t0 = sim.time
+    t0 = sim.release_time       # the scenario clock's zero
     duration = scenario.duration if duration is None else duration
     n_total = int(round(duration / dt))
     every = max(1, int(round(1.0 / (record_rate * dt))))

@@ -136,9 +136,8 @@ def warn_unknown_parameters(node, moved=None):
     if unknown:
         node.get_logger().warning(f'unknown parameters ignored (misspelt? not parameters of {node.get_name()}): '
                                   + ', '.join(unknown))
-    for name in unknown:
-        if moved and name in moved:
-            node.get_logger().warning(f"'{name}' is no longer a parameter of {node.get_name()}: {moved[name]}")
+    for name in sorted(set(unknown) & set(moved or ())):
+        node.get_logger().warning(f"'{name}' is no longer a parameter of {node.get_name()}: {moved[name]}")
     return unknown
 
 
