@@ -183,3 +183,36 @@ def test_run_sim_script_ctrl_c_stops_every_node(tmp_path):
     for sign in ('Failed to publish log message to rosout', 'Exception ignored', 'Failed to fini'):
         assert sign not in text, text
     wait_for(lambda: processes_with(proc.marker) == [], 10, 'every node to exit')
+
+
+@pytest.mark.parametrize('error', [RuntimeError, TypeError])
+def test_a_ctrl_c_turned_into_a_pybind_error_is_still_a_clean_stop(tmp_path, monkeypatch, capsys, error):
+    """A Ctrl-C raised inside a pybind11 call (rclpy converting a message) comes out as its RuntimeError or
+    TypeError ('Unable to convert call argument', seen in CI, the run's nodes left running): run_experiment stops
+    what it started and exits 0 as for any Ctrl-C."""
+    import signal
+    import sys
+
+    from capacity_bringup import experiment
+    from capacity_bringup.processes import INTERRUPTS, SUPERVISORS, Supervisor
+
+    run = Supervisor(tmp_path / 'logs')
+    child = run.start('sleeper', [sys.executable, '-c', 'import time; time.sleep(60)'])
+    handlers = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}   # main() installs its own
+
+    def broken(strategy, args, monitor):
+        INTERRUPTS.received = 'SIGINT'
+        raise error('Unable to convert call argument')
+    monkeypatch.setattr(experiment, 'run_strategy', broken)
+    monkeypatch.setattr(experiment, 'preflight', lambda args, strategies: ([], []))
+    try:
+        assert experiment.main(['--strategy', 'adaptive', '--out', str(tmp_path / 'out')]) == 0
+        assert child.poll() is not None and 'interrupted (SIGINT)' in capsys.readouterr().err
+    finally:
+        INTERRUPTS.received = None
+        if run in SUPERVISORS:
+            SUPERVISORS.remove(run)
+        if child.poll() is None:
+            child.kill()
+        for sig, handler in handlers.items():
+            signal.signal(sig, handler)

@@ -334,6 +334,7 @@ def _follow(strategy, args, run, sim, monitor):
                   '(Ctrl-C again abandons the run)', flush=True)
             with INTERRUPTS.deferred():
                 run.stop('dual_panda_sim')
+            INTERRUPTS.received = None   # that Ctrl-C was the end of the run, handled: not a stop of the tool
             break
         wall = time.monotonic() - t0
         share = monitor.share
@@ -597,15 +598,30 @@ def main(argv=None):
         return _main(argv)
     except KeyboardInterrupt as err:
         return _interrupted(str(err) or 'SIGINT')
+    except (RuntimeError, TypeError):
+        # a Ctrl-C raised inside a pybind11 call (rclpy converting a taken message) comes out as pybind's
+        # RuntimeError / TypeError ("Unable to convert call argument"): still the Ctrl-C it was (seen in CI)
+        if INTERRUPTS.received:
+            return _interrupted(INTERRUPTS.received)
+        _stop_every_process()
+        raise
+    except Exception:
+        _stop_every_process()      # whatever went wrong, no node of the run is left running
+        raise
+
+
+def _stop_every_process():
+    INTERRUPTS.ignore()
+    for run in SUPERVISORS:
+        run.stop_all()
 
 
 def _interrupted(signame):
     """Ctrl-C / SIGTERM: stop every process started (sim, chain, recorder last), report the bags."""
-    INTERRUPTS.ignore()   # finish the stop (each process: SIGINT, SIGKILL after 10 s)
+    _stop_every_process()   # each process: SIGINT, SIGKILL after 10 s; signals ignored until done
     procs = sum(len(run.procs) for run in SUPERVISORS)
     bags = []
     for run in SUPERVISORS:
-        run.stop_all()
         for name, proc in run.procs.items():
             if name == 'bag_recorder':
                 bag = next((a.split(':=', 1)[1] for a in proc.args if str(a).startswith('output:=')), None)
@@ -649,6 +665,9 @@ def _main(argv):
             summaries[strategy] = summary
             print(f'[{strategy}] {verdict(summary)}; figure {figure}', flush=True)
     except RuntimeError as err:
+        if INTERRUPTS.received:     # a Ctrl-C inside a pybind11 call (see main)
+            raise KeyboardInterrupt(INTERRUPTS.received) from err
+        _stop_every_process()
         print(f'error: {err}', file=sys.stderr)
         return 1
     finally:

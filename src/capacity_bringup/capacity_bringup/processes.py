@@ -30,6 +30,8 @@ class Interrupts:
     def __init__(self):
         self.depth = 0
         self.pending = None
+        self.received = None    # the name of the first signal received (a pybind11 call may turn its
+        #                         KeyboardInterrupt into a RuntimeError / TypeError: this says what it was)
 
     def install(self):
         for sig in (signal.SIGINT, signal.SIGTERM):
@@ -41,6 +43,7 @@ class Interrupts:
             signal.signal(sig, signal.SIG_IGN)
 
     def _on_signal(self, signum, frame):
+        self.received = self.received or signal.Signals(signum).name
         if self.depth:
             self.pending = signum
             return
