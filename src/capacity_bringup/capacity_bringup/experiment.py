@@ -32,7 +32,7 @@ import time
 from pathlib import Path
 
 from capacity_bringup.analysis import Verdict, load_run, summarize
-from capacity_bringup.processes import INTERRUPTS, SUPERVISORS, Supervisor
+from capacity_bringup.processes import INTERRUPTS, SUPERVISORS, Supervisor, stop_every_supervised
 from capacity_bringup.run_nodes import (ARMS, LOCKSTEP_PERIOD, RUN_STATS_FILE, SIM, ready_counts, run_nodes,
                                         stop_stages)
 from node_runtime.stamps import stamp_s
@@ -603,22 +603,16 @@ def main(argv=None):
         # RuntimeError / TypeError ("Unable to convert call argument"): still the Ctrl-C it was (seen in CI)
         if INTERRUPTS.received:
             return _interrupted(INTERRUPTS.received)
-        _stop_every_process()
+        stop_every_supervised()
         raise
     except Exception:
-        _stop_every_process()      # whatever went wrong, no node of the run is left running
+        stop_every_supervised()      # whatever went wrong, no node of the run is left running
         raise
-
-
-def _stop_every_process():
-    INTERRUPTS.ignore()
-    for run in SUPERVISORS:
-        run.stop_all()
 
 
 def _interrupted(signame):
     """Ctrl-C / SIGTERM: stop every process started (sim, chain, recorder last), report the bags."""
-    _stop_every_process()   # each process: SIGINT, SIGKILL after 10 s; signals ignored until done
+    stop_every_supervised()   # each process: SIGINT, SIGKILL after 10 s; signals ignored until done
     procs = sum(len(run.procs) for run in SUPERVISORS)
     bags = []
     for run in SUPERVISORS:
@@ -667,7 +661,7 @@ def _main(argv):
     except RuntimeError as err:
         if INTERRUPTS.received:     # a Ctrl-C inside a pybind11 call (see main)
             raise KeyboardInterrupt(INTERRUPTS.received) from err
-        _stop_every_process()
+        stop_every_supervised()
         print(f'error: {err}', file=sys.stderr)
         return 1
     finally:

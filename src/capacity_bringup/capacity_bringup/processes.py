@@ -18,8 +18,8 @@ import subprocess
 import time
 from pathlib import Path
 
-__all__ = ['Interrupts', 'INTERRUPTS', 'SUPERVISORS', 'Supervisor', 'stop_process_groups', 'stop_process_group',
-           'last_error_line']
+__all__ = ['Interrupts', 'INTERRUPTS', 'SUPERVISORS', 'Supervisor', 'stop_every_supervised', 'stop_process_groups',
+           'stop_process_group', 'last_error_line']
 
 
 class Interrupts:
@@ -63,6 +63,14 @@ class Interrupts:
 
 INTERRUPTS = Interrupts()
 SUPERVISORS = []   # every Supervisor of this process, so that an interrupt stops all of their processes
+
+
+def stop_every_supervised():
+    """Stop every process of every supervisor (Ctrl-C, or an error: nothing of a run is left running), the
+    orchestrator's own SIGINT / SIGTERM ignored from now on so the stop finishes."""
+    INTERRUPTS.ignore()
+    for run in SUPERVISORS:
+        run.stop_all()
 
 
 def stop_process_groups(procs, timeout=10.0):
