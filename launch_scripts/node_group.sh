@@ -14,11 +14,6 @@
 # are not left running in their own process groups: each gets SIGTERM when the script dies (the kernel's
 # parent-death signal, set by setpriv before it execs the member; kept across the member's own execs).
 group_pids=()
-if setpriv --help 2>/dev/null | grep -q -- --pdeathsig; then
-    member_prefix=(setpriv --pdeathsig TERM)
-else
-    member_prefix=()
-fi
 
 start_node() {
     set -m
@@ -50,6 +45,10 @@ wait_group() {
 }
 
 trap 'stop_group; exit 0' INT TERM HUP   # before the set-up: a Ctrl-C during it is a clean stop too
+case "$(setpriv --help 2>/dev/null || true)" in   # no pipe: under pipefail grep -q could SIGPIPE setpriv
+    *--pdeathsig*) member_prefix=(setpriv --pdeathsig TERM) ;;
+    *) member_prefix=() ;;
+esac
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST   # network rule: DDS never leaves loopback
 # The set-up in a process group of its own too: a Ctrl-C stops it with SIGTERM (its Pythons end without

@@ -15,6 +15,8 @@
 # Each capacity node gets config/capacity.yaml, then its ARGS_<arm>, then the command line's rules: a later -p
 # wins, over the file's per-arm sections too (the file lists them before its /** section).
 set -euo pipefail
+trap 'exit 0' INT TERM HUP   # first, before any command: a Ctrl-C before node_group.sh's own trap is a clean
+                             # stop too (untrapped, bash drops a SIGINT whose foreground child exits normally)
 # shellcheck source=node_group.sh
 source "$(dirname "${BASH_SOURCE[0]}")/node_group.sh"
 cell=${CELL:+/${CELL#/}}

@@ -6,6 +6,8 @@
 # Usage: launch_scripts/run_experiment.sh [--scenario FILE] [--strategy adaptive|constant|both]
 #                                         [--mass KG] [--out DIR] [--duration S]   (--help for all)
 set -euo pipefail
+trap 'exit 0' INT TERM HUP   # first, before any command: a Ctrl-C before node_group.sh's own trap is a clean
+                             # stop too (untrapped, bash drops a SIGINT whose foreground child exits normally)
 # The set-up and the workspace environment, then the orchestrator as the one member of a node group:
 # a Ctrl-C at any moment reaches this script, which passes it on (the orchestrator then stops its own
 # processes) and exits 0; otherwise the script exits with the orchestrator's code.

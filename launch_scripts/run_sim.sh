@@ -12,6 +12,8 @@
 # The sim runs until its duration (default: the scenario's; -p duration:=0: until Ctrl-C) and then
 # stops the others. Topics: see the README's Interface table.
 set -euo pipefail
+trap 'exit 0' INT TERM HUP   # first, before any command: a Ctrl-C before node_group.sh's own trap is a clean
+                             # stop too (untrapped, bash drops a SIGINT whose foreground child exits normally)
 # shellcheck source=node_group.sh
 source "$(dirname "${BASH_SOURCE[0]}")/node_group.sh"
 cd "$ROOT"

@@ -4,6 +4,7 @@ their defaults) and SIGINT goes to the whole group, as a terminal's Ctrl-C does,
 interpreter starting), 0.5 s (the imports) and 2 s (ROS starting or running); the three runs of one
 entry point go side by side."""
 import os
+import shutil
 import signal
 import subprocess
 import time
@@ -214,3 +215,34 @@ def test_a_killed_launch_script_takes_its_nodes_with_it(script, tmp_path):
         for pid in processes_with(proc.marker):
             os.kill(pid, signal.SIGKILL)
     assert left == [], f'{script}: members left running after the script was killed: {left}'
+
+
+@pytest.mark.parametrize('command', ['dirname', 'setpriv'])
+@pytest.mark.parametrize('script', ['run_capacity_nodes.sh', 'run_experiment.sh', 'run_sim.sh'])
+def test_a_ctrl_c_while_the_script_waits_on_its_first_commands_is_a_clean_stop(script, command, tmp_path):
+    """A launch script's first commands, before node_group.sh's trap: untrapped, bash drops a SIGINT whose
+    foreground child exits normally (it takes the child to have handled it; `setpriv --help | grep`) and dies
+    of one that comes during a `$(dirname ...)`. Seen once on a loaded CI machine: a SIGINT at 0.1 s was
+    lost and the run went on. Here the window is widened: ``command`` ignores SIGINT and takes 1 s."""
+    shims = tmp_path / 'shims'
+    shims.mkdir()
+    real = shutil.which(command)
+    (shims / command).write_text(f"#!/bin/sh\ntrap '' INT\nsleep 1\nexec {real} \"$@\"\n")
+    (shims / command).chmod(0o755)
+    tag = uuid.uuid4().hex
+    env = {**os.environ, 'PATH': f'{shims}:{os.environ["PATH"]}', 'CAPACITY_CTRL_C_TEST': tag}
+    log = tmp_path / 'out.log'
+    with open(log, 'w') as out:
+        proc = subprocess.Popen([SCRIPTS / script], stdout=out, stderr=subprocess.STDOUT, cwd=REPO, env=env,
+                                start_new_session=True)
+    try:
+        time.sleep(0.4)
+        os.killpg(proc.pid, signal.SIGINT)
+        try:
+            code = proc.wait(10)
+        except subprocess.TimeoutExpired:
+            code = 'still running'
+    finally:
+        for pid in processes_with(f'CAPACITY_CTRL_C_TEST={tag}'.encode()):
+            os.kill(pid, signal.SIGKILL)
+    assert code == 0, f'{script}, SIGINT while in {command}: exit {code}\n{log.read_text()[-2000:]}'
