@@ -9,16 +9,18 @@ import pytest
 from node_runtime.spin import spin_lean
 
 
-def _wake_ups(times, gap=0.001):
-    """How many separate wake-ups the callback times show (a new one after a silence longer than ``gap`` s)."""
-    return 1 + sum(1 for a, b in zip(times, times[1:]) if b - a > gap)
+def _wake_ups(taken):
+    """How many of the spin's wake-ups took messages, from ``len(got)`` as each ``until()`` check saw it (the spin
+    checks once per wake-up): counted, not guessed from the callbacks' time gaps, which a loaded machine stretches
+    inside one batch."""
+    return sum(1 for a, b in zip([0] + taken, taken) if b > a)
 
 
 @pytest.mark.parametrize('wake_period', [0.05, 0.0])
 def test_an_observer_takes_every_message_in_batches(context, wake_period):
     """60 messages, one every 5 ms: with a 50 ms wake period they arrive in batches, at most one wake-up per period
-    of the sending (measured: 0.3 s idle, 7 wake-ups; a loaded CI machine stretched it, 10), plus one at each end,
-    none lost, in order; without one the node wakes for most messages."""
+    of the sending plus one at each end (measured, idle: 0.32 s, 8 wake-ups taking 1, 9, 10, 9, 9, 10, 10, 2), none
+    lost, in order; without one the node wakes for every message (60)."""
     from rclpy.node import Node
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from std_msgs.msg import Int32
@@ -44,10 +46,16 @@ def test_an_observer_takes_every_message_in_batches(context, wake_period):
 
     thread = threading.Thread(target=send)
     thread.start()
-    spin_lean(node, until=lambda: len(got) >= 60 or time.monotonic() > deadline + 5.0, wake_period=wake_period)
+    taken = []
+
+    def until():
+        taken.append(len(got))
+        return len(got) >= 60 or time.monotonic() > deadline + 5.0
+
+    spin_lean(node, until=until, wake_period=wake_period)
     thread.join()
     assert [k for k, _ in got] == list(range(60))
-    wake_ups = _wake_ups([t for _, t in got])
+    wake_ups = _wake_ups(taken)
     if wake_period > 0.0:
         assert wake_ups <= math.ceil((span[1] - span[0]) / wake_period) + 2, (wake_ups, span[1] - span[0])
     else:

@@ -101,7 +101,6 @@ def spin_lean(node, until=None, serve_period=0.25, executor=None, wake_period=0.
                 pause = woke + wake_period - time.monotonic()
                 if pause > 0.0:
                     time.sleep(pause)
-                woke = time.monotonic()
             now = time.monotonic()
             if now >= next_serve:
                 next_serve = now + serve_period
@@ -114,6 +113,8 @@ def spin_lean(node, until=None, serve_period=0.25, executor=None, wake_period=0.
             ready_subs, ready_timers = wait_set.wait(subs, timers, (next_serve - time.monotonic()) * 1e9)
             if not context.ok():
                 return
+            if ready_subs or ready_timers:
+                woke = time.monotonic()  # the period runs from a take: after an idle wait, not at once again
             for s in ready_subs:
                 take_all(s)
             for t in ready_timers:
