@@ -26,6 +26,7 @@ setup(
             'plot_polytopes = capacity_bringup.executables:plot_polytopes',
             'render_run = capacity_bringup.executables:render_run',
             'max_mass = capacity_bringup.executables:max_mass',
+            'compose = capacity_bringup.executables:compose',
         ],
     },
 )

@@ -109,8 +109,10 @@ def test_ctrl_c_on_run_experiment_exits_0_without_traceback(interrupted_run):
 
 def test_ctrl_c_on_run_experiment_stops_every_child(interrupted_run):
     r = interrupted_run
-    # the sim, both capacity nodes, the load-sharing node and the recorder, each in its own session
-    assert len(r['children']) >= 5, r['children']
+    # the sim, the chain (both capacity nodes and the load-sharing node) and the observers (the recorder and the
+    # marker nodes): three processes (run_nodes.COMPOSED), each in its own session
+    assert len(r['children']) >= 3 and set(r['logs']) == {'dual_panda_sim.log', 'chain.log', 'observers.log'}, \
+        (r['children'], sorted(r['logs']))
     assert processes_with(r['marker']) == [], 'processes of the run left behind'
     for pid in r['children']:
         assert not Path(f'/proc/{pid}').exists() or 'Z' in Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1][:3]

@@ -43,7 +43,7 @@ def test_the_sim_waits_for_the_subscribers_the_table_has(tmp_path, options, stat
     names = [n.name for n in nodes]
     assert names[0] == 'bag_recorder' and names[-1] == 'dual_panda_sim'
     assert names.index('load_sharing_node') == len(names) - 2
-    assert stop_stages(nodes) == (['dual_panda_sim'], ['bag_recorder'])
+    assert stop_stages(nodes) == (['dual_panda_sim'], ['observers'])
     assert (('posture_node_left_arm' in names) == posture
             and ('pair_polytope_markers' in names) == ('--no-markers' not in options))
 
@@ -57,6 +57,34 @@ def test_a_row_is_its_ros2_run_command_line(tmp_path):
     sim = nodes['dual_panda_sim'].command()
     assert sim[-2:] == ['-p',
                         f"run_stats_file:={tmp_path / 'out' / 'logs' / 'adaptive' / 'dual_panda_sim.run_stats.json'}"]
+
+
+@pytest.mark.parametrize('options, chain, observers', [
+    ((), ['capacity_node_left_arm', 'capacity_node_right_arm', 'load_sharing_node'],
+     ['bag_recorder', 'polytope_markers_left_arm', 'polytope_markers_right_arm', 'pair_polytope_markers']),
+    (('--posture', '--no-markers'), ['capacity_node_left_arm', 'posture_node_left_arm', 'capacity_node_right_arm',
+                                     'posture_node_right_arm', 'load_sharing_node'], ['bag_recorder'])],
+    ids=['markers', 'posture'])
+def test_the_chain_and_the_observers_are_one_process_each(tmp_path, options, chain, observers):
+    """By default three processes: the recorder's and the markers' (started first, stopped last), the chain's,
+    the sim's alone (started last, stopped first); each composed row keeps its own ros2 run arguments."""
+    from capacity_bringup.run_nodes import processes
+
+    nodes = _table(tmp_path, *options)
+    procs = processes(nodes)
+    assert [(p.name, [m.name for m in p.members]) for p in procs] == [
+        ('observers', observers), ('chain', chain), ('dual_panda_sim', ['dual_panda_sim'])]
+    chain_proc = procs[1]
+    cmd = chain_proc.command()
+    assert cmd[:4] == ['ros2', 'run', 'capacity_bringup', 'compose']
+    expected = []
+    for member in chain_proc.members:
+        expected += [member.module, *member.command()[4:], '--']
+    assert cmd[4:] == expected
+    assert expected[0] == 'capacity_ros.capacity_node' and expected[1:4] == ['--ros-args', '-r', '__ns:=/left_arm']
+    assert procs[2].command() == nodes[-1].command()       # a process of one row is its own ros2 run line
+    alone = _table(tmp_path, '--no-compose', *options)
+    assert [p.name for p in processes(alone)] == [n.name for n in alone]
 
 
 def test_unequal_arms_are_refused():

@@ -134,7 +134,8 @@ def test_ctrl_c_at_any_moment_stops_cleanly(entry_point, tmp_path, request):
 @pytest.mark.parametrize('package', ['capacity_ros', 'dual_arm_sim', 'capacity_maps', 'capacity_bringup'])
 def test_every_executable_of_a_node_runtime_package_starts_with_exit_on_interrupt(package, monkeypatch):
     """What the fallback `ros2 run` relies on when it holds SIGINT / SIGTERM across its exec of them:
-    each console_script goes through node_runtime.signals.run_main / run_tool, to its module's main()."""
+    each console_script goes through node_runtime.signals.run_main / run_tool, to its module's main() (its
+    package's, or node_runtime's: capacity_bringup's compose)."""
     import importlib
     import re
     from importlib.metadata import distribution
@@ -153,7 +154,7 @@ def test_every_executable_of_a_node_runtime_package_starts_with_exit_on_interrup
         started.clear()
         script.load()()
         assert started[0] == 'exit_on_interrupt' and started[-1] == 'main', (script, started)
-        assert started[1].startswith(package + '.'), (script, started)
+        assert started[1].startswith((package + '.', 'node_runtime.')), (script, started)
 
 
 def test_the_fallback_execs_a_node_runtime_executable_with_the_signals_held(monkeypatch):

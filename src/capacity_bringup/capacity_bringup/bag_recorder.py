@@ -18,6 +18,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from node_runtime.params import ParameterError, declare_parameters, warn_unknown_parameters
+from node_runtime.compose import Component
 from node_runtime.runtime import run_node
 from node_runtime.spin import spin_observer, wake_period_parameter
 from capacity_bringup.bag import TRANSIENT_LOCAL_TOPICS, BagWriter, experiment_topics, message_class
@@ -97,6 +98,9 @@ def cdr_stamp_ns(data):
         return None
     sec, nanosec = struct.unpack_from('<iI' if data[1] == 1 else '>iI', data, 4)
     return sec * 1_000_000_000 + nanosec
+
+
+COMPONENT = Component(BagRecorder, cleanup=BagRecorder.close)   # composable: node_runtime.compose
 
 
 def main(args=None):

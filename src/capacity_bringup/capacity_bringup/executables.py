@@ -34,3 +34,8 @@ def render_run():
 def max_mass():
     return run_tool('capacity_bringup.max_mass')
 
+
+
+def compose():
+    """Several nodes in one process (node_runtime.compose; run_experiment's chain and observers)."""
+    return run_main('node_runtime.compose')

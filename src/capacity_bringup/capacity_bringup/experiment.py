@@ -33,8 +33,8 @@ from pathlib import Path
 
 from capacity_bringup.analysis import Verdict, load_run, summarize
 from capacity_bringup.processes import INTERRUPTS, SUPERVISORS, Supervisor, stop_every_supervised
-from capacity_bringup.run_nodes import (ARMS, LOCKSTEP_PERIOD, RUN_STATS_FILE, SIM, ready_counts, run_nodes,
-                                        stop_stages)
+from capacity_bringup.run_nodes import (ARMS, LOCKSTEP_PERIOD, RUN_STATS_FILE, SIM, processes, ready_counts,
+                                        run_nodes, stop_stages)
 from node_runtime.stamps import stamp_s
 from capacity_core.load_sharing import ADAPTIVE, CONSTANT, OPTIMAL, STRATEGIES
 from dual_arm_sim.config import load_config, repo_root
@@ -63,6 +63,8 @@ def _parser(root):
                         help='run the force polytope marker nodes (per arm and /pair/force_polytope, off the '
                              '40 Hz path; lockstep does not wait for them) and record their MarkerArrays in the '
                              'bags, for Foxglove / RViz (default: on)')
+    parser.add_argument('--compose', action=argparse.BooleanOptionalAction, default=True, help='the chain in one '
+                        'process, recorder and markers in another (node_runtime.compose); --no-compose: one per node')
     parser.add_argument('--video', action='store_true',
                         help='also render <strategy>.mp4 per run and comparison.mp4 (MuJoCo offscreen, from the bags)')
     parser.add_argument('--mass', type=float, default=None,
@@ -299,9 +301,9 @@ def _start_nodes(strategy, run, nodes, monitor):
     # of every sim start); a MUJOCO_GL of the user's is kept
     env = {'PYTHONUNBUFFERED': '1', 'MUJOCO_GL': os.environ.get('MUJOCO_GL', 'disable')}
     sim = next(n for n in nodes if n.role == SIM)
-    for node in nodes:
-        if node is not sim:
-            run.start(node.name, node.command(), env)
+    for proc in processes(nodes):
+        if sim not in proc.members:
+            run.start(proc.name, proc.command(), env)
     counts = ready_counts(nodes)
     deadline = time.monotonic() + 60.0
     while not monitor.ready(counts):
@@ -350,7 +352,7 @@ def _follow(strategy, args, run, sim, monitor):
 
 
 def _stop(strategy, args, run, sim, monitor):
-    """Stop every node after the run; RuntimeError if the run itself is broken. Returns (CPU s per node
+    """Stop every node after the run; RuntimeError if the run itself is broken. Returns (CPU s per process
     before the stop, {node: exit code} of the nodes that did not stop cleanly)."""
     timed_out = sim.poll() is None
     monitor.spin(1.0)   # the recorder drains the last messages
@@ -361,7 +363,7 @@ def _stop(strategy, args, run, sim, monitor):
         raise RuntimeError(f'[{strategy}] the simulation did not finish within {args.wall_timeout} s '
                            f'(see {run.log_dir})')
     bad = {n: c for n, c in codes.items() if c not in (0, -signal.SIGINT)}
-    if bad.keys() & failed_during_run or 'bag_recorder' in bad:   # the run itself is broken
+    if bad.keys() & (failed_during_run | set(run.last)):   # the run itself is broken (the recorder's process too)
         raise RuntimeError(f'[{strategy}] {run.causes(bad)} (logs: {run.log_dir})')
     # A node that exited uncleanly only when stopped after the run (hung on Ctrl-C and killed, or a
     # crash in its shutdown) did its part; the run and its bag stand, and the summary says so.
@@ -411,7 +413,7 @@ def _summarize(strategy, args, run, bag, cpu, unclean):
             print(f'warning: [{strategy}] no run statistics from the simulation ({run.log_dir / RUN_STATS_FILE}): '
                   'lockstep timeouts unknown', file=sys.stderr, flush=True)
         summary['unclean_stops'] = {n: int(c) for n, c in unclean.items()}
-        summary['cpu_seconds'] = cpu    # per node, at the end of the run (before the stop)
+        summary['cpu_seconds'] = cpu    # per process, at the end of the run (before the stop)
         from capacity_bringup.plot import plot_run   # matplotlib: only once a run is summarised (0.3 s of imports)
 
         figure = plot_run(series, args.out / f'{strategy}.png')
@@ -616,12 +618,10 @@ def _interrupted(signame):
     procs = sum(len(run.procs) for run in SUPERVISORS)
     bags = []
     for run in SUPERVISORS:
-        for name, proc in run.procs.items():
-            if name == 'bag_recorder':
-                bag = next((a.split(':=', 1)[1] for a in proc.args if str(a).startswith('output:=')), None)
-                if bag:
-                    closed = (Path(bag) / 'metadata.yaml').is_file()
-                    bags.append(f"{bag} ({'closed, metadata.yaml written' if closed else 'NOT closed'})")
+        for proc in run.procs.values():   # the recorder's process: its output:= parameter
+            for bag in (a.split(':=', 1)[1] for a in proc.args if str(a).startswith('output:=')):
+                closed = (Path(bag) / 'metadata.yaml').is_file()
+                bags.append(f"{bag} ({'closed, metadata.yaml written' if closed else 'NOT closed'})")
     print(f'\ninterrupted ({signame}): stopped the {procs} processes started'
           + (f'; bags: {", ".join(bags)}' if bags else ''), file=sys.stderr, flush=True)
     return 0

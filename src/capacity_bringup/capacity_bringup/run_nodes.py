@@ -14,7 +14,9 @@ first, so it records everything; the simulation last, once every subscriber is t
 :func:`stop_stages` the names the supervisor stops first (the simulation) and last (the recorder);
 :func:`ready_counts` the subscriber counts the orchestrator waits for before it starts the simulation.
 Each row's :meth:`NodeSpec.command` is its ``ros2 run`` command line: remapped namespace, params files,
-then the ``-p`` parameters in the table's order.
+then the ``-p`` parameters in the table's order. :func:`processes` groups the rows into processes: by default the
+chain's rows in one, the recorder's and the markers' in another (:data:`COMPOSED`, node_runtime.compose), each row
+with its own arguments; ``--one-process-per-node``: a process per row.
 """
 import dataclasses
 import math
@@ -26,10 +28,13 @@ LOCKSTEP_PERIOD = 0.025   # s: one boundary per capacity tick (40 Hz); passed to
 LOCKSTEP_TIMEOUT = 10.0   # s wall: a deterministic run waits for each split rather than continue with held setpoints
 RECORDER, OBSERVER, CHAIN, SIM = 'recorder', 'observer', 'chain', 'sim'   # roles, in start order
 RUN_STATS_FILE = 'dual_panda_sim.run_stats.json'   # in the run's log folder: the sim's run statistics
+#: run_experiment's processes (node_runtime.compose): the chain in one, the recorder and the markers in another, the
+#: sim alone; each delivery to another process costs the 2-core lockstep loop a middleware wake-up there
+COMPOSED = {CHAIN: 'chain', RECORDER: 'observers', OBSERVER: 'observers'}
 
 __all__ = ['ARMS', 'LOCKSTEP_PERIOD', 'LOCKSTEP_TIMEOUT', 'RUN_STATS_FILE', 'RECORDER', 'OBSERVER', 'CHAIN', 'SIM',
-           'NodeSpec', 'run_nodes', 'start_order', 'stop_stages', 'subscriber_counts', 'ready_counts', 'start_hold',
-           'posture_per_boundary']
+           'COMPOSED', 'NodeSpec', 'ProcessSpec', 'processes', 'run_nodes', 'start_order', 'stop_stages',
+           'subscriber_counts', 'ready_counts', 'start_hold', 'posture_per_boundary']
 
 
 @dataclasses.dataclass(frozen=True)
@@ -41,7 +46,8 @@ class NodeSpec:
     them); ``subscribes``: the topics of the start-up checks it subscribes (``/<arm>/joint_states`` and
     ``/clock``, which the sim waits for, ``/<arm>/capacity``, which the orchestrator waits for too);
     ``lockstep_waits``: whether the sim's lockstep boundary waits for what it computes; ``role``: recorder,
-    observer, chain or sim (the start order, see the module doc)."""
+    observer, chain or sim (the start order, see the module doc); ``process``: the name of the process it shares
+    with the rows of the same name (None: a process of its own, named as the row)."""
 
     name: str
     package: str
@@ -52,6 +58,12 @@ class NodeSpec:
     parameters: Tuple[Tuple[str, object], ...] = ()
     subscribes: Tuple[str, ...] = ()
     lockstep_waits: bool = False
+    process: Optional[str] = None
+
+    @property
+    def module(self):
+        """The node's Python module (its COMPONENT, for node_runtime.compose)."""
+        return f'{self.package}.{self.executable}'
 
     def ros_args(self):
         args = [] if self.namespace is None else ['-r', f'__ns:={self.namespace}']
@@ -63,6 +75,31 @@ class NodeSpec:
 
     def command(self):
         return ['ros2', 'run', self.package, self.executable, '--ros-args', *self.ros_args()]
+
+
+@dataclasses.dataclass(frozen=True)
+class ProcessSpec:
+    """One process of a run: a row alone (its ``ros2 run``), or rows composed in one process (``ros2 run
+    capacity_bringup compose``, node_runtime.compose: each row's arguments its own)."""
+
+    name: str
+    members: Tuple[NodeSpec, ...]
+
+    def command(self):
+        if len(self.members) == 1:
+            return self.members[0].command()
+        cmd = ['ros2', 'run', 'capacity_bringup', 'compose']
+        for member in self.members:
+            cmd += [member.module, '--ros-args', *member.ros_args(), '--']
+        return cmd
+
+
+def processes(nodes):
+    """The processes of ``nodes``, in the rows' order: the rows of one ``process`` together, where the first is."""
+    groups: Dict[str, list] = {}
+    for node in nodes:
+        groups.setdefault(node.process or node.name, []).append(node)
+    return [ProcessSpec(name, tuple(rows)) for name, rows in groups.items()]
 
 
 def subscriber_counts(nodes):
@@ -86,8 +123,10 @@ def start_order(nodes):
 
 
 def stop_stages(nodes):
-    """(names stopped first: the sim, names stopped last: the recorder); the rest in between, at once."""
-    return ([n.name for n in nodes if n.role == SIM], [n.name for n in nodes if n.role == RECORDER])
+    """(processes stopped first: the sim's, processes stopped last: the recorder's); the rest in between, at once."""
+    procs = processes(nodes)
+    return ([p.name for p in procs if any(n.role == SIM for n in p.members)],
+            [p.name for p in procs if any(n.role == RECORDER for n in p.members)])
 
 
 def _sim_start_counts(nodes):
@@ -148,6 +187,8 @@ def run_nodes(strategy, args, bag, log_dir):
                           + (('object_description', args.object_description), ('hand_moments', not args.ideal)),
                           subscribes=clock + capacities, lockstep_waits=True))
     nodes.append(_sim_node(args, nodes, log_dir))
+    if getattr(args, 'compose', True):
+        nodes = [dataclasses.replace(n, process=COMPOSED.get(n.role)) for n in nodes]
     return start_order(nodes)
 
 

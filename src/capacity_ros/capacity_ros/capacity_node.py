@@ -30,6 +30,7 @@ import capacity_core
 from capacity_ros.arm_node import ArmNode, arm_name
 from node_runtime.params import ParameterError, declare_parameters, warn_unknown_parameters
 from capacity_ros.robot_params import base_frame_of, robot_from_parameters, robot_parameters
+from node_runtime.compose import Component
 from node_runtime.runtime import run_node
 from node_runtime.spin import spin_lean
 
@@ -217,6 +218,9 @@ class CapacityNode(ArmNode):
         return {'published': self.published, 'accepted_samples': self.input.accepted,
                 'rejected_samples': self.input.rejected,
                 'last_compute_time_s': f'{self.last_compute_time:.2e}'}
+
+
+COMPONENT = Component(CapacityNode)   # composable: node_runtime.compose
 
 
 def main(args=None):

@@ -67,8 +67,8 @@ from capacity_ros.arm_capacity_msg import load_sample, rotation_or_identity, wre
 from capacity_ros.diagnostics import StatusReporter
 from node_runtime.lifecycle import guard_change_state, logged_transition
 from node_runtime.params import ParameterError, choice_problem, declare_parameters, warn_unknown_parameters
+from node_runtime.compose import Component
 from node_runtime.runtime import run_node
-from node_runtime.spin import spin_lean
 from node_runtime.stamps import header_ns, stamp_ns
 
 CAPACITY_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -684,15 +684,12 @@ class LoadSharingNode(LifecycleNode):
         return values
 
 
-def spin_until_configuration_error(node, executor=None):
-    """Spin; a configuration problem found after discovery (see on_discovery_deadline) ends the node."""
-    spin_lean(node, until=lambda: node.discovery_error is not None, executor=executor)
-    if node.discovery_error is not None:
-        raise node.discovery_error
+# a configuration problem found after discovery (see on_discovery_deadline) ends the node (and its process)
+COMPONENT = Component(LoadSharingNode, error=lambda node: node.discovery_error)
 
 
 def main(args=None):
-    run_node(LoadSharingNode, 'load_sharing_node', args, spin=spin_until_configuration_error)
+    run_node(LoadSharingNode, 'load_sharing_node', args, spin=COMPONENT.spin)
 
 
 if __name__ == '__main__':

@@ -52,6 +52,7 @@ from capacity_ros.arm_capacity_msg import force_jacobian, tcp_pose, wrench_polyt
 from capacity_ros.diagnostics import StatusReporter
 from capacity_ros.polytope_markers import delete_marker, mesh_marker, vertical_arrow_marker
 from node_runtime.params import ParameterError, declare_parameters, warn_unknown_parameters
+from node_runtime.compose import Component
 from node_runtime.runtime import run_node
 from node_runtime.spin import spin_observer, wake_period_parameter
 from node_runtime.stamps import NS, header_ns
@@ -285,6 +286,9 @@ class PairPolytopeMarkersNode(Node):
     def diagnostic_values(self):
         return {'published': self.published, 'rejected_capacities': self.rejected,
                 'last_compute_time_s': f'{self.last_compute_time:.2e}'}
+
+
+COMPONENT = Component(PairPolytopeMarkersNode)   # composable: node_runtime.compose
 
 
 def main(args=None):

@@ -52,6 +52,7 @@ import capacity_core
 from capacity_ros.arm_node import ArmNode, arm_name
 from node_runtime.params import ParameterError, declare_parameters, warn_unknown_parameters
 from capacity_ros.robot_params import base_frame_of, robot_from_parameters, robot_parameters
+from node_runtime.compose import Component
 from node_runtime.runtime import run_node
 from node_runtime.spin import spin_observer, wake_period_parameter
 
@@ -265,6 +266,9 @@ class PolytopeMarkersNode(ArmNode):
         return {'published': self.published, 'accepted_samples': self.input.accepted,
                 'rejected_samples': self.input.rejected,
                 'last_compute_time_s': f'{self.last_compute_time:.2e}'}
+
+
+COMPONENT = Component(PolytopeMarkersNode)   # composable: node_runtime.compose
 
 
 def main(args=None):

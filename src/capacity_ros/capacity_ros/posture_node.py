@@ -34,6 +34,7 @@ from capacity_core.posture import PostureOptimizer
 from capacity_ros.arm_node import ArmNode, arm_name
 from node_runtime.params import ParameterError, declare_parameters, warn_unknown_parameters
 from capacity_ros.robot_params import robot_from_parameters, robot_parameters
+from node_runtime.compose import Component
 from node_runtime.runtime import run_node
 from node_runtime.spin import spin_lean
 
@@ -153,6 +154,9 @@ class PostureNode(ArmNode):
             values.update(capacity_N=f'{self.last.capacity:.2f}', barrier_N=f'{self.last.barrier:.2f}',
                           gradient_N_per_rad=f'{self.last.gradient:.2f}', step_rad=f'{self.last.s:.4f}')
         return values
+
+
+COMPONENT = Component(PostureNode)   # composable: node_runtime.compose
 
 
 def main(args=None):

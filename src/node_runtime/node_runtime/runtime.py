@@ -20,7 +20,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.signals import SignalHandlerOptions
 
 from node_runtime._rclpy_private import RCLError
-from node_runtime.spin import new_executor, spin as spin_default
+from node_runtime.spin import new_executor, release_executor, spin as spin_default
 from node_runtime.params import ParameterError
 from node_runtime.signals import StopSignals, ignore_while_exiting
 
@@ -70,6 +70,7 @@ def run_node(make_node, name, args=None, spin=None, cleanup=None):
     Parameters
     ----------
     make_node : callable () -> rclpy.node.Node
+        or a :class:`node_runtime.compose.NodeGroup` (several nodes of one process, spun and destroyed together).
     name : str
         Logger name for start-up errors.
     spin : callable (node, executor=...) -> None
@@ -140,8 +141,7 @@ def run_node(make_node, name, args=None, spin=None, cleanup=None):
         stop.phase = 'stopping'
         _watch_teardown()
         if executor is not None:
-            executor.remove_node(node)
-            executor.shutdown(timeout_sec=0.0)
+            release_executor(executor, node)
         if node is not None:
             if rclpy.ok():
                 if cleanup is not None:

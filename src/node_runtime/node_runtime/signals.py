@@ -18,7 +18,7 @@ import signal
 import sys
 
 __all__ = ['STOP_SIGNALS', 'StopSignals', 'exit_on_interrupt', 'ignore_while_exiting', 'interrupt_on_sigterm',
-           'stop_requested', 'run_main', 'run_tool', 'skip_the_final_collection']
+           'stop_requested', 'run_main', 'run_tool', 'skip_the_final_collection', 'import_held']
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
@@ -66,7 +66,7 @@ def skip_the_final_collection():
     gc.freeze()
 
 
-def _import_held(module_name):
+def import_held(module_name):
     """Import ``module_name`` with SIGINT / SIGTERM held (blocked), then release them: a process a library starts
     during its import inherits the mask, so a Ctrl-C to the process group does not interrupt that child's
     interpreter start-up (mujoco's import runs glfw's library probe, a ``python -c``: its KeyboardInterrupt
@@ -82,10 +82,10 @@ def _import_held(module_name):
 def run_main(module_name):
     """The console_scripts target of an executable that handles the signals itself (a node's
     ``run_node``, an orchestrator): :func:`exit_on_interrupt`, then import ``module_name`` (the heavy
-    imports, signals held: :func:`_import_held`) and return its ``main()``."""
+    imports, signals held: :func:`import_held`) and return its ``main()``."""
     exit_on_interrupt()
     try:
-        return _import_held(module_name).main()
+        return import_held(module_name).main()
     finally:
         skip_the_final_collection()
 
@@ -96,7 +96,7 @@ def run_tool(module_name):
     suite's clean stop: ``<tool>: interrupted`` on stderr, exit code 0, no traceback (a tool that catches it to
     write what it has done so far returns 0 itself)."""
     exit_on_interrupt()
-    main = _import_held(module_name).main
+    main = import_held(module_name).main
     interrupt_on_sigterm()
     try:
         return main()

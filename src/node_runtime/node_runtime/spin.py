@@ -25,8 +25,8 @@ from rclpy.executors import (ExternalShutdownException, ShutdownException, Singl
 
 from node_runtime._rclpy_private import LeanWaitSet, call_timer_if_ready, take_all
 
-__all__ = ['spin', 'spin_lean', 'spin_observer', 'wake_period_parameter', 'serve_ready', 'new_executor', 'InputWait',
-           'take_over']
+__all__ = ['spin', 'spin_lean', 'spin_observer', 'wake_period_parameter', 'serve_ready', 'new_executor', 'nodes_of',
+           'release_executor', 'InputWait', 'take_over']
 
 
 class _Lean(CallbackGroup):
@@ -60,8 +60,21 @@ def new_executor(node):
     installed: a Ctrl-C then shuts the context down from rclpy's thread, and an executor being built on it
     fails half-way, its ``__del__`` printing a traceback; seen in CI)."""
     executor = SingleThreadedExecutor(context=node.context)
-    executor.add_node(node)
+    for member in nodes_of(node):
+        executor.add_node(member)
     return executor
+
+
+def nodes_of(node):
+    """The rclpy nodes of ``node``: itself, or a :class:`node_runtime.compose.NodeGroup`'s."""
+    return getattr(node, 'nodes', None) or [node]
+
+
+def release_executor(executor, node):
+    """Take ``node`` (or a group's nodes) out of ``executor`` and shut it down."""
+    for member in nodes_of(node):
+        executor.remove_node(member)
+    executor.shutdown(timeout_sec=0.0)
 
 
 def spin(node, executor=None):
@@ -73,8 +86,7 @@ def spin(node, executor=None):
             executor.spin_once()
     finally:
         if own:
-            executor.remove_node(node)
-            executor.shutdown(timeout_sec=0.0)
+            release_executor(executor, node)
 
 
 def spin_lean(node, until=None, serve_period=0.25, executor=None, wake_period=0.0):
@@ -121,8 +133,7 @@ def spin_lean(node, until=None, serve_period=0.25, executor=None, wake_period=0.
                 call_timer_if_ready(t)
     finally:
         if own:
-            executor.remove_node(node)
-            executor.shutdown(timeout_sec=0.0)
+            release_executor(executor, node)
 
 
 def spin_observer(node, executor=None):
