@@ -72,17 +72,23 @@ class Procs:
                 p.wait()
 
 
-def run_node(lockstep, rtf, duration, extra=()):
-    """One run of the sim node beside the capacity chain; returns a dict of the node's report."""
+def run_node(lockstep, rtf, duration, extra=(), compose=False):
+    """One run of the sim node beside the capacity chain (``compose``: the chain's three nodes in one process,
+    node_runtime.compose, as run_experiment runs them); returns a dict of the node's report."""
     cfg = REPO / 'config'
     logs = Path(tempfile.mkdtemp(prefix='bench-sim-node-'))
     procs = Procs(logs)
+    chain = [('capacity_ros', 'capacity_node', ['-r', f'__ns:=/{arm}', '--params-file', str(cfg / 'capacity.yaml'),
+                                                '-p', 'use_sim_time:=true']) for arm in ('left_arm', 'right_arm')]
+    chain.append(('capacity_ros', 'load_sharing_node', ['--params-file', str(cfg / 'load_sharing.yaml'),
+                                                        '-p', 'use_sim_time:=true']))
     try:
-        for arm in ('left_arm', 'right_arm'):
-            procs.start(f'cap_{arm}', 'capacity_ros', 'capacity_node', '--ros-args', '-r', f'__ns:=/{arm}',
-                        '--params-file', str(cfg / 'capacity.yaml'), '-p', 'use_sim_time:=true')
-        procs.start('load_sharing', 'capacity_ros', 'load_sharing_node', '--ros-args', '--params-file',
-                    str(cfg / 'load_sharing.yaml'), '-p', 'use_sim_time:=true')
+        if compose:
+            procs.start('chain', 'capacity_bringup', 'compose',
+                        *[a for pkg, exe, args in chain for a in (f'{pkg}.{exe}', '--ros-args', *args, '--')])
+        else:
+            for k, (pkg, exe, args) in enumerate(chain):
+                procs.start(f'{exe}_{k}', pkg, exe, '--ros-args', *args)
         t0 = time.monotonic()
         sim = procs.start('sim', 'dual_arm_sim', 'dual_panda_sim', '--ros-args',
                           '-p', f'lockstep:={"true" if lockstep else "false"}',
@@ -104,9 +110,10 @@ def run_node(lockstep, rtf, duration, extra=()):
             'reflex': 'REFLEX' in text, 'logs': str(logs), 'sim_t': sim_t}
 
 
-def run_experiment(duration):
+def run_experiment(duration, compose=True):
     out = Path(tempfile.mkdtemp(prefix='bench-experiment-')) / 'out'
-    args = ['ros2', 'run', 'capacity_bringup', 'run_experiment', '--strategy', 'adaptive', '--out', str(out)]
+    args = ['ros2', 'run', 'capacity_bringup', 'run_experiment', '--strategy', 'adaptive', '--out', str(out),
+            '--compose' if compose else '--no-compose']
     if duration is not None:
         args += ['--duration', str(duration)]
     t0 = time.monotonic()
@@ -165,14 +172,22 @@ def main(argv=None):
     if not args.no_core:
         from bench_sim import bench_core
         core = bench_core(args.repeat)['physics + control only']
-    modes = ([('lockstep', True, 0.0)] if not args.no_lockstep else []) + \
-        [(f'free run, real_time_factor {r:g}' + (' (as fast as possible)' if r == 0 else ''), False, r)
+    modes = ([('lockstep', True, 0.0, False), ('lockstep, the chain in one process', True, 0.0, True)]
+             if not args.no_lockstep else []) + \
+        [(f'free run, real_time_factor {r:g}' + (' (as fast as possible)' if r == 0 else ''), False, r, False)
          for r in rtfs]
-    for name, lockstep, rtf in modes:
-        runs = [run_node(lockstep, rtf, args.duration) for _ in range(args.repeat)]
-        rows.append((name, runs))
-        print(f'# {name}: ' + ', '.join(f"{r['rtf']:.2f}x" for r in runs), file=sys.stderr, flush=True)
-    exp = [run_experiment(args.duration) for _ in range(args.repeat)] if args.experiment else None
+    runs = {name: [] for name, *_ in modes}
+    for _ in range(args.repeat):     # alternating: the machine's drift hits every mode alike
+        for name, lockstep, rtf, compose in modes:
+            runs[name].append(run_node(lockstep, rtf, args.duration, compose=compose))
+    for name, *_ in modes:
+        rows.append((name, runs[name]))
+        print(f'# {name}: ' + ', '.join(f"{r['rtf']:.2f}x" for r in runs[name]), file=sys.stderr, flush=True)
+    exp = {}
+    if args.experiment:
+        for _ in range(args.repeat):
+            for compose in (True, False):
+                exp.setdefault(compose, []).append(run_experiment(args.duration, compose))
 
     print(f'## dual_panda_sim real-time factor, {args.duration:g} s default scenario\n')
     print(f'Machine: {machine()}; load average before/after: {load0} / {load()}; '
@@ -188,12 +203,12 @@ def main(argv=None):
               f"| {med([r['wait_s'] for r in runs], '{:.2f}')} "
               f"| {med([r['age_mean_ms'] for r in runs])} / {med([r['age_max_ms'] for r in runs])} "
               f"| {sum(r['lockstep_timeouts'] for r in runs)} | {med([r['process_s'] for r in runs])} |")
-    if exp:
-        print("| run_experiment --strategy adaptive (lockstep + bag recorder) "
-              f"| {med([r['rtf'] for r in exp], '{:.2f}')}x "
-              f"| {med([r['wall_s'] for r in exp], '{:.2f}')} | | | {med([r['wait_s'] for r in exp], '{:.2f}')} | "
-              f"| {sum(r['lockstep_timeouts'] for r in exp)} | {med([r['process_s'] for r in exp])} (whole experiment, "
-              f"success {all(r['success'] for r in exp)}) |")
+    for compose, runs in exp.items():
+        print(f"| run_experiment --strategy adaptive {'--compose' if compose else '--no-compose'} (lockstep + bag "
+              f"recorder + markers) | {med([r['rtf'] for r in runs], '{:.2f}')}x "
+              f"| {med([r['wall_s'] for r in runs], '{:.2f}')} | | | {med([r['wait_s'] for r in runs], '{:.2f}')} | "
+              f"| {sum(r['lockstep_timeouts'] for r in runs)} | {med([r['process_s'] for r in runs])} (whole "
+              f"experiment, success {all(r['success'] for r in runs)}) |")
     if core:
         print(f"| sim core alone (bench_sim.py: physics + control, no ROS) | {med(core, '{:.1f}')}x | | | | | | | |")
         best = max(statistics.median(r['rtf'] for r in runs) for _n, runs in rows) if rows else None

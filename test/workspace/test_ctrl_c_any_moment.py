@@ -29,6 +29,8 @@ ENTRY_POINTS = {
                        '--out', '{tmp}/out'],
     'dual_panda_sim': ['ros2', 'run', 'dual_arm_sim', 'dual_panda_sim', '--ros-args', '-p', 'duration:=0'],
     'capacity_node': ['ros2', 'run', 'capacity_ros', 'capacity_node', '--ros-args', '-r', '__ns:=/left_arm'],
+    'compose': ['ros2', 'run', 'capacity_bringup', 'compose', 'capacity_ros.capacity_node', '--ros-args', '-r',
+                '__ns:=/left_arm', '--', 'capacity_bringup.bag_recorder', '--ros-args', '-p', 'output:={tmp}/bag', '--'],
     'load_sharing_node': ['ros2', 'run', 'capacity_ros', 'load_sharing_node'],
     'polytope_markers': ['ros2', 'run', 'capacity_ros', 'polytope_markers'],
     'pair_polytope_markers': ['ros2', 'run', 'capacity_ros', 'pair_polytope_markers', '--ros-args', '-p',
