@@ -200,7 +200,7 @@ def test_stamp_grid_draws_the_first_sample_of_each_period_without_a_clock(ros, p
     from builtin_interfaces.msg import Time
     from visualization_msgs.msg import MarkerArray
 
-    start_polytope_markers(processes, 'right_arm', '-p', 'trigger:=stamp_grid')
+    proc = start_polytope_markers(processes, 'right_arm', '-p', 'trigger:=stamp_grid')
     received = ros.collect(MarkerArray, '/right_arm/force_polytope', qos=100)
     pub = joint_state_publisher(ros, 'right_arm')
     warm = joint_state(ros.node, PANDA_JOINTS, READY)
@@ -222,3 +222,5 @@ def test_stamp_grid_draws_the_first_sample_of_each_period_without_a_clock(ros, p
     ros.spin_for(0.3)
     got = [a.markers[0].header.stamp.sec * 10 ** 9 + a.markers[0].header.stamp.nanosec for a in received]
     assert got == expected
+    # the jump from the warm-up's 50 s to 100.004 s left the periods between without a sample: said, not silent
+    assert 'stamp_grid: 499 period(s) without a sample' in processes.output(proc), processes.output(proc)

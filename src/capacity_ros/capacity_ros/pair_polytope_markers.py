@@ -50,17 +50,20 @@ from visualization_msgs.msg import MarkerArray
 import capacity_core
 from capacity_ros.arm_capacity_msg import force_jacobian, tcp_pose, wrench_polytope_problem
 from capacity_ros.diagnostics import StatusReporter
-from capacity_ros.polytope_markers import delete_marker, mesh_marker, vertical_arrow_marker
+from capacity_ros.polytope_markers import (GRID_DEPTH, delete_marker, mesh_marker, vertical_arrow_marker,
+                                          warn_missed_periods)
 from node_runtime.params import ParameterError, declare_parameters, warn_unknown_parameters
 from node_runtime.compose import Component
 from node_runtime.runtime import run_node
 from node_runtime.spin import spin_observer, wake_period_parameter
 from node_runtime.stamps import NS, header_ns
 
-# timer: it draws each arm's latest capacity (a history of 1); stamp_grid: every capacity counts (10)
+# timer: it draws each arm's latest capacity (a history of 1); stamp_grid: every capacity counts, GRID_DEPTH deep
 CAPACITY_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
-GRID_CAPACITY_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-GRID_KEPT = 8   # capacities kept per arm by stamp (stamp_grid)
+GRID_CAPACITY_QOS = QoSProfile(depth=GRID_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
+# capacities kept per arm by stamp (stamp_grid): as many as a wake-up can take of one arm before the other's (its
+# history's depth; with 8, a composed run's stall lost the periods whose left capacities were evicted first)
+GRID_KEPT = GRID_DEPTH
 MARKER_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 TOPIC = 'pair/force_polytope'   # relative: /pair/force_polytope in the root namespace
 
@@ -219,6 +222,7 @@ class PairPolytopeMarkersNode(Node):
             del recent[min(recent)]
         index = stamp // self.grid_period_ns
         if index != self.grid_index and all(stamp in self.by_stamp[a] for a in self.arms):
+            warn_missed_periods(self, self.grid_index, index)
             self.grid_index = index
             self.latest = {a: self.by_stamp[a][stamp] for a in self.arms}
             self.on_tick()

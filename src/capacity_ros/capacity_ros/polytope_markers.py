@@ -57,6 +57,19 @@ from node_runtime.runtime import run_node
 from node_runtime.spin import spin_observer, wake_period_parameter
 
 MARKER_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+#: stamp_grid's input history: 2.5 s of 40 Hz samples. A marker node may share its thread with the recorder and the
+#: other marker nodes (node_runtime.compose), which can hold it for more than 10 samples on a loaded machine (a
+#: composed run with 10 lost two periods' samples, their markers missing)
+GRID_DEPTH = 100
+
+
+def warn_missed_periods(node, previous, index):
+    """stamp_grid: say when periods of the stamps went by without a sample (one MarkerArray each is missing: the
+    input history overflowed, or the source skipped them), instead of leaving gaps in the markers unexplained."""
+    if previous is not None and index > previous + 1:
+        node.get_logger().warning(f'stamp_grid: {index - previous - 1} period(s) without a sample before this one '
+                                  '(their markers are missing: the node fell behind its input history)',
+                                  throttle_duration_sec=5.0)
 
 NS_POLYTOPE = 'force_polytope'
 NS_ELLIPSOID = 'force_ellipsoid'
@@ -199,7 +212,7 @@ class PolytopeMarkersNode(ArmNode):
         self.marker_pub = self.create_publisher(MarkerArray, 'force_polytope', MARKER_QOS)
         # timer: the tick takes the latest sample (a history of 1); stamp_grid: the first of each period, on arrival
         grid = p['trigger'] == 'stamp_grid'
-        self.start_arm('polytope_markers', self.robot, depth=10 if grid else 1,
+        self.start_arm('polytope_markers', self.robot, depth=GRID_DEPTH if grid else 1,
                        sample_trigger=self.on_grid_sample if grid else None)
         self.grid_period_ns = int(round(1e9 / p['rate_hz']))
         if not grid:
@@ -212,7 +225,9 @@ class PolytopeMarkersNode(ArmNode):
 
     # --------------------------------------------------------------------------- callbacks
     def on_grid_sample(self):
+        previous = getattr(self, '_grid_index', None)
         if self.new_grid_period(self.grid_period_ns):
+            warn_missed_periods(self, previous, self._grid_index)
             self.on_tick()
 
     def on_tick(self):
