@@ -7,6 +7,7 @@ every entry point of the suite follows:
   line): one line naming it, exit code 2.
 """
 import faulthandler
+import gc
 import os
 import re
 import sys
@@ -113,6 +114,10 @@ def run_node(make_node, name, args=None, spin=None, cleanup=None):
     try:
         node = make_node()
         executor = new_executor(node)
+        # What start-up built (modules, numba's and LLVM's object graphs, the robot model) lives as long as the node:
+        # out of the collector's generations, a full collection during the run scans only what the run allocated
+        # (one took 0.31 s mid-run in the observers' process, 85 ms in the sim's, on the lockstep path)
+        gc.freeze()
         if not stop.requested:
             rclpy.signals.install_signal_handlers(SignalHandlerOptions.ALL)
             stop.phase = 'running'
