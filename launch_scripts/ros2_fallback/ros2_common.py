@@ -13,6 +13,11 @@ import time
 # ending once the graph had been still for 0.5 s listed all 5 nodes in 20 of those 25 calls, for 0.7 s in 24, and
 # then saved nothing. A verb that names a node or topic ends once it is found (FIND_WAIT_S at most).
 DISCOVERY_WAIT_S = 1.5
+# ... and under load that is not enough (a CI run, 3 test shards on 2 cores: a node's name was still missing after
+# 1.5 s): a list verb goes on spinning while the graph still changes, until it has been still for DISCOVERY_STILL_S,
+# at most DISCOVERY_EXTRA_S more; on a graph that stopped changing before its end it ends at DISCOVERY_WAIT_S.
+DISCOVERY_STILL_S = 0.5
+DISCOVERY_EXTRA_S = 2.0
 FIND_WAIT_S = 3.0       # a verb that names a node or service waits this long for it, and ends when it is there
 CLOSE_LIMIT_S = 10.0    # the graph node's teardown (destroy, rclpy shutdown) may take this long, then the CLI exits
 
@@ -110,6 +115,29 @@ class Graph:
 
     def spin_for(self, seconds):
         self.spin_until(lambda: False, seconds)
+
+    def discover(self, seconds):
+        """A list verb's wait: ``seconds``, then on while the graph (nodes, topics, services) changed in the last
+        DISCOVERY_STILL_S, DISCOVERY_EXTRA_S at most."""
+        start = time.monotonic()
+        seen, changed = None, start
+
+        def settled():
+            nonlocal seen, changed
+            now = time.monotonic()
+            graph = self.snapshot()
+            if graph != seen:
+                seen, changed = graph, now
+            return now - start >= seconds and now - changed >= DISCOVERY_STILL_S
+
+        self.spin_until(settled, seconds + DISCOVERY_EXTRA_S, period=0.05)
+
+    def snapshot(self):
+        """What a list verb lists: nodes, topics and services with their types."""
+        node = self.node
+        return (frozenset(node.get_node_names_and_namespaces()),
+                frozenset((n, tuple(ts)) for n, ts in node.get_topic_names_and_types()),
+                frozenset((n, tuple(ts)) for n, ts in node.get_service_names_and_types()))
 
     def wait_for(self, predicate, seconds):
         return self.spin_until(predicate, seconds)

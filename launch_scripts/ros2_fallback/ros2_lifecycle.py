@@ -55,7 +55,7 @@ def get_transitions(graph, node_name, every=False):
 
 def cmd_lifecycle_nodes(args):
     with Graph('_ros2cli_lifecycle_nodes') as graph:
-        graph.spin_for(args.spin_time)
+        graph.discover(args.spin_time)
         names = lifecycle_nodes(graph, include_hidden=args.all)
         if args.count_nodes:
             print(len(names))
@@ -74,7 +74,7 @@ def cmd_lifecycle_get(args):
             print(f'{state.label} [{state.id}]')
             return 0
         # no node: every lifecycle node's state, each after its name (a node that does not answer: on stderr)
-        graph.spin_for(args.spin_time)
+        graph.discover(args.spin_time)
         for node_name in lifecycle_nodes(graph, include_hidden=args.include_hidden_nodes):
             try:
                 state = get_state(graph, node_name)

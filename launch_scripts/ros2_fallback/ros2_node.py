@@ -15,7 +15,7 @@ def cmd_node_list(args):
         names = sorted(ros2_daemon.full_names(snap, include_hidden=args.all))
     else:
         with Graph('_ros2cli_node_list') as graph:
-            graph.spin_for(args.spin_time)
+            graph.discover(args.spin_time)
             names = sorted(graph.node_names(include_hidden=args.all))
     if args.count_nodes:
         print(len(names))

@@ -114,7 +114,7 @@ def cmd_param_list(args):
             graph.wait_for_node(node_name)
             nodes = [node_name]
         else:
-            graph.spin_for(args.spin_time)
+            graph.discover(args.spin_time)
             services = {name for name, _ in graph.node.get_service_names_and_types()}
             nodes = sorted(n for n in graph.node_names() if f'{n}/list_parameters' in services)
         pattern = re.compile(args.filter) if args.filter else None

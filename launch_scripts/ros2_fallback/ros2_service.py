@@ -11,7 +11,7 @@ def cmd_service_list(args):
         services = snap['services']
     else:
         with Graph('_ros2cli_service_list') as graph:
-            graph.spin_for(args.spin_time)
+            graph.discover(args.spin_time)
             own = f'/{graph.own_name}/'
             services = [(n, t) for n, t in graph.node.get_service_names_and_types() if not n.startswith(own)]
     # as ros2cli: a hidden service (a token of its name starts with '_', e.g. another ros2 call's) only on request

@@ -22,7 +22,7 @@ def cmd_topic_list(args):
         topics = {name: types for name, types in snap['topics']}
     else:
         with Graph('_ros2cli_topic_list') as graph:
-            graph.spin_for(args.spin_time)
+            graph.discover(args.spin_time)
             topics = graph.topic_types()
     for name, types in sorted(topics.items()):
         print(f"{name} [{', '.join(types)}]" if args.show_types else name)
@@ -106,7 +106,7 @@ def cmd_topic_hz(args):
 def cmd_topic_info(args):
     with Graph('_ros2cli_topic_info') as graph:
         # The whole discovery wait, so that the counts include every endpoint, not just the first.
-        graph.spin_for(args.spin_time)
+        graph.discover(args.spin_time)
         types = graph.wait_for(lambda: graph.topic_types().get(args.topic), FIND_WAIT_S)
         if not types:
             raise CliError(f"Unknown topic '{args.topic}'")
