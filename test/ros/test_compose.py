@@ -62,6 +62,14 @@ def test_two_capacity_nodes_in_one_process_each_answer_with_their_own_parameters
     assert 'Traceback' not in out and '[cmp_left.capacity_node]' in out and '[cmp_right.capacity_node]' in out, out
 
 
+def test_help_says_how_to_compose():
+    import subprocess
+
+    out = subprocess.run(['ros2', 'run', 'capacity_bringup', 'compose', '--help'], capture_output=True, text=True,
+                         timeout=60)
+    assert out.returncode == 0 and 'Usage: ``compose MODULE [--ros-args ARGS... --]' in out.stdout, out
+
+
 @pytest.mark.parametrize('args, says', [
     (['capacity_ros.capacity_node', '--ros-args', '-r', '__ns:=/cmp_a', '--', 'capacity_ros.capacity_node',
       '--ros-args', '-r', '__ns:=/cmp_b', '-p', 'rate_hz:=-5.0', '--'], "parameter 'rate_hz'"),

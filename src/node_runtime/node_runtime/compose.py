@@ -146,6 +146,9 @@ def main(argv=None):
     from node_runtime.signals import import_held
 
     argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] in (['-h'], ['--help']):
+        print(__doc__)
+        return 0
     try:
         members = parse_members(argv)
     except ValueError as err:
