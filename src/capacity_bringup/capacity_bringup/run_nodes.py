@@ -16,7 +16,7 @@ first, so it records everything; the simulation last, once every subscriber is t
 Each row's :meth:`NodeSpec.command` is its ``ros2 run`` command line: remapped namespace, params files,
 then the ``-p`` parameters in the table's order. :func:`processes` groups the rows into processes: by default the
 chain's rows in one, the recorder's and the markers' in another (:data:`COMPOSED`, node_runtime.compose), each row
-with its own arguments; ``--one-process-per-node``: a process per row.
+with its own arguments; ``--no-compose``: a process per row.
 """
 import dataclasses
 import math
@@ -187,7 +187,7 @@ def run_nodes(strategy, args, bag, log_dir):
                           + (('object_description', args.object_description), ('hand_moments', not args.ideal)),
                           subscribes=clock + capacities, lockstep_waits=True))
     nodes.append(_sim_node(args, nodes, log_dir))
-    if getattr(args, 'compose', True):
+    if args.compose:
         nodes = [dataclasses.replace(n, process=COMPOSED.get(n.role)) for n in nodes]
     return start_order(nodes)
 

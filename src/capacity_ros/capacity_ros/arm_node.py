@@ -45,7 +45,18 @@ class ArmNode(Node):
         stamp_grid trigger: one tick per period, from the first sample at or after each multiple; a stamp that went
         back starts a period too)."""
         index = self.input.stamp.nanoseconds // period_ns
-        if index == getattr(self, '_grid_index', None):
+        previous = getattr(self, '_grid_index', None)
+        if index == previous:
             return False
+        warn_missed_periods(self, previous, index)
         self._grid_index = index
         return True
+
+
+def warn_missed_periods(node, previous, index):
+    """stamp_grid: say when periods of the stamps went by without a sample (the node's output for each is missing:
+    its input history overflowed, or the source skipped them), instead of leaving the gaps unexplained."""
+    if previous is not None and index > previous + 1:
+        node.get_logger().warning(f'stamp_grid: {index - previous - 1} period(s) without a sample before this one '
+                                  '(no output for them: the node fell behind its input history, or its source '
+                                  'skipped them)', throttle_duration_sec=5.0)

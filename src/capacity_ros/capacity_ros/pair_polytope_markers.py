@@ -50,8 +50,8 @@ from visualization_msgs.msg import MarkerArray
 import capacity_core
 from capacity_ros.arm_capacity_msg import force_jacobian, tcp_pose, wrench_polytope_problem
 from capacity_ros.diagnostics import StatusReporter
-from capacity_ros.polytope_markers import (GRID_DEPTH, delete_marker, mesh_marker, vertical_arrow_marker,
-                                          warn_missed_periods)
+from capacity_ros.arm_node import warn_missed_periods
+from capacity_ros.polytope_markers import GRID_DEPTH, delete_marker, mesh_marker, vertical_arrow_marker
 from node_runtime.params import ParameterError, declare_parameters, warn_unknown_parameters
 from node_runtime.compose import Component
 from node_runtime.runtime import run_node

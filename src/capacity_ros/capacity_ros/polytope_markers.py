@@ -63,14 +63,6 @@ MARKER_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 GRID_DEPTH = 100
 
 
-def warn_missed_periods(node, previous, index):
-    """stamp_grid: say when periods of the stamps went by without a sample (one MarkerArray each is missing: the
-    input history overflowed, or the source skipped them), instead of leaving gaps in the markers unexplained."""
-    if previous is not None and index > previous + 1:
-        node.get_logger().warning(f'stamp_grid: {index - previous - 1} period(s) without a sample before this one '
-                                  '(their markers are missing: the node fell behind its input history)',
-                                  throttle_duration_sec=5.0)
-
 NS_POLYTOPE = 'force_polytope'
 NS_ELLIPSOID = 'force_ellipsoid'
 NS_CAPACITY = 'vertical_capacity'
@@ -225,9 +217,7 @@ class PolytopeMarkersNode(ArmNode):
 
     # --------------------------------------------------------------------------- callbacks
     def on_grid_sample(self):
-        previous = getattr(self, '_grid_index', None)
         if self.new_grid_period(self.grid_period_ns):
-            warn_missed_periods(self, previous, self._grid_index)
             self.on_tick()
 
     def on_tick(self):
