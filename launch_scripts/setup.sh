@@ -120,6 +120,14 @@ if [ $FORCE = 1 ] || [ "$(cat "$warm_stamp" 2>/dev/null)" != "$warm_hash" ]; the
     log "kernels ready in $((SECONDS - t0)) s"
 fi
 
+# --- 4c. bytecode -------------------------------------------------------------------------------
+# The sources are symlink-installed, so nothing byte-compiles them; where PYTHONDONTWRITEBYTECODE is set (as on
+# this project's machines) every process would compile each module it imports, ~70 ms of CPU per node start.
+# compileall writes what is missing or stale (checked by mtime, a fraction of a second when all is current); a
+# source edited later is recompiled by Python in memory until the next setup run.
+"$PY" -m compileall -q -j 0 "$ROOT/src" "$ROOT/launch_scripts/ros2_fallback" >/dev/null ||
+    die "byte-compiling src/ failed (a syntax error? run: $PY -m compileall $ROOT/src)"
+
 # --- 5. the workspace shell -------------------------------------------------------------------
 site=$("$PY" -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')
 cat > "$WS/setup.bash.tmp" <<EOF

@@ -191,28 +191,72 @@ def _stamps_only_in_one(runs):
     return {'run 1': sorted(k * 1e-9 for k in a - b), 'run 2': sorted(k * 1e-9 for k in b - a)}
 
 
+class _HogWhileSimulating:
+    """A CPU-bound process (``while True: pass``) beside the runs' simulations: started as soon as the first sim's
+    log appears (its process is up: its start-up, its wait for the chain and its lockstep loop all run beside the
+    hog), stopped once every sim has logged its last line (``after the brake release``). Not during the runs' node
+    start-up before the sims nor their analysis after: there it took ~25 of every ~30 s of a core from the rest of
+    the suite and perturbed nothing the determinism is about."""
+
+    def __init__(self, sim_logs):
+        import threading
+
+        self.sim_logs, self.started_late, self.proc = sim_logs, None, None
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._watch, daemon=True)
+        self._thread.start()
+
+    def _text(self, log):
+        found = sorted(log.parent.glob(log.name)) if log.parent.is_dir() else []
+        return found[0].read_text() if found else None
+
+    def _watch(self):
+        import sys
+        import time
+
+        while not self._stop.is_set() and not any(self._text(log) is not None for log in self.sim_logs):
+            time.sleep(0.01)
+        if self._stop.is_set():
+            return
+        self.started_late = any('brakes released' in (self._text(log) or '') for log in self.sim_logs)
+        self.proc = subprocess.Popen([sys.executable, '-c', 'while True: pass'], start_new_session=True)
+        while not self._stop.is_set() and not all('after the brake release' in (self._text(log) or '')
+                                                  for log in self.sim_logs):
+            time.sleep(0.01)
+        self._kill()
+
+    def _kill(self):
+        import os
+        import signal
+
+        if self.proc is not None and self.proc.poll() is None:
+            os.killpg(self.proc.pid, signal.SIGKILL)
+            self.proc.wait()
+
+    def close(self):
+        self._stop.set()
+        self._thread.join()
+        self._kill()
+
+
 @pytest.mark.parametrize('latency', [0.0, 0.025], ids=['setpoints_at_their_state', 'chain_latency_25ms'])
 def test_lockstep_runs_reproduce_exactly(tmp_path, latency):
-    """Two lockstep runs beside a CPU-heavy process give the same messages: every field of the joint
-    states, capacities, splits and setpoints, except the measured compute / solve times; also with a
-    chain latency (the sim steps on while the chain computes: the overlap must not let timing in).
+    """Two lockstep runs beside a CPU-heavy process (while their simulations run) give the same messages: every
+    field of the joint states, capacities, splits and setpoints, except the measured compute / solve times; also
+    with a chain latency (the sim steps on while the chain computes: the overlap must not let timing in).
     The two runs go side by side (each in its own ROS domain): each one's nodes compete for the 2 cores
     with the hog and with the other run's, more load than one run beside the hog had.
 
     Beside the hog the nodes' sim clocks lag the data (rclpy receives /clock best effort, depth 1): a
     capacity ahead of the load-sharing node's clock, counted as stale, would lose that tick's split or add
     a stale one (the load-sharing node's clock_lag_tolerance counts it fresh)."""
-    import os
-    import signal
-    import sys
-
-    hog = subprocess.Popen([sys.executable, '-c', 'while True: pass'], start_new_session=True)
+    hog = _HogWhileSimulating([tmp_path / f'run{k}' / 'logs' / 'adaptive' / 'dual_panda_sim*.log' for k in (1, 2)])
     try:
         run_experiments([tmp_path / f'run{k}' for k in (1, 2)], '--strategy', 'adaptive', '--duration', '1.5',
                         '--chain-latency', str(latency))
     finally:
-        os.killpg(hog.pid, signal.SIGKILL)
-        hog.wait()
+        hog.close()
+    assert hog.proc is not None and hog.started_late is False     # the hog ran from before either sim started
     bags = [tmp_path / f'run{k}' / 'adaptive' for k in (1, 2)]
     summaries = [json.loads((tmp_path / f'run{k}' / 'summary.json').read_text())['adaptive'] for k in (1, 2)]
     # A lockstep wait that timed out is a tick without its split (the sim went on with the previous one):

@@ -127,3 +127,29 @@ def test_targets_are_smooth_and_vectorised_sampling_agrees():
 def test_malformed_scenarios_are_rejected(over, message):
     with pytest.raises(ScenarioError, match=message.replace('[', r'\[').replace(']', r'\]')):
         scenario_from_dict(_two_pose(**over))
+
+
+def test_capacities_until_a_time_are_the_start_of_the_whole_paths(config, default_scenario, predicted):
+    """``until`` (a run shorter than its scenario): the same samples as the whole path up to that time, and only the
+    poses whose hold has ended by then."""
+    short = scenario_capacities(config, default_scenario, carriable=False, until=8.0)
+    n = short.path.t.size
+    assert short.path.t[-1] == pytest.approx(8.0) and np.array_equal(short.path.t, predicted.path.t[:n])
+    for arm in short.path.capacity:
+        assert np.allclose(short.path.capacity[arm], predicted.path.capacity[arm][:n], atol=1e-9)
+    assert [p.pose for p in short.poses] == ['pose1', 'pose2']       # pose1 held until 3 s, pose2 until 8 s
+
+
+def test_the_experiments_check_covers_the_path_its_run_follows(tmp_path):
+    """run_experiment's check before the start: on far_reach (the pair lifts 21.5 kg in the middle, 10.9 kg at
+    far_low from 7 s) 15 kg is refused for the whole run, and not for a run of 2 s, which stays in the middle."""
+    from capacity_bringup.experiment import parse_args, preflight
+    from capacity_testing import REPO
+
+    far = str(REPO / 'config' / 'scenarios' / 'far_reach.yaml')
+    whole = parse_args(['--scenario', far, '--mass', '15', '--strategy', 'adaptive', '--out', str(tmp_path)])
+    problems, _ = preflight(whole, ['adaptive'])
+    assert len(problems) == 1 and 'at most 10.9 kg at pose far_low (t = 7.00 s)' in problems[0], problems
+    short = parse_args(['--scenario', far, '--mass', '15', '--strategy', 'adaptive', '--duration', '2',
+                        '--out', str(tmp_path)])
+    assert preflight(short, ['adaptive']) == ([], [])

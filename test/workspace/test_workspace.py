@@ -33,12 +33,34 @@ def test_colcon_build_from_clean_copy_of_src(clean_build):
     assert str(tmp_path) in check.stdout
 
 
+def _bytecode_is_current(source):
+    """Whether ``source`` has a .pyc Python would load instead of compiling it (the header's source mtime and size)."""
+    import importlib.util
+
+    cached = Path(importlib.util.cache_from_source(str(source)))
+    if not cached.is_file():
+        return False
+    header = cached.read_bytes()[:16]
+    stat = source.stat()
+    return (int.from_bytes(header[4:8], 'little') == 0 and int.from_bytes(header[8:12], 'little') == int(stat.st_mtime)
+            and int.from_bytes(header[12:16], 'little') == stat.st_size & 0xFFFFFFFF)
+
+
 def test_second_setup_run_skips_every_step():
+    """A second run does nothing but check; it writes the bytecode of sources that have none (here one removed
+    first): the symlink-installed sources are byte-compiled by the setup, not by every process that imports them."""
+    removed = REPO / 'src' / 'capacity_core' / 'capacity_core' / 'polytope.py'
+    import importlib.util
+
+    Path(importlib.util.cache_from_source(str(removed))).unlink(missing_ok=True)
     result = run(['bash', str(REPO / 'launch_scripts' / 'setup.sh')])
     assert result.returncode == 0, result.stderr
     assert 'installing' not in result.stdout and 'colcon build' not in result.stdout, result.stdout
     assert 'numba warm-up' not in result.stdout, result.stdout
     assert 'ready' in result.stdout
+    sources = sorted((REPO / 'src').rglob('*.py')) + sorted((REPO / 'launch_scripts' / 'ros2_fallback').glob('*.py'))
+    stale = [str(p.relative_to(REPO)) for p in sources if not _bytecode_is_current(p)]
+    assert _bytecode_is_current(removed) and not stale, stale
 
 
 def test_workspace_shell_environment():

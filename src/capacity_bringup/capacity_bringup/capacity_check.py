@@ -28,7 +28,7 @@ from dual_arm_sim.model import JOINT_NAMES, build_model
 from dual_arm_sim.scenario import Scenario, ScenarioError, load_scenario
 
 __all__ = ['PoseCapacity', 'PathCapacity', 'ScenarioCapacity', 'arm_capacity',
-           'scenario_capacities', 'format_capacity_table', 'load_inputs', 'pose_at']
+           'scenario_capacities', 'max_lift_with_moments', 'format_capacity_table', 'load_inputs', 'pose_at']
 
 
 @dataclasses.dataclass(frozen=True)
@@ -133,7 +133,7 @@ def pose_carriable(robot, pin_data, qs, directions, grasps, grasp_set, mass, gra
 
 
 def scenario_capacities(config: SimConfig, scenario: Scenario, sample_dt: float = 0.05,
-                        carriable: bool = True) -> ScenarioCapacity:
+                        carriable: bool = True, until: Optional[float] = None) -> ScenarioCapacity:
     """Settled configurations and ``capacity_core`` capacities along ``scenario``.
 
     Parameters
@@ -144,6 +144,8 @@ def scenario_capacities(config: SimConfig, scenario: Scenario, sample_dt: float 
     carriable : also each pose's carriable mass per strategy (:func:`pose_carriable`, ``PoseCapacity.carriable``:
         the law of every strategy, LPs included, at each pose); False leaves it empty (the path's checks need
         only the capacities; it is about 60 % of the time of a 4-pose scenario)
+    until : s on the scenario's clock where the path ends (a run shorter than the scenario: the poses whose hold
+        ends later are left out); None: the whole scenario
     """
     import capacity_core
     built = build_model(config.model)
@@ -153,9 +155,9 @@ def scenario_capacities(config: SimConfig, scenario: Scenario, sample_dt: float 
     weight = config.model.obj.mass * float(-built.model.opt.gravity[2])
     # direction +z of the world, expressed in each (upright) base frame
     dirs = {n: a.base_rotation.T @ np.array([0.0, 0.0, 1.0]) for n, a in built.arms.items()}
-    t_end = max(scenario.duration, scenario.times[-1])
+    t_end = max(scenario.duration, scenario.times[-1]) if until is None else float(until)
     ts = np.arange(0.0, t_end + 1e-9, sample_dt)
-    hold_ends = [end for _, _, end in scenario.pose_times()]
+    hold_ends = [end for _, _, end in scenario.pose_times() if end <= t_end + 1e-9]
     ts = np.unique(np.concatenate((ts, hold_ends)))
     targets = scenario.sample(ts)
     q_prev = {n: np.asarray(config.q_posture[n], dtype=float) for n in built.arms}
@@ -177,6 +179,8 @@ def scenario_capacities(config: SimConfig, scenario: Scenario, sample_dt: float 
     grasp_set = capacity_core.grasp_wrench_set(desc.grasp)
     poses = []
     for name, _, end in scenario.pose_times():
+        if end > t_end + 1e-9:
+            continue
         k = int(np.argmin(np.abs(ts - end)))
         c = {n: float(caps[n][k]) for n in built.arms}
         masses = {} if not carriable else pose_carriable(
@@ -189,6 +193,33 @@ def scenario_capacities(config: SimConfig, scenario: Scenario, sample_dt: float 
                                   total=float(sum(c.values())), weight=weight, carriable=masses))
     return ScenarioCapacity(scenario=scenario.name, weight=weight, poses=poses,
                             path=PathCapacity(t=ts, capacity=caps, q=qs))
+
+
+def max_lift_with_moments(caps: ScenarioCapacity, samples, grasp_set) -> Tuple[float, int]:
+    """Upper bound of what the optimal split lifts: per arm the largest vertical force of its residual
+    wrench polytope whose wrench its grasp transmits (``grasp_set``, capacity_core.GraspWrenchSet), an LP,
+    summed over the arms (equilibrium ignored, hence a bound); min over ``samples`` (path indices).
+    Returns (N, index)."""
+    import capacity_core
+    import pinocchio as pin
+    from scipy.optimize import linprog
+
+    robot = capacity_core.load_robot('panda')
+    data = robot.model.createData()
+    c = -np.eye(6)[2]                                     # maximise f_z (arm base z = world z)
+    best, where = float('inf'), int(samples[0])
+    for k in samples:
+        total = 0.0
+        for arm, qs in caps.path.q.items():
+            poly = capacity_core.arm_wrench_polytope(robot, data, qs[k])
+            pin.updateFramePlacement(robot.model, data, robot.tip_frame_id)
+            A_g, b_g = grasp_set.in_frame(data.oMf[robot.tip_frame_id].rotation)
+            res = linprog(c, A_ub=np.vstack([poly.A, A_g]), b_ub=np.concatenate([poly.b, b_g]), method='highs',
+                          bounds=[(None, None)] * 6)
+            total += -res.fun if res.status == 0 else (float('inf') if res.status == 3 else 0.0)
+        if total < best:
+            best, where = total, int(k)
+    return best, where
 
 
 def pose_at(scenario: Scenario, t: float) -> str:

@@ -500,19 +500,20 @@ def verdict(summary):
 
 
 def preflight(args, strategies):
-    """Load and check the sim config and the scenario, and the mass against the pair's capacity along
-    the path, before any node starts. Returns (problems, notes): problems stop the run unless
+    """Load and check the sim config and the scenario, and the mass against the pair's capacity along the path
+    (as far as ``--duration`` goes), before any node starts. Returns (problems, notes): problems stop the run unless
     ``--force``; a ValueError (one line) is an input no run can use (malformed file, unreachable pose)."""
     import numpy as np
     import yaml
 
-    from capacity_bringup.capacity_check import load_inputs, pose_at, scenario_capacities
+    from capacity_bringup.capacity_check import load_inputs, max_lift_with_moments, pose_at, scenario_capacities
 
     true_mass = args.true_mass if args.true_mass is not None else args.mass
     config, scenario = load_inputs(None if args.scenario is None else str(args.scenario), str(args.sim_config),
                                    true_mass, args.object_description)
     try:
-        caps = scenario_capacities(config, scenario, carriable=False)     # the path's capacities only
+        until = args.duration if args.duration is not None and 0 < args.duration < scenario.duration else None
+        caps = scenario_capacities(config, scenario, carriable=False, until=until)   # the run's path, capacities only
     except ValueError as err:      # an unreachable pose: no strategy can be blamed for it
         raise ValueError(f'{err}; no strategy can run this scenario (check the poses with '
                          '`ros2 run capacity_bringup capacity_check <scenario>`)') from err
@@ -528,7 +529,7 @@ def preflight(args, strategies):
         import capacity_core
 
         grasp_set = capacity_core.grasp_wrench_set(capacity_core.load_object_description(config.object_path).grasp)
-        bound, kb = _max_lift_with_moments(caps, np.unique(np.r_[np.arange(0, ts.size, 5), k]), grasp_set)
+        bound, kb = max_lift_with_moments(caps, np.unique(np.r_[np.arange(0, ts.size, 5), k]), grasp_set)
         for strategy in strategies:
             if strategy != 'optimal':
                 problems.append(f'[{strategy}] {line}')
@@ -561,34 +562,6 @@ def preflight(args, strategies):
                              f'{share * weight:.1f} N at {pose_at(scenario, ts[j])} (t = {ts[j]:.2f} s): '
                              'the constant split is expected to trip its reflex')
     return problems, notes
-
-
-def _max_lift_with_moments(caps, samples, grasp_set):
-    """Upper bound of what the optimal split lifts: per arm the largest vertical force of its residual
-    wrench polytope whose wrench its grasp transmits (``grasp_set``, capacity_core.GraspWrenchSet), an LP,
-    summed over the arms (equilibrium ignored, hence a bound); min over ``samples`` (path indices).
-    Returns (N, index)."""
-    import capacity_core
-    import numpy as np
-    import pinocchio as pin
-    from scipy.optimize import linprog
-
-    robot = capacity_core.load_robot('panda')
-    data = robot.model.createData()
-    c = -np.eye(6)[2]                                     # maximise f_z (arm base z = world z)
-    best, where = float('inf'), int(samples[0])
-    for k in samples:
-        total = 0.0
-        for arm, qs in caps.path.q.items():
-            poly = capacity_core.arm_wrench_polytope(robot, data, qs[k])
-            pin.updateFramePlacement(robot.model, data, robot.tip_frame_id)
-            A_g, b_g = grasp_set.in_frame(data.oMf[robot.tip_frame_id].rotation)
-            res = linprog(c, A_ub=np.vstack([poly.A, A_g]), b_ub=np.concatenate([poly.b, b_g]), method='highs',
-                          bounds=[(None, None)] * 6)
-            total += -res.fun if res.status == 0 else (float('inf') if res.status == 3 else 0.0)
-        if total < best:
-            best, where = total, int(k)
-    return best, where
 
 
 def main(argv=None):
