@@ -15,7 +15,7 @@ def experiment_runs(tmp_path_factory):
 
     out = tmp_path_factory.mktemp('experiment')
     weak = tmp_path_factory.mktemp('weak_grip')
-    short = ('--strategy', 'adaptive', '--duration', '0.5', '--no-markers', '--object')
+    short = ('--strategy', 'adaptive', '--duration', '0.5', '--no-markers', '--no-figures', '--object')
     shorts = [(weak / 'weak', (*short, grasp_file(weak, 'weak', 'parallel_gripper', grip_force=20.0))),
               (weak / 'overload', (*short, grasp_file(weak, 'fixture_2nm', 'fixture', moment_max=[2.0, 2.0, 2.0])))]
     # the short runs one after the other in the spare domain, beside the long one (in the session's)

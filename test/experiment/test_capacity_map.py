@@ -332,7 +332,7 @@ def test_a_map_drawn_path_is_carried_in_the_real_experiment(cmap, tmp_path):
     (path,) = draw_paths(region, 1, base_seed=7, n_poses=2, hold=0.5, move=2.0, first_hold=0.5)
     (scenario,) = write_paths([path], str(tmp_path / 'paths'))
     res = subprocess.run(['ros2', 'run', 'capacity_bringup', 'run_experiment', '--scenario', scenario,
-                          '--strategy', 'adaptive', '--no-markers', '--out', str(tmp_path / 'run')],
+                          '--strategy', 'adaptive', '--no-markers', '--no-figures', '--out', str(tmp_path / 'run')],
                          capture_output=True, text=True, timeout=300, cwd=REPO)
     assert res.returncode == 0, res.stdout + res.stderr
     summary = json.loads((tmp_path / 'run' / 'summary.json').read_text())['adaptive']

@@ -253,7 +253,7 @@ def test_lockstep_runs_reproduce_exactly(tmp_path, latency):
     hog = _HogWhileSimulating([tmp_path / f'run{k}' / 'logs' / 'adaptive' / 'dual_panda_sim*.log' for k in (1, 2)])
     try:
         run_experiments([tmp_path / f'run{k}' for k in (1, 2)], '--strategy', 'adaptive', '--duration', '1.5',
-                        '--chain-latency', str(latency))
+                        '--chain-latency', str(latency), '--no-figures')
     finally:
         hog.close()
     assert hog.proc is not None and hog.started_late is False     # the hog ran from before either sim started

@@ -22,7 +22,8 @@ def runs(tmp_path_factory):
     """The same 3 s run told 10 kg of a 12 kg box, weighed and not, side by side (own ROS domains)."""
     root = tmp_path_factory.mktemp('weighing')
     results = run_experiments([(root / 'weighed', ('--estimate-mass',)), root / 'told'], '--strategy', 'adaptive',
-                              '--no-markers', '--duration', '3', '--mass', '10', '--true-mass', str(TRUE_MASS))
+                              '--no-markers', '--no-figures', '--duration', '3', '--mass', '10',
+                              '--true-mass', str(TRUE_MASS))
     return {name: (root / name, json.loads((root / name / 'summary.json').read_text())['adaptive'], result)
             for name, result in zip(('weighed', 'told'), results)}
 

@@ -19,6 +19,10 @@ def test_bisection_brackets_the_constant_splits_ceiling(tmp_path):
     assert data['max_mass']['constant'] == pytest.approx(9.0)       # 6 carried, 12 not, 9 carried
     assert [(m, ok) for _, m, ok in data['probes']] == [(6.0, True), (12.0, False), (9.0, True)]
     assert (tmp_path / 'max_mass.png').read_bytes()[:4] == b'\x89PNG'
+    # each probe is a run_experiment without its markers and figures (--no-markers --no-figures), bags and summary kept
+    probes = sorted((tmp_path / 'runs').iterdir())
+    assert len(probes) == 3 and all((p / 'summary.json').is_file() and (p / 'constant').is_dir() for p in probes)
+    assert not list((tmp_path / 'runs').rglob('*.png')), list((tmp_path / 'runs').rglob('*.png'))
     assert '| constant | 9.00' in (tmp_path / 'max_mass.md').read_text()
 
 

@@ -20,8 +20,8 @@ def far_reach(tmp_path_factory):
     out = tmp_path_factory.mktemp('far_reach')
     # --force: the experiment predicts (rightly) that the lambda rule cannot carry it; run it to see the reflex.
     # The two runs go side by side, each in its own ROS domain (capacity_testing.run_experiments).
-    # --no-markers: nothing here reads them (the bags' markers: test_experiment.py), and they are 3 of 8 processes
-    scenario = ['--scenario', str(REPO / 'config' / 'scenarios' / 'far_reach.yaml'), '--no-markers']
+    # --no-markers --no-figures: nothing here reads them (the bags' markers and the figures: test_experiment.py)
+    scenario = ['--scenario', str(REPO / 'config' / 'scenarios' / 'far_reach.yaml'), '--no-markers', '--no-figures']
     run_experiments([(out, ('--strategy', 'adaptive', '--force')), (out / 'o', ('--strategy', 'optimal'))],
                     *scenario, timeout=400)
     return {**json.loads((out / 'summary.json').read_text()),

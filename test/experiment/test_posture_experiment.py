@@ -12,7 +12,7 @@ ARMS = ('left_arm', 'right_arm')
 def run_posture_experiments(outs):
     """The runs go side by side, each in its own ROS domain (capacity_testing.run_experiments)."""
     # --no-markers: nothing here reads them (the bags' markers: test_experiment.py)
-    run_experiments(outs, '--strategy', 'adaptive', '--posture', '--duration', '2.0', '--no-markers')
+    run_experiments(outs, '--strategy', 'adaptive', '--posture', '--duration', '2.0', '--no-markers', '--no-figures')
     return [out / 'adaptive' for out in outs]
 
 

@@ -65,6 +65,9 @@ def _parser(root):
                              'bags, for Foxglove / RViz (default: on)')
     parser.add_argument('--compose', action=argparse.BooleanOptionalAction, default=True, help='the chain in one '
                         'process, recorder and markers in another (node_runtime.compose); --no-compose: one per node')
+    parser.add_argument('--figures', action=argparse.BooleanOptionalAction, default=True,
+                        help='draw <strategy>.png per run and comparison.png (matplotlib, 1-2 s of CPU a run); '
+                             '--no-figures for runs read only from summary.json and the bags (max_mass\'s probes)')
     parser.add_argument('--video', action='store_true',
                         help='also render <strategy>.mp4 per run and comparison.mp4 (MuJoCo offscreen, from the bags)')
     parser.add_argument('--mass', type=float, default=None,
@@ -414,7 +417,9 @@ def _summarize(strategy, args, run, bag, cpu, unclean):
                   'lockstep timeouts unknown', file=sys.stderr, flush=True)
         summary['unclean_stops'] = {n: int(c) for n, c in unclean.items()}
         summary['cpu_seconds'] = cpu    # per process, at the end of the run (before the stop)
-        from capacity_bringup.plot import plot_run   # matplotlib: only once a run is summarised (0.3 s of imports)
+        if not args.figures:
+            return summary, None
+        from capacity_bringup.plot import plot_run   # matplotlib: only once a run is summarised (0.7 s of imports)
 
         figure = plot_run(series, args.out / f'{strategy}.png')
     return summary, figure
@@ -630,7 +635,7 @@ def _main(argv):
         for strategy in strategies:
             summary, figure = run_strategy(strategy, args, monitor)
             summaries[strategy] = summary
-            print(f'[{strategy}] {verdict(summary)}; figure {figure}', flush=True)
+            print(f'[{strategy}] {verdict(summary)}' + (f'; figure {figure}' if figure else ''), flush=True)
     except RuntimeError as err:
         if INTERRUPTS.received:     # a Ctrl-C inside a pybind11 call (see main)
             raise KeyboardInterrupt(INTERRUPTS.received) from err
@@ -641,7 +646,7 @@ def _main(argv):
         monitor.close()
         if summaries:
             write_summary(args.out, summaries)
-    if len(summaries) > 1:
+    if len(summaries) > 1 and args.figures:
         from capacity_bringup.plot import plot_comparison
 
         plot_comparison({s: args.out / s for s in summaries}, args.out / 'comparison.png')

@@ -47,9 +47,11 @@ def probe(strategy, mass, args):
     out = args.out / 'runs' / f'{strategy}_{mass:.3f}'
     # --force: the probe is the measurement, even where run_experiment predicts the run fails
     # no marker nodes unless asked for (`-- --markers`): nobody watches a probe, and they are 3 of its 8 processes
-    markers = [] if any(a in ('--markers', '--no-markers') for a in args.extra) else ['--no-markers']
+    unwatched = [] if any(a in ('--markers', '--no-markers') for a in args.extra) else ['--no-markers']
+    # nor a figure per probe (max_mass reads the summary; max_mass.png is its figure), unless asked for
+    unwatched += [] if any(a in ('--figures', '--no-figures') for a in args.extra) else ['--no-figures']
     cmd = ['ros2', 'run', 'capacity_bringup', 'run_experiment', '--strategy', strategy, '--mass', f'{mass}',
-           '--force', '--out', str(out), *markers, *args.extra]
+           '--force', '--out', str(out), *unwatched, *args.extra]
     if args.duration is not None:
         cmd += ['--duration', f'{args.duration}']
     if args.scenario is not None:
