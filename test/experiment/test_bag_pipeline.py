@@ -20,15 +20,19 @@ def _publish_synthetic_run(ros, steps=80):
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState
 
+    # Every publisher keeps the whole run (reliable, depth >= steps) and the run ends once the recorder has
+    # acknowledged all of it: a recorder starved of CPU for a while (3 test shards on 2 cores) is resent what it
+    # missed (with writers keeping 10, the first 23 of 80 load shares were once missing from the bag).
+    depth = steps + 10
     pubs = {
-        'clock': ros.node.create_publisher(Clock, '/clock', 10),
-        'share': ros.node.create_publisher(LoadShare, '/load_share', 10),
-        'pose': ros.node.create_publisher(PoseStamped, '/object/pose', 10),
-        'target': ros.node.create_publisher(PoseStamped, '/object/target_pose', 10),
+        'clock': ros.node.create_publisher(Clock, '/clock', depth),
+        'share': ros.node.create_publisher(LoadShare, '/load_share', depth),
+        'pose': ros.node.create_publisher(PoseStamped, '/object/pose', depth),
+        'target': ros.node.create_publisher(PoseStamped, '/object/target_pose', depth),
         'reflex': ros.node.create_publisher(ReflexEvent, '/right_arm/reflex',
                                             QoSProfile(depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL)),
     }
-    cmd = {arm: ros.node.create_publisher(JointState, f'/{arm}/commanded_torque', 10) for arm in ARMS}
+    cmd = {arm: ros.node.create_publisher(JointState, f'/{arm}/commanded_torque', depth) for arm in ARMS}
     for pub in list(pubs.values()) + list(cmd.values()):
         ros.wait_for_subscribers(pub)
     sent = []
@@ -59,6 +63,10 @@ def _publish_synthetic_run(ros, steps=80):
             event.header.stamp = stamp
             pubs['reflex'].publish(event)
         ros.spin_for(0.01)
+    from rclpy.duration import Duration
+
+    for pub in list(pubs.values()) + list(cmd.values()):
+        assert pub.wait_for_all_acked(Duration(seconds=15.0)), f'{pub.topic_name}: not all acknowledged'
     ros.spin_for(0.5)
     return sent
 

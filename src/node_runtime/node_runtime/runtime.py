@@ -148,7 +148,9 @@ def run_node(make_node, name, args=None, spin=None, cleanup=None):
         if executor is not None:
             release_executor(executor, node)
         if node is not None:
-            if rclpy.ok():
+            # After a stop signal the context may still look ok: rclpy's handler shuts it down from a thread of its
+            # own, which may not have run yet (a composed recorder's last log line once failed on /rosout).
+            if rclpy.ok() and stop.requested is None:
                 if cleanup is not None:
                     try:
                         _run_unwatched(cleanup, node)
@@ -158,8 +160,8 @@ def run_node(make_node, name, args=None, spin=None, cleanup=None):
                         # Ctrl-C / SIGTERM arrived during the cleanup: its ROS work is moot now.
                 node.destroy_node()
             else:
-                # Stopped by Ctrl-C / SIGTERM: the context is gone, so is the node's /rosout
-                # (its logger would print 'Failed to publish log message to rosout'): destroy
+                # Stopped by Ctrl-C / SIGTERM: the context is gone or going (rclpy's thread shuts it down), so is
+                # the node's /rosout (its logger would print 'Failed to publish log message to rosout'): destroy
                 # the node first, then let cleanup do its non-ROS work (close a bag, log).
                 node.destroy_node()
                 if cleanup is not None:
