@@ -10,9 +10,10 @@
 # script alone, which stops the members, in order. With STOP_FIRST_ALONE=1 the first member is
 # stopped, and waited for, before the others (the sim stops publishing before the chain that
 # consumes it goes).
-# If this script itself is killed (SIGKILL, or SIGABRT from a supervisor that gave up waiting), its members
-# are not left running in their own process groups: each gets SIGTERM when the script dies (the kernel's
-# parent-death signal, set by setpriv before it execs the member; kept across the member's own execs).
+# If this script itself is killed (SIGKILL), its members are not left running in their own process groups: each
+# gets SIGTERM when the script dies (the kernel's parent-death signal, set by setpriv before it execs the member;
+# kept across the member's own execs). SIGABRT (a supervisor that gave up waiting for the stop) is passed on to
+# the members, whose faulthandlers write their stacks into the output: where a stop hung.
 group_pids=()
 
 start_node() {
@@ -37,6 +38,16 @@ stop_group() {
     wait "${group_pids[@]}" 2>/dev/null || true
 }
 
+abort_group() {
+    # SIGABRT: a supervisor gave up waiting for this script to stop (stop_process_groups, after its timeout). Pass it
+    # on, so that each member's faulthandler writes where the member hangs into the shared output before it dies,
+    # then end as aborted (the members' own SIGABRT would not reach them: each runs in a process group of its own).
+    trap '' INT TERM HUP ABRT
+    kill -ABRT "${group_pids[@]}" 2>/dev/null || true
+    sleep 0.5
+    exit 134
+}
+
 wait_group() {
     local rc=0
     wait -n "${group_pids[@]}" || rc=$?
@@ -45,6 +56,7 @@ wait_group() {
 }
 
 trap 'stop_group; exit 0' INT TERM HUP   # before the set-up: a Ctrl-C during it is a clean stop too
+trap abort_group ABRT
 case "$(setpriv --help 2>/dev/null || true)" in   # no pipe: under pipefail grep -q could SIGPIPE setpriv
     *--pdeathsig*) member_prefix=(setpriv --pdeathsig TERM) ;;
     *) member_prefix=() ;;

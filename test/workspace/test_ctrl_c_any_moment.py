@@ -195,8 +195,8 @@ def test_the_fallback_execs_a_node_runtime_executable_with_the_signals_held(monk
 
 @pytest.mark.parametrize('script', ['run_capacity_nodes.sh', 'run_sim.sh'])
 def test_a_killed_launch_script_takes_its_nodes_with_it(script, tmp_path):
-    """SIGKILL (or a supervisor's SIGABRT) of the script alone, not its members' process groups: the members get
-    their parent-death signal (SIGTERM) and stop, instead of running on as orphans (they did before)."""
+    """SIGKILL of the script alone, not its members' process groups: the members get their parent-death signal
+    (SIGTERM) and stop, instead of running on as orphans (they did before)."""
     proc = start(ENTRY_POINTS[script], tmp_path, 0.0)
     try:
         members = lambda: [p for p in processes_with(proc.marker) if p != proc.pid]  # noqa: E731
@@ -219,6 +219,32 @@ def test_a_killed_launch_script_takes_its_nodes_with_it(script, tmp_path):
         for pid in processes_with(proc.marker):
             os.kill(pid, signal.SIGKILL)
     assert left == [], f'{script}: members left running after the script was killed: {left}'
+
+
+def test_a_launch_script_aborted_by_its_supervisor_has_every_node_write_where_it_is(tmp_path):
+    """SIGABRT of the script alone (stop_process_groups' answer to a stop that did not end within its timeout):
+    the script passes it on to its members (each in a process group of its own), whose faulthandlers write their
+    stacks into the output, where a hung stop can be read; then no member is left."""
+    proc = start(ENTRY_POINTS['run_capacity_nodes.sh'], tmp_path, 0.0)
+    try:
+        nodes = lambda: [p for p in processes_with(proc.marker) if b'--ros-args' in _cmdline(p)]  # noqa: E731
+        deadline = time.monotonic() + 60.0
+        while time.monotonic() < deadline and len(nodes()) < 3:
+            time.sleep(0.2)
+        assert len(nodes()) == 3, f'the nodes did not start: {nodes()}'
+        time.sleep(2.0)                      # past their start-up, spinning
+        os.kill(proc.pid, signal.SIGABRT)
+        assert proc.wait(10.0) == 134        # the script ends as aborted (128 + SIGABRT), after passing it on
+        deadline = time.monotonic() + 20.0
+        while time.monotonic() < deadline and nodes():
+            time.sleep(0.2)
+        left = nodes()
+    finally:
+        for pid in processes_with(proc.marker):
+            os.kill(pid, signal.SIGKILL)
+    out = Path(proc.log.name).read_text()
+    assert left == [] and out.count('Fatal Python error: Aborted') == 3, out[-3000:]
+    assert out.count('in spin_lean') >= 3, out[-3000:]       # where each node was: its spin
 
 
 @pytest.mark.parametrize('command', ['dirname', 'setpriv'])
