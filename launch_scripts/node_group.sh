@@ -42,9 +42,12 @@ abort_group() {
     # SIGABRT: a supervisor gave up waiting for this script to stop (stop_process_groups, after its timeout). Pass it
     # on, so that each member's faulthandler writes where the member hangs into the shared output before it dies,
     # then end as aborted (the members' own SIGABRT would not reach them: each runs in a process group of its own).
+    # One member at a time, 0.2 s apart: the stacks of several at once interleave in the output, unreadable.
     trap '' INT TERM HUP ABRT
-    kill -ABRT "${group_pids[@]}" 2>/dev/null || true
-    sleep 0.5
+    local pid
+    for pid in "${group_pids[@]}"; do
+        kill -ABRT "$pid" 2>/dev/null && sleep 0.2
+    done
     exit 134
 }
 

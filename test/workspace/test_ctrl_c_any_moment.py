@@ -228,11 +228,14 @@ def test_a_launch_script_aborted_by_its_supervisor_has_every_node_write_where_it
     proc = start(ENTRY_POINTS['run_capacity_nodes.sh'], tmp_path, 0.0)
     try:
         nodes = lambda: [p for p in processes_with(proc.marker) if b'--ros-args' in _cmdline(p)]  # noqa: E731
-        deadline = time.monotonic() + 60.0
-        while time.monotonic() < deadline and len(nodes()) < 3:
+        # every node built and spinning: each one's start-up line (under load a node 2 s after its start was still
+        # declaring its parameters)
+        up = ('[left_arm.capacity_node]', '[right_arm.capacity_node]', 'active: splitting')
+        deadline = time.monotonic() + 90.0
+        while time.monotonic() < deadline and not all(line in Path(proc.log.name).read_text() for line in up):
             time.sleep(0.2)
-        assert len(nodes()) == 3, f'the nodes did not start: {nodes()}'
-        time.sleep(2.0)                      # past their start-up, spinning
+        assert len(nodes()) == 3, f'the nodes did not start: {nodes()}\n{Path(proc.log.name).read_text()}'
+        time.sleep(0.5)
         os.kill(proc.pid, signal.SIGABRT)
         assert proc.wait(10.0) == 134        # the script ends as aborted (128 + SIGABRT), after passing it on
         deadline = time.monotonic() + 20.0
