@@ -35,6 +35,21 @@ def pytest_runtest_makereport(item, call):
 
 
 
+@pytest.fixture(autouse=True)
+def _stop_signals_restored():
+    """A test that runs an entry point in this process (its main installs stop handlers: capacity_map's, a node's)
+    leaves SIGINT / SIGTERM as they were: what it left behind would change how the later tests' children start (an
+    ignored SIGINT is inherited across exec: the child Python installs no KeyboardInterrupt handler, a launch
+    script's trap is void, and their Ctrl-C tests fail far from the cause)."""
+    import signal
+
+    before = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    yield
+    for sig, handler in before.items():
+        if handler is not None and signal.getsignal(sig) is not handler:
+            signal.signal(sig, handler)
+
+
 @pytest.fixture
 def ros(request):
     probe = RosProbe('test_probe_' + ''.join(c if c.isalnum() else '_' for c in request.node.name)[:40])
