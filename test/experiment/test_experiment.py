@@ -1,6 +1,11 @@
 """The experiment end to end: real nodes, a shortened scenario, outcomes asserted from the bags."""
 import json
+import os
+import signal
 import subprocess
+import sys
+import threading
+import time
 
 import numpy as np
 import pytest
@@ -199,8 +204,6 @@ class _HogWhileSimulating:
     the suite and perturbed nothing the determinism is about."""
 
     def __init__(self, sim_logs):
-        import threading
-
         self.sim_logs, self.started_late, self.proc = sim_logs, None, None
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._watch, daemon=True)
@@ -211,9 +214,6 @@ class _HogWhileSimulating:
         return found[0].read_text() if found else None
 
     def _watch(self):
-        import sys
-        import time
-
         while not self._stop.is_set() and not any(self._text(log) is not None for log in self.sim_logs):
             time.sleep(0.01)
         if self._stop.is_set():
@@ -226,9 +226,6 @@ class _HogWhileSimulating:
         self._kill()
 
     def _kill(self):
-        import os
-        import signal
-
         if self.proc is not None and self.proc.poll() is None:
             os.killpg(self.proc.pid, signal.SIGKILL)
             self.proc.wait()

@@ -62,6 +62,16 @@ def processes_with(marker):
     return pids
 
 
+def _wait_for(condition, timeout, period=0.2):
+    """Poll ``condition()`` every ``period`` s until it holds or ``timeout`` s passed; returns its last value."""
+    deadline = time.monotonic() + timeout
+    value = condition()
+    while not value and time.monotonic() < deadline:
+        time.sleep(period)
+        value = condition()
+    return value
+
+
 def _cmdline(pid):
     try:
         return Path(f'/proc/{pid}/cmdline').read_bytes()
@@ -202,18 +212,11 @@ def test_a_killed_launch_script_takes_its_nodes_with_it(script, tmp_path):
         members = lambda: [p for p in processes_with(proc.marker) if p != proc.pid]  # noqa: E731
         # the nodes: members with ROS arguments (a short-lived helper of the script, e.g. its dirname, is none)
         nodes = lambda: [p for p in members() if b'--ros-args' in _cmdline(p)]  # noqa: E731
-        deadline = time.monotonic() + 60.0
-        started = nodes()
-        while time.monotonic() < deadline and len(started) < 2:
-            time.sleep(0.2)
-            started = nodes()
-        assert len(started) >= 2, f'the nodes did not start (members: {members()})'
+        assert _wait_for(lambda: len(nodes()) >= 2, 60.0), f'the nodes did not start (members: {members()})'
         time.sleep(2.0)                      # past their start-up
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait(10.0)
-        deadline = time.monotonic() + 20.0
-        while time.monotonic() < deadline and members():
-            time.sleep(0.2)
+        _wait_for(lambda: not members(), 20.0)
         left = members()
     finally:
         for pid in processes_with(proc.marker):
@@ -231,16 +234,12 @@ def test_a_launch_script_aborted_by_its_supervisor_has_every_node_write_where_it
         # every node built and spinning: each one's start-up line (under load a node 2 s after its start was still
         # declaring its parameters)
         up = ('[left_arm.capacity_node]', '[right_arm.capacity_node]', 'active: splitting')
-        deadline = time.monotonic() + 90.0
-        while time.monotonic() < deadline and not all(line in Path(proc.log.name).read_text() for line in up):
-            time.sleep(0.2)
+        _wait_for(lambda: all(line in Path(proc.log.name).read_text() for line in up), 90.0)
         assert len(nodes()) == 3, f'the nodes did not start: {nodes()}\n{Path(proc.log.name).read_text()}'
         time.sleep(0.5)
         os.kill(proc.pid, signal.SIGABRT)
         assert proc.wait(10.0) == 134        # the script ends as aborted (128 + SIGABRT), after passing it on
-        deadline = time.monotonic() + 20.0
-        while time.monotonic() < deadline and nodes():
-            time.sleep(0.2)
+        _wait_for(lambda: not nodes(), 20.0)
         left = nodes()
     finally:
         for pid in processes_with(proc.marker):

@@ -1,4 +1,5 @@
 """The workspace layer: clean build, the workspace shell, the fallback `ros2` CLI, custom messages."""
+import importlib.util
 import os
 import subprocess
 from pathlib import Path
@@ -35,8 +36,6 @@ def test_colcon_build_from_clean_copy_of_src(clean_build):
 
 def _bytecode_is_current(source):
     """Whether ``source`` has a .pyc Python would load instead of compiling it (the header's source mtime and size)."""
-    import importlib.util
-
     cached = Path(importlib.util.cache_from_source(str(source)))
     if not cached.is_file():
         return False
@@ -50,8 +49,6 @@ def test_second_setup_run_skips_every_step():
     """A second run does nothing but check; it writes the bytecode of sources that have none (here one removed
     first): the symlink-installed sources are byte-compiled by the setup, not by every process that imports them."""
     removed = REPO / 'src' / 'capacity_core' / 'capacity_core' / 'polytope.py'
-    import importlib.util
-
     Path(importlib.util.cache_from_source(str(removed))).unlink(missing_ok=True)
     result = run(['bash', str(REPO / 'launch_scripts' / 'setup.sh')])
     assert result.returncode == 0, result.stderr

@@ -157,8 +157,8 @@ def scenario_capacities(config: SimConfig, scenario: Scenario, sample_dt: float 
     dirs = {n: a.base_rotation.T @ np.array([0.0, 0.0, 1.0]) for n, a in built.arms.items()}
     t_end = max(scenario.duration, scenario.times[-1]) if until is None else float(until)
     ts = np.arange(0.0, t_end + 1e-9, sample_dt)
-    hold_ends = [end for _, _, end in scenario.pose_times() if end <= t_end + 1e-9]
-    ts = np.unique(np.concatenate((ts, hold_ends)))
+    held = [(name, end) for name, _, end in scenario.pose_times() if end <= t_end + 1e-9]   # the poses on the path
+    ts = np.unique(np.concatenate((ts, [end for _, end in held])))
     targets = scenario.sample(ts)
     q_prev = {n: np.asarray(config.q_posture[n], dtype=float) for n in built.arms}
     caps = {n: np.zeros(ts.size) for n in built.arms}
@@ -178,9 +178,7 @@ def scenario_capacities(config: SimConfig, scenario: Scenario, sample_dt: float 
     desc = capacity_core.load_object_description(config.object_path)
     grasp_set = capacity_core.grasp_wrench_set(desc.grasp)
     poses = []
-    for name, _, end in scenario.pose_times():
-        if end > t_end + 1e-9:
-            continue
+    for name, end in held:
         k = int(np.argmin(np.abs(ts - end)))
         c = {n: float(caps[n][k]) for n in built.arms}
         masses = {} if not carriable else pose_carriable(
