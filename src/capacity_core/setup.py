@@ -10,7 +10,7 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
     ],
-    install_requires=['setuptools', 'numpy', 'scipy', 'numba', 'pin', 'pyyaml'],
+    install_requires=['setuptools', 'numpy', 'scipy', 'highspy', 'numba', 'pin', 'pyyaml'],
     zip_safe=True,
     description='Force polytopes and residual force capacity of serial arms (Skuric, Padois, Daney, ICRA 2021): '
                 'pure Python, no ROS',

@@ -21,10 +21,9 @@ SRC = REPO / 'src'
 PYTHON_PACKAGES = sorted(p.name for p in SRC.iterdir() if (p / p.name / '__init__.py').is_file())
 PROJECT = {p.name for p in SRC.iterdir() if (p / 'package.xml').is_file()}
 
-#: (importing file, private module it imports) -> the contract test that pins it.
-PINNED_PRIVATE = {
-    ('capacity_core/capacity_core/wrench.py', 'scipy.optimize._highspy'): 'test/core/test_highs_private.py',
-}
+#: (importing file, private module it imports) -> the contract test that pins it (none at present: the wrench LP's
+#: HiGHS is highspy's public API since 2026-12-25; rclpy's private API is node_runtime's own module).
+PINNED_PRIVATE = {}
 #: What a package needs without importing it by name (per package: ROS package or distribution -> why).
 _BAG_TYPES = "a message type of the experiment's bags, imported by its name (capacity_bringup.bag.message_class)"
 RUNTIME_ONLY = {

@@ -56,11 +56,12 @@ hence reproducible and the same for every solver.  It is a vertex of the LP:
 piecewise continuous in time, it can jump when the optimal vertex changes (a
 strictly convex QP would be needed for a Lipschitz solution).
 
-Solvers (``method``): ``"direct"`` (default) passes the model to the HiGHS
-library vendored by scipy (``scipy.optimize._highspy``, a private module of the
-pinned scipy; falls back to linprog's ``"highs"`` if it is missing) with
-:data:`DIRECT_OPTIONS` (primal simplex, no presolve): about 0.2-0.35 ms per LP,
-6x faster than ``linprog`` (``test/benchmarks/bench_wrench.py``).  ``"highs"``,
+Solvers (``method``): ``"direct"`` (default) passes the model to HiGHS through
+its own Python binding, ``highspy`` (public API; falls back to linprog's
+``"highs"`` if it is not installed) with :data:`DIRECT_OPTIONS` (primal simplex,
+no presolve): about 0.2-0.35 ms per LP, 6x faster than ``linprog``
+(``test/benchmarks/bench_wrench.py``), and ``import highspy`` takes ~25 ms where
+``scipy.optimize`` takes ~0.5-0.6 s (a load-sharing node imports no scipy).  ``"highs"``,
 ``"highs-ds"``, ``"highs-ipm"`` go through :func:`scipy.optimize.linprog`.
 Solver failures never raise: they give ``feasible = False`` and a ``status``
 string.  The direct solver keeps one HiGHS object per thread.
@@ -252,21 +253,14 @@ _LOCAL = threading.local()
 DIRECT_OPTIONS = {"output_flag": False, "presolve": "off", "solver": "simplex", "simplex_strategy": 4}
 
 
-#: The scipy the "direct" method was written for: it uses scipy's private vendored HiGHS bindings
-#: (``scipy.optimize._highspy._core``: ``_Highs``, ``HighsLp``, ``MatrixFormat``, ``HighsStatus``,
-#: ``HighsModelStatus``), which scipy may move or change in any release. ``test/core/test_highs_private.py``
-#: asserts that the installed scipy is this one (and ``launch_scripts/requirements.txt`` pins it) and
-#: exercises each entity, so a scipy upgrade fails there, loudly: re-check them, then bump this with the pin.
-PINNED_SCIPY = "1.17.1"
-
-
 def _highs_core():
+    """The ``highspy`` module (HiGHS's Python binding), None if it is not installed (then linprog's "highs")."""
     if "core" not in _HIGHS:
         try:
-            from scipy.optimize._highspy import _core  # private, pinned scipy (PINNED_SCIPY)
+            import highspy
 
-            _HIGHS["core"] = _core
-        except ImportError:  # pragma: no cover - other scipy layouts
+            _HIGHS["core"] = highspy
+        except ImportError:  # pragma: no cover - highspy is in the requirements
             _HIGHS["core"] = None
     return _HIGHS["core"]
 
@@ -275,7 +269,7 @@ def _highs_instance(core):
     """One HiGHS object per thread, options set once (passModel discards the previous basis)."""
     h = getattr(_LOCAL, "highs", None)
     if h is None:
-        h = core._Highs()
+        h = core.Highs()
         for key, value in DIRECT_OPTIONS.items():
             h.setOptionValue(key, value)
         _LOCAL.highs = h
@@ -283,7 +277,7 @@ def _highs_instance(core):
 
 
 def _solve_direct(lp, core):
-    """Solve with scipy's vendored HiGHS: (status, x or None)."""
+    """Solve with HiGHS (highspy): (status, x or None)."""
     rows, cols = np.nonzero(lp.M)
     h = _highs_instance(core)
     model = core.HighsLp()

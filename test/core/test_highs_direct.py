@@ -1,8 +1,10 @@
-"""Contract of capacity_core.wrench's private HiGHS use (the "direct" method): the installed scipy is the pinned
-one, its private ``scipy.optimize._highspy._core`` still imports, and every entity the direct solve uses
-behaves as wrench.py relies on (solutions equal to the public ``linprog``'s; the infeasible status). A scipy
-upgrade fails here, as an rclpy upgrade fails in test/ros/test_rclpy_private.py."""
+"""Contract of capacity_core.wrench's "direct" solver on HiGHS's Python binding (highspy, public API, pinned in
+launch_scripts/requirements.txt): the installed highspy is the pinned one and has every entity the direct solve
+uses, its solutions equal the public ``scipy.optimize.linprog``'s, an infeasible LP is reported as such, and the
+solver is reached without importing scipy.optimize (the load-sharing node's start-up)."""
 import re
+import subprocess
+import sys
 from importlib.metadata import version
 
 import numpy as np
@@ -12,22 +14,15 @@ from capacity_core import wrench
 from capacity_testing import REPO
 
 
-def test_installed_scipy_is_the_pinned_version_and_the_requirements_pin_it():
-    text = (REPO / 'launch_scripts' / 'requirements.txt').read_text()
-    pin = re.search(r'^scipy==(\S+)', text, re.M)
-    assert pin is not None, 'launch_scripts/requirements.txt does not pin scipy'
-    assert pin.group(1) == wrench.PINNED_SCIPY
-    assert version('scipy') == wrench.PINNED_SCIPY, (
-        f'scipy {version("scipy")} is installed, capacity_core/wrench.py was written for {wrench.PINNED_SCIPY}: '
-        're-check its private HiGHS use, then bump PINNED_SCIPY')
-
-
-def test_the_private_highs_module_imports_with_every_entity_used():
+def test_installed_highspy_is_the_pinned_one_with_every_entity_used():
+    pin = re.search(r'^highspy==(\S+)', (REPO / 'launch_scripts' / 'requirements.txt').read_text(), re.M)
+    assert pin is not None, 'launch_scripts/requirements.txt does not pin highspy'
+    assert version('highspy') == pin.group(1)
     core = wrench._highs_core()
-    assert core is not None, 'scipy.optimize._highspy._core no longer imports: the direct method would fall back'
-    for name in ('_Highs', 'HighsLp', 'MatrixFormat', 'HighsStatus', 'HighsModelStatus'):
+    assert core is not None and core.__name__ == 'highspy', 'highspy does not import: the direct method falls back'
+    for name in ('Highs', 'HighsLp', 'MatrixFormat', 'HighsStatus', 'HighsModelStatus'):
         assert hasattr(core, name), name
-    h = core._Highs()
+    h = core.Highs()
     for key, value in wrench.DIRECT_OPTIONS.items():       # every option still known, with its type
         assert h.setOptionValue(key, value) != core.HighsStatus.kError, key
     for name in ('passModel', 'run', 'getModelStatus', 'getSolution', 'modelStatusToString'):
@@ -35,6 +30,20 @@ def test_the_private_highs_module_imports_with_every_entity_used():
     assert hasattr(core.MatrixFormat, 'kRowwise')
     for name in ('kOptimal', 'kInfeasible', 'kUnboundedOrInfeasible'):
         assert hasattr(core.HighsModelStatus, name), name
+
+
+def test_the_direct_solver_imports_no_scipy():
+    """A process that solves the wrench LP (the load-sharing node's warm-up) never pays scipy.optimize's import."""
+    code = ('import sys, numpy as np\n'
+            'from capacity_core.wrench import distribute_wrench, residual_wrench_polytope\n'
+            'polys = [residual_wrench_polytope(np.eye(6), -100.0 * np.ones(6), 100.0 * np.ones(6), np.zeros(6), p)\n'
+            '         for p in ([0.0, 0.2, 0.0], [0.0, -0.2, 0.0])]\n'
+            'r = distribute_wrench(polys, [0.0, 0.0, 100.0, 0.0, 0.0, 0.0], np.zeros(3))\n'
+            'assert r.feasible, r.status\n'
+            'print(sorted(m for m in sys.modules if m.startswith("scipy")))\n')
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == '[]', out.stdout
 
 
 def _random_lp(rng, n=8, m=6):
