@@ -8,6 +8,7 @@
 #      loopback-only discovery and the fast-discovery Fast DDS profile.
 # Each step is skipped when its inputs have not changed, so a second run takes a few seconds.
 # Usage: launch_scripts/setup.sh [--force]   (--force reinstalls and rebuilds)
+#        launch_scripts/setup.sh --print-build-hash   (the hash of what colcon consumes, step 4; nothing else)
 set -euo pipefail
 
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
@@ -20,6 +21,21 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST   # network rule: DDS never leave
 
 log() { echo "[setup] $*"; }
 die() { echo "[setup] ERROR: $*" >&2; exit 1; }
+
+# What colcon consumes: package manifests, setup files, CMake, messages, and the list of files (Python sources are
+# symlink-installed, so editing them needs no rebuild). Step 4 rebuilds when it changed.
+build_hash_of_sources() {
+    (
+        cd "$ROOT"
+        {
+            find src -type f -not -path '*/__pycache__/*' -not -name '*.pyc' | sort
+            find src -type f \( -name package.xml -o -name setup.py -o -name setup.cfg -o -name CMakeLists.txt \
+                -o -name '*.msg' \) -not -path '*/__pycache__/*' -print0 | sort -z | xargs -0 cat
+            cat capacity_ws/colcon_defaults.yaml
+        } | sha256sum | cut -d' ' -f1
+    )
+}
+if [ "${1:-}" = "--print-build-hash" ]; then build_hash_of_sources; exit 0; fi
 
 # --- 1. virtual environment -------------------------------------------------------------------
 if [ ! -x "$VENV/bin/python" ]; then
@@ -61,21 +77,18 @@ if [ $FORCE = 1 ] || [ "$(cat "$req_stamp" 2>/dev/null)" != "$req_hash" ]; then
 fi
 
 # --- 4. colcon build ----------------------------------------------------------------------------
-# Rebuild when anything colcon consumes changed: package manifests, setup files, CMake, messages, and
-# the list of files (Python sources are symlink-installed, so editing them needs no rebuild).
+# A build that starts with no build/ and no install/ (a fresh clone) is a clean build of src/ with the colcon defaults:
+# its hash goes to .clean_build.sha256, which test_workspace's clean-build test checks instead of building a copy
+# again (any later build here removes it).
 build_stamp=$WS/.build.sha256
-build_hash=$(
-    cd "$ROOT"
-    {
-        find src -type f -not -path '*/__pycache__/*' -not -name '*.pyc' | sort
-        find src -type f \( -name package.xml -o -name setup.py -o -name setup.cfg -o -name CMakeLists.txt \
-            -o -name '*.msg' \) -not -path '*/__pycache__/*' -print0 | sort -z | xargs -0 cat
-        cat capacity_ws/colcon_defaults.yaml
-    } | sha256sum | cut -d' ' -f1
-)
+clean_stamp=$WS/.clean_build.sha256
+build_hash=$(build_hash_of_sources)
 if [ $FORCE = 1 ] || [ "$(cat "$build_stamp" 2>/dev/null)" != "$build_hash" ] || [ ! -f "$WS/install/setup.bash" ]; then
     log "colcon build"
     t0=$SECONDS
+    from_clean=0
+    if [ ! -e "$WS/build" ] && [ ! -e "$WS/install" ]; then from_clean=1; fi
+    rm -f "$clean_stamp"
     (
         set +u
         # shellcheck disable=SC1091
@@ -89,7 +102,8 @@ if [ $FORCE = 1 ] || [ "$(cat "$build_stamp" 2>/dev/null)" != "$build_hash" ] ||
         exit "${PIPESTATUS[0]}"
     ) || die "colcon build failed (logs: $WS/log/latest_build)"
     echo "$build_hash" > "$build_stamp"
-    log "built in $((SECONDS - t0)) s"
+    if [ $from_clean = 1 ]; then echo "$build_hash" > "$clean_stamp"; fi
+    log "built in $((SECONDS - t0)) s$([ $from_clean = 1 ] && echo ' (from clean)')"
 fi
 
 # --- 4b. numba warm-up --------------------------------------------------------------------------

@@ -140,6 +140,48 @@ class CleanBuild:
         shutil.rmtree(self.root, ignore_errors=True)
 
 
+class SetupsCleanBuild:
+    """The workspace's own build when launch_scripts/setup.sh made it from clean (no build/ nor install/ before it: a
+    fresh clone, as in CI) and nothing has been rebuilt since: ``capacity_ws/.clean_build.sha256`` (written by that
+    build only, removed by any later one) equals the build stamp and the hash of what colcon consumes now
+    (``setup.sh --print-build-hash``). Then that build is the clean build of src/ with the colcon defaults the test
+    checks, and building a copy again would repeat it (85 CPU s of the suite); otherwise :func:`clean_build` builds
+    a copy (:class:`CleanBuild`). Same interface as CleanBuild: ``root`` (its capacity_ws/install is checked),
+    ``env``, ``wait()``."""
+
+    def __init__(self, current_hash):
+        self.root = REPO
+        self.env = {k: v for k, v in os.environ.items()
+                    if k not in ('AMENT_PREFIX_PATH', 'PYTHONPATH', 'COLCON_PREFIX_PATH')}
+        self.env['AMENT_PREFIX_PATH'] = str(REPO / 'capacity_ws' / '.venv')
+        self.hash = current_hash
+
+    @staticmethod
+    def current():
+        """The SetupsCleanBuild if the workspace is the setup's clean build of the current sources, else None."""
+        ws = REPO / 'capacity_ws'
+        try:
+            clean = (ws / '.clean_build.sha256').read_text().strip()
+            built = (ws / '.build.sha256').read_text().strip()
+        except OSError:
+            return None
+        now = subprocess.run(['bash', str(REPO / 'launch_scripts' / 'setup.sh'), '--print-build-hash'],
+                             capture_output=True, text=True, timeout=60).stdout.strip()
+        return SetupsCleanBuild(now) if clean == built == now and len(now) == 64 else None
+
+    def wait(self):
+        return 0, f'launch_scripts/setup.sh built this workspace from clean (sources {self.hash[:12]})'
+
+    def close(self):
+        pass
+
+
+def start_clean_build():
+    """The clean build the clean-build test checks: the setup's own (:class:`SetupsCleanBuild`), else a copy's
+    (:class:`CleanBuild`, started now in the background)."""
+    return SetupsCleanBuild.current() or CleanBuild()
+
+
 class Processes:
     """Starts commands in their own process group; stops them and reports their output on teardown."""
 

@@ -5,7 +5,7 @@ import tempfile
 
 import pytest
 
-from capacity_testing import CleanBuild, FileQueue, Processes, RosProbe, longest_first
+from capacity_testing import CleanBuild, FileQueue, Processes, RosProbe, longest_first, start_clean_build
 
 
 def pytest_report_header(config):
@@ -82,7 +82,7 @@ def pytest_collection_finish(session):
         return
     queue = session.config.capacity_file_queue
     if queue is None or queue.claim(CleanBuild.NODEID.split('::', 1)[0]):
-        session.config.capacity_clean_build = CleanBuild()
+        session.config.capacity_clean_build = start_clean_build()
 
 
 @pytest.hookimpl(tryfirst=True)
@@ -130,7 +130,7 @@ def pytest_runtestloop(session):
 @pytest.fixture(scope='session')
 def clean_build(request):
     if getattr(request.config, 'capacity_clean_build', None) is None:
-        request.config.capacity_clean_build = CleanBuild()
+        request.config.capacity_clean_build = start_clean_build()
     return request.config.capacity_clean_build
 
 

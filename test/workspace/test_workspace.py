@@ -19,10 +19,13 @@ def run(cmd, timeout=120, cwd=REPO, **kwargs):
 @pytest.mark.slow
 def test_colcon_build_from_clean_copy_of_src(clean_build):
     """The packages build from nothing but src/ and the colcon defaults, and the messages import.
-    The build (capacity_testing.CleanBuild: a copy of src/ and colcon_defaults.yaml, `colcon build`) starts
-    in the background when the session collects this test; here its end is awaited and checked."""
+    The build is the workspace's own when launch_scripts/setup.sh made it from clean for the current sources (a fresh
+    clone: capacity_testing.SetupsCleanBuild), else a copy's (capacity_testing.CleanBuild: src/ and
+    colcon_defaults.yaml, `colcon build`, started in the background when the session collects this test); here its end
+    is awaited and checked."""
     code, output = clean_build.wait()
     assert code == 0, output
+    print(output.splitlines()[-1] if output else '')
     tmp_path = clean_build.root
     for pkg in ('capacity_core', 'capacity_msgs', 'node_runtime', 'capacity_ros', 'dual_arm_sim', 'capacity_maps',
                 'capacity_bringup'):
