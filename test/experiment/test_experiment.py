@@ -139,6 +139,11 @@ def test_summary_and_figures(both_strategies):
     assert adaptive['object_dropped'] is False and adaptive['operator_weight_share'] < 0.10
     assert adaptive['max_operator_force'] <= 30.0 + 1e-9 and adaptive['max_operator_torque'] <= 2.0 + 1e-9
     assert adaptive['max_moment_residual'] < 1e-6
+    # the recorder got every telemetry sample of both runs (the bags' own counts: 40 Hz from t = 0 to the end)
+    assert adaptive['samples_missing'] == {} and constant['samples_missing'] == {}
+    for strategy in ('adaptive', 'constant'):
+        torques = bag_messages(out / strategy, '/left_arm/commanded_torque')
+        assert len(torques) == round(summary[strategy]['duration'] * 40) + 1
     assert constant['success'] is False
     assert [(e['arm'], e['joint'], e['reason']) for e in constant['reflex_events']] == [
         ('left_arm', 'panda_joint2', 'torque_limit'), ('right_arm', '', 'supervisor')]

@@ -147,3 +147,28 @@ def test_a_run_whose_grasp_was_not_monitored_fails(monkeypatch):
     monkeypatch.setattr(analysis, 'UNMONITORED_GRASP_TYPES', frozenset({'suction'}))
     s = summarize(run, LIMITS, weight=WEIGHT, operator_force_max=30.0, grasp_type='suction')
     assert s['success'] is True and s['failures'] == []
+
+
+@pytest.mark.parametrize('stamps, missing', [
+    ({'a': [0.0, 0.025, 0.05], 'b': [0.0, 0.025, 0.05]}, {}),                      # complete
+    ({'a': [0.0, 0.025, 0.05, 0.075], 'b': [0.0, 0.05, 0.075]}, {'b': 1}),          # b lost one inside
+    ({'a': [0.0, 0.025, 0.05], 'b': [0.0, 0.025]}, {'b': 1}),                        # b lost the last one
+    ({'a': [0.0, 0.025, 0.075], 'b': [0.0, 0.025, 0.075]}, {'a': 1, 'b': 1}),       # both lost 0.05
+    ({'a': [0.0, 0.025, 0.05], 'b': []}, {}),                                         # b absent: not judged here
+    ({'a': [1.0], 'b': [1.0]}, {}),                                                   # one sample: no grid
+    ({'a': [0.0, 0.025, 0.025, 0.05]}, {}),                                           # a duplicate is no sample more
+])
+def test_missing_samples_counts_every_grid_time_a_topic_lacks(stamps, missing):
+    from capacity_bringup.analysis import missing_samples
+
+    assert missing_samples(stamps) == missing
+
+
+def test_a_bag_missing_telemetry_fails_naming_the_topics():
+    run = _run(0.0)
+    run.samples_missing = {'/left_arm/commanded_torque': 2}
+    s = summarize(run, LIMITS, weight=WEIGHT, operator_force_max=30.0)
+    assert s['success'] is False and s['samples_missing'] == {'/left_arm/commanded_torque': 2}
+    assert s['failures'] == ['2 telemetry samples missing from the bag (/left_arm/commanded_torque: 2): the verdict '
+                             'does not see every state']
+    assert summarize(_run(0.0), LIMITS, weight=WEIGHT, operator_force_max=30.0)['success'] is True

@@ -10,7 +10,7 @@ import numpy as np
 from capacity_bringup.bag import read_bag
 from node_runtime.stamps import header_s, stamp_s
 
-__all__ = ['RunSeries', 'Verdict', 'load_run', 'summarize']
+__all__ = ['RunSeries', 'Verdict', 'load_run', 'summarize', 'missing_samples']
 
 
 def _stamp(msg):
@@ -47,6 +47,7 @@ class RunSeries:
     demands: np.ndarray = None                            # (k,) N per LoadShare: the weight the split was made for
     target: tuple = None                                  # (t, (k, 3) m, (k, 4) wxyz) /object/target_pose, or None
     duration: float = 0.0
+    samples_missing: dict = field(default_factory=dict)   # topic -> telemetry samples missing (missing_samples)
 
 
 @dataclass
@@ -73,6 +74,25 @@ _ARM_TOPICS = ('capacity', 'commanded_torque', 'reflex', 'force_setpoint', 'gras
 
 def _analysed(topic):
     return topic in _GLOBAL_TOPICS or (topic.count('/') == 2 and topic.rsplit('/', 1)[1] in _ARM_TOPICS)
+
+
+def missing_samples(stamps, tol=1e-6):
+    """How many samples each topic lacks, ``{topic: n}`` (only n > 0), of topics published together on one time
+    grid (the simulation's telemetry: every sample at every grid time on every topic): the grid is the union of
+    their stamps (s) from its first to its last time, its step the union's smallest spacing (a lost sample on
+    every topic shows as a double step); a topic lacks each grid time it has no sample at. Topics without any
+    sample are not counted (the criteria that need them say so)."""
+    present = {topic: np.unique(np.round(np.asarray(t, dtype=float), 9)) for topic, t in stamps.items() if len(t)}
+    if not present:
+        return {}
+    grid = np.unique(np.concatenate(list(present.values())))
+    if len(grid) < 2:
+        return {}
+    step = float(np.min(np.diff(grid)))
+    expected = int(round((grid[-1] - grid[0]) / step)) + 1
+    if not np.allclose(grid, grid[0] + step * np.round((grid - grid[0]) / step), atol=tol):
+        expected = max(expected, len(grid))   # off the grid (not one telemetry rate): count what the union has
+    return {topic: expected - len(t) for topic, t in present.items() if expected - len(t) > 0}
 
 
 def load_run(bag_path):
@@ -140,6 +160,13 @@ def load_run(bag_path):
     weighed = [m for _, m in data.get('/object/mass_estimate', [])]
     if weighed:
         run.mass_estimate = (float(weighed[-1].mass), float(weighed[-1].mass_std))
+    # the verdict's inputs from the simulation's telemetry, published together at every telemetry time: a sample the
+    # recorder did not get (a torque peak, the operator's push) would be missing from the verdict, so it is counted
+    telemetry = {f'/{arm}/{name}': [_stamp(m) for _, m in data.get(f'/{arm}/{name}', [])]
+                 for arm in arms for name in ('commanded_torque', 'grasp_state')}
+    telemetry.update({t: [_stamp(m) for _, m in data.get(t, [])]
+                      for t in ('/object/pose', '/object/target_pose', '/object/operator_wrench')})
+    run.samples_missing = missing_samples(telemetry)
     clock = data.get('/clock', [])
     if clock:
         last = clock[-1][1].clock
@@ -282,6 +309,10 @@ def _failures(run, verdict, peak, within_limits, errors, orient, grasp, share, s
     if saturation > verdict.max_operator_saturation:
         why.append(f"the operator's force at its cap {100 * saturation:.1f} % of the time (bound "
                    f'{100 * verdict.max_operator_saturation:g} %)')
+    if run.samples_missing:
+        why.append(f'{sum(run.samples_missing.values())} telemetry samples missing from the bag '
+                   f'({", ".join(f"{t}: {n}" for t, n in sorted(run.samples_missing.items()))}): the verdict does not '
+                   'see every state')
     if demand > verdict.max_demand_error:
         why.append(f'the split was made for a weight {100 * demand:.1f} % off the true one (bound '
                    f'{100 * verdict.max_demand_error:g} %): its capacity margins are not the arms\'')
@@ -415,5 +446,6 @@ def summarize(run, tau_max, weight=None, slip_max_mm=MAX_GRASP_SLIP_MM, slip_max
         'mass_estimate': None if run.mass_estimate is None else run.mass_estimate[0],
         'mass_estimate_std': None if run.mass_estimate is None else run.mass_estimate[1],
         'duration': run.duration,
+        'samples_missing': dict(run.samples_missing),
         'bag': run.bag,
     }
