@@ -144,6 +144,7 @@ def test_summary_and_figures(both_strategies):
     for strategy in ('adaptive', 'constant'):
         torques = bag_messages(out / strategy, '/left_arm/commanded_torque')
         assert len(torques) == round(summary[strategy]['duration'] * 40) + 1
+        assert len(bag_messages(out / strategy, '/load_share')) == len(torques)   # a split every boundary
     assert constant['success'] is False
     assert [(e['arm'], e['joint'], e['reason']) for e in constant['reflex_events']] == [
         ('left_arm', 'panda_joint2', 'torque_limit'), ('right_arm', '', 'supervisor')]

@@ -167,6 +167,9 @@ def load_run(bag_path):
     telemetry.update({t: [_stamp(m) for _, m in data.get(t, [])]
                       for t in ('/object/pose', '/object/target_pose', '/object/operator_wrench')})
     run.samples_missing = missing_samples(telemetry)
+    # the chain's outputs (one per lockstep boundary; the split may start later, after a weighing): each on its own grid
+    for topic in ['/load_share'] + [f'/{arm}/{name}' for arm in arms for name in ('capacity', 'force_setpoint')]:
+        run.samples_missing.update(missing_samples({topic: [_stamp(m) for _, m in data.get(topic, [])]}))
     clock = data.get('/clock', [])
     if clock:
         last = clock[-1][1].clock
