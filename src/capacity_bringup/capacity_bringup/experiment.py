@@ -40,6 +40,8 @@ from capacity_core.load_sharing import ADAPTIVE, CONSTANT, OPTIMAL, STRATEGIES
 from dual_arm_sim.config import load_config, repo_root
 from dual_arm_sim.lockstep import is_whole_ms
 
+#: s of wall time: the orchestrator's monitor wakes at most this often while it follows a run (Monitor.spin)
+MONITOR_WAKE_PERIOD = 0.05
 GROUPS = {'both': (ADAPTIVE, CONSTANT),            # the paper's comparison
           'all': (CONSTANT, ADAPTIVE, OPTIMAL)}
 
@@ -251,7 +253,9 @@ class Monitor:
         self.share = msg
 
     def spin(self, seconds, until=None):
-        """Spin for ``seconds``, or less once ``until()`` is true (checked every 0.1 s)."""
+        """Spin for ``seconds``, or less once ``until()`` is true (checked every 0.1 s). Wakes at most every
+        :data:`MONITOR_WAKE_PERIOD` and takes what arrived meanwhile: the progress line needs only the latest clock
+        and split, and a wake-up per message (two per lockstep boundary) took CPU from the chain it watches."""
         from node_runtime.spin import serve_ready
 
         deadline = time.monotonic() + seconds
@@ -260,7 +264,8 @@ class Monitor:
             if now >= self._next_serve:
                 self._next_serve = now + 0.25
                 serve_ready(self._executor, self.node.context)
-            self._inputs.wait(min(0.05, deadline - now))
+            if self._inputs.wait(min(0.05, deadline - now)):
+                time.sleep(max(0.0, min(MONITOR_WAKE_PERIOD - (time.monotonic() - now), deadline - time.monotonic())))
             if until is not None and time.monotonic() >= check:
                 if until():
                     return
