@@ -157,6 +157,9 @@ def test_a_run_whose_grasp_was_not_monitored_fails(monkeypatch):
     ({'a': [0.0, 0.025, 0.05], 'b': []}, {}),                                         # b absent: not judged here
     ({'a': [1.0], 'b': [1.0]}, {}),                                                   # one sample: no grid
     ({'a': [0.0, 0.025, 0.025, 0.05]}, {}),                                           # a duplicate is no sample more
+    ({'a': [0.0, 0.0249, 0.0502, 0.0748, 0.1001]}, {}),                              # jitter is no gap
+    ({'a': [0.0, 0.0249, 0.0502, 0.1001, 0.125]}, {'a': 1}),                         # a jittery stream's gap
+    ({'a': [0.0, 0.025, 0.1, 0.125, 0.15]}, {'a': 2}),                               # a gap of three steps
 ])
 def test_missing_samples_counts_every_grid_time_a_topic_lacks(stamps, missing):
     from capacity_bringup.analysis import missing_samples

@@ -76,22 +76,24 @@ def _analysed(topic):
     return topic in _GLOBAL_TOPICS or (topic.count('/') == 2 and topic.rsplit('/', 1)[1] in _ARM_TOPICS)
 
 
-def missing_samples(stamps, tol=1e-6):
-    """How many samples each topic lacks, ``{topic: n}`` (only n > 0), of topics published together on one time
-    grid (the simulation's telemetry: every sample at every grid time on every topic): the grid is the union of
-    their stamps (s) from its first to its last time, its step the union's smallest spacing (a lost sample on
-    every topic shows as a double step); a topic lacks each grid time it has no sample at. Topics without any
-    sample are not counted (the criteria that need them say so)."""
-    present = {topic: np.unique(np.round(np.asarray(t, dtype=float), 9)) for topic, t in stamps.items() if len(t)}
+def missing_samples(stamps):
+    """How many samples each topic lacks, ``{topic: n}`` (only n > 0), of topics published together at the same times
+    (the simulation's telemetry: every sample at every telemetry time on every topic). The times are the union of
+    their stamps (s), plus those of every gap in it: a spacing of k median spacings (k >= 2, rounded) lacks k - 1
+    times on every topic (a sample lost on all of them; the median spacing is that of the spacings within 1.5 times
+    the smallest, so gaps do not set it); a topic lacks each of these times it has no sample at.
+    Jitter (a real robot's wall-clock stamps) is no gap. Topics without any sample are not counted (the criteria
+    that need them say so)."""
+    present = {topic: np.unique(np.asarray(t, dtype=float)) for topic, t in stamps.items() if len(t)}
     if not present:
         return {}
-    grid = np.unique(np.concatenate(list(present.values())))
-    if len(grid) < 2:
+    union = np.unique(np.concatenate(list(present.values())))
+    if len(union) < 2:
         return {}
-    step = float(np.min(np.diff(grid)))
-    expected = int(round((grid[-1] - grid[0]) / step)) + 1
-    if not np.allclose(grid, grid[0] + step * np.round((grid - grid[0]) / step), atol=tol):
-        expected = max(expected, len(grid))   # off the grid (not one telemetry rate): count what the union has
+    spacing = np.diff(union)
+    step = float(np.median(spacing[spacing <= 1.5 * spacing.min()]))   # the regular spacings' (not the gaps')
+    lost_on_all = int(np.sum(np.maximum(np.round(spacing / step) - 1.0, 0.0)))
+    expected = len(union) + lost_on_all
     return {topic: expected - len(t) for topic, t in present.items() if expected - len(t) > 0}
 
 
