@@ -59,7 +59,7 @@ done
 # each; ~290 after a day of runs here): remove those of dead processes (Fast DDS's own tool; segments in use stay), so
 # repeated runs do not fill a small /dev/shm (64 MB in a default Docker container), where SHM would fail over to UDP.
 if command -v fastdds >/dev/null; then
-    fastdds shm clean 2>&1 | sed -n 's/^\([0-9]* zombie segments cleaned\)$/run_tests.sh: \1 (\/dev\/shm)/p' || true
+    timeout 30 fastdds shm clean 2>&1 | sed -n 's/^\([0-9]* zombie segments cleaned\)$/run_tests.sh: \1 (\/dev\/shm)/p' || true
 fi
 passed=$( (grep -h -o -E "[0-9]+ passed" "$logs"/*.log || true) | awk '{s += $1} END {print s + 0}')
 failed=$( (grep -h -o -E "[0-9]+ (failed|error)" "$logs"/*.log || true) | awk '{s += $1} END {print s + 0}')
