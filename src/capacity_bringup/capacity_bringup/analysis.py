@@ -164,14 +164,19 @@ def load_run(bag_path):
         run.mass_estimate = (float(weighed[-1].mass), float(weighed[-1].mass_std))
     # the verdict's inputs from the simulation's telemetry, published together at every telemetry time: a sample the
     # recorder did not get (a torque peak, the operator's push) would be missing from the verdict, so it is counted
-    telemetry = {f'/{arm}/{name}': [_stamp(m) for _, m in data.get(f'/{arm}/{name}', [])]
-                 for arm in arms for name in ('commanded_torque', 'grasp_state')}
-    telemetry.update({t: [_stamp(m) for _, m in data.get(t, [])]
-                      for t in ('/object/pose', '/object/target_pose', '/object/operator_wrench')})
+    # (the stamps read above, not read again)
+    telemetry = {'/object/pose': list(poses), '/object/target_pose': list(targets),
+                 '/object/operator_wrench': run.operator[0]}
+    for arm in arms:
+        telemetry[f'/{arm}/commanded_torque'] = run.commanded[arm][0]
+        telemetry[f'/{arm}/grasp_state'] = run.grasp[arm].t if arm in run.grasp else []
     run.samples_missing = missing_samples(telemetry)
     # the chain's outputs (one per lockstep boundary; the split may start later, after a weighing): each on its own grid
-    for topic in ['/load_share'] + [f'/{arm}/{name}' for arm in arms for name in ('capacity', 'force_setpoint')]:
-        run.samples_missing.update(missing_samples({topic: [_stamp(m) for _, m in data.get(topic, [])]}))
+    chain = {'/load_share': run.share_t if run.share_t is not None else []}
+    for arm in arms:
+        chain[f'/{arm}/capacity'], chain[f'/{arm}/force_setpoint'] = run.capacity[arm][0], run.wrenches[arm][0]
+    for topic, t in chain.items():
+        run.samples_missing.update(missing_samples({topic: t}))
     clock = data.get('/clock', [])
     if clock:
         last = clock[-1][1].clock
