@@ -94,3 +94,71 @@ def test_trajectory_equals_the_python_code_it_replaced(config, default_scenario,
         np.testing.assert_allclose(fast.effort[name], old.effort[name], rtol=0, atol=2e-8)
     np.testing.assert_array_equal(fast.object_position, exact.object_position)
     np.testing.assert_allclose(fast.object_position, old.object_position, rtol=0, atol=1e-10)
+
+
+def _pair_case(rng):
+    """Two arms' controller outputs and actuation state, as DualArmSimulation.step passes them."""
+    tau = rng.normal(size=(2, 7)) * 20.0
+    err = rng.normal(size=(2, 3))
+    flags = np.full((2, 2), -1, dtype=np.int64)
+    ratio = np.full(2, 0.5)
+    active = np.ones(2, dtype=np.bool_)
+    state = dict(tau_cmd=rng.normal(size=(2, 7)), err_out=rng.normal(size=(2, 3)),
+                 pending=rng.normal(size=(2, 2, 7)), tau_app=rng.normal(size=(2, 7)) * 5.0, ctrl=rng.normal(size=14))
+    dof = np.array([np.arange(7), np.arange(7, 14)], dtype=np.int32)
+    act = np.array([np.arange(7), np.arange(7, 14)], dtype=np.int64)
+    return tau, err, flags, ratio, active, state, dof, act
+
+
+def _unless_flagged(running, tau, err, flags, ratio, active, st, dof, act, qvel):
+    from dual_arm_sim._kernels import actuate_unless_flagged
+    return actuate_unless_flagged(running, tau, err, flags, ratio, -1, active, st['tau_cmd'], st['err_out'],
+                                  st['pending'], st['tau_app'], True, 1.0, np.array([TAU_MAX, TAU_MAX]), qvel, dof,
+                                  np.full(7, 0.5), np.full(7, 0.08), 0.02, True, st['ctrl'], act)
+
+
+@pytest.mark.parametrize('arm', [0, 1])
+@pytest.mark.parametrize('flag', ['position', 'velocity', 'ratio', 'nan'])
+def test_one_call_actuation_leaves_a_flagged_cycle_to_the_reflex(arm, flag):
+    """A cycle with a joint flagged or a torque ratio not <= 1 on an active arm: the index of that arm, nothing
+    written (the simulation then checks the reflexes arm by arm); the same flag on a stopped arm is ignored."""
+    rng = np.random.default_rng(7)
+    tau, err, flags, ratio, active, st, dof, act = _pair_case(rng)
+    if flag == 'position':
+        flags[arm, 0] = 3
+    elif flag == 'velocity':
+        flags[arm, 1] = 5
+    else:
+        ratio[arm] = 1.2 if flag == 'ratio' else np.nan
+    before = {k: v.copy() for k, v in st.items()}
+    assert _unless_flagged(True, tau, err, flags, ratio, active, st, dof, act, np.zeros(14)) == arm
+    for k, v in st.items():
+        np.testing.assert_array_equal(v, before[k])
+    active[arm] = False          # stopped (brakes on): its flags do not matter, the other arm is actuated
+    assert _unless_flagged(True, tau, err, flags, ratio, active, st, dof, act, np.zeros(14)) == -1
+    assert np.all(st['tau_cmd'][arm] == 0.0) and np.all(st['tau_app'][arm] == 0.0)
+    assert np.all(st['ctrl'][act[arm]] == 0.0)
+    np.testing.assert_array_equal(st['tau_cmd'][1 - arm], tau[1 - arm])
+
+
+@pytest.mark.parametrize('running', [False, True])
+def test_one_call_actuation_equals_the_per_arm_path(running):
+    """No flag: what the per-arm path does: running arms get their command, error and actuate()'s motor torque;
+    before the brake release (not running) every arm is stopped: zero command, motor torque and ctrl."""
+    rng = np.random.default_rng(11)
+    for _ in range(20):
+        tau, err, flags, ratio, active, st, dof, act = _pair_case(rng)
+        qvel = rng.normal(size=14) * 0.05
+        ref = {k: v.copy() for k, v in st.items()}
+        assert _unless_flagged(running, tau, err, flags, ratio, active, st, dof, act, qvel) == -1
+        for k in range(2):
+            if running:
+                actuate(tau[k].copy(), ref['pending'][k], ref['tau_app'][k], True, 1.0, TAU_MAX, qvel, dof[k],
+                        np.full(7, 0.5), np.full(7, 0.08), 0.02, True, ref['ctrl'], act[k])
+                ref['tau_cmd'][k], ref['err_out'][k] = tau[k], err[k]
+            else:
+                ref['tau_cmd'][k] = ref['tau_app'][k] = 0.0
+                ref['ctrl'][act[k]] = 0.0
+        for k, v in st.items():
+            np.testing.assert_array_equal(v, ref[k], err_msg=k)
+        assert active.tolist() == [running, running]

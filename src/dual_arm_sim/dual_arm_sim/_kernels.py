@@ -24,8 +24,8 @@ from .rotations import quat_rotvec
 KERNEL_CACHE = KernelCache(__file__, rotations)
 njit = KERNEL_CACHE.njit
 
-__all__ = ['sense', 'actuate', 'actuate_all', 'operator_wrench', 'person_wrench', 'ground_truth_object',
-           'grasp_monitor']
+__all__ = ['sense', 'actuate', 'actuate_all', 'actuate_unless_flagged', 'operator_wrench', 'person_wrench',
+           'ground_truth_object', 'grasp_monitor']
 
 # layout of an object state: position (3), rotation row-major (9), COM velocity (3), angular velocity (3), all
 # world frame (the layout of pair_controller's object estimate, OBJ_EST_SIZE)
@@ -59,12 +59,15 @@ def _rotvec_to_target(target, xquat, obj):
 
 
 @njit(cache=True)
-def operator_wrench(xpos, xquat, xmat, qvel, obj, odof, target, gains, out):
+def operator_wrench(xpos, xquat, xmat, qvel, index, target, gains, out, xfrc):
     """The operator's PD wrench on the object (see :mod:`dual_arm_sim.operator`).
 
+    ``index``: the object's body and the first dof of its free joint (``OP_BODY``, ``OP_DOF``).
     ``target``: position (3), quaternion (4), velocity (3), angular velocity (3), world frame.
-    ``gains``: kp, dp, kr, dr, force_max, torque_max. ``out`` (6,): force, torque (world).
+    ``gains``: kp, dp, kr, dr, force_max, torque_max. ``out`` (6,): force, torque (world), also written to the
+    object's row of ``xfrc`` (MuJoCo's ``xfrc_applied``).
     """
+    obj, odof = index[OP_BODY], index[OP_DOF]
     kp, dp, kr, dr, fmax, tmax = gains[0], gains[1], gains[2], gains[3], gains[4], gains[5]
     R = xmat[obj].reshape((3, 3))
     w = R @ qvel[odof + 3:odof + 6]
@@ -85,7 +88,14 @@ def operator_wrench(xpos, xquat, xmat, qvel, obj, odof, target, gains, out):
     if tn > tmax:
         for i in range(3):
             out[3 + i] *= tmax / tn
+    for i in range(6):
+        xfrc[obj, i] = out[i]
 
+
+# the operator kernels' int parameters: the object's body, its free joint's first dof, then (person_wrench) the row
+# of the delay line written this step and the delay in steps
+OP_BODY, OP_DOF, OP_HEAD, OP_DELAY = range(4)
+N_OP_INDEX = 4
 
 # person_wrench's parameters (Operator builds them from PersonGains)
 PP_KI, PP_DI, PP_KRI, PP_DRI = 0, 1, 2, 3        # intrinsic (undelayed) impedance: N/m, N s/m, Nm/rad, Nm s/rad
@@ -98,18 +108,18 @@ PERSON_ERR = 12                                  # per history row: pos err, rot
 
 
 @njit(cache=True)
-def person_wrench(xpos, xquat, xmat, qvel, obj, odof, target, params, history, head, delay_steps, voluntary,
-                  out):
+def person_wrench(xpos, xquat, xmat, qvel, index, target, params, history, voluntary, out, xfrc):
     """A person guiding the object by a handle (see :class:`dual_arm_sim.operator.PersonGains`).
 
     Force at the handle point (object frame ``params[PP_HANDLE:]``) = the intrinsic impedance toward the
     intended handle pose (the target carried rigidly) on the present state, plus the voluntary correction:
-    a PD on the error the person saw ``delay_steps`` steps ago, through a first-order low pass
+    a PD on the error the person saw ``index[OP_DELAY]`` steps ago, through a first-order low pass
     (``voluntary`` (6,), the filter's state, updated in place). ``history`` (n, PERSON_ERR) is a ring buffer
-    of the errors, ``head`` the row written this step (the caller advances it). Both parts summed, then
-    capped at ``PP_FMAX`` / ``PP_TMAX``. ``out`` (12,): the person's force and torque at the handle (world),
-    then the equivalent force and torque about the object's centre of mass (for ``xfrc_applied``).
+    of the errors, ``index[OP_HEAD]`` the row written this step (the caller advances it). Both parts summed, then
+    capped at ``PP_FMAX`` / ``PP_TMAX``. ``out`` (6,): the person's force and torque at the handle (world); the
+    equivalent force and torque about the object's centre of mass go to its row of ``xfrc`` (``xfrc_applied``).
     """
+    obj, odof, head, delay_steps = index[OP_BODY], index[OP_DOF], index[OP_HEAD], index[OP_DELAY]
     R = xmat[obj].reshape((3, 3))
     w = R @ qvel[odof + 3:odof + 6]
     Rt = _quat_mat(target[3], target[4], target[5], target[6])
@@ -148,8 +158,8 @@ def person_wrench(xpos, xquat, xmat, qvel, obj, odof, target, params, history, h
         out[3 + i] = t[i] * ts
     for i in range(3):
         j, k = (i + 1) % 3, (i + 2) % 3
-        out[6 + i] = out[i]
-        out[9 + i] = out[3 + i] + r[j] * out[k] - r[k] * out[j]
+        xfrc[obj, i] = out[i]
+        xfrc[obj, 3 + i] = out[3 + i] + r[j] * out[k] - r[k] * out[j]
 
 
 @njit(cache=True)
@@ -241,6 +251,46 @@ def actuate_all(tau_cmd, pending, tau_app, active, primed, max_step, tau_max, qv
                     fc_coulomb, fc_viscous, fc_speed, fc_on, ctrl, actuator_ids[k])
 
 
+@njit(cache=True)
+def actuate_unless_flagged(running, tau, err, flags, ratio, no_joint, active, tau_cmd, err_out, pending, tau_app,
+                           primed, max_step, tau_max, qvel, dof_adr, fc_coulomb, fc_viscous, fc_speed, fc_on, ctrl,
+                           actuator_ids):
+    """The step's actuation when no reflex can trip in it, in one call (the simulation's common case).
+
+    If a ``running`` arm that is ``active`` has a cycle the reflex must look at (a joint flagged: ``flags`` (n, f)
+    not ``no_joint``; or its torque ratio not <= 1, NaN included), returns that arm's index and changes nothing:
+    the caller checks the reflexes and actuates arm by arm. Otherwise returns -1 after what that per-arm path does
+    when nothing trips: a stopped arm (``not running`` or not ``active``: brakes on, motors off) gets zero command,
+    motor torque and ``ctrl`` (and ``active`` False); an active one's command ``tau[k]`` and error ``err[k]`` are
+    copied to ``tau_cmd[k]`` / ``err_out[k]`` and it is actuated (:func:`actuate`)."""
+    n = active.shape[0]
+    if running:
+        for k in range(n):
+            if not active[k]:
+                continue
+            if not ratio[k] <= 1.0:
+                return k
+            for c in range(flags.shape[1]):
+                if flags[k, c] != no_joint:
+                    return k
+    for k in range(n):
+        if running and active[k]:
+            for j in range(tau.shape[1]):
+                tau_cmd[k, j] = tau[k, j]
+            for j in range(err.shape[1]):
+                err_out[k, j] = err[k, j]
+            actuate(tau_cmd[k], pending[k], tau_app[k], primed, max_step, tau_max[k], qvel, dof_adr[k],
+                    fc_coulomb, fc_viscous, fc_speed, fc_on, ctrl, actuator_ids[k])
+        else:
+            active[k] = False
+            for j in range(tau_cmd.shape[1]):
+                tau_cmd[k, j] = 0.0
+                tau_app[k, j] = 0.0
+            for j in range(actuator_ids.shape[1]):
+                ctrl[actuator_ids[k, j]] = 0.0
+    return -1
+
+
 # grasp_monitor: failure codes, ordered by severity (a grasp's latched failure only gets worse)
 GRASP_OK, GRASP_SLIP, GRASP_OVERLOAD, GRASP_DROPPED = 0, 1, 2, 3
 # layout of the float parameter vector of grasp_monitor
@@ -259,14 +309,18 @@ N_GS = 39
 # layout of grasp_monitor's per-arm int rows
 GI_CONTACTS, GI_NO_CONTACT, GI_FAILURE, GI_TCP = range(4)
 N_GI = 4
+# layout of grasp_monitor's int parameters: sparse Jacobian (0/1), the model's nv, the object's body, its free joint's
+# first dof, monitoring (0/1: update the maxima and the failures)
+GX_SPARSE, GX_NV, GX_OBJ, GX_ODOF, GX_MONITORING = range(5)
+N_GX = 5
 # efc_type of MuJoCo's constraint rows (mjtConstraint)
 _EFC_EQUALITY = 0
 _EFC_CONTACT_FIRST = 5          # frictionless, pyramidal, elliptic: 5, 6, 7
 
 
 @njit(cache=True)
-def grasp_monitor(efc_type, efc_id, efc_force, efc_J, rownnz, rowadr, colind, sparse, con_geom, xpos, xmat, nv, obj,
-                  odof, owner, A, b, params, monitoring, fs, ints):
+def grasp_monitor(efc_type, efc_id, efc_force, efc_J, rownnz, rowadr, colind, con_geom, xpos, xmat, owner, A, b,
+                  params, index, scratch, fs, ints):
     """Per arm: the wrench its hand applies on the object, its grasp wrench ratio, the handle's slip.
 
     The hand's wrench is the object free joint's part of ``J_efc^T f_efc`` over the constraint rows
@@ -277,19 +331,25 @@ def grasp_monitor(efc_type, efc_id, efc_force, efc_J, rownnz, rowadr, colind, sp
     TCP (N, Nm). ``ratio = max_k A_k w / b_k`` (A, b: the grasp wrench set, TCP frame; <= 1 inside).
     Slip: the handle frame (object pose x grasp pose) in the TCP frame against the reference of the
     closed grasp (mm; rotation angle, deg). ``ints[a, GI_CONTACTS]``: the pads' contact points.
-    ``monitoring``: update the maxima and the latched failure (GRASP_* codes; a worse one replaces a
+    ``index[GX_MONITORING]`` != 0: update the maxima and the latched failure (GRASP_* codes; a worse one replaces a
     milder one): slip beyond ``params[G_SLIP_MM]`` mm or ``params[G_SLIP_DEG]`` deg -> GRASP_SLIP;
     ``ratio > 1`` with ``params[G_OVERLOAD]`` != 0 (the fixture) -> GRASP_OVERLOAD; slip beyond
     ``params[G_DROP_MM]`` or ``params[G_DROP_STEPS]`` steps without a pad contact -> GRASP_DROPPED.
-    ``efc_J`` is MuJoCo's constraint Jacobian as stored: dense ``nefc * nv``, or with ``sparse`` its rows
-    ``rownnz``, ``rowadr``, ``colind`` (the gripper's model is sparse, see :mod:`dual_arm_sim.model`).
-    Layouts: ``fs`` (n, N_GS) GS_*, ``ints`` (n, N_GI) GI_*. Returns True when a failure got worse.
+    ``efc_J`` is MuJoCo's constraint Jacobian as stored: dense ``nefc * nv``, or with ``index[GX_SPARSE]`` != 0 its
+    rows ``rownnz``, ``rowadr``, ``colind`` (the gripper's model is sparse, see :mod:`dual_arm_sim.model`; unread
+    when dense). ``index`` (N_GX,) int: GX_* (the model's ``nv``, the object's body and free joint's first dof).
+    ``scratch`` (n, 6): work space. Layouts: ``fs`` (n, N_GS) GS_*, ``ints`` (n, N_GI) GI_*. Returns True when a
+    failure got worse.
     """
     na = fs.shape[0]
     neq = int(params[G_NEQ])
-    g = np.zeros((na, 6))
+    sparse, nv, obj, odof = index[GX_SPARSE] != 0, index[GX_NV], index[GX_OBJ], index[GX_ODOF]
+    monitoring = index[GX_MONITORING] != 0
+    g = scratch
     for a in range(na):
         ints[a, GI_CONTACTS] = 0
+        for k in range(6):
+            g[a, k] = 0.0
     nefc = efc_type.shape[0]
     for r in range(nefc):
         t = efc_type[r]

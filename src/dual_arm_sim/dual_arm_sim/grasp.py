@@ -126,8 +126,14 @@ class GraspMonitor:
         self.failure = self._ints[:, kernels.GI_FAILURE]
         self.failure_time = np.full(na, np.nan)
         self._last_failure = np.zeros(na, dtype=np.int64)
-        self._obj, self._odof, self._nv = int(built.object_body), int(built.object_dof_adr), int(m.nv)
         self._sparse = bool(mujoco.mj_isSparse(m))
+        self._index = np.zeros(kernels.N_GX, dtype=np.int64)
+        self._index[[kernels.GX_SPARSE, kernels.GX_NV, kernels.GX_OBJ, kernels.GX_ODOF]] = (
+            self._sparse, m.nv, built.object_body, built.object_dof_adr)
+        self._scratch = np.zeros((na, 6))
+        self._no_index = np.zeros(0, dtype=np.int32)     # the sparse rows' tables, unread with a dense Jacobian
+        self._views = None      # (data, its xpos, xmat): fixed for an MjData's life
+        self._obj = int(built.object_body)
 
     def set_reference(self, data: mujoco.MjData) -> None:
         """The grasp has closed: slip is measured from the handles' poses in the fingers now."""
@@ -144,10 +150,19 @@ class GraspMonitor:
         """Measure after a physics step (``efc_force`` of that step); returns True when a failure
         got worse in it (its time is kept in :attr:`failure_time`)."""
         con = data.contact.geom if (self._gripper and data.ncon) else self._no_geoms
-        if not kernels.grasp_monitor(data.efc_type, data.efc_id, data.efc_force, data.efc_J, data.efc_J_rownnz,
-                                     data.efc_J_rowadr, data.efc_J_colind, self._sparse, con, data.xpos, data.xmat,
-                                     self._nv, self._obj, self._odof, self._owner, self.A, self.b, self._params,
-                                     monitoring, self._fs, self._ints):
+        views = self._views
+        if views is None or views[0] is not data:
+            views = self._views = (data, data.xpos, data.xmat)
+        index = self._index
+        if index[kernels.GX_MONITORING] != monitoring:
+            index[kernels.GX_MONITORING] = monitoring
+        if self._sparse:
+            rownnz, rowadr, colind = data.efc_J_rownnz, data.efc_J_rowadr, data.efc_J_colind
+        else:
+            rownnz = rowadr = colind = self._no_index
+        if not kernels.grasp_monitor(data.efc_type, data.efc_id, data.efc_force, data.efc_J, rownnz, rowadr, colind,
+                                     con, views[1], views[2], self._owner, self.A, self.b, self._params, index,
+                                     self._scratch, self._fs, self._ints):
             return False
         changed = self.failure != self._last_failure
         self.failure_time[changed] = data.time

@@ -56,9 +56,12 @@ class Operator:
         pg = gains.person
         self._delay_steps = int(round(pg.delay / dt))
         self._history = np.zeros((self._delay_steps + 1, kernels.PERSON_ERR))
-        self._head = 0
+        self._index = np.zeros(kernels.N_OP_INDEX, dtype=np.int64)
+        self._index[[kernels.OP_BODY, kernels.OP_DOF, kernels.OP_DELAY]] = (object_body, object_dof_adr,
+                                                                            self._delay_steps)
         self._voluntary = np.zeros(6)
-        self._person_out = np.zeros(12)
+        self._last = len(self._table) - 1
+        self._views = None      # (data, its xpos, xquat, xmat, qvel, xfrc_applied): fixed for an MjData's life
         c = dt * 2.0 * np.pi * pg.bandwidth
         pp = np.zeros(kernels.N_PERSON_PARAMS)
         pp[[kernels.PP_KI, kernels.PP_DI, kernels.PP_KRI, kernels.PP_DRI,
@@ -89,28 +92,28 @@ class Operator:
     def target_row(self, t: float) -> np.ndarray:
         """Tabulated target at ``t``: position, quaternion, velocity, angular velocity (13,)."""
         k = int(round(t / self._dt))
-        return self._table[min(max(k, 0), len(self._table) - 1)]
+        return self._table[min(max(k, 0), self._last)]
 
     def apply(self, data: mujoco.MjData, t: float, advance: bool = True) -> Tuple[np.ndarray, np.ndarray]:
         """Set the operator's force/torque on the object for time ``t``; returns them (world; the person's
         at the handle). Call it once per physics step: the person's delay line and low pass advance by one
         step (``advance=False``: the same wrench, their state left as it was)."""
-        self._row = self.target_row(t)
+        self._row = target = self.target_row(t)
+        views = self._views
+        if views is None or views[0] is not data:
+            views = self._views = (data, data.xpos, data.xquat, data.xmat, data.qvel, data.xfrc_applied)
+        _, xpos, xquat, xmat, qvel, xfrc = views
         if self.person:
-            out = self._person_out
+            index, history = self._index, self._history
+            head = index[kernels.OP_HEAD]
             if not advance:
-                saved = self._history[self._head].copy(), self._voluntary.copy()
-            kernels.person_wrench(data.xpos, data.xquat, data.xmat, data.qvel, self._obj, self._dof, self._row,
-                            self._person_params, self._history, self._head, self._delay_steps,
-                            self._voluntary, out)
+                saved = history[head].copy(), self._voluntary.copy()
+            kernels.person_wrench(xpos, xquat, xmat, qvel, index, target, self._person_params, history,
+                                  self._voluntary, self._wrench, xfrc)
             if advance:
-                self._head = (self._head + 1) % len(self._history)
+                index[kernels.OP_HEAD] = (head + 1) % len(history)
             else:
-                self._history[self._head], self._voluntary[:] = saved
-            self._wrench[:] = out[:6]
-            data.xfrc_applied[self._obj] = out[6:]
+                history[head], self._voluntary[:] = saved
         else:
-            kernels.operator_wrench(data.xpos, data.xquat, data.xmat, data.qvel, self._obj, self._dof,
-                              self._row, self._gains, self._wrench)
-            data.xfrc_applied[self._obj] = self._wrench
+            kernels.operator_wrench(xpos, xquat, xmat, qvel, self._index, target, self._gains, self._wrench, xfrc)
         return self.force, self.torque

@@ -383,6 +383,7 @@ class DualArmSimulation:
         new = []
         loop = [(k, self.built.arms[name], self.reflexes[name], self._tau_cmd[name], self._tau_applied[name],
                  self._err[name]) for k, name in enumerate(self.arm_names)]
+        reflexes = [(k, reflex) for k, (_, _, reflex, _, _, _) in enumerate(loop)]
         ctrl = self.controller
         control = ctrl.control
         ctrl_arr = d.ctrl
@@ -390,7 +391,11 @@ class DualArmSimulation:
         running = self.released
         t_rel = self.release_time if running else 0.0
         max_step = float(self._max_step)
-        fc_on, fc_c, fc_d, fc_v = self._fc_on, self._fc_coulomb, self._fc_viscous, self._fc_speed
+        fc_on, fc_c, fc_v, fc_speed = self._fc_on, self._fc_coulomb, self._fc_viscous, self._fc_speed
+        tau_cmd_all, tau_app_all, err_all, pending_all = (self._tau_cmd_all, self._tau_app_all, self._err_all,
+                                                          self._pending_all)
+        tau_max_all, dof_all, act_all = self._tau_max_all, self._dof_all, self._act_all
+        actuate_unless_flagged = kernels.actuate_unless_flagged
         qpos, qvel, xpos, xmat = d.qpos, d.qvel, d.xpos, d.xmat
         active = self._active
         # the controller's outputs (overwritten by every cycle)
@@ -408,13 +413,23 @@ class DualArmSimulation:
             mujoco.mj_step1(m, d)
             t = d.time
             if running:
-                for k, (_, _, reflex, _, _, _) in enumerate(loop):
+                for k, reflex in reflexes:
                     active[k] = not (reflex.tripped or reflex.holding)
                 # the robots' measurements, then the pair's control callback: joint states in, torques out
                 kernels.sense(qpos, qvel, xpos, xmat, qadr, dadr, truth_on, obj, odof, q_meas, dq_meas, truth)
                 # tau_J of the previous step; none before the first (the state at t = 0 was never actuated)
                 control(q_meas, dq_meas, tau_j if self.steps else None, active, truth if truth_on else None)
-            for k, arm, reflex, tau_cmd, tau_app, err in loop:
+            # one compiled call unless a reflex has something to check in this cycle (then arm by arm)
+            if compiled and actuate_unless_flagged(
+                    running, cyc_tau, cyc_err, cyc_flags, cyc_ratio, NO_JOINT, active, tau_cmd_all, err_all,
+                    pending_all, tau_app_all, self._actuation_primed, max_step, tau_max_all, qvel, dof_all,
+                    fc_c, fc_v, fc_speed, fc_on, ctrl_arr, act_all) < 0:
+                if running:
+                    self._actuation_primed = True
+                per_arm = ()
+            else:
+                per_arm = loop
+            for k, arm, reflex, tau_cmd, tau_app, err in per_arm:
                 if reflex.tripped or reflex.holding or not running:  # stopped: brakes hold, motors off
                     active[k] = False
                     tau_cmd[:] = 0.0
@@ -440,15 +455,15 @@ class DualArmSimulation:
                     ctrl_arr[arm.actuator_ids] = 0.0
                     continue
                 if not compiled:      # a reference actuation (numpy), one arm at a time
-                    self._actuate(tau, self._pending_all[k], tau_app, self._actuation_primed, max_step,
-                                  arm.tau_max, qvel, arm.dof_adr, fc_c, fc_d, fc_v, fc_on, ctrl_arr,
+                    self._actuate(tau, pending_all[k], tau_app, self._actuation_primed, max_step,
+                                  arm.tau_max, qvel, arm.dof_adr, fc_c, fc_v, fc_speed, fc_on, ctrl_arr,
                                   arm.actuator_ids)
-            if running:
+            if per_arm and running:
                 if compiled:
                     # delay, rate limit, the motor's own limit, friction compensation (actuation.py)
-                    kernels.actuate_all(cyc_tau, self._pending_all, self._tau_app_all, active, self._actuation_primed,
-                                  max_step, self._tau_max_all, qvel, self._dof_all, fc_c, fc_d, fc_v, fc_on,
-                                  ctrl_arr, self._act_all)
+                    kernels.actuate_all(cyc_tau, pending_all, tau_app_all, active, self._actuation_primed,
+                                        max_step, tau_max_all, qvel, dof_all, fc_c, fc_v, fc_speed, fc_on,
+                                        ctrl_arr, act_all)
                 self._actuation_primed = True
             operator.apply(d, t - t_rel if running else 0.0)
             mujoco.mj_step2(m, d)
