@@ -49,7 +49,7 @@ from .operator import Operator
 from .reflex import SUPERVISOR, Reflex, ReflexEvent
 from .scenario import Scenario, load_scenario
 from .plant_mismatch import apply_mismatch, draw_mismatch
-from .torque_sensor import TorqueSensors, link_torque
+from .torque_sensor import TorqueSensors
 
 __all__ = ['ArmState', 'SimState', 'Trajectory', 'DualArmSimulation', 'JOINT_NAMES']
 
@@ -535,11 +535,12 @@ class DualArmSimulation:
         errors and operator wrench of the last control cycle)."""
         d, b = self.data, self.built
         arms = {}
-        for name, arm in b.arms.items():
+        tau_J = self._torque_sensors.read(d, out=np.empty((len(self.arm_names), N_JOINTS)))   # offsets included
+        for k, (name, arm) in enumerate(b.arms.items()):
             arms[name] = ArmState(
                 name=name, position=d.qpos[arm.qpos_adr].copy(),
                 velocity=d.qvel[arm.dof_adr].copy(), effort=self._tau_applied[name].copy(),
-                measured_torque=link_torque(self.model, d, arm.dof_adr, arm.brake_eqs) + self._sensor_offset[name],
+                measured_torque=tau_J[k],
                 commanded=self._tau_cmd[name].copy(), tracking_error=self._err[name].copy(),
                 tcp_position=d.xpos[arm.tcp_body].copy(),
                 tcp_rotation=d.xmat[arm.tcp_body].reshape(3, 3).copy(),
@@ -576,14 +577,20 @@ class DualArmSimulation:
         every = max(1, int(round(1.0 / (record_rate * dt))))
         sp_every = max(1, int(round(setpoint_period / dt)))
         rows = []
-        for k in range(n_total + 1):
+        # the physics in blocks between the instants where something happens (step(n) = n times step(1))
+        block = int(np.gcd(every, sp_every)) if setpoint_fn is not None else every
+        k = 0
+        while True:
             if setpoint_fn is not None and k % sp_every == 0 and k < n_total:
                 for name, f in setpoint_fn(self).items():
                     self.set_force_setpoint(name, f)
             if k % every == 0:
                 rows.append(self.state())
-            if k < n_total:
-                self.step(1)
+            if k >= n_total:
+                break
+            n = min(block - k % block, n_total - k)
+            self.step(n)
+            k += n
         return _stack(rows, self.arm_names)
 
 

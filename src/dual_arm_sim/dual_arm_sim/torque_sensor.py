@@ -123,12 +123,13 @@ class TorqueSensors:
         self.sparse = bool(mujoco.mj_isSparse(model))
         self.out = np.zeros(self.dof_adr.shape)
 
-    def read(self, data: mujoco.MjData) -> np.ndarray:
-        """(n, 7) Nm, the readings in the state ``data`` holds (after ``mj_step`` / ``mj_forward``), into
-        :attr:`out` (overwritten by the next read)."""
+    def read(self, data: mujoco.MjData, out: np.ndarray = None) -> np.ndarray:
+        """(n, 7) Nm, the readings in the state ``data`` holds (after ``mj_step`` / ``mj_forward``), into ``out``
+        ((n, 7) float64 C array; default :attr:`out`, overwritten by the next read)."""
         m = self.model
+        out = self.out if out is None else out
         link_torques_all(data.qfrc_actuator, data.qfrc_passive, m.dof_armature, data.qacc, data.nefc, data.efc_type,
                          data.efc_id, data.efc_force, data.efc_J, data.efc_J_rownnz, data.efc_J_rowadr,
                          data.efc_J_colind, self.sparse, m.nv, self.dof_adr, self.eq_arm, self.dof_arm,
-                         self.dof_joint, self.offset, self.out)
-        return self.out
+                         self.dof_joint, self.offset, out)
+        return out
