@@ -6,7 +6,7 @@ operator and the reflex monitor — stepped for the scenario's 20 s, (a) alone, 
 actuation (``_kernels.actuate``) and, in the same run, with the numpy code it replaced
 (``actuation.actuate_reference``: the reference, printed as a ratio), and (b) with the 40 Hz adaptive
 load sharing computed in-process from capacity_core (what the ROS chain does), recording at 100 Hz.
-Target: >= 10x real time.
+Target: >= 40x real time for the core (a), >= 10x for the node in lockstep (``--node``).
 
 ``--node``: also the ROS node ``dual_panda_sim`` with both capacity nodes and the load-sharing node
 running beside it (real processes, private ROS domain, loopback only), in lockstep and in free run
@@ -41,6 +41,8 @@ REPO = Path(__file__).resolve().parents[2]
 
 
 REFERENCE = 'physics + control, numpy actuation (the old step)'
+CORE = 'physics + control only'
+CORE_TARGET = 40.0     # the simulation core's real-time factor to reach (the lockstep experiment's target is 10x)
 
 
 def _config(object_path=None):
@@ -68,7 +70,7 @@ def bench_core(repeat, object_path=None):
         return {n: np.array([0.0, 0.0, sim.weight * c / total]) for n, c in caps.items()}
 
     import logging
-    results = {'physics + control only': [], REFERENCE: [],
+    results = {CORE: [], REFERENCE: [],
                'with 40 Hz adaptive split + 100 Hz recording': []}
     initial = adaptive(DualArmSimulation(config, scenario))
     for actuation in (None, actuate_reference):   # compile / load every kernel before timing
@@ -78,7 +80,7 @@ def bench_core(repeat, object_path=None):
         # pose 4 (expected: its capacity drops); silence that log line here. Kernel and reference
         # alternate, so both see the same machine load.
         logging.getLogger('dual_arm_sim').setLevel(logging.CRITICAL)
-        for name, actuation in (('physics + control only', None), (REFERENCE, actuate_reference)):
+        for name, actuation in ((CORE, None), (REFERENCE, actuate_reference)):
             sim = DualArmSimulation(config, scenario, initial_setpoints=initial, actuation=actuation)
             n = int(round(scenario.duration / sim.model.opt.timestep))
             t0 = time.perf_counter()
@@ -207,9 +209,9 @@ def main(argv=None):
     print(f'  load average before: {"/".join(f"{v:.2f}" for v in os.getloadavg())}')
     results = bench_core(args.repeat, obj)
     for name, rtfs in results.items():
-        print(f'  {name:<52} RTF best {max(rtfs):5.1f}x  median {statistics.median(rtfs):5.1f}x'
-              f'  (target >= 10x)')
-    ratios = [a / b for a, b in zip(results['physics + control only'], results[REFERENCE])]
+        target = f'  (target >= {CORE_TARGET:g}x)' if name == CORE else ''
+        print(f'  {name:<52} RTF best {max(rtfs):5.1f}x  median {statistics.median(rtfs):5.1f}x{target}')
+    ratios = [a / b for a, b in zip(results[CORE], results[REFERENCE])]
     print(f'  compiled actuation / numpy actuation, same run: {statistics.median(ratios):.2f}x '
           f'(per pair: {", ".join(f"{r:.2f}" for r in ratios)})')
     if args.before:
