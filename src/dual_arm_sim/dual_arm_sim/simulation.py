@@ -383,7 +383,7 @@ class DualArmSimulation:
         new = []
         loop = [(k, self.built.arms[name], self.reflexes[name], self._tau_cmd[name], self._tau_applied[name],
                  self._err[name]) for k, name in enumerate(self.arm_names)]
-        reflexes = [(k, reflex) for k, (_, _, reflex, _, _, _) in enumerate(loop)]
+        reflexes = [(k, reflex) for k, _, reflex, *_ in loop]
         ctrl = self.controller
         control = ctrl.control
         ctrl_arr = d.ctrl
